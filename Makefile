@@ -1,0 +1,43 @@
+# handlfd — two commands on a fresh machine with Python 3.11:
+#   make demo   install and run the whole pipeline on the bundled demonstration
+#   make test   install with the test extras and run the test suite
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV   := .venv
+BIN    := $(VENV)/bin
+DEMO_OUT ?= handlfd-demo
+
+.PHONY: demo test lint bench bundle clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(VENV)/.installed: pyproject.toml | $(BIN)/python
+	$(BIN)/pip install --quiet -e .
+	touch $@
+
+$(VENV)/.installed-test: pyproject.toml | $(BIN)/python
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $@ $(VENV)/.installed
+
+demo: $(VENV)/.installed
+	$(BIN)/handlfd demo --out $(DEMO_OUT) --force
+
+test: $(VENV)/.installed-test
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/python -m pytest
+
+lint: $(VENV)/.installed-test
+	$(BIN)/ruff check src tests benchmarks
+
+bench: $(VENV)/.installed-test
+	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done
+
+# Regenerate the recording shipped in the package (a golden file: run it when
+# the synthesizer changes on purpose; tests/test_bundled.py checks it matches).
+bundle: $(VENV)/.installed
+	$(BIN)/python -m handlfd synth scenario1 --seed 2026 --noise realistic --hand-rate 15 \
+		--out src/handlfd/data/demo --force
+
+clean:
+	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache

@@ -1,0 +1,5 @@
+import sys
+
+from handlfd.cli import main
+
+sys.exit(main())

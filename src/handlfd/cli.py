@@ -1,0 +1,302 @@
+"""The ``handlfd`` command: a thin layer over the stages.
+
+Exit status: 0 success, 2 bad input (one sentence on stderr), 1 internal error.
+Progress bars and messages go to stderr; results (tables, JSON) to stdout.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from enum import StrEnum
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from handlfd.errors import HandlfdError
+
+app = typer.Typer(
+    name="handlfd",
+    help="Teach a robot table-top manipulation by showing it with your hand.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+out_console = Console()
+err_console = Console(stderr=True)
+
+
+class Noise(StrEnum):
+    clean = "clean"
+    realistic = "realistic"
+    harsh = "harsh"
+
+
+def _progress() -> Progress:
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=err_console,
+        transient=False,
+    )
+
+
+# ---------------------------------------------------------------------------
+# synth
+
+
+@app.command()
+def synth(
+    what: Annotated[
+        str,
+        typer.Argument(
+            metavar="SCENARIO|SEQUENCE|templates",
+            help="scenario1..scenario4, a skill sequence such as "
+            "'pick_up@3,place,pick_up@5,stack@5:3' (rises are inserted when none is named), "
+            "or 'templates' for the per-skill template sets.",
+        ),
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder (created).")],
+    seed: Annotated[int, typer.Option(help="Seed of every random draw.")] = 0,
+    noise: Annotated[
+        Noise, typer.Option(help="Camera faults: clean, realistic or harsh.")
+    ] = Noise.realistic,
+    hand_rate: Annotated[
+        float | None,
+        typer.Option(
+            "--hand-rate",
+            help="Hand estimator rate [Hz], 4-30 typical (the thesis's: about 4). "
+            "Default 15; for 'templates' each recording draws one from 4-30.",
+        ),
+    ] = None,
+    marker_rate: Annotated[
+        float, typer.Option("--marker-rate", help="Marker tracker rate [Hz].")
+    ] = 30.0,
+    speed: Annotated[
+        float | None, typer.Option(help="Demonstrator speed factor (drawn from 0.5-1.5 if unset).")
+    ] = None,
+    objects: Annotated[
+        str | None, typer.Option(help="Marker ids of the cubes, e.g. '3,4,5' (drawn if unset).")
+    ] = None,
+    without: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--without",
+            help="Switch off a noise component (repeatable): keypoint_noise, deformation, "
+            "keypoint_nans, marker_noise, marker_oscillation, orientation_outliers, "
+            "marker_dropouts, reference_dropouts, timing_jitter.",
+        ),
+    ] = None,
+    per_skill: Annotated[int, typer.Option(help="Recordings per skill for 'templates'.")] = 9,
+    force: Annotated[bool, typer.Option(help="Replace an existing output folder.")] = False,
+) -> None:
+    """Synthesize a demonstration (recording, labels.json, truth.npz) with ground truth."""
+    from handlfd.outputs import staged_output
+    from handlfd.synth import noise_preset, synthesize, synthesize_templates
+
+    model = noise_preset(noise.value)
+    if without:
+        try:
+            model = model.without(*without)
+        except ValueError as exc:
+            raise HandlfdError(f"--without: {exc}.") from None
+    if what.strip().lower() == "templates":
+        from handlfd.synth.scenarios import TEMPLATE_CONTEXTS
+
+        if per_skill < 1:
+            raise HandlfdError("--per-skill must be at least 1.")
+        total = per_skill * len(TEMPLATE_CONTEXTS)
+        with staged_output(out, force=force) as stage, _progress() as bar:
+            task = bar.add_task("synthesizing templates", total=total)
+            paths = synthesize_templates(
+                stage,
+                per_skill=per_skill,
+                seed=seed,
+                noise=model,
+                hand_rate_hz=hand_rate,
+                progress=lambda: bar.advance(task),
+            )
+            index = {
+                "schema": "handlfd.template_set/1",
+                "seed": seed,
+                "noise": noise.value,
+                "per_skill": per_skill,
+                "recordings": [str(p.relative_to(stage)) for p in paths],
+            }
+            (stage / "index.json").write_text(json.dumps(index, indent=2) + "\n")
+        err_console.print(f"wrote {len(paths)} labelled recordings to {out}")
+        return
+    ids = None
+    if objects:
+        try:
+            ids = [int(x) for x in objects.split(",") if x.strip()]
+        except ValueError:
+            raise HandlfdError(
+                f"--objects {objects!r} must be comma-separated marker ids, e.g. 3,4,5."
+            ) from None
+    demo = synthesize(
+        what,
+        seed=seed,
+        noise=model,
+        hand_rate_hz=hand_rate if hand_rate is not None else 15.0,
+        marker_rate_hz=marker_rate,
+        speed=speed,
+        objects=ids,
+    )
+    with staged_output(out, force=force) as stage:
+        demo.write(stage)
+    err_console.print(
+        f"wrote {out}: {demo.recording.duration:.1f} s, {demo.recording.n_hand_samples} hand "
+        f"samples, skills: {' -> '.join(str(s) for s in demo.labels.skills)}"
+    )
+
+
+# ---------------------------------------------------------------------------
+# inspect
+
+
+def _fmt(value: float | None, unit: str = "", digits: int = 1) -> str:
+    return "-" if value is None else f"{value:.{digits}f}{unit}"
+
+
+def _print_summary(summary: dict[str, Any]) -> None:
+    hand = summary["hand"]
+    markers = summary["markers"]
+    head = Table(title=f"recording {summary['source']}", show_header=False, box=None)
+    head.add_row("duration", f"{summary['duration_s']:.2f} s")
+    head.add_row("hand samples", f"{hand['samples']} at {_fmt(hand['rate_hz'], ' Hz')}")
+    head.add_row("hand keypoints missing", f"{100 * hand['keypoints_missing_share']:.1f} %")
+    head.add_row("samples without B, I or T", str(hand["samples_without_B_I_T"]))
+    head.add_row(
+        "marker rows",
+        f"{markers['rows_coordinate_frame']} poses, {markers['rows_object_trajectory']} positions "
+        f"at {_fmt(markers['rate_hz'], ' Hz')}",
+    )
+    out_console.print(head)
+    table = Table(title="markers")
+    for col in ("marker", "role", "pose seen", "position seen", "longest gap"):
+        table.add_column(col, justify="right" if col != "role" else "left")
+    for m, info in summary["markers"]["per_marker"].items():
+        table.add_row(
+            m,
+            info["role"],
+            f"{100 * info['pose_seen_share']:.1f} %",
+            f"{100 * info['position_seen_share']:.1f} %",
+            f"{info['longest_gap_s']:.2f} s",
+        )
+    out_console.print(table)
+    repairs = {k: v for k, v in summary["repairs"].items() if v}
+    if repairs:
+        rt = Table(title="repaired into missing observations")
+        rt.add_column("glitch")
+        rt.add_column("count", justify="right")
+        for k, v in repairs.items():
+            rt.add_row(k.replace("_", " "), str(v))
+        out_console.print(rt)
+    labels = summary["labels"]
+    if labels:
+        out_console.print(
+            f"labels: {labels['segments']} segments: " + " -> ".join(map(str, labels["sequence"]))
+        )
+    for problem in summary["problems"]:
+        err_console.print(f"[bold red]problem:[/] {problem}")
+
+
+@app.command()
+def inspect(
+    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    axis_remap: Annotated[
+        str | None, typer.Option(help="Camera axis remap while reading: 'thesis' (eq. 3.1).")
+    ] = None,
+) -> None:
+    """Summarize a recording: duration, stream rates, marker visibility and gaps, repairs, labels.
+
+    Exits 2 when the recording cannot be processed (the problems are listed).
+    """
+    from handlfd.recording import read_recording, summarize
+
+    recording = read_recording(rec, axis_remap=axis_remap)  # type: ignore[arg-type]
+    summary = summarize(recording)
+    if as_json:
+        out_console.print_json(json.dumps(summary))
+    else:
+        _print_summary(summary)
+    if summary["problems"]:
+        raise typer.Exit(2)
+
+
+# ---------------------------------------------------------------------------
+# demo
+
+
+def bundled_demo_path() -> Path:
+    """The recording shipped with the package (scenario 1, realistic noise)."""
+    return Path(str(resources.files("handlfd").joinpath("data", "demo")))
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Run folder (created).")] = Path(
+        "handlfd-demo"
+    ),
+    force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
+) -> None:
+    """Run handlfd on the bundled demonstration (scenario 1) and summarize it."""
+    from handlfd.outputs import staged_output
+    from handlfd.recording import read_recording, summarize, validate_recording
+
+    source = bundled_demo_path()
+    with staged_output(out, force=force) as stage:
+        shutil.copytree(source, stage / "recording")
+        recording = validate_recording(read_recording(stage / "recording"))
+        summary = summarize(recording)
+        (stage / "run.json").write_text(
+            json.dumps({"command": "demo", "recording": "recording", "summary": summary}, indent=2)
+            + "\n"
+        )
+    summary["source"] = str(out / "recording")
+    _print_summary(summary)
+    err_console.print(f"demo run folder: {out}")
+
+
+# ---------------------------------------------------------------------------
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit status."""
+    try:
+        status = app(args=argv, standalone_mode=False)
+    except HandlfdError as exc:
+        err_console.print(f"[bold red]handlfd: error:[/] {exc}", highlight=False, soft_wrap=True)
+        return 2
+    except typer.Exit as exc:
+        return int(exc.exit_code)
+    except (typer.Abort, KeyboardInterrupt):
+        err_console.print("aborted")
+        return 130
+    except Exception as exc:
+        # Usage errors of typer's (vendored) click carry their own message and exit code.
+        if callable(getattr(exc, "show", None)) and isinstance(
+            getattr(exc, "exit_code", None), int
+        ):
+            exc.show(file=sys.stderr)
+            return int(exc.exit_code)
+        err_console.print_exception()
+        err_console.print(
+            "[bold red]handlfd: internal error[/] (please report it with the trace above)"
+        )
+        return 1
+    return status if isinstance(status, int) else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,158 @@
+"""The ``handlfd`` command end to end: synth -> inspect, demo, errors, output folders."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from handlfd.cli import main
+from handlfd.recording import read_recording
+
+
+def test_synth_then_inspect_json(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "rec"
+    assert (
+        main(
+            [
+                "synth",
+                "scenario2",
+                "--out",
+                str(out),
+                "--seed",
+                "4",
+                "--hand-rate",
+                "6",
+                "--noise",
+                "harsh",
+            ]
+        )
+        == 0
+    )
+    capsys.readouterr()
+    assert main(["inspect", str(out), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["hand"]["rate_hz"] == pytest.approx(6, rel=0.1)
+    assert summary["labels"]["sequence"][0] == "locate"
+    assert summary["markers"]["per_marker"]["0"]["role"] == "reference"
+    assert set(summary["markers"]["per_marker"]) == {"0", *map(str, read_recording(out).object_ids)}
+    assert summary["problems"] == []
+    assert 10 < summary["duration_s"] < 60
+
+
+def test_inspect_table(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "rec"
+    assert main(["synth", "push@2,locate@3", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert main(["inspect", str(out)]) == 0
+    text = capsys.readouterr().out
+    for fragment in ("duration", "hand samples", "longest gap", "reference", "push -> move_to"):
+        assert fragment in text
+
+
+def test_inspect_reports_problems_with_status_2(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "rec"
+    assert main(["synth", "push@2", "--out", str(out), "--hand-rate", "15"]) == 0
+    hand = out / "hand_trajectory.csv"
+    hand.write_text("\n".join(hand.read_text().splitlines()[:20]) + "\n")
+    (out / "labels.json").unlink()
+    capsys.readouterr()
+    assert main(["inspect", str(out)]) == 2
+    assert "has 20 hand samples" in capsys.readouterr().err
+
+
+def test_output_folder_is_not_mixed_or_lost(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "rec"
+    assert main(["synth", "scenario3", "--out", str(out), "--seed", "1"]) == 0
+    first = (out / "hand_trajectory.csv").read_bytes()
+    assert main(["synth", "scenario3", "--out", str(out), "--seed", "2"]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert (out / "hand_trajectory.csv").read_bytes() == first
+    assert main(["synth", "scenario3", "--out", str(out), "--seed", "2", "--force"]) == 0
+    assert (out / "hand_trajectory.csv").read_bytes() != first
+    # A folder that handlfd did not write is never replaced.
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("precious")
+    assert main(["synth", "scenario3", "--out", str(mine), "--force"]) == 2
+    assert (mine / "thesis.tex").read_text() == "precious"
+    # A failing command leaves nothing behind.
+    bad = tmp_path / "bad"
+    assert main(["synth", "pick_up,move_to", "--out", str(bad)]) == 2
+    assert not bad.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_synth_templates(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "templates"
+    assert main(["synth", "templates", "--out", str(out), "--per-skill", "2", "--seed", "3"]) == 0
+    index = json.loads((out / "index.json").read_text())
+    assert len(index["recordings"]) == 14
+    for skill in ("pick_up", "move_with", "place", "stack", "move_to", "push", "locate"):
+        folders = sorted((out / skill).iterdir())
+        assert len(folders) == 2
+        for folder in folders:
+            rec = read_recording(folder)
+            assert skill in rec.labels.skills
+            assert 4 <= rec.meta["hand_rate_hz"] <= 30
+
+
+def test_without_option_and_bad_values(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "rec"
+    assert (
+        main(
+            [
+                "synth",
+                "scenario1",
+                "--out",
+                str(out),
+                "--without",
+                "marker_dropouts",
+                "--without",
+                "reference_dropouts",
+            ]
+        )
+        == 0
+    )
+    rec = read_recording(out)
+    assert rec.frame_seen[:, [0, *rec.object_ids]].all()
+    assert main(["synth", "scenario1", "--out", str(tmp_path / "x"), "--without", "rain"]) == 2
+    assert "unknown noise component" in capsys.readouterr().err
+    assert main(["synth", "scenario1", "--out", str(tmp_path / "y"), "--hand-rate", "0"]) == 2
+    assert main(["synth", "scenario1", "--out", str(tmp_path / "z"), "--noise", "loud"]) == 2
+
+
+def test_demo_runs_on_the_bundled_recording(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "pick_up -> move_with -> place" in captured.out
+    run = json.loads((out / "run.json").read_text())
+    assert run["summary"]["problems"] == []
+    assert read_recording(out / "recording").labels is not None
+
+
+@pytest.mark.parametrize("verb", ["synth", "inspect", "demo"])
+def test_help_explains_every_option(verb, capsys) -> None:
+    assert main([verb, "--help"]) == 0
+    text = capsys.readouterr().out
+    assert "Usage" in text
+    if verb == "synth":
+        for option in ("--out", "--seed", "--noise", "--hand-rate", "[Hz]", "--without", "--force"):
+            assert option in text
+
+
+def test_console_script_exit_codes(tmp_path: Path) -> None:
+    exe = Path(sys.executable).with_name("handlfd")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "handlfd"]
+    ok = subprocess.run([*cmd, "--help"], capture_output=True, text=True)
+    assert ok.returncode == 0 and "synth" in ok.stdout
+    bad = subprocess.run(
+        [*cmd, "inspect", str(tmp_path / "missing")], capture_output=True, text=True
+    )
+    assert bad.returncode == 2
+    assert "does not exist" in bad.stderr
+    assert bad.stderr.count("\n") <= 3
