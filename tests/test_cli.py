@@ -132,10 +132,36 @@ def test_demo_runs_on_the_bundled_recording(tmp_path: Path, capsys) -> None:
     assert "pick_up -> move_with -> place" in captured.out
     run = json.loads((out / "run.json").read_text())
     assert run["summary"]["problems"] == []
+    for name in run["outputs"]:
+        assert (out / name).is_file(), name
     assert read_recording(out / "recording").labels is not None
 
 
-@pytest.mark.parametrize("verb", ["synth", "inspect", "demo"])
+def test_process_writes_demonstration_report_and_plots(tmp_path: Path, capsys) -> None:
+    rec = tmp_path / "rec"
+    assert main(["synth", "scenario4", "--out", str(rec), "--seed", "8", "--hand-rate", "8"]) == 0
+    run = tmp_path / "run"
+    assert main(["process", str(rec), "--out", str(run)]) == 0
+    from handlfd.processing import Demonstration
+
+    demo = Demonstration.load(run / "demonstration.npz")
+    assert demo.rate_hz == pytest.approx(30.0)
+    report = json.loads((run / "processing.json").read_text())
+    assert report["config"]["tcp_cutoff_hz"] == 1.7
+    assert set(report["objects"]) == {str(i) for i in demo.object_ids}
+    for png in ("trajectories_3d.png", "euler_angles.png", "tcp_kinematics.png", "features.png"):
+        assert (run / png).stat().st_size > 10_000, png
+    # Too short a recording: one sentence, status 2, nothing written.
+    short = tmp_path / "short"
+    assert main(["synth", "push@2", "--out", str(short), "--hand-rate", "4", "--speed", "1.5"]) == 0
+    (short / "labels.json").unlink()
+    capsys.readouterr()
+    assert main(["process", str(short), "--out", str(tmp_path / "run2")]) == 2
+    assert "processing needs at least 30" in capsys.readouterr().err
+    assert not (tmp_path / "run2").exists()
+
+
+@pytest.mark.parametrize("verb", ["synth", "inspect", "demo", "process"])
 def test_help_explains_every_option(verb, capsys) -> None:
     assert main([verb, "--help"]) == 0
     text = capsys.readouterr().out

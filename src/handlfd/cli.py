@@ -235,6 +235,101 @@ def inspect(
 
 
 # ---------------------------------------------------------------------------
+# process
+
+
+@app.command()
+def process(
+    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Run folder (created).")],
+    rate: Annotated[float, typer.Option(help="Rate of the uniform output time base [Hz].")] = 30.0,
+    tcp_cutoff: Annotated[
+        float, typer.Option(help="Smoother cut-off for the hand keypoints [Hz].")
+    ] = 1.7,
+    orientation_cutoff: Annotated[
+        float, typer.Option(help="Smoother cut-off for the TCP orientation [Hz].")
+    ] = 1.0,
+    object_cutoff: Annotated[
+        float, typer.Option(help="Smoother cut-off for moving objects [Hz].")
+    ] = 2.0,
+    max_gap: Annotated[
+        float, typer.Option(help="Longest gap [s] the smoother fills; longer ones stay missing.")
+    ] = 2.0,
+    axis_remap: Annotated[
+        str | None, typer.Option(help="Camera axis remap while reading: 'thesis' (eq. 3.1).")
+    ] = None,
+    plots: Annotated[bool, typer.Option(help="Write the PNG plots.")] = True,
+    force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
+) -> None:
+    """Clean a recording: reference frame, gap repair, filtering, TCP pose, features.
+
+    Writes demonstration.npz, processing.json and plots (trajectories_3d.png,
+    euler_angles.png, tcp_kinematics.png, features.png) into the run folder.
+    """
+    from handlfd.outputs import staged_output
+    from handlfd.processing import DEMONSTRATION_FILE, ProcessingConfig
+    from handlfd.processing import process as run_process
+    from handlfd.recording import read_recording
+
+    config = ProcessingConfig(
+        rate_hz=rate,
+        tcp_cutoff_hz=tcp_cutoff,
+        hand_cutoff_hz=tcp_cutoff,
+        orientation_cutoff_hz=orientation_cutoff,
+        object_cutoff_hz=object_cutoff,
+        max_gap_s=max_gap,
+        axis_remap=axis_remap,
+    )
+    recording = read_recording(rec, axis_remap=axis_remap)  # type: ignore[arg-type]
+    with staged_output(out, force=force) as stage, _progress() as bar:
+        task = bar.add_task("processing", total=3 if plots else 2)
+        processed = run_process(recording, config)
+        bar.advance(task)
+        processed.demonstration.save(stage / DEMONSTRATION_FILE)
+        (stage / "processing.json").write_text(json.dumps(processed.report, indent=2) + "\n")
+        bar.advance(task)
+        if plots:
+            from handlfd.processing.plots import write_all
+
+            bar.update(task, description="plotting")
+            write_all(processed, stage, recording.labels)
+            bar.advance(task)
+    _print_processing(processed.report, out)
+
+
+def _print_processing(report: dict[str, Any], out: Path) -> None:
+    hand = report["hand"]
+    ref = report["reference"]
+    table = Table(title=f"processed -> {out}", show_header=False, box=None)
+    table.add_row(
+        "time base",
+        f"{report['time_base']['samples']} samples at {report['time_base']['rate_hz']:g} Hz",
+    )
+    table.add_row(
+        "reference marker 0",
+        f"{ref['observations']} observations, {ref['outliers']} outliers, "
+        f"spread {1000 * ref['position_spread_m']:.1f} mm / "
+        f"{ref['rotation_spread_deg']:.2f} deg",
+    )
+    table.add_row(
+        "hand",
+        f"{hand['deformations_removed']} deformed keypoints removed, "
+        f"{hand['keypoints_not_estimated']} not estimated, "
+        f"longest gap {hand['longest_gap_s']:.2f} s",
+    )
+    for marker, info in report["objects"].items():
+        table.add_row(
+            f"object {marker}",
+            f"seen {100 * info['seen_share']:.0f} %, {info['position_outliers']} position / "
+            f"{info['orientation_outliers']} orientation outliers, "
+            f"longest gap {info['longest_gap_s']:.2f} s, "
+            f"filled from the hand {info['filled_from_hand_s']:.2f} s, "
+            f"missing {info['missing_s']:.2f} s",
+        )
+    out_console.print(table)
+
+
+# ---------------------------------------------------------------------------
 # demo
 
 
@@ -252,20 +347,35 @@ def demo(
 ) -> None:
     """Run handlfd on the bundled demonstration (scenario 1) and summarize it."""
     from handlfd.outputs import staged_output
+    from handlfd.processing import DEMONSTRATION_FILE
+    from handlfd.processing import process as run_process
+    from handlfd.processing.plots import write_all
     from handlfd.recording import read_recording, summarize, validate_recording
 
     source = bundled_demo_path()
-    with staged_output(out, force=force) as stage:
+    with staged_output(out, force=force) as stage, _progress() as bar:
+        task = bar.add_task("demo: inspect", total=3)
         shutil.copytree(source, stage / "recording")
         recording = validate_recording(read_recording(stage / "recording"))
         summary = summarize(recording)
-        (stage / "run.json").write_text(
-            json.dumps({"command": "demo", "recording": "recording", "summary": summary}, indent=2)
-            + "\n"
-        )
+        bar.update(task, advance=1, description="demo: process")
+        processed = run_process(recording)
+        processed.demonstration.save(stage / DEMONSTRATION_FILE)
+        (stage / "processing.json").write_text(json.dumps(processed.report, indent=2) + "\n")
+        bar.update(task, advance=1, description="demo: plots")
+        plots = write_all(processed, stage, recording.labels)
+        bar.advance(task)
+        run_info = {
+            "command": "demo",
+            "recording": "recording",
+            "summary": summary,
+            "outputs": [DEMONSTRATION_FILE, "processing.json", *(p.name for p in plots)],
+        }
+        (stage / "run.json").write_text(json.dumps(run_info, indent=2) + "\n")
     summary["source"] = str(out / "recording")
     _print_summary(summary)
-    err_console.print(f"demo run folder: {out}")
+    _print_processing(processed.report, out)
+    err_console.print(f"demo run folder: {out} (plots: {', '.join(p.name for p in plots)})")
 
 
 # ---------------------------------------------------------------------------

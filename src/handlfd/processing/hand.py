@@ -1,0 +1,202 @@
+"""The hand stream: deformation bursts removed, keypoints smoothed onto the output time base.
+
+A hand's bones keep their length. When the estimator "deforms" the hand
+(thesis 3.4.3), a few keypoints jump and the bones at them stretch or
+shrink: a keypoint all of whose bones are off is removed (a fingertip, with
+one bone, when its parent is not itself off). What the bone test misses,
+the robust smoother's bisquare weights reject.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from handlfd.geometry import apply_transform
+from handlfd.processing.align import gap_lengths
+from handlfd.processing.config import ProcessingConfig
+from handlfd.processing.smoothing import whittaker
+from handlfd.recording.format import HAND_BONES, INDEX_MCP, INDEX_TIP, N_KEYPOINTS, THUMB_TIP
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+#: The hand smoother's cut-off stays below this fraction of the hand stream's rate.
+MAX_CUTOFF_FRACTION_OF_RATE = 0.3
+
+_PARENT = {child: parent for parent, child in HAND_BONES if child != 17}
+_PARENT[17] = 13
+
+
+def reject_deformations(
+    keypoints: FloatArray, tolerance_m: float = 0.015
+) -> tuple[FloatArray, BoolArray]:
+    """Remove keypoints whose bones have the wrong length.
+
+    Parameters
+    ----------
+    keypoints : ndarray, shape (N, 21, 3)
+        Keypoints [m], any frame; NaN = missing.
+    tolerance_m : float
+        Minimum deviation [m] from a bone's median length that counts as wrong;
+        the threshold is ``max(tolerance_m, 4 * robust std)`` per bone.
+
+    Returns
+    -------
+    cleaned : ndarray, shape (N, 21, 3)
+        Keypoints with the suspect ones set to NaN.
+    removed : ndarray, shape (N, 21)
+        True where a keypoint was removed.
+    """
+    n = keypoints.shape[0]
+    bad_bone = np.zeros((n, len(HAND_BONES)), dtype=bool)
+    known = np.zeros((n, len(HAND_BONES)), dtype=bool)
+    for b, (i, j) in enumerate(HAND_BONES):
+        length = np.linalg.norm(keypoints[:, i] - keypoints[:, j], axis=1)
+        ok = np.isfinite(length)
+        known[:, b] = ok
+        if ok.sum() < 5:
+            continue
+        med = np.median(length[ok])
+        dev = np.abs(length - med)
+        sigma = 1.4826 * np.median(dev[ok])
+        bad_bone[:, b] = ok & (dev > max(tolerance_m, 4.0 * sigma))
+    incident: list[list[int]] = [[] for _ in range(N_KEYPOINTS)]
+    for b, (i, j) in enumerate(HAND_BONES):
+        incident[i].append(b)
+        incident[j].append(b)
+    all_bad = np.zeros((n, N_KEYPOINTS), dtype=bool)
+    for k in range(N_KEYPOINTS):
+        bones = incident[k]
+        measurable = known[:, bones]
+        all_bad[:, k] = np.all(bad_bone[:, bones] | ~measurable, axis=1) & np.any(
+            bad_bone[:, bones], axis=1
+        )
+    removed = all_bad.copy()
+    for k in range(N_KEYPOINTS):
+        if len(incident[k]) == 1:  # a fingertip: blame it unless its parent is off itself
+            parent = _PARENT[k]
+            removed[:, k] &= ~all_bad[:, parent] | (len(incident[parent]) == 1)
+    cleaned = keypoints.copy()
+    cleaned[removed] = np.nan
+    return cleaned, removed
+
+
+def _adaptive_weights(
+    t: FloatArray, kp_ref: FloatArray, grid: FloatArray, cutoff: float, config: ProcessingConfig
+) -> FloatArray | None:
+    """Penalty multipliers (v0 / v)^2 from the TCP speed of a first, plain fit.
+
+    Demonstrations are mostly slow (approach, grasp, release) with short fast
+    transports: smoothing more where the hand is slow and less where it is fast
+    lowers both the noise and the lag. The speed is the local maximum over
+    0.5 s, so that a motion's start and end count as fast.
+    """
+    from scipy.ndimage import maximum_filter1d, uniform_filter1d
+
+    if config.adaptive_range <= 1.0 or config.smoother_order < 3:
+        return None
+    tcp = 0.5 * (kp_ref[:, INDEX_TIP] + kp_ref[:, THUMB_TIP])
+    if np.all(np.isfinite(tcp), axis=1).sum() < 3:
+        return None
+    z = whittaker(t, tcp, grid, cutoff, robust=False, order=config.smoother_order).z
+    dt = float(grid[1] - grid[0])
+    speed = np.linalg.norm(np.gradient(z, dt, axis=0), axis=1)
+    window = max(1, int(round(0.5 / dt)))
+    speed = uniform_filter1d(maximum_filter1d(speed, window), window)
+    g = config.adaptive_range
+    return np.clip((config.adaptive_speed_m_s / np.maximum(speed, 1e-4)) ** 2, 1.0 / g, g)
+
+
+@dataclass(frozen=True)
+class HandTrack:
+    """The smoothed hand on the output time base.
+
+    Attributes
+    ----------
+    keypoints : ndarray, shape (T, 21, 3)
+        Keypoints [m] in the reference frame; NaN inside gaps longer than the limit.
+    valid : ndarray, shape (T,)
+        True where B, I and T are all known.
+    removed_deformations : int
+        Keypoint observations removed by the bone test.
+    removed_outliers : int
+        Keypoint observations rejected by the robust smoother.
+    missing : int
+        Keypoint observations that were not estimated (NaN) in the recording.
+    longest_gap_s : float
+        Longest stretch without B, I and T all observed.
+    unfilled_s : float
+        Time [s] of the output left missing because a gap was too long.
+    """
+
+    keypoints: FloatArray
+    valid: BoolArray
+    removed_deformations: int
+    removed_outliers: int
+    missing: int
+    longest_gap_s: float
+    unfilled_s: float
+
+
+def smooth_hand(
+    t: FloatArray,
+    keypoints_cam: FloatArray,
+    T_ref_cam: FloatArray,
+    grid: FloatArray,
+    config: ProcessingConfig,
+) -> HandTrack:
+    """Clean, transform to the reference frame and smooth every keypoint onto ``grid``."""
+    cleaned, removed = reject_deformations(keypoints_cam, config.bone_tolerance_m)
+    kp_ref = apply_transform(T_ref_cam, cleaned)
+    out = np.full((grid.size, N_KEYPOINTS, 3), np.nan)
+    outliers = 0
+    # A stream sampled at r Hz resolves nothing above r/2: keep the cut-off well
+    # below that (a sparse stream smoothed at a high cut-off rings between samples).
+    rate = 1.0 / float(np.median(np.diff(t))) if t.size > 1 else config.rate_hz
+    limit = MAX_CUTOFF_FRACTION_OF_RATE * rate
+    weights = _adaptive_weights(t, kp_ref, grid, min(config.tcp_cutoff_hz, limit), config)
+    gap_limit = np.zeros(grid.size, dtype=bool)
+    for k in range(N_KEYPOINTS):
+        cutoff = config.tcp_cutoff_hz if k in (INDEX_TIP, THUMB_TIP) else config.hand_cutoff_hz
+        cutoff = min(cutoff, limit)
+        obs = np.all(np.isfinite(kp_ref[:, k]), axis=1)
+        if obs.sum() < 3:
+            continue
+        fit = whittaker(
+            t,
+            kp_ref[:, k],
+            grid,
+            cutoff,
+            robust=config.hand_robust,
+            robust_scale_floor=0.008,
+            order=config.smoother_order,
+            penalty_weights=weights,
+        )
+        outliers += int(np.count_nonzero(obs & (fit.weights == 0)))
+        too_long = gap_lengths(grid, t[obs]) > config.max_gap_s
+        z = fit.z.copy()
+        z[too_long] = np.nan
+        out[:, k] = z
+        if k in (INDEX_MCP, INDEX_TIP, THUMB_TIP):
+            gap_limit |= too_long
+    bit = np.all(np.isfinite(keypoints_cam[:, [INDEX_MCP, INDEX_TIP, THUMB_TIP]]), axis=(1, 2))
+    bit_t = t[bit]
+    gaps = (
+        np.diff(np.concatenate([[t[0]], bit_t, [t[-1]]]))
+        if bit_t.size
+        else np.array([t[-1] - t[0]])
+    )
+    valid = np.all(np.isfinite(out[:, [INDEX_MCP, INDEX_TIP, THUMB_TIP]]), axis=(1, 2))
+    dt = (grid[-1] - grid[0]) / max(grid.size - 1, 1)
+    return HandTrack(
+        keypoints=out,
+        valid=valid,
+        removed_deformations=int(removed.sum()),
+        removed_outliers=outliers,
+        missing=int((~np.all(np.isfinite(keypoints_cam), axis=2)).sum()),
+        longest_gap_s=float(gaps.max()),
+        unfilled_s=float((~valid).sum() * dt),
+    )

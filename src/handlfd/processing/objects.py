@@ -1,0 +1,394 @@
+"""Object tracks: outliers rejected, resting objects held still, lost markers filled from facts.
+
+Two facts of a table-top demonstration make object tracks far better than
+filtering alone can:
+
+1. An object moves only while the hand touches it. Away from the hand it
+   rests, and its best estimate is the robust average of all its
+   observations in that rest (this removes noise and the slow "height
+   oscillation" of thesis 3.7, and fills any gap while it rests).
+2. A held object moves with the hand. When its marker is lost while the hand
+   carries it (occluded by the hand, thesis 4.4), its pose follows the TCP
+   with the hand-to-object transform seen at the gap's edges (o_T_h, eq. 3.6).
+
+Elsewhere (pushed, briefly unseen) the robust smoother's fit is used; gaps
+longer than ``max_gap_s`` that no fact explains stay missing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation, Slerp
+
+from handlfd.geometry import (
+    invert_transform,
+    pq_from_transform,
+    quat_from_matrix,
+    transform_from_pq,
+    transform_from_Rp,
+)
+from handlfd.processing.align import nearest_observation
+from handlfd.processing.config import ProcessingConfig
+from handlfd.processing.rotations import average_quat, quat_angle, quat_continuity
+from handlfd.processing.smoothing import whittaker
+from handlfd.recording import Recording
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+#: How each output sample of an object was obtained.
+SOURCE_SMOOTHED, SOURCE_RESTING, SOURCE_HAND, SOURCE_MISSING = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class ObjectTrack:
+    """One object on the output time base (reference frame)."""
+
+    marker: int
+    p: FloatArray  # (T, 3) marker position [m]
+    q: FloatArray  # (T, 4) orientation (x, y, z, w)
+    observed: BoolArray  # (T,) an inlier observation within align_gap_s
+    source: NDArray[np.int8]  # (T,) SOURCE_* per sample
+    n_observations: int
+    n_position_outliers: int
+    n_orientation_outliers: int
+    longest_gap_s: float
+    raw_t: FloatArray  # observation times [s]
+    raw_p: FloatArray  # (n, 3) observed positions in the reference frame
+    raw_q: FloatArray  # (n, 4) observed orientations in the reference frame
+
+
+def _runs(mask: BoolArray) -> list[tuple[int, int]]:
+    """Half-open index ranges [a, b) where ``mask`` is True."""
+    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True))
+
+
+def _dilate(mask: BoolArray, n: int) -> BoolArray:
+    if n <= 0 or not mask.any():
+        return mask
+    kernel = np.ones(2 * n + 1)
+    return np.convolve(mask.astype(float), kernel, mode="same") > 0
+
+
+def object_observations(
+    rec: Recording, marker: int, T_ref_cam: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Times, positions (n, 3) and quaternions (n, 4) of a marker in the reference frame.
+
+    Poses come from ``coordinate_frame.csv``; a marker only ever seen in
+    ``object_trajectory.csv`` gets its positions with an upright orientation.
+    """
+    seen = rec.frame_seen[:, marker]
+    if seen.any():
+        t = rec.frame_t[seen, marker]
+        T = T_ref_cam @ transform_from_pq(rec.frame_p[seen, marker], rec.frame_q[seen, marker])
+        p, q = pq_from_transform(T)
+    else:
+        seen = rec.marker_seen[:, marker]
+        t = rec.marker_t[seen, marker]
+        p = (T_ref_cam[:3, :3] @ rec.marker_p[seen, marker].T).T + T_ref_cam[:3, 3]
+        q = np.tile([0.0, 0.0, 0.0, 1.0], (t.size, 1))
+    order = np.argsort(t, kind="stable")
+    return t[order], p[order], quat_continuity(q[order])
+
+
+def process_object(
+    rec: Recording,
+    marker: int,
+    T_ref_cam: FloatArray,
+    grid: FloatArray,
+    p_tcp: FloatArray,
+    R_tcp: FloatArray,
+    config: ProcessingConfig,
+) -> ObjectTrack:
+    """Track one object on ``grid`` given the smoothed TCP poses there."""
+    t_o, p_o, q_o = object_observations(rec, marker, T_ref_cam)
+    n_grid = grid.size
+    dt = float(grid[1] - grid[0])
+    pos_fit = whittaker(t_o, p_o, grid, config.object_cutoff_hz, robust_scale_floor=0.002)
+    rot_fit = whittaker(t_o, q_o, grid, config.object_cutoff_hz, robust_scale_floor=0.015)
+    pos_in = pos_fit.weights > 0
+    rot_in = rot_fit.weights > 0
+    inlier = pos_in & rot_in
+    p_s = pos_fit.z
+    q_s = rot_fit.z / np.linalg.norm(rot_fit.z, axis=1, keepdims=True)
+
+    # -- where the hand is near (touching, pushing, holding) -------------------
+    tcp_ok = np.all(np.isfinite(p_tcp), axis=1)
+    p_tcp_filled = p_tcp.copy()
+    if not tcp_ok.all() and tcp_ok.any():
+        for c in range(3):
+            p_tcp_filled[:, c] = np.interp(grid, grid[tcp_ok], p_tcp[tcp_ok, c])
+    tcp_at_obs = np.stack([np.interp(t_o, grid, p_tcp_filled[:, c]) for c in range(3)], axis=1)
+    near_obs = np.linalg.norm(tcp_at_obs - p_o, axis=1) < config.hand_near_m
+    near_obs &= inlier
+    idx, _ = nearest_observation(grid, t_o[inlier], np.inf)
+    prev_i = np.clip(
+        np.searchsorted(t_o[inlier], grid, side="right") - 1, 0, max(inlier.sum() - 1, 0)
+    )
+    next_i = np.clip(np.searchsorted(t_o[inlier], grid, side="left"), 0, max(inlier.sum() - 1, 0))
+    near_in = near_obs[inlier]
+    if near_in.size:
+        near = near_in[prev_i] | near_in[next_i]
+        at_obs = np.abs(t_o[inlier][idx] - grid) <= config.align_gap_s
+        near = np.where(at_obs, near_in[idx], near)
+    else:
+        near = np.zeros(n_grid, dtype=bool)
+    near = _dilate(near, int(round(0.25 / dt)))
+
+    p_out = p_s.copy()
+    q_out = q_s.copy()
+    source = np.full(n_grid, SOURCE_SMOOTHED, dtype=np.int8)
+    t_in, p_in, q_in = t_o[inlier], p_o[inlier], q_o[inlier]
+
+    def rest_pose(a: float, b: float) -> tuple[FloatArray, FloatArray, float] | None:
+        """Robust average pose of the observations in [a, b], and their robust spread [m]."""
+        m = (t_in >= a) & (t_in <= b)
+        if not m.any():
+            return None
+        p = np.median(p_in[m], axis=0)
+        spread = (
+            1.4826 * float(np.median(np.linalg.norm(p_in[m] - p, axis=1))) if m.sum() > 3 else 0.0
+        )
+        return p, average_quat(q_in[m]), spread
+
+    # -- within each span near the hand: when did the object really move? ------
+    moving = np.zeros(n_grid, dtype=bool)
+    thr = config.static_motion_m
+    for a, b in _runs(near):
+        onset, offset = _motion_interval(t_in, p_in, grid[a], grid[b - 1], thr, rest_pose)
+        if onset is None or offset is None:
+            continue
+        moving |= (grid >= onset - 0.1) & (grid <= offset + 0.1)
+
+    # -- rests: the robust average of the observations of each rest ------------
+    for a, b in _runs(~moving):
+        pose = rest_pose(grid[a], grid[b - 1])
+        if pose is None:  # unseen while resting: the pose it had when last (or next) seen
+            earlier = t_in[t_in <= grid[a]]
+            later = t_in[t_in >= grid[b - 1]]
+            if earlier.size:
+                pose = rest_pose(earlier.max() - 1.0, earlier.max())
+            elif later.size:
+                pose = rest_pose(later.min(), later.min() + 1.0)
+        if pose is None:
+            continue
+        p_out[a:b] = pose[0]
+        q_out[a:b] = pose[1]
+        source[a:b] = SOURCE_RESTING
+
+    # -- moving spans: smoothed fit, lost markers filled from the hand ---------
+    T_tcp = transform_from_Rp(np.where(np.isfinite(R_tcp), R_tcp, np.eye(3)), p_tcp_filled)
+    for a, b in _runs(moving):
+        span_t = grid[a:b]
+        near_obs_t = t_in[(t_in >= span_t[0] - 0.5) & (t_in <= span_t[-1] + 0.5)]
+        if near_obs_t.size:
+            jj, _ = nearest_observation(span_t, near_obs_t, np.inf)
+            far = np.abs(near_obs_t[jj] - span_t) > config.hand_fill_gap_s
+        else:
+            far = np.ones(span_t.size, dtype=bool)
+        for ga, gb in _runs(far):
+            g0, g1 = a + ga, a + gb  # grid indices of the gap
+            fill = _fill_gap(t_in, p_in, q_in, grid, T_tcp, g0, g1, p_out, q_out)
+            if fill is not None:
+                poses, carried = fill
+                p_out[g0:g1] = poses[:, :3, 3]
+                q_out[g0:g1] = quat_from_matrix(poses[:, :3, :3])
+                source[g0:g1] = np.where(carried, SOURCE_HAND, SOURCE_RESTING)
+            elif (g1 - g0) * dt > config.max_gap_s:
+                p_out[g0:g1] = np.nan
+                q_out[g0:g1] = np.nan
+                source[g0:g1] = SOURCE_MISSING
+        _blend_edges(p_out, q_out, source, a, b, int(round(0.2 / dt)))
+
+    q_out = quat_continuity(q_out)
+    _, obs_ok = nearest_observation(grid, t_in, config.align_gap_s)
+    gaps = (
+        np.diff(np.concatenate([[grid[0]], t_in, [grid[-1]]]))
+        if t_in.size
+        else [grid[-1] - grid[0]]
+    )
+    return ObjectTrack(
+        marker=marker,
+        p=p_out,
+        q=q_out,
+        observed=obs_ok,
+        source=source,
+        n_observations=int(t_o.size),
+        n_position_outliers=int((~pos_in).sum()),
+        n_orientation_outliers=int((~rot_in & pos_in).sum()),
+        longest_gap_s=float(np.max(gaps)),
+        raw_t=t_o,
+        raw_p=p_o,
+        raw_q=q_o,
+    )
+
+
+def _motion_interval(
+    t_in: FloatArray,
+    p_in: FloatArray,
+    t_a: float,
+    t_b: float,
+    thr: float,
+    rest_pose,  # type: ignore[no-untyped-def]
+) -> tuple[float | None, float | None]:
+    """When the object left its rest before ``[t_a, t_b]`` and reached the one after it.
+
+    Returns (None, None) when it never moved: the rests before and after agree
+    and no observation in between strays from them.
+    """
+    before = rest_pose(t_a - 1.5, t_a)
+    after = rest_pose(t_b, t_b + 1.5)
+    inside = (t_in >= t_a) & (t_in <= t_b)
+    ts, ps = t_in[inside], p_in[inside]
+    if before is None and after is None:
+        return (t_a, t_b) if ts.size else (None, None)
+    if before is not None and after is not None:
+        shift = float(np.linalg.norm(after[0] - before[0]))
+        dev = np.linalg.norm(ps - before[0], axis=1) if ts.size else np.zeros(1)
+        if shift < thr and np.percentile(dev, 90) < 2 * thr:
+            return None, None
+    onset, offset = t_a, t_b
+    if before is not None:
+        away = _sustained(np.linalg.norm(ps - before[0], axis=1) > _threshold(before, thr))
+        first = int(np.argmax(away)) if away.any() else ts.size
+        # The last observation still at rest, or the span start.
+        onset = float(ts[first - 1]) if first > 0 else t_a
+    if after is not None:
+        away = _sustained(np.linalg.norm(ps - after[0], axis=1) > _threshold(after, thr))
+        last = int(np.flatnonzero(away)[-1]) if away.any() else -1
+        offset = float(ts[last + 1]) if last + 1 < ts.size else t_b
+        if not away.any() and ts.size:
+            offset = float(ts[0]) if before is not None else t_a
+    if offset < onset:  # it moved while unseen, between two rest observations
+        lo = ts[ts <= offset]
+        onset = float(lo.max()) if lo.size else t_a
+        hi = ts[ts >= onset]
+        offset = float(hi.min()) if hi.size else t_b
+    return onset, max(offset, onset)
+
+
+def _threshold(rest: tuple[FloatArray, FloatArray, float], thr: float) -> float:
+    """Distance from a rest pose that means "moved": the floor, or 4 robust sigmas of the rest."""
+    return max(thr, 4.0 * rest[2])
+
+
+def _sustained(away: NDArray[np.bool_], n: int = 3) -> NDArray[np.bool_]:
+    """True where ``away`` starts or continues a run of at least ``n`` (or reaches the end)."""
+    out = np.zeros_like(away)
+    for a, b in _runs(away):
+        if b - a >= n or b == away.size:
+            out[a:b] = True
+    return out
+
+
+def _side_transforms(
+    t_in: FloatArray,
+    p_in: FloatArray,
+    q_in: FloatArray,
+    grid: FloatArray,
+    T_tcp: FloatArray,
+    lo: float,
+    hi: float,
+) -> FloatArray | None:
+    """Median hand-to-object transform from the observations in [lo, hi]."""
+    m = (t_in >= lo) & (t_in <= hi)
+    if not m.any():
+        return None
+    T_obj = transform_from_pq(p_in[m], q_in[m])
+    idx = np.clip(np.searchsorted(grid, t_in[m]), 0, grid.size - 1)
+    T_rel = invert_transform(T_tcp[idx]) @ T_obj
+    return transform_from_pq(
+        np.median(T_rel[:, :3, 3], axis=0), average_quat(quat_from_matrix(T_rel[:, :3, :3]))
+    )
+
+
+def _fill_gap(
+    t_in: FloatArray,
+    p_in: FloatArray,
+    q_in: FloatArray,
+    grid: FloatArray,
+    T_tcp: FloatArray,
+    g0: int,
+    g1: int,
+    p_cur: FloatArray,
+    q_cur: FloatArray,
+) -> tuple[FloatArray, NDArray[np.bool_]] | None:
+    """Poses (n, 4, 4) for a gap in a moving object's track, and where they are hand-carried.
+
+    Cases, from the hand-to-object transforms just before and just after the gap:
+    held throughout (they agree) -> the object follows the hand; carried, then
+    set down (only the one before is a grasp) -> it follows the hand until the
+    hand brings it to where it is seen next, then rests; picked up inside the
+    gap -> the mirror case. None when no case explains the gap.
+    """
+    t0, t1 = grid[g0], grid[g1 - 1]
+    before = _side_transforms(t_in, p_in, q_in, grid, T_tcp, t0 - 0.5, t0)
+    after = _side_transforms(t_in, p_in, q_in, grid, T_tcp, t1, t1 + 0.5)
+
+    def grasp_like(T_rel: FloatArray | None) -> bool:
+        return T_rel is not None and float(np.linalg.norm(T_rel[:3, 3])) < 0.12
+
+    T_gap = T_tcp[g0:g1]
+    if grasp_like(before) and grasp_like(after):
+        assert before is not None and after is not None
+        shift = np.linalg.norm(before[:3, 3] - after[:3, 3])
+        turn = np.degrees(
+            quat_angle(quat_from_matrix(before[:3, :3]), quat_from_matrix(after[:3, :3]))
+        )
+        if shift < 0.03 and turn < 20.0:
+            return _hand_fill(T_gap, before, after), np.ones(g1 - g0, dtype=bool)
+    for T_rel, rest_index, forward in ((before, g1, True), (after, g0 - 1, False)):
+        if not grasp_like(T_rel) or not 0 <= rest_index < grid.size:
+            continue
+        assert T_rel is not None
+        rest_p = p_cur[rest_index]
+        if not np.all(np.isfinite(rest_p)):
+            continue
+        carried_poses = T_gap @ T_rel
+        d = np.linalg.norm(carried_poses[:, :3, 3] - rest_p, axis=1)
+        k = int(np.argmin(d))
+        if d[k] > 0.03:
+            continue
+        rest_T = transform_from_pq(rest_p, q_cur[rest_index])
+        carried = np.arange(g1 - g0) <= k if forward else np.arange(g1 - g0) >= k
+        poses = np.where(carried[:, None, None], carried_poses, rest_T[None])
+        return poses, carried
+    return None
+
+
+def _hand_fill(T_tcp: FloatArray, T_rel0: FloatArray, T_rel1: FloatArray) -> FloatArray:
+    """Object poses T_ref_tcp @ T_tcp_obj, the relative pose interpolated across the gap."""
+    n = T_tcp.shape[0]
+    s = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(1)
+    p_rel = (1 - s)[:, None] * T_rel0[:3, 3] + s[:, None] * T_rel1[:3, 3]
+    slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T_rel0[:3, :3], T_rel1[:3, :3]])))
+    R_rel = slerp(s).as_matrix()
+    return T_tcp @ transform_from_Rp(R_rel, p_rel)
+
+
+def _blend_edges(
+    p: FloatArray, q: FloatArray, source: NDArray[np.int8], a: int, b: int, width: int
+) -> None:
+    """Cross-fade from a neighbouring rest into a moving span so that the pose does not jump."""
+    if width < 1:
+        return
+    n = p.shape[0]
+    for edge, step in ((a, 1), (b - 1, -1)):
+        outside = edge - step
+        if not 0 <= outside < n or source[outside] != SOURCE_RESTING:
+            continue
+        idx = np.arange(edge, edge + step * width, step)
+        idx = idx[(idx >= a) & (idx < b)]
+        if idx.size == 0 or not np.all(np.isfinite(p[idx])):
+            continue
+        w = (np.arange(1, idx.size + 1) / (idx.size + 1))[:, None]
+        p[idx] = (1 - w) * p[outside] + w * p[idx]
+        q_rest = q[outside]
+        qi = q[idx] * np.sign(np.sum(q[idx] * q_rest, axis=1, keepdims=True) + 1e-12)
+        qb = (1 - w) * q_rest + w * qi
+        q[idx] = qb / np.linalg.norm(qb, axis=1, keepdims=True)

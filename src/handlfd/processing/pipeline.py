@@ -1,0 +1,381 @@
+"""From a raw recording to a clean :class:`Demonstration` (thesis 3.4-3.6).
+
+Steps: robust reference frame from marker 0 -> hand keypoints cleaned of
+deformations, transformed and smoothed onto a uniform time base -> TCP pose
+and aperture (mapping) -> objects repaired (outliers, rests, lost markers)
+-> hand pose in every object's frame -> features.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from handlfd.errors import HandlfdError
+from handlfd.features import FEATURE_NAMES, FEATURE_UNITS, compute_features
+from handlfd.geometry import apply_transform, matrix_from_quat, quat_from_matrix
+from handlfd.mapping import grip_state, hand_in_object_frames, tcp_frame_from_keypoints
+from handlfd.processing.config import ProcessingConfig
+from handlfd.processing.hand import HandTrack, smooth_hand
+from handlfd.processing.objects import (
+    SOURCE_HAND,
+    SOURCE_MISSING,
+    SOURCE_RESTING,
+    ObjectTrack,
+    process_object,
+)
+from handlfd.processing.reference import ReferenceEstimate, estimate_reference
+from handlfd.processing.rotations import euler_xyz_continuous, quat_continuity, smooth_orientation
+from handlfd.recording import Recording, validate_recording
+from handlfd.recording.csvtable import default_mode
+from handlfd.recording.format import INDEX_MCP, INDEX_TIP, THUMB_TIP
+
+FloatArray = NDArray[np.float64]
+
+DEMONSTRATION_FILE = "demonstration.npz"
+
+
+@dataclass(frozen=True)
+class Demonstration:
+    """A processed demonstration on a uniform time base, in the reference frame.
+
+    Attributes
+    ----------
+    t : ndarray, shape (T,)
+        Time [s] on the hand stream's clock, uniform.
+    p_ref_tcp : ndarray, shape (T, 3)
+        TCP position [m].
+    q_ref_tcp : ndarray, shape (T, 4)
+        TCP orientation, unit quaternion (x, y, z, w), sign-continuous.
+    euler_ref_tcp : ndarray, shape (T, 3)
+        TCP Euler angles [rad], R = Rx(a) Ry(b) Rz(c) (thesis eq. 3.12), unwrapped.
+    v_ref_tcp, a_ref_tcp : ndarray, shape (T, 3)
+        TCP velocity [m/s] and acceleration [m/s^2] from the smooth fit.
+    aperture : ndarray, shape (T,)
+        |index tip - thumb tip| [m].
+    grip_closed : ndarray, shape (T,)
+        Fingers closed (True) or open, with hysteresis.
+    hand_valid : ndarray, shape (T,)
+        False inside hand gaps too long to fill (then the TCP is NaN).
+    keypoints_ref : ndarray, shape (T, 21, 3)
+        Smoothed hand keypoints [m].
+    object_ids : ndarray, shape (K,)
+        Marker ids of the objects.
+    p_ref_obj : ndarray, shape (T, K, 3)
+        Object (marker) positions [m].
+    q_ref_obj : ndarray, shape (T, K, 4)
+        Object orientations (x, y, z, w).
+    obj_observed : ndarray, shape (T, K)
+        A real observation of the object lies within ``align_gap_s``.
+    obj_source : ndarray, shape (T, K)
+        0 smoothed observations, 1 resting (robust average), 2 carried by the
+        hand (marker lost), 3 missing.
+    p_obj_tcp, q_obj_tcp : ndarray, shapes (T, K, 3), (T, K, 4)
+        TCP pose in each object's frame (o_T_h, thesis eq. 3.6).
+    features : ndarray, shape (T, F)
+        Features (see :mod:`handlfd.features`), named by ``feature_names``.
+    feature_names : ndarray, shape (F,)
+    target_object : ndarray, shape (T,)
+        The object each row of ``features`` refers to.
+    obj_speed, proximity, obj_height : ndarray, shape (T, K)
+        Per-object features [m/s], [m], [m].
+    tcp_in_obj : ndarray, shape (T, K, 3)
+        TCP in each object's gravity-aligned frame [m].
+    T_ref_cam : ndarray, shape (4, 4)
+        The estimated camera pose.
+    """
+
+    t: FloatArray
+    p_ref_tcp: FloatArray
+    q_ref_tcp: FloatArray
+    euler_ref_tcp: FloatArray
+    v_ref_tcp: FloatArray
+    a_ref_tcp: FloatArray
+    aperture: FloatArray
+    grip_closed: NDArray[np.bool_]
+    hand_valid: NDArray[np.bool_]
+    keypoints_ref: FloatArray
+    object_ids: NDArray[np.int64]
+    p_ref_obj: FloatArray
+    q_ref_obj: FloatArray
+    obj_observed: NDArray[np.bool_]
+    obj_source: NDArray[np.int8]
+    p_obj_tcp: FloatArray
+    q_obj_tcp: FloatArray
+    features: FloatArray
+    feature_names: NDArray[np.str_]
+    target_object: NDArray[np.int64]
+    obj_speed: FloatArray
+    proximity: FloatArray
+    obj_height: FloatArray
+    tcp_in_obj: FloatArray
+    T_ref_cam: FloatArray
+
+    def __post_init__(self) -> None:
+        T = self.t.shape[0]
+        K = self.object_ids.shape[0]
+        F = self.feature_names.shape[0]
+        shapes = {
+            "p_ref_tcp": (T, 3), "q_ref_tcp": (T, 4), "euler_ref_tcp": (T, 3),
+            "v_ref_tcp": (T, 3), "a_ref_tcp": (T, 3), "aperture": (T,), "grip_closed": (T,),
+            "hand_valid": (T,), "keypoints_ref": (T, 21, 3), "p_ref_obj": (T, K, 3),
+            "q_ref_obj": (T, K, 4), "obj_observed": (T, K), "obj_source": (T, K),
+            "p_obj_tcp": (T, K, 3), "q_obj_tcp": (T, K, 4), "features": (T, F),
+            "target_object": (T,), "obj_speed": (T, K), "proximity": (T, K),
+            "obj_height": (T, K), "tcp_in_obj": (T, K, 3), "T_ref_cam": (4, 4),
+        }  # fmt: skip
+        for name, shape in shapes.items():
+            if getattr(self, name).shape != shape:
+                raise ValueError(
+                    f"Demonstration.{name} has shape {getattr(self, name).shape}, expected {shape}"
+                )
+
+    @property
+    def rate_hz(self) -> float:
+        return float(1.0 / (self.t[1] - self.t[0])) if self.t.size > 1 else 0.0
+
+    def feature(self, name: str) -> FloatArray:
+        """One feature column by name."""
+        names = list(self.feature_names)
+        if name not in names:
+            raise KeyError(f"no feature {name!r}; features are {', '.join(names)}")
+        return self.features[:, names.index(name)]
+
+    def object_index(self, marker: int) -> int:
+        ids = [int(i) for i in self.object_ids]
+        if marker not in ids:
+            raise HandlfdError(f"object {marker} is not in this demonstration (objects: {ids}).")
+        return ids.index(marker)
+
+    def save(self, path: str | Path) -> None:
+        """Write as ``.npz`` atomically (plain arrays, no pickles)."""
+        path = Path(path)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
+        os.fchmod(fd, default_mode())
+        os.close(fd)
+        try:
+            np.savez_compressed(tmp, **{f.name: getattr(self, f.name) for f in fields(self)})
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+
+    @classmethod
+    def load(cls, path: str | Path) -> Demonstration:
+        path = Path(path)
+        if not path.is_file():
+            raise HandlfdError(f"{path} does not exist; run `handlfd process` first.")
+        with np.load(path, allow_pickle=False) as data:
+            missing = [f.name for f in fields(cls) if f.name not in data]
+            if missing:
+                raise HandlfdError(
+                    f"{path} lacks {', '.join(missing)}; process the recording again."
+                )
+            return cls(**{f.name: data[f.name] for f in fields(cls)})
+
+
+@dataclass(frozen=True)
+class Processed:
+    """The result of :func:`process`: the demonstration, a report, and raw views for plots."""
+
+    demonstration: Demonstration
+    report: dict[str, Any]
+    reference: ReferenceEstimate
+    objects: tuple[ObjectTrack, ...]
+    raw_tcp_cam: FloatArray  # (N, 3) TCP from raw keypoints, camera frame
+    raw_tcp_ref: FloatArray  # (N, 3) the same in the reference frame
+    raw_euler: FloatArray  # (N, 3) Euler angles of the raw hand frame (before filtering)
+    raw_t: FloatArray  # (N,) hand stamps
+
+
+def uniform_time_base(t_first: float, t_last: float, rate_hz: float) -> FloatArray:
+    """Uniform times [s] from the first to (about) the last hand sample."""
+    if rate_hz <= 0:
+        raise HandlfdError(f"the output rate must be positive, got {rate_hz} Hz.")
+    n = int(np.floor((t_last - t_first) * rate_hz + 1e-9)) + 1
+    if n < 3:
+        raise HandlfdError(
+            f"the hand stream spans {t_last - t_first:.3f} s, too short for a {rate_hz} Hz "
+            "time base; record a longer demonstration."
+        )
+    return t_first + np.arange(n) / rate_hz
+
+
+def _quats_where_valid(R: FloatArray) -> FloatArray:
+    q = np.full((R.shape[0], 4), np.nan)
+    ok = np.all(np.isfinite(R.reshape(R.shape[0], -1)), axis=1)
+    if ok.any():
+        q[ok] = quat_from_matrix(R[ok])
+    return quat_continuity(q)
+
+
+def track_hand(
+    t: FloatArray,
+    keypoints_cam: FloatArray,
+    grid: FloatArray,
+    config: ProcessingConfig,
+    T_ref_cam: FloatArray | None = None,
+) -> tuple[HandTrack, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The hand alone: smoothed keypoints, TCP position, orientation and aperture on ``grid``.
+
+    Usable on hand-only data (no markers), e.g. FPHA skeletons, with
+    ``T_ref_cam`` the identity.
+
+    Returns
+    -------
+    hand : HandTrack
+    p_tcp : ndarray, shape (T, 3)
+    q_tcp : ndarray, shape (T, 4)
+        Smoothed on the rotation group, sign-continuous (x, y, z, w).
+    R_tcp : ndarray, shape (T, 3, 3)
+    aperture : ndarray, shape (T,)
+    """
+    T_ref_cam = np.eye(4) if T_ref_cam is None else T_ref_cam
+    hand = smooth_hand(t, keypoints_cam, T_ref_cam, grid, config)
+    kp = hand.keypoints
+    p_tcp, R_raw, aperture = tcp_frame_from_keypoints(
+        kp[:, INDEX_MCP], kp[:, INDEX_TIP], kp[:, THUMB_TIP]
+    )
+    q_tcp = smooth_orientation(grid, _quats_where_valid(R_raw), config.orientation_cutoff_hz)
+    R_tcp = np.full((grid.size, 3, 3), np.nan)
+    q_ok = np.all(np.isfinite(q_tcp), axis=1)
+    R_tcp[q_ok] = matrix_from_quat(q_tcp[q_ok])
+    return hand, p_tcp, q_tcp, R_tcp, aperture
+
+
+def process(rec: Recording, config: ProcessingConfig | None = None) -> Processed:
+    """Process a recording into a :class:`Demonstration`.
+
+    Raises
+    ------
+    RecordingError
+        When the recording cannot be processed (too few hand samples, no
+        reference marker, no object).
+    """
+    config = config or ProcessingConfig()
+    validate_recording(rec)
+    ref = estimate_reference(rec)
+    grid = uniform_time_base(float(rec.hand_t[0]), float(rec.hand_t[-1]), config.rate_hz)
+    dt = 1.0 / config.rate_hz
+
+    hand, p_tcp, q_tcp, R_tcp, aperture = track_hand(
+        rec.hand_t, rec.keypoints, grid, config, ref.T_ref_cam
+    )
+    kp = hand.keypoints
+    euler = euler_xyz_continuous(R_tcp)
+    v_tcp = np.gradient(p_tcp, dt, axis=0)
+    a_tcp = np.gradient(v_tcp, dt, axis=0)
+
+    tracks = tuple(
+        process_object(rec, m, ref.T_ref_cam, grid, p_tcp, R_tcp, config) for m in rec.object_ids
+    )
+    object_ids = np.array([tr.marker for tr in tracks], dtype=np.int64)
+    K = len(tracks)
+    p_obj = np.stack([tr.p for tr in tracks], axis=1) if K else np.zeros((grid.size, 0, 3))
+    q_obj = np.stack([tr.q for tr in tracks], axis=1) if K else np.zeros((grid.size, 0, 4))
+    observed = (
+        np.stack([tr.observed for tr in tracks], axis=1) if K else np.zeros((grid.size, 0), bool)
+    )
+    source = (
+        np.stack([tr.source for tr in tracks], axis=1) if K else np.zeros((grid.size, 0), np.int8)
+    )
+    p_obj_tcp, q_obj_tcp = hand_in_object_frames(p_tcp, q_tcp, p_obj, q_obj)
+    feats = compute_features(
+        grid,
+        p_tcp,
+        v_tcp,
+        aperture,
+        object_ids,
+        p_obj,
+        q_obj,
+        object_speed_threshold=config.object_speed_threshold,
+    )
+    demo = Demonstration(
+        t=grid,
+        p_ref_tcp=p_tcp,
+        q_ref_tcp=q_tcp,
+        euler_ref_tcp=euler,
+        v_ref_tcp=v_tcp,
+        a_ref_tcp=a_tcp,
+        aperture=aperture,
+        grip_closed=grip_state(aperture, config.aperture_hysteresis_m),
+        hand_valid=hand.valid,
+        keypoints_ref=kp,
+        object_ids=object_ids,
+        p_ref_obj=p_obj,
+        q_ref_obj=q_obj,
+        obj_observed=observed,
+        obj_source=source,
+        p_obj_tcp=p_obj_tcp,
+        q_obj_tcp=q_obj_tcp,
+        features=feats.values,
+        feature_names=np.array(FEATURE_NAMES),
+        target_object=feats.target_object,
+        obj_speed=feats.obj_speed,
+        proximity=feats.proximity,
+        obj_height=feats.obj_height,
+        tcp_in_obj=feats.tcp_in_obj,
+        T_ref_cam=ref.T_ref_cam,
+    )
+
+    raw_I, raw_T, raw_B = (rec.keypoints[:, k] for k in (INDEX_TIP, THUMB_TIP, INDEX_MCP))
+    raw_p_cam, raw_R_cam, _ = tcp_frame_from_keypoints(raw_B, raw_I, raw_T)
+    raw_R_ref = np.einsum("ij,njk->nik", ref.T_ref_cam[:3, :3], raw_R_cam)
+    raw_euler = np.full((rec.n_hand_samples, 3), np.nan)
+    ok = np.all(np.isfinite(raw_R_ref.reshape(-1, 9)), axis=1)
+    if ok.any():
+        from handlfd.geometry import euler_xyz_from_matrix
+
+        raw_euler[ok] = euler_xyz_from_matrix(raw_R_ref[ok])  # not unwrapped: as the thesis saw it
+
+    report = {
+        "schema": "handlfd.processing/1",
+        "source": rec.source,
+        "config": config.as_dict(),
+        "time_base": {
+            "start_s": float(grid[0]),
+            "end_s": float(grid[-1]),
+            "rate_hz": config.rate_hz,
+            "samples": int(grid.size),
+        },
+        "reference": ref.as_dict(),
+        "hand": {
+            "samples": rec.n_hand_samples,
+            "keypoints_not_estimated": hand.missing,
+            "deformations_removed": hand.removed_deformations,
+            "outliers_rejected": hand.removed_outliers,
+            "longest_gap_s": hand.longest_gap_s,
+            "unfilled_s": hand.unfilled_s,
+        },
+        "objects": {
+            str(tr.marker): {
+                "observations": tr.n_observations,
+                "position_outliers": tr.n_position_outliers,
+                "orientation_outliers": tr.n_orientation_outliers,
+                "longest_gap_s": tr.longest_gap_s,
+                "seen_share": float(tr.observed.mean()),
+                "resting_share": float(np.mean(tr.source == SOURCE_RESTING)),
+                "filled_from_hand_s": float(np.sum(tr.source == SOURCE_HAND) * dt),
+                "missing_s": float(np.sum(tr.source == SOURCE_MISSING) * dt),
+            }
+            for tr in tracks
+        },
+        "features": {name: FEATURE_UNITS[name] for name in FEATURE_NAMES},
+        "repairs_while_reading": rec.repairs.as_dict(),
+    }
+    return Processed(
+        demonstration=demo,
+        report=report,
+        reference=ref,
+        objects=tracks,
+        raw_tcp_cam=raw_p_cam,
+        raw_tcp_ref=apply_transform(ref.T_ref_cam, raw_p_cam),
+        raw_euler=raw_euler,
+        raw_t=rec.hand_t,
+    )

@@ -1,0 +1,203 @@
+"""The pictures of ``handlfd process`` (thesis figs. 3.6, 3.8, 3.9, 3.12-3.19).
+
+Matplotlib is imported here only, with the non-interactive Agg backend.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from handlfd.features import FEATURE_UNITS
+from handlfd.recording.labels import Labels
+
+if TYPE_CHECKING:
+    from handlfd.processing.pipeline import Processed
+
+#: One colour per skill, used by every chart of handlfd.
+SKILL_COLORS = {
+    "pick_up": "#1f77b4",
+    "move_with": "#ff7f0e",
+    "place": "#2ca02c",
+    "stack": "#d62728",
+    "move_to": "#9467bd",
+    "push": "#8c564b",
+    "locate": "#e377c2",
+}
+_OTHER = "#7f7f7f"
+
+
+def _plt():  # type: ignore[no-untyped-def]
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def shade_segments(ax, labels: Labels | None, *, text: bool = False) -> None:  # type: ignore[no-untyped-def]
+    """Shade each segment in its skill's colour."""
+    if labels is None:
+        return
+    for seg in labels:
+        color = SKILL_COLORS.get(str(seg.skill), _OTHER)
+        ax.axvspan(seg.start, seg.end, color=color, alpha=0.15, lw=0)
+        if text:
+            ax.text(
+                (seg.start + seg.end) / 2,
+                1.02,
+                str(seg.skill),
+                transform=ax.get_xaxis_transform(),
+                ha="center",
+                va="bottom",
+                fontsize=7,
+                color=color,
+            )
+
+
+def plot_trajectories(processed: Processed, path: Path) -> None:
+    """Raw (camera frame) -> reference frame -> filtered 3D trajectories (thesis fig. 3.9)."""
+    plt = _plt()
+    demo = processed.demonstration
+    fig = plt.figure(figsize=(15, 5))
+    from handlfd.geometry import apply_transform
+
+    T_cam_ref = processed.reference.T_cam_ref
+    panels = [
+        (
+            "1) raw, camera frame",
+            processed.raw_tcp_cam,
+            [tr.raw_p for tr in processed.objects],
+            True,
+        ),
+        (
+            "2) reference frame (marker 0)",
+            processed.raw_tcp_ref,
+            [tr.raw_p for tr in processed.objects],
+            False,
+        ),
+        (
+            "3) reference frame, repaired and filtered",
+            demo.p_ref_tcp,
+            [demo.p_ref_obj[:, k] for k in range(demo.object_ids.size)],
+            False,
+        ),
+    ]
+    for i, (title, tcp, objs, in_cam) in enumerate(panels):
+        ax = fig.add_subplot(1, 3, i + 1, projection="3d")
+        ax.plot(*tcp.T, lw=0.8, color="black", label="TCP")
+        for k, obj in enumerate(objs):
+            pts = apply_transform(T_cam_ref, obj) if in_cam else obj
+            style = "." if i < 2 else "-"
+            ax.plot(*pts.T, style, ms=1.5, lw=1.5, label=f"object {demo.object_ids[k]}")
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_zlabel("z [m]")
+        if i == 2:
+            ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def plot_euler(processed: Processed, path: Path) -> None:
+    """TCP Euler angles before and after filtering (thesis fig. 3.6)."""
+    plt = _plt()
+    demo = processed.demonstration
+    fig, axes = plt.subplots(3, 1, figsize=(11, 7), sharex=True)
+    names = ("a (about x)", "b (about y)", "c (about z)")
+    for c, ax in enumerate(axes):
+        ax.plot(
+            processed.raw_t,
+            np.degrees(processed.raw_euler[:, c]),
+            ".",
+            ms=2,
+            color="0.6",
+            label="raw hand frame (as computed per sample)",
+        )
+        ax.plot(
+            demo.t,
+            np.degrees(demo.euler_ref_tcp[:, c]),
+            color="C3",
+            lw=1.2,
+            label="filtered on the rotation group, unwrapped",
+        )
+        ax.set_ylabel(f"{names[c]} [deg]")
+    axes[0].legend(fontsize=8, loc="upper right")
+    axes[0].set_title("TCP orientation, R = Rx(a) Ry(b) Rz(c) (thesis eq. 3.12)")
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def plot_kinematics(processed: Processed, path: Path, labels: Labels | None = None) -> None:
+    """TCP position, velocity and acceleration per axis (thesis fig. 3.8)."""
+    plt = _plt()
+    demo = processed.demonstration
+    fig, axes = plt.subplots(3, 3, figsize=(14, 8), sharex=True)
+    series = (
+        ("position [m]", demo.p_ref_tcp),
+        ("velocity [m/s]", demo.v_ref_tcp),
+        ("acceleration [m/s²]", demo.a_ref_tcp),
+    )
+    for c, axis in enumerate("xyz"):
+        for r, (name, data) in enumerate(series):
+            ax = axes[r, c]
+            shade_segments(ax, labels)
+            ax.plot(demo.t, data[:, c], lw=1)
+            if r == 0:
+                ax.plot(processed.raw_t, processed.raw_tcp_ref[:, c], ".", ms=1.5, color="0.6")
+                ax.set_title(f"TCP {axis}")
+            if c == 0:
+                ax.set_ylabel(name)
+    for ax in axes[-1]:
+        ax.set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def plot_features(processed: Processed, path: Path, labels: Labels | None = None) -> None:
+    """All features over time, segments shaded by skill (thesis figs. 3.12-3.19)."""
+    plt = _plt()
+    demo = processed.demonstration
+    names = list(demo.feature_names)
+    fig, axes = plt.subplots(len(names), 1, figsize=(13, 1.45 * len(names) + 1), sharex=True)
+    for i, (ax, name) in enumerate(zip(axes, names, strict=True)):
+        shade_segments(ax, labels, text=i == 0)
+        if name in ("object_speed", "proximity", "object_height") and demo.object_ids.size:
+            per_object = {
+                "object_speed": demo.obj_speed,
+                "proximity": demo.proximity,
+                "object_height": demo.obj_height,
+            }[name]
+            for k, marker in enumerate(demo.object_ids):
+                ax.plot(demo.t, per_object[:, k], lw=0.7, alpha=0.6, label=f"object {marker}")
+        ax.plot(demo.t, demo.feature(name), color="black", lw=1.1, label="target object")
+        ax.set_ylabel(f"{name}\n[{FEATURE_UNITS[name]}]", fontsize=7)
+        ax.tick_params(labelsize=7)
+    axes[1].legend(fontsize=6, loc="upper right", ncol=4)
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=85)
+    plt.close(fig)
+
+
+def write_all(processed: Processed, folder: Path, labels: Labels | None = None) -> list[Path]:
+    """Write every processing plot into ``folder``; returns the paths."""
+    paths = [
+        folder / "trajectories_3d.png",
+        folder / "euler_angles.png",
+        folder / "tcp_kinematics.png",
+        folder / "features.png",
+    ]
+    plot_trajectories(processed, paths[0])
+    plot_euler(processed, paths[1])
+    plot_kinematics(processed, paths[2], labels)
+    plot_features(processed, paths[3], labels)
+    return paths

@@ -1,0 +1,209 @@
+"""The processing pipeline end to end on synthesized and real data."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from handlfd.geometry import matrix_from_quat
+from handlfd.mapping import grip_state
+from handlfd.processing import Demonstration, ProcessingConfig, process
+from handlfd.processing.objects import SOURCE_HAND, SOURCE_RESTING
+from handlfd.processing.pipeline import track_hand, uniform_time_base
+from handlfd.processing.quality import baseline_process, errors_against_truth, estimate_of
+from handlfd.processing.reference import estimate_reference
+from handlfd.processing.rotations import quat_angle
+from handlfd.recording import Recording
+from handlfd.synth import synthesize
+from tests.conftest import synth_cached
+
+MAX_STEP_DEG = 20.0
+GAP_FILL_M = 0.02
+
+
+def _interp(t_new, t, x):
+    return np.stack([np.interp(t_new, t, x[:, c]) for c in range(x.shape[1])], axis=1)
+
+
+@pytest.mark.parametrize("noise", ["realistic", "harsh"])
+def test_no_orientation_jumps(noise) -> None:
+    for scenario, seed, rate in (("scenario2", 31, 10.0), ("scenario4", 32, 30.0)):
+        demo = process(synth_cached(scenario, seed, noise, rate).recording).demonstration
+        steps = np.degrees(quat_angle(demo.q_ref_tcp[1:], demo.q_ref_tcp[:-1]))
+        assert np.nanmax(steps) < MAX_STEP_DEG
+        assert np.nanmax(np.abs(np.diff(demo.euler_ref_tcp, axis=0))) < np.radians(MAX_STEP_DEG)
+
+
+@pytest.mark.parametrize("noise", ["realistic", "harsh"])
+def test_beats_the_plain_baseline_on_unseen_recordings(noise) -> None:
+    ours, base = [], []
+    for scenario, seed, rate in (
+        ("scenario1", 41, 15.0),
+        ("scenario3", 42, 10.0),
+        ("scenario4", 43, 30.0),
+    ):
+        syn = synth_cached(scenario, seed, noise, rate)
+        demo = process(syn.recording).demonstration
+        ours.append(errors_against_truth(estimate_of(demo), syn.truth))
+        base.append(errors_against_truth(baseline_process(syn.recording, demo.t), syn.truth))
+    for key in ("tcp_median_mm", "tcp_z_angle_median_deg", "object_median_mm", "object_p95_mm"):
+        assert np.median([r[key] for r in ours]) < np.median([r[key] for r in base]), key
+
+
+def _drop(rec: Recording, marker: int, t0: float, t1: float) -> Recording:
+    m = (rec.frame_t[:, marker] >= t0) & (rec.frame_t[:, marker] <= t1)
+    frame_t, frame_p, frame_q = rec.frame_t.copy(), rec.frame_p.copy(), rec.frame_q.copy()
+    frame_t[m, marker] = np.nan
+    frame_p[m, marker] = np.nan
+    frame_q[m, marker] = np.nan
+    mt, mp = rec.marker_t.copy(), rec.marker_p.copy()
+    mm = (mt[:, marker] >= t0) & (mt[:, marker] <= t1)
+    mt[mm, marker] = np.nan
+    mp[mm, marker] = np.nan
+    return Recording(
+        **{
+            **rec.__dict__,
+            "frame_t": frame_t,
+            "frame_p": frame_p,
+            "frame_q": frame_q,
+            "marker_t": mt,
+            "marker_p": mp,
+        }
+    )
+
+
+def test_two_second_gaps_are_filled_resting_and_carried() -> None:
+    model_seed = 51
+    syn = synthesize("scenario1", seed=model_seed, noise="realistic", hand_rate_hz=15)
+    truth = syn.truth
+    carry = [s for s in syn.labels if s.skill == "move_with"][0]
+    carried = carry.object
+    resting = [
+        int(i) for i in truth.object_ids if i != carried and all(s.object != i for s in syn.labels)
+    ][0]
+    mid = 0.5 * (carry.start + carry.end)
+    rec = _drop(syn.recording, carried, mid - 1.0, mid + 1.0)  # lost while carried
+    rec = _drop(rec, resting, 2.0, 4.0)  # lost while resting
+    demo = process(rec).demonstration
+    for obj, (t0, t1), source in (
+        (carried, (mid - 1.0, mid + 1.0), SOURCE_HAND),
+        (resting, (2.0, 4.0), SOURCE_RESTING),
+    ):
+        k = demo.object_index(obj)
+        kt = list(truth.object_ids).index(obj)
+        sel = (truth.t > t0) & (truth.t < t1)
+        est = _interp(truth.t[sel], demo.t, demo.p_ref_obj[:, k])
+        err = np.linalg.norm(est - truth.p_ref_obj[sel, kt], axis=1)
+        assert err.max() < GAP_FILL_M, (obj, err.max())
+        in_gap = (demo.t > t0 + 0.3) & (demo.t < t1 - 0.3)
+        assert np.mean(demo.obj_source[in_gap, k] == source) > 0.8
+        assert not demo.obj_observed[in_gap, k].any()
+
+
+def test_reference_frame_is_robust_to_flipped_marker_poses() -> None:
+    syn = synth_cached("scenario3", 61, "clean", 15.0)
+    rec = syn.recording
+    q = rec.frame_q.copy()
+    seen = np.flatnonzero(rec.frame_seen[:, 0])
+    rng = np.random.default_rng(0)
+    bad = rng.choice(seen, size=len(seen) // 5, replace=False)
+    from scipy.spatial.transform import Rotation
+
+    q[bad, 0] = (Rotation.from_quat(q[bad, 0]) * Rotation.from_rotvec([0.8, 0, 0])).as_quat()
+    ref = estimate_reference(Recording(**{**rec.__dict__, "frame_q": q}))
+    R_true = syn.truth.T_ref_cam[:3, :3]
+    ang = np.degrees(np.arccos((np.trace(ref.T_ref_cam[:3, :3].T @ R_true) - 1) / 2))
+    assert ang < 0.5
+    assert ref.n_outliers >= len(bad) * 0.9
+    np.testing.assert_allclose(ref.T_ref_cam[:3, 3], syn.truth.T_ref_cam[:3, 3], atol=2e-3)
+
+
+def test_demonstration_arrays_and_round_trip(tmp_path) -> None:
+    syn = synth_cached("scenario2", 71, "realistic", 10.0)
+    demo = process(syn.recording).demonstration
+    T, K = demo.t.size, demo.object_ids.size
+    assert np.allclose(np.diff(demo.t), 1 / 30)
+    assert demo.p_ref_tcp.shape == (T, 3) and demo.q_ref_tcp.shape == (T, 4)
+    assert demo.features.shape == (T, 8) and list(demo.feature_names)[0] == "hand_speed"
+    np.testing.assert_allclose(np.linalg.norm(demo.q_ref_tcp, axis=1), 1.0, atol=1e-9)
+    assert demo.grip_closed.dtype == bool and demo.obj_observed.shape == (T, K)
+    path = tmp_path / "demonstration.npz"
+    demo.save(path)
+    back = Demonstration.load(path)
+    for name in demo.__dataclass_fields__:
+        np.testing.assert_array_equal(getattr(back, name), getattr(demo, name))
+    with np.load(path, allow_pickle=False) as data:  # readable by any tool, no pickles
+        assert {
+            "t",
+            "p_ref_tcp",
+            "q_ref_tcp",
+            "euler_ref_tcp",
+            "aperture",
+            "grip_closed",
+            "object_ids",
+            "p_ref_obj",
+            "q_ref_obj",
+            "obj_observed",
+            "features",
+            "feature_names",
+        } <= set(data.files)
+
+
+def test_grip_state_has_hysteresis() -> None:
+    rng = np.random.default_rng(3)
+    a = np.concatenate([np.full(100, 0.09), np.full(100, 0.068), np.full(100, 0.09)])
+    noisy = a + rng.normal(0, 0.002, a.size)
+    closed = grip_state(noisy, 0.005)
+    assert np.count_nonzero(np.diff(closed.astype(int))) == 2
+
+
+def test_features_follow_the_demonstration() -> None:
+    syn = synth_cached("scenario1", 81, "realistic", 15.0)
+    demo = process(syn.recording).demonstration
+    rise = demo.feature("tcp_rise_fall")
+    moving = demo.feature("moving_object")
+    for seg in syn.labels:
+        sel = (demo.t > seg.start + 0.15) & (demo.t < seg.end - 0.15)
+        if not sel.any():
+            continue
+        if seg.skill in ("move_with", "move_to"):
+            assert np.mean(rise[sel] > 0) > 0.6, seg
+        if seg.skill == "move_with":
+            assert np.mean(moving[sel] == seg.object) > 0.7, seg
+        if seg.skill == "pick_up":
+            early = (demo.t > seg.start) & (demo.t < seg.start + 0.5 * seg.duration)
+            assert np.mean(moving[early] == seg.object) < 0.2, seg
+    # The approach axis of the TCP of a top-down grasp points down.
+    grasp_end = [s.end for s in syn.labels if s.skill == "pick_up"][0]
+    i = np.searchsorted(demo.t, grasp_end)
+    assert matrix_from_quat(demo.q_ref_tcp[i])[2, 2] < -0.8
+
+
+def test_tcp_in_object_uses_the_objects_real_up_axis() -> None:
+    from scipy.spatial.transform import Rotation
+
+    from handlfd.features.features import _upright_frames
+
+    # A cube lying on its side: marker z horizontal, marker y up.
+    q = Rotation.from_euler("x", -90, degrees=True).as_quat()[None, None]
+    F = _upright_frames(q)[0, 0]
+    np.testing.assert_allclose(F[:, 2], [0, 0, 1], atol=1e-12)
+
+
+def test_hand_only_tracking_on_real_fpha_skeletons(shared_data) -> None:
+    """Real estimator noise (FPHA, Garcia-Hernando et al. 2018, research use)."""
+    from handlfd.mapping import tcp_frame_from_keypoints
+    from handlfd.recording.fpha import read_fpha_skeleton
+
+    files = sorted((shared_data / "fpha").rglob("skeleton.txt"))
+    assert len(files) >= 5
+    for path in files:
+        t, kp = read_fpha_skeleton(path)
+        grid = uniform_time_base(t[0], t[-1], 30.0)
+        _, p, q, R, a = track_hand(t, kp, grid, ProcessingConfig())
+        steps = np.degrees(quat_angle(q[1:], q[:-1]))
+        assert np.nanmax(steps) < MAX_STEP_DEG, path
+        _, _, raw_a = tcp_frame_from_keypoints(kp[:, 5], kp[:, 8], kp[:, 4])
+        a_at = np.interp(t, grid, a)
+        assert np.mean(np.abs(a_at - raw_a)) < 0.006, path
+        assert np.corrcoef(a_at, raw_a)[0, 1] > 0.6, path
