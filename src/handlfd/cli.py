@@ -32,6 +32,11 @@ out_console = Console()
 err_console = Console(stderr=True)
 
 
+class HandFilter(StrEnum):
+    adaptive = "adaptive"
+    butterworth = "butterworth"
+
+
 class Noise(StrEnum):
     clean = "clean"
     realistic = "realistic"
@@ -258,6 +263,10 @@ def process(
     axis_remap: Annotated[
         str | None, typer.Option(help="Camera axis remap while reading: 'thesis' (eq. 3.1).")
     ] = None,
+    hand_filter: Annotated[
+        HandFilter,
+        typer.Option(help="adaptive (penalised, speed-adaptive) or butterworth (the thesis's)."),
+    ] = "adaptive",  # type: ignore[assignment]
     plots: Annotated[bool, typer.Option(help="Write the PNG plots.")] = True,
     force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
 ) -> None:
@@ -279,6 +288,7 @@ def process(
         object_cutoff_hz=object_cutoff,
         max_gap_s=max_gap,
         axis_remap=axis_remap,
+        hand_filter=HandFilter(hand_filter).value,  # type: ignore[arg-type]
     )
     recording = read_recording(rec, axis_remap=axis_remap)  # type: ignore[arg-type]
     with staged_output(out, force=force) as stage, _progress() as bar:

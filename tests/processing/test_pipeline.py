@@ -207,3 +207,13 @@ def test_hand_only_tracking_on_real_fpha_skeletons(shared_data) -> None:
         a_at = np.interp(t, grid, a)
         assert np.mean(np.abs(a_at - raw_a)) < 0.006, path
         assert np.corrcoef(a_at, raw_a)[0, 1] > 0.6, path
+
+
+def test_thesis_style_butterworth_filter_is_available_and_sane() -> None:
+    syn = synth_cached("scenario1", 91, "realistic", 15.0)
+    adaptive = process(syn.recording).demonstration
+    butter = process(syn.recording, ProcessingConfig(hand_filter="butterworth")).demonstration
+    e_a = errors_against_truth(estimate_of(adaptive), syn.truth)
+    e_b = errors_against_truth(estimate_of(butter), syn.truth)
+    assert e_b["tcp_median_mm"] < 1.5 * e_a["tcp_median_mm"]
+    assert not np.allclose(adaptive.p_ref_tcp, butter.p_ref_tcp)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, Literal
 
 
 @dataclass(frozen=True)
@@ -15,6 +15,9 @@ class ProcessingConfig:
 
     rate_hz: float = 30.0
     """Rate of the uniform output time base."""
+    hand_filter: Literal["adaptive", "butterworth"] = "adaptive"
+    """``adaptive``: the speed-adaptive penalised smoother (default, measured better);
+    ``butterworth``: gaps filled, then the thesis's zero-phase Butterworth low-pass."""
     tcp_cutoff_hz: float = 1.7
     """Smoother cut-off for the fingertips (TCP position, aperture)."""
     hand_cutoff_hz: float = 1.7

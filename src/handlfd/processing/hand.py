@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from handlfd.geometry import apply_transform
 from handlfd.processing.align import gap_lengths
 from handlfd.processing.config import ProcessingConfig
-from handlfd.processing.smoothing import whittaker
+from handlfd.processing.smoothing import butter_lowpass, whittaker
 from handlfd.recording.format import HAND_BONES, INDEX_MCP, INDEX_TIP, N_KEYPOINTS, THUMB_TIP
 
 FloatArray = NDArray[np.float64]
@@ -165,19 +165,33 @@ def smooth_hand(
         obs = np.all(np.isfinite(kp_ref[:, k]), axis=1)
         if obs.sum() < 3:
             continue
-        fit = whittaker(
-            t,
-            kp_ref[:, k],
-            grid,
-            cutoff,
-            robust=config.hand_robust,
-            robust_scale_floor=0.008,
-            order=config.smoother_order,
-            penalty_weights=weights,
-        )
+        if config.hand_filter == "butterworth":
+            # The thesis's filter: gaps filled first (lightly smoothed), then a
+            # zero-phase Butterworth low-pass at the cut-off.
+            fit = whittaker(
+                t,
+                kp_ref[:, k],
+                grid,
+                0.45 * rate,
+                robust=config.hand_robust,
+                robust_scale_floor=0.008,
+                order=config.smoother_order,
+            )
+            z = butter_lowpass(fit.z, cutoff, config.rate_hz)
+        else:
+            fit = whittaker(
+                t,
+                kp_ref[:, k],
+                grid,
+                cutoff,
+                robust=config.hand_robust,
+                robust_scale_floor=0.008,
+                order=config.smoother_order,
+                penalty_weights=weights,
+            )
+            z = fit.z.copy()
         outliers += int(np.count_nonzero(obs & (fit.weights == 0)))
         too_long = gap_lengths(grid, t[obs]) > config.max_gap_s
-        z = fit.z.copy()
         z[too_long] = np.nan
         out[:, k] = z
         if k in (INDEX_MCP, INDEX_TIP, THUMB_TIP):
