@@ -29,6 +29,7 @@ class Skill:
     grasps: bool = False
     releases: bool = False
     rises: bool = False
+    features: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,16 @@ class SkillConfig:
     skills: Mapping[str, Skill]
     grammar: Mapping[str, frozenset[str]]
     source: str = "default_skills.toml"
+    features: tuple[str, ...] = ()
+    selected_weight: float = 1.0
+    other_weight: float = 0.25
+
+    def feature_weights(self, skill: str) -> tuple[float, ...]:
+        """Weight of each segmentation feature (in ``features`` order) for a skill."""
+        chosen = set(self.skills[skill].features)
+        return tuple(
+            self.selected_weight if f in chosen else self.other_weight for f in self.features
+        )
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -86,6 +97,7 @@ def _parse(data: Mapping[str, Any], source: str) -> SkillConfig:
             grasps=bool(item.get("grasps", False)),
             releases=bool(item.get("releases", False)),
             rises=bool(item.get("rises", False)),
+            features=tuple(str(f) for f in item.get("features", ())),
         )
     raw_grammar = data.get("grammar")
     if not isinstance(raw_grammar, dict) or START not in raw_grammar:
@@ -102,7 +114,23 @@ def _parse(data: Mapping[str, Any], source: str) -> SkillConfig:
                     f"{source}: grammar entry {key!r} names unknown skill {target!r}."
                 )
         grammar[key] = frozenset(targets)
-    return SkillConfig(skills, grammar, source)
+    seg = data.get("segmentation", {})
+    features = tuple(str(f) for f in seg.get("features", ()))
+    for skill in skills.values():
+        unknown = [f for f in skill.features if f not in features]
+        if unknown:
+            raise ConfigError(
+                f"{source}: skill {skill.name!r} names feature(s) {', '.join(unknown)} that "
+                f"[segmentation] features does not list ({', '.join(features)})."
+            )
+    return SkillConfig(
+        skills,
+        grammar,
+        source,
+        features,
+        float(seg.get("selected_weight", 1.0)),
+        float(seg.get("other_weight", 0.25)),
+    )
 
 
 @cache

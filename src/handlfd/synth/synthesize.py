@@ -48,6 +48,8 @@ FloatArray = NDArray[np.float64]
 TRUTH_FILE = "truth.npz"
 DEFAULT_HAND_RATE_HZ = 15.0
 DEFAULT_MARKER_RATE_HZ = 30.0
+#: Template recordings keep at least this many hand samples (processing needs 30).
+MIN_TEMPLATE_SAMPLES = 45
 
 
 @dataclass(frozen=True)
@@ -439,9 +441,12 @@ def synthesize_templates(
             rate = hand_rate_hz
             if rate is None:
                 rate = float(np.exp(np.random.default_rng(ss).uniform(np.log(4), np.log(30))))
-            demo = synthesize(
-                contexts[k % len(contexts)], seed=sub_seed, noise=noise, hand_rate_hz=rate
-            )
+            context = contexts[k % len(contexts)]
+            demo = synthesize(context, seed=sub_seed, noise=noise, hand_rate_hz=rate)
+            if demo.recording.n_hand_samples < MIN_TEMPLATE_SAMPLES:
+                # Too short for processing at this rate: the same demonstration, sampled faster.
+                rate = float(np.ceil(MIN_TEMPLATE_SAMPLES / demo.recording.duration)) + 1.0
+                demo = synthesize(context, seed=sub_seed, noise=noise, hand_rate_hz=rate)
             path = demo.write(out / skill / f"{skill}_{k}")
             paths.append(path)
             if progress is not None:

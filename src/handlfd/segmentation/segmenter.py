@@ -1,0 +1,287 @@
+"""The two-tier segmenter (thesis 3.8) and its search over candidate cuts.
+
+A segmentation is a path over the candidate cuts of tier 1; each segment gets
+a skill and a target object. A state is (skill, object): the grammar decides
+which skill may follow which, and the held object carries over while it is
+held (``move_with``, ``place``, ``stack`` keep the object of the ``pick_up``;
+``move_to`` keeps the object the hand leaves). Distinctive skills come
+first: a segment in which the TCP clearly rises can only be ``move_to`` or
+``move_with``, and one in which it rises noticeably cannot be an approach.
+
+Each (segment, skill, object) is scored by the templates: the weighted mean
+over the features of the per-sample HMM log-likelihood, times the segment's
+length (so that every sample counts once, whatever the cut), plus a log
+prior of the skill's duration.
+
+``search="optimal"`` finds the best path by dynamic programming (a
+semi-Markov search over the candidates); ``search="greedy"`` is the thesis's
+algorithm: grow prefixes, cut at the best-scoring one, repeat.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from handlfd.errors import HandlfdError
+from handlfd.processing.pipeline import Demonstration
+from handlfd.recording.labels import Labels, Segment
+from handlfd.segmentation.candidates import Candidates, candidate_cuts
+from handlfd.segmentation.templates import Templates, object_features, resample
+from handlfd.skills.config import START, SkillConfig, default_skill_config
+
+FloatArray = NDArray[np.float64]
+
+Search = Literal["greedy", "optimal"]
+
+
+@dataclass(frozen=True)
+class SegmenterConfig:
+    """Settings of the HMM segmenter (lengths in metres, times in seconds)."""
+
+    search: Search = "optimal"
+    dtw: bool = False
+    max_span: int = 16
+    """A segment joins at most this many candidate intervals."""
+    min_duration_s: float = 0.2
+    max_duration_s: float = 16.0
+    rise_min_m: float = 0.03
+    """A rise skill lifts the TCP at least this much."""
+    approach_max_rise_m: float = 0.03
+    """An approach skill never lifts the TCP by more than this."""
+    duration_weight: float = 3.0
+    """Weight of the log duration prior (per segment) against the per-sample likelihoods."""
+    segment_penalty: float = 0.0
+    """Added per segment (negative values favour fewer segments)."""
+
+
+@dataclass(frozen=True)
+class _Scored:
+    """Scores of all candidate segments: score[pair, state] (NaN where not allowed)."""
+
+    pairs: NDArray[np.int64]  # (P, 2) candidate positions (a, b), a < b
+    score: FloatArray  # (P, S)
+    per_sample: FloatArray  # (P, S)
+
+
+def _states(
+    config: SkillConfig, templates: Templates, object_ids: NDArray[np.int64]
+) -> list[tuple[str, int]]:
+    missing = [s for s in config.names if s not in templates.skills_]
+    if missing:
+        raise HandlfdError(
+            f"the templates have no model for skill(s) {', '.join(missing)}; train templates that "
+            "include them (`handlfd templates train`)."
+        )
+    return [(s, int(k)) for s in config.names for k in range(object_ids.size)]
+
+
+def _score_segments(
+    demo: Demonstration,
+    cands: Candidates,
+    templates: Templates,
+    skill_config: SkillConfig,
+    states: list[tuple[str, int]],
+    config: SegmenterConfig,
+) -> _Scored:
+    idx = cands.index
+    t = demo.t
+    z = np.nan_to_num(demo.p_ref_tcp[:, 2])
+    vz = np.nan_to_num(demo.v_ref_tcp[:, 2])
+    X = object_features(demo)
+    K = demo.object_ids.size
+    pairs = []
+    for a in range(idx.size - 1):
+        for b in range(a + 1, min(idx.size, a + 1 + config.max_span)):
+            dur = t[idx[b]] - t[idx[a]]
+            if dur > config.max_duration_s:
+                break
+            if dur >= config.min_duration_s or (a == 0 or b == idx.size - 1):
+                pairs.append((a, b))
+    pairs_arr = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    P = len(pairs_arr)
+    S = len(states)
+    L = templates.length
+    batch = np.zeros((P, K, L, X.shape[2]))
+    rise_ok = np.zeros(P, dtype=bool)
+    approach_ok = np.zeros(P, dtype=bool)
+    n_samples = np.zeros(P)
+    durations = np.zeros(P)
+    for p, (a, b) in enumerate(pairs_arr):
+        i, j = idx[a], idx[b]
+        seg = slice(i, j + 1)
+        n_samples[p] = j - i
+        durations[p] = t[j] - t[i]
+        for k in range(K):
+            batch[p, k] = resample(X[seg, k], L)
+        zs = z[seg]
+        up = float(np.max(zs - np.minimum.accumulate(zs)))
+        rise_ok[p] = (zs[-1] - zs[0] > config.rise_min_m) and np.mean(vz[seg] > 0.01) > 0.5
+        approach_ok[p] = up < config.approach_max_rise_m
+    per_sample = np.full((P, S), np.nan)
+    score = np.full((P, S), np.nan)
+    for skill in skill_config.names:
+        w = np.asarray(skill_config.feature_weights(skill))
+        ll = templates.score(skill, batch.reshape(P * K, L, -1), dtw=config.dtw).reshape(P, K, -1)
+        mean_ll = (ll * w).sum(axis=-1) / w.sum()  # (P, K)
+        tpl = templates.skills_[skill]
+        z_d = (durations - tpl.duration_mean_s) / tpl.duration_std_s
+        prior = -0.5 * z_d**2
+        gate = rise_ok if skill_config.skills[skill].rises else approach_ok
+        for si, (s, k) in enumerate(states):
+            if s != skill:
+                continue
+            ok = gate
+            per_sample[ok, si] = mean_ll[ok, k]
+            score[ok, si] = (
+                n_samples[ok] * mean_ll[ok, k]
+                + config.duration_weight * prior[ok]
+                + config.segment_penalty
+            )
+    return _Scored(pairs_arr, score, per_sample)
+
+
+def _transitions(
+    states: list[tuple[str, int]], config: SkillConfig
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """allowed[prev, next] and allowed_start[next] over (skill, object) states."""
+    keeps_object = {"move_with", "place", "stack", "move_to"}
+    S = len(states)
+    allowed = np.zeros((S, S), dtype=bool)
+    start = np.zeros(S, dtype=bool)
+    for j, (s, k) in enumerate(states):
+        start[j] = config.may_follow(None, s)
+        for i, (s0, k0) in enumerate(states):
+            if not config.may_follow(s0, s):
+                continue
+            if s in keeps_object and config.skills.get(s) is not None and k != k0:
+                continue
+            allowed[i, j] = True
+    return allowed, start
+
+
+def _optimal(scored: _Scored, n_cands: int, allowed: NDArray[np.bool_], start: NDArray[np.bool_]):  # type: ignore[no-untyped-def]
+    S = allowed.shape[0]
+    best = np.full((n_cands, S), -np.inf)
+    back: dict[tuple[int, int], tuple[int, int, int]] = {}
+    by_end: dict[int, list[int]] = {}
+    for p, (_a, b) in enumerate(scored.pairs):
+        by_end.setdefault(int(b), []).append(p)
+    for b in range(1, n_cands):
+        for p in by_end.get(b, []):
+            a = int(scored.pairs[p, 0])
+            seg = scored.score[p]
+            if a == 0:
+                cand = np.where(start & np.isfinite(seg), seg, -np.inf)
+                prev_state = np.full(S, -1)
+            else:
+                prev = best[a]  # (S,)
+                trans = np.where(allowed, prev[:, None], -np.inf)  # (S_prev, S)
+                prev_state = np.argmax(trans, axis=0)
+                cand = trans[prev_state, np.arange(S)] + np.where(np.isfinite(seg), seg, -np.inf)
+            better = cand > best[b]
+            for s in np.flatnonzero(better):
+                best[b, s] = cand[s]
+                back[(b, int(s))] = (a, int(prev_state[s]), p)
+    last = n_cands - 1
+    if not np.isfinite(best[last]).any():
+        return None
+    path = []
+    b, s = last, int(np.argmax(best[last]))
+    while b > 0:
+        a, s_prev, p = back[(b, s)]
+        path.append((a, b, s, p))
+        b, s = a, s_prev
+    return path[::-1]
+
+
+def _greedy(scored: _Scored, n_cands: int, allowed: NDArray[np.bool_], start: NDArray[np.bool_]):  # type: ignore[no-untyped-def]
+    by_start: dict[int, list[int]] = {}
+    for p, (a, _) in enumerate(scored.pairs):
+        by_start.setdefault(int(a), []).append(p)
+    path = []
+    a, state = 0, -1
+    while a < n_cands - 1:
+        ok = start if state < 0 else allowed[state]
+        best, choice = -np.inf, None
+        for p in by_start.get(a, []):
+            vals = np.where(ok & np.isfinite(scored.per_sample[p]), scored.per_sample[p], -np.inf)
+            s = int(np.argmax(vals))
+            # A prefix that leaves a remainder no skill can follow is no choice.
+            if vals[s] > best:
+                best, choice = vals[s], (int(scored.pairs[p, 1]), s, p)
+        if choice is None:
+            return None
+        b, s, p = choice
+        path.append((a, b, s, p))
+        a, state = b, s
+    return path
+
+
+def segment(
+    demo: Demonstration,
+    templates: Templates,
+    *,
+    config: SegmenterConfig | None = None,
+    skill_config: SkillConfig | None = None,
+    candidates: Candidates | None = None,
+    t_end: float | None = None,
+) -> Labels:
+    """Segment a processed demonstration into skills.
+
+    ``t_end``: the last hand sample [s], where the last segment ends (the
+    uniform time base may stop a fraction of a sample before it).
+
+    Raises
+    ------
+    HandlfdError
+        No objects, or no segmentation the grammar allows.
+    """
+    config = config or SegmenterConfig()
+    skill_config = skill_config or default_skill_config()
+    if demo.object_ids.size == 0:
+        raise HandlfdError(
+            "the demonstration has no objects; segmentation needs at least one "
+            "object marker in view."
+        )
+    cands = candidates or candidate_cuts(demo)
+    states = _states(skill_config, templates, demo.object_ids)
+    scored = _score_segments(demo, cands, templates, skill_config, states, config)
+    allowed, start = _transitions(states, skill_config)
+    search = _optimal if config.search == "optimal" else _greedy
+    path = search(scored, cands.index.size, allowed, start)
+    if path is None and config.search == "greedy":
+        path = _optimal(scored, cands.index.size, allowed, start)
+    if path is None:
+        raise HandlfdError(
+            "no skill sequence allowed by the grammar explains this demonstration; check the "
+            "recording (is the hand tracked throughout?) or the skill config."
+        )
+    t = demo.t
+    segs = []
+    for a, b, s, p in path:
+        skill, k = states[s]
+        segs.append(
+            Segment(
+                skill,
+                int(demo.object_ids[k]),
+                float(t[cands.index[a]]),
+                float(t[cands.index[b]]),
+                {"score": round(float(scored.per_sample[p, s]), 4)},
+            )
+        )
+    return finish_labels(segs, t_end, {"method": "hmm", "search": config.search})
+
+
+def finish_labels(segs: list[Segment], t_end: float | None, extra: dict[str, object]) -> Labels:
+    """Labels from segments, the last one stretched to ``t_end`` when given."""
+    if t_end is not None and segs and t_end > segs[-1].end:
+        last = segs[-1]
+        segs[-1] = Segment(last.skill, last.object, last.start, float(t_end), last.extra)
+    return Labels(tuple(segs), extra=extra)
+
+
+__all__ = ["START", "SegmenterConfig", "segment"]
