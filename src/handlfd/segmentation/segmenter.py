@@ -44,18 +44,29 @@ class SegmenterConfig:
 
     search: Search = "optimal"
     dtw: bool = False
+    relative: bool = True
+    """Score each skill relative to how well its own training examples fit it."""
     max_span: int = 16
     """A segment joins at most this many candidate intervals."""
     min_duration_s: float = 0.2
     max_duration_s: float = 16.0
     rise_min_m: float = 0.03
     """A rise skill lifts the TCP at least this much."""
+    rise_share: float = 0.7
+    """A rise skill's TCP rises (faster than 1 cm/s) during at least this share of it."""
     approach_max_rise_m: float = 0.03
     """An approach skill never lifts the TCP by more than this."""
     duration_weight: float = 3.0
     """Weight of the log duration prior (per segment) against the per-sample likelihoods."""
     segment_penalty: float = 0.0
     """Added per segment (negative values favour fewer segments)."""
+    snap_s: float = 0.6
+    """Cuts between an approach and a rise move to the rise's start or end within this."""
+    snap_rise_speed: float = 0.02
+    """Vertical TCP speed [m/s] that counts as rising for the snap."""
+    evidence_penalty: float = -500.0
+    """Added when a segment lacks what its skill physically requires (an object that
+    rises for move_with, slides for push, ...): a strong prior, not a veto."""
 
 
 @dataclass(frozen=True)
@@ -119,29 +130,84 @@ def _score_segments(
             batch[p, k] = resample(X[seg, k], L)
         zs = z[seg]
         up = float(np.max(zs - np.minimum.accumulate(zs)))
-        rise_ok[p] = (zs[-1] - zs[0] > config.rise_min_m) and np.mean(vz[seg] > 0.01) > 0.5
+        rise_ok[p] = (zs[-1] - zs[0] > config.rise_min_m) and np.mean(
+            vz[seg] > 0.01
+        ) > config.rise_share
         approach_ok[p] = up < config.approach_max_rise_m
+    evidence = _physical_evidence(demo, idx, pairs_arr, rise_ok | approach_ok)
     per_sample = np.full((P, S), np.nan)
     score = np.full((P, S), np.nan)
     for skill in skill_config.names:
-        w = np.asarray(skill_config.feature_weights(skill))
-        ll = templates.score(skill, batch.reshape(P * K, L, -1), dtw=config.dtw).reshape(P, K, -1)
-        mean_ll = (ll * w).sum(axis=-1) / w.sum()  # (P, K)
-        tpl = templates.skills_[skill]
-        z_d = (durations - tpl.duration_mean_s) / tpl.duration_std_s
-        prior = -0.5 * z_d**2
         gate = rise_ok if skill_config.skills[skill].rises else approach_ok
+        if not gate.any():
+            continue
+        w = np.asarray(skill_config.feature_weights(skill))
+        G = int(gate.sum())
+        ll = templates.score(
+            skill, batch[gate].reshape(G * K, L, -1), dtw=config.dtw, relative=config.relative
+        )
+        mean_ll = (ll.reshape(G, K, -1) * w).sum(axis=-1) / w.sum()  # (G, K)
+        tpl = templates.skills_[skill]
+        z_d = (durations[gate] - tpl.duration_mean_s) / tpl.duration_std_s
+        seg_score = (
+            n_samples[gate, None] * mean_ll
+            + (config.duration_weight * -0.5 * z_d**2 + config.segment_penalty)[:, None]
+        )
+        if skill in evidence:  # what the skill physically requires, as a strong prior
+            seg_score = seg_score + np.where(evidence[skill][gate], 0.0, config.evidence_penalty)
         for si, (s, k) in enumerate(states):
-            if s != skill:
-                continue
-            ok = gate
-            per_sample[ok, si] = mean_ll[ok, k]
-            score[ok, si] = (
-                n_samples[ok] * mean_ll[ok, k]
-                + config.duration_weight * prior[ok]
-                + config.segment_penalty
-            )
+            if s == skill:
+                per_sample[gate, si] = mean_ll[:, k]
+                score[gate, si] = seg_score[:, k]
     return _Scored(pairs_arr, score, per_sample)
+
+
+def _physical_evidence(
+    demo: Demonstration, idx: NDArray[np.int64], pairs: NDArray[np.int64], active: NDArray[np.bool_]
+) -> dict[str, NDArray[np.bool_]]:
+    """Per segment and object: is the skill physically possible? ``{skill: (P, K) bool}``.
+
+    pick_up: the object rests and the TCP ends at it; move_with: the object rises;
+    place / stack: the object comes down, onto the table or onto another object;
+    move_to: nothing rises with the hand; push: the object slides without being
+    lifted; locate: the object rests and the TCP passes over it.
+    """
+    P, K = len(pairs), demo.object_ids.size
+    obj = np.nan_to_num(demo.p_ref_obj)
+    prox = np.nan_to_num(demo.proximity, nan=np.inf)
+    rel = np.nan_to_num(demo.tcp_in_obj, nan=np.inf)
+    ev = {
+        s: np.zeros((P, K), dtype=bool)
+        for s in ("pick_up", "move_with", "place", "stack", "move_to", "push", "locate")
+    }
+    for p in np.flatnonzero(active):
+        i, j = idx[pairs[p, 0]], idx[pairs[p, 1]]
+        seg = obj[i : j + 1]  # (n, K, 3)
+        path_xy = np.max(np.linalg.norm(seg[:, :, :2] - seg[0, :, :2], axis=-1), axis=0)
+        lift = np.max(seg[:, :, 2], axis=0) - seg[0, :, 2]
+        gain = seg[-1, :, 2] - seg[0, :, 2]
+        rests = (path_xy < 0.03) & (lift < 0.02)
+        horizontal = np.linalg.norm(rel[i : j + 1, :, :2], axis=-1)
+        above = rel[i : j + 1, :, 2]
+        passes = np.any((horizontal < 0.04) & (above > -0.01) & (above < 0.09), axis=0)
+        end = obj[j]
+        on_other = np.zeros(K, dtype=bool)
+        for k in range(K):
+            for m in range(K):
+                if (
+                    m != k
+                    and np.linalg.norm(end[k, :2] - end[m, :2]) < 0.045
+                    and end[k, 2] - end[m, 2] > 0.03
+                ):
+                    on_other[k] = True
+        ev["pick_up"][p] = rests & (prox[j] < 0.08)
+        ev["move_with"][p] = gain > 0.02
+        ev["place"][p] = (gain < -0.015) & ~on_other
+        ev["stack"][p] = (gain < -0.01) & on_other
+        ev["move_to"][p] = np.all(lift < 0.02)
+        ev["push"][p] = (path_xy > 0.025) & (lift < 0.015)
+        ev["locate"][p] = rests & passes
+    return ev
 
 
 def _transitions(
@@ -261,19 +327,69 @@ def segment(
             "recording (is the hand tracked throughout?) or the skill config."
         )
     t = demo.t
+    bounds = [int(cands.index[a]) for a, _, _, _ in path] + [int(cands.index[path[-1][1]])]
+    rises = [skill_config.skills[states[s][0]].rises for _, _, s, _ in path]
+    bounds = _snap_to_rises(demo, bounds, rises, config)
     segs = []
-    for a, b, s, p in path:
+    for n, (_a, _b, s, p) in enumerate(path):
         skill, k = states[s]
         segs.append(
             Segment(
                 skill,
                 int(demo.object_ids[k]),
-                float(t[cands.index[a]]),
-                float(t[cands.index[b]]),
+                float(t[bounds[n]]),
+                float(t[bounds[n + 1]]),
                 {"score": round(float(scored.per_sample[p, s]), 4)},
             )
         )
     return finish_labels(segs, t_end, {"method": "hmm", "search": config.search})
+
+
+def _snap_to_rises(
+    demo: Demonstration, bounds: list[int], rises: list[bool], config: SegmenterConfig
+) -> list[int]:
+    """Put each cut between an approach and a rise where the rise starts or ends.
+
+    The rise is the most distinctive event (thesis 3.6.3): its start and end are
+    where the TCP starts and stops climbing, sharper than any template's sense
+    of where a skill ends. Cuts move at most ``snap_s``.
+    """
+    vz = np.nan_to_num(demo.v_ref_tcp[:, 2])
+    z = np.nan_to_num(demo.p_ref_tcp[:, 2])
+    dt = float(demo.t[1] - demo.t[0])
+    up = vz > config.snap_rise_speed
+    d = np.diff(np.concatenate([[0], up.astype(np.int8), [0]]))
+    runs: list[list[int]] = []
+    for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True):
+        if runs and (a - runs[-1][1]) * dt < 0.25:  # a rise with a hesitation is one rise
+            runs[-1][1] = int(b)
+        else:
+            runs.append([int(a), int(b)])
+    runs = [r for r in runs if z[min(r[1], z.size - 1)] - z[r[0]] > config.rise_min_m]
+    # The threshold crossing lags the onset: walk out to where the climb really starts/stops.
+    creep = 0.25 * config.snap_rise_speed
+    for r in runs:
+        while r[0] > 0 and vz[r[0] - 1] > creep:
+            r[0] -= 1
+        while r[1] < z.size - 1 and vz[r[1]] > creep:
+            r[1] += 1
+    starts = np.array([r[0] for r in runs], dtype=np.int64)
+    ends = np.array([min(r[1], z.size - 1) for r in runs], dtype=np.int64)
+    limit = int(round(config.snap_s / dt))
+    out = list(bounds)
+    for n in range(1, len(bounds) - 1):
+        before, after = rises[n - 1], rises[n]
+        if before == after:
+            continue
+        targets = (
+            starts if after else ends
+        )  # approach -> rise: its start; rise -> approach: its end
+        if targets.size == 0:
+            continue
+        best = int(targets[np.argmin(np.abs(targets - bounds[n]))])
+        if abs(best - bounds[n]) <= limit and out[n - 1] < best < bounds[n + 1]:
+            out[n] = best
+    return out
 
 
 def finish_labels(segs: list[Segment], t_end: float | None, extra: dict[str, object]) -> Labels:

@@ -21,7 +21,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.special import logsumexp
 
 from handlfd.errors import HandlfdError
 from handlfd.processing.pipeline import Demonstration
@@ -142,17 +141,28 @@ def forward_loglik(hmms: Sequence[GaussianHMM1D], X: FloatArray) -> FloatArray:
     B, L, F = X.shape
     means = np.stack([h.means for h in hmms])  # (F, N)
     var = np.stack([h.vars for h in hmms])
-    log_start = np.log(np.maximum(np.stack([h.startprob for h in hmms]), 1e-300))  # (F, N)
-    log_trans = np.log(np.maximum(np.stack([h.transmat for h in hmms]), 1e-300))  # (F, N, N)
+    start = np.stack([h.startprob for h in hmms])  # (F, N)
+    trans = np.stack([h.transmat for h in hmms])  # (F, N, N)
     x = X.transpose(0, 2, 1)[..., None]  # (B, F, L, 1)
     log_b = -0.5 * (
         (x - means[None, :, None, :]) ** 2 / var[None, :, None, :]
         + np.log(2 * np.pi * var[None, :, None, :])
     )  # (B, F, L, N)
-    alpha = log_start[None] + log_b[:, :, 0]  # (B, F, N)
+    # Scaled forward recursion in probability space (Rabiner 1989): at each step
+    # the emission is shifted by its maximum and the state vector renormalised;
+    # the logs of the shifts and norms add up to log P(x).
+    shift = log_b.max(axis=-1)  # (B, F, L)
+    b = np.exp(log_b - shift[..., None])
+    alpha = start[None] * b[:, :, 0]
+    norm = alpha.sum(axis=-1)
+    loglik = shift[:, :, 0] + np.log(norm)
+    alpha /= norm[..., None]
     for t in range(1, L):
-        alpha = logsumexp(alpha[..., :, None] + log_trans[None], axis=-2) + log_b[:, :, t]
-    return logsumexp(alpha, axis=-1)
+        alpha = np.einsum("bfi,fij->bfj", alpha, trans) * b[:, :, t]
+        norm = alpha.sum(axis=-1)
+        loglik += shift[:, :, t] + np.log(np.maximum(norm, 1e-300))
+        alpha /= np.maximum(norm, 1e-300)[..., None]
+    return loglik
 
 
 def _left_to_right(n: int, length: int) -> tuple[FloatArray, FloatArray]:
@@ -212,6 +222,9 @@ class SkillTemplate:
     duration_mean_s: float
     duration_std_s: float
     n_examples: int
+    typical_loglik: FloatArray | None = (
+        None  # (F,) median per-sample log-likelihood of its examples
+    )
 
 
 @dataclass
@@ -244,6 +257,9 @@ class Templates:
                 duration_mean_s=float(durations.mean()),
                 duration_std_s=float(max(durations.std(), 0.25 * durations.mean(), 0.2)),
                 n_examples=len(items),
+                # How well the skill's own examples fit it: scores are relative to this,
+                # so that a tight template does not draw samples from a loose one.
+                typical_loglik=np.median(forward_loglik(hmms, seqs), axis=0) / self.length,
             )
         return self
 
@@ -251,12 +267,20 @@ class Templates:
     def skill_names(self) -> tuple[str, ...]:
         return tuple(self.skills_)
 
-    def score(self, skill: str, X: FloatArray, *, dtw: bool = False) -> FloatArray:
-        """Per-sample log-likelihood of segments (B, L, F) per feature: (B, F)."""
+    def score(
+        self, skill: str, X: FloatArray, *, dtw: bool = False, relative: bool = False
+    ) -> FloatArray:
+        """Per-sample log-likelihood of segments (B, L, F) per feature: (B, F).
+
+        ``relative``: minus the skill's typical value (how well its own examples fit).
+        """
         tpl = self.skills_[skill]
         if dtw:
             X = np.stack([dtw_align(x, tpl.mean_sequence) for x in X])
-        return forward_loglik(tpl.hmms, X) / self.length
+        ll = forward_loglik(tpl.hmms, X) / self.length
+        if relative and tpl.typical_loglik is not None:
+            ll = ll - tpl.typical_loglik
+        return ll
 
     # -- files ---------------------------------------------------------------
     def to_json(self) -> dict[str, Any]:
@@ -272,6 +296,9 @@ class Templates:
                     "duration_mean_s": t.duration_mean_s,
                     "duration_std_s": t.duration_std_s,
                     "mean_sequence": np.round(t.mean_sequence, 6).tolist(),
+                    "typical_loglik": None
+                    if t.typical_loglik is None
+                    else t.typical_loglik.tolist(),
                     "hmms": {f: h.to_json() for f, h in zip(self.features, t.hmms, strict=True)},
                 }
                 for name, t in self.skills_.items()
@@ -315,6 +342,9 @@ class Templates:
                     duration_mean_s=float(item["duration_mean_s"]),
                     duration_std_s=float(item["duration_std_s"]),
                     n_examples=int(item["n_examples"]),
+                    typical_loglik=None
+                    if item.get("typical_loglik") is None
+                    else np.asarray(item["typical_loglik"], dtype=np.float64),
                 )
         except (KeyError, TypeError, ValueError) as exc:
             raise HandlfdError(
