@@ -6,7 +6,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 DEMO_OUT ?= handlfd-demo
 
-.PHONY: demo test lint bench bundle clean
+.PHONY: demo test lint bench bundle templates clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -38,6 +38,13 @@ bench: $(VENV)/.installed-test
 bundle: $(VENV)/.installed
 	$(BIN)/python -m handlfd synth scenario1 --seed 2026 --noise realistic --hand-rate 15 \
 		--out src/handlfd/data/demo --force
+
+# Regenerate the default skill templates shipped in the package (9 labelled
+# synthesized recordings per skill, seed 0; benchmarks use other seeds).
+templates: $(VENV)/.installed
+	$(BIN)/handlfd synth templates --out build/template-recordings --seed 0 --force
+	$(BIN)/handlfd templates train build/template-recordings \
+		--out src/handlfd/segmentation/default_templates.json --force
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache

@@ -340,6 +340,210 @@ def _print_processing(report: dict[str, Any], out: Path) -> None:
 
 
 # ---------------------------------------------------------------------------
+# segment, evaluate, templates, bench
+
+
+class Method(StrEnum):
+    hmm = "hmm"
+    rules = "rules"
+    finger = "finger"
+    proximity = "proximity"
+
+
+class Search(StrEnum):
+    optimal = "optimal"
+    greedy = "greedy"
+
+
+def _refuse_existing(path: Path, force: bool) -> None:
+    from handlfd.errors import OutputExistsError
+
+    if path.exists() and not force:
+        raise OutputExistsError(
+            f"{path} exists; choose another --out or pass --force to replace it."
+        )
+
+
+@app.command("segment")
+def segment_cmd(
+    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Segments file to write (labels schema).")
+    ],
+    method: Annotated[
+        Method, typer.Option(help="hmm (templates), rules, finger or proximity.")
+    ] = Method.hmm,
+    search: Annotated[
+        Search,
+        typer.Option(help="hmm search: optimal (dynamic programming) or greedy (the thesis's)."),
+    ] = Search.optimal,
+    templates: Annotated[
+        Path | None,
+        typer.Option(help="Template file or folder (default: the templates shipped with handlfd)."),
+    ] = None,
+    dtw: Annotated[
+        bool, typer.Option(help="DTW-align segments to the template means before scoring.")
+    ] = False,
+    force: Annotated[bool, typer.Option(help="Replace an existing segments file.")] = False,
+) -> None:
+    """Cut a demonstration into skills; writes the segments (labels schema) and a chart."""
+    from handlfd.processing import process as run_process
+    from handlfd.processing.plots import plot_features
+    from handlfd.recording import read_recording, write_labels
+    from handlfd.segmentation.api import load_templates, segment_demonstration
+
+    _refuse_existing(out, force)
+    recording = read_recording(rec)
+    tpl = load_templates(templates) if method == Method.hmm else None
+    with _progress() as bar:
+        task = bar.add_task("processing", total=3)
+        processed = run_process(recording)
+        bar.update(task, advance=1, description="segmenting")
+        labels = segment_demonstration(
+            processed.demonstration,
+            method=method.value,
+            search=search.value,  # type: ignore[arg-type]
+            templates=tpl,
+            dtw=dtw,
+            t_end=float(recording.hand_t[-1]),
+        )
+        from handlfd.recording import Labels
+
+        labels = Labels(labels.segments, recording=rec.name, extra=labels.extra)
+        bar.update(task, advance=1, description="writing")
+        write_labels(labels, out)
+        chart = out.with_suffix(".png")
+        plot_features(processed, chart, labels)
+        bar.advance(task)
+    table = Table(title=f"{method.value} segments -> {out}")
+    for col in ("#", "skill", "object", "start [s]", "end [s]", "score"):
+        table.add_column(col)
+    for i, seg in enumerate(labels, 1):
+        label = str(seg.skill) if seg.skill is not None else str(seg.extra.get("state"))
+        table.add_row(
+            str(i),
+            label,
+            str(seg.object),
+            f"{seg.start:.2f}",
+            f"{seg.end:.2f}",
+            str(seg.extra.get("score", "")),
+        )
+    out_console.print(table)
+    err_console.print(f"chart: {chart}")
+
+
+@app.command("evaluate")
+def evaluate_cmd(
+    truth: Annotated[Path, typer.Option("--truth", help="Ground-truth labels.json.")],
+    pred: Annotated[Path, typer.Option("--pred", help="Predicted segments.json.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON.")] = False,
+) -> None:
+    """Compare predicted segments with the truth: frame accuracy, edit score, F1@k, boundaries."""
+    from handlfd.recording import read_labels
+    from handlfd.segmentation.metrics import evaluate
+
+    metrics = evaluate(read_labels(truth), read_labels(pred, allow_null_skill=True))
+    if as_json:
+        out_console.print_json(json.dumps(metrics))
+        return
+    table = Table(title=f"{pred} vs {truth}")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    for k, v in metrics.items():
+        table.add_row(k, f"{v:.3f}" if k != "edit" else f"{v:.1f}")
+    out_console.print(table)
+
+
+templates_app = typer.Typer(help="Skill templates (HMMs) for the segmenter.", no_args_is_help=True)
+app.add_typer(templates_app, name="templates")
+
+
+@templates_app.command("train")
+def templates_train(
+    recordings: Annotated[
+        list[Path],
+        typer.Argument(
+            metavar="RECORDINGS...", help="Labelled recording folders, or folders of them."
+        ),
+    ],
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Folder (gets templates.json) or a .json file.")
+    ],
+    skills: Annotated[
+        Path | None, typer.Option(help="Skill config (TOML) with the skills to train.")
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing template file.")] = False,
+) -> None:
+    """Train one HMM per skill and feature from labelled recordings (JSON output, never pickle)."""
+    from handlfd.segmentation.training import find_labelled_recordings, train_templates
+    from handlfd.skills import load_skill_config
+
+    target = out if out.suffix == ".json" else out / "templates.json"
+    _refuse_existing(target, force)
+    config = load_skill_config(skills)
+    folders = find_labelled_recordings(recordings)
+    import logging
+
+    logging.getLogger("hmmlearn").setLevel(logging.ERROR)
+    with _progress() as bar:
+        task = bar.add_task("training templates", total=len(folders))
+        tpl = train_templates(folders, skill_config=config, progress=lambda: bar.advance(task))
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tpl.save(target)
+    err_console.print(
+        f"wrote {target}: {len(tpl.skill_names)} skills x {len(tpl.features)} features "
+        f"from {len(folders)} recordings"
+    )
+
+
+bench_app = typer.Typer(
+    help="Benchmarks that synthesize their data and print tables.", no_args_is_help=True
+)
+app.add_typer(bench_app, name="bench")
+
+
+@bench_app.command("segmentation")
+def bench_segmentation_cmd(
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Folder for the tables and charts (created).")
+    ],
+    per_scenario: Annotated[int, typer.Option(help="Recordings per scenario.")] = 6,
+    noise: Annotated[
+        Noise, typer.Option(help="Noise of the synthesized recordings.")
+    ] = Noise.realistic,
+    seed_base: Annotated[
+        int, typer.Option(help="First seed (never used for templates or tuning).")
+    ] = 9000,
+    templates: Annotated[
+        Path | None, typer.Option(help="Template file (default: shipped).")
+    ] = None,
+    charts: Annotated[bool, typer.Option(help="Write one chart per recording.")] = True,
+    force: Annotated[bool, typer.Option(help="Replace an existing output folder.")] = False,
+) -> None:
+    """All segmentation methods on the four scenarios against ground truth (thesis chapter 4)."""
+    import logging
+
+    from handlfd.outputs import staged_output
+    from handlfd.segmentation.api import bench_segmentation, load_templates, write_bench
+
+    logging.getLogger("hmmlearn").setLevel(logging.ERROR)
+    tpl = load_templates(templates)
+    with staged_output(out, force=force) as stage, _progress() as bar:
+        task = bar.add_task("segmentation benchmark", total=4 * per_scenario)
+        result = bench_segmentation(
+            stage,
+            recordings_per_scenario=per_scenario,
+            noise=noise.value,
+            seed_base=seed_base,
+            templates=tpl,
+            charts=charts,
+            progress=lambda: bar.advance(task),
+        )
+        text = write_bench(result, stage, noise.value)
+    typer.echo(text)
+
+
+# ---------------------------------------------------------------------------
 # demo
 
 

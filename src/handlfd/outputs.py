@@ -35,6 +35,8 @@ HANDLFD_FILES = frozenset(
         "run.json",
         "templates.json",
         "index.json",
+        "segmentation.json",
+        "segmentation.md",
     }
 )
 

@@ -46,7 +46,7 @@ class SegmenterConfig:
     dtw: bool = False
     relative: bool = True
     """Score each skill relative to how well its own training examples fit it."""
-    max_span: int = 16
+    max_span: int = 60
     """A segment joins at most this many candidate intervals."""
     min_duration_s: float = 0.2
     max_duration_s: float = 16.0
@@ -64,6 +64,8 @@ class SegmenterConfig:
     """Cuts between an approach and a rise move to the rise's start or end within this."""
     snap_rise_speed: float = 0.02
     """Vertical TCP speed [m/s] that counts as rising for the snap."""
+    repeat_penalty: float = -30.0
+    """Added when a segment repeats the previous skill on the same object."""
     evidence_penalty: float = -500.0
     """Added when a segment lacks what its skill physically requires (an object that
     rises for move_with, slides for push, ...): a strong prior, not a veto."""
@@ -116,24 +118,28 @@ def _score_segments(
     P = len(pairs_arr)
     S = len(states)
     L = templates.length
-    batch = np.zeros((P, K, L, X.shape[2]))
     rise_ok = np.zeros(P, dtype=bool)
     approach_ok = np.zeros(P, dtype=bool)
     n_samples = np.zeros(P)
     durations = np.zeros(P)
+    rising = vz > 0.01
     for p, (a, b) in enumerate(pairs_arr):
         i, j = idx[a], idx[b]
         seg = slice(i, j + 1)
         n_samples[p] = j - i
         durations[p] = t[j] - t[i]
-        for k in range(K):
-            batch[p, k] = resample(X[seg, k], L)
         zs = z[seg]
         up = float(np.max(zs - np.minimum.accumulate(zs)))
         rise_ok[p] = (zs[-1] - zs[0] > config.rise_min_m) and np.mean(
-            vz[seg] > 0.01
+            rising[seg]
         ) > config.rise_share
         approach_ok[p] = up < config.approach_max_rise_m
+    # Only segments some skill may be are resampled and scored.
+    batch = np.zeros((P, K, L, X.shape[2]))
+    for p in np.flatnonzero(rise_ok | approach_ok):
+        i, j = idx[pairs_arr[p, 0]], idx[pairs_arr[p, 1]]
+        for k in range(K):
+            batch[p, k] = resample(X[i : j + 1, k], L)
     evidence = _physical_evidence(demo, idx, pairs_arr, rise_ok | approach_ok)
     per_sample = np.full((P, S), np.nan)
     score = np.full((P, S), np.nan)
@@ -173,6 +179,7 @@ def _physical_evidence(
     lifted; locate: the object rests and the TCP passes over it.
     """
     P, K = len(pairs), demo.object_ids.size
+    dt = float(demo.t[1] - demo.t[0])
     obj = np.nan_to_num(demo.p_ref_obj)
     prox = np.nan_to_num(demo.proximity, nan=np.inf)
     rel = np.nan_to_num(demo.tcp_in_obj, nan=np.inf)
@@ -189,7 +196,10 @@ def _physical_evidence(
         rests = (path_xy < 0.03) & (lift < 0.02)
         horizontal = np.linalg.norm(rel[i : j + 1, :, :2], axis=-1)
         above = rel[i : j + 1, :, 2]
-        passes = np.any((horizontal < 0.04) & (above > -0.01) & (above < 0.09), axis=0)
+        # Gliding over it: low above its top for a while (a transport passing high over
+        # a cube is no locate).
+        over = (horizontal < 0.04) & (above > 0.005) & (above < 0.07)
+        passes = (over.sum(axis=0) * dt >= 0.2) & np.any(horizontal < 0.025, axis=0)
         end = obj[j]
         on_other = np.zeros(K, dtype=bool)
         for k in range(K):
@@ -211,22 +221,28 @@ def _physical_evidence(
 
 
 def _transitions(
-    states: list[tuple[str, int]], config: SkillConfig
-) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
-    """allowed[prev, next] and allowed_start[next] over (skill, object) states."""
-    keeps_object = {"move_with", "place", "stack", "move_to"}
+    states: list[tuple[str, int]], config: SkillConfig, repeat_penalty: float
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """cost[prev, next] (0 allowed, -inf not) and allowed_start[next] over (skill, object) states.
+
+    Repeating the same skill on the same object costs ``repeat_penalty``: a
+    time-normalised template fits two halves of one approach better than the
+    whole, and this prior keeps one motion one segment.
+    """
+    # Skills done while holding keep the held object; move_to keeps the object it leaves.
+    keeps_object = {n for n, sk in config.skills.items() if sk.held == "yes"} | {"move_to"}
     S = len(states)
-    allowed = np.zeros((S, S), dtype=bool)
+    cost = np.full((S, S), -np.inf)
     start = np.zeros(S, dtype=bool)
     for j, (s, k) in enumerate(states):
         start[j] = config.may_follow(None, s)
         for i, (s0, k0) in enumerate(states):
             if not config.may_follow(s0, s):
                 continue
-            if s in keeps_object and config.skills.get(s) is not None and k != k0:
+            if s in keeps_object and k != k0:
                 continue
-            allowed[i, j] = True
-    return allowed, start
+            cost[i, j] = repeat_penalty if (s0, k0) == (s, k) else 0.0
+    return cost, start
 
 
 def _optimal(scored: _Scored, n_cands: int, allowed: NDArray[np.bool_], start: NDArray[np.bool_]):  # type: ignore[no-untyped-def]
@@ -245,7 +261,7 @@ def _optimal(scored: _Scored, n_cands: int, allowed: NDArray[np.bool_], start: N
                 prev_state = np.full(S, -1)
             else:
                 prev = best[a]  # (S,)
-                trans = np.where(allowed, prev[:, None], -np.inf)  # (S_prev, S)
+                trans = prev[:, None] + allowed  # allowed: transition costs (S_prev, S)
                 prev_state = np.argmax(trans, axis=0)
                 cand = trans[prev_state, np.arange(S)] + np.where(np.isfinite(seg), seg, -np.inf)
             better = cand > best[b]
@@ -271,7 +287,7 @@ def _greedy(scored: _Scored, n_cands: int, allowed: NDArray[np.bool_], start: ND
     path = []
     a, state = 0, -1
     while a < n_cands - 1:
-        ok = start if state < 0 else allowed[state]
+        ok = start if state < 0 else np.isfinite(allowed[state])
         best, choice = -np.inf, None
         for p in by_start.get(a, []):
             vals = np.where(ok & np.isfinite(scored.per_sample[p]), scored.per_sample[p], -np.inf)
@@ -316,7 +332,7 @@ def segment(
     cands = candidates or candidate_cuts(demo)
     states = _states(skill_config, templates, demo.object_ids)
     scored = _score_segments(demo, cands, templates, skill_config, states, config)
-    allowed, start = _transitions(states, skill_config)
+    allowed, start = _transitions(states, skill_config, config.repeat_penalty)
     search = _optimal if config.search == "optimal" else _greedy
     path = search(scored, cands.index.size, allowed, start)
     if path is None and config.search == "greedy":
