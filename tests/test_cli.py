@@ -132,6 +132,7 @@ def test_demo_runs_on_the_bundled_recording(tmp_path: Path, capsys) -> None:
     assert "pick_up -> move_with -> place" in captured.out
     run = json.loads((out / "run.json").read_text())
     assert run["summary"]["problems"] == []
+    assert run["segmentation"]["edit"] > 80
     for name in run["outputs"]:
         assert (out / name).is_file(), name
     assert read_recording(out / "recording").labels is not None
@@ -161,7 +162,7 @@ def test_process_writes_demonstration_report_and_plots(tmp_path: Path, capsys) -
     assert not (tmp_path / "run2").exists()
 
 
-@pytest.mark.parametrize("verb", ["synth", "inspect", "demo", "process"])
+@pytest.mark.parametrize("verb", ["synth", "inspect", "demo", "process", "segment", "evaluate"])
 def test_help_explains_every_option(verb, capsys) -> None:
     assert main([verb, "--help"]) == 0
     text = capsys.readouterr().out
@@ -182,3 +183,52 @@ def test_console_script_exit_codes(tmp_path: Path) -> None:
     assert bad.returncode == 2
     assert "does not exist" in bad.stderr
     assert bad.stderr.count("\n") <= 3
+
+
+def test_segment_evaluate_and_templates_train(tmp_path: Path, capsys) -> None:
+    rec = tmp_path / "rec"
+    assert (
+        main(["synth", "scenario3", "--out", str(rec), "--seed", "4242", "--hand-rate", "15"]) == 0
+    )
+    seg = tmp_path / "segments.json"
+    assert main(["segment", str(rec), "--out", str(seg)]) == 0
+    data = json.loads(seg.read_text())
+    assert data["schema"] == "handlfd.segments/1"
+    assert all("score" in s for s in data["segments"])
+    assert seg.with_suffix(".png").stat().st_size > 10_000
+    assert main(["segment", str(rec), "--out", str(seg)]) == 2  # exists: refused
+    capsys.readouterr()
+    assert (
+        main(["evaluate", "--truth", str(rec / "labels.json"), "--pred", str(seg), "--json"]) == 0
+    )
+    metrics = json.loads(capsys.readouterr().out)
+    assert metrics["frame_accuracy"] > 0.85
+    fingers = tmp_path / "finger.json"
+    assert main(["segment", str(rec), "--out", str(fingers), "--method", "finger"]) == 0
+    assert json.loads(fingers.read_text())["segments"][0]["skill"] is None
+    # Training from labelled recordings writes readable JSON templates.
+    train = tmp_path / "train"
+    assert main(["synth", "templates", "--out", str(train), "--per-skill", "2", "--seed", "5"]) == 0
+    assert main(["templates", "train", str(train), "--out", str(tmp_path / "tpl")]) == 0
+    tpl = tmp_path / "tpl" / "templates.json"
+    assert json.loads(tpl.read_text())["schema"] == "handlfd.templates/1"
+    seg2 = tmp_path / "seg2.json"
+    assert (
+        main(
+            ["segment", str(rec), "--out", str(seg2), "--templates", str(tpl), "--search", "greedy"]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "segment",
+                str(rec),
+                "--out",
+                str(tmp_path / "x.json"),
+                "--templates",
+                str(tmp_path / "nothing.json"),
+            ]
+        )
+        == 2
+    )

@@ -563,12 +563,12 @@ def demo(
     from handlfd.outputs import staged_output
     from handlfd.processing import DEMONSTRATION_FILE
     from handlfd.processing import process as run_process
-    from handlfd.processing.plots import write_all
+    from handlfd.processing.plots import plot_features, write_all
     from handlfd.recording import read_recording, summarize, validate_recording
 
     source = bundled_demo_path()
     with staged_output(out, force=force) as stage, _progress() as bar:
-        task = bar.add_task("demo: inspect", total=3)
+        task = bar.add_task("demo: inspect", total=4)
         shutil.copytree(source, stage / "recording")
         recording = validate_recording(read_recording(stage / "recording"))
         summary = summarize(recording)
@@ -578,18 +578,60 @@ def demo(
         (stage / "processing.json").write_text(json.dumps(processed.report, indent=2) + "\n")
         bar.update(task, advance=1, description="demo: plots")
         plots = write_all(processed, stage, recording.labels)
+        bar.update(task, advance=1, description="demo: segment")
+        from handlfd.recording import Labels, write_labels
+        from handlfd.segmentation.api import segment_demonstration
+        from handlfd.segmentation.metrics import evaluate
+        from handlfd.segmentation.plots import plot_segmentations
+
+        t_end = float(recording.hand_t[-1])
+        segments = segment_demonstration(processed.demonstration, t_end=t_end)
+        segments = Labels(segments.segments, recording="recording", extra=segments.extra)
+        write_labels(segments, stage / "segments.json")
+        plot_features(processed, stage / "segments.png", segments)
+        rows = [("ground truth", recording.labels), ("handlfd (hmm)", segments)]
+        for method in ("rules", "finger", "proximity"):
+            rows.append(
+                (
+                    method,
+                    segment_demonstration(
+                        processed.demonstration,
+                        method=method,  # type: ignore[arg-type]
+                        t_end=t_end,
+                    ),
+                )
+            )
+        plot_segmentations(rows, stage / "segmentation_methods.png", title="bundled demonstration")
+        metrics = evaluate(recording.labels, segments) if recording.labels is not None else None
         bar.advance(task)
         run_info = {
             "command": "demo",
             "recording": "recording",
             "summary": summary,
-            "outputs": [DEMONSTRATION_FILE, "processing.json", *(p.name for p in plots)],
+            "segmentation": metrics,
+            "outputs": [
+                DEMONSTRATION_FILE,
+                "processing.json",
+                *(p.name for p in plots),
+                "segments.json",
+                "segments.png",
+                "segmentation_methods.png",
+            ],
         }
         (stage / "run.json").write_text(json.dumps(run_info, indent=2) + "\n")
     summary["source"] = str(out / "recording")
     _print_summary(summary)
     _print_processing(processed.report, out)
-    err_console.print(f"demo run folder: {out} (plots: {', '.join(p.name for p in plots)})")
+    out_console.print(
+        "skills found: "
+        + " -> ".join(f"{s.skill}({s.object}) {s.start:.1f}-{s.end:.1f}s" for s in segments)
+    )
+    if metrics:
+        out_console.print(
+            f"against the true labels: frame accuracy {metrics['frame_accuracy']:.3f}, "
+            f"edit {metrics['edit']:.1f}, F1@50 {metrics['f1@50']:.3f}"
+        )
+    err_console.print(f"demo run folder: {out}")
 
 
 # ---------------------------------------------------------------------------

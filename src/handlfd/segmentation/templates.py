@@ -14,6 +14,7 @@ else cannot run code, unlike a pickle).
 from __future__ import annotations
 
 import json
+import logging
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -204,7 +205,13 @@ def fit_hmm(
     # Initial means along the chain: the mean sequence cut into n parts.
     chunks = np.array_split(np.mean(np.stack(sequences), axis=0), n_states)
     model.means_ = np.array([[c.mean()] for c in chunks])
-    model.fit(np.concatenate(sequences)[:, None], lengths=[L] * len(sequences))
+    log = logging.getLogger("hmmlearn")
+    level = log.level
+    log.setLevel(logging.ERROR)  # "not converging" notes at the variance floor are expected
+    try:
+        model.fit(np.concatenate(sequences)[:, None], lengths=[L] * len(sequences))
+    finally:
+        log.setLevel(level)
     return GaussianHMM1D(
         startprob=np.asarray(model.startprob_, dtype=np.float64),
         transmat=np.asarray(model.transmat_, dtype=np.float64),

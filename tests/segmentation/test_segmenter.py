@@ -1,0 +1,119 @@
+"""The segmenter on recordings it has never seen (templates: seed 0; these: other seeds)."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+
+from handlfd.errors import HandlfdError
+from handlfd.processing import process
+from handlfd.processing.pipeline import Demonstration
+from handlfd.segmentation.api import load_templates, segment_demonstration
+from handlfd.segmentation.candidates import candidate_cuts, candidate_recall
+from handlfd.segmentation.metrics import evaluate
+from handlfd.skills import default_skill_config
+from handlfd.synth import SCENARIOS
+from tests.conftest import synth_cached
+
+logging.getLogger("hmmlearn").setLevel(logging.ERROR)
+
+UNSEEN = [
+    (sc, 7000 + i, rate)
+    for i, (sc, rate) in enumerate(zip(SCENARIOS, (6.0, 12.0, 20.0, 30.0), strict=True))
+]
+
+
+@pytest.fixture(scope="module")
+def unseen() -> list:
+    out = []
+    for scenario, seed, rate in UNSEEN:
+        syn = synth_cached(scenario, seed, "realistic", rate)
+        out.append((syn, process(syn.recording).demonstration))
+    return out
+
+
+def test_segments_unseen_recordings_well(unseen) -> None:
+    tpl = load_templates(None)
+    accs, edits = [], []
+    for syn, demo in unseen:
+        pred = segment_demonstration(demo, templates=tpl, t_end=float(syn.recording.hand_t[-1]))
+        m = evaluate(syn.labels, pred)
+        accs.append(m["frame_accuracy"])
+        edits.append(m["edit"])
+        assert m["frame_accuracy"] > 0.85, (syn.meta["scenario"], m)
+    assert np.mean(accs) > 0.92 and np.mean(edits) > 90
+
+
+@pytest.mark.parametrize(
+    ("method", "search"), [("hmm", "optimal"), ("hmm", "greedy"), ("rules", "optimal")]
+)
+def test_output_obeys_grammar_and_covers_the_hand_stream(unseen, method, search) -> None:
+    tpl = load_templates(None)
+    config = default_skill_config()
+    for syn, demo in unseen:
+        t_end = float(syn.recording.hand_t[-1])
+        pred = segment_demonstration(demo, method=method, search=search, templates=tpl, t_end=t_end)
+        assert config.sequence_problem([str(s.skill) for s in pred]) is None
+        assert pred.segments[0].start == syn.recording.hand_t[0]
+        assert pred.segments[-1].end == t_end
+        for a, b in zip(pred.segments, pred.segments[1:], strict=False):
+            assert a.end == b.start and b.end > b.start
+        pred.check_covers(float(syn.recording.hand_t[0]), t_end)
+        held = {s.object for s in pred if s.skill == "pick_up"}
+        for s in pred:
+            if s.skill in ("move_with", "place", "stack"):
+                assert s.object in held
+
+
+def test_thesis_baselines_give_states(unseen) -> None:
+    syn, demo = unseen[0]
+    for method, states in (("finger", {"open", "closed"}), ("proximity", {"near", "far"})):
+        pred = segment_demonstration(demo, method=method, t_end=float(syn.recording.hand_t[-1]))
+        assert all(s.skill is None for s in pred)
+        assert {s.extra["state"] for s in pred} == states
+
+
+def test_candidates_find_the_true_boundaries(unseen) -> None:
+    for syn, demo in unseen:
+        cuts = candidate_cuts(demo).times(demo)
+        truth = np.array([s.start for s in syn.labels.segments[1:]])
+        assert candidate_recall(cuts, truth, 0.5) == 1.0
+
+
+def test_no_objects_is_a_clear_error(unseen) -> None:
+    syn, demo = unseen[0]
+    empty = Demonstration(
+        **{
+            **demo.__dict__,
+            "object_ids": demo.object_ids[:0],
+            **{
+                k: getattr(demo, k)[:, :0]
+                for k in (
+                    "p_ref_obj",
+                    "q_ref_obj",
+                    "obj_observed",
+                    "obj_source",
+                    "p_obj_tcp",
+                    "q_obj_tcp",
+                    "obj_speed",
+                    "proximity",
+                    "obj_height",
+                    "tcp_in_obj",
+                )
+            },
+        }
+    )
+    with pytest.raises(HandlfdError, match="no objects"):
+        segment_demonstration(empty, templates=load_templates(None))
+
+
+def test_too_short_a_recording_is_a_clear_error() -> None:
+    from handlfd.errors import RecordingError
+    from handlfd.segmentation.api import segment_recording
+    from handlfd.synth import synthesize
+
+    short = synthesize("push@2", seed=3, hand_rate_hz=4, speed=1.5).recording
+    with pytest.raises(RecordingError, match="processing needs at least 30"):
+        segment_recording(short)
