@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -16,6 +16,7 @@ from handlfd.processing import ProcessingConfig, process
 from handlfd.processing.pipeline import Demonstration
 from handlfd.recording import Labels, Recording
 from handlfd.segmentation.baselines import finger_segments, proximity_segments, rule_segments
+from handlfd.segmentation.candidates import candidate_cuts, candidate_recall
 from handlfd.segmentation.metrics import evaluate
 from handlfd.segmentation.segmenter import SegmenterConfig, segment
 from handlfd.segmentation.templates import Templates, default_templates_path
@@ -86,6 +87,8 @@ class BenchResult:
     """Metrics per recording and method, and the aggregate table."""
 
     rows: list[dict[str, Any]]
+    candidate_recall: list[tuple[float, float, int]] = field(default_factory=list)
+    """Per recording: share of true boundaries with a tier-1 cut within 0.3 s, 0.5 s; cut count."""
 
     def table(self) -> dict[tuple[str, str], dict[str, float]]:
         out: dict[tuple[str, str], dict[str, float]] = {}
@@ -120,6 +123,7 @@ def bench_segmentation(
     templates = templates or load_templates(None)
     rates = (4.0, 8.0, 12.0, 18.0, 24.0, 30.0)
     rows: list[dict[str, Any]] = []
+    recalls: list[tuple[float, float, int]] = []
     for si, scenario in enumerate(SCENARIOS):
         for i in range(recordings_per_scenario):
             seed = seed_base + 100 * si + i
@@ -127,6 +131,15 @@ def bench_segmentation(
             syn = synthesize(scenario, seed=seed, noise=noise, hand_rate_hz=rate)  # type: ignore[arg-type]
             demo = process(syn.recording).demonstration
             t_end = float(syn.recording.hand_t[-1])
+            cuts = candidate_cuts(demo).times(demo)
+            true_cuts = np.array([seg.start for seg in syn.labels.segments[1:]])
+            recalls.append(
+                (
+                    candidate_recall(cuts, true_cuts, 0.3),
+                    candidate_recall(cuts, true_cuts, 0.5),
+                    cuts.size,
+                )
+            )
             preds: list[tuple[str, Labels]] = [("ground truth", syn.labels)]
             for method, search in (
                 ("finger", None),
@@ -164,7 +177,7 @@ def bench_segmentation(
                 )
             if progress is not None:
                 progress()
-    return BenchResult(rows)
+    return BenchResult(rows, recalls)
 
 
 def write_bench(result: BenchResult, out: Path, noise: str) -> str:
@@ -194,6 +207,14 @@ def write_bench(result: BenchResult, out: Path, noise: str) -> str:
                 f"{r['boundary_f1']:.3f}",
             ]
             lines.append(f"| {sc} | {m} | " + " | ".join(cells) + " |")
+    if result.candidate_recall:
+        r = np.array(result.candidate_recall)
+        lines += [
+            "",
+            f"Tier-1 candidate cuts: {r[:, 2].mean():.0f} per recording on average; recall "
+            f"of the true boundaries {r[:, 0].mean():.3f} within 0.3 s, {r[:, 1].mean():.3f} "
+            "within 0.5 s.",
+        ]
     text = "\n".join(lines) + "\n"
     (out / "segmentation.md").write_text(text)
     (out / "segmentation.json").write_text(
