@@ -544,6 +544,146 @@ def bench_segmentation_cmd(
 
 
 # ---------------------------------------------------------------------------
+# simulate
+
+
+class Mode(StrEnum):
+    segmented = "segmented"
+    replay = "replay"
+
+
+def _scene_config(base: str | None, robot: Path | None):  # type: ignore[no-untyped-def]
+    import os
+
+    from handlfd.simulation.scene import SceneConfig
+
+    kwargs: dict[str, Any] = {}
+    if base:
+        try:
+            parts = [float(x) for x in base.split(",")]
+        except ValueError:
+            raise HandlfdError(
+                f"--base {base!r} must be X,Y[,YAW_DEG] in metres and degrees."
+            ) from None
+        if len(parts) not in (2, 3):
+            raise HandlfdError(f"--base {base!r} must be X,Y[,YAW_DEG].")
+        kwargs["base_xyz"] = (parts[0], parts[1], 0.0)
+        if len(parts) == 3:
+            import math
+
+            kwargs["base_yaw"] = math.radians(parts[2])
+    if robot is not None:
+        path = robot
+        if not path.is_absolute() and not path.exists() and os.environ.get("MENAGERIE_ROOT"):
+            path = Path(os.environ["MENAGERIE_ROOT"]) / path
+        kwargs["robot_xml"] = str(path)
+    return SceneConfig(**kwargs)
+
+
+def write_execution(stage: Path, result: Any, video: Any) -> list[str]:
+    """execution.json, joint_trajectory.csv (and video.mp4) of a run into ``stage``."""
+    import numpy as np
+
+    (stage / "execution.json").write_text(json.dumps(result.to_json(), indent=2) + "\n")
+    header = "t_s," + ",".join(f"joint{i}_rad" for i in range(1, 8)) + ",gripper_opening_m"
+    np.savetxt(
+        stage / "joint_trajectory.csv",
+        result.joint_trajectory,
+        delimiter=",",
+        fmt="%.6f",
+        header=header,
+        comments="",
+    )
+    written = ["execution.json", "joint_trajectory.csv"]
+    if video is not None:
+        video.write(stage / "video.mp4")
+        written.append("video.mp4")
+    return written
+
+
+@app.command()
+def simulate(
+    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Run folder (created).")],
+    mode: Annotated[
+        Mode, typer.Option(help="segmented (skills) or replay (the raw trajectory).")
+    ] = Mode.segmented,
+    segments: Annotated[
+        Path | None, typer.Option(help="Segments to execute (default: segment the recording now).")
+    ] = None,
+    video: Annotated[bool, typer.Option(help="Render video.mp4 (640x480, offscreen).")] = False,
+    base: Annotated[
+        str | None, typer.Option(help="Robot base X,Y[,YAW_DEG] in the reference frame [m, deg].")
+    ] = None,
+    robot: Annotated[
+        Path | None,
+        typer.Option(
+            help="Another MJCF arm (site tcp, joints joint1..7, fingers); "
+            "relative paths are looked up in $MENAGERIE_ROOT."
+        ),
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
+) -> None:
+    """Reproduce the demonstration on the simulated KUKA iiwa 14 (MuJoCo physics)."""
+    from handlfd.outputs import staged_output
+    from handlfd.processing import process as run_process
+    from handlfd.recording import read_labels, read_recording, write_labels
+    from handlfd.segmentation.api import segment_demonstration
+    from handlfd.simulation.video import VideoRecorder, ensure_offscreen_gl
+
+    ensure_offscreen_gl()
+    from handlfd.simulation.executor import simulate as run_simulation
+
+    scene = _scene_config(base, robot)
+    recording = read_recording(rec)
+    with staged_output(out, force=force) as stage, _progress() as bar:
+        task = bar.add_task("processing", total=3)
+        demo = run_process(recording).demonstration
+        labels = None
+        if mode == Mode.segmented:
+            bar.update(task, description="segmenting")
+            labels = (
+                read_labels(segments)
+                if segments is not None
+                else segment_demonstration(demo, t_end=float(recording.hand_t[-1]))
+            )
+            write_labels(labels, stage / "segments.json")
+        bar.update(task, advance=1, description="simulating")
+        recorder = VideoRecorder() if video else None
+        result = run_simulation(demo, mode=mode.value, labels=labels, scene=scene, video=recorder)  # type: ignore[arg-type]
+        bar.update(task, advance=1, description="writing")
+        write_execution(stage, result, recorder)
+        bar.advance(task)
+    _print_execution(result, out)
+    if not result.success:
+        raise typer.Exit(3)
+
+
+def _print_execution(result: Any, out: Path) -> None:
+    table = Table(
+        title=f"{result.mode} execution -> {out}: "
+        + ("[green]success[/]" if result.success else "[red]failed[/]")
+    )
+    for col in ("object", "final [m]", "expected [m]", "error [mm]"):
+        table.add_column(col)
+    for marker, info in result.objects.items():
+        table.add_row(
+            marker,
+            " ".join(f"{v:.3f}" for v in info["final_position"]),
+            " ".join(f"{v:.3f}" for v in info["expected_position"]),
+            f"{1000 * info['error_m']:.1f}",
+        )
+    out_console.print(table)
+    out_console.print(
+        f"TCP path {result.path_length_m:.3f} m, simulated {result.sim_time_s:.1f} s "
+        f"in {result.wall_time_s:.1f} s"
+    )
+    for e in result.events:
+        if not e["event"].startswith("start"):
+            out_console.print(f"  {e['t']:.2f} s: {e['event']}")
+
+
+# ---------------------------------------------------------------------------
 # demo
 
 

@@ -1,0 +1,525 @@
+"""Reproduce a demonstration on the simulated arm: plans, closed-loop execution, success checks.
+
+Two modes (thesis 4.4.1):
+
+- ``replay``: the TCP follows the demonstrated trajectory through IK; the
+  gripper follows the open/closed state of the hand.
+- ``segmented``: per segment, ``move_to`` / ``move_with`` become straight
+  point-to-point motions, the gripper closes at the end of ``pick_up`` and the
+  robot waits until the grasp is secure, opens at the end of ``place`` /
+  ``stack`` and waits until it is open; approaches, ``push`` and ``locate``
+  follow the demonstrated path.
+
+Both run on MuJoCo physics: position-controlled joints (gravity compensated)
+track a joint trajectory retimed to the iiwa's velocity limits; cubes are
+free bodies held only by friction.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from handlfd.errors import HandlfdError
+from handlfd.geometry import matrix_from_quat, rot_z, transform_from_pq
+from handlfd.processing.pipeline import Demonstration
+from handlfd.recording.labels import Labels
+from handlfd.simulation.ik import IKSolver
+from handlfd.simulation.scene import (
+    ARM_JOINTS,
+    CUBE_HALF_M,
+    VELOCITY_LIMITS,
+    SceneConfig,
+    auto_base,
+    build_model,
+    cube_pose_from_marker,
+)
+
+FloatArray = NDArray[np.float64]
+Mode = Literal["replay", "segmented"]
+
+OPEN_M = 0.05  # each finger: 10 cm opening
+CLOSED_M = 0.0  # commanded into the object: the force limit does the holding
+CONTROL_DT = 0.01
+SUCCESS_TOL_M = 0.02
+
+
+@dataclass
+class Phase:
+    """A piece of the plan: a TCP path, the gripper command, and whether to wait after it."""
+
+    name: str
+    t: FloatArray  # (n,) times [s] of the path (relative spacing matters)
+    T: FloatArray  # (n, 4, 4) TCP poses
+    gripper: float  # finger target [m] during the phase
+    wait_for: Literal["none", "grasp", "release"] = "none"
+    object: int | None = None
+
+
+@dataclass
+class ExecutionResult:
+    mode: str
+    success: bool
+    objects: dict[str, dict[str, Any]]
+    path_length_m: float
+    sim_time_s: float
+    wall_time_s: float
+    events: list[dict[str, Any]] = field(default_factory=list)
+    joint_trajectory: FloatArray = field(default_factory=lambda: np.zeros((0, 9)))
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "mode": self.mode,
+            "success": self.success,
+            "objects": self.objects,
+            "path_length_m": self.path_length_m,
+            "sim_time_s": self.sim_time_s,
+            "wall_time_s": self.wall_time_s,
+            "events": self.events,
+        }
+
+
+# -- planning ---------------------------------------------------------------
+
+
+def _gripper_closed_states(aperture: FloatArray, change_m: float = 0.012) -> NDArray[np.bool_]:
+    """Closed / open gripper commands from the hand's aperture, by its changes.
+
+    Holding a 6 cm cube (about 6.5-7 cm) and closing on nothing (1-2 cm) both
+    mean "closed" for a gripper, and how far a hand opens varies: one threshold
+    (the thesis's mean) mixes them up. Instead the fingers "close" when the
+    aperture has fallen ``change_m`` below its maximum since they last opened,
+    and "open" when it has risen ``change_m`` above its minimum since they closed.
+    """
+    a = np.nan_to_num(aperture, nan=float(np.nanmedian(aperture)))
+    out = np.zeros(a.size, dtype=bool)
+    # Start closed when the hand starts nearer its smallest than its largest aperture.
+    closed = bool(a[0] < 0.5 * (np.percentile(a, 5) + np.percentile(a, 95)))
+    extreme = a[0]
+    for i, v in enumerate(a):
+        if closed:
+            extreme = min(extreme, v)
+            if v > extreme + change_m:
+                closed, extreme = False, v
+        else:
+            extreme = max(extreme, v)
+            if v < extreme - change_m:
+                closed, extreme = True, v
+        out[i] = closed
+    return out
+
+
+def _poses(demo: Demonstration, a: int = 0, b: int | None = None) -> FloatArray:
+    sl = slice(a, b)
+    return transform_from_pq(demo.p_ref_tcp[sl], demo.q_ref_tcp[sl])
+
+
+def plan_replay(demo: Demonstration) -> list[Phase]:
+    """The whole demonstration as one TCP path, the gripper switching with the hand."""
+    ok = demo.hand_valid
+    if not ok.all():
+        raise HandlfdError(
+            "the demonstration has hand gaps too long to fill; replay needs the "
+            "whole TCP trajectory (process with a larger --max-gap or re-record)."
+        )
+    closed = _gripper_closed_states(demo.aperture)
+    phases = []
+    edges = [0, *(np.flatnonzero(np.diff(closed.astype(int))) + 1).tolist(), demo.t.size]
+    for a, b in zip(edges[:-1], edges[1:], strict=True):
+        b_incl = min(b + 1, demo.t.size)
+        phases.append(
+            Phase(
+                "replay",
+                demo.t[a:b_incl],
+                _poses(demo, a, b_incl),
+                CLOSED_M if closed[a] else OPEN_M,
+            )
+        )
+    return phases
+
+
+def _p2p(
+    T0: FloatArray, T1: FloatArray, duration: float, dt: float = 1 / 30
+) -> tuple[FloatArray, FloatArray]:
+    """A straight minimum-jerk TCP motion from T0 to T1 (position line, orientation slerp)."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    n = max(int(np.ceil(duration / dt)) + 1, 3)
+    tau = np.linspace(0, 1, n)
+    s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+    p = T0[:3, 3] + s[:, None] * (T1[:3, 3] - T0[:3, 3])
+    R = Slerp([0, 1], Rotation.from_matrix(np.stack([T0[:3, :3], T1[:3, :3]])))(s).as_matrix()
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, :3, :3] = R
+    T[:, :3, 3] = p
+    return tau * duration, T
+
+
+def _lifted(T: FloatArray, height: float) -> FloatArray:
+    """The pose ``height`` [m] higher in the world (same orientation)."""
+    out = T.copy()
+    out[2, 3] += height
+    return out
+
+
+def _p2p_speed(T0: FloatArray, T1: FloatArray, speed: float = 0.25, min_s: float = 0.6) -> float:
+    return max(min_s, float(np.linalg.norm(T1[:3, 3] - T0[:3, 3])) / speed)
+
+
+def _chain(*moves: tuple[FloatArray, FloatArray]) -> tuple[FloatArray, FloatArray]:
+    """Concatenate (t, T) pieces into one path with increasing time."""
+    ts, Ts, t0 = [], [], 0.0
+    for k, (t, T) in enumerate(moves):
+        if k:
+            t, T = t[1:], T[1:]
+        ts.append(t + t0)
+        Ts.append(T)
+        t0 = ts[-1][-1] if ts[-1].size else t0
+    return np.concatenate(ts), np.concatenate(Ts)
+
+
+def _object_track(
+    demo: Demonstration, marker: int | None, a: int, b: int
+) -> tuple[FloatArray, FloatArray] | None:
+    if marker is None or int(marker) not in [int(i) for i in demo.object_ids]:
+        return None
+    k = demo.object_index(int(marker))
+    p0, p1 = demo.p_ref_obj[a, k], demo.p_ref_obj[b, k]
+    if not (np.all(np.isfinite(p0)) and np.all(np.isfinite(p1))):
+        return None
+    return p0, p1
+
+
+RISE_CLEAR_M = 0.07  # TCP height above the highest marker after an empty rise [m]
+RISE_CLEAR_HELD_M = 0.11  # ... and when carrying a cube (its bottom 4-5 cm below the TCP)
+PRE_GRASP_M = 0.04  # pre-grasp / pre-place height above the target pose [m]
+PUSH_CONTACT_M = 0.03 + 0.013  # cube half size + the closed fingers' half width (+1 mm)
+PUSH_HEIGHT_M = 0.035  # TCP height while pushing: fingertips 2 cm above the table
+
+
+def plan_segmented(demo: Demonstration, labels: Labels) -> list[Phase]:
+    """Per segment: point-to-point rises, robot-friendly approaches, secure grasps and releases.
+
+    ``move_to`` / ``move_with``: straight point-to-point motions. ``pick_up``,
+    ``place``, ``stack``: a point-to-point motion to above the demonstrated grasp
+    (or set-down) pose, then straight down to it (a parallel gripper is wider
+    than two fingertips: the human's low approach would knock objects over).
+    ``push``: the cube is pushed along its demonstrated displacement, from behind
+    it at the demonstrated height. ``locate``: the demonstrated path.
+    """
+    phases: list[Phase] = []
+    gripper = OPEN_M
+    t = demo.t
+    current = _poses(demo, 0, 1)[0]
+    for seg in labels:
+        a = int(np.clip(np.searchsorted(t, seg.start), 0, t.size - 1))
+        b = int(np.clip(np.searchsorted(t, seg.end), a + 1, t.size - 1))
+        if not demo.hand_valid[a : b + 1].all():
+            raise HandlfdError(
+                f"segment {seg.skill} at {seg.start:.2f}-{seg.end:.2f} s has hand gaps "
+                "too long to fill; it cannot be executed."
+            )
+        skill = str(seg.skill)
+        end = _poses(demo, b, b + 1)[0]
+        if skill in ("move_to", "move_with"):
+            # Rise only as high as clearing every object needs (a human lifts more).
+            tops = demo.p_ref_obj[b, :, 2]
+            clear = float(np.nanmax(tops)) + (
+                RISE_CLEAR_HELD_M if skill == "move_with" else RISE_CLEAR_M
+            )
+            end = end.copy()
+            end[2, 3] = min(end[2, 3], max(clear, current[2, 3] + 0.03))
+            tt, TT = _p2p(current, end, _p2p_speed(current, end))
+            phases.append(Phase(skill, tt, TT, gripper, object=seg.object))
+            current = end
+            continue
+        if skill in ("pick_up", "place", "stack"):
+            if skill == "pick_up":
+                gripper = OPEN_M
+            above = _lifted(end, PRE_GRASP_M)
+            tt, TT = _chain(
+                _p2p(current, above, _p2p_speed(current, above)),
+                _p2p(above, end, _p2p_speed(above, end, speed=0.08)),
+            )
+            phases.append(Phase(skill, tt, TT, gripper, object=seg.object))
+            if skill == "pick_up":
+                gripper = CLOSED_M
+                phases.append(Phase("grasp", tt[-1:], TT[-1:], gripper, "grasp", seg.object))
+            else:
+                gripper = OPEN_M
+                phases.append(Phase("release", tt[-1:], TT[-1:], gripper, "release", seg.object))
+            current = end
+            continue
+        gripper = CLOSED_M
+        track = _object_track(demo, seg.object, a, b) if skill == "push" else None
+        if track is not None and np.linalg.norm(track[1][:2] - track[0][:2]) > 0.01:
+            p0, p1 = track
+            d = np.append((p1[:2] - p0[:2]) / np.linalg.norm(p1[:2] - p0[:2]), 0.0)
+            # Fingers closed and vertical, their flat side facing the push direction, so
+            # that the contact offset is known (a tilted hand's contact point is not).
+            from handlfd.geometry import rotation_from_zy
+
+            R = rotation_from_zy(np.array([0.0, 0.0, -1.0]), np.cross([0.0, 0.0, 1.0], d))
+            h = PUSH_HEIGHT_M
+            centre0 = p0 - np.array([0, 0, 0.03])
+            centre1 = p1 - np.array([0, 0, 0.03])
+
+            def pose_at(xy: FloatArray, z: float) -> FloatArray:
+                T = np.eye(4)
+                T[:3, :3] = R
+                T[:3, 3] = [xy[0], xy[1], z]
+                return T
+
+            start = pose_at(centre0[:2] - d[:2] * (PUSH_CONTACT_M + 0.04), h)
+            contact = pose_at(centre0[:2] - d[:2] * PUSH_CONTACT_M, h)
+            finish = pose_at(centre1[:2] - d[:2] * PUSH_CONTACT_M, h)
+            leave = pose_at(centre1[:2] - d[:2] * (PUSH_CONTACT_M + 0.03), h)
+            above = _lifted(start, 0.05)
+            tt, TT = _chain(
+                _p2p(current, above, _p2p_speed(current, above)),
+                _p2p(above, start, _p2p_speed(above, start, speed=0.1)),
+                _p2p(start, contact, 0.6),
+                _p2p(contact, finish, _p2p_speed(contact, finish, speed=0.08)),
+                _p2p(finish, leave, 0.5),
+            )
+            phases.append(Phase(skill, tt, TT, gripper, object=seg.object))
+            current = leave
+            continue
+        # locate (and anything else): the demonstrated path, joined from where the robot is.
+        path = _poses(demo, a, b + 1)
+        tt, TT = _chain(
+            _p2p(current, path[0], _p2p_speed(current, path[0])), (t[a : b + 1] - t[a], path)
+        )
+        phases.append(Phase(skill, tt, TT, gripper, object=seg.object))
+        current = path[-1]
+    return phases
+
+
+# -- execution --------------------------------------------------------------
+
+
+def _symmetric_choice(T: FloatArray, R_prev: FloatArray) -> FloatArray:
+    """The parallel gripper is symmetric: T or T turned by pi about its z, whichever is nearer."""
+    flipped = T.copy()
+    flipped[:3, :3] = T[:3, :3] @ rot_z(np.pi)
+
+    def dist(R: FloatArray) -> float:
+        return float(np.arccos(np.clip((np.trace(R_prev.T @ R) - 1) / 2, -1, 1)))
+
+    return flipped if dist(flipped[:3, :3]) < dist(T[:3, :3]) else T
+
+
+def _retime(q: FloatArray, t: FloatArray) -> FloatArray:
+    """Times stretched so that no joint exceeds its velocity limit (with 10 % margin)."""
+    if q.shape[0] < 2:
+        return t - t[0]
+    dq = np.abs(np.diff(q, axis=0))
+    dt = np.maximum(np.diff(t), np.max(dq / (0.9 * VELOCITY_LIMITS), axis=1))
+    return np.concatenate([[0.0], np.cumsum(dt)])
+
+
+def execute(
+    demo: Demonstration,
+    phases: list[Phase],
+    *,
+    mode: str,
+    scene: SceneConfig | None = None,
+    expected: dict[int, FloatArray] | None = None,
+    video: Any = None,
+) -> ExecutionResult:
+    """Run the plan on physics and check the result.
+
+    ``expected``: where each object's marker should end [m] (default: where the
+    demonstration left it). ``video``: a callable ``(model, data) -> None`` called
+    at 30 Hz of simulated time (the renderer).
+    """
+    import mujoco
+
+    scene = scene or SceneConfig()
+    if scene.base_xyz is None:
+        from dataclasses import replace
+
+        R_tcp = matrix_from_quat(
+            np.nan_to_num(demo.q_ref_tcp, nan=0.0) + np.array([0, 0, 0, 1e-12])
+        )
+        objs = demo.p_ref_obj[0, :, :2][np.all(np.isfinite(demo.p_ref_obj[0, :, :2]), axis=1)]
+        bx, by, yaw = auto_base(demo.p_ref_tcp, R_tcp, objs)
+        scene = replace(scene, base_xyz=(bx, by, 0.0), base_yaw=yaw)
+    wall0 = time.perf_counter()
+    cubes = {
+        int(m): cube_pose_from_marker(demo.p_ref_obj[0, k], demo.q_ref_obj[0, k])
+        for k, m in enumerate(demo.object_ids)
+        if np.all(np.isfinite(demo.p_ref_obj[0, k]))
+    }
+    model = build_model(scene, cubes)
+    data = mujoco.MjData(model)
+    ik_model = build_model(scene, {})
+    ik = IKSolver(ik_model)
+    arm_qpos = np.array([model.joint(j).qposadr[0] for j in ARM_JOINTS])
+    finger_qpos = [model.joint("finger_left").qposadr[0], model.joint("finger_right").qposadr[0]]
+
+    # IK for every phase, from the previous solution on (the first from home,
+    # on the gripper branch nearer the home wrist).
+    first = phases[0].T[0]
+    if _symmetric_choice(first, ik.tcp_pose()[:3, :3]) is not first:
+        ik.flipped = True
+    joint_paths = []
+    for ph in phases:
+        q = ik.solve_path(ph.T, f"{mode} {ph.name}", ph.t)
+        joint_paths.append((_retime(q, ph.t), q))
+    # Start at the first configuration, settle the cubes.
+    data.qpos[arm_qpos] = joint_paths[0][1][0]
+    data.ctrl[:7] = joint_paths[0][1][0]
+    data.ctrl[7:9] = phases[0].gripper
+    data.qpos[finger_qpos] = phases[0].gripper
+    mujoco.mj_forward(model, data)
+    events: list[dict[str, Any]] = []
+    table_id = model.geom("table").id
+    robot_geoms = {
+        g
+        for g in range(model.ngeom)
+        if model.body(model.geom_bodyid[g]).name.startswith(("link", "gripper"))
+    }
+    steps_per_ctrl = max(1, int(round(CONTROL_DT / model.opt.timestep)))
+    traj: list[FloatArray] = []
+    tcp_path: list[FloatArray] = []
+    next_frame = 0.0
+    collided = False
+
+    def step_once(q_cmd: FloatArray, g_cmd: float) -> None:
+        nonlocal next_frame, collided
+        data.ctrl[:7] = q_cmd
+        data.ctrl[7:9] = g_cmd
+        for _ in range(steps_per_ctrl):
+            mujoco.mj_step(model, data)
+        traj.append(np.concatenate([[data.time], q_cmd, [2 * g_cmd]]))
+        tcp_path.append(data.site("tcp").xpos.copy())
+        if not collided:
+            for c in data.contact[: data.ncon]:
+                pair = {int(c.geom1), int(c.geom2)}
+                if table_id in pair and pair & robot_geoms:
+                    collided = True
+                    events.append({"t": float(data.time), "event": "arm-table collision"})
+                    break
+        if video is not None and data.time >= next_frame:
+            video(model, data)
+            next_frame += 1 / 30
+
+    for _ in range(int(0.3 / CONTROL_DT)):  # settle
+        step_once(joint_paths[0][1][0], phases[0].gripper)
+    for ph, (tt, q) in zip(phases, joint_paths, strict=True):
+        events.append({"t": float(data.time), "event": f"start {ph.name}", "object": ph.object})
+        if tt[-1] > 0:
+            grid = np.arange(0.0, tt[-1] + 1e-9, CONTROL_DT)
+            q_ref = np.stack([np.interp(grid, tt, q[:, j]) for j in range(7)], axis=1)
+            for qc in q_ref:
+                step_once(qc, ph.gripper)
+        if ph.wait_for != "none":
+            t0 = data.time
+            stable = 0
+            while data.time - t0 < 3.0:
+                step_once(q[-1], ph.gripper)
+                v = np.abs(
+                    data.qvel[
+                        [
+                            model.joint("finger_left").dofadr[0],
+                            model.joint("finger_right").dofadr[0],
+                        ]
+                    ]
+                )
+                stable = stable + 1 if np.all(v < 0.002) else 0
+                if stable >= int(0.15 / CONTROL_DT):
+                    break
+            events.append(
+                {
+                    "t": float(data.time),
+                    "event": f"{ph.wait_for} secure" if stable else f"{ph.wait_for} timeout",
+                    "waited_s": float(data.time - t0),
+                    "object": ph.object,
+                }
+            )
+    for _ in range(int(0.5 / CONTROL_DT)):  # let everything come to rest
+        step_once(joint_paths[-1][1][-1], phases[-1].gripper)
+
+    # -- checks -----------------------------------------------------------------
+    if expected is None:
+        expected = {int(m): demo.p_ref_obj[-1, k] for k, m in enumerate(demo.object_ids)}
+    objects: dict[str, dict[str, Any]] = {}
+    success = not collided
+    for marker in cubes:
+        body = data.body(f"cube{marker}")
+        R = body.xmat.reshape(3, 3)
+        up = R[:, int(np.argmax(np.abs(R[2])))] * np.sign(R[2, int(np.argmax(np.abs(R[2])))])
+        final_marker = body.xpos + CUBE_HALF_M * up
+        exp = np.asarray(expected[marker])
+        err = float(np.linalg.norm(final_marker - exp))
+        objects[str(marker)] = {
+            "final_position": final_marker.round(5).tolist(),
+            "expected_position": np.round(exp, 5).tolist(),
+            "error_m": err,
+        }
+        if not err <= SUCCESS_TOL_M:
+            success = False
+        if body.xpos[2] < -0.01:
+            events.append(
+                {"t": float(data.time), "event": "dropped off the table", "object": marker}
+            )
+            success = False
+    tcp = np.array(tcp_path)
+    path_length = (
+        float(np.sum(np.linalg.norm(np.diff(tcp, axis=0), axis=1))) if len(tcp) > 1 else 0.0
+    )
+    events.insert(
+        0,
+        {
+            "t": 0.0,
+            "event": "robot base",
+            "base_xyz": list(scene.base_xyz or ()),
+            "base_yaw_deg": float(np.degrees(scene.base_yaw)),
+        },
+    )
+    return ExecutionResult(
+        mode=mode,
+        success=success,
+        objects=objects,
+        path_length_m=path_length,
+        sim_time_s=float(data.time),
+        wall_time_s=time.perf_counter() - wall0,
+        events=events,
+        joint_trajectory=np.array(traj),
+    )
+
+
+def simulate(
+    demo: Demonstration,
+    *,
+    mode: Mode = "segmented",
+    labels: Labels | None = None,
+    scene: SceneConfig | None = None,
+    video: Any = None,
+) -> ExecutionResult:
+    """Replay or execute the segmented demonstration on the simulated arm."""
+    if mode == "replay":
+        phases = plan_replay(demo)
+    elif mode == "segmented":
+        if labels is None:
+            raise HandlfdError("segmented execution needs the segments (run `handlfd segment`).")
+        phases = plan_segmented(demo, labels)
+    else:
+        raise HandlfdError(f"unknown mode {mode!r}; use replay or segmented.")
+    return execute(demo, phases, mode=mode, scene=scene, video=video)
+
+
+__all__ = [
+    "ExecutionResult",
+    "Phase",
+    "execute",
+    "matrix_from_quat",
+    "plan_replay",
+    "plan_segmented",
+    "simulate",
+]

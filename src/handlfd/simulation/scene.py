@@ -1,0 +1,217 @@
+"""The MuJoCo scene: table, cubes at their demonstrated poses, the robot on its base.
+
+The world frame is the reference frame of marker 0 (x, y on the table, z up,
+table surface at z = 0). Cubes are 6 cm, their marker on the top face; a
+cube's free body sits at its centre, 3 cm below the marker.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from handlfd.errors import HandlfdError
+
+FloatArray = NDArray[np.float64]
+
+CUBE_HALF_M = 0.03
+CUBE_MASS_KG = 0.08
+ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 8))
+FINGER_JOINTS = ("finger_left", "finger_right")
+#: Joint velocity limits of the iiwa 14 R820 [rad/s] (85, 85, 100, 75, 130, 135, 135 deg/s).
+VELOCITY_LIMITS = np.radians([85.0, 85.0, 100.0, 75.0, 130.0, 135.0, 135.0])
+#: Joint acceleration limits used for retiming [rad/s^2] (conservative).
+ACCELERATION_LIMITS = np.radians([300.0, 300.0, 300.0, 300.0, 400.0, 400.0, 400.0])
+#: A comfortable start configuration (elbow up, gripper down).
+HOME_Q = np.array([0.0, 0.55, 0.0, -1.35, 0.0, 0.8, 0.0])
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Where the robot stands and what the scene holds (metres, radians)."""
+
+    base_xyz: tuple[float, float, float] | None = None
+    """Robot base position in the reference frame; None: placed automatically where the
+    arm reaches every demonstrated TCP pose with the most margin (:func:`auto_base`)."""
+    base_yaw: float = 0.0
+    """Heading of the robot base about z [rad]."""
+    robot_xml: str | None = None
+    """An MJCF arm with a site "tcp", sliding fingers "finger_left"/"finger_right" and
+    joints joint1..joint7 (default: the bundled iiwa 14); e.g. from $MENAGERIE_ROOT."""
+    cube_friction: float = 1.0
+    extra_cameras: bool = True
+    objects: dict[int, tuple[FloatArray, FloatArray]] = field(default_factory=dict)
+
+
+#: Distances [m] from joint 2 to joint 6 the iiwa can make (joint 4 within +-120 deg).
+J2_HEIGHT_M = 0.36
+J6_TO_TCP_M = 0.276
+REACH_MIN_M = 0.44
+REACH_MAX_M = 0.80
+
+
+def auto_base(
+    p_tcp: FloatArray, R_tcp: FloatArray, keep_clear: FloatArray
+) -> tuple[float, float, float]:
+    """A base pose (x, y, yaw) from which every TCP pose is inside the arm's reach.
+
+    With the TCP orientation given, the wrist (joint 6) sits 0.276 m behind the
+    TCP on its approach axis; it must stay between 0.44 and 0.80 m from joint 2.
+    Bases on rings around the demonstration are tried; the one with the largest
+    worst-case margin wins, facing the demonstration. ``keep_clear`` (n, 2):
+    positions the base must stay 0.15 m from (objects).
+
+    Raises
+    ------
+    HandlfdError
+        When no base reaches everything.
+    """
+    ok = np.all(np.isfinite(p_tcp), axis=1) & np.all(np.isfinite(R_tcp.reshape(-1, 9)), axis=1)
+    wrist = p_tcp[ok] - J6_TO_TCP_M * R_tcp[ok][:, :, 2]
+    centre = np.median(p_tcp[ok, :2], axis=0)
+    best, best_margin = None, -np.inf
+    for dist in np.arange(0.35, 0.86, 0.05):
+        for ang in np.radians(np.arange(0, 360, 10)):
+            b = centre + dist * np.array([np.cos(ang), np.sin(ang)])
+            if keep_clear.size and np.min(np.linalg.norm(keep_clear - b, axis=1)) < 0.15:
+                continue
+            r = np.sqrt(np.sum((wrist[:, :2] - b) ** 2, axis=1) + (wrist[:, 2] - J2_HEIGHT_M) ** 2)
+            margin = float(min(np.min(r - REACH_MIN_M), np.min(REACH_MAX_M - r)))
+            if margin > best_margin:
+                best, best_margin = b, margin
+    if best is None or best_margin < 0:
+        raise HandlfdError(
+            "no robot base position reaches every demonstrated TCP pose (the demonstration spans "
+            "more than the iiwa's reach); pass --base X,Y[,YAW_DEG] and expect unreachable poses, "
+            "or demonstrate in a smaller workspace."
+        )
+    yaw = float(np.arctan2(centre[1] - best[1], centre[0] - best[0]))
+    return float(best[0]), float(best[1]), yaw
+
+
+def robot_xml_text(path: str | None) -> str:
+    if path is None:
+        return resources.files("handlfd.simulation").joinpath("assets", "iiwa14.xml").read_text()
+    p = Path(path).expanduser()
+    if not p.is_file():
+        raise HandlfdError(f"robot model {p} does not exist; pass an MJCF file.")
+    return p.read_text(encoding="utf-8")
+
+
+def _section(xml: str, tag: str) -> str:
+    """The children of the top-level ``<tag>`` element of an MJCF file, as text."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.fromstring(xml)
+    except ET.ParseError as exc:
+        raise HandlfdError(f"the robot model is not valid XML ({exc}).") from None
+    el = root.find(tag)
+    if el is None:
+        return ""
+    return "".join(ET.tostring(child, encoding="unicode") for child in el)
+
+
+def cube_pose_from_marker(p_marker: FloatArray, q_marker: FloatArray) -> tuple[FloatArray, float]:
+    """Cube centre and yaw for a marker pose (x, y, z, w): the cube stands upright."""
+    from handlfd.geometry import matrix_from_quat
+
+    R = matrix_from_quat(q_marker)
+    up = R[:, int(np.argmax(np.abs(R[2])))]
+    up = up * np.sign(up[2])
+    centre = np.asarray(p_marker) - CUBE_HALF_M * up
+    heading = R[:, (int(np.argmax(np.abs(R[2]))) + 1) % 3]
+    yaw = float(np.arctan2(heading[1], heading[0]))
+    centre[2] = max(centre[2], CUBE_HALF_M)
+    return centre, yaw
+
+
+def scene_xml(config: SceneConfig, cubes: dict[int, tuple[FloatArray, float]]) -> str:
+    """The whole scene as MJCF text."""
+    robot = robot_xml_text(config.robot_xml)
+    default = _section(robot, "default")
+    world = _section(robot, "worldbody")
+    actuator = _section(robot, "actuator")
+    if config.base_xyz is None:
+        raise HandlfdError("the scene needs a base position (see auto_base).")
+    bx, by, bz = config.base_xyz
+    half = config.base_yaw / 2
+    world = world.replace(
+        '<body name="robot_base" pos="0 0 0">',
+        f'<body name="robot_base" pos="{bx} {by} {bz}" '
+        f'quat="{np.cos(half):.9f} 0 0 {np.sin(half):.9f}">',
+        1,
+    )
+    colors = [
+        "0.85 0.2 0.2 1",
+        "0.2 0.55 0.85 1",
+        "0.25 0.7 0.3 1",
+        "0.9 0.75 0.2 1",
+        "0.6 0.3 0.75 1",
+        "0.3 0.75 0.75 1",
+        "0.55 0.55 0.55 1",
+    ]
+    cube_xml = []
+    for n, (marker, (centre, yaw)) in enumerate(sorted(cubes.items())):
+        h = yaw / 2
+        cube_xml.append(
+            f'<body name="cube{marker}" pos="{centre[0]:.6f} {centre[1]:.6f} {centre[2]:.6f}" '
+            f'quat="{np.cos(h):.9f} 0 0 {np.sin(h):.9f}">'
+            f'<freejoint name="cube{marker}"/>'
+            f'<geom name="cube{marker}" type="box" size="{CUBE_HALF_M} {CUBE_HALF_M} {CUBE_HALF_M}" '
+            f'mass="{CUBE_MASS_KG}" friction="{config.cube_friction} 0.02 0.001" condim="6" '
+            f'contype="1" conaffinity="3" rgba="{colors[n % len(colors)]}"/>'
+            f'<geom type="box" size="0.025 0.025 0.0005" pos="0 0 {CUBE_HALF_M}" contype="0" '
+            f'conaffinity="0" rgba="0.95 0.95 0.95 1"/>'
+            "</body>"
+        )
+    return f"""<mujoco model="handlfd_scene">
+  <compiler angle="radian" autolimits="true"/>
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
+  <visual>
+    <global offwidth="640" offheight="480"/>
+    <quality shadowsize="0" offsamples="0"/>
+  </visual>
+  <default>{default}</default>
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.78 0.7" rgb2="0.78 0.74 0.66"
+             width="256" height="256"/>
+    <material name="table" texture="grid" texrepeat="8 8"/>
+  </asset>
+  <worldbody>
+    <light pos="0.3 -0.6 1.8" dir="-0.1 0.4 -1" diffuse="0.8 0.8 0.8" castshadow="false"/>
+    <light pos="-0.5 0.8 1.5" dir="0.3 -0.4 -1" diffuse="0.4 0.4 0.4" castshadow="false"/>
+    <geom name="floor" type="plane" size="3 3 0.1" pos="0 0 -0.75" rgba="0.35 0.35 0.38 1"
+          contype="1" conaffinity="3"/>
+    <geom name="table" type="box" size="0.75 0.55 0.02" pos="0.12 0 -0.02" material="table"
+          contype="1" conaffinity="3" friction="0.6 0.01 0.001"/>
+    <geom name="marker0" type="box" size="0.025 0.025 0.0005" pos="0 0 0.0005" contype="0"
+          conaffinity="0" rgba="1 1 1 1"/>
+    <camera name="front" pos="1.05 -0.85 0.75" xyaxes="0.63 0.78 0 -0.33 0.27 0.9"/>
+    <camera name="side" pos="0.2 -1.3 0.55" xyaxes="1 0 0 0 0.4 0.92"/>
+    {world}
+    {"".join(cube_xml)}
+  </worldbody>
+  <actuator>{actuator}</actuator>
+</mujoco>"""
+
+
+def build_model(config: SceneConfig, cubes: dict[int, tuple[FloatArray, float]]):  # type: ignore[no-untyped-def]
+    """Compile the scene (MuJoCo imported here: it is the ``sim`` extra)."""
+    mujoco = require_mujoco()
+    try:
+        return mujoco.MjModel.from_xml_string(scene_xml(config, cubes))
+    except ValueError as exc:
+        raise HandlfdError(f"the robot model does not compile in the scene: {exc}") from None
+
+
+def require_mujoco():  # type: ignore[no-untyped-def]
+    try:
+        import mujoco
+    except ImportError:
+        raise HandlfdError("simulation needs MuJoCo: pip install 'handlfd[sim]'") from None
+    return mujoco
