@@ -17,6 +17,7 @@ free bodies held only by friction.
 
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -129,7 +130,7 @@ def plan_replay(demo: Demonstration) -> list[Phase]:
     closed = _gripper_closed_states(demo.aperture)
     phases = []
     edges = [0, *(np.flatnonzero(np.diff(closed.astype(int))) + 1).tolist(), demo.t.size]
-    for a, b in zip(edges[:-1], edges[1:], strict=True):
+    for a, b in itertools.pairwise(edges):
         b_incl = min(b + 1, demo.t.size)
         phases.append(
             Phase(
@@ -268,7 +269,7 @@ def plan_segmented(demo: Demonstration, labels: Labels) -> list[Phase]:
             centre0 = p0 - np.array([0, 0, 0.03])
             centre1 = p1 - np.array([0, 0, 0.03])
 
-            def pose_at(xy: FloatArray, z: float) -> FloatArray:
+            def pose_at(xy: FloatArray, z: float, R: FloatArray = R) -> FloatArray:
                 T = np.eye(4)
                 T[:3, :3] = R
                 T[:3, 3] = [xy[0], xy[1], z]

@@ -128,8 +128,9 @@ class IKSolver:
             if e_p > POS_TOL_M * 5 or e_r > ROT_TOL_RAD * 5:
                 p = T[:3, 3]
                 raise UnreachableError(
-                    f"{what}: the TCP pose at t = {times[i]:.2f} s (position {p[0]:.3f}, {p[1]:.3f}, "
-                    f"{p[2]:.3f} m) is out of the arm's reach (left {1000 * e_p:.1f} mm / "
+                    f"{what}: the TCP pose at t = {times[i]:.2f} s "
+                    f"(position {p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f} m) is out of the arm's reach "
+                    f"(left {1000 * e_p:.1f} mm / "
                     f"{np.degrees(e_r):.1f} deg off); move the robot base (--base) or the object."
                 )
             out[i] = q
