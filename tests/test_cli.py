@@ -232,3 +232,35 @@ def test_segment_evaluate_and_templates_train(tmp_path: Path, capsys) -> None:
         )
         == 2
     )
+
+
+def test_simulate_writes_execution_trajectory_and_video(tmp_path: Path, capsys) -> None:
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    pytest.importorskip("mujoco", reason="needs the sim extra")
+    rec = tmp_path / "rec"
+    assert (
+        main(["synth", "pick_up@3,place", "--out", str(rec), "--seed", "31", "--objects", "3,5"])
+        == 0
+    )
+    run = tmp_path / "run"
+    status = main(["simulate", str(rec), "--out", str(run), "--video"])
+    execution = json.loads((run / "execution.json").read_text())
+    assert status == (0 if execution["success"] else 3)
+    assert {
+        "mode",
+        "success",
+        "objects",
+        "path_length_m",
+        "sim_time_s",
+        "wall_time_s",
+        "events",
+    } <= set(execution)
+    assert set(execution["objects"]["3"]) == {"final_position", "expected_position", "error_m"}
+    header = (run / "joint_trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "t_s" and len(header) == 9
+    assert (run / "video.mp4").stat().st_size > 20_000
+    assert (run / "segments.json").is_file()
+    assert main(["simulate", str(rec), "--out", str(tmp_path / "far"), "--base", "2,2"]) == 2
+    assert "out of the arm's reach" in capsys.readouterr().err

@@ -543,6 +543,35 @@ def bench_segmentation_cmd(
     typer.echo(text)
 
 
+@bench_app.command("simulation")
+def bench_simulation_cmd(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder for the tables (created).")],
+    per_scenario: Annotated[int, typer.Option(help="Recordings per scenario.")] = 3,
+    noise: Annotated[
+        Noise, typer.Option(help="Noise of the synthesized recordings.")
+    ] = Noise.realistic,
+    seed_base: Annotated[int, typer.Option(help="First seed.")] = 9500,
+    force: Annotated[bool, typer.Option(help="Replace an existing output folder.")] = False,
+) -> None:
+    """Replay vs segmented execution of the four scenarios: path lengths, success (table 4.1)."""
+    from handlfd.outputs import staged_output
+    from handlfd.simulation.bench import bench_simulation, write_bench_simulation
+    from handlfd.simulation.video import ensure_offscreen_gl
+
+    ensure_offscreen_gl()
+    with staged_output(out, force=force) as stage, _progress() as bar:
+        task = bar.add_task("simulation benchmark", total=4 * per_scenario)
+        rows = bench_simulation(
+            stage,
+            per_scenario=per_scenario,
+            noise=noise.value,
+            seed_base=seed_base,
+            progress=lambda: bar.advance(task),
+        )
+        text = write_bench_simulation(rows, stage, noise.value)
+    typer.echo(text)
+
+
 # ---------------------------------------------------------------------------
 # simulate
 
@@ -708,7 +737,7 @@ def demo(
 
     source = bundled_demo_path()
     with staged_output(out, force=force) as stage, _progress() as bar:
-        task = bar.add_task("demo: inspect", total=4)
+        task = bar.add_task("demo: inspect", total=5)
         shutil.copytree(source, stage / "recording")
         recording = validate_recording(read_recording(stage / "recording"))
         summary = summarize(recording)
@@ -743,12 +772,24 @@ def demo(
             )
         plot_segmentations(rows, stage / "segmentation_methods.png", title="bundled demonstration")
         metrics = evaluate(recording.labels, segments) if recording.labels is not None else None
+        bar.update(task, advance=1, description="demo: simulate (video)")
+        from handlfd.simulation.video import VideoRecorder, ensure_offscreen_gl
+
+        ensure_offscreen_gl()
+        from handlfd.simulation.executor import simulate as run_simulation
+
+        recorder = VideoRecorder()
+        execution = run_simulation(
+            processed.demonstration, mode="segmented", labels=segments, video=recorder
+        )
+        sim_files = write_execution(stage, execution, recorder)
         bar.advance(task)
         run_info = {
             "command": "demo",
             "recording": "recording",
             "summary": summary,
             "segmentation": metrics,
+            "execution": execution.to_json(),
             "outputs": [
                 DEMONSTRATION_FILE,
                 "processing.json",
@@ -756,6 +797,7 @@ def demo(
                 "segments.json",
                 "segments.png",
                 "segmentation_methods.png",
+                *sim_files,
             ],
         }
         (stage / "run.json").write_text(json.dumps(run_info, indent=2) + "\n")
@@ -771,7 +813,8 @@ def demo(
             f"against the true labels: frame accuracy {metrics['frame_accuracy']:.3f}, "
             f"edit {metrics['edit']:.1f}, F1@50 {metrics['f1@50']:.3f}"
         )
-    err_console.print(f"demo run folder: {out}")
+    _print_execution(execution, out)
+    err_console.print(f"demo run folder: {out} (video: {out / 'video.mp4'})")
 
 
 # ---------------------------------------------------------------------------

@@ -36,6 +36,9 @@ HANDLFD_FILES = frozenset(
         "templates.json",
         "index.json",
         "segmentation.json",
+        "simulation.json",
+        "simulation.md",
+        "joint_trajectory.csv",
         "segmentation.md",
     }
 )

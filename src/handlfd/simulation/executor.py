@@ -197,7 +197,8 @@ def _object_track(
 
 RISE_CLEAR_M = 0.07  # TCP height above the highest marker after an empty rise [m]
 RISE_CLEAR_HELD_M = 0.11  # ... and when carrying a cube (its bottom 4-5 cm below the TCP)
-PRE_GRASP_M = 0.04  # pre-grasp / pre-place height above the target pose [m]
+PRE_GRASP_M = 0.075  # pre-grasp height above the grasp pose [m]: fingertips clear the top
+PRE_PLACE_M = 0.04  # pre-place height above the set-down pose [m]
 PUSH_CONTACT_M = 0.03 + 0.013  # cube half size + the closed fingers' half width (+1 mm)
 PUSH_HEIGHT_M = 0.035  # TCP height while pushing: fingertips 2 cm above the table
 
@@ -241,7 +242,9 @@ def plan_segmented(demo: Demonstration, labels: Labels) -> list[Phase]:
         if skill in ("pick_up", "place", "stack"):
             if skill == "pick_up":
                 gripper = OPEN_M
-            above = _lifted(end, PRE_GRASP_M)
+            # Open fingers straddle the cube: they must come down from above its top
+            # (fingertips 1.5 cm below the TCP); a held cube is lowered from a little above.
+            above = _lifted(end, PRE_GRASP_M if skill == "pick_up" else PRE_PLACE_M)
             tt, TT = _chain(
                 _p2p(current, above, _p2p_speed(current, above)),
                 _p2p(above, end, _p2p_speed(above, end, speed=0.08)),
@@ -344,11 +347,11 @@ def execute(
     if scene.base_xyz is None:
         from dataclasses import replace
 
-        R_tcp = matrix_from_quat(
-            np.nan_to_num(demo.q_ref_tcp, nan=0.0) + np.array([0, 0, 0, 1e-12])
-        )
+        # Every pose the plan will ask for must be reachable (segmented plans replace
+        # the demonstrated transports and pushes, so their own poses count).
+        planned = np.concatenate([ph.T for ph in phases])
         objs = demo.p_ref_obj[0, :, :2][np.all(np.isfinite(demo.p_ref_obj[0, :, :2]), axis=1)]
-        bx, by, yaw = auto_base(demo.p_ref_tcp, R_tcp, objs)
+        bx, by, yaw = auto_base(planned[:, :3, 3], planned[:, :3, :3], objs)
         scene = replace(scene, base_xyz=(bx, by, 0.0), base_yaw=yaw)
     wall0 = time.perf_counter()
     cubes = {

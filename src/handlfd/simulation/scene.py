@@ -55,15 +55,20 @@ REACH_MAX_M = 0.80
 
 
 def auto_base(
-    p_tcp: FloatArray, R_tcp: FloatArray, keep_clear: FloatArray
+    p_tcp: FloatArray,
+    R_tcp: FloatArray,
+    keep_clear: FloatArray,
+    required: NDArray[np.bool_] | None = None,
 ) -> tuple[float, float, float]:
-    """A base pose (x, y, yaw) from which every TCP pose is inside the arm's reach.
+    """A base pose (x, y, yaw) from which every required TCP pose is inside the arm's reach.
 
     With the TCP orientation given, the wrist (joint 6) sits 0.276 m behind the
     TCP on its approach axis; it must stay between 0.44 and 0.80 m from joint 2.
     Bases on rings around the demonstration are tried; the one with the largest
     worst-case margin wins, facing the demonstration. ``keep_clear`` (n, 2):
-    positions the base must stay 0.15 m from (objects).
+    positions the base must stay 0.15 m from (objects). ``required`` (n,): the poses
+    that must be reachable (default all; segmented execution needs only those near
+    objects, its transports are planned anew).
 
     Raises
     ------
@@ -71,11 +76,14 @@ def auto_base(
         When no base reaches everything.
     """
     ok = np.all(np.isfinite(p_tcp), axis=1) & np.all(np.isfinite(R_tcp.reshape(-1, 9)), axis=1)
-    wrist = p_tcp[ok] - J6_TO_TCP_M * R_tcp[ok][:, :, 2]
+    must = ok if required is None else ok & required
+    if not must.any():
+        must = ok
+    wrist = p_tcp[must] - J6_TO_TCP_M * R_tcp[must][:, :, 2]
     centre = np.median(p_tcp[ok, :2], axis=0)
     best, best_margin = None, -np.inf
-    for dist in np.arange(0.35, 0.86, 0.05):
-        for ang in np.radians(np.arange(0, 360, 10)):
+    for dist in np.arange(0.30, 0.91, 0.025):
+        for ang in np.radians(np.arange(0, 360, 5)):
             b = centre + dist * np.array([np.cos(ang), np.sin(ang)])
             if keep_clear.size and np.min(np.linalg.norm(keep_clear - b, axis=1)) < 0.15:
                 continue

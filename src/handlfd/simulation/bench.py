@@ -1,0 +1,93 @@
+"""``handlfd bench simulation``: replay vs segmented execution (thesis table 4.1)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from handlfd.errors import HandlfdError
+
+
+def bench_simulation(
+    out: Path,
+    *,
+    per_scenario: int = 3,
+    noise: str = "realistic",
+    seed_base: int = 9500,
+    progress: Callable[[], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Synthesize the four scenarios, segment them, execute both modes; one row per run."""
+    from handlfd.processing import process
+    from handlfd.segmentation.api import segment_demonstration
+    from handlfd.simulation.executor import simulate
+    from handlfd.synth import SCENARIOS, synthesize
+
+    rows: list[dict[str, Any]] = []
+    rates = (6.0, 12.0, 20.0, 30.0)
+    for si, scenario in enumerate(SCENARIOS):
+        for i in range(per_scenario):
+            seed = seed_base + 100 * si + i
+            syn = synthesize(scenario, seed=seed, noise=noise, hand_rate_hz=rates[(si + i) % 4])  # type: ignore[arg-type]
+            demo = process(syn.recording).demonstration
+            labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+            for mode in ("replay", "segmented"):
+                row: dict[str, Any] = {"scenario": scenario, "seed": seed, "mode": mode}
+                try:
+                    r = simulate(demo, mode=mode, labels=labels)  # type: ignore[arg-type]
+                    row.update(
+                        success=r.success,
+                        path_length_m=r.path_length_m,
+                        max_error_m=max(v["error_m"] for v in r.objects.values()),
+                        realtime_factor=r.sim_time_s / r.wall_time_s,
+                    )
+                except HandlfdError as exc:
+                    row.update(
+                        success=False,
+                        path_length_m=float("nan"),
+                        max_error_m=float("nan"),
+                        realtime_factor=float("nan"),
+                        error=str(exc),
+                    )
+                rows.append(row)
+            if progress is not None:
+                progress()
+    return rows
+
+
+def write_bench_simulation(rows: list[dict[str, Any]], out: Path, noise: str) -> str:
+    """``simulation.md`` (table 4.1 per scenario, success rates) and ``simulation.json``."""
+    lines = [
+        f"## Simulation benchmark ({noise} noise)",
+        "",
+        "| scenario | replay path [m] | segmented path [m] | ratio | replay success | "
+        "segmented success | real-time factor (segmented) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    scenarios = sorted({r["scenario"] for r in rows})
+
+    def pick(sc: str | None, mode: str, key: str) -> np.ndarray:
+        return np.array(
+            [r[key] for r in rows if r["mode"] == mode and (sc is None or r["scenario"] == sc)],
+            dtype=float,
+        )
+
+    for sc in [*scenarios, None]:
+        rp, sp = pick(sc, "replay", "path_length_m"), pick(sc, "segmented", "path_length_m")
+        ratio = np.nanmean(sp / rp)
+        lines.append(
+            f"| {sc or 'all'} | {np.nanmean(rp):.3f} | {np.nanmean(sp):.3f} | "
+            f"{100 * ratio:.1f} % | "
+            f"{100 * np.mean(pick(sc, 'replay', 'success')):.0f} % | "
+            f"{100 * np.mean(pick(sc, 'segmented', 'success')):.0f} % | "
+            f"{np.nanmedian(pick(sc, 'segmented', 'realtime_factor')):.0f}x |"
+        )
+    text = "\n".join(lines) + "\n"
+    (out / "simulation.md").write_text(text)
+    (out / "simulation.json").write_text(
+        json.dumps({"noise": noise, "rows": rows}, indent=1) + "\n"
+    )
+    return text

@@ -1,0 +1,107 @@
+"""Real MuJoCo physics: the simulated iiwa grasps, lifts, places, stacks and pushes cubes."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+mujoco = pytest.importorskip("mujoco", reason="simulation tests need the sim extra (MuJoCo)")
+
+from handlfd.geometry import rot_z  # noqa: E402
+from handlfd.processing import process  # noqa: E402
+from handlfd.simulation.executor import simulate  # noqa: E402
+from handlfd.simulation.ik import IKSolver, UnreachableError  # noqa: E402
+from handlfd.simulation.scene import HOME_Q, SceneConfig, build_model  # noqa: E402
+from handlfd.synth import synthesize  # noqa: E402
+
+POS_TOL_M = 1e-3
+ROT_TOL_DEG = 1.0
+PLACE_TOL_M = 0.02
+
+
+def test_ik_reaches_targets_within_1mm_1deg() -> None:
+    model = build_model(SceneConfig(base_xyz=(-0.32, 0.0, 0.0)), {})
+    ik = IKSolver(model)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        T = np.eye(4)
+        T[:3, :3] = rot_z(rng.uniform(-1.5, 1.5)) @ np.diag([1.0, -1.0, -1.0])
+        T[:3, 3] = [rng.uniform(0.15, 0.45), rng.uniform(-0.2, 0.2), rng.uniform(0.03, 0.3)]
+        ik.set_arm(HOME_Q)
+        _, e_p, e_r = ik.solve(T)
+        assert e_p < POS_TOL_M and np.degrees(e_r) < ROT_TOL_DEG
+
+
+class CubeLog:
+    """Video-callback stand-in: logs the cubes' positions at 30 Hz of simulated time."""
+
+    def __init__(self) -> None:
+        self.t: list[float] = []
+        self.p: dict[str, list[np.ndarray]] = {}
+
+    def __call__(self, model, data) -> None:  # type: ignore[no-untyped-def]
+        self.t.append(float(data.time))
+        for b in range(model.nbody):
+            name = model.body(b).name
+            if name.startswith("cube"):
+                self.p.setdefault(name, []).append(data.xpos[b].copy())
+
+
+def _run(sequence: str, seed: int, objects: list[int]):  # type: ignore[no-untyped-def]
+    syn = synthesize(sequence, seed=seed, noise="clean", hand_rate_hz=30, objects=objects)
+    demo = process(syn.recording).demonstration
+    log = CubeLog()
+    result = simulate(demo, mode="segmented", labels=syn.labels, video=log)
+    return syn, demo, result, log
+
+
+def test_a_grasped_cube_is_lifted_and_placed() -> None:
+    syn, demo, result, log = _run("pick_up@3,place", seed=21, objects=[3, 4, 6])
+    z = np.array(log.p["cube3"])[:, 2]
+    assert z.max() - z[0] >= 0.05  # lifted at least 5 cm while grasped
+    assert result.objects["3"]["error_m"] < PLACE_TOL_M
+    assert result.success
+    assert any(e["event"] == "grasp secure" for e in result.events)
+
+
+def test_a_stack_stands() -> None:
+    syn, demo, result, log = _run("pick_up@4,stack@4:3", seed=22, objects=[3, 4, 6])
+    top, bottom = np.array(log.p["cube4"][-1]), np.array(log.p["cube3"][-1])
+    assert top[2] - bottom[2] == pytest.approx(0.06, abs=0.01)
+    assert np.linalg.norm(top[:2] - bottom[:2]) < PLACE_TOL_M
+    assert result.success
+
+
+def test_a_pushed_cube_moves_in_the_pushed_direction() -> None:
+    syn, demo, result, log = _run("push@6", seed=23, objects=[3, 4, 6])
+    k = list(syn.truth.object_ids).index(6)
+    wanted = syn.truth.p_ref_obj[-1, k, :2] - syn.truth.p_ref_obj[0, k, :2]
+    path = np.array(log.p["cube6"])
+    moved = path[-1, :2] - path[0, :2]
+    cos = float(np.dot(moved, wanted) / (np.linalg.norm(moved) * np.linalg.norm(wanted)))
+    assert cos > 0.95
+    assert abs(np.linalg.norm(moved) - np.linalg.norm(wanted)) < PLACE_TOL_M
+    assert result.success
+
+
+def test_replay_runs_and_is_reported() -> None:
+    syn = synthesize(
+        "pick_up@3,place", seed=24, noise="realistic", hand_rate_hz=15, objects=[3, 5, 6]
+    )
+    demo = process(syn.recording).demonstration
+    result = simulate(demo, mode="replay")
+    assert result.mode == "replay" and result.path_length_m > 0.3
+    assert set(result.objects) == {"3", "5", "6"}
+    assert result.joint_trajectory.shape[1] == 9
+
+
+def test_an_unreachable_pose_is_a_clear_error() -> None:
+    syn = synthesize("pick_up@3,place", seed=25, noise="clean", objects=[3, 5, 6])
+    demo = process(syn.recording).demonstration
+    with pytest.raises(UnreachableError, match="out of the arm's reach"):
+        simulate(
+            demo, mode="segmented", labels=syn.labels, scene=SceneConfig(base_xyz=(1.6, 1.6, 0.0))
+        )
