@@ -581,7 +581,7 @@ class Mode(StrEnum):
     replay = "replay"
 
 
-def _scene_config(base: str | None, robot: Path | None):  # type: ignore[no-untyped-def]
+def _scene_config(base: str | None, robot: Path | None, flange_site: str = "attachment_site"):  # type: ignore[no-untyped-def]
     import os
 
     from handlfd.simulation.scene import SceneConfig
@@ -606,6 +606,7 @@ def _scene_config(base: str | None, robot: Path | None):  # type: ignore[no-unty
         if not path.is_absolute() and not path.exists() and os.environ.get("MENAGERIE_ROOT"):
             path = Path(os.environ["MENAGERIE_ROOT"]) / path
         kwargs["robot_xml"] = str(path)
+        kwargs["flange_site"] = flange_site
     return SceneConfig(**kwargs)
 
 
@@ -651,6 +652,9 @@ def simulate(
             "relative paths are looked up in $MENAGERIE_ROOT."
         ),
     ] = None,
+    flange_site: Annotated[
+        str, typer.Option(help="Site of --robot where handlfd's gripper is attached.")
+    ] = "attachment_site",
     force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
 ) -> None:
     """Reproduce the demonstration on the simulated KUKA iiwa 14 (MuJoCo physics)."""
@@ -663,7 +667,7 @@ def simulate(
     ensure_offscreen_gl()
     from handlfd.simulation.executor import simulate as run_simulation
 
-    scene = _scene_config(base, robot)
+    scene = _scene_config(base, robot, flange_site)
     recording = read_recording(rec)
     with staged_output(out, force=force) as stage, _progress() as bar:
         task = bar.add_task("processing", total=3)

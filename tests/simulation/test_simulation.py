@@ -105,3 +105,31 @@ def test_an_unreachable_pose_is_a_clear_error() -> None:
         simulate(
             demo, mode="segmented", labels=syn.labels, scene=SceneConfig(base_xyz=(1.6, 1.6, 0.0))
         )
+
+
+def test_another_arm_from_an_mjcf_file_gets_the_gripper(tmp_path) -> None:
+    """A Menagerie-style arm: its own joint names, an attachment site, no gripper, no servos."""
+    import re
+    from importlib import resources
+
+    text = resources.files("handlfd.simulation").joinpath("assets", "iiwa14.xml").read_text()
+    start = text.index('<body name="gripper"')
+    end = text.index("</body>", text.index('<site name="tcp"')) + len("</body>")
+    text = text[:start] + '<site name="attachment_site" pos="0 0 0.045"/>' + text[end:]
+    text = re.sub(r"<actuator>.*</actuator>", "", text, flags=re.S)
+    text = re.sub(r'name="joint(\d)"', r'name="arm_a\1"', text)
+    arm = tmp_path / "my_arm.xml"
+    arm.write_text(text)
+    syn = synthesize("pick_up@3,place", seed=26, noise="clean", hand_rate_hz=30, objects=[3, 5])
+    demo = process(syn.recording).demonstration
+    result = simulate(
+        demo, mode="segmented", labels=syn.labels, scene=SceneConfig(robot_xml=str(arm))
+    )
+    assert result.success, result.objects
+    with pytest.raises(Exception, match="no flange site"):
+        simulate(
+            demo,
+            mode="segmented",
+            labels=syn.labels,
+            scene=SceneConfig(robot_xml=str(arm), flange_site="nowhere"),
+        )

@@ -31,13 +31,16 @@ from handlfd.processing.pipeline import Demonstration
 from handlfd.recording.labels import Labels
 from handlfd.simulation.ik import IKSolver
 from handlfd.simulation.scene import (
+    ACCELERATION_LIMITS,
     ARM_JOINTS,
     CUBE_HALF_M,
-    VELOCITY_LIMITS,
+    FINGER_JOINTS,
     SceneConfig,
+    arm_joints,
     auto_base,
     build_model,
     cube_pose_from_marker,
+    velocity_limits,
 )
 
 FloatArray = NDArray[np.float64]
@@ -317,12 +320,27 @@ def _symmetric_choice(T: FloatArray, R_prev: FloatArray) -> FloatArray:
     return flipped if dist(flipped[:3, :3]) < dist(T[:3, :3]) else T
 
 
-def _retime(q: FloatArray, t: FloatArray) -> FloatArray:
-    """Times stretched so that no joint exceeds its velocity limit (with 10 % margin)."""
+def _retime(q: FloatArray, t: FloatArray, vmax: FloatArray, amax: FloatArray) -> FloatArray:
+    """Times stretched so that no joint exceeds its velocity or acceleration limit.
+
+    Velocity: each interval at least max_j |dq_j| / (0.9 vmax_j). Acceleration: where
+    the change of velocity between neighbouring intervals exceeds a dt, both are
+    stretched, a few passes (a conservative time scaling, not an optimal one).
+    """
     if q.shape[0] < 2:
         return t - t[0]
-    dq = np.abs(np.diff(q, axis=0))
-    dt = np.maximum(np.diff(t), np.max(dq / (0.9 * VELOCITY_LIMITS), axis=1))
+    dq = np.diff(q, axis=0)
+    dt = np.maximum(np.diff(t), np.max(np.abs(dq) / (0.9 * vmax), axis=1))
+    dt = np.maximum(dt, 1e-4)
+    for _ in range(20):
+        v = dq / dt[:, None]
+        acc = np.abs(np.diff(v, axis=0)) / (0.5 * (dt[1:] + dt[:-1]))[:, None]
+        ratio = np.max(acc / (0.9 * amax), axis=1)
+        if np.all(ratio <= 1.0):
+            break
+        scale = np.sqrt(np.maximum(ratio, 1.0))
+        dt[1:] *= np.where(ratio > 1.0, scale, 1.0)
+        dt[:-1] *= np.where(ratio > 1.0, scale, 1.0)
     return np.concatenate([[0.0], np.cumsum(dt)])
 
 
@@ -363,7 +381,13 @@ def execute(
     data = mujoco.MjData(model)
     ik_model = build_model(scene, {})
     ik = IKSolver(ik_model)
-    arm_qpos = np.array([model.joint(j).qposadr[0] for j in ARM_JOINTS])
+    joints = arm_joints(model)
+    arm_qpos = np.array([model.joint(j).qposadr[0] for j in joints])
+    vmax = velocity_limits(joints)
+    amax = ACCELERATION_LIMITS if tuple(joints) == ARM_JOINTS else np.full(len(joints), 4.0)
+    act_of = {int(model.actuator_trnid[a, 0]): a for a in range(model.nu)}
+    arm_act = np.array([act_of[model.joint(j).id] for j in joints])
+    finger_act = np.array([act_of[model.joint(f).id] for f in FINGER_JOINTS])
     finger_qpos = [model.joint("finger_left").qposadr[0], model.joint("finger_right").qposadr[0]]
 
     # IK for every phase, from the previous solution on (the first from home,
@@ -374,19 +398,34 @@ def execute(
     joint_paths = []
     for ph in phases:
         q = ik.solve_path(ph.T, f"{mode} {ph.name}", ph.t)
-        joint_paths.append((_retime(q, ph.t), q))
+        joint_paths.append((_retime(q, ph.t, vmax, amax), q))
     # Start at the first configuration, settle the cubes.
     data.qpos[arm_qpos] = joint_paths[0][1][0]
-    data.ctrl[:7] = joint_paths[0][1][0]
-    data.ctrl[7:9] = phases[0].gripper
+    data.ctrl[arm_act] = joint_paths[0][1][0]
+    data.ctrl[finger_act] = phases[0].gripper
     data.qpos[finger_qpos] = phases[0].gripper
     mujoco.mj_forward(model, data)
     events: list[dict[str, Any]] = []
     table_id = model.geom("table").id
+    # Arm links and the gripper palm must not touch the table; the base stands on it and
+    # the fingertips may brush it while pushing.
+    mount = model.body("robot_mount").id
+
+    def under_mount(b: int) -> bool:
+        """A robot body below the base (the base, a direct child of the mount, excluded)."""
+        if model.body_parentid[b] == mount:
+            return False
+        while b > 0:
+            b = int(model.body_parentid[b])
+            if b == mount:
+                return True
+        return False
+
     robot_geoms = {
         g
         for g in range(model.ngeom)
-        if model.body(model.geom_bodyid[g]).name.startswith(("link", "gripper"))
+        if under_mount(int(model.geom_bodyid[g]))
+        and not model.body(model.geom_bodyid[g]).name.startswith("finger")
     }
     steps_per_ctrl = max(1, int(round(CONTROL_DT / model.opt.timestep)))
     traj: list[FloatArray] = []
@@ -396,8 +435,8 @@ def execute(
 
     def step_once(q_cmd: FloatArray, g_cmd: float) -> None:
         nonlocal next_frame, collided
-        data.ctrl[:7] = q_cmd
-        data.ctrl[7:9] = g_cmd
+        data.ctrl[arm_act] = q_cmd
+        data.ctrl[finger_act] = g_cmd
         for _ in range(steps_per_ctrl):
             mujoco.mj_step(model, data)
         traj.append(np.concatenate([[data.time], q_cmd, [2 * g_cmd]]))
@@ -419,7 +458,7 @@ def execute(
         events.append({"t": float(data.time), "event": f"start {ph.name}", "object": ph.object})
         if tt[-1] > 0:
             grid = np.arange(0.0, tt[-1] + 1e-9, CONTROL_DT)
-            q_ref = np.stack([np.interp(grid, tt, q[:, j]) for j in range(7)], axis=1)
+            q_ref = np.stack([np.interp(grid, tt, q[:, j]) for j in range(q.shape[1])], axis=1)
             for qc in q_ref:
                 step_once(qc, ph.gripper)
         if ph.wait_for != "none":

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.errors import HandlfdError
-from handlfd.simulation.scene import ARM_JOINTS, HOME_Q
+from handlfd.simulation.scene import arm_home, arm_joints
 
 FloatArray = NDArray[np.float64]
 
@@ -41,9 +41,11 @@ class IKSolver:
         )
         self.posture = mink.PostureTask(self.model, cost=1e-3)
         self.limits = [mink.ConfigurationLimit(self.model)]
-        self.arm_qpos = np.array([self.model.joint(j).qposadr[0] for j in ARM_JOINTS])
+        self.joints = arm_joints(self.model)
+        self.arm_qpos = np.array([self.model.joint(j).qposadr[0] for j in self.joints])
+        self.home = arm_home(self.model, self.joints)
         q = self.configuration.q.copy()
-        q[self.arm_qpos] = HOME_Q
+        q[self.arm_qpos] = self.home
         self.configuration.update(q)
         self.posture.set_target(q)
         self.flipped = False
@@ -105,22 +107,22 @@ class IKSolver:
         from handlfd.geometry import rot_z
 
         flip = rot_z(np.pi)
-        out = np.zeros((T_path.shape[0], len(ARM_JOINTS)))
+        out = np.zeros((T_path.shape[0], len(self.joints)))
         for i, T in enumerate(T_path):
             target = T.copy()
             if self.flipped:
                 target[:3, :3] = T[:3, :3] @ flip
             start = self.q_arm
             q, e_p, e_r = self.solve(target)
-            if e_p > POS_TOL_M or e_r > ROT_TOL_RAD or abs(q[6]) > WRIST_LIMIT_RAD:
+            if e_p > POS_TOL_M or e_r > ROT_TOL_RAD or abs(q[-1]) > WRIST_LIMIT_RAD:
                 other = T.copy()
                 if not self.flipped:
                     other[:3, :3] = T[:3, :3] @ flip
                 q_start = start.copy()
-                q_start[6] = start[6] - np.pi if start[6] > 0 else start[6] + np.pi
+                q_start[-1] = start[-1] - np.pi if start[-1] > 0 else start[-1] + np.pi
                 self.set_arm(q_start)
                 q2, e_p2, e_r2 = self.solve(other)
-                if e_p2 + 0.05 * e_r2 < e_p + 0.05 * e_r or abs(q[6]) > WRIST_LIMIT_RAD:
+                if e_p2 + 0.05 * e_r2 < e_p + 0.05 * e_r or abs(q[-1]) > WRIST_LIMIT_RAD:
                     q, e_p, e_r = q2, e_p2, e_r2
                     self.flipped = not self.flipped
                 else:

@@ -40,8 +40,11 @@ class SceneConfig:
     base_yaw: float = 0.0
     """Heading of the robot base about z [rad]."""
     robot_xml: str | None = None
-    """An MJCF arm with a site "tcp", sliding fingers "finger_left"/"finger_right" and
-    joints joint1..joint7 (default: the bundled iiwa 14); e.g. from $MENAGERIE_ROOT."""
+    """Another MJCF arm (default: the bundled iiwa 14), e.g. from a MuJoCo Menagerie
+    checkout ($MENAGERIE_ROOT). If it has no site "tcp", handlfd's gripper is attached
+    at its ``flange_site`` and position actuators drive its hinge joints."""
+    flange_site: str = "attachment_site"
+    """Site of a foreign arm where the gripper is attached (Menagerie's name)."""
     cube_friction: float = 1.0
     extra_cameras: bool = True
     objects: dict[int, tuple[FloatArray, FloatArray]] = field(default_factory=dict)
@@ -101,6 +104,39 @@ def auto_base(
     return float(best[0]), float(best[1]), yaw
 
 
+def arm_joints(model) -> list[str]:  # type: ignore[no-untyped-def]
+    """The arm's hinge joints in model order (everything but fingers and cube bodies)."""
+    import mujoco
+
+    names = []
+    for j in range(model.njnt):
+        if model.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE:
+            continue
+        name = model.joint(j).name
+        if name in FINGER_JOINTS or model.body(model.jnt_bodyid[j]).name.startswith("cube"):
+            continue
+        names.append(name)
+    return names
+
+
+def arm_home(model, joints: list[str]) -> FloatArray:  # type: ignore[no-untyped-def]
+    """Start configuration: the iiwa's comfortable pose, a keyframe "home", or the joint centres."""
+    if tuple(joints) == ARM_JOINTS:
+        return HOME_Q.copy()
+    for k in range(model.nkey):
+        if model.key(k).name == "home":
+            return np.array([model.key(k).qpos[model.joint(j).qposadr[0]] for j in joints])
+    lo = np.array([model.joint(j).range[0] for j in joints])
+    hi = np.array([model.joint(j).range[1] for j in joints])
+    limited = np.array([bool(model.jnt_limited[model.joint(j).id]) for j in joints])
+    return np.where(limited, 0.5 * (lo + hi), 0.0)
+
+
+def velocity_limits(joints: list[str]) -> FloatArray:
+    """Joint speed limits [rad/s]: the iiwa's for the bundled arm, 1.5 rad/s otherwise."""
+    return VELOCITY_LIMITS.copy() if tuple(joints) == ARM_JOINTS else np.full(len(joints), 1.5)
+
+
 def robot_xml_text(path: str | None) -> str:
     if path is None:
         return resources.files("handlfd.simulation").joinpath("assets", "iiwa14.xml").read_text()
@@ -108,20 +144,6 @@ def robot_xml_text(path: str | None) -> str:
     if not p.is_file():
         raise HandlfdError(f"robot model {p} does not exist; pass an MJCF file.")
     return p.read_text(encoding="utf-8")
-
-
-def _section(xml: str, tag: str) -> str:
-    """The children of the top-level ``<tag>`` element of an MJCF file, as text."""
-    import xml.etree.ElementTree as ET
-
-    try:
-        root = ET.fromstring(xml)
-    except ET.ParseError as exc:
-        raise HandlfdError(f"the robot model is not valid XML ({exc}).") from None
-    el = root.find(tag)
-    if el is None:
-        return ""
-    return "".join(ET.tostring(child, encoding="unicode") for child in el)
 
 
 def cube_pose_from_marker(p_marker: FloatArray, q_marker: FloatArray) -> tuple[FloatArray, float]:
@@ -138,21 +160,85 @@ def cube_pose_from_marker(p_marker: FloatArray, q_marker: FloatArray) -> tuple[F
     return centre, yaw
 
 
+def _robot_parts(config: SceneConfig) -> tuple[str, str, str, str, str]:
+    """(compiler attributes, defaults, assets, world bodies, actuators) of the robot, as MJCF."""
+    import xml.etree.ElementTree as ET
+
+    text = robot_xml_text(config.robot_xml)
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise HandlfdError(f"the robot model is not valid XML ({exc}).") from None
+
+    def children(tag: str) -> str:
+        el = root.find(tag)
+        return "" if el is None else "".join(ET.tostring(c, encoding="unicode") for c in el)
+
+    compiler = ""
+    if config.robot_xml is not None:
+        base_dir = Path(config.robot_xml).expanduser().resolve().parent
+        comp = root.find("compiler")
+        meshdir = comp.get("meshdir", "") if comp is not None else ""
+        texdir = comp.get("texturedir", "") if comp is not None else ""
+        compiler = (
+            f' meshdir="{(base_dir / meshdir).as_posix()}"'
+            f' texturedir="{(base_dir / texdir).as_posix()}"'
+        )
+    world = root.find("worldbody")
+    if world is None:
+        raise HandlfdError("the robot model has no <worldbody>.")
+    has_tcp = any(site.get("name") == "tcp" for site in world.iter("site"))
+    if has_tcp:
+        return (
+            compiler,
+            children("default"),
+            children("asset"),
+            children("worldbody"),
+            children("actuator"),
+        )
+    # A foreign arm: attach the gripper at its flange site, drive its hinges with position servos.
+    parents = {c: p for p in world.iter() for c in p}
+    flange = next((s for s in world.iter("site") if s.get("name") == config.flange_site), None)
+    if flange is None:
+        sites = [s.get("name") for s in world.iter("site")]
+        raise HandlfdError(
+            f"the robot model has no site 'tcp' and no flange site {config.flange_site!r} to "
+            f"attach the gripper to (sites: {', '.join(str(x) for x in sites) or 'none'})."
+        )
+    grip_root = ET.fromstring(
+        resources.files("handlfd.simulation").joinpath("assets", "gripper.xml").read_text()
+    )
+    gripper = grip_root.find("worldbody/body")
+    assert gripper is not None
+    gripper.set("pos", flange.get("pos", "0 0 0"))
+    if flange.get("quat"):
+        gripper.set("quat", flange.get("quat", "1 0 0 0"))
+    parents[flange].append(gripper)
+    joints = [j for j in world.iter("joint") if j.get("type", "hinge") == "hinge" and j.get("name")]
+    if not joints:
+        raise HandlfdError("the robot model has no named hinge joints to drive.")
+    for body in world.iter("body"):
+        body.set("gravcomp", "1")
+    servos = "".join(
+        f'<position name="{j.get("name")}" joint="{j.get("name")}" kp="2000" kv="150" '
+        f'forcerange="-300 300"/>'
+        for j in joints
+    )
+    grip_act = "".join(ET.tostring(c, encoding="unicode") for c in grip_root.find("actuator") or [])
+    world_text = "".join(ET.tostring(c, encoding="unicode") for c in world)
+    return compiler, children("default"), children("asset"), world_text, servos + grip_act
+
+
 def scene_xml(config: SceneConfig, cubes: dict[int, tuple[FloatArray, float]]) -> str:
     """The whole scene as MJCF text."""
-    robot = robot_xml_text(config.robot_xml)
-    default = _section(robot, "default")
-    world = _section(robot, "worldbody")
-    actuator = _section(robot, "actuator")
+    compiler, default, assets, world, actuator = _robot_parts(config)
     if config.base_xyz is None:
         raise HandlfdError("the scene needs a base position (see auto_base).")
     bx, by, bz = config.base_xyz
     half = config.base_yaw / 2
-    world = world.replace(
-        '<body name="robot_base" pos="0 0 0">',
-        f'<body name="robot_base" pos="{bx} {by} {bz}" '
-        f'quat="{np.cos(half):.9f} 0 0 {np.sin(half):.9f}">',
-        1,
+    world = (
+        f'<body name="robot_mount" pos="{bx} {by} {bz}" '
+        f'quat="{np.cos(half):.9f} 0 0 {np.sin(half):.9f}">{world}</body>'
     )
     colors = [
         "0.85 0.2 0.2 1",
@@ -179,7 +265,7 @@ def scene_xml(config: SceneConfig, cubes: dict[int, tuple[FloatArray, float]]) -
             "</body>"
         )
     return f"""<mujoco model="handlfd_scene">
-  <compiler angle="radian" autolimits="true"/>
+  <compiler angle="radian" autolimits="true"{compiler}/>
   <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
   <visual>
     <global offwidth="640" offheight="480"/>
@@ -190,6 +276,7 @@ def scene_xml(config: SceneConfig, cubes: dict[int, tuple[FloatArray, float]]) -
     <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.78 0.7" rgb2="0.78 0.74 0.66"
              width="256" height="256"/>
     <material name="table" texture="grid" texrepeat="8 8"/>
+    {assets}
   </asset>
   <worldbody>
     <light pos="0.3 -0.6 1.8" dir="-0.1 0.4 -1" diffuse="0.8 0.8 0.8" castshadow="false"/>
