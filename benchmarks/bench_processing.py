@@ -21,11 +21,10 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse
-import statistics
-import time
 
 import numpy as np
 
+from _timing import median_time
 from handlfd.geometry import transform_from_pq
 from handlfd.processing import process
 from handlfd.processing.quality import baseline_process, errors_against_truth, estimate_of
@@ -75,15 +74,6 @@ def naive_align_and_transform(rec, T_ref_cam) -> list:  # type: ignore[no-untype
                 row[m] = T_ref_cam @ transform_from_pq(rec.frame_p[best, m], rec.frame_q[best, m])
         out.append(row)
     return out
-
-
-def median_time(fn, repeats: int) -> float:  # type: ignore[no-untyped-def]
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main() -> None:

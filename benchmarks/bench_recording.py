@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import argparse
 import csv
-import statistics
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
+from _timing import median_time
 from handlfd.recording import FRAME_FILE, HAND_FILE, OBJECT_FILE, read_recording, validate_recording
 from handlfd.synth import synthesize
 
@@ -33,15 +32,6 @@ def naive_read(folder: Path) -> dict[str, list[list[float]]]:
                 rows.append([v for b in blocks for v in (b if any(b) else [np.nan] * width)])
         out[name] = rows
     return out
-
-
-def median_time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main() -> None:

@@ -17,7 +17,6 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import logging
-import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -25,6 +24,7 @@ from pathlib import Path
 import numpy as np
 from hmmlearn.hmm import GaussianHMM
 
+from _timing import median_time
 from handlfd.processing import process
 from handlfd.segmentation.api import load_templates, segment_demonstration
 from handlfd.segmentation.templates import forward_loglik
@@ -32,15 +32,6 @@ from handlfd.segmentation.training import segment_examples
 from handlfd.synth import synthesize, synthesize_templates
 
 logging.getLogger("hmmlearn").setLevel(logging.ERROR)
-
-
-def median_time(fn, repeats: int) -> float:  # type: ignore[no-untyped-def]
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main() -> None:

@@ -8,8 +8,6 @@ and aperture (mapping) -> objects repaired (outliers, rests, lost markers)
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -33,7 +31,7 @@ from handlfd.processing.objects import (
 from handlfd.processing.reference import ReferenceEstimate, estimate_reference
 from handlfd.processing.rotations import euler_xyz_continuous, quat_continuity, smooth_orientation
 from handlfd.recording import Recording, validate_recording
-from handlfd.recording.csvtable import default_mode
+from handlfd.recording.csvtable import write_npz_atomic
 from handlfd.recording.format import INDEX_MCP, INDEX_TIP, THUMB_TIP
 
 FloatArray = NDArray[np.float64]
@@ -155,16 +153,7 @@ class Demonstration:
 
     def save(self, path: str | Path) -> None:
         """Write as ``.npz`` atomically (plain arrays, no pickles)."""
-        path = Path(path)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
-        os.fchmod(fd, default_mode())
-        os.close(fd)
-        try:
-            np.savez_compressed(tmp, **{f.name: getattr(self, f.name) for f in fields(self)})
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        write_npz_atomic(Path(path), {f.name: getattr(self, f.name) for f in fields(self)})
 
     @classmethod
     def load(cls, path: str | Path) -> Demonstration:

@@ -8,8 +8,6 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -23,7 +21,7 @@ import handlfd
 from handlfd.errors import HandlfdError
 from handlfd.geometry import invert_transform, pq_from_transform, rot_z
 from handlfd.recording import format as fmt
-from handlfd.recording.csvtable import default_mode
+from handlfd.recording.csvtable import write_npz_atomic
 from handlfd.recording.labels import Labels, Segment
 from handlfd.recording.recording import Recording, write_recording
 from handlfd.skills.config import SkillConfig, default_skill_config
@@ -93,16 +91,7 @@ class Truth:
 
     def save(self, path: str | Path) -> None:
         """Write as ``.npz`` (no pickles) atomically."""
-        path = Path(path)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
-        os.fchmod(fd, default_mode())
-        os.close(fd)
-        try:
-            np.savez_compressed(tmp, **{k: getattr(self, k) for k in self.__dataclass_fields__})
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        write_npz_atomic(Path(path), {k: getattr(self, k) for k in self.__dataclass_fields__})
 
     @classmethod
     def load(cls, path: str | Path) -> Truth:
