@@ -264,3 +264,37 @@ def test_simulate_writes_execution_trajectory_and_video(tmp_path: Path, capsys) 
     assert (run / "segments.json").is_file()
     assert main(["simulate", str(rec), "--out", str(tmp_path / "far"), "--base", "2,2"]) == 2
     assert "out of the arm's reach" in capsys.readouterr().err
+
+
+def test_program_simulate_program_and_adapt(tmp_path: Path, capsys) -> None:
+    import os
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    pytest.importorskip("mujoco", reason="needs the sim extra")
+    rec = tmp_path / "rec"
+    assert main(["synth", "scenario3", "--out", str(rec), "--seed", "41", "--noise", "clean"]) == 0
+    prog = tmp_path / "program.json"
+    assert (
+        main(["program", str(rec), "--out", str(prog), "--segments", str(rec / "labels.json")]) == 0
+    )
+    data = json.loads(prog.read_text())
+    assert data["schema"] == "handlfd.program/1"
+    assert [s["skill"] for s in data["steps"]][:3] == ["pick_up", "move_with", "stack"]
+    run = tmp_path / "run"
+    assert main(["simulate", str(prog), "--out", str(run)]) == 0
+    assert json.loads((run / "execution.json").read_text())["success"]
+    moved = tmp_path / "moved"
+    obj = data["steps"][0]["object"]
+    assert main(["adapt", str(prog), "--move", f"{obj}=0.04,-0.03,20", "--out", str(moved)]) == 0
+    adapted = json.loads((moved / "program.json").read_text())
+    assert adapted["objects"][str(obj)]["position"][0] == pytest.approx(
+        data["objects"][str(obj)]["position"][0] + 0.04, abs=1e-6
+    )
+    assert json.loads((moved / "execution.json").read_text())["success"]
+    capsys.readouterr()
+    assert main(["adapt", str(prog), "--move", "3=up", "--out", str(tmp_path / "x")]) == 2
+    assert "ID=DX,DY" in capsys.readouterr().err
+    bad = tmp_path / "bad.json"
+    data["steps"][0]["object"] = 9
+    bad.write_text(json.dumps(data))
+    assert main(["simulate", str(bad), "--out", str(tmp_path / "y")]) == 2

@@ -633,7 +633,9 @@ def write_execution(stage: Path, result: Any, video: Any) -> list[str]:
 
 @app.command()
 def simulate(
-    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
+    rec: Annotated[
+        Path, typer.Argument(metavar="REC|PROGRAM", help="Recording folder or program.json.")
+    ],
     out: Annotated[Path, typer.Option("--out", "-o", help="Run folder (created).")],
     mode: Annotated[
         Mode, typer.Option(help="segmented (skills) or replay (the raw trajectory).")
@@ -668,6 +670,22 @@ def simulate(
     from handlfd.simulation.executor import simulate as run_simulation
 
     scene = _scene_config(base, robot, flange_site)
+    if rec.suffix == ".json":  # a task program
+        from handlfd.simulation.executor import simulate_program
+        from handlfd.skills.program import Program
+
+        program = Program.load(rec)
+        with staged_output(out, force=force) as stage, _progress() as bar:
+            task = bar.add_task("simulating the program", total=1)
+            recorder = VideoRecorder() if video else None
+            result = simulate_program(program, scene=scene, video=recorder)
+            program.save(stage / "program.json")
+            write_execution(stage, result, recorder)
+            bar.advance(task)
+        _print_execution(result, out)
+        if not result.success:
+            raise typer.Exit(3)
+        return
     recording = read_recording(rec)
     with staged_output(out, force=force) as stage, _progress() as bar:
         task = bar.add_task("processing", total=3)
@@ -685,6 +703,107 @@ def simulate(
         recorder = VideoRecorder() if video else None
         result = run_simulation(demo, mode=mode.value, labels=labels, scene=scene, video=recorder)  # type: ignore[arg-type]
         bar.update(task, advance=1, description="writing")
+        write_execution(stage, result, recorder)
+        bar.advance(task)
+    _print_execution(result, out)
+    if not result.success:
+        raise typer.Exit(3)
+
+
+def _demonstration_program(rec: Path, segments: Path | None):  # type: ignore[no-untyped-def]
+    """Process, segment (unless given) and turn a recording into its task program."""
+    from handlfd.processing import process as run_process
+    from handlfd.recording import read_labels, read_recording
+    from handlfd.segmentation.api import segment_demonstration
+    from handlfd.skills.program import program_from_demonstration
+
+    recording = read_recording(rec)
+    demo = run_process(recording).demonstration
+    labels = (
+        read_labels(segments)
+        if segments is not None
+        else segment_demonstration(demo, t_end=float(recording.hand_t[-1]))
+    )
+    return program_from_demonstration(demo, labels, source=str(rec)), labels
+
+
+@app.command("program")
+def program_cmd(
+    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="program.json to write.")],
+    segments: Annotated[
+        Path | None, typer.Option(help="Segments to use (default: segment the recording now).")
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing program file.")] = False,
+) -> None:
+    """Turn a demonstration into an editable task program (skills with reusable parameters)."""
+    _refuse_existing(out, force)
+    with _progress() as bar:
+        task = bar.add_task("processing and segmenting", total=1)
+        program, _ = _demonstration_program(rec, segments)
+        bar.advance(task)
+    program.save(out)
+    table = Table(title=f"task program -> {out}")
+    for col in ("#", "skill", "object", "parameters"):
+        table.add_column(col)
+    for i, step in enumerate(program.steps, 1):
+        table.add_row(str(i), step.skill, str(step.object), ", ".join(step.params))
+    out_console.print(table)
+
+
+def _parse_moves(moves: list[str]) -> dict[int, tuple[float, float, float]]:
+    out: dict[int, tuple[float, float, float]] = {}
+    for m in moves:
+        try:
+            key, _, value = m.partition("=")
+            parts = [float(x) for x in value.split(",")]
+            if len(parts) not in (2, 3):
+                raise ValueError
+            out[int(key)] = (parts[0], parts[1], parts[2] if len(parts) == 3 else 0.0)
+        except ValueError:
+            raise HandlfdError(
+                f"--move {m!r} must be ID=DX,DY[,DYAW_DEG], e.g. 3=0.05,-0.02,30 (metres, degrees)."
+            ) from None
+    return out
+
+
+@app.command("adapt")
+def adapt_cmd(
+    source: Annotated[
+        Path, typer.Argument(metavar="REC|PROGRAM", help="Recording folder or program.json.")
+    ],
+    move: Annotated[
+        list[str],
+        typer.Option(
+            "--move",
+            help="ID=DX,DY[,DYAW_DEG]: move object ID by DX, DY [m] and turn it [deg]; repeatable.",
+        ),
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Run folder (created).")],
+    video: Annotated[bool, typer.Option(help="Render video.mp4.")] = False,
+    force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
+) -> None:
+    """Move objects and run the task again: the adapted program, its execution, its video."""
+    from handlfd.outputs import staged_output
+    from handlfd.simulation.video import VideoRecorder, ensure_offscreen_gl
+    from handlfd.skills.program import Program
+
+    ensure_offscreen_gl()
+    from handlfd.simulation.executor import simulate_program
+
+    moves = _parse_moves(move)
+    with staged_output(out, force=force) as stage, _progress() as bar:
+        task = bar.add_task("adapting", total=2)
+        program = (
+            Program.load(source)
+            if source.suffix == ".json"
+            else _demonstration_program(source, None)[0]
+        )
+        adapted = program.relocated(moves)
+        adapted.save(stage / "program.json")
+        bar.update(task, advance=1, description="simulating")
+        recorder = VideoRecorder() if video else None
+        result = simulate_program(adapted, video=recorder)
         write_execution(stage, result, recorder)
         bar.advance(task)
     _print_execution(result, out)

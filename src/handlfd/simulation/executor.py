@@ -26,7 +26,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.errors import HandlfdError
-from handlfd.geometry import matrix_from_quat, rot_z, transform_from_pq
+from handlfd.geometry import (
+    invert_transform,
+    matrix_from_quat,
+    quat_from_matrix,
+    rot_z,
+    rotation_from_zy,
+    transform_from_pq,
+    transform_from_Rp,
+)
 from handlfd.processing.pipeline import Demonstration
 from handlfd.recording.labels import Labels
 from handlfd.simulation.ik import IKSolver
@@ -42,6 +50,7 @@ from handlfd.simulation.scene import (
     cube_pose_from_marker,
     velocity_limits,
 )
+from handlfd.skills.program import Program, ProgramError, program_from_demonstration
 
 FloatArray = NDArray[np.float64]
 Mode = Literal["replay", "segmented"]
@@ -186,127 +195,186 @@ def _chain(*moves: tuple[FloatArray, FloatArray]) -> tuple[FloatArray, FloatArra
     return np.concatenate(ts), np.concatenate(Ts)
 
 
-def _object_track(
-    demo: Demonstration, marker: int | None, a: int, b: int
-) -> tuple[FloatArray, FloatArray] | None:
-    if marker is None or int(marker) not in [int(i) for i in demo.object_ids]:
-        return None
-    k = demo.object_index(int(marker))
-    p0, p1 = demo.p_ref_obj[a, k], demo.p_ref_obj[b, k]
-    if not (np.all(np.isfinite(p0)) and np.all(np.isfinite(p1))):
-        return None
-    return p0, p1
-
-
 RISE_CLEAR_M = 0.07  # TCP height above the highest marker after an empty rise [m]
 RISE_CLEAR_HELD_M = 0.11  # ... and when carrying a cube (its bottom 4-5 cm below the TCP)
 PRE_GRASP_M = 0.075  # pre-grasp height above the grasp pose [m]: fingertips clear the top
+TRANSIT_CLEAR_M = 0.035  # TCP height above another cube's top that its fingertips clear [m]
+TRANSIT_CLEAR_HELD_M = 0.085  # ... and when carrying a cube below the fingers
+RELEASE_ABOVE_M = 0.008  # the gripper opens this far above the set-down pose [m]
 PRE_PLACE_M = 0.04  # pre-place height above the set-down pose [m]
 PUSH_CONTACT_M = 0.03 + 0.013  # cube half size + the closed fingers' half width (+1 mm)
 PUSH_HEIGHT_M = 0.035  # TCP height while pushing: fingertips 2 cm above the table
 
 
-def plan_segmented(demo: Demonstration, labels: Labels) -> list[Phase]:
-    """Per segment: point-to-point rises, robot-friendly approaches, secure grasps and releases.
+def gripper_grasp(T_obj_tcp: FloatArray) -> FloatArray:
+    """The demonstrated grasp made right for a parallel gripper on a cube.
 
-    ``move_to`` / ``move_with``: straight point-to-point motions. ``pick_up``,
-    ``place``, ``stack``: a point-to-point motion to above the demonstrated grasp
-    (or set-down) pose, then straight down to it (a parallel gripper is wider
-    than two fingertips: the human's low approach would knock objects over).
-    ``push``: the cube is pushed along its demonstrated displacement, from behind
-    it at the demonstrated height. ``locate``: the demonstrated path.
+    A hand's grasp estimate is off by millimetres to centimetres and may tilt;
+    two rigid fingers must straddle the cube squarely: the TCP on the cube's
+    vertical axis, its approach axis straight down, the fingers closing on two
+    faces (the demonstrated heading snapped to the nearest face), at the
+    demonstrated depth below the marker (clipped to 1.5-3.5 cm).
+    """
+    x = T_obj_tcp[:3, 0]
+    yaw = float(np.arctan2(x[1], x[0]))
+    yaw = float(np.round(yaw / (np.pi / 2)) * (np.pi / 2))
+    depth = float(np.clip(T_obj_tcp[2, 3], -0.035, -0.015))
+    return transform_from_Rp(rot_z(yaw) @ np.diag([1.0, -1.0, -1.0]), np.array([0.0, 0.0, depth]))
+
+
+def _transit(
+    current: FloatArray,
+    goal: FloatArray,
+    poses: dict[int, FloatArray],
+    ignore: set[int],
+    holding: bool,
+) -> tuple[FloatArray, FloatArray]:
+    """A point-to-point motion to ``goal`` that does not sweep through other objects.
+
+    The straight line is kept unless it passes over another object (within the
+    gripper's reach of it, 9 cm) too low (the fingertips, or a held cube, would
+    touch its top); then the robot goes up, across at a safe height and down.
+    """
+    tt, TT = _p2p(current, goal, _p2p_speed(current, goal))
+    below = TRANSIT_CLEAR_HELD_M if holding else TRANSIT_CLEAR_M
+    others = [T for k, T in poses.items() if k not in ignore]
+    blocked = any(
+        np.any(
+            (np.linalg.norm(TT[:, :2, 3] - T[:2, 3], axis=1) < 0.09)
+            & (TT[:, 2, 3] < T[2, 3] + below)
+        )
+        for T in others
+    )
+    if not blocked:
+        return tt, TT
+    z_safe = max(current[2, 3], goal[2, 3], max(T[2, 3] for T in others) + below + 0.01)
+    up, across = current.copy(), goal.copy()
+    up[2, 3] = z_safe
+    across[2, 3] = z_safe
+    return _chain(
+        _p2p(current, up, _p2p_speed(current, up)),
+        _p2p(up, across, _p2p_speed(up, across)),
+        _p2p(across, goal, _p2p_speed(across, goal)),
+    )
+
+
+def plan_program(program: Program) -> list[Phase]:
+    """Phases for a task program (what ``segmented`` execution runs).
+
+    ``move_to`` / ``move_with``: straight point-to-point rises, only as high as
+    clearing every object needs. ``pick_up``, ``place``, ``stack``: a
+    point-to-point motion to above the grasp (or set-down) pose, then straight
+    down to it (open fingers straddle the cube from above: the human's low
+    approach would knock objects over with a gripper's wider fingers); the
+    gripper closes / opens there and the robot waits until it has. ``push``:
+    the cube is pushed along its displacement from behind it with the closed,
+    vertical fingers. ``locate``: the demonstrated TCP path in the object's frame.
     """
     phases: list[Phase] = []
     gripper = OPEN_M
-    t = demo.t
-    current = _poses(demo, 0, 1)[0]
-    for seg in labels:
-        a = int(np.clip(np.searchsorted(t, seg.start), 0, t.size - 1))
-        b = int(np.clip(np.searchsorted(t, seg.end), a + 1, t.size - 1))
-        if not demo.hand_valid[a : b + 1].all():
-            raise HandlfdError(
-                f"segment {seg.skill} at {seg.start:.2f}-{seg.end:.2f} s has hand gaps "
-                "too long to fill; it cannot be executed."
-            )
-        skill = str(seg.skill)
-        end = _poses(demo, b, b + 1)[0]
+    current = program.start_tcp.copy()
+    poses = {k: T.copy() for k, T in program.objects.items()}
+    on_top: dict[int, int] = {}
+    grasps: dict[int, FloatArray] = {}
+    for step in program.steps:
+        skill, obj = step.skill, step.object
         if skill in ("move_to", "move_with"):
-            # Rise only as high as clearing every object needs (a human lifts more).
-            tops = demo.p_ref_obj[b, :, 2]
-            clear = float(np.nanmax(tops)) + (
-                RISE_CLEAR_HELD_M if skill == "move_with" else RISE_CLEAR_M
-            )
-            end = end.copy()
-            end[2, 3] = min(end[2, 3], max(clear, current[2, 3] + 0.03))
+            tops = max((T[2, 3] for T in poses.values()), default=0.06)
+            clear = tops + (RISE_CLEAR_HELD_M if skill == "move_with" else RISE_CLEAR_M)
+            end = current.copy()
+            end[2, 3] = max(min(float(step.params["rise_to_z_m"]), clear), current[2, 3] + 0.03)
             tt, TT = _p2p(current, end, _p2p_speed(current, end))
-            phases.append(Phase(skill, tt, TT, gripper, object=seg.object))
+            phases.append(Phase(skill, tt, TT, gripper, object=obj))
+            if skill == "move_with" and obj is not None:  # the held object rises too
+                lift = end[2, 3] - current[2, 3]
+                poses[obj] = poses[obj].copy()
+                poses[obj][2, 3] += lift
             current = end
             continue
-        if skill in ("pick_up", "place", "stack"):
-            if skill == "pick_up":
-                gripper = OPEN_M
-            # Open fingers straddle the cube: they must come down from above its top
-            # (fingertips 1.5 cm below the TCP); a held cube is lowered from a little above.
-            above = _lifted(end, PRE_GRASP_M if skill == "pick_up" else PRE_PLACE_M)
+        if skill == "pick_up":
+            assert obj is not None
+            grasps[obj] = gripper_grasp(step.params["grasp"])
+            end = poses[obj] @ grasps[obj]
+            gripper = OPEN_M
+            above = _lifted(end, PRE_GRASP_M)
             tt, TT = _chain(
-                _p2p(current, above, _p2p_speed(current, above)),
+                _transit(current, above, poses, {obj}, holding=False),
                 _p2p(above, end, _p2p_speed(above, end, speed=0.08)),
             )
-            phases.append(Phase(skill, tt, TT, gripper, object=seg.object))
-            if skill == "pick_up":
-                gripper = CLOSED_M
-                phases.append(Phase("grasp", tt[-1:], TT[-1:], gripper, "grasp", seg.object))
-            else:
-                gripper = OPEN_M
-                phases.append(Phase("release", tt[-1:], TT[-1:], gripper, "release", seg.object))
+            phases.append(Phase(skill, tt, TT, gripper, object=obj))
+            gripper = CLOSED_M
+            phases.append(Phase("grasp", tt[-1:], TT[-1:], gripper, "grasp", obj))
+            on_top.pop(obj, None)
+            current = end
+            continue
+        if skill in ("place", "stack"):
+            assert obj is not None
+            target = program.place_pose(step, poses)
+            # Let go a few millimetres above the set-down pose: how the cube sits between the
+            # robot's fingers differs a little from the human grasp, and pressing it down onto
+            # another cube would shove that one.
+            end = _lifted(target @ grasps[obj], RELEASE_ABOVE_M)
+            above = _lifted(end, PRE_PLACE_M)
+            onto = {int(step.params["onto"])} if skill == "stack" else set()
+            tt, TT = _chain(
+                _transit(current, above, poses, {obj, *onto}, holding=True),
+                _p2p(above, end, _p2p_speed(above, end, speed=0.08)),
+            )
+            phases.append(Phase(skill, tt, TT, gripper, object=obj))
+            gripper = OPEN_M
+            phases.append(Phase("release", tt[-1:], TT[-1:], gripper, "release", obj))
+            poses[obj] = target
+            if skill == "stack":
+                on_top[obj] = int(step.params["onto"])
             current = end
             continue
         gripper = CLOSED_M
-        track = _object_track(demo, seg.object, a, b) if skill == "push" else None
-        if track is not None and np.linalg.norm(track[1][:2] - track[0][:2]) > 0.01:
-            p0, p1 = track
-            d = np.append((p1[:2] - p0[:2]) / np.linalg.norm(p1[:2] - p0[:2]), 0.0)
-            # Fingers closed and vertical, their flat side facing the push direction, so
-            # that the contact offset is known (a tilted hand's contact point is not).
-            from handlfd.geometry import rotation_from_zy
+        if skill == "push" and obj is not None:
+            T0 = poses[obj]
+            T1 = program.pushed_pose(step, poses)
+            p0, p1 = T0[:3, 3], T1[:3, 3]
+            if np.linalg.norm(p1[:2] - p0[:2]) > 0.005:
+                d = np.append((p1[:2] - p0[:2]) / np.linalg.norm(p1[:2] - p0[:2]), 0.0)
+                # Closed vertical fingers, their flat side facing the push: a known contact offset.
+                R = rotation_from_zy(np.array([0.0, 0.0, -1.0]), np.cross([0.0, 0.0, 1.0], d))
 
-            R = rotation_from_zy(np.array([0.0, 0.0, -1.0]), np.cross([0.0, 0.0, 1.0], d))
-            h = PUSH_HEIGHT_M
-            centre0 = p0 - np.array([0, 0, 0.03])
-            centre1 = p1 - np.array([0, 0, 0.03])
+                def pose_at(xy: FloatArray, R: FloatArray = R) -> FloatArray:
+                    return transform_from_Rp(R, np.array([xy[0], xy[1], PUSH_HEIGHT_M]))
 
-            def pose_at(xy: FloatArray, z: float, R: FloatArray = R) -> FloatArray:
-                T = np.eye(4)
-                T[:3, :3] = R
-                T[:3, 3] = [xy[0], xy[1], z]
-                return T
-
-            start = pose_at(centre0[:2] - d[:2] * (PUSH_CONTACT_M + 0.04), h)
-            contact = pose_at(centre0[:2] - d[:2] * PUSH_CONTACT_M, h)
-            finish = pose_at(centre1[:2] - d[:2] * PUSH_CONTACT_M, h)
-            leave = pose_at(centre1[:2] - d[:2] * (PUSH_CONTACT_M + 0.03), h)
-            above = _lifted(start, 0.05)
-            tt, TT = _chain(
-                _p2p(current, above, _p2p_speed(current, above)),
-                _p2p(above, start, _p2p_speed(above, start, speed=0.1)),
-                _p2p(start, contact, 0.6),
-                _p2p(contact, finish, _p2p_speed(contact, finish, speed=0.08)),
-                _p2p(finish, leave, 0.5),
-            )
-            phases.append(Phase(skill, tt, TT, gripper, object=seg.object))
-            current = leave
+                start = pose_at(p0[:2] - d[:2] * (PUSH_CONTACT_M + 0.04))
+                contact = pose_at(p0[:2] - d[:2] * PUSH_CONTACT_M)
+                finish = pose_at(p1[:2] - d[:2] * PUSH_CONTACT_M)
+                leave = pose_at(p1[:2] - d[:2] * (PUSH_CONTACT_M + 0.03))
+                above = _lifted(start, 0.05)
+                tt, TT = _chain(
+                    _transit(current, above, poses, {obj}, holding=False),
+                    _p2p(above, start, _p2p_speed(above, start, speed=0.1)),
+                    _p2p(start, contact, 0.6),
+                    _p2p(contact, finish, _p2p_speed(contact, finish, speed=0.08)),
+                    _p2p(finish, leave, 0.5),
+                )
+                phases.append(Phase(skill, tt, TT, gripper, object=obj))
+                delta = T1 @ invert_transform(T0)
+                for k in [obj, *[u for u, low in on_top.items() if low == obj]]:
+                    poses[k] = delta @ poses[k]
+                current = leave
             continue
-        # locate (and anything else): the demonstrated path, joined from where the robot is.
-        path = _poses(demo, a, b + 1)
-        tt, TT = _chain(
-            _p2p(current, path[0], _p2p_speed(current, path[0])), (t[a : b + 1] - t[a], path)
-        )
-        phases.append(Phase(skill, tt, TT, gripper, object=seg.object))
-        current = path[-1]
+        if skill == "locate" and obj is not None:
+            path = poses[obj] @ step.params["path_in_object"]
+            tt, TT = _chain(
+                _transit(current, path[0], poses, {obj}, holding=False),
+                (np.linspace(0.0, max(step.duration_s, 0.5), path.shape[0]), path),
+            )
+            phases.append(Phase(skill, tt, TT, gripper, object=obj))
+            current = path[-1]
+            continue
+        raise ProgramError(f"the executor has no motion for skill {skill!r}.")
     return phases
 
 
-# -- execution --------------------------------------------------------------
+def plan_segmented(demo: Demonstration, labels: Labels) -> list[Phase]:
+    """The phases of the demonstration's task program (see :func:`plan_program`)."""
+    return plan_program(program_from_demonstration(demo, labels))
 
 
 def _symmetric_choice(T: FloatArray, R_prev: FloatArray) -> FloatArray:
@@ -345,19 +413,19 @@ def _retime(q: FloatArray, t: FloatArray, vmax: FloatArray, amax: FloatArray) ->
 
 
 def execute(
-    demo: Demonstration,
+    initial: dict[int, FloatArray],
     phases: list[Phase],
     *,
     mode: str,
+    expected: dict[int, FloatArray],
     scene: SceneConfig | None = None,
-    expected: dict[int, FloatArray] | None = None,
     video: Any = None,
 ) -> ExecutionResult:
     """Run the plan on physics and check the result.
 
-    ``expected``: where each object's marker should end [m] (default: where the
-    demonstration left it). ``video``: a callable ``(model, data) -> None`` called
-    at 30 Hz of simulated time (the renderer).
+    ``initial``: each object's marker pose (4, 4) at the start; ``expected``:
+    where each object's marker should end [m]. ``video``: a callable
+    ``(model, data) -> None`` called at 30 Hz of simulated time (the renderer).
     """
     import mujoco
 
@@ -365,17 +433,16 @@ def execute(
     if scene.base_xyz is None:
         from dataclasses import replace
 
-        # Every pose the plan will ask for must be reachable (segmented plans replace
-        # the demonstrated transports and pushes, so their own poses count).
+        # Every pose the plan asks for must be reachable (segmented plans replace the
+        # demonstrated transports and pushes, so their own poses count).
         planned = np.concatenate([ph.T for ph in phases])
-        objs = demo.p_ref_obj[0, :, :2][np.all(np.isfinite(demo.p_ref_obj[0, :, :2]), axis=1)]
+        objs = np.array([T[:2, 3] for T in initial.values()]).reshape(-1, 2)
         bx, by, yaw = auto_base(planned[:, :3, 3], planned[:, :3, :3], objs)
         scene = replace(scene, base_xyz=(bx, by, 0.0), base_yaw=yaw)
     wall0 = time.perf_counter()
     cubes = {
-        int(m): cube_pose_from_marker(demo.p_ref_obj[0, k], demo.q_ref_obj[0, k])
-        for k, m in enumerate(demo.object_ids)
-        if np.all(np.isfinite(demo.p_ref_obj[0, k]))
+        int(m): cube_pose_from_marker(T[:3, 3], quat_from_matrix(T[:3, :3]))
+        for m, T in initial.items()
     }
     model = build_model(scene, cubes)
     data = mujoco.MjData(model)
@@ -489,8 +556,6 @@ def execute(
         step_once(joint_paths[-1][1][-1], phases[-1].gripper)
 
     # -- checks -----------------------------------------------------------------
-    if expected is None:
-        expected = {int(m): demo.p_ref_obj[-1, k] for k, m in enumerate(demo.object_ids)}
     objects: dict[str, dict[str, Any]] = {}
     success = not collided
     for marker in cubes:
@@ -537,6 +602,14 @@ def execute(
     )
 
 
+def _initial_from_demonstration(demo: Demonstration) -> dict[int, FloatArray]:
+    out = {}
+    for k, m in enumerate(demo.object_ids):
+        if np.all(np.isfinite(demo.p_ref_obj[0, k])):
+            out[int(m)] = transform_from_pq(demo.p_ref_obj[0, k], demo.q_ref_obj[0, k])
+    return out
+
+
 def simulate(
     demo: Demonstration,
     *,
@@ -545,16 +618,48 @@ def simulate(
     scene: SceneConfig | None = None,
     video: Any = None,
 ) -> ExecutionResult:
-    """Replay or execute the segmented demonstration on the simulated arm."""
+    """Replay or execute the segmented demonstration on the simulated arm.
+
+    Success means every object ends within 2 cm of where the demonstration left it.
+    """
+    expected = {int(m): demo.p_ref_obj[-1, k] for k, m in enumerate(demo.object_ids)}
     if mode == "replay":
-        phases = plan_replay(demo)
-    elif mode == "segmented":
-        if labels is None:
-            raise HandlfdError("segmented execution needs the segments (run `handlfd segment`).")
-        phases = plan_segmented(demo, labels)
-    else:
+        return execute(
+            _initial_from_demonstration(demo),
+            plan_replay(demo),
+            mode=mode,
+            expected=expected,
+            scene=scene,
+            video=video,
+        )
+    if mode != "segmented":
         raise HandlfdError(f"unknown mode {mode!r}; use replay or segmented.")
-    return execute(demo, phases, mode=mode, scene=scene, video=video)
+    if labels is None:
+        raise HandlfdError("segmented execution needs the segments (run `handlfd segment`).")
+    program = program_from_demonstration(demo, labels)
+    return execute(
+        program.objects,
+        plan_program(program),
+        mode=mode,
+        expected=expected,
+        scene=scene,
+        video=video,
+    )
+
+
+def simulate_program(
+    program: Program, *, scene: SceneConfig | None = None, video: Any = None
+) -> ExecutionResult:
+    """Execute a task program; success: every object within 2 cm of where the program leaves it."""
+    expected = {k: T[:3, 3] for k, T in program.final_poses().items()}
+    return execute(
+        program.objects,
+        plan_program(program),
+        mode="program",
+        expected=expected,
+        scene=scene,
+        video=video,
+    )
 
 
 __all__ = [
@@ -562,7 +667,9 @@ __all__ = [
     "Phase",
     "execute",
     "matrix_from_quat",
+    "plan_program",
     "plan_replay",
     "plan_segmented",
     "simulate",
+    "simulate_program",
 ]

@@ -1,0 +1,93 @@
+"""Relocated objects: the task program adapted to moved objects, executed on the simulated arm.
+
+Random relocations (up to +-15 cm in x and y, +-45 deg yaw) of one object per
+run, kept on the table, clear of the other objects and of where objects go,
+across the four scenarios (synthesized, realistic noise, HMM segments).
+Success as for ``simulate``: every object within 2 cm of where the adapted
+program leaves it.
+
+    python benchmarks/bench_relocation.py [--runs 52]
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import argparse
+
+import numpy as np
+
+from handlfd.errors import HandlfdError
+from handlfd.processing import process
+from handlfd.segmentation.api import segment_demonstration
+from handlfd.simulation.executor import simulate_program
+from handlfd.skills.program import program_from_demonstration
+from handlfd.synth import SCENARIOS, synthesize
+
+
+def clear(program, marker: int, move: tuple[float, float, float]) -> bool:  # type: ignore[no-untyped-def]
+    """The moved object stays on the table and 10 cm from every other object, start and end."""
+    moved = program.relocated({marker: move})
+    xy = moved.objects[marker][:2, 3]
+    if not (0.05 <= xy[0] <= 0.5 and -0.26 <= xy[1] <= 0.26):
+        return False
+    finals = moved.final_poses()
+    for k, T in moved.objects.items():
+        if k != marker and np.linalg.norm(T[:2, 3] - xy) < 0.10:
+            return False
+    for k, T in finals.items():
+        others = [
+            finals[j][:2, 3] for j in finals if j != k and abs(finals[j][2, 3] - T[2, 3]) < 0.03
+        ]
+        if any(np.linalg.norm(T[:2, 3] - o) < 0.08 for o in others):
+            return False
+    return True
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=52)
+    args = parser.parse_args()
+    rng = np.random.default_rng(2027)
+    results = []
+    programs = []
+    for si, scenario in enumerate(SCENARIOS):
+        for i in range(3):
+            syn = synthesize(scenario, seed=9700 + 100 * si + i, hand_rate_hz=(8.0, 15.0, 30.0)[i])
+            demo = process(syn.recording).demonstration
+            labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+            programs.append((scenario, program_from_demonstration(demo, labels)))
+    n = 0
+    while n < args.runs:
+        scenario, program = programs[n % len(programs)]
+        marker = int(rng.choice(sorted(program.objects)))
+        move = (
+            float(rng.uniform(-0.15, 0.15)),
+            float(rng.uniform(-0.15, 0.15)),
+            float(rng.uniform(-45, 45)),
+        )
+        if not clear(program, marker, move):
+            continue
+        try:
+            result = simulate_program(program.relocated({marker: move}))
+            ok, err = result.success, max(v["error_m"] for v in result.objects.values())
+        except HandlfdError as exc:  # unreachable after the move
+            ok, err = False, float("nan")
+            print(f"  {scenario}: {exc}")
+        results.append((scenario, ok, err))
+        n += 1
+    print("| scenario | relocations | success | median max error [mm] |")
+    print("|---|---|---|---|")
+    for sc in [*SCENARIOS, None]:
+        rows = [r for r in results if sc is None or r[0] == sc]
+        errs = np.array([r[2] for r in rows], dtype=float)
+        print(
+            f"| {sc or 'all'} | {len(rows)} | {100 * np.mean([r[1] for r in rows]):.0f} % | "
+            f"{1000 * np.nanmedian(errs):.1f} |"
+        )
+
+
+if __name__ == "__main__":
+    main()

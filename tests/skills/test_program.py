@@ -1,0 +1,88 @@
+"""The task program: derived from a demonstration, JSON round trip, checks, relocation."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from handlfd.processing import process
+from handlfd.skills.program import Program, ProgramError, program_from_demonstration, schema_text
+from tests.conftest import synth_cached
+
+
+@pytest.fixture(scope="module")
+def program() -> Program:
+    syn = synth_cached("scenario1", 61, "clean", 30.0)
+    return program_from_demonstration(process(syn.recording).demonstration, syn.labels)
+
+
+def test_program_matches_the_demonstration(program) -> None:
+    syn = synth_cached("scenario1", 61, "clean", 30.0)
+    assert [s.skill for s in program.steps] == list(syn.labels.skills)
+    final = program.final_poses()
+    for k, marker in enumerate(syn.truth.object_ids):
+        np.testing.assert_allclose(final[int(marker)][:3, 3], syn.truth.p_ref_obj[-1, k], atol=0.01)
+    stack = next(s for s in program.steps if s.skill == "stack")
+    assert stack.params["onto"] in program.objects
+
+
+def test_json_round_trip_and_schema(tmp_path: Path, program) -> None:
+    path = program.save(tmp_path / "program.json")
+    back = Program.load(path)
+    assert [(s.skill, s.object) for s in back.steps] == [(s.skill, s.object) for s in program.steps]
+    for a, b in zip(back.final_poses().values(), program.final_poses().values(), strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-5)
+    schema = json.loads(schema_text())
+    assert schema["$id"] == "handlfd.program/1"
+    jsonschema = pytest.importorskip("jsonschema")
+    jsonschema.validate(json.loads(path.read_text()), schema)
+
+
+@pytest.mark.parametrize(
+    ("edit", "fragment"),
+    [
+        (lambda d: d["steps"][0].update(object=9), "does not list"),
+        (lambda d: d["steps"].pop(1), "may not come after 'pick_up'"),
+        (lambda d: d["steps"][0].update(skill="juggle"), "unknown skill 'juggle'"),
+        (lambda d: d["steps"][0].pop("grasp"), "lacks its parameter 'grasp'"),
+        (lambda d: d.update(schema="other"), "not a handlfd program"),
+    ],
+)
+def test_a_bad_program_gets_a_clear_error(tmp_path: Path, program, edit, fragment) -> None:
+    data = json.loads(json.dumps(program.to_json()))
+    edit(data)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(ProgramError, match=fragment):
+        Program.load(path)
+
+
+def test_relocation_keeps_grasps_in_the_object_frame_and_follows_stacks(program) -> None:
+    # Scenario 1: A is picked and placed, then B stacked on A.
+    first = program.steps[0]
+    placed = next(s for s in program.steps if s.skill == "place")
+    moved = program.relocated({first.object: (-0.03, 0.02, 15.0)})
+    before, after = program.final_poses(), moved.final_poses()
+    np.testing.assert_allclose(moved.steps[0].params["grasp"], first.params["grasp"])  # same grasp
+    np.testing.assert_allclose(
+        after[placed.object], before[placed.object], atol=1e-12
+    )  # target stays
+    # Scenario 3: A stacked on B, which nothing else moves: moving B moves the stack.
+    syn = synth_cached("scenario3", 62, "clean", 30.0)
+    prog3 = program_from_demonstration(process(syn.recording).demonstration, syn.labels)
+    stacked = next(s for s in prog3.steps if s.skill == "stack")
+    lower = int(stacked.params["onto"])
+    moved3 = prog3.relocated({lower: (0.05, -0.04, 30.0)})
+    b3, a3 = prog3.final_poses(), moved3.final_poses()
+    np.testing.assert_allclose(
+        a3[stacked.object][:3, 3] - a3[lower][:3, 3],
+        (moved3.objects[lower][:3, :3] @ prog3.objects[lower][:3, :3].T)
+        @ (b3[stacked.object][:3, 3] - b3[lower][:3, 3]),
+        atol=1e-9,
+    )
+    assert np.linalg.norm(a3[stacked.object][:2, 3] - b3[stacked.object][:2, 3]) > 0.04
+    with pytest.raises(ProgramError, match="cannot move object 9"):
+        program.relocated({9: (0.0, 0.0, 0.0)})
