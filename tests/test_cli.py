@@ -287,6 +287,7 @@ def test_program_simulate_program_and_adapt(tmp_path: Path, capsys) -> None:
     obj = data["steps"][0]["object"]
     assert main(["adapt", str(prog), "--move", f"{obj}=0.04,-0.03,20", "--out", str(moved)]) == 0
     adapted = json.loads((moved / "program.json").read_text())
+    assert not (moved / "dmp.png").exists()  # a program has no demonstrated motion to learn
     assert adapted["objects"][str(obj)]["position"][0] == pytest.approx(
         data["objects"][str(obj)]["position"][0] + 0.04, abs=1e-6
     )

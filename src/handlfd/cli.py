@@ -710,7 +710,7 @@ def simulate(
         raise typer.Exit(3)
 
 
-def _demonstration_program(rec: Path, segments: Path | None):  # type: ignore[no-untyped-def]
+def _demonstration_program(rec: Path, segments: Path | None, with_demo: bool = False):  # type: ignore[no-untyped-def]
     """Process, segment (unless given) and turn a recording into its task program."""
     from handlfd.processing import process as run_process
     from handlfd.recording import read_labels, read_recording
@@ -724,7 +724,8 @@ def _demonstration_program(rec: Path, segments: Path | None):  # type: ignore[no
         if segments is not None
         else segment_demonstration(demo, t_end=float(recording.hand_t[-1]))
     )
-    return program_from_demonstration(demo, labels, source=str(rec)), labels
+    program = program_from_demonstration(demo, labels, source=str(rec))
+    return (program, labels, demo) if with_demo else (program, labels)
 
 
 @app.command("program")
@@ -794,16 +795,29 @@ def adapt_cmd(
     moves = _parse_moves(move)
     with staged_output(out, force=force) as stage, _progress() as bar:
         task = bar.add_task("adapting", total=2)
-        program = (
-            Program.load(source)
-            if source.suffix == ".json"
-            else _demonstration_program(source, None)[0]
-        )
+        dmp_report = None
+        if source.suffix == ".json":
+            program = Program.load(source)
+        else:
+            program, labels, demo = _demonstration_program(source, None, with_demo=True)
         adapted = program.relocated(moves)
         adapted.save(stage / "program.json")
+        if source.suffix != ".json":
+            # The demonstrated motion of every segment as a DMP, sent to the relocated goals.
+            from handlfd.generalization.dmp import plot_dmps
+            from handlfd.generalization.relocation import adapt_with_dmps
+
+            adaptation = adapt_with_dmps(demo, labels, program, adapted)
+            plot_dmps([(a["dmp"], a["generated"]) for a in adaptation], stage / "dmp.png")
+            dmp_report = [
+                {"skill": a["skill"], "object": a["object"], "goal_error_m": a["goal_error_m"]}
+                for a in adaptation
+            ]
         bar.update(task, advance=1, description="simulating")
         recorder = VideoRecorder() if video else None
         result = simulate_program(adapted, video=recorder)
+        if dmp_report is not None:
+            result.events.append({"t": 0.0, "event": "dmp goal errors", "segments": dmp_report})
         write_execution(stage, result, recorder)
         bar.advance(task)
     _print_execution(result, out)

@@ -39,6 +39,7 @@ HANDLFD_FILES = frozenset(
         "simulation.json",
         "simulation.md",
         "joint_trajectory.csv",
+        "video.mp4",
         "segmentation.md",
     }
 )

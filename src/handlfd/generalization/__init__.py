@@ -1,0 +1,1 @@
+"""Generalisation of a demonstration: Cartesian DMPs per segment (TP-GMM to come)."""

@@ -1,0 +1,130 @@
+"""Cartesian dynamic movement primitives per segment (thesis 3.9), with movement_primitives.
+
+One DMP (position + orientation quaternion) is learned from each segment of a
+demonstration; configured with a new start or goal it generalises the motion,
+e.g. to the grasp pose of a relocated object (thesis eq. 3.7). Quaternions are
+(x, y, z, w) in handlfd and (w, x, y, z) inside movement_primitives: converted
+here only. Integration: the ``euler-cython`` step (0.3 mm vs 2.3 mm for the
+default RK4 on a 3 s reach, measured); segments may end moving (a rise that
+blends into the next travel), so the final velocity is imitated too.
+
+A DMP starts from rest: a segment the human entered already moving is
+reproduced with its shape but without that initial speed (the first
+centimetres differ).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from handlfd.errors import HandlfdError
+from handlfd.geometry import pq_from_transform
+
+FloatArray = NDArray[np.float64]
+
+N_WEIGHTS = 20
+DMP_DT = 0.01
+
+
+def _require() -> Any:
+    try:
+        from movement_primitives.dmp import CartesianDMP
+    except ImportError:
+        raise HandlfdError("DMPs need movement-primitives: pip install 'handlfd[sim]'") from None
+    return CartesianDMP
+
+
+def _to_mp(p: FloatArray, q_xyzw: FloatArray) -> FloatArray:
+    q = np.asarray(q_xyzw, dtype=np.float64)
+    return np.concatenate([np.asarray(p, dtype=np.float64), q[..., [3, 0, 1, 2]]], axis=-1)
+
+
+@dataclass
+class SegmentDMP:
+    """The DMP of one segment and the demonstration it was learned from (times from 0)."""
+
+    skill: str
+    object: int | None
+    t: FloatArray  # (n,)
+    p: FloatArray  # (n, 3) [m]
+    q: FloatArray  # (n, 4) (x, y, z, w)
+    dmp: Any
+
+    def generate(
+        self, start: FloatArray | None = None, goal: FloatArray | None = None
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Times (m,), positions (m, 3), quaternions (m, 4) from ``start`` to ``goal`` (4x4)."""
+        y0 = _to_mp(self.p[0], self.q[0])
+        g = _to_mp(self.p[-1], self.q[-1])
+        if start is not None:
+            ps, qs = pq_from_transform(start)
+            y0 = _to_mp(ps, qs if np.dot(qs, self.q[0]) >= 0 else -qs)
+        if goal is not None:
+            pg, qg = pq_from_transform(goal)
+            g = _to_mp(pg, qg if np.dot(qg, self.q[-1]) >= 0 else -qg)
+        self.dmp.configure(start_y=y0, goal_y=g)
+        T, Y = self.dmp.open_loop(step_function="euler-cython", quaternion_step_function="cython")
+        q = Y[:, [4, 5, 6, 3]]
+        return T, Y[:, :3].copy(), q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def learn_dmp(t: FloatArray, p: FloatArray, q: FloatArray, n_weights: int = N_WEIGHTS) -> Any:
+    """A CartesianDMP imitating positions (n, 3) and quaternions (n, 4; x y z w) over ``t``."""
+    CartesianDMP = _require()
+    t = np.asarray(t, dtype=np.float64) - float(t[0])
+    if t.size < 3 or t[-1] <= 0:
+        raise HandlfdError("a DMP needs a segment of at least 3 samples and a positive duration.")
+    q = np.array(q, dtype=np.float64)
+    signs = np.cumprod(
+        np.concatenate([[1.0], np.where(np.sum(q[1:] * q[:-1], axis=1) < 0, -1.0, 1.0)])
+    )
+    q *= signs[:, None]
+    dmp = CartesianDMP(execution_time=float(t[-1]), dt=DMP_DT, n_weights_per_dim=n_weights)
+    dmp.imitate(t, _to_mp(p, q), allow_final_velocity=True)
+    return dmp
+
+
+def learn_segment_dmps(demo: Any, labels: Any) -> list[SegmentDMP]:
+    """One DMP per segment of a processed demonstration."""
+    out = []
+    t = demo.t
+    for seg in labels:
+        a = int(np.clip(np.searchsorted(t, seg.start), 0, t.size - 3))
+        b = int(np.clip(np.searchsorted(t, seg.end), a + 2, t.size - 1))
+        tt, p, q = t[a : b + 1] - t[a], demo.p_ref_tcp[a : b + 1], demo.q_ref_tcp[a : b + 1]
+        out.append(SegmentDMP(str(seg.skill), seg.object, tt, p, q, learn_dmp(tt, p, q)))
+    return out
+
+
+def plot_dmps(
+    items: list[tuple[SegmentDMP, tuple[FloatArray, FloatArray, FloatArray]]], path: Any
+) -> None:
+    """Original (grey) vs generated positions and Euler angles (thesis figs. 3.32-3.33)."""
+    from handlfd.geometry import euler_xyz_from_matrix, matrix_from_quat
+    from handlfd.processing.plots import _plt
+
+    plt = _plt()
+    n = len(items)
+    fig, axes = plt.subplots(2, n, figsize=(max(3.0 * n, 6), 5.5), squeeze=False)
+    for i, (seg, (T, p, q)) in enumerate(items):
+        for c, name in enumerate("xyz"):
+            axes[0, i].plot(seg.t, seg.p[:, c], color="0.6", lw=2)
+            axes[0, i].plot(T, p[:, c], lw=1, label=name)
+        e0 = np.unwrap(euler_xyz_from_matrix(matrix_from_quat(seg.q)), axis=0)
+        e1 = np.unwrap(euler_xyz_from_matrix(matrix_from_quat(q)), axis=0)
+        for c, name in enumerate("abc"):
+            axes[1, i].plot(seg.t, np.degrees(e0[:, c]), color="0.6", lw=2)
+            axes[1, i].plot(T, np.degrees(e1[:, c]), lw=1, label=name)
+        axes[0, i].set_title(f"{i + 1}: {seg.skill}", fontsize=8)
+        axes[1, i].set_xlabel("t [s]", fontsize=7)
+    axes[0, 0].set_ylabel("position [m]")
+    axes[1, 0].set_ylabel("Euler XYZ [deg]")
+    axes[0, 0].legend(fontsize=6)
+    axes[1, 0].legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)

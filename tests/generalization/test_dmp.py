@@ -1,0 +1,62 @@
+"""Cartesian DMPs: reproduce a demonstrated segment, reach a moved goal."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("movement_primitives", reason="DMPs need the sim extra (movement-primitives)")
+
+from handlfd.geometry import transform_from_pq  # noqa: E402
+from handlfd.generalization.dmp import learn_segment_dmps, plot_dmps  # noqa: E402
+from handlfd.processing import process  # noqa: E402
+from tests.conftest import synth_cached  # noqa: E402
+
+REPRO_TOL_M = 0.005
+
+
+def _interp(t_new, t, x):
+    return np.stack([np.interp(t_new, t, x[:, c]) for c in range(x.shape[1])], axis=1)
+
+
+def test_dmp_reproduces_segments_that_start_at_rest_and_reaches_a_moved_goal(tmp_path) -> None:
+    syn = synth_cached("scenario1", 71, "realistic", 15.0)
+    demo = process(syn.recording).demonstration
+    dmps = learn_segment_dmps(demo, syn.labels)
+    assert [d.skill for d in dmps] == list(syn.labels.skills)
+    checked = 0
+    items = []
+    for seg_dmp in dmps:
+        T, p, q = seg_dmp.generate()
+        items.append((seg_dmp, (T, p, q)))
+        start_speed = np.linalg.norm(np.gradient(seg_dmp.p, seg_dmp.t, axis=0)[0])
+        if start_speed < 0.03:  # a DMP starts from rest
+            err = np.linalg.norm(_interp(seg_dmp.t, T, p) - seg_dmp.p, axis=1)
+            assert err.max() < REPRO_TOL_M, (seg_dmp.skill, err.max())
+            checked += 1
+        goal = transform_from_pq(seg_dmp.p[-1] + np.array([0.06, -0.04, 0.0]), seg_dmp.q[-1])
+        T2, p2, _ = seg_dmp.generate(goal=goal)
+        assert np.linalg.norm(p2[-1] - goal[:3, 3]) < REPRO_TOL_M, seg_dmp.skill
+    assert checked >= 3
+    plot_dmps(items, tmp_path / "dmp.png")
+    assert (tmp_path / "dmp.png").stat().st_size > 10_000
+
+
+def test_relocated_dmp_goals_follow_the_objects() -> None:
+    from handlfd.generalization.relocation import adapt_with_dmps
+    from handlfd.geometry import invert_transform
+    from handlfd.skills.program import program_from_demonstration
+
+    syn = synth_cached("scenario3", 72, "realistic", 15.0)
+    demo = process(syn.recording).demonstration
+    program = program_from_demonstration(demo, syn.labels)
+    first = program.steps[0]  # pick_up
+    moved = program.relocated({first.object: (0.05, -0.03, 25.0)})
+    result = adapt_with_dmps(demo, syn.labels, program, moved)
+    assert all(r["goal_error_m"] < REPRO_TOL_M for r in result)
+    # The new grasp is the old one in the moved object's frame (eq. 3.7).
+    dmp0 = result[0]["dmp"]
+    T_end = transform_from_pq(dmp0.p[-1], dmp0.q[-1])
+    rel_before = invert_transform(program.objects[first.object]) @ T_end
+    rel_after = invert_transform(moved.objects[first.object]) @ result[0]["goal"]
+    np.testing.assert_allclose(rel_after, rel_before, atol=1e-9)
