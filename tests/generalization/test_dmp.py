@@ -7,10 +7,10 @@ import pytest
 
 pytest.importorskip("movement_primitives", reason="DMPs need the sim extra (movement-primitives)")
 
-from handlfd.geometry import transform_from_pq  # noqa: E402
-from handlfd.generalization.dmp import learn_segment_dmps, plot_dmps  # noqa: E402
-from handlfd.processing import process  # noqa: E402
-from tests.conftest import synth_cached  # noqa: E402
+from handlfd.generalization.dmp import learn_segment_dmps, plot_dmps
+from handlfd.geometry import transform_from_pq
+from handlfd.processing import process
+from tests.conftest import synth_cached
 
 REPRO_TOL_M = 0.005
 
