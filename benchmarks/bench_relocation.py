@@ -6,7 +6,7 @@ across the four scenarios (synthesized, realistic noise, HMM segments).
 Success as for ``simulate``: every object within 2 cm of where the adapted
 program leaves it.
 
-    python benchmarks/bench_relocation.py [--runs 52]
+    python benchmarks/bench_relocation.py [--runs 52] [--seed 9700]
 """
 
 from __future__ import annotations
@@ -49,13 +49,18 @@ def clear(program, marker: int, move: tuple[float, float, float]) -> bool:  # ty
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=52)
+    parser.add_argument(
+        "--seed", type=int, default=9700, help="First synthesizer seed (the moves follow it)."
+    )
     args = parser.parse_args()
-    rng = np.random.default_rng(2027)
+    rng = np.random.default_rng(2027 + args.seed - 9700)
     results = []
     programs = []
     for si, scenario in enumerate(SCENARIOS):
         for i in range(3):
-            syn = synthesize(scenario, seed=9700 + 100 * si + i, hand_rate_hz=(8.0, 15.0, 30.0)[i])
+            syn = synthesize(
+                scenario, seed=args.seed + 100 * si + i, hand_rate_hz=(8.0, 15.0, 30.0)[i]
+            )
             demo = process(syn.recording).demonstration
             labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
             programs.append((scenario, program_from_demonstration(demo, labels)))
@@ -76,6 +81,12 @@ def main() -> None:
         except HandlfdError as exc:  # unreachable after the move
             ok, err = False, float("nan")
             print(f"  {scenario}: {exc}")
+        if not ok and err == err:
+            worst = max(result.objects, key=lambda k: result.objects[k]["error_m"])
+            print(
+                f"  failed: {scenario}, object {marker} moved by {move[0]:+.3f} m, "
+                f"{move[1]:+.3f} m, {move[2]:+.0f} deg; object {worst} off by {1000 * err:.0f} mm"
+            )
         results.append((scenario, ok, err))
         n += 1
     print("| scenario | relocations | success | median max error [mm] |")

@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from handlfd.cli import main
@@ -136,6 +137,16 @@ def test_demo_runs_on_the_bundled_recording(tmp_path: Path, capsys) -> None:
     for name in run["outputs"]:
         assert (out / name).is_file(), name
     assert read_recording(out / "recording").labels is not None
+    # The relocated run: the moved cube is picked where it now stands and still placed.
+    relocated = run["relocation"]["execution"]
+    assert relocated["success"]
+    assert "adapted/video.mp4" in run["outputs"]
+    assert "relocated: cube 3" in captured.out
+    from handlfd.skills.program import Program
+
+    before, after = Program.load(out / "program.json"), Program.load(out / "adapted/program.json")
+    moved = after.objects[3][:2, 3] - before.objects[3][:2, 3]
+    np.testing.assert_allclose(moved, [0.08, -0.05], atol=1e-6)
 
 
 def test_process_writes_demonstration_report_and_plots(tmp_path: Path, capsys) -> None:

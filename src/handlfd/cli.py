@@ -790,39 +790,47 @@ def adapt_cmd(
     from handlfd.skills.program import Program
 
     ensure_offscreen_gl()
-    from handlfd.simulation.executor import simulate_program
-
     moves = _parse_moves(move)
     with staged_output(out, force=force) as stage, _progress() as bar:
         task = bar.add_task("adapting", total=2)
-        dmp_report = None
         if source.suffix == ".json":
-            program = Program.load(source)
+            program, labels, demo = Program.load(source), None, None
         else:
             program, labels, demo = _demonstration_program(source, None, with_demo=True)
-        adapted = program.relocated(moves)
-        adapted.save(stage / "program.json")
-        if source.suffix != ".json":
-            # The demonstrated motion of every segment as a DMP, sent to the relocated goals.
-            from handlfd.generalization.dmp import plot_dmps
-            from handlfd.generalization.relocation import adapt_with_dmps
-
-            adaptation = adapt_with_dmps(demo, labels, program, adapted)
-            plot_dmps([(a["dmp"], a["generated"]) for a in adaptation], stage / "dmp.png")
-            dmp_report = [
-                {"skill": a["skill"], "object": a["object"], "goal_error_m": a["goal_error_m"]}
-                for a in adaptation
-            ]
-        bar.update(task, advance=1, description="simulating")
         recorder = VideoRecorder() if video else None
-        result = simulate_program(adapted, video=recorder)
-        if dmp_report is not None:
-            result.events.append({"t": 0.0, "event": "dmp goal errors", "segments": dmp_report})
-        write_execution(stage, result, recorder)
-        bar.advance(task)
+        result = _adapt_into(stage, program, moves, demo, labels, recorder, bar, task)
     _print_execution(result, out)
     if not result.success:
         raise typer.Exit(3)
+
+
+def _adapt_into(  # type: ignore[no-untyped-def]
+    stage: Path, program, moves, demo, labels, recorder, bar, task
+) -> Any:
+    """The adapted program (and, given the demonstration, its DMPs) and its simulated run."""
+    from handlfd.simulation.executor import simulate_program
+
+    adapted = program.relocated(moves)
+    adapted.save(stage / "program.json")
+    dmp_report = None
+    if demo is not None:
+        # The demonstrated motion of every segment as a DMP, sent to the relocated goals.
+        from handlfd.generalization.dmp import plot_dmps
+        from handlfd.generalization.relocation import adapt_with_dmps
+
+        adaptation = adapt_with_dmps(demo, labels, program, adapted)
+        plot_dmps([(a["dmp"], a["generated"]) for a in adaptation], stage / "dmp.png")
+        dmp_report = [
+            {"skill": a["skill"], "object": a["object"], "goal_error_m": a["goal_error_m"]}
+            for a in adaptation
+        ]
+    bar.update(task, advance=1, description="simulating the adapted task")
+    result = simulate_program(adapted, video=recorder)
+    if dmp_report is not None:
+        result.events.append({"t": 0.0, "event": "dmp goal errors", "segments": dmp_report})
+    write_execution(stage, result, recorder)
+    bar.advance(task)
+    return result
 
 
 def _print_execution(result: Any, out: Path) -> None:
@@ -845,12 +853,23 @@ def _print_execution(result: Any, out: Path) -> None:
         f"in {result.wall_time_s:.1f} s"
     )
     for e in result.events:
-        if not e["event"].startswith("start"):
+        if e["event"] == "dmp goal errors":
+            worst = max(s["goal_error_m"] for s in e["segments"])
+            out_console.print(
+                f"  DMPs of {len(e['segments'])} segments reach their relocated goals "
+                f"within {1000 * worst:.2f} mm"
+            )
+        elif not e["event"].startswith("start"):
             out_console.print(f"  {e['t']:.2f} s: {e['event']}")
 
 
 # ---------------------------------------------------------------------------
 # demo
+
+
+#: The relocation the demo shows: cube 3 moved 8 cm in x, -5 cm in y and turned 25 degrees.
+DEMO_MOVE = {3: (0.08, -0.05, 25.0)}
+ADAPT_FILES = ("program.json", "dmp.png", "execution.json", "joint_trajectory.csv", "video.mp4")
 
 
 def bundled_demo_path() -> Path:
@@ -874,7 +893,7 @@ def demo(
 
     source = bundled_demo_path()
     with staged_output(out, force=force) as stage, _progress() as bar:
-        task = bar.add_task("demo: inspect", total=5)
+        task = bar.add_task("demo: inspect", total=7)
         shutil.copytree(source, stage / "recording")
         recording = validate_recording(read_recording(stage / "recording"))
         summary = summarize(recording)
@@ -920,7 +939,23 @@ def demo(
             processed.demonstration, mode="segmented", labels=segments, video=recorder
         )
         sim_files = write_execution(stage, execution, recorder)
-        bar.advance(task)
+        bar.update(task, advance=1, description="demo: relocate an object")
+        # The learned task with one cube moved and turned: adapted program, DMPs, new run.
+        from handlfd.skills.program import program_from_demonstration
+
+        program = program_from_demonstration(processed.demonstration, segments, source="recording")
+        program.save(stage / "program.json")
+        (stage / "adapted").mkdir()
+        adapted_execution = _adapt_into(
+            stage / "adapted",
+            program,
+            DEMO_MOVE,
+            processed.demonstration,
+            segments,
+            VideoRecorder(),
+            bar,
+            task,
+        )
         run_info = {
             "command": "demo",
             "recording": "recording",
@@ -935,7 +970,13 @@ def demo(
                 "segments.png",
                 "segmentation_methods.png",
                 *sim_files,
+                "program.json",
+                *(f"adapted/{name}" for name in ADAPT_FILES),
             ],
+            "relocation": {
+                "moves": {str(k): list(v) for k, v in DEMO_MOVE.items()},
+                "execution": adapted_execution.to_json(),
+            },
         }
         (stage / "run.json").write_text(json.dumps(run_info, indent=2) + "\n")
     summary["source"] = str(out / "recording")
@@ -951,7 +992,17 @@ def demo(
             f"edit {metrics['edit']:.1f}, F1@50 {metrics['f1@50']:.3f}"
         )
     _print_execution(execution, out)
-    err_console.print(f"demo run folder: {out} (video: {out / 'video.mp4'})")
+    moved = ", ".join(
+        f"cube {k} by {dx * 100:+.0f} cm, {dy * 100:+.0f} cm, {yaw:+.0f} deg"
+        for k, (dx, dy, yaw) in DEMO_MOVE.items()
+    )
+    out_console.print(f"relocated: {moved}")
+    _print_execution(adapted_execution, out / "adapted")
+    err_console.print(
+        f"demo run folder: {out} (videos: {out / 'video.mp4'}, {out / 'adapted' / 'video.mp4'})"
+    )
+    if not (execution.success and adapted_execution.success):
+        raise typer.Exit(3)
 
 
 # ---------------------------------------------------------------------------

@@ -133,3 +133,28 @@ def test_another_arm_from_an_mjcf_file_gets_the_gripper(tmp_path) -> None:
             labels=syn.labels,
             scene=SceneConfig(robot_xml=str(arm), flange_site="nowhere"),
         )
+
+
+def test_a_locate_straight_after_a_stack_leaves_the_stack_standing() -> None:
+    # stack -> locate with no rise between (the grammar allows it): the fingers must leave the
+    # released cube open, and the glide over the lower cube must pass over the one now on it.
+    from handlfd.simulation.executor import simulate_program
+    from handlfd.skills.program import Program, program_from_demonstration
+
+    syn = synthesize(
+        "pick_up@4,stack@4:3,locate@3", seed=25, noise="clean", hand_rate_hz=30, objects=[3, 4, 6]
+    )
+    demo = process(syn.recording).demonstration
+    program = program_from_demonstration(demo, syn.labels)
+    skills = [s.skill for s in program.steps]
+    j = skills.index("stack")
+    assert skills[j + 1 : j + 3] == ["move_to", "locate"]
+    steps = [s for i, s in enumerate(program.steps) if i != j + 1]
+    program = Program(program.objects, steps, program.start_tcp, "edited", {})
+    program.check()
+    log = CubeLog()
+    result = simulate_program(program, video=log)
+    top, bottom = np.array(log.p["cube4"][-1]), np.array(log.p["cube3"][-1])
+    assert top[2] - bottom[2] == pytest.approx(0.06, abs=0.01)
+    assert np.linalg.norm(top[:2] - bottom[:2]) < PLACE_TOL_M
+    assert result.success

@@ -86,3 +86,22 @@ def test_relocation_keeps_grasps_in_the_object_frame_and_follows_stacks(program)
     assert np.linalg.norm(a3[stacked.object][:2, 3] - b3[stacked.object][:2, 3]) > 0.04
     with pytest.raises(ProgramError, match="cannot move object 9"):
         program.relocated({9: (0.0, 0.0, 0.0)})
+
+
+def test_an_early_set_down_boundary_still_targets_where_the_object_comes_to_rest() -> None:
+    # The segmenter's error seen on a 15 Hz recording: the set-down segment ends while the cube
+    # is still carried, and is called a place though the cube ends up on another one.
+    from handlfd.recording import Labels, Segment
+
+    syn = synth_cached("scenario1", 61, "clean", 30.0)
+    segs = list(syn.labels)
+    j = next(i for i, s in enumerate(segs) if s.skill == "stack")
+    cut = segs[j].start + 0.4 * (segs[j].end - segs[j].start)
+    segs[j] = Segment("place", segs[j].object, segs[j].start, cut)
+    segs[j + 1] = Segment(segs[j + 1].skill, segs[j + 1].object, cut, segs[j + 1].end)
+    demo = process(syn.recording).demonstration
+    program = program_from_demonstration(demo, Labels(tuple(segs)))
+    assert program.steps[j].skill == "stack"
+    final = program.final_poses()
+    for k, marker in enumerate(syn.truth.object_ids):
+        np.testing.assert_allclose(final[int(marker)][:3, 3], syn.truth.p_ref_obj[-1, k], atol=0.01)

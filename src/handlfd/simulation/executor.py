@@ -328,6 +328,13 @@ def plan_program(program: Program) -> list[Phase]:
                 on_top[obj] = int(step.params["onto"])
             current = end
             continue
+        if phases and phases[-1].wait_for == "release":
+            # Straight from a set-down to a closed-finger skill: leave the released cube with
+            # the fingers still open, or closing them would grasp it again.
+            up = _lifted(current, 2 * CUBE_HALF_M + 0.02)
+            tt, TT = _p2p(current, up, _p2p_speed(current, up))
+            phases.append(Phase(skill, tt, TT, OPEN_M, object=obj))
+            current = up
         gripper = CLOSED_M
         if skill == "push" and obj is not None:
             T0 = poses[obj]
@@ -360,7 +367,7 @@ def plan_program(program: Program) -> list[Phase]:
                 current = leave
             continue
         if skill == "locate" and obj is not None:
-            path = poses[obj] @ step.params["path_in_object"]
+            path = _clear_of_others(poses[obj] @ step.params["path_in_object"], poses, obj)
             tt, TT = _chain(
                 _transit(current, path[0], poses, {obj}, holding=False),
                 (np.linspace(0.0, max(step.duration_s, 0.5), path.shape[0]), path),
@@ -370,6 +377,22 @@ def plan_program(program: Program) -> list[Phase]:
             continue
         raise ProgramError(f"the executor has no motion for skill {skill!r}.")
     return phases
+
+
+#: How far [m] a locate glide keeps above the top of objects other than its target.
+LOCATE_CLEARANCE_M = 0.02
+
+
+def _clear_of_others(path: FloatArray, poses: dict[int, FloatArray], target: int) -> FloatArray:
+    """A locate glide lifted over every object but its target (e.g. a cube stacked on it)."""
+    path = path.copy()
+    for k, T in poses.items():
+        if k == target:
+            continue
+        near = np.linalg.norm(path[:, :2, 3] - T[:2, 3], axis=1) < CUBE_HALF_M + 0.03
+        top = T[2, 3] + CUBE_HALF_M + LOCATE_CLEARANCE_M
+        path[near, 2, 3] = np.maximum(path[near, 2, 3], top)
+    return path
 
 
 def plan_segmented(demo: Demonstration, labels: Labels) -> list[Phase]:

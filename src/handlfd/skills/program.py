@@ -304,6 +304,10 @@ def schema_text() -> str:
     return resources.files("handlfd.skills").joinpath("program.schema.json").read_text()
 
 
+#: Below this speed [m/s] an object counts as at rest (the object-velocity feature's threshold).
+REST_SPEED_M_S = 0.01
+
+
 def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> Program:
     """The task program of a processed demonstration and its segments."""
     from handlfd.geometry import matrix_from_quat
@@ -319,6 +323,17 @@ def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> P
 
     def tcp(i: int) -> FloatArray:
         return transform_from_pq(demo.p_ref_tcp[i], demo.q_ref_tcp[i])
+
+    rest_samples = max(3, int(round(0.3 * demo.rate_hz)))
+
+    def rest_index(k: int, i: int) -> int:
+        """The first sample from ``i`` on where object ``k`` has stayed still for 0.3 s."""
+        speed = np.nan_to_num(demo.obj_speed[:, k], nan=np.inf)
+        still = speed < REST_SPEED_M_S
+        run = np.convolve(still.astype(int), np.ones(rest_samples, int), mode="full")
+        run = run[rest_samples - 1 : rest_samples - 1 + still.size]  # run[j]: still[j..j+n-1]
+        later = np.flatnonzero(run[i:] >= rest_samples)
+        return i if later.size == 0 else int(i + later[0])
 
     objects = {
         m: obj_pose(k, 0) for k, m in enumerate(ids) if np.all(np.isfinite(demo.p_ref_obj[0, k]))
@@ -337,10 +352,11 @@ def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> P
             grasp[obj] = params["grasp"]  # type: ignore[index]
         elif skill in ("move_with", "move_to"):
             params["rise_to_z_m"] = round(float(demo.p_ref_tcp[b, 2]), 4)
-        elif skill == "place" and k is not None:
-            params["target"] = obj_pose(k, b)
-        elif skill == "stack" and k is not None:
-            end = demo.p_ref_obj[b]
+        elif skill in ("place", "stack") and k is not None:
+            # Where the object comes to rest, not where the segment happens to end: a boundary
+            # put early by the segmenter must not turn into a set-down in mid-air.
+            r = rest_index(k, b)
+            end = demo.p_ref_obj[r]
             below = [
                 m
                 for kk, m in enumerate(ids)
@@ -348,12 +364,12 @@ def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> P
                 and np.linalg.norm(end[kk, :2] - end[k, :2]) < 0.045
                 and end[k, 2] > end[kk, 2] + 0.03
             ]
-            if not below:  # no object under it: treat as a place
-                skill, params["target"] = "place", obj_pose(k, b)
-            else:
-                u = ids.index(below[0])
+            if not below:  # nothing under it: it rests on the table
+                skill, params["target"] = "place", obj_pose(k, r)
+            else:  # it rests on another object: a stack, whatever the segment was called
+                skill, u = "stack", ids.index(below[0])
                 params["onto"] = below[0]
-                params["target_in_onto"] = invert_transform(obj_pose(u, b)) @ obj_pose(k, b)
+                params["target_in_onto"] = invert_transform(obj_pose(u, r)) @ obj_pose(k, r)
         elif skill == "push" and k is not None:
             T0, T1 = obj_pose(k, a), obj_pose(k, b)
             params["displacement_in_object"] = (T0[:3, :3].T @ (T1[:3, 3] - T0[:3, 3]))[:2]
