@@ -60,3 +60,16 @@ def test_relocated_dmp_goals_follow_the_objects() -> None:
     rel_before = invert_transform(program.objects[first.object]) @ T_end
     rel_after = invert_transform(moved.objects[first.object]) @ result[0]["goal"]
     np.testing.assert_allclose(rel_after, rel_before, atol=1e-9)
+
+
+def test_the_tabulated_forcing_term_changes_nothing_but_the_speed() -> None:
+    syn = synth_cached("scenario1", 71, "realistic", 15.0)
+    seg_dmp = learn_segment_dmps(process(syn.recording).demonstration, syn.labels)[2]
+    goal = transform_from_pq(seg_dmp.p[-1] + np.array([0.03, 0.02, 0.0]), seg_dmp.q[-1])
+    T, p, q = seg_dmp.generate(goal=goal)
+    seg_dmp.dmp.configure(start_y=seg_dmp.dmp.start_y, goal_y=seg_dmp.dmp.goal_y)
+    T0, Y0 = seg_dmp.dmp.open_loop(step_function="euler-cython", quaternion_step_function="cython")
+    np.testing.assert_allclose(T, T0)
+    np.testing.assert_allclose(p, Y0[:, :3], atol=1e-12)
+    q0 = Y0[:, [4, 5, 6, 3]]
+    np.testing.assert_allclose(q, q0 / np.linalg.norm(q0, axis=1, keepdims=True), atol=1e-12)

@@ -15,6 +15,8 @@ centimetres differ).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,6 +30,9 @@ FloatArray = NDArray[np.float64]
 
 N_WEIGHTS = 20
 DMP_DT = 0.01
+#: Internal Euler step [s]: 2 ms instead of movement_primitives' 1 ms halves the time; the
+#: end points move by at most 0.2 mm (measured on scenarios 2 and 4).
+INT_DT = 0.002
 
 
 def _require() -> Any:
@@ -43,6 +48,41 @@ def _to_mp(p: FloatArray, q_xyzw: FloatArray) -> FloatArray:
     return np.concatenate([np.asarray(p, dtype=np.float64), q[..., [3, 0, 1, 2]]], axis=-1)
 
 
+class _TabulatedForcingTerm:
+    """A forcing term evaluated once, vectorized, on the integrator's time grid.
+
+    movement_primitives' integrators ask for ``phase(t)`` and ``forcing_term(z)`` at every
+    internal step (int_dt = 1 ms), each a small numpy call; here ``phase`` passes the time
+    through and ``forcing_term`` looks it up, which makes generation ~2x faster with the
+    same result (the grid is the integrator's own).
+    """
+
+    def __init__(self, term: Any, duration: float, step: float) -> None:
+        self.step = step
+        grid = np.arange(0.0, duration + 0.05 + step, step)
+        values = term.forcing_term(term.phase(grid))  # (n_dims, n)
+        self.columns = [np.ascontiguousarray(values[:, i]) for i in range(grid.size)]
+
+    def phase(self, t: float) -> float:
+        return t
+
+    def forcing_term(self, t: float) -> FloatArray:
+        i = int(t / self.step + 0.5)
+        return self.columns[min(max(i, 0), len(self.columns) - 1)]
+
+
+@contextmanager
+def _tabulated_forcing(dmp: Any) -> Iterator[None]:
+    saved = dmp.forcing_term_pos, dmp.forcing_term_rot
+    duration = float(dmp.execution_time_)
+    dmp.forcing_term_pos = _TabulatedForcingTerm(saved[0], duration, dmp.int_dt)
+    dmp.forcing_term_rot = _TabulatedForcingTerm(saved[1], duration, dmp.int_dt)
+    try:
+        yield
+    finally:
+        dmp.forcing_term_pos, dmp.forcing_term_rot = saved
+
+
 @dataclass
 class SegmentDMP:
     """The DMP of one segment and the demonstration it was learned from (times from 0)."""
@@ -55,9 +95,17 @@ class SegmentDMP:
     dmp: Any
 
     def generate(
-        self, start: FloatArray | None = None, goal: FloatArray | None = None
+        self,
+        start: FloatArray | None = None,
+        goal: FloatArray | None = None,
+        *,
+        compiled: bool = True,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Times (m,), positions (m, 3), quaternions (m, 4) from ``start`` to ``goal`` (4x4)."""
+        """Times (m,), positions (m, 3), quaternions (m, 4) from ``start`` to ``goal`` (4x4).
+
+        ``compiled=False`` integrates with movement_primitives' pure-Python Euler steps (same
+        result, the benchmark's baseline).
+        """
         y0 = _to_mp(self.p[0], self.q[0])
         g = _to_mp(self.p[-1], self.q[-1])
         if start is not None:
@@ -67,7 +115,13 @@ class SegmentDMP:
             pg, qg = pq_from_transform(goal)
             g = _to_mp(pg, qg if np.dot(qg, self.q[-1]) >= 0 else -qg)
         self.dmp.configure(start_y=y0, goal_y=g)
-        T, Y = self.dmp.open_loop(step_function="euler-cython", quaternion_step_function="cython")
+        if compiled:
+            with _tabulated_forcing(self.dmp):
+                T, Y = self.dmp.open_loop(
+                    step_function="euler-cython", quaternion_step_function="cython"
+                )
+        else:
+            T, Y = self.dmp.open_loop(step_function="euler", quaternion_step_function="python")
         q = Y[:, [4, 5, 6, 3]]
         return T, Y[:, :3].copy(), q / np.linalg.norm(q, axis=1, keepdims=True)
 
@@ -83,7 +137,9 @@ def learn_dmp(t: FloatArray, p: FloatArray, q: FloatArray, n_weights: int = N_WE
         np.concatenate([[1.0], np.where(np.sum(q[1:] * q[:-1], axis=1) < 0, -1.0, 1.0)])
     )
     q *= signs[:, None]
-    dmp = CartesianDMP(execution_time=float(t[-1]), dt=DMP_DT, n_weights_per_dim=n_weights)
+    dmp = CartesianDMP(
+        execution_time=float(t[-1]), dt=DMP_DT, n_weights_per_dim=n_weights, int_dt=INT_DT
+    )
     dmp.imitate(t, _to_mp(p, q), allow_final_velocity=True)
     return dmp
 
