@@ -344,6 +344,15 @@ def plan_program(program: Program) -> list[Phase]:
                 d = np.append((p1[:2] - p0[:2]) / np.linalg.norm(p1[:2] - p0[:2]), 0.0)
                 # Closed vertical fingers, their flat side facing the push: a known contact offset.
                 R = rotation_from_zy(np.array([0.0, 0.0, -1.0]), np.cross([0.0, 0.0, 1.0], d))
+                # The closed fingers are square; the palm is long. Turn the palm along the push
+                # when across it would clip a tall neighbour (a stack beside the path).
+                track = [p0[:2] - d[:2] * (PUSH_CONTACT_M + 0.04), p1[:2] - d[:2] * PUSH_CONTACT_M]
+                tall = [T[:2, 3] for k, T in poses.items() if k != obj and T[2, 3] > PALM_LOW_M]
+                R90 = R @ rot_z(np.pi / 2)
+                if _palm_clearance(R90, track, tall) > _palm_clearance(R, track, tall) and (
+                    _palm_clearance(R, track, tall) < PALM_CLEARANCE_M
+                ):
+                    R = R90
 
                 def pose_at(xy: FloatArray, R: FloatArray = R) -> FloatArray:
                     return transform_from_Rp(R, np.array([xy[0], xy[1], PUSH_HEIGHT_M]))
@@ -377,6 +386,30 @@ def plan_program(program: Program) -> list[Phase]:
             continue
         raise ProgramError(f"the executor has no motion for skill {skill!r}.")
     return phases
+
+
+#: Palm half extents [m] across and along the finger axis (gripper.xml) and how far it is
+#: above the TCP; a cube whose top (its pose: the marker) is above PALM_LOW_M reaches the
+#: palm while pushing (a stack of two does, a cube on the table does not).
+PALM_HALF_M = (0.03, 0.075)
+PALM_LOW_M = PUSH_HEIGHT_M + 0.04 - 0.005
+PALM_CLEARANCE_M = 0.015
+
+
+def _palm_clearance(R: FloatArray, track: list[FloatArray], centres: list[FloatArray]) -> float:
+    """Smallest gap [m] between the palm swept along ``track`` and cubes at ``centres``."""
+    if not centres:
+        return np.inf
+    a, b = track
+    gaps = []
+    for s in np.linspace(0.0, 1.0, 11):
+        xy = a + s * (b - a)
+        for c in centres:
+            local = R[:2, :2].T @ (c - xy)
+            gaps.append(
+                max(abs(local[0]) - PALM_HALF_M[0], abs(local[1]) - PALM_HALF_M[1]) - CUBE_HALF_M
+            )
+    return float(min(gaps))
 
 
 #: How far [m] a locate glide keeps above the top of objects other than its target.
