@@ -158,3 +158,19 @@ def test_a_locate_straight_after_a_stack_leaves_the_stack_standing() -> None:
     assert top[2] - bottom[2] == pytest.approx(0.06, abs=0.01)
     assert np.linalg.norm(top[:2] - bottom[:2]) < PLACE_TOL_M
     assert result.success
+
+
+def test_a_push_beside_a_moved_stack_turns_the_palm_and_leaves_the_stack_standing() -> None:
+    # Relocating cube 7 puts the stack (6 on 7) 8 cm beside where the push of cube 5 starts:
+    # a palm across the push would clip the upper cube (seen in bench_relocation).
+    from handlfd.simulation.executor import simulate_program
+    from handlfd.skills.program import program_from_demonstration
+
+    syn = synthesize("scenario3", seed=12201, noise="realistic", hand_rate_hz=15)
+    demo = process(syn.recording).demonstration
+    program = program_from_demonstration(demo, syn.labels)
+    assert [s.skill for s in program.steps][2:5] == ["stack", "move_to", "push"]
+    moved = program.relocated({7: (-0.0975, 0.1444, 14.5)})
+    result = simulate_program(moved)
+    assert result.success, {k: v["error_m"] for k, v in result.objects.items()}
+    assert result.objects["6"]["final_position"][2] > 0.1  # still on top of cube 7
