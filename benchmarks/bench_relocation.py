@@ -27,22 +27,33 @@ from handlfd.skills.program import program_from_demonstration
 from handlfd.synth import SCENARIOS, synthesize
 
 
+def _segment_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    """Distance from point ``c`` to the segment ``a``-``b`` (2D)."""
+    ab = b - a
+    s = 0.0 if not ab.any() else float(np.clip(np.dot(c - a, ab) / np.dot(ab, ab), 0.0, 1.0))
+    return float(np.linalg.norm(a + s * ab - c))
+
+
 def clear(program, marker: int, move: tuple[float, float, float]) -> bool:  # type: ignore[no-untyped-def]
-    """The moved object stays on the table and 10 cm from every other object, start and end."""
+    """The moved object stays on the table, 10 cm from every other object at the start, and
+    no step of the adapted task puts or pushes two cubes at one level within 8 cm."""
     moved = program.relocated({marker: move})
     xy = moved.objects[marker][:2, 3]
     if not (0.05 <= xy[0] <= 0.5 and -0.26 <= xy[1] <= 0.26):
         return False
-    finals = moved.final_poses()
     for k, T in moved.objects.items():
         if k != marker and np.linalg.norm(T[:2, 3] - xy) < 0.10:
             return False
-    for k, T in finals.items():
-        others = [
-            finals[j][:2, 3] for j in finals if j != k and abs(finals[j][2, 3] - T[2, 3]) < 0.03
-        ]
-        if any(np.linalg.norm(T[:2, 3] - o) < 0.08 for o in others):
-            return False
+    before = dict(moved.objects)
+    for i, step in enumerate(moved.steps):
+        after = type(moved)(moved.objects, moved.steps[: i + 1], moved.start_tcp).final_poses()
+        for k, T in after.items():
+            a = before[k][:2, 3] if step.skill == "push" and k == step.object else T[:2, 3]
+            for j, U in after.items():
+                if j != k and abs(U[2, 3] - T[2, 3]) < 0.03:
+                    if _segment_distance(a, T[:2, 3], U[:2, 3]) < 0.08:
+                        return False
+        before = after
     return True
 
 
@@ -64,7 +75,7 @@ def main() -> None:
             demo = process(syn.recording).demonstration
             labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
             programs.append((scenario, program_from_demonstration(demo, labels)))
-    n = 0
+    n = tries = 0
     while n < args.runs:
         scenario, program = programs[n % len(programs)]
         marker = int(rng.choice(sorted(program.objects)))
@@ -73,6 +84,9 @@ def main() -> None:
             float(rng.uniform(-0.15, 0.15)),
             float(rng.uniform(-45, 45)),
         )
+        tries += 1
+        if tries > 200 * args.runs:
+            raise SystemExit("no valid relocations found: the filter rejects every move")
         if not clear(program, marker, move):
             continue
         try:
