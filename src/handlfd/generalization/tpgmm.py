@@ -1,0 +1,187 @@
+"""Task-parameterized Gaussian mixture models (Calinon 2016, "A tutorial on task-parameterized
+movement learning and retrieval").
+
+Every demonstration m is seen from P task frames (A_j^m, b_j^m), e.g. the segment's start
+pose and the target object. In frame j a sample is xi_j = A_j^-1 (xi - b_j), with time as
+the first, untransformed coordinate. One mixture of K Gaussians is learned jointly in all
+frames (shared priors, one mean and covariance per component and frame) by EM where a
+sample's responsibility multiplies its likelihoods in every frame. For new frames each
+component's Gaussians are mapped to the world (A mu + b, A Sigma A^T) and multiplied
+(product of Gaussians); Gaussian mixture regression on time then gives the trajectory.
+
+Only numpy: no maintained package exists. Position only (orientation stays with the DMPs).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from handlfd.errors import HandlfdError
+
+FloatArray = NDArray[np.float64]
+
+REG = 1e-6  # covariance regularisation (added to the diagonal, scaled per dimension)
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A task frame: rotation (or any invertible linear map) ``A`` (D, D) and origin ``b`` (D,)."""
+
+    A: FloatArray
+    b: FloatArray
+
+    def extended(self) -> tuple[FloatArray, FloatArray]:
+        """The frame acting on (t, x): time passes unchanged."""
+        d = self.b.size
+        A = np.eye(d + 1)
+        A[1:, 1:] = self.A
+        return A, np.concatenate([[0.0], self.b])
+
+
+def gaussian_product(
+    means: list[FloatArray], covs: list[FloatArray]
+) -> tuple[FloatArray, FloatArray]:
+    """The (unnormalised) product of Gaussians: precision-weighted mean and covariance."""
+    precisions = [np.linalg.inv(c) for c in covs]
+    cov = np.linalg.inv(sum(precisions))
+    mean = cov @ sum(P @ m for P, m in zip(precisions, means, strict=True))
+    return mean, 0.5 * (cov + cov.T)
+
+
+def _log_gauss(x: FloatArray, mean: FloatArray, cov: FloatArray) -> FloatArray:
+    """log N(x | mean, cov) for rows of x (n, d)."""
+    L = np.linalg.cholesky(cov)
+    z = np.linalg.solve(L, (x - mean).T)
+    return (
+        -0.5 * np.sum(z * z, axis=0)
+        - np.log(np.diag(L)).sum()
+        - 0.5 * x.shape[1] * np.log(2 * np.pi)
+    )
+
+
+@dataclass
+class TPGMM:
+    """A learned TP-GMM: priors (K,), means (P, K, 1+D), covariances (P, K, 1+D, 1+D)."""
+
+    priors: FloatArray
+    means: FloatArray
+    covs: FloatArray
+    duration_s: float
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.means.shape[0])
+
+    @classmethod
+    def fit(
+        cls,
+        demos: list[tuple[FloatArray, FloatArray]],
+        frames: list[list[Frame]],
+        n_components: int = 5,
+        n_iter: int = 100,
+        tol: float = 1e-6,
+    ) -> TPGMM:
+        """Learn from demonstrations (t (n,), x (n, D)), each with its P frames."""
+        if len(demos) != len(frames) or not demos:
+            raise HandlfdError("TP-GMM needs one list of task frames per demonstration.")
+        n_frames = len(frames[0])
+        if any(len(f) != n_frames for f in frames):
+            raise HandlfdError("every demonstration needs the same task frames.")
+        duration = float(np.median([t[-1] - t[0] for t, _ in demos]))
+        # Data per frame: (N, 1 + D), time normalised to the median duration.
+        data = []
+        for j in range(n_frames):
+            rows = []
+            for (t, x), fr in zip(demos, frames, strict=True):
+                tt = (t - t[0]) / max(t[-1] - t[0], 1e-9) * duration
+                local = np.linalg.solve(fr[j].A, (x - fr[j].b).T).T
+                rows.append(np.column_stack([tt, local]))
+            data.append(np.concatenate(rows))
+        n, dim = data[0].shape
+        if n < 2 * n_components * dim:
+            raise HandlfdError(
+                f"TP-GMM with {n_components} components needs at least {2 * n_components * dim} "
+                f"samples; got {n}. Use fewer components or more demonstrations."
+            )
+        scale = np.array([np.var(d, axis=0) for d in data]) + 1e-12  # (P, dim)
+        # Initialisation: equal time bins (Calinon's init_tensorGMM_timeBased).
+        bins = np.minimum((data[0][:, 0] / duration * n_components).astype(int), n_components - 1)
+        resp = np.zeros((n, n_components))
+        resp[np.arange(n), bins] = 1.0
+        previous = -np.inf
+        for _ in range(n_iter):
+            priors, means, covs = cls._m_step(data, resp, scale)
+            log_p = np.log(priors)[None, :] + sum(
+                np.column_stack(
+                    [_log_gauss(data[j], means[j, k], covs[j, k]) for k in range(n_components)]
+                )
+                for j in range(n_frames)
+            )
+            top = log_p.max(axis=1, keepdims=True)
+            log_lik = top[:, 0] + np.log(np.exp(log_p - top).sum(axis=1))
+            resp = np.exp(log_p - log_lik[:, None])
+            total = float(log_lik.mean())
+            if total - previous < tol:
+                break
+            previous = total
+        priors, means, covs = cls._m_step(data, resp, scale)
+        return cls(priors, means, covs, duration)
+
+    @staticmethod
+    def _m_step(
+        data: list[FloatArray], resp: FloatArray, scale: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        weights = resp.sum(axis=0) + 1e-12
+        priors = weights / weights.sum()
+        P, K, dim = len(data), resp.shape[1], data[0].shape[1]
+        means = np.empty((P, K, dim))
+        covs = np.empty((P, K, dim, dim))
+        for j, d in enumerate(data):
+            for k in range(K):
+                w = resp[:, k] / weights[k]
+                mu = w @ d
+                diff = d - mu
+                means[j, k] = mu
+                covs[j, k] = (diff * w[:, None]).T @ diff + np.diag(REG * scale[j])
+        return priors, means, covs
+
+    def global_gaussians(self, frames: list[Frame]) -> tuple[FloatArray, FloatArray]:
+        """Each component's product over the given frames: means (K, 1+D), covs (K, 1+D, 1+D)."""
+        if len(frames) != self.n_frames:
+            raise HandlfdError(f"this TP-GMM has {self.n_frames} task frames; got {len(frames)}.")
+        K = self.priors.size
+        mus, sigmas = [], []
+        for k in range(K):
+            ms, cs = [], []
+            for j, fr in enumerate(frames):
+                A, b = fr.extended()
+                ms.append(A @ self.means[j, k] + b)
+                cs.append(A @ self.covs[j, k] @ A.T)
+            m, c = gaussian_product(ms, cs)
+            mus.append(m)
+            sigmas.append(c)
+        return np.array(mus), np.array(sigmas)
+
+    def reproduce(self, frames: list[Frame], n_samples: int = 100) -> tuple[FloatArray, FloatArray]:
+        """Times (n,) and positions (n, D) for new task frames (GMR on time)."""
+        mus, sigmas = self.global_gaussians(frames)
+        t = np.linspace(0.0, self.duration_s, n_samples)
+        K = self.priors.size
+        log_h = np.column_stack(
+            [
+                np.log(self.priors[k])
+                - 0.5 * (t - mus[k, 0]) ** 2 / sigmas[k, 0, 0]
+                - 0.5 * np.log(2 * np.pi * sigmas[k, 0, 0])
+                for k in range(K)
+            ]
+        )
+        h = np.exp(log_h - log_h.max(axis=1, keepdims=True))
+        h /= h.sum(axis=1, keepdims=True)
+        x = np.zeros((n_samples, mus.shape[1] - 1))
+        for k in range(K):
+            gain = sigmas[k, 1:, 0] / sigmas[k, 0, 0]
+            x += h[:, k : k + 1] * (mus[k, 1:][None, :] + np.outer(t - mus[k, 0], gain))
+        return t, x

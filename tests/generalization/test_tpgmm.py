@@ -1,0 +1,97 @@
+"""TP-GMM on textbook cases: Gaussian product, GMR with one frame, two-frame generalization."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from handlfd.errors import HandlfdError
+from handlfd.generalization.tpgmm import TPGMM, Frame, gaussian_product
+
+
+def rot2(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def test_product_of_two_1d_gaussians_is_the_textbook_formula() -> None:
+    m, c = gaussian_product([np.array([1.0]), np.array([4.0])], [np.eye(1) * 1.0, np.eye(1) * 2.0])
+    # precision-weighted: var = (1/1 + 1/2)^-1 = 2/3, mean = var * (1/1 * 1 + 1/2 * 4) = 2
+    assert c[0, 0] == pytest.approx(2 / 3)
+    assert m[0] == pytest.approx(2.0)
+
+
+def test_with_one_identity_frame_it_is_gmm_regression() -> None:
+    rng = np.random.default_rng(0)
+    demos = []
+    for _ in range(4):
+        t = np.linspace(0.0, 2.0, 120)
+        x = np.column_stack([np.sin(np.pi * t), 0.5 * t]) + rng.normal(0, 0.002, (120, 2))
+        demos.append((t, x))
+    frames = [[Frame(np.eye(2), np.zeros(2))] for _ in demos]
+    model = TPGMM.fit(demos, frames, n_components=8)
+    t, x = model.reproduce(frames[0], n_samples=50)
+    truth = np.column_stack([np.sin(np.pi * t), 0.5 * t])
+    assert np.abs(x - truth).max() < 0.05
+    assert model.priors.sum() == pytest.approx(1.0)
+
+
+def _reach(start: np.ndarray, goal: np.ndarray, angle: float, n: int = 100):  # type: ignore[no-untyped-def]
+    """A reach from ``start`` to ``goal`` with a bump to the side (the 'shape' of the skill)."""
+    s = np.linspace(0.0, 1.0, n)
+    blend = 3 * s**2 - 2 * s**3
+    line = start + blend[:, None] * (goal - start)
+    d = (goal - start) / np.linalg.norm(goal - start)
+    side = np.array([-d[1], d[0]])
+    return s * 1.5, line + (0.1 * np.sin(np.pi * s))[:, None] * side
+
+
+def _frames(start: np.ndarray, goal: np.ndarray) -> list[Frame]:
+    d = goal - start
+    R = rot2(float(np.arctan2(d[1], d[0])))
+    return [Frame(R, start), Frame(R, goal)]
+
+
+def test_two_frames_generalize_to_new_start_and_goal() -> None:
+    rng = np.random.default_rng(1)
+    demos, frames = [], []
+    for _ in range(6):
+        start = rng.uniform(-0.3, 0.3, 2)
+        goal = start + rot2(rng.uniform(-np.pi, np.pi)) @ np.array([rng.uniform(0.4, 0.6), 0.0])
+        t, x = _reach(start, goal, 0.0)
+        demos.append((t, x + rng.normal(0, 0.001, x.shape)))
+        frames.append(_frames(start, goal))
+    model = TPGMM.fit(demos, frames, n_components=6)
+    for _ in range(5):  # held-out placements
+        start = rng.uniform(-0.3, 0.3, 2)
+        goal = start + rot2(rng.uniform(-np.pi, np.pi)) @ np.array([0.5, 0.0])
+        _, x = model.reproduce(_frames(start, goal), n_samples=100)
+        _, truth = _reach(start, goal, 0.0)
+        assert np.linalg.norm(x[0] - start) < 0.01
+        assert np.linalg.norm(x[-1] - goal) < 0.01
+        assert np.abs(x - truth).max() < 0.03  # the bump goes to the correct side
+
+
+def test_moving_every_frame_together_moves_the_result() -> None:
+    rng = np.random.default_rng(2)
+    demos, frames = [], []
+    for _ in range(5):
+        start = rng.uniform(-0.2, 0.2, 2)
+        goal = start + rot2(rng.uniform(-1, 1)) @ np.array([0.5, 0.0])
+        demos.append(_reach(start, goal, 0.0))
+        frames.append(_frames(start, goal))
+    model = TPGMM.fit(demos, frames, n_components=5)
+    start, goal = np.array([0.1, 0.0]), np.array([0.5, 0.2])
+    _, x = model.reproduce(_frames(start, goal))
+    R, b = rot2(0.7), np.array([0.3, -0.2])
+    _, y = model.reproduce(_frames(R @ start + b, R @ goal + b))
+    np.testing.assert_allclose(y, x @ R.T + b, atol=1e-8)
+
+
+def test_bad_inputs_get_clear_errors() -> None:
+    t = np.linspace(0, 1, 5)
+    x = np.zeros((5, 2))
+    with pytest.raises(HandlfdError, match="needs at least"):
+        TPGMM.fit([(t, x)], [[Frame(np.eye(2), np.zeros(2))]], n_components=5)
+    with pytest.raises(HandlfdError, match="one list of task frames"):
+        TPGMM.fit([(t, x)], [], n_components=1)
