@@ -768,6 +768,68 @@ def _parse_moves(moves: list[str]) -> dict[int, tuple[float, float, float]]:
     return out
 
 
+@app.command("learn")
+def learn_cmd(
+    recordings: Annotated[
+        list[Path], typer.Argument(metavar="REC...", help="Demonstrations of one task (>= 2).")
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Model folder (created).")],
+    force: Annotated[bool, typer.Option(help="Replace an existing model folder.")] = False,
+) -> None:
+    """Learn a TP-GMM per skill from several demonstrations of the same task."""
+    from handlfd.generalization.tpgmm import fit_best, save_task_model, segment_data
+    from handlfd.outputs import staged_output
+    from handlfd.processing import process as run_process
+    from handlfd.recording import read_recording
+    from handlfd.segmentation.api import segment_demonstration
+
+    if len(recordings) < 2:
+        raise HandlfdError("learn needs at least two demonstrations of the task; got one.")
+    with _progress() as bar:
+        task = bar.add_task("processing and segmenting", total=len(recordings))
+        runs = []
+        for rec in recordings:
+            recording = read_recording(rec)
+            demo = run_process(recording).demonstration
+            labels = segment_demonstration(demo, t_end=float(recording.hand_t[-1]))
+            runs.append((rec, demo, labels))
+            bar.advance(task)
+    first = [(s.skill, s.object) for s in runs[0][2]]
+    for rec, _, labels in runs[1:]:
+        seq = [(s.skill, s.object) for s in labels]
+        if seq != first:
+            raise HandlfdError(
+                f"{rec} shows another task than {runs[0][0]}: "
+                + " -> ".join(f"{s}({o})" for s, o in seq)
+                + " vs "
+                + " -> ".join(f"{s}({o})" for s, o in first)
+                + ". learn needs demonstrations of the same skills on the same objects."
+            )
+    steps = []
+    for i, (skill, obj) in enumerate(first):
+        data = [segment_data(demo, labels.segments[i]) for _, demo, labels in runs]
+        frames = [d[2] for d in data]
+        if len({len(f) for f in frames}) != 1:
+            raise HandlfdError(f"step {i + 1} ({skill}): object {obj} is not seen in every demo.")
+        model, error = fit_best([(d[0], d[1]) for d in data], frames)
+        steps.append({"skill": skill, "object": obj, "model": model, "error_m": error})
+    with staged_output(out, force=force) as stage:
+        save_task_model(stage, steps, [str(r) for r in recordings])
+    table = Table(title=f"TP-GMM task model -> {out}")
+    for col in ("#", "skill", "object", "frames", "components", "training error [mm]"):
+        table.add_column(col)
+    for i, s in enumerate(steps, 1):
+        table.add_row(
+            str(i),
+            s["skill"],
+            str(s["object"]),
+            str(s["model"].n_frames),
+            str(s["model"].priors.size),
+            f"{1000 * s['error_m']:.1f}",
+        )
+    out_console.print(table)
+
+
 @app.command("adapt")
 def adapt_cmd(
     source: Annotated[

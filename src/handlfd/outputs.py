@@ -41,6 +41,8 @@ HANDLFD_FILES = frozenset(
         "joint_trajectory.csv",
         "video.mp4",
         "segmentation.md",
+        "model.json",
+        "tpgmm.npz",
     }
 )
 

@@ -95,3 +95,34 @@ def test_bad_inputs_get_clear_errors() -> None:
         TPGMM.fit([(t, x)], [[Frame(np.eye(2), np.zeros(2))]], n_components=5)
     with pytest.raises(HandlfdError, match="one list of task frames"):
         TPGMM.fit([(t, x)], [], n_components=1)
+
+
+def test_learn_writes_a_task_model_that_reproduces_its_demonstrations(tmp_path, capsys) -> None:
+    from handlfd.cli import main
+    from handlfd.generalization.tpgmm import load_task_model, segment_data
+    from handlfd.processing import process
+    from handlfd.synth import synthesize
+
+    recs = []
+    for seed in (31, 32, 33, 34):
+        syn = synthesize("pick_up@3,place", seed=seed, noise="realistic", hand_rate_hz=30)
+        syn.write(tmp_path / f"rec{seed}")
+        recs.append(syn)
+    args = [str(tmp_path / f"rec{s}") for s in (31, 32, 33, 34)]
+    assert main(["learn", *args, "--out", str(tmp_path / "model")]) == 0
+    steps = load_task_model(tmp_path / "model")
+    assert [s["skill"] for s in steps] == ["pick_up", "move_with", "place", "move_to"]
+    # The grasp approach reaches where the demonstrator grasped, from each demo's own frames.
+    demo = process(recs[0].recording).demonstration
+    seg = next(s for s in recs[0].labels if s.skill == "pick_up")
+    _, p, frames = segment_data(demo, seg)
+    _, x = steps[0]["model"].reproduce(frames)
+    assert np.linalg.norm(x[-1] - p[-1]) < 0.01
+
+    assert main(["learn", args[0], "--out", str(tmp_path / "m1")]) == 2
+    assert "at least two demonstrations" in capsys.readouterr().err
+    other = synthesize("push@3", seed=35, noise="realistic", hand_rate_hz=30)
+    other.write(tmp_path / "push")
+    assert main(["learn", args[0], str(tmp_path / "push"), "--out", str(tmp_path / "m2")]) == 2
+    assert "another task" in capsys.readouterr().err
+    assert not (tmp_path / "m2").exists()

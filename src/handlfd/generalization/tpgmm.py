@@ -14,7 +14,10 @@ Only numpy: no maintained package exists. Position only (orientation stays with 
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -185,3 +188,120 @@ class TPGMM:
             gain = sigmas[k, 1:, 0] / sigmas[k, 0, 0]
             x += h[:, k : k + 1] * (mus[k, 1:][None, :] + np.outer(t - mus[k, 0], gain))
         return t, x
+
+
+# -- a model of a task from several demonstrations -------------------------------------------
+
+
+def segment_data(demo: Any, seg: Any) -> tuple[FloatArray, FloatArray, list[Frame]]:
+    """Times, TCP positions and task frames (start pose; target object) of one segment."""
+    from handlfd.geometry import matrix_from_quat, rot_z
+
+    t = demo.t
+    a = int(np.clip(np.searchsorted(t, seg.start), 0, t.size - 3))
+    b = int(np.clip(np.searchsorted(t, seg.end), a + 2, t.size - 1))
+    p = demo.p_ref_tcp[a : b + 1]
+    frames = [Frame(matrix_from_quat(demo.q_ref_tcp[a]), p[0].copy())]
+    ids = [int(i) for i in demo.object_ids]
+    if seg.object is not None and int(seg.object) in ids:
+        k = ids.index(int(seg.object))
+        R = matrix_from_quat(demo.q_ref_obj[b, k])
+        up = int(np.argmax(np.abs(R[2])))
+        heading = R[:, (up + 1) % 3]
+        yaw = float(np.arctan2(heading[1], heading[0]))
+        if np.all(np.isfinite(demo.p_ref_obj[b, k])):
+            frames.append(Frame(rot_z(yaw), demo.p_ref_obj[b, k].copy()))
+    return t[a : b + 1] - t[a], p, frames
+
+
+def fit_best(
+    demos: list[tuple[FloatArray, FloatArray]],
+    frames: list[list[Frame]],
+    components: range = range(2, 7),
+) -> tuple[TPGMM, float]:
+    """The TP-GMM (and its error [m]) that reproduces its own demonstrations best.
+
+    Error: mean end-point distance + path RMS over normalised time. Few demonstrations of
+    varying pace can trap EM with many components, so the count is chosen on the data.
+    """
+    best: tuple[float, TPGMM] | None = None
+    for k in components:
+        try:
+            model = TPGMM.fit(demos, frames, n_components=k)
+        except HandlfdError:
+            break  # too few samples for this many components
+        err = float(
+            np.mean(
+                [
+                    np.linalg.norm(g[-1] - x[-1]) + path_rms(g, x)
+                    for (_, x), fr in zip(demos, frames, strict=True)
+                    for g in [model.reproduce(fr, n_samples=200)[1]]
+                ]
+            )
+        )
+        if best is None or err < best[0]:
+            best = (err, model)
+    if best is None:
+        raise HandlfdError("too few samples for a TP-GMM: record longer or more demonstrations.")
+    return best[1], best[0]
+
+
+def path_rms(p: FloatArray, ref: FloatArray, n: int = 100) -> float:
+    """RMS distance [m] between two paths over normalised time."""
+    s = np.linspace(0.0, 1.0, n)
+
+    def resample(x: FloatArray) -> FloatArray:
+        u = np.linspace(0.0, 1.0, len(x))
+        return np.stack([np.interp(s, u, x[:, i]) for i in range(x.shape[1])], axis=1)
+
+    return float(np.sqrt(np.mean(np.sum((resample(p) - resample(ref)) ** 2, axis=1))))
+
+
+MODEL_SCHEMA = "handlfd.tpgmm/1"
+
+
+def save_task_model(folder: Path, steps: list[dict[str, Any]], recordings: list[str]) -> None:
+    """``folder/model.json`` (steps, components, errors) and ``folder/tpgmm.npz`` (arrays)."""
+    arrays: dict[str, FloatArray] = {}
+    manifest = []
+    for i, step in enumerate(steps):
+        model: TPGMM = step["model"]
+        arrays[f"step{i}_priors"] = model.priors
+        arrays[f"step{i}_means"] = model.means
+        arrays[f"step{i}_covs"] = model.covs
+        manifest.append(
+            {
+                "skill": step["skill"],
+                "object": step["object"],
+                "frames": ["segment start", "target object"][: model.n_frames],
+                "components": int(model.priors.size),
+                "duration_s": model.duration_s,
+                "training_error_m": round(float(step["error_m"]), 6),
+            }
+        )
+    np.savez_compressed(folder / "tpgmm.npz", **arrays)
+    doc = {"schema": MODEL_SCHEMA, "recordings": recordings, "steps": manifest}
+    (folder / "model.json").write_text(json.dumps(doc, indent=2) + "\n")
+
+
+def load_task_model(folder: Path) -> list[dict[str, Any]]:
+    """The steps of a saved task model, each with its ``TPGMM`` under ``model``."""
+    try:
+        doc = json.loads((folder / "model.json").read_text())
+        arrays = np.load(folder / "tpgmm.npz")
+    except (OSError, ValueError) as exc:
+        raise HandlfdError(
+            f"{folder}: not a handlfd TP-GMM model ({exc}); run handlfd learn."
+        ) from None
+    if doc.get("schema") != MODEL_SCHEMA:
+        raise HandlfdError(f"{folder}/model.json: not a handlfd TP-GMM model (schema).")
+    steps = []
+    for i, step in enumerate(doc["steps"]):
+        model = TPGMM(
+            arrays[f"step{i}_priors"],
+            arrays[f"step{i}_means"],
+            arrays[f"step{i}_covs"],
+            float(step["duration_s"]),
+        )
+        steps.append({**step, "model": model})
+    return steps
