@@ -844,6 +844,10 @@ def adapt_cmd(
     ],
     out: Annotated[Path, typer.Option("--out", "-o", help="Run folder (created).")],
     video: Annotated[bool, typer.Option(help="Render video.mp4.")] = False,
+    model: Annotated[
+        Path | None,
+        typer.Option(help="TP-GMM task model (handlfd learn) to generalize with beside the DMPs."),
+    ] = None,
     force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
 ) -> None:
     """Move objects and run the task again: the adapted program, its execution, its video."""
@@ -853,6 +857,13 @@ def adapt_cmd(
 
     ensure_offscreen_gl()
     moves = _parse_moves(move)
+    task_model = None
+    if model is not None:
+        from handlfd.generalization.tpgmm import load_task_model
+
+        if source.suffix == ".json":
+            raise HandlfdError("--model needs the recording (REC), not a program: give REC.")
+        task_model = load_task_model(model)
     with staged_output(out, force=force) as stage, _progress() as bar:
         task = bar.add_task("adapting", total=2)
         if source.suffix == ".json":
@@ -860,14 +871,16 @@ def adapt_cmd(
         else:
             program, labels, demo = _demonstration_program(source, None, with_demo=True)
         recorder = VideoRecorder() if video else None
-        result = _adapt_into(stage, program, moves, demo, labels, recorder, bar, task)
+        result = _adapt_into(
+            stage, program, moves, demo, labels, recorder, bar, task, task_model=task_model
+        )
     _print_execution(result, out)
     if not result.success:
         raise typer.Exit(3)
 
 
 def _adapt_into(  # type: ignore[no-untyped-def]
-    stage: Path, program, moves, demo, labels, recorder, bar, task
+    stage: Path, program, moves, demo, labels, recorder, bar, task, task_model=None
 ) -> Any:
     """The adapted program (and, given the demonstration, its DMPs) and its simulated run."""
     from handlfd.simulation.executor import simulate_program
@@ -886,13 +899,53 @@ def _adapt_into(  # type: ignore[no-untyped-def]
             {"skill": a["skill"], "object": a["object"], "goal_error_m": a["goal_error_m"]}
             for a in adaptation
         ]
+        if task_model is not None:
+            tpgmm_report = _tpgmm_report(task_model, adapted, adaptation)
     bar.update(task, advance=1, description="simulating the adapted task")
     result = simulate_program(adapted, video=recorder)
     if dmp_report is not None:
         result.events.append({"t": 0.0, "event": "dmp goal errors", "segments": dmp_report})
+    if task_model is not None:
+        result.events.append({"t": 0.0, "event": "tpgmm goal errors", "segments": tpgmm_report})
     write_execution(stage, result, recorder)
     bar.advance(task)
     return result
+
+
+def _tpgmm_report(task_model: Any, adapted: Any, adaptation: Any) -> list[dict[str, Any]]:
+    """Each step's TP-GMM end point against the relocated goal (eq. 3.7)."""
+    import numpy as np
+
+    from handlfd.generalization.tpgmm import program_frames
+    from handlfd.geometry import transform_from_pq
+
+    wanted = [(s.skill, s.object) for s in adapted.steps]
+    got = [(s["skill"], s["object"]) for s in task_model]
+    if wanted != got:
+        raise HandlfdError(
+            "the TP-GMM model was learned on another task: "
+            + " -> ".join(f"{a}({b})" for a, b in got)
+            + "; this recording shows "
+            + " -> ".join(f"{a}({b})" for a, b in wanted)
+            + "."
+        )
+    first = adaptation[0]["dmp"]
+    starts = [transform_from_pq(first.p[0], first.q[0])] + [a["goal"] for a in adaptation[:-1]]
+    report = []
+    for step, frames, a in zip(
+        task_model, program_frames(adapted, starts), adaptation, strict=True
+    ):
+        m = step["model"]
+        frames = frames[: m.n_frames]
+        _, x = m.reproduce(frames)
+        report.append(
+            {
+                "skill": step["skill"],
+                "object": step["object"],
+                "goal_error_m": float(np.linalg.norm(x[-1] - a["goal"][:3, 3])),
+            }
+        )
+    return report
 
 
 def _print_execution(result: Any, out: Path) -> None:
@@ -920,6 +973,13 @@ def _print_execution(result: Any, out: Path) -> None:
             out_console.print(
                 f"  DMPs of {len(e['segments'])} segments reach their relocated goals "
                 f"within {1000 * worst:.2f} mm"
+            )
+        elif e["event"] == "tpgmm goal errors":
+            out_console.print(
+                "  TP-GMM end points from the relocated goals: "
+                + ", ".join(
+                    f"{s['skill']} {1000 * s['goal_error_m']:.1f} mm" for s in e["segments"]
+                )
             )
         elif not e["event"].startswith("start"):
             out_console.print(f"  {e['t']:.2f} s: {e['event']}")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -118,6 +120,22 @@ def test_learn_writes_a_task_model_that_reproduces_its_demonstrations(tmp_path, 
     _, p, frames = segment_data(demo, seg)
     _, x = steps[0]["model"].reproduce(frames)
     assert np.linalg.norm(x[-1] - p[-1]) < 0.01
+
+    # adapt --model: the TP-GMMs generalize beside the DMPs, end points reported per step.
+    run = tmp_path / "moved"
+    move = ["--move", "3=0.04,-0.03,15"]
+    assert (
+        main(["adapt", args[0], *move, "--model", str(tmp_path / "model"), "--out", str(run)]) == 0
+    )
+    events = json.loads((run / "execution.json").read_text())["events"]
+    report = next(e for e in events if e["event"] == "tpgmm goal errors")["segments"]
+    assert [s["skill"] for s in report] == ["pick_up", "move_with", "place", "move_to"]
+    # The grasp follows the moved cube and the place target stays: both ends agree with eq. 3.7
+    # (measured 4.5 and 4.9 mm). Rises end where the TP-GMM's frames put them, not at eq. 3.7's
+    # reference-frame goals (27-41 mm apart), so they are not compared.
+    assert report[0]["goal_error_m"] < 0.015
+    assert report[2]["goal_error_m"] < 0.015
+    assert "TP-GMM end points" in capsys.readouterr().out
 
     assert main(["learn", args[0], "--out", str(tmp_path / "m1")]) == 2
     assert "at least two demonstrations" in capsys.readouterr().err
