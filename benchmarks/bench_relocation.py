@@ -44,16 +44,14 @@ def clear(program, marker: int, move: tuple[float, float, float]) -> bool:  # ty
     for k, T in moved.objects.items():
         if k != marker and np.linalg.norm(T[:2, 3] - xy) < 0.10:
             return False
-    before = dict(moved.objects)
-    for i, step in enumerate(moved.steps):
-        after = type(moved)(moved.objects, moved.steps[: i + 1], moved.start_tcp).final_poses()
+    history = moved.pose_history()
+    for step, before, after in zip(moved.steps, history, history[1:], strict=False):
         for k, T in after.items():
             a = before[k][:2, 3] if step.skill == "push" and k == step.object else T[:2, 3]
             for j, U in after.items():
                 if j != k and abs(U[2, 3] - T[2, 3]) < 0.03:
                     if _segment_distance(a, T[:2, 3], U[:2, 3]) < 0.08:
                         return False
-        before = after
     return True
 
 

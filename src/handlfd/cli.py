@@ -887,7 +887,7 @@ def _adapt_into(  # type: ignore[no-untyped-def]
 
     adapted = program.relocated(moves)
     adapted.save(stage / "program.json")
-    dmp_report = None
+    dmp_report = tpgmm_report = None
     if demo is not None:
         # The demonstrated motion of every segment as a DMP, sent to the relocated goals.
         from handlfd.generalization.dmp import plot_dmps
@@ -905,7 +905,7 @@ def _adapt_into(  # type: ignore[no-untyped-def]
     result = simulate_program(adapted, video=recorder)
     if dmp_report is not None:
         result.events.append({"t": 0.0, "event": "dmp goal errors", "segments": dmp_report})
-    if task_model is not None:
+    if tpgmm_report is not None:
         result.events.append({"t": 0.0, "event": "tpgmm goal errors", "segments": tpgmm_report})
     write_execution(stage, result, recorder)
     bar.advance(task)

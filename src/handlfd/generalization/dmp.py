@@ -144,13 +144,19 @@ def learn_dmp(t: FloatArray, p: FloatArray, q: FloatArray, n_weights: int = N_WE
     return dmp
 
 
+def segment_span(t: FloatArray, seg: Any) -> tuple[int, int]:
+    """First and last sample (inclusive) of a segment on the time base ``t``: >= 3 samples."""
+    a = int(np.clip(np.searchsorted(t, seg.start), 0, t.size - 3))
+    b = int(np.clip(np.searchsorted(t, seg.end), a + 2, t.size - 1))
+    return a, b
+
+
 def learn_segment_dmps(demo: Any, labels: Any) -> list[SegmentDMP]:
     """One DMP per segment of a processed demonstration."""
     out = []
     t = demo.t
     for seg in labels:
-        a = int(np.clip(np.searchsorted(t, seg.start), 0, t.size - 3))
-        b = int(np.clip(np.searchsorted(t, seg.end), a + 2, t.size - 1))
+        a, b = segment_span(t, seg)
         tt, p, q = t[a : b + 1] - t[a], demo.p_ref_tcp[a : b + 1], demo.q_ref_tcp[a : b + 1]
         out.append(SegmentDMP(str(seg.skill), seg.object, tt, p, q, learn_dmp(tt, p, q)))
     return out

@@ -23,25 +23,14 @@ FloatArray = NDArray[np.float64]
 
 def step_frames(program: Program) -> list[FloatArray]:
     """The frame (4, 4) each step's end pose is defined in, in program order."""
-    poses = {k: T.copy() for k, T in program.objects.items()}
-    on_top: dict[int, int] = {}
     frames: list[FloatArray] = []
-    for s in program.steps:
+    for s, poses in zip(program.steps, program.pose_history(), strict=False):  # poses before s
         if s.skill in ("pick_up", "push", "locate") and s.object is not None:
             frames.append(poses[s.object].copy())
         elif s.skill == "stack":
             frames.append(poses[int(s.params["onto"])].copy())
         else:
             frames.append(np.eye(4))
-        if s.skill in ("place", "stack"):
-            poses[s.object] = program.place_pose(s, poses)  # type: ignore[index]
-            if s.skill == "stack":
-                on_top[s.object] = int(s.params["onto"])  # type: ignore[index]
-        elif s.skill == "push":
-            moved = program.pushed_pose(s, poses)
-            delta = moved @ invert_transform(poses[s.object])  # type: ignore[index]
-            for k in [s.object, *[u for u, low in on_top.items() if low == s.object]]:
-                poses[k] = delta @ poses[k]  # type: ignore[index]
     return frames
 
 

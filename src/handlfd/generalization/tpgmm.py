@@ -195,11 +195,12 @@ class TPGMM:
 
 def segment_data(demo: Any, seg: Any) -> tuple[FloatArray, FloatArray, list[Frame]]:
     """Times, TCP positions and task frames (start pose; target object at rest) of a segment."""
-    from handlfd.geometry import matrix_from_quat, rot_z
+    from handlfd.generalization.dmp import segment_span
+    from handlfd.geometry import matrix_from_quat
+    from handlfd.skills.program import REST_SPEED_M_S, upright_pose_from_quat
 
     t = demo.t
-    a = int(np.clip(np.searchsorted(t, seg.start), 0, t.size - 3))
-    b = int(np.clip(np.searchsorted(t, seg.end), a + 2, t.size - 1))
+    a, b = segment_span(t, seg)
     p = demo.p_ref_tcp[a : b + 1]
     frames = [Frame(matrix_from_quat(demo.q_ref_tcp[a]), p[0].copy())]
     ids = [int(i) for i in demo.object_ids]
@@ -208,14 +209,11 @@ def segment_data(demo: Any, seg: Any) -> tuple[FloatArray, FloatArray, list[Fram
         # The object where it rests: for a step that carries it (move_with) where it stood,
         # so the frame can be predicted from a task program's forward model too.
         speed = np.nan_to_num(demo.obj_speed[: b + 1, k], nan=np.inf)
-        still = np.flatnonzero(speed < 0.01)
+        still = np.flatnonzero(speed < REST_SPEED_M_S)
         r = int(still[-1]) if still.size else b
         if np.all(np.isfinite(demo.p_ref_obj[r, k])):
-            R = matrix_from_quat(demo.q_ref_obj[r, k])
-            up = int(np.argmax(np.abs(R[2])))
-            heading = R[:, (up + 1) % 3]
-            yaw = float(np.arctan2(heading[1], heading[0]))
-            frames.append(Frame(rot_z(yaw), demo.p_ref_obj[r, k].copy()))
+            T = upright_pose_from_quat(demo.p_ref_obj[r, k], demo.q_ref_obj[r, k])
+            frames.append(Frame(T[:3, :3], T[:3, 3]))
     return t[a : b + 1] - t[a], p, frames
 
 
@@ -315,21 +313,8 @@ def load_task_model(folder: Path) -> list[dict[str, Any]]:
 def program_frames(program: Any, starts: list[FloatArray]) -> list[list[Frame]]:
     """Task frames of every step of a (relocated) program: the given start poses (4, 4) and
     the step's object where the program's forward model has it after the step."""
-    from handlfd.geometry import invert_transform
-
-    poses = {k: T.copy() for k, T in program.objects.items()}
-    on_top: dict[int, int] = {}
     out = []
-    for s, start in zip(program.steps, starts, strict=True):
-        if s.skill in ("place", "stack"):
-            poses[s.object] = program.place_pose(s, poses)
-            if s.skill == "stack":
-                on_top[s.object] = int(s.params["onto"])
-        elif s.skill == "push":
-            moved = program.pushed_pose(s, poses)
-            delta = moved @ invert_transform(poses[s.object])
-            for k in [s.object, *[u for u, low in on_top.items() if low == s.object]]:
-                poses[k] = delta @ poses[k]
+    for s, start, poses in zip(program.steps, starts, program.pose_history()[1:], strict=True):
         frames = [Frame(start[:3, :3], start[:3, 3])]
         if s.object is not None and s.object in poses:
             frames.append(Frame(poses[s.object][:3, :3], poses[s.object][:3, 3]))

@@ -64,6 +64,17 @@ def upright_pose(position: FloatArray, yaw: float) -> FloatArray:
     return transform_from_Rp(rot_z(yaw), np.asarray(position, dtype=np.float64))
 
 
+def upright_pose_from_quat(position: FloatArray, q_xyzw: FloatArray) -> FloatArray:
+    """The upright marker pose of a cube measured at ``position`` with orientation ``q``: its
+    heading is kept, whichever of its axes points up (a cube may lie on any face)."""
+    from handlfd.geometry import matrix_from_quat
+
+    R = matrix_from_quat(q_xyzw)
+    up_axis = int(np.argmax(np.abs(R[2])))
+    heading = R[:, (up_axis + 1) % 3]
+    return upright_pose(position, float(np.arctan2(heading[1], heading[0])))
+
+
 def _pose_json(T: FloatArray) -> dict[str, Any]:
     p, q = pq_from_transform(T)
     return {"position": np.round(p, 6).tolist(), "quaternion": np.round(q, 8).tolist()}
@@ -247,10 +258,12 @@ class Program:
             if s.skill in ("place", "stack"):
                 held = None
 
-    def final_poses(self) -> dict[int, FloatArray]:
-        """Where every object's marker ends if every step succeeds (reference frame)."""
+    def pose_history(self) -> list[dict[int, FloatArray]]:
+        """Every object's marker pose before the first step and after each step, if every step
+        succeeds (reference frame): ``len(steps) + 1`` dicts; a cube on a pushed one moves too."""
         poses = {k: T.copy() for k, T in self.objects.items()}
         on_top: dict[int, int] = {}
+        history = [dict(poses)]
         for s in self.steps:
             if s.skill == "place":
                 poses[s.object] = self.place_pose(s, poses)  # type: ignore[index]
@@ -263,7 +276,12 @@ class Program:
                 delta = moved @ invert_transform(poses[s.object])  # type: ignore[index]
                 for k in [s.object, *[u for u, low in on_top.items() if low == s.object]]:
                     poses[k] = delta @ poses[k]  # type: ignore[index]
-        return poses
+            history.append(dict(poses))
+        return history
+
+    def final_poses(self) -> dict[int, FloatArray]:
+        """Where every object's marker ends if every step succeeds (reference frame)."""
+        return self.pose_history()[-1]
 
     def place_pose(self, step: Step, poses: dict[int, FloatArray]) -> FloatArray:
         if step.skill == "stack":
@@ -310,16 +328,11 @@ REST_SPEED_M_S = 0.01
 
 def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> Program:
     """The task program of a processed demonstration and its segments."""
-    from handlfd.geometry import matrix_from_quat
-
     t = demo.t
     ids = [int(i) for i in demo.object_ids]
 
     def obj_pose(k: int, i: int) -> FloatArray:
-        R = matrix_from_quat(demo.q_ref_obj[i, k])
-        up_axis = int(np.argmax(np.abs(R[2])))
-        heading = R[:, (up_axis + 1) % 3]
-        return upright_pose(demo.p_ref_obj[i, k], float(np.arctan2(heading[1], heading[0])))
+        return upright_pose_from_quat(demo.p_ref_obj[i, k], demo.q_ref_obj[i, k])
 
     def tcp(i: int) -> FloatArray:
         return transform_from_pq(demo.p_ref_tcp[i], demo.q_ref_tcp[i])
