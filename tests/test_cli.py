@@ -302,10 +302,45 @@ def test_program_simulate_program_and_adapt(tmp_path: Path, capsys) -> None:
     assert adapted["objects"][str(obj)]["position"][0] == pytest.approx(
         data["objects"][str(obj)]["position"][0] + 0.04, abs=1e-6
     )
-    assert json.loads((moved / "execution.json").read_text())["success"]
+    execution = json.loads((moved / "execution.json").read_text())
+    assert execution["success"]
+    # The adapted task ran the learned DMPs (the program keeps them), clear of other cubes.
+    assert execution["mode"] == "program (dmp motions)"
+    clearances = [e for e in execution["events"] if e["event"] == "clearance"]
+    assert clearances and min(e["least_m"] for e in clearances) >= 0.02
+    jsonschema = pytest.importorskip("jsonschema")
+    from handlfd.skills.program import schema_text
+
+    jsonschema.validate(data, json.loads(schema_text()))
+    assert all(s["motion"]["kind"] == "cartesian_dmp" for s in data["steps"])
     capsys.readouterr()
     assert main(["adapt", str(prog), "--move", "3=up", "--out", str(tmp_path / "x")]) == 2
     assert "ID=DX,DY" in capsys.readouterr().err
+    # Without learned motions: a clear error for --motion dmp, the planner still runs it.
+    bare = tmp_path / "bare.json"
+    bare.write_text(
+        json.dumps(
+            {
+                **data,
+                "steps": [{k: v for k, v in s.items() if k != "motion"} for s in data["steps"]],
+            }
+        )
+    )
+    assert (
+        main(["adapt", str(bare), "--move", f"{obj}=0.04,-0.03", "--out", str(tmp_path / "b")]) == 2
+    )
+    assert "no learned motions" in capsys.readouterr().err and not (tmp_path / "b").exists()
+    args = ["simulate", str(bare), "--motion", "planner", "--out", str(tmp_path / "b")]
+    assert main(args) == 0
+    assert main(["simulate", str(prog), "--motion", "tpgmm", "--out", str(tmp_path / "t")]) == 2
+    assert "--model" in capsys.readouterr().err
+    broken = json.loads(prog.read_text())
+    broken["steps"][1]["motion"]["weights"] = broken["steps"][1]["motion"]["weights"][:-1]
+    bad_motion = tmp_path / "bad_motion.json"
+    bad_motion.write_text(json.dumps(broken))
+    assert main(["simulate", str(bad_motion), "--motion", "dmp", "--out", str(tmp_path / "m")]) == 2
+    err = capsys.readouterr().err
+    assert "step 2" in err and "motion" in err and not (tmp_path / "m").exists()
     bad = tmp_path / "bad.json"
     data["steps"][0]["object"] = 9
     bad.write_text(json.dumps(data))

@@ -581,6 +581,53 @@ class Mode(StrEnum):
     replay = "replay"
 
 
+class Motion(StrEnum):
+    planner = "planner"
+    dmp = "dmp"
+    tpgmm = "tpgmm"
+
+
+MOTION_HELP = (
+    "What moves the arm between contacts: planner (straight motions), dmp (the demonstrated "
+    "motion of each segment as a DMP) or tpgmm (a task model from handlfd learn, --model). "
+    "All keep 2 cm from the cubes they do not handle."
+)
+
+
+def _motion_source(motion: Motion, program: Any, task_model: Any = None) -> Any:
+    """The executor's motion source for ``--motion`` (None: the planner)."""
+    if motion == Motion.planner:
+        return None
+    if motion == Motion.tpgmm:
+        if task_model is None:
+            raise HandlfdError("--motion tpgmm needs --model MODEL (a task model: handlfd learn).")
+        from handlfd.generalization.tpgmm import tpgmm_motions
+
+        _check_same_task(task_model, program)
+        return tpgmm_motions(task_model, program)
+    from handlfd.generalization.dmp import dmp_motions
+
+    if not any("motion" in s.params for s in program.steps):
+        raise HandlfdError(
+            "the program has no learned motions ('motion' in its steps): re-create it with "
+            "`handlfd program REC`, or run with --motion planner."
+        )
+    return dmp_motions(program)
+
+
+def _check_same_task(task_model: Any, program: Any) -> None:
+    wanted = [(s.skill, s.object) for s in program.steps]
+    got = [(s["skill"], s["object"]) for s in task_model]
+    if wanted != got:
+        raise HandlfdError(
+            "the TP-GMM model was learned on another task: "
+            + " -> ".join(f"{a}({b})" for a, b in got)
+            + "; this program is "
+            + " -> ".join(f"{a}({b})" for a, b in wanted)
+            + "."
+        )
+
+
 def _scene_config(base: str | None, robot: Path | None, flange_site: str = "attachment_site"):  # type: ignore[no-untyped-def]
     import os
 
@@ -657,6 +704,10 @@ def simulate(
     flange_site: Annotated[
         str, typer.Option(help="Site of --robot where handlfd's gripper is attached.")
     ] = "attachment_site",
+    motion: Annotated[Motion, typer.Option(help=MOTION_HELP)] = Motion.planner,
+    model: Annotated[
+        Path | None, typer.Option(help="TP-GMM task model (handlfd learn) for --motion tpgmm.")
+    ] = None,
     force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
 ) -> None:
     """Reproduce the demonstration on the simulated KUKA iiwa 14 (MuJoCo physics)."""
@@ -670,15 +721,25 @@ def simulate(
     from handlfd.simulation.executor import simulate as run_simulation
 
     scene = _scene_config(base, robot, flange_site)
+    task_model = None
+    if model is not None:
+        from handlfd.generalization.tpgmm import load_task_model
+
+        task_model = load_task_model(model)
+    if motion != Motion.planner and mode == Mode.replay:
+        raise HandlfdError("--motion applies to segmented execution; replay follows the hand.")
     if rec.suffix == ".json":  # a task program
         from handlfd.simulation.executor import simulate_program
         from handlfd.skills.program import Program
 
         program = Program.load(rec)
+        motions = _motion_source(motion, program, task_model)
         with staged_output(out, force=force) as stage, _progress() as bar:
             task = bar.add_task("simulating the program", total=1)
             recorder = VideoRecorder() if video else None
-            result = simulate_program(program, scene=scene, video=recorder)
+            result = simulate_program(
+                program, scene=scene, video=recorder, motions=motions, motion_name=motion.value
+            )
             program.save(stage / "program.json")
             write_execution(stage, result, recorder)
             bar.advance(task)
@@ -701,7 +762,20 @@ def simulate(
             write_labels(labels, stage / "segments.json")
         bar.update(task, advance=1, description="simulating")
         recorder = VideoRecorder() if video else None
-        result = run_simulation(demo, mode=mode.value, labels=labels, scene=scene, video=recorder)  # type: ignore[arg-type]
+
+        def motions(program: Any) -> Any:
+            if motion == Motion.dmp:
+                _attach_motions(program, demo, labels)
+            return _motion_source(motion, program, task_model)
+
+        result = run_simulation(
+            demo,
+            mode=mode.value,  # type: ignore[arg-type]
+            labels=labels,
+            scene=scene,
+            video=recorder,
+            motions=motions,
+        )
         bar.update(task, advance=1, description="writing")
         write_execution(stage, result, recorder)
         bar.advance(task)
@@ -725,7 +799,23 @@ def _demonstration_program(rec: Path, segments: Path | None, with_demo: bool = F
         else segment_demonstration(demo, t_end=float(recording.hand_t[-1]))
     )
     program = program_from_demonstration(demo, labels, source=str(rec))
+    _attach_motions(program, demo, labels)
     return (program, labels, demo) if with_demo else (program, labels)
+
+
+def _attach_motions(program: Any, demo: Any, labels: Any) -> None:
+    """Each step's learned motion (a DMP) into the program, when movement-primitives is here."""
+    try:
+        import movement_primitives  # noqa: F401
+    except ImportError:
+        err_console.print(
+            "note: movement-primitives is not installed (pip install 'handlfd[sim]'): "
+            "the program has no learned motions; the robot will plan its own."
+        )
+        return
+    from handlfd.generalization.dmp import attach_motions
+
+    attach_motions(program, demo, labels)
 
 
 @app.command("program")
@@ -848,6 +938,7 @@ def adapt_cmd(
         Path | None,
         typer.Option(help="TP-GMM task model (handlfd learn) to generalize with beside the DMPs."),
     ] = None,
+    motion: Annotated[Motion, typer.Option(help=MOTION_HELP)] = Motion.dmp,
     force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
 ) -> None:
     """Move objects and run the task again: the adapted program, its execution, its video."""
@@ -872,7 +963,16 @@ def adapt_cmd(
             program, labels, demo = _demonstration_program(source, None, with_demo=True)
         recorder = VideoRecorder() if video else None
         result = _adapt_into(
-            stage, program, moves, demo, labels, recorder, bar, task, task_model=task_model
+            stage,
+            program,
+            moves,
+            demo,
+            labels,
+            recorder,
+            bar,
+            task,
+            task_model=task_model,
+            motion=motion,
         )
     _print_execution(result, out)
     if not result.success:
@@ -880,12 +980,22 @@ def adapt_cmd(
 
 
 def _adapt_into(  # type: ignore[no-untyped-def]
-    stage: Path, program, moves, demo, labels, recorder, bar, task, task_model=None
+    stage: Path,
+    program,
+    moves,
+    demo,
+    labels,
+    recorder,
+    bar,
+    task,
+    task_model=None,
+    motion: Motion = Motion.dmp,
 ) -> Any:
     """The adapted program (and, given the demonstration, its DMPs) and its simulated run."""
     from handlfd.simulation.executor import simulate_program
 
     adapted = program.relocated(moves)
+    motions = _motion_source(motion, adapted, task_model)
     adapted.save(stage / "program.json")
     dmp_report = tpgmm_report = None
     if demo is not None:
@@ -902,7 +1012,7 @@ def _adapt_into(  # type: ignore[no-untyped-def]
         if task_model is not None:
             tpgmm_report = _tpgmm_report(task_model, adapted, adaptation)
     bar.update(task, advance=1, description="simulating the adapted task")
-    result = simulate_program(adapted, video=recorder)
+    result = simulate_program(adapted, video=recorder, motions=motions, motion_name=motion.value)
     if dmp_report is not None:
         result.events.append({"t": 0.0, "event": "dmp goal errors", "segments": dmp_report})
     if tpgmm_report is not None:
@@ -919,16 +1029,7 @@ def _tpgmm_report(task_model: Any, adapted: Any, adaptation: Any) -> list[dict[s
     from handlfd.generalization.tpgmm import program_frames
     from handlfd.geometry import transform_from_pq
 
-    wanted = [(s.skill, s.object) for s in adapted.steps]
-    got = [(s["skill"], s["object"]) for s in task_model]
-    if wanted != got:
-        raise HandlfdError(
-            "the TP-GMM model was learned on another task: "
-            + " -> ".join(f"{a}({b})" for a, b in got)
-            + "; this recording shows "
-            + " -> ".join(f"{a}({b})" for a, b in wanted)
-            + "."
-        )
+    _check_same_task(task_model, adapted)
     first = adaptation[0]["dmp"]
     starts = [transform_from_pq(first.p[0], first.q[0])] + [a["goal"] for a in adaptation[:-1]]
     report = []
@@ -967,7 +1068,16 @@ def _print_execution(result: Any, out: Path) -> None:
         f"TCP path {result.path_length_m:.3f} m, simulated {result.sim_time_s:.1f} s "
         f"in {result.wall_time_s:.1f} s"
     )
+    clearances = [e for e in result.events if e["event"] == "clearance"]
+    if clearances:
+        worst = min(clearances, key=lambda e: e["least_m"])
+        out_console.print(
+            f"  least clearance to cubes not handled: {1000 * worst['least_m']:.1f} mm "
+            f"({worst['phase']} {worst['object']}; {len(clearances)} motions measured)"
+        )
     for e in result.events:
+        if e["event"] == "clearance":
+            continue
         if e["event"] == "dmp goal errors":
             worst = max(s["goal_error_m"] for s in e["segments"])
             out_console.print(
@@ -1066,6 +1176,7 @@ def demo(
         from handlfd.skills.program import program_from_demonstration
 
         program = program_from_demonstration(processed.demonstration, segments, source="recording")
+        _attach_motions(program, processed.demonstration, segments)
         program.save(stage / "program.json")
         (stage / "adapted").mkdir()
         adapted_execution = _adapt_into(

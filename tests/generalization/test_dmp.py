@@ -73,3 +73,29 @@ def test_the_tabulated_forcing_term_changes_nothing_but_the_speed() -> None:
     np.testing.assert_allclose(p, Y0[:, :3], atol=1e-12)
     q0 = Y0[:, [4, 5, 6, 3]]
     np.testing.assert_allclose(q, q0 / np.linalg.norm(q0, axis=1, keepdims=True), atol=1e-12)
+
+
+def test_a_dmp_stored_in_a_program_step_generates_the_same_motion() -> None:
+    import json
+
+    from handlfd.errors import HandlfdError
+    from handlfd.generalization.dmp import dmp_from_motion, motion_json
+
+    syn = synth_cached("scenario2", 72, "realistic", 30.0)
+    demo = process(syn.recording).demonstration
+    for seg in learn_segment_dmps(demo, syn.labels)[:3]:
+        motion = json.loads(json.dumps(motion_json(seg)))  # through JSON text
+        again = dmp_from_motion(seg.skill, seg.object, motion)
+        goal = transform_from_pq(seg.p[-1] + np.array([0.05, 0.03, 0.0]), seg.q[-1])
+        start = transform_from_pq(seg.p[0] + np.array([-0.02, 0.0, 0.01]), seg.q[0])
+        _, p0, q0 = seg.generate(start=start, goal=goal)
+        _, p1, q1 = again.generate(start=start, goal=goal)
+        assert np.abs(p1 - p0).max() < 1e-4, seg.skill  # weights kept to 4 decimals
+        assert np.abs(np.abs(np.sum(q0 * q1, axis=1)) - 1).max() < 1e-6
+        _, p2, _ = again.generate()  # without a new start/goal: the demonstrated ones
+        assert np.linalg.norm(p2[-1] - seg.p[-1]) < REPRO_TOL_M
+    bad = dict(motion_json(seg), weights=[1.0, 2.0])
+    with pytest.raises(HandlfdError, match=r"step 4: bad 'motion'.*weights"):
+        dmp_from_motion("place", 3, bad, "step 4")
+    with pytest.raises(HandlfdError, match="kind"):
+        dmp_from_motion("place", 3, dict(motion_json(seg), kind="spline"))

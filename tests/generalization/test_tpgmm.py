@@ -137,6 +137,25 @@ def test_learn_writes_a_task_model_that_reproduces_its_demonstrations(tmp_path, 
     assert report[2]["goal_error_m"] < 0.015
     assert "TP-GMM end points" in capsys.readouterr().out
 
+    # --motion tpgmm: the TP-GMM paths drive the robot (blended onto the executor's ends).
+    from handlfd.cli import _demonstration_program
+    from handlfd.generalization.tpgmm import tpgmm_motions
+
+    program, _ = _demonstration_program(tmp_path / "rec31", None)
+    moved = program.relocated({3: (0.04, -0.03, 15.0)})
+    source = tpgmm_motions(steps, moved)
+    start, goal = moved.start_tcp, moved.start_tcp.copy()
+    goal[:3, 3] = moved.objects[3][:3, 3] + [0.0, 0.0, 0.06]
+    t, T = source(0, start, goal)
+    np.testing.assert_allclose(T[0], start, atol=1e-9)
+    np.testing.assert_allclose(T[-1], goal, atol=1e-9)
+    assert t[-1] == pytest.approx(steps[0]["model"].duration_s)
+    run = tmp_path / "tp"
+    args_tp = [*move, "--model", str(tmp_path / "model"), "--motion", "tpgmm", "--out", str(run)]
+    assert main(["adapt", args[0], *args_tp]) == 0
+    execution = json.loads((run / "execution.json").read_text())
+    assert execution["success"] and execution["mode"] == "program (tpgmm motions)"
+
     assert main(["learn", args[0], "--out", str(tmp_path / "m1")]) == 2
     assert "at least two demonstrations" in capsys.readouterr().err
     other = synthesize("push@3", seed=35, noise="realistic", hand_rate_hz=30)

@@ -162,6 +162,104 @@ def learn_segment_dmps(demo: Any, labels: Any) -> list[SegmentDMP]:
     return out
 
 
+MOTION_KIND = "cartesian_dmp"
+
+
+def motion_json(seg: SegmentDMP) -> dict[str, Any]:
+    """A segment's DMP as a program step's ``motion``: duration, weights, start and goal."""
+    from handlfd.geometry import transform_from_pq
+
+    def pose(p: FloatArray, q: FloatArray) -> dict[str, Any]:
+        T = transform_from_pq(p, q)
+        pp, qq = pq_from_transform(T)
+        return {"position": np.round(pp, 6).tolist(), "quaternion": np.round(qq, 6).tolist()}
+
+    return {
+        "kind": MOTION_KIND,
+        "duration_s": round(float(seg.dmp.execution_time_), 6),
+        "n_weights": int(seg.dmp.n_weights_per_dim),
+        "start": pose(seg.p[0], seg.q[0]),
+        "goal": pose(seg.p[-1], seg.q[-1]),
+        "weights": np.round(seg.dmp.get_weights(), 4).tolist(),
+    }
+
+
+def dmp_from_motion(skill: str, obj: int | None, motion: Any, where: str = "step") -> SegmentDMP:
+    """The :class:`SegmentDMP` a program step's ``motion`` describes (a clear error if bad)."""
+    CartesianDMP = _require()
+    try:
+        if motion.get("kind") != MOTION_KIND:
+            raise ValueError(f"kind must be {MOTION_KIND!r}")
+        duration = float(motion["duration_s"])
+        n = int(motion["n_weights"])
+        weights = np.asarray(motion["weights"], dtype=np.float64)
+        ends = []
+        for key in ("start", "goal"):
+            p = np.asarray(motion[key]["position"], dtype=np.float64)
+            q = np.asarray(motion[key]["quaternion"], dtype=np.float64)
+            if p.shape != (3,) or q.shape != (4,) or not np.isfinite(np.linalg.norm(q)):
+                raise ValueError(f"{key} needs a position [x, y, z] and a quaternion [x, y, z, w]")
+            ends.append((p, q / np.linalg.norm(q)))
+        if not (duration > 0 and n > 0 and weights.shape == (6 * n,)):
+            raise ValueError("needs duration_s > 0 and 6 x n_weights weights")
+        if not np.all(np.isfinite(weights)):
+            raise ValueError("weights must be finite numbers")
+    except (AttributeError, KeyError, TypeError, ValueError) as exc:
+        raise HandlfdError(
+            f"{where}: bad 'motion' ({exc}); delete it to let the robot plan the motion, "
+            "or re-create the program with `handlfd program`."
+        ) from None
+    dmp = CartesianDMP(execution_time=duration, dt=DMP_DT, n_weights_per_dim=n, int_dt=INT_DT)
+    dmp.set_weights(weights)
+    (p0, q0), (p1, q1) = ends
+    if np.dot(q0, q1) < 0:
+        q1 = -q1
+    return SegmentDMP(
+        skill, obj, np.array([0.0, duration]), np.stack([p0, p1]), np.stack([q0, q1]), dmp
+    )
+
+
+def attach_motions(program: Any, demo: Any, labels: Any) -> list[SegmentDMP]:
+    """Learn each segment's DMP and store it in the program's steps (``motion``)."""
+    dmps = learn_segment_dmps(demo, labels)
+    for step, seg in zip(program.steps, dmps, strict=True):
+        step.params["motion"] = motion_json(seg)
+    return dmps
+
+
+def program_dmps(program: Any) -> list[SegmentDMP | None]:
+    """The DMP of every step that has a ``motion`` (None where it has none)."""
+    return [
+        dmp_from_motion(s.skill, s.object, s.params["motion"], f"program step {i + 1}")
+        if "motion" in s.params
+        else None
+        for i, s in enumerate(program.steps)
+    ]
+
+
+def dmp_motions(program: Any, rate_hz: float = 30.0) -> Any:
+    """A motion source for the executor: step ``i``'s DMP from ``start`` to ``goal`` (4x4).
+
+    Returns ``(t, T)`` sampled at ``rate_hz``, or None for a step without a DMP.
+    """
+    from handlfd.geometry import transform_from_pq
+
+    dmps = program_dmps(program)
+
+    def source(i: int, start: FloatArray, goal: FloatArray) -> Any:
+        seg = dmps[i] if i < len(dmps) else None
+        if seg is None:
+            return None
+        t, p, q = seg.generate(start=start, goal=goal)
+        n = max(3, int(round(t[-1] * rate_hz)) + 1)
+        idx = np.unique(np.linspace(0, t.size - 1, n).round().astype(int))
+        T = transform_from_pq(p[idx], q[idx])
+        T[-1] = goal  # the DMP ends within a millimetre of its goal: end exactly there
+        return t[idx], T
+
+    return source
+
+
 def plot_dmps(
     items: list[tuple[SegmentDMP, tuple[FloatArray, FloatArray, FloatArray]]], path: Any
 ) -> None:

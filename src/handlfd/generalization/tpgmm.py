@@ -320,3 +320,40 @@ def program_frames(program: Any, starts: list[FloatArray]) -> list[list[Frame]]:
             frames.append(Frame(poses[s.object][:3, :3], poses[s.object][:3, 3]))
         out.append(frames)
     return out
+
+
+def tpgmm_motions(task_model: list[dict[str, Any]], program: Any, rate_hz: float = 30.0) -> Any:
+    """A motion source for the executor from a task model (``handlfd learn``).
+
+    Step ``i``'s TP-GMM reproduces the path for the frames of this execution (its start pose;
+    the step's object where the program's forward model has it after the step); the path is
+    then blended onto the executor's start and goal (the robot's grasp is squared up for two
+    rigid fingers, the model's end point is the human's), orientation slerped between them.
+    """
+    from scipy.spatial.transform import Rotation, Slerp
+
+    after = program.pose_history()[1:]
+
+    def source(i: int, start: FloatArray, goal: FloatArray) -> Any:
+        if i >= len(task_model):
+            return None
+        model: TPGMM = task_model[i]["model"]
+        step = program.steps[i]
+        frames = [Frame(start[:3, :3], start[:3, 3])]
+        if step.object is not None and step.object in after[i]:
+            T = after[i][step.object]
+            frames.append(Frame(T[:3, :3], T[:3, 3]))
+        if len(frames) < model.n_frames:
+            return None
+        n = max(3, int(round(model.duration_s * rate_hz)) + 1)
+        t, x = model.reproduce(frames[: model.n_frames], n_samples=n)
+        s = np.linspace(0.0, 1.0, n)
+        b = (s**3 * (10 - 15 * s + 6 * s**2))[:, None]
+        x = x + (1 - b) * (start[:3, 3] - x[0]) + b * (goal[:3, 3] - x[-1])
+        rot = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([start[:3, :3], goal[:3, :3]])))
+        T = np.tile(np.eye(4), (n, 1, 1))
+        T[:, :3, :3] = rot(b[:, 0]).as_matrix()
+        T[:, :3, 3] = x
+        return t, T
+
+    return source

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -37,6 +38,7 @@ from handlfd.geometry import (
 )
 from handlfd.processing.pipeline import Demonstration
 from handlfd.recording.labels import Labels
+from handlfd.simulation.clearance import CLEARANCE_M, END_ZONE_M, LEAVE_ZONE_M
 from handlfd.simulation.ik import IKSolver
 from handlfd.simulation.scene import (
     ACCELERATION_LIMITS,
@@ -71,6 +73,14 @@ class Phase:
     gripper: float  # finger target [m] during the phase
     wait_for: Literal["none", "grasp", "release"] = "none"
     object: int | None = None
+    #: Cubes this motion must keep clear of, and the cube it carries (measured in execution).
+    obstacles: tuple[int, ...] = ()
+    held: int | None = None
+    #: Least clearance [m] the plan has to the obstacles (from :mod:`clearance`), if planned,
+    #: where it is required: farther than the zones [m] from the start and the goal.
+    planned_clearance_m: float | None = None
+    start_zone_m: float = END_ZONE_M
+    end_zone_m: float = END_ZONE_M
 
 
 @dataclass
@@ -258,8 +268,23 @@ def _transit(
     )
 
 
-def plan_program(program: Program) -> list[Phase]:
+#: A source of generated motions: step index, start and goal TCP poses -> (t, T) or None.
+MotionSource = Callable[[int, FloatArray, FloatArray], "tuple[FloatArray, FloatArray] | None"]
+
+
+def plan_program(
+    program: Program,
+    motions: MotionSource | None = None,
+    *,
+    clearance_m: float | None = CLEARANCE_M,
+) -> list[Phase]:
     """Phases for a task program (what ``segmented`` execution runs).
+
+    ``motions``: generated motions (a DMP or TP-GMM per step) for the travels of
+    ``pick_up``, ``place``, ``stack`` (to above the grasp or set-down pose) and the rises of
+    ``move_to`` / ``move_with``; without them (or for a step without one) the planner's
+    straight motions. Every travel is lifted over the cubes it does not handle where it
+    would come closer than ``clearance_m`` (None: as generated or planned).
 
     ``move_to`` / ``move_with``: straight point-to-point rises, only as high as
     clearing every object needs. ``pick_up``, ``place``, ``stack``: a
@@ -276,15 +301,67 @@ def plan_program(program: Program) -> list[Phase]:
     poses = {k: T.copy() for k, T in program.objects.items()}
     on_top: dict[int, int] = {}
     grasps: dict[int, FloatArray] = {}
-    for step in program.steps:
+    held: int | None = None
+    last: int | None = None  # the object the previous step handled
+
+    def travel(
+        i: int,
+        name: str,
+        goal: FloatArray,
+        fallback: Any,
+        ignore: set[int],
+        start_zone: float = END_ZONE_M,
+    ) -> Phase:
+        """The phase that takes the TCP from ``current`` to ``goal``: generated or planned."""
+        obstacles = {k: T for k, T in poses.items() if k != held and k not in ignore}
+        generated = motions(i, current, goal) if motions is not None else None
+        planned, end_zone = None, END_ZONE_M
+        tt, TT = fallback() if generated is None else generated
+        if obstacles:
+            from handlfd.simulation.clearance import ClearanceModel, keep_clear
+
+            inside = None if held is None else invert_transform(grasps[held])
+            cleared = keep_clear(
+                tt,
+                TT,
+                ClearanceModel(obstacles, inside),
+                CLEARANCE_M if clearance_m is None else clearance_m,
+                start_zone=start_zone,
+                lift=clearance_m is not None,
+            )
+            tt, TT, planned = cleared.t, cleared.T, cleared.least_m
+            start_zone, end_zone = cleared.start_zone_m, cleared.end_zone_m
+        return Phase(
+            name,
+            tt,
+            TT,
+            gripper,
+            object=obj,
+            obstacles=tuple(sorted(obstacles)),
+            held=held,
+            planned_clearance_m=planned,
+            start_zone_m=start_zone,
+            end_zone_m=end_zone,
+        )
+
+    for i, step in enumerate(program.steps):
         skill, obj = step.skill, step.object
         if skill in ("move_to", "move_with"):
             tops = max((T[2, 3] for T in poses.values()), default=0.06)
             clear = tops + (RISE_CLEAR_HELD_M if skill == "move_with" else RISE_CLEAR_M)
             end = current.copy()
             end[2, 3] = max(min(float(step.params["rise_to_z_m"]), clear), current[2, 3] + 0.03)
-            tt, TT = _p2p(current, end, _p2p_speed(current, end))
-            phases.append(Phase(skill, tt, TT, gripper, object=obj))
+            start = current
+            phases.append(
+                travel(
+                    i,
+                    skill,
+                    end,
+                    lambda a=start, b=end: _p2p(a, b, _p2p_speed(a, b)),
+                    {k for k in (obj, last) if k is not None},
+                    LEAVE_ZONE_M,  # a rise leaves a contact
+                )
+            )
             if skill == "move_with" and obj is not None:  # the held object rises too
                 lift = end[2, 3] - current[2, 3]
                 poses[obj] = poses[obj].copy()
@@ -297,15 +374,22 @@ def plan_program(program: Program) -> list[Phase]:
             end = poses[obj] @ grasps[obj]
             gripper = OPEN_M
             above = _lifted(end, PRE_GRASP_M)
-            tt, TT = _chain(
-                _transit(current, above, poses, {obj}, holding=False),
-                _p2p(above, end, _p2p_speed(above, end, speed=0.08)),
+            start = current
+            phases.append(
+                travel(
+                    i,
+                    skill,
+                    above,
+                    lambda a=start, b=above, o={obj}: _transit(a, b, poses, o, holding=False),
+                    set(),
+                )
             )
-            phases.append(Phase(skill, tt, TT, gripper, object=obj))
+            tt, TT = _p2p(above, end, _p2p_speed(above, end, speed=0.08))
+            phases.append(Phase(f"{skill} descent", tt, TT, gripper, object=obj))
             gripper = CLOSED_M
             phases.append(Phase("grasp", tt[-1:], TT[-1:], gripper, "grasp", obj))
             on_top.pop(obj, None)
-            current = end
+            current, held, last = end, obj, obj
             continue
         if skill in ("place", "stack"):
             assert obj is not None
@@ -316,17 +400,24 @@ def plan_program(program: Program) -> list[Phase]:
             end = _lifted(target @ grasps[obj], RELEASE_ABOVE_M)
             above = _lifted(end, PRE_PLACE_M)
             onto = {int(step.params["onto"])} if skill == "stack" else set()
-            tt, TT = _chain(
-                _transit(current, above, poses, {obj, *onto}, holding=True),
-                _p2p(above, end, _p2p_speed(above, end, speed=0.08)),
+            start = current
+            phases.append(
+                travel(
+                    i,
+                    skill,
+                    above,
+                    lambda a=start, b=above, o={obj, *onto}: _transit(a, b, poses, o, holding=True),
+                    set(),
+                )
             )
-            phases.append(Phase(skill, tt, TT, gripper, object=obj))
+            tt, TT = _p2p(above, end, _p2p_speed(above, end, speed=0.08))
+            phases.append(Phase(f"{skill} descent", tt, TT, gripper, object=obj))
             gripper = OPEN_M
             phases.append(Phase("release", tt[-1:], TT[-1:], gripper, "release", obj))
             poses[obj] = target
             if skill == "stack":
                 on_top[obj] = int(step.params["onto"])
-            current = end
+            current, held, last = end, None, obj
             continue
         if phases and phases[-1].wait_for == "release":
             # Straight from a set-down to a closed-finger skill: leave the released cube with
@@ -374,6 +465,7 @@ def plan_program(program: Program) -> list[Phase]:
                 for k in [obj, *[u for u, low in on_top.items() if low == obj]]:
                     poses[k] = delta @ poses[k]
                 current = leave
+            last = obj
             continue
         if skill == "locate" and obj is not None:
             path = _clear_of_others(poses[obj] @ step.params["path_in_object"], poses, obj)
@@ -382,7 +474,7 @@ def plan_program(program: Program) -> list[Phase]:
                 (np.linspace(0.0, max(step.duration_s, 0.5), path.shape[0]), path),
             )
             phases.append(Phase(skill, tt, TT, gripper, object=obj))
-            current = path[-1]
+            current, last = path[-1], obj
             continue
         raise ProgramError(f"the executor has no motion for skill {skill!r}.")
     return phases
@@ -550,6 +642,22 @@ def execute(
         if under_mount(int(model.geom_bodyid[g]))
         and not model.body(model.geom_bodyid[g]).name.startswith("finger")
     }
+    gripper_and_arm = [g for g in range(model.ngeom) if under_mount(int(model.geom_bodyid[g]))]
+    cube_geoms = {
+        m: [g for g in range(model.ngeom) if model.geom_bodyid[g] == model.body(f"cube{m}").id]
+        for m in cubes
+    }
+
+    def clearance_now(ph: Phase) -> float:
+        """Least distance [m] from the robot (and the cube it holds) to the phase's obstacles."""
+        moving = gripper_and_arm + (cube_geoms.get(ph.held, []) if ph.held is not None else [])
+        return min(
+            mujoco.mj_geomDistance(model, data, g, h, 0.1, None)
+            for k in ph.obstacles
+            for h in cube_geoms.get(k, [])
+            for g in moving
+        )
+
     steps_per_ctrl = max(1, int(round(CONTROL_DT / model.opt.timestep)))
     traj: list[FloatArray] = []
     tcp_path: list[FloatArray] = []
@@ -582,8 +690,29 @@ def execute(
         if tt[-1] > 0:
             grid = np.arange(0.0, tt[-1] + 1e-9, CONTROL_DT)
             q_ref = np.stack([np.interp(grid, tt, q[:, j]) for j in range(q.shape[1])], axis=1)
-            for qc in q_ref:
+            # Clearance is measured where it is required (see clearance.keep_clear): with the
+            # TCP farther than the phase's zones from where its motion starts and ends.
+            least = np.inf
+            for k, qc in enumerate(q_ref):
                 step_once(qc, ph.gripper)
+                if ph.obstacles and k % 2 == 0:  # 50 Hz: the TCP moves < 5 mm in between
+                    p = data.site("tcp").xpos
+                    if (
+                        np.linalg.norm(p - ph.T[0, :3, 3]) >= ph.start_zone_m
+                        and np.linalg.norm(p - ph.T[-1, :3, 3]) >= ph.end_zone_m
+                    ):
+                        least = min(least, clearance_now(ph))
+            if ph.obstacles and np.isfinite(least):
+                events.append(
+                    {
+                        "t": float(data.time),
+                        "event": "clearance",
+                        "phase": ph.name,
+                        "object": ph.object,
+                        "least_m": round(float(least), 5),
+                        "planned_m": ph.planned_clearance_m,
+                    }
+                )
         if ph.wait_for != "none":
             t0 = data.time
             stable = 0
@@ -673,10 +802,12 @@ def simulate(
     labels: Labels | None = None,
     scene: SceneConfig | None = None,
     video: Any = None,
+    motions: Callable[[Program], MotionSource | None] | None = None,
 ) -> ExecutionResult:
     """Replay or execute the segmented demonstration on the simulated arm.
 
     Success means every object ends within 2 cm of where the demonstration left it.
+    ``motions``: makes the generated motions from the task program (segmented only).
     """
     expected = {int(m): demo.p_ref_obj[-1, k] for k, m in enumerate(demo.object_ids)}
     if mode == "replay":
@@ -693,10 +824,11 @@ def simulate(
     if labels is None:
         raise HandlfdError("segmented execution needs the segments (run `handlfd segment`).")
     program = program_from_demonstration(demo, labels)
+    source = motions(program) if motions is not None else None
     return execute(
         program.objects,
-        plan_program(program),
-        mode=mode,
+        plan_program(program, source),
+        mode=mode if source is None else f"{mode} (generated motions)",
         expected=expected,
         scene=scene,
         video=video,
@@ -704,14 +836,24 @@ def simulate(
 
 
 def simulate_program(
-    program: Program, *, scene: SceneConfig | None = None, video: Any = None
+    program: Program,
+    *,
+    scene: SceneConfig | None = None,
+    video: Any = None,
+    motions: MotionSource | None = None,
+    motion_name: str = "planner",
+    clearance_m: float | None = CLEARANCE_M,
 ) -> ExecutionResult:
-    """Execute a task program; success: every object within 2 cm of where the program leaves it."""
+    """Execute a task program; success: every object within 2 cm of where the program leaves it.
+
+    ``motions``: generated motions for the travels (see :func:`plan_program`), named
+    ``motion_name`` in the result's mode.
+    """
     expected = {k: T[:3, 3] for k, T in program.final_poses().items()}
     return execute(
         program.objects,
-        plan_program(program),
-        mode="program",
+        plan_program(program, motions, clearance_m=clearance_m),
+        mode="program" if motions is None else f"program ({motion_name} motions)",
         expected=expected,
         scene=scene,
         video=video,
@@ -720,6 +862,7 @@ def simulate_program(
 
 __all__ = [
     "ExecutionResult",
+    "MotionSource",
     "Phase",
     "execute",
     "matrix_from_quat",

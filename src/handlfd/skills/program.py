@@ -8,7 +8,10 @@ that makes them reusable (thesis 3.9):
 - ``place``: the target pose of the object in the reference frame;
 - ``stack``: the target pose of the object in the frame of the object below;
 - ``push``: the displacement [m] and turn [deg] of the object in its own frame;
-- ``locate``: the TCP path in the object's frame.
+- ``locate``: the TCP path in the object's frame;
+- every step, optionally: ``motion``, the demonstrated motion of its segment as a
+  Cartesian DMP (written by ``handlfd program``; ``handlfd.generalization.dmp``), which
+  the robot runs from where it is to the goal the executor sets.
 
 Objects are listed with their initial pose (marker position, heading). Moving
 an object (relocation) changes only its initial pose: every parameter in its
