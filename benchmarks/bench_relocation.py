@@ -4,7 +4,10 @@ Random relocations (up to +-15 cm in x and y, +-45 deg yaw) of one object per
 run, kept on the table, clear of the other objects and of where objects go,
 across the four scenarios (synthesized, realistic noise, HMM segments).
 Success as for ``simulate``: every object within 2 cm of where the adapted
-program leaves it.
+program leaves it. Each relocation runs twice in the same run: with the planner's straight
+motions and with the demonstrated motions as DMPs (``handlfd adapt``'s default); reported
+beside success: the DMPs' goal errors (eq. 3.7 goals) and the least clearance the robot
+kept from cubes a motion does not handle, measured on the physics.
 
     python benchmarks/bench_relocation.py [--runs 52] [--seed 9700]
 """
@@ -20,6 +23,8 @@ import argparse
 import numpy as np
 
 from handlfd.errors import HandlfdError
+from handlfd.generalization.dmp import attach_motions, dmp_motions
+from handlfd.generalization.relocation import adapt_with_dmps
 from handlfd.processing import process
 from handlfd.segmentation.api import segment_demonstration
 from handlfd.simulation.executor import simulate_program
@@ -72,10 +77,12 @@ def main() -> None:
             )
             demo = process(syn.recording).demonstration
             labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
-            programs.append((scenario, program_from_demonstration(demo, labels)))
+            program = program_from_demonstration(demo, labels)
+            attach_motions(program, demo, labels)
+            programs.append((scenario, program, demo, labels))
     n = tries = 0
     while n < args.runs:
-        scenario, program = programs[n % len(programs)]
+        scenario, program, demo, labels = programs[n % len(programs)]
         marker = int(rng.choice(sorted(program.objects)))
         move = (
             float(rng.uniform(-0.15, 0.15)),
@@ -87,30 +94,47 @@ def main() -> None:
             raise SystemExit("no valid relocations found: the filter rejects every move")
         if not clear(program, marker, move):
             continue
-        try:
-            result = simulate_program(program.relocated({marker: move}))
-            ok, err = result.success, max(v["error_m"] for v in result.objects.values())
-        except HandlfdError as exc:  # unreachable after the move
-            ok, err = False, float("nan")
-            print(f"  {scenario}: {exc}")
-        if not ok and err == err:
-            worst = max(result.objects, key=lambda k: result.objects[k]["error_m"])
-            print(
-                f"  failed: {scenario}, object {marker} moved by {move[0]:+.3f} m, "
-                f"{move[1]:+.3f} m, {move[2]:+.0f} deg; object {worst} off by {1000 * err:.0f} mm"
-            )
-        results.append((scenario, ok, err))
+        adapted = program.relocated({marker: move})
+        goal_err = max(a["goal_error_m"] for a in adapt_with_dmps(demo, labels, program, adapted))
+        for motion in ("planner", "dmp"):
+            try:
+                result = simulate_program(
+                    adapted, motions=dmp_motions(adapted) if motion == "dmp" else None
+                )
+                ok, err = result.success, max(v["error_m"] for v in result.objects.values())
+                least = min(
+                    (e["least_m"] for e in result.events if e["event"] == "clearance"),
+                    default=np.inf,
+                )
+            except HandlfdError as exc:  # unreachable after the move
+                ok, err, least = False, float("nan"), float("nan")
+                print(f"  {scenario} ({motion}): {exc}")
+            if not ok and err == err:
+                worst = max(result.objects, key=lambda k: result.objects[k]["error_m"])
+                print(
+                    f"  failed ({motion}): {scenario}, object {marker} moved by "
+                    f"{move[0]:+.3f} m, {move[1]:+.3f} m, {move[2]:+.0f} deg; "
+                    f"object {worst} off by {1000 * err:.0f} mm"
+                )
+            results.append((scenario, motion, ok, err, least, goal_err))
         n += 1
-    print("| scenario | relocations | success | median max error [mm] |")
-    print("|---|---|---|---|")
+    print(
+        "| scenario | motions | relocations | success | median max error [mm] "
+        "| least clearance [mm] | runs >= 2 cm | max DMP goal error [mm] |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     for sc in [*SCENARIOS, None]:
-        rows = [r for r in results if sc is None or r[0] == sc]
-        errs = np.array([r[2] for r in rows], dtype=float)
-        print(
-            f"| {sc or 'all'} | {len(rows)} | {100 * np.mean([r[1] for r in rows]):.0f} % | "
-            f"{1000 * np.nanmedian(errs):.1f} |"
-        )
-
+        for motion in ("planner", "dmp"):
+            rows = [r for r in results if (sc is None or r[0] == sc) and r[1] == motion]
+            errs = np.array([r[3] for r in rows], dtype=float)
+            least = np.array([r[4] for r in rows], dtype=float)
+            goal = "" if motion == "planner" else f"{1000 * max(r[5] for r in rows):.2f}"
+            print(
+                f"| {sc or 'all'} | {motion} | {len(rows)} | "
+                f"{100 * np.mean([r[2] for r in rows]):.0f} % | "
+                f"{1000 * np.nanmedian(errs):.1f} | {1000 * np.nanmin(least):.1f} | "
+                f"{100 * np.mean(least >= 0.02):.0f} % | {goal} |"
+            )
 
 if __name__ == "__main__":
     main()

@@ -99,3 +99,21 @@ def test_a_dmp_stored_in_a_program_step_generates_the_same_motion() -> None:
         dmp_from_motion("place", 3, bad, "step 4")
     with pytest.raises(HandlfdError, match="kind"):
         dmp_from_motion("place", 3, dict(motion_json(seg), kind="spline"))
+
+
+def test_a_short_segment_cut_by_the_segmenter_is_learned_without_blowing_up() -> None:
+    """Scenario 2, seed 9802 at 30 Hz: the HMM cuts a 0.63 s move_with (20 samples); fitted
+    without a ridge its weights reach 1e6 and the DMP runs 4.2 m away."""
+    from handlfd.segmentation.api import segment_demonstration
+    from handlfd.synth import synthesize
+
+    syn = synthesize("scenario2", seed=9802, hand_rate_hz=30.0)
+    demo = process(syn.recording).demonstration
+    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+    dmps = learn_segment_dmps(demo, labels)
+    short = min(dmps, key=lambda d: d.t[-1])
+    assert short.t[-1] < 0.8
+    for seg_dmp in dmps:
+        T, p, _ = seg_dmp.generate()
+        err = np.linalg.norm(_interp(seg_dmp.t, T, p) - seg_dmp.p, axis=1)
+        assert err.max() < 0.05, (seg_dmp.skill, seg_dmp.t[-1], err.max())

@@ -33,6 +33,10 @@ DMP_DT = 0.01
 #: Internal Euler step [s]: 2 ms instead of movement_primitives' 1 ms halves the time; the
 #: end points move by at most 0.2 mm (measured on scenarios 2 and 4).
 INT_DT = 0.002
+#: Ridge on the forcing-term weights. Unregularized, a short segment (0.63 s, 20 samples at
+#: 30 Hz, HMM-cut) got weights of 1e6 and a reproduction 4.2 m off; 1e-5 keeps it within
+#: 1.2 mm and changes nothing measurable elsewhere (90 segments, 4 scenarios, 8-30 Hz).
+REGULARIZATION = 1e-5
 
 
 def _require() -> Any:
@@ -140,7 +144,9 @@ def learn_dmp(t: FloatArray, p: FloatArray, q: FloatArray, n_weights: int = N_WE
     dmp = CartesianDMP(
         execution_time=float(t[-1]), dt=DMP_DT, n_weights_per_dim=n_weights, int_dt=INT_DT
     )
-    dmp.imitate(t, _to_mp(p, q), allow_final_velocity=True)
+    dmp.imitate(
+        t, _to_mp(p, q), regularization_coefficient=REGULARIZATION, allow_final_velocity=True
+    )
     return dmp
 
 

@@ -109,6 +109,8 @@ class ClearanceModel:
 #: Near its ends a motion leaves or reaches a pose it was given: within this distance [m] of
 #: the start (a rise: of the contact it leaves) and of the goal the clearance is not required.
 END_ZONE_M = 0.03
+#: The most a path is lifted [m]: more means the obstacle sits at its start or goal.
+MAX_LIFT_M = 0.25
 LEAVE_ZONE_M = 0.07
 
 
@@ -200,11 +202,12 @@ def keep_clear(
         if not np.any(short > 0):
             break
         # A plateau of the missing height around each short sample, smoothed: a via-point bump.
-        need = height + (1.2 * np.maximum(short, 0.0) + 0.003) / np.maximum(weight, 1e-3)
+        need = height + (1.2 * np.maximum(short, 0.0) + 0.003) / np.maximum(weight, 0.3)
         bump = np.zeros(n)
         for j in np.flatnonzero(short > 0):
             bump = np.maximum(bump, need[j] * np.clip(1.5 - np.abs(idx - j) / width, 0.0, 1.0))
         height = np.maximum(height, gaussian_filter1d(bump, sigma=width / 4, mode="nearest"))
+        height = np.minimum(height, MAX_LIFT_M)
     claimed = claimed_on(out)
     least = float(model.distances(out[claimed]).min()) if claimed.any() else None
     # The lift at the given samples (the robot moves straight between them).
