@@ -108,7 +108,10 @@ def main() -> None:
                 )
             except HandlfdError as exc:  # unreachable after the move
                 ok, err, least = False, float("nan"), float("nan")
-                print(f"  {scenario} ({motion}): {exc}")
+                print(
+                    f"  {scenario} ({motion}), object {marker} moved by {move[0]:+.3f} m, "
+                    f"{move[1]:+.3f} m, {move[2]:+.0f} deg: {exc}"
+                )
             if not ok and err == err:
                 worst = max(result.objects, key=lambda k: result.objects[k]["error_m"])
                 print(
@@ -116,6 +119,11 @@ def main() -> None:
                     f"{move[0]:+.3f} m, {move[1]:+.3f} m, {move[2]:+.0f} deg; "
                     f"object {worst} off by {1000 * err:.0f} mm"
                 )
+            if motion == "dmp" and err == err:
+                travels = [e["generated"] for e in result.events if "generated" in e]
+                planned = len(travels) - sum(travels)
+                if planned:
+                    print(f"  {scenario}: {planned} of {len(travels)} DMP travels out of reach")
             results.append((scenario, motion, ok, err, least, goal_err))
         n += 1
     print(

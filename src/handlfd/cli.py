@@ -1068,6 +1068,16 @@ def _print_execution(result: Any, out: Path) -> None:
         f"TCP path {result.path_length_m:.3f} m, simulated {result.sim_time_s:.1f} s "
         f"in {result.wall_time_s:.1f} s"
     )
+    travels = [e["generated"] for e in result.events if "generated" in e]
+    if travels:
+        out_console.print(
+            f"  generated motions: {sum(travels)} of {len(travels)} travels"
+            + (
+                f" ({len(travels) - sum(travels)} would leave the arm's reach: planned instead)"
+                if not all(travels)
+                else ""
+            )
+        )
     clearances = [e for e in result.events if e["event"] == "clearance"]
     if clearances:
         worst = min(clearances, key=lambda e: e["least_m"])

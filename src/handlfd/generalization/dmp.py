@@ -34,9 +34,9 @@ DMP_DT = 0.01
 #: end points move by at most 0.2 mm (measured on scenarios 2 and 4).
 INT_DT = 0.002
 #: Ridge on the forcing-term weights. Unregularized, a short segment (0.63 s, 20 samples at
-#: 30 Hz, HMM-cut) got weights of 1e6 and a reproduction 4.2 m off; 1e-5 keeps it within
-#: 1.2 mm and changes nothing measurable elsewhere (90 segments, 4 scenarios, 8-30 Hz).
-REGULARIZATION = 1e-5
+#: 30 Hz, HMM-cut) got weights of 1e6 and a reproduction 4.2 m off; 1e-7 keeps it within
+#: 1.3 mm; relocated goals within 3.6 mm (3.5 unregularized, 6.1 with 1e-5; bench seeds 9700).
+REGULARIZATION = 1e-7
 
 
 def _require() -> Any:

@@ -50,6 +50,7 @@ from handlfd.simulation.scene import (
     auto_base,
     build_model,
     cube_pose_from_marker,
+    reach_margin,
     velocity_limits,
 )
 from handlfd.skills.program import Program, ProgramError, program_from_demonstration
@@ -81,6 +82,9 @@ class Phase:
     planned_clearance_m: float | None = None
     start_zone_m: float = END_ZONE_M
     end_zone_m: float = END_ZONE_M
+    #: A travel with a generated motion (DMP, TP-GMM): True; the planner's although one was
+    #: given: False; not a travel or none given: None.
+    generated: bool | None = None
 
 
 @dataclass
@@ -277,6 +281,7 @@ def plan_program(
     motions: MotionSource | None = None,
     *,
     clearance_m: float | None = CLEARANCE_M,
+    reachable: Callable[[FloatArray], bool] | None = None,
 ) -> list[Phase]:
     """Phases for a task program (what ``segmented`` execution runs).
 
@@ -284,7 +289,9 @@ def plan_program(
     ``pick_up``, ``place``, ``stack`` (to above the grasp or set-down pose) and the rises of
     ``move_to`` / ``move_with``; without them (or for a step without one) the planner's
     straight motions. Every travel is lifted over the cubes it does not handle where it
-    would come closer than ``clearance_m`` (None: as generated or planned).
+    would come closer than ``clearance_m`` (None: as generated or planned). ``reachable``:
+    a test of a path (n, 4, 4); a generated motion that fails it is replaced by the
+    planner's (the phase says which it runs: ``generated``).
 
     ``move_to`` / ``move_with``: straight point-to-point rises, only as high as
     clearing every object needs. ``pick_up``, ``place``, ``stack``: a
@@ -302,7 +309,6 @@ def plan_program(
     on_top: dict[int, int] = {}
     grasps: dict[int, FloatArray] = {}
     held: int | None = None
-    last: int | None = None  # the object the previous step handled
 
     def travel(
         i: int,
@@ -315,22 +321,33 @@ def plan_program(
         """The phase that takes the TCP from ``current`` to ``goal``: generated or planned."""
         obstacles = {k: T for k, T in poses.items() if k != held and k not in ignore}
         generated = motions(i, current, goal) if motions is not None else None
-        planned, end_zone = None, END_ZONE_M
-        tt, TT = fallback() if generated is None else generated
-        if obstacles:
+        zone = start_zone
+
+        def cleared(tt: FloatArray, TT: FloatArray) -> tuple[Any, ...]:
+            if not obstacles:
+                return tt, TT, None, zone, END_ZONE_M
             from handlfd.simulation.clearance import ClearanceModel, keep_clear
 
             inside = None if held is None else invert_transform(grasps[held])
-            cleared = keep_clear(
+            c = keep_clear(
                 tt,
                 TT,
                 ClearanceModel(obstacles, inside),
                 CLEARANCE_M if clearance_m is None else clearance_m,
-                start_zone=start_zone,
+                start_zone=zone,
                 lift=clearance_m is not None,
             )
-            tt, TT, planned = cleared.t, cleared.T, cleared.least_m
-            start_zone, end_zone = cleared.start_zone_m, cleared.end_zone_m
+            return c.t, c.T, c.least_m, c.start_zone_m, c.end_zone_m
+
+        result = None
+        if generated is not None:
+            result = cleared(*generated)
+            if reachable is not None and not reachable(result[1]):
+                result = None  # out of the arm's reach: the planner's motion instead
+        is_generated = result is not None
+        if result is None:
+            result = cleared(*fallback())
+        tt, TT, planned, start_zone, end_zone = result
         return Phase(
             name,
             tt,
@@ -342,6 +359,7 @@ def plan_program(
             planned_clearance_m=planned,
             start_zone_m=start_zone,
             end_zone_m=end_zone,
+            generated=is_generated if generated is not None else None,
         )
 
     for i, step in enumerate(program.steps):
@@ -358,7 +376,7 @@ def plan_program(
                     skill,
                     end,
                     lambda a=start, b=end: _p2p(a, b, _p2p_speed(a, b)),
-                    {k for k in (obj, last) if k is not None},
+                    set(),  # the cube it leaves too: its contact is the start zone
                     LEAVE_ZONE_M,  # a rise leaves a contact
                 )
             )
@@ -389,7 +407,7 @@ def plan_program(
             gripper = CLOSED_M
             phases.append(Phase("grasp", tt[-1:], TT[-1:], gripper, "grasp", obj))
             on_top.pop(obj, None)
-            current, held, last = end, obj, obj
+            current, held = end, obj
             continue
         if skill in ("place", "stack"):
             assert obj is not None
@@ -417,7 +435,7 @@ def plan_program(
             poses[obj] = target
             if skill == "stack":
                 on_top[obj] = int(step.params["onto"])
-            current, held, last = end, None, obj
+            current, held = end, None
             continue
         if phases and phases[-1].wait_for == "release":
             # Straight from a set-down to a closed-finger skill: leave the released cube with
@@ -465,7 +483,6 @@ def plan_program(
                 for k in [obj, *[u for u, low in on_top.items() if low == obj]]:
                     poses[k] = delta @ poses[k]
                 current = leave
-            last = obj
             continue
         if skill == "locate" and obj is not None:
             path = _clear_of_others(poses[obj] @ step.params["path_in_object"], poses, obj)
@@ -474,7 +491,7 @@ def plan_program(
                 (np.linspace(0.0, max(step.duration_s, 0.5), path.shape[0]), path),
             )
             phases.append(Phase(skill, tt, TT, gripper, object=obj))
-            current, last = path[-1], obj
+            current = path[-1]
             continue
         raise ProgramError(f"the executor has no motion for skill {skill!r}.")
     return phases
@@ -560,6 +577,42 @@ def _retime(q: FloatArray, t: FloatArray, vmax: FloatArray, amax: FloatArray) ->
     return np.concatenate([[0.0], np.cumsum(dt)])
 
 
+def _plan_with(
+    program: Program,
+    motions: MotionSource | None,
+    scene: SceneConfig | None,
+    clearance_m: float | None,
+) -> tuple[list[Phase], SceneConfig | None]:
+    """The plan with generated motions and the scene it runs in.
+
+    The base is placed for the task's own poses (the planner's plan); a generated motion
+    that leaves the arm's reach from there gives way to the planner's.
+    """
+    if motions is None:
+        return plan_program(program, clearance_m=clearance_m), scene
+    scene = _placed(scene or SceneConfig(), plan_program(program), program.objects)
+    base_xy = scene.base_xyz[:2]  # type: ignore[index]
+
+    def reachable(T: FloatArray) -> bool:
+        return reach_margin(T[:, :3, 3], T[:, :3, :3], base_xy) >= 0.0
+
+    return plan_program(program, motions, clearance_m=clearance_m, reachable=reachable), scene
+
+
+def _placed(scene: SceneConfig, phases: list[Phase], objects: dict[int, FloatArray]) -> SceneConfig:
+    """The scene with its robot base placed (:func:`auto_base`) unless it has one."""
+    if scene.base_xyz is not None:
+        return scene
+    from dataclasses import replace
+
+    # Every pose the plan asks for must be reachable (segmented plans replace the
+    # demonstrated transports and pushes, so their own poses count).
+    planned = np.concatenate([ph.T for ph in phases])
+    objs = np.array([T[:2, 3] for T in objects.values()]).reshape(-1, 2)
+    bx, by, yaw = auto_base(planned[:, :3, 3], planned[:, :3, :3], objs)
+    return replace(scene, base_xyz=(bx, by, 0.0), base_yaw=yaw)
+
+
 def execute(
     initial: dict[int, FloatArray],
     phases: list[Phase],
@@ -577,16 +630,7 @@ def execute(
     """
     import mujoco
 
-    scene = scene or SceneConfig()
-    if scene.base_xyz is None:
-        from dataclasses import replace
-
-        # Every pose the plan asks for must be reachable (segmented plans replace the
-        # demonstrated transports and pushes, so their own poses count).
-        planned = np.concatenate([ph.T for ph in phases])
-        objs = np.array([T[:2, 3] for T in initial.values()]).reshape(-1, 2)
-        bx, by, yaw = auto_base(planned[:, :3, 3], planned[:, :3, :3], objs)
-        scene = replace(scene, base_xyz=(bx, by, 0.0), base_yaw=yaw)
+    scene = _placed(scene or SceneConfig(), phases, initial)
     wall0 = time.perf_counter()
     cubes = {
         int(m): cube_pose_from_marker(T[:3, 3], quat_from_matrix(T[:3, :3]))
@@ -686,7 +730,10 @@ def execute(
     for _ in range(int(0.3 / CONTROL_DT)):  # settle
         step_once(joint_paths[0][1][0], phases[0].gripper)
     for ph, (tt, q) in zip(phases, joint_paths, strict=True):
-        events.append({"t": float(data.time), "event": f"start {ph.name}", "object": ph.object})
+        start = {"t": float(data.time), "event": f"start {ph.name}", "object": ph.object}
+        if ph.generated is not None:
+            start["generated"] = ph.generated
+        events.append(start)
         if tt[-1] > 0:
             grid = np.arange(0.0, tt[-1] + 1e-9, CONTROL_DT)
             q_ref = np.stack([np.interp(grid, tt, q[:, j]) for j in range(q.shape[1])], axis=1)
@@ -825,9 +872,10 @@ def simulate(
         raise HandlfdError("segmented execution needs the segments (run `handlfd segment`).")
     program = program_from_demonstration(demo, labels)
     source = motions(program) if motions is not None else None
+    phases, scene = _plan_with(program, source, scene, CLEARANCE_M)
     return execute(
         program.objects,
-        plan_program(program, source),
+        phases,
         mode=mode if source is None else f"{mode} (generated motions)",
         expected=expected,
         scene=scene,
@@ -850,9 +898,10 @@ def simulate_program(
     ``motion_name`` in the result's mode.
     """
     expected = {k: T[:3, 3] for k, T in program.final_poses().items()}
+    phases, scene = _plan_with(program, motions, scene, clearance_m)
     return execute(
         program.objects,
-        plan_program(program, motions, clearance_m=clearance_m),
+        phases,
         mode="program" if motions is None else f"program ({motion_name} motions)",
         expected=expected,
         scene=scene,

@@ -104,6 +104,15 @@ def auto_base(
     return float(best[0]), float(best[1]), yaw
 
 
+def reach_margin(p_tcp: FloatArray, R_tcp: FloatArray, base_xy: tuple[float, float]) -> float:
+    """The least margin [m] of TCP poses (n, 3), (n, 3, 3) inside the reach of an arm with its
+    base at ``base_xy`` (the model of :func:`auto_base`; negative: out of reach)."""
+    wrist = p_tcp - J6_TO_TCP_M * R_tcp[:, :, 2]
+    b = np.asarray(base_xy, dtype=np.float64)
+    r = np.sqrt(np.sum((wrist[:, :2] - b) ** 2, axis=1) + (wrist[:, 2] - J2_HEIGHT_M) ** 2)
+    return float(min(np.min(r - REACH_MIN_M), np.min(REACH_MAX_M - r)))
+
+
 def arm_joints(model) -> list[str]:  # type: ignore[no-untyped-def]
     """The arm's hinge joints in model order (everything but fingers and cube bodies)."""
     import mujoco
