@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("movement_primitives", reason="DMPs need the sim extra (movement-primitives)")
 
-from handlfd.generalization.dmp import learn_segment_dmps, plot_dmps
+from handlfd.generalization.dmp import DMP_DT, learn_segment_dmps, plot_dmps
 from handlfd.geometry import transform_from_pq
 from handlfd.processing import process
 from tests.conftest import synth_cached
@@ -68,7 +68,14 @@ def test_the_tabulated_forcing_term_changes_nothing_but_the_speed() -> None:
     goal = transform_from_pq(seg_dmp.p[-1] + np.array([0.03, 0.02, 0.0]), seg_dmp.q[-1])
     T, p, q = seg_dmp.generate(goal=goal)
     seg_dmp.dmp.configure(start_y=seg_dmp.dmp.start_y, goal_y=seg_dmp.dmp.goal_y)
-    T0, Y0 = seg_dmp.dmp.open_loop(step_function="euler-cython", quaternion_step_function="cython")
+    duration = seg_dmp.dmp.execution_time_
+    assert duration / DMP_DT == pytest.approx(round(duration / DMP_DT), abs=1e-9)
+    T0, Y0 = seg_dmp.dmp.open_loop(
+        run_t=duration - 1e-6 * DMP_DT,
+        step_function="euler-cython",
+        quaternion_step_function="cython",
+    )
+    assert T0[-1] == pytest.approx(duration, abs=1e-9)
     np.testing.assert_allclose(T, T0)
     np.testing.assert_allclose(p, Y0[:, :3], atol=1e-12)
     q0 = Y0[:, [4, 5, 6, 3]]

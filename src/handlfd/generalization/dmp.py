@@ -119,23 +119,41 @@ class SegmentDMP:
             pg, qg = pq_from_transform(goal)
             g = _to_mp(pg, qg if np.dot(qg, self.q[-1]) >= 0 else -qg)
         self.dmp.configure(start_y=y0, goal_y=g)
+        # A run time a hair short of the duration (a multiple of DMP_DT, see learn_dmp):
+        # movement_primitives samples np.arange(0, run_t + dt, dt), which for a duration of
+        # 0.8000000000000007 s ran one 10 ms step past the end (5 mm at 0.5 m/s).
+        run_t = float(self.dmp.execution_time_) - 1e-6 * DMP_DT
         if compiled:
             with _tabulated_forcing(self.dmp):
                 T, Y = self.dmp.open_loop(
-                    step_function="euler-cython", quaternion_step_function="cython"
+                    run_t=run_t, step_function="euler-cython", quaternion_step_function="cython"
                 )
         else:
-            T, Y = self.dmp.open_loop(step_function="euler", quaternion_step_function="python")
+            T, Y = self.dmp.open_loop(
+                run_t=run_t, step_function="euler", quaternion_step_function="python"
+            )
         q = Y[:, [4, 5, 6, 3]]
         return T, Y[:, :3].copy(), q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
-def learn_dmp(t: FloatArray, p: FloatArray, q: FloatArray, n_weights: int = N_WEIGHTS) -> Any:
-    """A CartesianDMP imitating positions (n, 3) and quaternions (n, 4; x y z w) over ``t``."""
-    CartesianDMP = _require()
+def on_output_grid(t: FloatArray) -> FloatArray:
+    """Times from 0, stretched by under 5 ms so that they end on a multiple of DMP_DT (the
+    DMP's output then ends exactly at its duration, and the integrator's steps divide it)."""
     t = np.asarray(t, dtype=np.float64) - float(t[0])
-    if t.size < 3 or t[-1] <= 0:
+    if t.size < 2 or t[-1] <= 0:
+        return t
+    steps = max(1, int(round(t[-1] / DMP_DT)))
+    return t * (steps * DMP_DT / t[-1])
+
+
+def learn_dmp(t: FloatArray, p: FloatArray, q: FloatArray, n_weights: int = N_WEIGHTS) -> Any:
+    """A CartesianDMP imitating positions (n, 3) and quaternions (n, 4; x y z w) over ``t``
+    (re-timed by :func:`on_output_grid`)."""
+    CartesianDMP = _require()
+    t = np.asarray(t, dtype=np.float64)
+    if t.size < 3 or t[-1] - t[0] <= 0:
         raise HandlfdError("a DMP needs a segment of at least 3 samples and a positive duration.")
+    t = on_output_grid(t)
     q = np.array(q, dtype=np.float64)
     signs = np.cumprod(
         np.concatenate([[1.0], np.where(np.sum(q[1:] * q[:-1], axis=1) < 0, -1.0, 1.0)])
@@ -163,7 +181,11 @@ def learn_segment_dmps(demo: Any, labels: Any) -> list[SegmentDMP]:
     t = demo.t
     for seg in labels:
         a, b = segment_span(t, seg)
-        tt, p, q = t[a : b + 1] - t[a], demo.p_ref_tcp[a : b + 1], demo.q_ref_tcp[a : b + 1]
+        tt, p, q = (
+            on_output_grid(t[a : b + 1]),
+            demo.p_ref_tcp[a : b + 1],
+            demo.q_ref_tcp[a : b + 1],
+        )
         out.append(SegmentDMP(str(seg.skill), seg.object, tt, p, q, learn_dmp(tt, p, q)))
     return out
 
