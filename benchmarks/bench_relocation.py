@@ -42,13 +42,19 @@ def _segment_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
 def clear(program, marker: int, move: tuple[float, float, float]) -> bool:  # type: ignore[no-untyped-def]
     """The moved object stays on the table, 10 cm from every other object at the start, and
     no step of the adapted task puts or pushes two cubes at one level within 8 cm."""
-    moved = program.relocated({marker: move})
-    xy = moved.objects[marker][:2, 3]
-    if not (0.05 <= xy[0] <= 0.5 and -0.26 <= xy[1] <= 0.26):
-        return False
-    for k, T in moved.objects.items():
-        if k != marker and np.linalg.norm(T[:2, 3] - xy) < 0.10:
+    return valid_relocation(program, {marker: move})
+
+
+def valid_relocation(program, moves: dict[int, tuple[float, float, float]]) -> bool:  # type: ignore[no-untyped-def]
+    """:func:`clear` for several moved objects."""
+    moved = program.relocated(moves)
+    for marker in moves:
+        xy = moved.objects[marker][:2, 3]
+        if not (0.05 <= xy[0] <= 0.5 and -0.26 <= xy[1] <= 0.26):
             return False
+        for k, T in moved.objects.items():
+            if k != marker and np.linalg.norm(T[:2, 3] - xy) < 0.10:
+                return False
     history = moved.pose_history()
     for step, before, after in zip(moved.steps, history, history[1:], strict=False):
         for k, T in after.items():
@@ -143,6 +149,7 @@ def main() -> None:
                 f"{1000 * np.nanmedian(errs):.1f} | {1000 * np.nanmin(least):.1f} | "
                 f"{100 * np.mean(least >= 0.02):.0f} % | {goal} |"
             )
+
 
 if __name__ == "__main__":
     main()

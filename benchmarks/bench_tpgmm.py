@@ -7,15 +7,26 @@ from the first of them and sent to the new grasp by eq. 3.7. Both are compared o
 demonstrations with the new start and cube: end-point error against where the demonstrator
 grasped, and path shape error (RMS over normalised time) against the demonstrated path.
 
-    python benchmarks/bench_tpgmm.py [--train 8] [--test 12]
+Simulated success: the whole task (pick up cube 3, place it) learned as a TP-GMM per step
+from the same 8 demonstrations, and as one demonstration's program with its DMPs; each
+held-out demonstration's object placements become a relocation of that program (the place
+target stays in the reference frame), executed on the simulated arm with the TP-GMM's and
+with the DMPs' motions (same plan otherwise, same 2 cm clearance).
+
+    python benchmarks/bench_tpgmm.py [--train 8] [--test 20]
 """
 
 from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
 
 import argparse
 
 import numpy as np
 
+from handlfd.errors import HandlfdError
 from handlfd.generalization.dmp import SegmentDMP, learn_dmp, segment_span
 from handlfd.generalization.tpgmm import fit_best, path_rms, segment_data
 from handlfd.geometry import invert_transform, transform_from_pq
@@ -23,14 +34,62 @@ from handlfd.processing import process
 from handlfd.synth import synthesize
 
 
-def approach(seed: int):  # type: ignore[no-untyped-def]
-    """(t, p, q, frames) of the first pick_up of a synthesized demonstration."""
+def demonstration(seed: int):  # type: ignore[no-untyped-def]
     syn = synthesize("pick_up@3,place", seed=seed, noise="realistic", hand_rate_hz=30.0)
-    demo = process(syn.recording).demonstration
-    seg = next(s for s in syn.labels if s.skill == "pick_up")
+    return process(syn.recording).demonstration, syn.labels
+
+
+def approach(demo, labels):  # type: ignore[no-untyped-def]
+    """(t, p, q, frames) of the first pick_up of a demonstration."""
+    seg = next(s for s in labels if s.skill == "pick_up")
     t, p, frames = segment_data(demo, seg)
     a, b = segment_span(demo.t, seg)
     return t, p, demo.q_ref_tcp[a : b + 1], frames
+
+
+def simulated_success(train, test) -> dict[str, list[tuple[bool, float]]]:  # type: ignore[no-untyped-def]
+    """Success and largest object error of the whole task at each held-out placement."""
+    from bench_relocation import valid_relocation
+    from handlfd.generalization.dmp import attach_motions, dmp_motions
+    from handlfd.generalization.tpgmm import learn_task_model, tpgmm_motions
+    from handlfd.geometry import yaw_from_matrix
+    from handlfd.simulation.executor import simulate_program
+    from handlfd.skills.program import program_from_demonstration
+
+    task_model = learn_task_model([(f"train {i}", d, l) for i, (d, l) in enumerate(train)])
+    reference = program_from_demonstration(*train[0])
+    attach_motions(reference, *train[0])
+    out: dict[str, list[tuple[bool, float]]] = {"DMP (1 demo)": [], "TP-GMM": []}
+    for demo, labels in test:
+        placed = program_from_demonstration(demo, labels).objects
+        moves = {
+            k: (
+                float(placed[k][0, 3] - T[0, 3]),
+                float(placed[k][1, 3] - T[1, 3]),
+                float(np.degrees(yaw_from_matrix(placed[k][:3, :3]) - yaw_from_matrix(T[:3, :3]))),
+            )
+            for k, T in reference.objects.items()
+            if k in placed
+        }
+        if not valid_relocation(reference, moves):
+            print(f"  skipped by bench_relocation's validity filter: {moves}")
+            continue
+        adapted = reference.relocated(moves)
+        for name, motions in (
+            ("DMP (1 demo)", dmp_motions(adapted)),
+            ("TP-GMM", tpgmm_motions(task_model, adapted)),
+        ):
+            try:
+                result = simulate_program(adapted, motions=motions, motion_name=name)
+                err = max(v["error_m"] for v in result.objects.values())
+                out[name].append((result.success, err))
+                if not result.success:
+                    worst = max(result.objects, key=lambda k: result.objects[k]["error_m"])
+                    print(f"  {name}: object {worst} off by {1000 * err:.0f} mm; moves {moves}")
+            except HandlfdError as exc:
+                print(f"  {name}: {exc}")
+                out[name].append((False, float("nan")))
+    return out
 
 
 def pose(frame) -> np.ndarray:  # type: ignore[no-untyped-def]
@@ -42,10 +101,12 @@ def pose(frame) -> np.ndarray:  # type: ignore[no-untyped-def]
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--train", type=int, default=8)
-    parser.add_argument("--test", type=int, default=12)
+    parser.add_argument("--test", type=int, default=20)
     args = parser.parse_args()
-    train = [approach(13000 + i) for i in range(args.train)]
-    test = [approach(14000 + i) for i in range(args.test)]
+    train_demos = [demonstration(13000 + i) for i in range(args.train)]
+    test_demos = [demonstration(14000 + i) for i in range(args.test)]
+    train = [approach(*d) for d in train_demos]
+    test = [approach(*d) for d in test_demos]
     # The number of components from the training demonstrations only (fit_best).
     model, _ = fit_best(
         [(t, p) for t, p, _, _ in train], [f for *_, f in train], components=range(2, 9)
@@ -71,6 +132,14 @@ def main() -> None:
         print(
             f"| {name} | {np.median(e[:, 0]):.1f} / {e[:, 0].max():.1f} | "
             f"{np.median(e[:, 1]):.1f} / {e[:, 1].max():.1f} |"
+        )
+    print("\n| motions | held-out placements | simulated success | median max object error [mm] |")
+    print("|---|---|---|---|")
+    for name, r in simulated_success(train_demos, test_demos).items():
+        ok = [x[0] for x in r]
+        errs = np.array([x[1] for x in r], dtype=float)
+        print(
+            f"| {name} | {len(r)} | {100 * np.mean(ok):.0f} % | {1000 * np.nanmedian(errs):.1f} |"
         )
 
 

@@ -867,7 +867,7 @@ def learn_cmd(
     force: Annotated[bool, typer.Option(help="Replace an existing model folder.")] = False,
 ) -> None:
     """Learn a TP-GMM per skill from several demonstrations of the same task."""
-    from handlfd.generalization.tpgmm import fit_best, save_task_model, segment_data
+    from handlfd.generalization.tpgmm import learn_task_model, save_task_model
     from handlfd.outputs import staged_output
     from handlfd.processing import process as run_process
     from handlfd.recording import read_recording
@@ -884,25 +884,7 @@ def learn_cmd(
             labels = segment_demonstration(demo, t_end=float(recording.hand_t[-1]))
             runs.append((rec, demo, labels))
             bar.advance(task)
-    first = [(s.skill, s.object) for s in runs[0][2]]
-    for rec, _, labels in runs[1:]:
-        seq = [(s.skill, s.object) for s in labels]
-        if seq != first:
-            raise HandlfdError(
-                f"{rec} shows another task than {runs[0][0]}: "
-                + " -> ".join(f"{s}({o})" for s, o in seq)
-                + " vs "
-                + " -> ".join(f"{s}({o})" for s, o in first)
-                + ". learn needs demonstrations of the same skills on the same objects."
-            )
-    steps = []
-    for i, (skill, obj) in enumerate(first):
-        data = [segment_data(demo, labels.segments[i]) for _, demo, labels in runs]
-        frames = [d[2] for d in data]
-        if len({len(f) for f in frames}) != 1:
-            raise HandlfdError(f"step {i + 1} ({skill}): object {obj} is not seen in every demo.")
-        model, error = fit_best([(d[0], d[1]) for d in data], frames)
-        steps.append({"skill": skill, "object": obj, "model": model, "error_m": error})
+    steps = learn_task_model(runs)
     with staged_output(out, force=force) as stage:
         save_task_model(stage, steps, [str(r) for r in recordings])
     table = Table(title=f"TP-GMM task model -> {out}")

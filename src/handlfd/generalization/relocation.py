@@ -2,7 +2,8 @@
 
 Every step's end pose is defined in a frame: the object it acts on (pick up,
 push, locate: the grasp or contact follows the object), the object below
-(stack), or the reference frame (place, rises: they stay). With F the frame
+(stack), the reference frame (place: the target stays), or, for a rise, the
+frame of the step before it (a rise goes up from where that step ended). With F the frame
 before and F' after the relocation, the new end pose is F' F^-1 T_end
 (thesis eq. 3.7, r_T_h' = r_T_o' o_T_h); it becomes the goal of that
 segment's DMP and the start of the next one.
@@ -29,6 +30,10 @@ def step_frames(program: Program) -> list[FloatArray]:
             frames.append(poses[s.object].copy())
         elif s.skill == "stack":
             frames.append(poses[int(s.params["onto"])].copy())
+        elif s.skill in ("move_to", "move_with") and frames:
+            # A rise goes up from where the step before it ended: it follows that step's frame
+            # (the cube just grasped, the cube a stack stands on; a place's reference frame).
+            frames.append(frames[-1].copy())
         else:
             frames.append(np.eye(4))
     return frames

@@ -217,6 +217,36 @@ def segment_data(demo: Any, seg: Any) -> tuple[FloatArray, FloatArray, list[Fram
     return t[a : b + 1] - t[a], p, frames
 
 
+def learn_task_model(runs: list[tuple[Any, Any, Any]]) -> list[dict[str, Any]]:
+    """A TP-GMM per step from demonstrations ``(name, demo, labels)`` of one task.
+
+    Every demonstration must show the same (skill, object) sequence; each step's model has
+    the frames of :func:`segment_data` and its number of components chosen on the data.
+    """
+    if len(runs) < 2:
+        raise HandlfdError("learn needs at least two demonstrations of the task; got one.")
+    first = [(s.skill, s.object) for s in runs[0][2]]
+    for name, _, labels in runs[1:]:
+        seq = [(s.skill, s.object) for s in labels]
+        if seq != first:
+            raise HandlfdError(
+                f"{name} shows another task than {runs[0][0]}: "
+                + " -> ".join(f"{s}({o})" for s, o in seq)
+                + " vs "
+                + " -> ".join(f"{s}({o})" for s, o in first)
+                + ". learn needs demonstrations of the same skills on the same objects."
+            )
+    steps = []
+    for i, (skill, obj) in enumerate(first):
+        data = [segment_data(demo, labels.segments[i]) for _, demo, labels in runs]
+        frames = [d[2] for d in data]
+        if len({len(f) for f in frames}) != 1:
+            raise HandlfdError(f"step {i + 1} ({skill}): object {obj} is not seen in every demo.")
+        model, error = fit_best([(d[0], d[1]) for d in data], frames)
+        steps.append({"skill": skill, "object": obj, "model": model, "error_m": error})
+    return steps
+
+
 def fit_best(
     demos: list[tuple[FloatArray, FloatArray]],
     frames: list[list[Frame]],
