@@ -98,3 +98,12 @@ def test_a_moved_cube_in_the_way_of_the_next_motion_is_passed_with_2_cm(demo_pro
         adapted, motions=dmp_motions(adapted), motion_name="dmp", clearance_m=None
     )
     assert _clearance_of(bare, "move_with", 2) < CLEARANCE_M
+
+
+def test_an_obstacle_a_locate_measured_is_as_large_as_measured() -> None:
+    beside = transform_from_Rp(DOWN, np.array([0.57, 0.0, 0.03]))[None]
+    cube = ClearanceModel({3: _cube(0.5, 0.0)})
+    wide = ClearanceModel({3: _cube(0.5, 0.0)}, measured_half_m={3: 0.035})
+    small = ClearanceModel({3: _cube(0.5, 0.0)}, measured_half_m={3: 0.02})
+    np.testing.assert_allclose(cube.distances(beside) - wide.distances(beside), 0.005, atol=1e-6)
+    np.testing.assert_allclose(small.distances(beside), cube.distances(beside))  # never smaller

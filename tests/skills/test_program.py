@@ -105,3 +105,30 @@ def test_an_early_set_down_boundary_still_targets_where_the_object_comes_to_rest
     final = program.final_poses()
     for k, marker in enumerate(syn.truth.object_ids):
         np.testing.assert_allclose(final[int(marker)][:3, 3], syn.truth.p_ref_obj[-1, k], atol=0.01)
+
+
+def test_a_locate_glide_near_the_table_measures_the_object_length() -> None:
+    from handlfd.skills.program import locate_length
+
+    # Textbook: low glide, up over an 8 cm stretch at the top, down behind it.
+    x = np.linspace(-0.12, 0.09, 200)
+    z = np.where(np.abs(x) <= 0.04, 0.02, -0.035)
+    rel = np.column_stack([x, np.zeros_like(x), z])
+    assert locate_length(rel) == pytest.approx(0.08, abs=0.003)
+    flat = rel.copy()
+    flat[:, 2] = 0.03  # over the top at one height: nothing measured
+    assert locate_length(flat) is None
+
+    from handlfd.synth import synthesize
+
+    measured = []
+    for seed in range(1, 9):
+        syn = synthesize("locate@3", seed=seed, hand_rate_hz=(8.0, 15.0, 30.0)[seed % 3])
+        program = program_from_demonstration(process(syn.recording).demonstration, syn.labels)
+        step = next(s for s in program.steps if s.skill == "locate")
+        if "measured_length_m" in step.params:
+            measured.append(step.params["measured_length_m"])
+            assert program.object_sizes()[3] == pytest.approx(step.params["measured_length_m"] / 2)
+    # A 6 cm cube is 6-8.5 cm long along a glide; the hand's margins add up to 3 cm.
+    assert len(measured) >= 3
+    assert all(0.06 <= m <= 0.14 for m in measured), measured

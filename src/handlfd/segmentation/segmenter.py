@@ -358,7 +358,33 @@ def segment(
                 {"score": round(float(scored.per_sample[p, s]), 4)},
             )
         )
-    return finish_labels(segs, t_end, {"method": "hmm", "search": config.search})
+    return finish_labels(
+        _merge_split_locates(segs), t_end, {"method": "hmm", "search": config.search}
+    )
+
+
+#: A move_to between two locates of one object shorter than this [s] is the hand rising over
+#: the object in the middle of one locate (a glide near the table, skills.md), not a skill.
+LOCATE_HOP_S = 1.5
+
+
+def _merge_split_locates(segs: list[Segment]) -> list[Segment]:
+    """locate(X), a short move_to, locate(X) -> one locate(X)."""
+    out: list[Segment] = []
+    for seg in segs:
+        if (
+            len(out) >= 2
+            and seg.skill == "locate"
+            and out[-1].skill == "move_to"
+            and out[-1].end - out[-1].start < LOCATE_HOP_S
+            and out[-2].skill == "locate"
+            and out[-2].object == seg.object
+        ):
+            first = out[-2]
+            out[-2:] = [Segment("locate", seg.object, first.start, seg.end, dict(first.extra))]
+            continue
+        out.append(seg)
+    return out
 
 
 def _snap_to_rises(

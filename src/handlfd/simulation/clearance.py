@@ -37,7 +37,8 @@ class ClearanceModel:
     """Distances from the gripper (and a held cube) at TCP poses to obstacle cubes.
 
     ``obstacles``: marker poses (4, 4) of the cubes in the way (the marker on the top face);
-    ``held_in_tcp``: the held cube's marker pose in the TCP frame, or None.
+    ``held_in_tcp``: the held cube's marker pose in the TCP frame, or None;
+    ``measured_half_m``: footprint half sizes a locate measured (thesis 3.7), by object.
     """
 
     def __init__(
@@ -45,6 +46,7 @@ class ClearanceModel:
         obstacles: dict[int, FloatArray],
         held_in_tcp: FloatArray | None = None,
         cube_half_m: float = 0.03,
+        measured_half_m: dict[int, float] | None = None,
     ) -> None:
         import mujoco
 
@@ -62,12 +64,14 @@ class ClearanceModel:
                 f'size="{cube_half_m} {cube_half_m} {cube_half_m}"/>'
             )
         fixed = []
-        for T in obstacles.values():
+        for k, T in obstacles.items():
             c = T[:3, :3] @ np.array([0.0, 0.0, -cube_half_m]) + T[:3, 3]
             q = _quat_wxyz(T[:3, :3])
+            # A footprint a locate measured (never smaller than the cube model).
+            w = max(cube_half_m, (measured_half_m or {}).get(k, 0.0))
             fixed.append(
                 f'<geom type="box" pos="{c[0]} {c[1]} {c[2]}" quat="{q[0]} {q[1]} {q[2]} {q[3]}" '
-                f'size="{cube_half_m} {cube_half_m} {cube_half_m}"/>'
+                f'size="{w} {w} {cube_half_m}"/>'
             )
         xml = (
             '<mujoco><default><geom contype="0" conaffinity="0"/></default><worldbody>'

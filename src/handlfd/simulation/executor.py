@@ -309,6 +309,7 @@ def plan_program(
     on_top: dict[int, int] = {}
     grasps: dict[int, FloatArray] = {}
     held: int | None = None
+    sizes = program.object_sizes()  # footprints that locate steps measured
 
     def travel(
         i: int,
@@ -332,7 +333,7 @@ def plan_program(
             c = keep_clear(
                 tt,
                 TT,
-                ClearanceModel(obstacles, inside),
+                ClearanceModel(obstacles, inside, measured_half_m=sizes),
                 CLEARANCE_M if clearance_m is None else clearance_m,
                 start_zone=zone,
                 lift=clearance_m is not None,

@@ -8,7 +8,8 @@ that makes them reusable (thesis 3.9):
 - ``place``: the target pose of the object in the reference frame;
 - ``stack``: the target pose of the object in the frame of the object below;
 - ``push``: the displacement [m] and turn [deg] of the object in its own frame;
-- ``locate``: the TCP path in the object's frame;
+- ``locate``: the TCP path in the object's frame, and where the glide measured it, the
+  object's length along the glide (``measured_length_m``; obstacles get that size);
 - every step, optionally: ``motion``, the demonstrated motion of its segment as a
   Cartesian DMP (written by ``handlfd program``; ``handlfd.generalization.dmp``), which
   the robot runs from where it is to the goal the executor sets.
@@ -282,6 +283,15 @@ class Program:
             history.append(dict(poses))
         return history
 
+    def object_sizes(self) -> dict[int, float]:
+        """Footprint half sizes [m] that locate steps measured (the longest per object)."""
+        out: dict[int, float] = {}
+        for s in self.steps:
+            if s.skill == "locate" and s.object is not None and "measured_length_m" in s.params:
+                half = 0.5 * float(s.params["measured_length_m"])
+                out[s.object] = max(out.get(s.object, 0.0), half)
+        return out
+
     def final_poses(self) -> dict[int, FloatArray]:
         """Where every object's marker ends if every step succeeds (reference frame)."""
         return self.pose_history()[-1]
@@ -327,6 +337,39 @@ def schema_text() -> str:
 
 #: Below this speed [m/s] an object counts as at rest (the object-velocity feature's threshold).
 REST_SPEED_M_S = 0.01
+
+
+def locate_length(rel: FloatArray) -> float | None:
+    """How long [m] the object is along a locate glide, from the TCP path in its frame (n, 3).
+
+    A glide near the table rises over the object and comes down behind it (skills.md): the
+    hand stays at the top of its rise (within 1 cm) over a stretch about as long as the
+    object plus the hand's small margins. None when the glide was not low on both
+    sides of the object (a glide over its top at one height measures nothing).
+    """
+    finite = np.all(np.isfinite(rel), axis=1)
+    rel = rel[finite]
+    if rel.shape[0] < 5:
+        return None
+    near = np.linalg.norm(rel[:, :2], axis=1) < 0.15
+    low = near & (rel[:, 2] < -0.02)
+    horizontal = np.linalg.norm(rel[:, :2], axis=1)
+    top = float(np.max(rel[horizontal < 0.08, 2], initial=-np.inf))
+    if not top > -0.005:  # never over the object's top
+        return None
+    over = (rel[:, 2] > top - 0.01) & (horizontal < 0.08)
+    i_over = np.flatnonzero(over)
+    if i_over.size < 2:
+        return None
+    before = np.flatnonzero(low[: i_over[0]])
+    after = np.flatnonzero(low[i_over[-1] :])
+    if before.size == 0 or after.size == 0:
+        return None
+    d = rel[i_over[-1] + after[0], :2] - rel[before[-1], :2]
+    if np.linalg.norm(d) < 0.02:
+        return None
+    along = rel[i_over, :2] @ (d / np.linalg.norm(d))
+    return float(along.max() - along.min())
 
 
 def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> Program:
@@ -403,6 +446,11 @@ def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> P
             idx = np.linspace(a, b, min(25, b - a + 1)).round().astype(int)
             T_obj = obj_pose(k, a)
             params["path_in_object"] = np.stack([invert_transform(T_obj) @ tcp(i) for i in idx])
+            inv = invert_transform(T_obj)
+            rel = np.einsum("ij,nj->ni", inv[:3, :3], demo.p_ref_tcp[a : b + 1]) + inv[:3, 3]
+            length = locate_length(rel)
+            if length is not None:
+                params["measured_length_m"] = round(length, 4)
         steps.append(Step(skill, obj, params, float(seg.end - seg.start)))
     program = Program(objects, steps, tcp(0), source, {"from": "demonstration"})
     program.check()

@@ -423,9 +423,14 @@ class Demonstrator:
         xy0 = T_o[:2, 3]
         ang = self.rng.uniform(-np.pi, np.pi)
         d = np.array([np.cos(ang), np.sin(ang), 0.0])
-        h = T_o[2, 3] + self.rng.uniform(0.02, 0.045)
-        S = np.array([*(xy0 - d[:2] * self.rng.uniform(0.08, 0.13)), h])
-        E = np.array([*(xy0 + d[:2] * self.rng.uniform(0.05, 0.10)), h])
+        # Two ways of demonstrating it: near the table, rising over the object and down again
+        # behind it (skills.md), or at one height just over its top.
+        on_table = self.rng.random() < 0.5
+        top = T_o[2, 3]
+        h = self.rng.uniform(0.015, 0.03) if on_table else top + self.rng.uniform(0.02, 0.045)
+        before, after = self.rng.uniform(0.10, 0.14), self.rng.uniform(0.07, 0.11)
+        S = np.array([*(xy0 - d[:2] * before), h])
+        E = np.array([*(xy0 + d[:2] * after), h])
         R_loc = rot_z(ang) @ _DOWN @ _small_tilt(self.rng, 4.0)
         self._close_fingers(v)
         t_rot0 = max(self.now, self.xy_free_at)
@@ -435,6 +440,22 @@ class Demonstrator:
         t_g0 = arrive + self.rng.uniform(0.0, 0.25) / v
         t_g1 = t_g0 + (0.5 + float(np.linalg.norm(E[:2] - S[:2])) / 0.12) / v
         self._stroke(t_g0, t_g1, np.array([E[0] - p[0], E[1] - p[1], 0.0]))
+        if on_table:
+            # Over the object: up before its near face, down behind its far face.
+            rel = ang - yaw_from_matrix(T_o[:3, :3])
+            half = 0.03 * (abs(np.cos(rel)) + abs(np.sin(rel)))  # its half length along d
+            lift = top + self.rng.uniform(0.015, 0.035) - h
+
+            def when(x: float) -> float:
+                """The time the glide (minimum jerk from -before to +after) passes x."""
+                tau = np.linspace(0.0, 1.0, 2001)
+                s_ = tau**3 * (10 - 15 * tau + 6 * tau**2)
+                along = -before + (before + after) * s_
+                return float(t_g0 + np.interp(x, along, tau) * (t_g1 - t_g0))
+
+            m = self.rng.uniform(0.005, 0.015)
+            self._stroke(when(-half - 0.06), when(-half - m), np.array([0.0, 0.0, lift]))
+            self._stroke(when(half + m), when(min(half + 0.06, after)), np.array([0.0, 0.0, -lift]))
         self.xy_free_at = t_g1
         return self._end("locate", obj, start, t_g1)
 
