@@ -147,6 +147,47 @@ def test_demo_runs_on_the_bundled_recording(tmp_path: Path, capsys) -> None:
     before, after = Program.load(out / "program.json"), Program.load(out / "adapted/program.json")
     moved = after.objects[3][:2, 3] - before.objects[3][:2, 3]
     np.testing.assert_allclose(moved, [0.08, -0.05], atol=1e-6)
+    _check_report(out / "report.html")
+    assert run["summary"]["source"] == "recording"  # not the staging folder
+
+
+def _check_report(path: Path) -> None:
+    """A self-contained report: sections, embedded PNGs and MP4s that decode, nothing fetched."""
+    import base64
+    import re
+
+    text = path.read_text(encoding="utf-8")
+    for title in ("Recording", "Processing", "Skills", "Task program", "The robot&#x27;s run"):
+        assert f"<h2>{title}</h2>" in text, title
+    assert "The adapted run" in text and "Objects moved before the run: cube 3" in text
+    assert "<script" not in text and not re.search(r'(src|href)="(https?:|//|file:)', text)
+    images = re.findall(r'src="data:image/png;base64,([^"]+)"', text)
+    videos = re.findall(r'src="data:video/mp4;base64,([^"]+)"', text)
+    assert len(images) >= 5 and len(videos) == 2
+    assert all(base64.b64decode(b)[:8] == b"\x89PNG\r\n\x1a\n" for b in images)
+    assert all(base64.b64decode(v[:64])[4:8] == b"ftyp" for v in videos)
+    # The success table and the path lengths of the robot against the hand.
+    assert "within 2 cm" in text and "demonstrated hand (TCP)" in text
+
+
+def test_report_of_a_run_folder_and_bad_folders(tmp_path: Path, capsys) -> None:
+    rec = tmp_path / "rec"
+    assert main(["synth", "scenario3", "--out", str(rec), "--seed", "42"]) == 0
+    run = tmp_path / "run"
+    assert main(["process", str(rec), "--out", str(run)]) == 0
+    assert main(["report", str(run)]) == 0
+    text = (run / "report.html").read_text()
+    assert "<h2>Processing</h2>" in text and "The robot" not in text  # only what the run has
+    other = tmp_path / "r.html"
+    assert main(["report", str(run), "--out", str(other)]) == 0 and other.is_file()
+    capsys.readouterr()
+    assert main(["report", str(run), "--out", str(other)]) == 2  # exists: --force
+    assert "--force" in capsys.readouterr().err
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert main(["report", str(empty)]) == 2
+    assert "nothing to report" in capsys.readouterr().err and not (empty / "report.html").exists()
+    assert main(["report", str(tmp_path / "missing")]) == 2
 
 
 def test_process_writes_demonstration_report_and_plots(tmp_path: Path, capsys) -> None:
@@ -173,7 +214,7 @@ def test_process_writes_demonstration_report_and_plots(tmp_path: Path, capsys) -
     assert not (tmp_path / "run2").exists()
 
 
-@pytest.mark.parametrize("verb", ["synth", "inspect", "demo", "process", "segment", "evaluate"])
+@pytest.mark.parametrize("verb", ["synth", "inspect", "demo", "process", "segment", "evaluate", "report", "adapt", "simulate"])
 def test_help_explains_every_option(verb, capsys) -> None:
     assert main([verb, "--help"]) == 0
     text = capsys.readouterr().out

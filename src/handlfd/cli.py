@@ -1088,6 +1088,29 @@ def _print_execution(result: Any, out: Path) -> None:
 
 
 # ---------------------------------------------------------------------------
+# report
+
+
+@app.command("report")
+def report_cmd(
+    run: Annotated[
+        Path, typer.Argument(metavar="RUN", help="Run folder (of demo, process, simulate, adapt).")
+    ],
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="HTML file (default RUN/report.html).")
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
+) -> None:
+    """One self-contained HTML report of a run: plots, skills, program, runs, videos."""
+    from handlfd.report import write_report
+
+    if out is not None:
+        _refuse_existing(out, force)
+    path = write_report(run, out)
+    out_console.print(f"report: {path} ({path.stat().st_size / 1e6:.1f} MB; open it in a browser)")
+
+
+# ---------------------------------------------------------------------------
 # demo
 
 
@@ -1117,7 +1140,7 @@ def demo(
 
     source = bundled_demo_path()
     with staged_output(out, force=force) as stage, _progress() as bar:
-        task = bar.add_task("demo: inspect", total=7)
+        task = bar.add_task("demo: inspect", total=8)
         shutil.copytree(source, stage / "recording")
         recording = validate_recording(read_recording(stage / "recording"))
         summary = summarize(recording)
@@ -1203,7 +1226,13 @@ def demo(
                 "execution": adapted_execution.to_json(),
             },
         }
+        run_info["summary"] = {**summary, "source": "recording"}
+        run_info["outputs"].append("report.html")
         (stage / "run.json").write_text(json.dumps(run_info, indent=2) + "\n")
+        bar.update(task, advance=1, description="demo: report")
+        from handlfd.report import write_report
+
+        write_report(stage)
     summary["source"] = str(out / "recording")
     _print_summary(summary)
     _print_processing(processed.report, out)
@@ -1226,6 +1255,7 @@ def demo(
     err_console.print(
         f"demo run folder: {out} (videos: {out / 'video.mp4'}, {out / 'adapted' / 'video.mp4'})"
     )
+    err_console.print(f"report: {out / 'report.html'} (one file; open it in a browser)")
     if not (execution.success and adapted_execution.success):
         raise typer.Exit(3)
 

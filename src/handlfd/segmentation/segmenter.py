@@ -168,6 +168,11 @@ def _score_segments(
     return _Scored(pairs_arr, score, per_sample)
 
 
+#: A locate glide passes over its object: the TCP ends at least this far [m] from where the
+#: segment began (the hand hovering over a stack it just built is no locate).
+LOCATE_TRAVEL_M = 0.06
+
+
 def _physical_evidence(
     demo: Demonstration, idx: NDArray[np.int64], pairs: NDArray[np.int64], active: NDArray[np.bool_]
 ) -> dict[str, NDArray[np.bool_]]:
@@ -176,7 +181,7 @@ def _physical_evidence(
     pick_up: the object rests and the TCP ends at it; move_with: the object rises;
     place / stack: the object comes down, onto the table or onto another object;
     move_to: nothing rises with the hand; push: the object slides without being
-    lifted; locate: the object rests and the TCP passes over it.
+    lifted; locate: the object rests and the TCP passes over it, travelling 6 cm or more.
     """
     P, K = len(pairs), demo.object_ids.size
     dt = float(demo.t[1] - demo.t[0])
@@ -216,7 +221,10 @@ def _physical_evidence(
         ev["stack"][p] = (gain < -0.01) & on_other
         ev["move_to"][p] = np.all(lift < 0.02)
         ev["push"][p] = (path_xy > 0.025) & (lift < 0.015)
-        ev["locate"][p] = rests & passes
+        # ... and a glide travels: it passes over the object from one side to the other.
+        tcp_xy = np.nan_to_num(demo.p_ref_tcp[i : j + 1, :2])
+        travel = float(np.linalg.norm(tcp_xy[-1] - tcp_xy[0])) if j > i else 0.0
+        ev["locate"][p] = rests & passes & (travel >= LOCATE_TRAVEL_M)
     return ev
 
 

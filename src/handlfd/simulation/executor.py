@@ -487,11 +487,33 @@ def plan_program(
             continue
         if skill == "locate" and obj is not None:
             path = _clear_of_others(poses[obj] @ step.params["path_in_object"], poses, obj)
+            t_glide = np.linspace(0.0, max(step.duration_s, 0.5), path.shape[0])
+            planned = None
+            if clearance_m is not None:
+                # The hand passed over the object with its fingertips; the gripper's palm and
+                # fingers are larger: the glide keeps the clearance from every cube, the
+                # located one too (a glide near the table knocked it over otherwise).
+                from handlfd.simulation.clearance import ClearanceModel, keep_clear
+
+                cleared = keep_clear(
+                    t_glide, path, ClearanceModel(poses, measured_half_m=sizes), clearance_m
+                )
+                path, planned = cleared.T, cleared.least_m
             tt, TT = _chain(
                 _transit(current, path[0], poses, {obj}, holding=False),
-                (np.linspace(0.0, max(step.duration_s, 0.5), path.shape[0]), path),
+                (t_glide, path),
             )
-            phases.append(Phase(skill, tt, TT, gripper, object=obj))
+            phases.append(
+                Phase(
+                    skill,
+                    tt,
+                    TT,
+                    gripper,
+                    object=obj,
+                    obstacles=tuple(sorted(poses)) if clearance_m is not None else (),
+                    planned_clearance_m=planned,
+                )
+            )
             current = path[-1]
             continue
         raise ProgramError(f"the executor has no motion for skill {skill!r}.")
