@@ -454,6 +454,53 @@ def evaluate_cmd(
     out_console.print(table)
 
 
+import_app = typer.Typer(
+    help="Import foreign files as a recording folder (recording-format.md).", no_args_is_help=True
+)
+app.add_typer(import_app, name="import")
+
+
+def _write_imported(recording: Any, out: Path, force: bool) -> None:
+    from handlfd.outputs import staged_output
+    from handlfd.recording import read_recording, summarize, write_recording
+
+    with staged_output(out, force=force) as stage:
+        write_recording(recording, stage)
+        read_recording(stage)  # what was written reads back
+    summary = summarize(read_recording(out))
+    summary["source"] = str(out)
+    _print_summary(summary)
+
+
+@import_app.command("fpha")
+def import_fpha_cmd(
+    src: Annotated[Path, typer.Argument(metavar="SKELETON", help="FPHA skeleton.txt.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Recording folder (created).")],
+    fps: Annotated[float, typer.Option(help="Frame rate of the file [Hz].")] = 30.0,
+    force: Annotated[bool, typer.Option(help="Replace an existing recording folder.")] = False,
+) -> None:
+    """FPHA hand skeletons (mm, FPHA joint order) -> a hand-only recording (no markers)."""
+    from handlfd.capture import import_fpha
+
+    _write_imported(import_fpha(src, fps=fps), out, force)
+
+
+@import_app.command("mocap")
+def import_mocap_cmd(
+    src: Annotated[Path, typer.Argument(metavar="TSV", help="Qualisys TSV export (3D).")],
+    mapping: Annotated[
+        Path,
+        typer.Option(help="YAML: hand keypoint -> marker, object id -> three markers, reference."),
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Recording folder (created).")],
+    force: Annotated[bool, typer.Option(help="Replace an existing recording folder.")] = False,
+) -> None:
+    """Motion capture (Qualisys TSV) -> a recording, markers named by a YAML mapping."""
+    from handlfd.capture import import_mocap
+
+    _write_imported(import_mocap(src, mapping), out, force)
+
+
 templates_app = typer.Typer(help="Skill templates (HMMs) for the segmenter.", no_args_is_help=True)
 app.add_typer(templates_app, name="templates")
 

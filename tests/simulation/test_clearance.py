@@ -107,3 +107,17 @@ def test_an_obstacle_a_locate_measured_is_as_large_as_measured() -> None:
     small = ClearanceModel({3: _cube(0.5, 0.0)}, measured_half_m={3: 0.02})
     np.testing.assert_allclose(cube.distances(beside) - wide.distances(beside), 0.005, atol=1e-6)
     np.testing.assert_allclose(small.distances(beside), cube.distances(beside))  # never smaller
+
+
+def test_a_glide_near_the_table_is_raised_whole_until_clear() -> None:
+    from handlfd.simulation.clearance import lifted_clear
+
+    model = ClearanceModel({3: _cube(0.5, 0.0)})
+    xs = np.linspace(0.38, 0.6, 40)  # starts beside the cube at 2.5 cm: the palm is in it
+    z = np.where(np.abs(xs - 0.5) < 0.04, 0.085, 0.025)
+    path = np.stack([transform_from_Rp(DOWN, np.array([x, 0.0, h])) for x, h in zip(xs, z)])
+    assert model.distances(path).min() < 0.0
+    raised, least = lifted_clear(path, model)
+    assert least >= CLEARANCE_M and model.distances(raised).min() >= CLEARANCE_M
+    np.testing.assert_allclose(np.diff(raised[:, 2, 3]), np.diff(path[:, 2, 3]))  # same shape
+    np.testing.assert_array_equal(raised[:, :2, 3], path[:, :2, 3])

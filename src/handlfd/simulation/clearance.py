@@ -220,6 +220,26 @@ def keep_clear(
     return ClearPath(t, lifted, least, start_zone, end_zone)
 
 
+def lifted_clear(
+    T: FloatArray, model: ClearanceModel, clearance_m: float = CLEARANCE_M
+) -> tuple[FloatArray, float]:
+    """The whole path (n, 4, 4) raised by the least height that keeps ``clearance_m``
+    everywhere (its shape kept, ends included); and its least clearance [m]."""
+    dense, where = _densified(T)
+    want = clearance_m + PLAN_MARGIN_M
+    offset = 0.0
+    for _ in range(30):
+        probe = dense.copy()
+        probe[:, 2, 3] += offset
+        least = float(model.distances(probe).min())
+        if least >= want or offset >= MAX_LIFT_M:
+            break
+        offset += max(want - least, 0.003)
+    out = T.copy()
+    out[:, 2, 3] += offset
+    return out, least
+
+
 __all__ = [
     "CLEARANCE_M",
     "END_ZONE_M",
@@ -228,4 +248,5 @@ __all__ = [
     "ClearanceModel",
     "claim_weights",
     "keep_clear",
+    "lifted_clear",
 ]

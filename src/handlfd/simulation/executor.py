@@ -490,15 +490,14 @@ def plan_program(
             t_glide = np.linspace(0.0, max(step.duration_s, 0.5), path.shape[0])
             planned = None
             if clearance_m is not None:
-                # The hand passed over the object with its fingertips; the gripper's palm and
-                # fingers are larger: the glide keeps the clearance from every cube, the
-                # located one too (a glide near the table knocked it over otherwise).
-                from handlfd.simulation.clearance import ClearanceModel, keep_clear
+                # The hand glided past the object with its fingertips; the gripper's palm is
+                # 15 cm long: the whole glide goes up until it keeps the clearance from every
+                # cube, the located one too (a glide near the table knocked it over).
+                from handlfd.simulation.clearance import ClearanceModel, lifted_clear
 
-                cleared = keep_clear(
-                    t_glide, path, ClearanceModel(poses, measured_half_m=sizes), clearance_m
+                path, planned = lifted_clear(
+                    path, ClearanceModel(poses, measured_half_m=sizes), clearance_m
                 )
-                path, planned = cleared.T, cleared.least_m
             tt, TT = _chain(
                 _transit(current, path[0], poses, {obj}, holding=False),
                 (t_glide, path),
