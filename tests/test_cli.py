@@ -214,7 +214,10 @@ def test_process_writes_demonstration_report_and_plots(tmp_path: Path, capsys) -
     assert not (tmp_path / "run2").exists()
 
 
-@pytest.mark.parametrize("verb", ["synth", "inspect", "demo", "process", "segment", "evaluate", "report", "adapt", "simulate"])
+@pytest.mark.parametrize(
+    "verb",
+    ["synth", "inspect", "demo", "process", "segment", "evaluate", "report", "adapt", "simulate"],
+)
 def test_help_explains_every_option(verb, capsys) -> None:
     assert main([verb, "--help"]) == 0
     text = capsys.readouterr().out

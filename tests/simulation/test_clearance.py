@@ -115,7 +115,8 @@ def test_a_glide_near_the_table_is_raised_whole_until_clear() -> None:
     model = ClearanceModel({3: _cube(0.5, 0.0)})
     xs = np.linspace(0.38, 0.6, 40)  # starts beside the cube at 2.5 cm: the palm is in it
     z = np.where(np.abs(xs - 0.5) < 0.04, 0.085, 0.025)
-    path = np.stack([transform_from_Rp(DOWN, np.array([x, 0.0, h])) for x, h in zip(xs, z)])
+    pts = [np.array([x, 0.0, h]) for x, h in zip(xs, z, strict=True)]
+    path = np.stack([transform_from_Rp(DOWN, p) for p in pts])
     assert model.distances(path).min() < 0.0
     raised, least = lifted_clear(path, model)
     assert least >= CLEARANCE_M and model.distances(raised).min() >= CLEARANCE_M
