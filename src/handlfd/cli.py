@@ -501,6 +501,57 @@ def import_mocap_cmd(
     _write_imported(import_mocap(src, mapping), out, force)
 
 
+def _parse_topics(items: list[str]) -> dict[int, str]:
+    out: dict[int, str] = {}
+    for item in items:
+        key, sep, topic = item.partition("=")
+        if not sep or not key.strip().isdigit() or not topic.startswith("/"):
+            raise HandlfdError(f"--pose-topic {item!r} must be ID=/topic, e.g. 3=/aruco/cube3.")
+        out[int(key)] = topic
+    return out
+
+
+@import_app.command("rosbag")
+def import_rosbag_cmd(
+    src: Annotated[Path, typer.Argument(metavar="BAG", help="ROS 1 .bag file or ROS 2 folder.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Recording folder (created).")],
+    hand_topic: Annotated[
+        str, typer.Option(help="geometry_msgs/PoseArray topic with the 21 keypoints [m].")
+    ] = "/handlfd/hand",
+    pose_topic: Annotated[
+        list[str] | None,
+        typer.Option(help="ID=/topic: marker ID's poses (PoseStamped) instead of /tf marker_ID."),
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing recording folder.")] = False,
+) -> None:
+    """A ROS bag (hand keypoints, marker poses from /tf or pose topics) -> a recording."""
+    from handlfd.capture.rosbag import import_rosbag
+
+    rec = import_rosbag(src, hand_topic=hand_topic, pose_topics=_parse_topics(pose_topic or []))
+    _write_imported(rec, out, force)
+
+
+export_app = typer.Typer(help="Export a recording to other tools' formats.", no_args_is_help=True)
+app.add_typer(export_app, name="export")
+
+
+@export_app.command("rosbag")
+def export_rosbag_cmd(
+    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="FILE.bag (ROS 1) or a folder (ROS 2), created.")
+    ],
+    ros: Annotated[int, typer.Option(help="ROS version: 1 or 2 (default: 1 for .bag).")] = 0,
+) -> None:
+    """A recording -> a ROS bag: PoseArray /handlfd/hand, /tf marker_<id> in frame camera."""
+    from handlfd.capture.rosbag import export_rosbag
+    from handlfd.recording import read_recording
+
+    version = ros or (1 if out.suffix == ".bag" else 2)
+    path = export_rosbag(read_recording(rec), out, ros=version)
+    out_console.print(f"ROS {version} bag: {path}")
+
+
 templates_app = typer.Typer(help="Skill templates (HMMs) for the segmenter.", no_args_is_help=True)
 app.add_typer(templates_app, name="templates")
 

@@ -151,3 +151,93 @@ def test_bad_mocap_files_get_one_clear_error(tmp_path: Path, capsys) -> None:
     out = tmp_path / "never"
     assert main(["import", "mocap", str(cut), "--mapping", str(mapping), "--out", str(out)]) == 2
     assert "cut short" in capsys.readouterr().err and not out.exists()
+
+
+# -- ROS bags ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["ros1.bag", "ros2"])
+def test_a_recording_round_trips_through_a_ros_bag(tmp_path: Path, kind: str) -> None:
+    pytest.importorskip("rosbags", reason="ROS bags need the capture extra (rosbags)")
+    from handlfd.synth import synthesize
+
+    syn = synthesize("scenario2", seed=8, noise="realistic", hand_rate_hz=15.0)
+    syn.write(tmp_path / "rec")
+    bag, back = tmp_path / kind, tmp_path / "back"
+    assert main(["export", "rosbag", str(tmp_path / "rec"), "--out", str(bag)]) == 0
+    assert main(["import", "rosbag", str(bag), "--out", str(back)]) == 0
+    a, b = read_recording(tmp_path / "rec"), read_recording(back)
+    t0 = min(a.hand_t[0], float(np.nanmin(a.frame_t)))
+    np.testing.assert_allclose(b.hand_t, a.hand_t - t0, atol=2e-9)
+    np.testing.assert_allclose(b.keypoints, a.keypoints, atol=1e-6, equal_nan=True)
+    for m in range(8):  # every marker sample, at its own time
+        seen_a = np.isfinite(a.frame_t[:, m])
+        seen_b = np.isfinite(b.frame_t[:, m])
+        assert seen_a.sum() == seen_b.sum()
+        np.testing.assert_allclose(b.frame_t[seen_b, m], a.frame_t[seen_a, m] - t0, atol=2e-9)
+        np.testing.assert_allclose(b.frame_p[seen_b, m], a.frame_p[seen_a, m], atol=1e-6)
+        dots = np.abs(np.sum(b.frame_q[seen_b, m] * a.frame_q[seen_a, m], axis=1))
+        assert np.all(dots > 1 - 1e-9)
+    assert main(["process", str(back), "--out", str(tmp_path / "run")]) == 0
+
+
+def test_ros_bag_pose_topics_and_bad_bags(tmp_path: Path, capsys) -> None:
+    pytest.importorskip("rosbags", reason="ROS bags need the capture extra (rosbags)")
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from handlfd.capture.rosbag import import_rosbag
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    Time, Header = T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"]
+    Point, Quat, Pose = (T[f"geometry_msgs/msg/{n}"] for n in ("Point", "Quaternion", "Pose"))
+    bag = tmp_path / "aruco"
+    with Writer(bag, version=8) as w:
+        hand = w.add_connection("/hand", "geometry_msgs/msg/PoseArray", typestore=store)
+        cube = w.add_connection("/aruco/cube3", "geometry_msgs/msg/PoseStamped", typestore=store)
+        for i in range(30):
+            h = Header(stamp=Time(sec=100 + i // 10, nanosec=(i % 10) * 100_000_000), frame_id="c")
+            kp = [
+                Pose(
+                    position=Point(x=0.01 * j, y=0.0, z=0.5 + 0.001 * i),
+                    orientation=Quat(x=0.0, y=0.0, z=0.0, w=1.0),
+                )
+                for j in range(21)
+            ]
+            w.write(
+                hand,
+                i,
+                store.serialize_cdr(
+                    T["geometry_msgs/msg/PoseArray"](header=h, poses=kp),
+                    "geometry_msgs/msg/PoseArray",
+                ),
+            )
+            pose = Pose(
+                position=Point(x=0.1, y=0.2, z=0.6), orientation=Quat(x=0.0, y=0.0, z=0.0, w=2.0)
+            )
+            w.write(
+                cube,
+                i,
+                store.serialize_cdr(
+                    T["geometry_msgs/msg/PoseStamped"](header=h, pose=pose),
+                    "geometry_msgs/msg/PoseStamped",
+                ),
+            )
+    rec = import_rosbag(bag, hand_topic="/hand", pose_topics={3: "/aruco/cube3"})
+    np.testing.assert_allclose(rec.hand_t, np.arange(30) * 0.1, atol=1e-9)
+    np.testing.assert_allclose(rec.frame_p[:, 3], [[0.1, 0.2, 0.6]] * 30)
+    np.testing.assert_allclose(rec.frame_q[:, 3], [[0.0, 0.0, 0.0, 1.0]] * 30)  # normalised
+    with pytest.raises(RecordingError, match=r"no hand topic /handlfd/hand .*--hand-topic"):
+        import_rosbag(bag)
+    with pytest.raises(RecordingError, match="/aruco/cube3 is geometry_msgs/msg/PoseStamped"):
+        import_rosbag(bag, hand_topic="/aruco/cube3")
+    with pytest.raises(RecordingError, match="no pose topic /aruco/cube9"):
+        import_rosbag(bag, hand_topic="/hand", pose_topics={9: "/aruco/cube9"})
+    junk = tmp_path / "junk.bag"
+    junk.write_bytes(b"not a bag at all")
+    assert main(["import", "rosbag", str(junk), "--out", str(tmp_path / "never")]) == 2
+    assert "not a readable ROS bag" in capsys.readouterr().err
+    assert not (tmp_path / "never").exists()
+    args = ["import", "rosbag", str(bag), "--pose-topic", "x", "--out", str(tmp_path / "n")]
+    assert main(args) == 2
