@@ -1,0 +1,87 @@
+"""Synthetic camera images with ArUco markers at known poses (tests and benchmarks).
+
+A pinhole camera (no distortion) looks at a grey table; each marker is printed with a
+white quiet zone and drawn by a perspective warp of its bitmap, anti-aliased (bilinear),
+with a little sensor noise.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from handlfd.capture.markers import DEFAULT_DICTIONARY, _cv2, aruco_dictionary
+
+FloatArray = NDArray[np.float64]
+
+
+def camera_matrix(width: int = 640, height: int = 480, hfov_deg: float = 60.0) -> FloatArray:
+    """A pinhole camera matrix with square pixels and the principal point at the centre."""
+    f = 0.5 * width / np.tan(np.radians(hfov_deg) / 2)
+    return np.array([[f, 0.0, width / 2], [0.0, f, height / 2], [0.0, 0.0, 1.0]])
+
+
+def project(K: FloatArray, T: FloatArray, points: FloatArray) -> FloatArray:
+    """Pixels (n, 2) of points (n, 3) given in the frame T (4, 4) of the camera frame."""
+    p = points @ T[:3, :3].T + T[:3, 3]
+    uv = p @ K.T
+    return uv[:, :2] / uv[:, 2:3]
+
+
+def render_markers(
+    image: NDArray[np.uint8],
+    markers: dict[int, FloatArray],
+    K: FloatArray,
+    *,
+    size_m: float = 0.05,
+    dictionary: str = DEFAULT_DICTIONARY,
+    quiet: float = 0.25,
+    bitmap_px: int = 240,
+) -> NDArray[np.uint8]:
+    """``image`` with each marker ``id`` drawn at pose ``T_cam_marker`` (white quiet zone of
+    ``quiet`` x its size around it)."""
+    cv2 = _cv2()
+    d = aruco_dictionary(dictionary)
+    out = image.copy()
+    h, w = out.shape[:2]
+    for mid, T in markers.items():
+        inner = int(round(bitmap_px / (1 + 2 * quiet)))
+        code = cv2.aruco.generateImageMarker(d, int(mid), inner)
+        pad = (bitmap_px - inner) // 2
+        bitmap = np.full((inner + 2 * pad, inner + 2 * pad), 255, np.uint8)
+        bitmap[pad : pad + inner, pad : pad + inner] = code
+        side = bitmap.shape[0]
+        half = size_m / 2 * side / inner  # the printed square with its quiet zone
+        corners = np.array(
+            [[-half, half, 0.0], [half, half, 0.0], [half, -half, 0.0], [-half, -half, 0.0]]
+        )
+        if np.any((corners @ T[:3, :3].T + T[:3, 3])[:, 2] <= 0.05):
+            continue  # behind or at the camera
+        dst = project(K, T, corners).astype(np.float32)
+        src = np.array([[0, 0], [side, 0], [side, side], [0, side]], np.float32)
+        H = cv2.getPerspectiveTransform(src, dst)
+        warped = cv2.warpPerspective(bitmap, H, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
+        mask = (
+            cv2.warpPerspective(
+                np.full_like(bitmap, 255), H, (w, h), flags=cv2.INTER_LINEAR, borderValue=0
+            ).astype(np.float32)
+            / 255.0
+        )
+        if out.ndim == 3:
+            warped = np.repeat(warped[..., None], 3, axis=2)
+            mask = mask[..., None]
+        out = (out * (1 - mask) + warped * mask).astype(np.uint8)
+    return out
+
+
+def noisy(image: NDArray[np.uint8], rng: np.random.Generator, sigma: float = 2.0) -> Any:
+    """Sensor noise: Gaussian, ``sigma`` grey levels."""
+    noise = rng.normal(0.0, sigma, image.shape)
+    return np.clip(image.astype(np.float64) + noise, 0, 255).astype(np.uint8)
+
+
+def table_image(width: int = 640, height: int = 480, grey: int = 120) -> NDArray[np.uint8]:
+    """A plain grey background (BGR)."""
+    return np.full((height, width, 3), grey, np.uint8)

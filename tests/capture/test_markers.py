@@ -1,0 +1,58 @@
+"""ArUco markers: detection and pose on rendered images of cubes on a table."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("cv2", reason="markers need the capture extra (opencv-python)")
+
+from handlfd.capture.markers import MarkerDetector, aruco_dictionary
+from handlfd.capture.synthetic import camera_matrix, noisy, render_markers, table_image
+from handlfd.errors import HandlfdError
+from handlfd.geometry import invert_transform, rot_z, transform_from_Rp
+
+
+def _camera(elevation_deg: float, distance: float = 0.65):  # type: ignore[no-untyped-def]
+    """world_T_cam of a camera looking at the table centre from ``elevation_deg``."""
+    e = np.radians(elevation_deg)
+    eye = np.array([-distance * np.cos(e), 0.0, distance * np.sin(e)])
+    z = -eye / np.linalg.norm(eye)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    return transform_from_Rp(np.stack([x, np.cross(z, x), z], axis=1), eye)
+
+
+def test_markers_on_cube_tops_are_found_with_their_poses() -> None:
+    K = camera_matrix()
+    detector = MarkerDetector(K)
+    rng = np.random.default_rng(3)
+    C_T_W = invert_transform(_camera(50.0))
+    pos, ang, seen, total = [], [], 0, 0
+    for _ in range(30):
+        truth, centres = {}, []
+        while len(truth) < 4:
+            c = rng.uniform([-0.12, -0.18], [0.12, 0.18])
+            if any(np.linalg.norm(c - q) < 0.1 for q in centres):
+                continue
+            centres.append(c)
+            top = transform_from_Rp(rot_z(rng.uniform(-np.pi, np.pi)), np.array([*c, 0.06]))
+            truth[len(truth) + 1] = C_T_W @ top
+        found = detector.detect(noisy(render_markers(table_image(), truth, K), rng))
+        total += len(truth)
+        for mid, T in truth.items():
+            if mid in found:
+                seen += 1
+                est = found[mid][0]
+                pos.append(np.linalg.norm(est[:3, 3] - T[:3, 3]))
+                dR = est[:3, :3].T @ T[:3, :3]
+                ang.append(np.degrees(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1, 1))))
+    # Single frames, 5 cm markers 0.55-0.75 m away (measured: median 4.7 mm, 0.9 deg).
+    assert seen == total
+    assert np.median(pos) < 0.006 and np.median(ang) < 1.5
+    assert 1 not in detector.detect(table_image())  # nothing there, nothing found
+
+
+def test_unknown_dictionary_is_a_clear_error() -> None:
+    with pytest.raises(HandlfdError, match=r"unknown marker dictionary 'DICT_9X9'.*DICT_4X4_50"):
+        aruco_dictionary("DICT_9X9")
