@@ -531,6 +531,52 @@ def import_rosbag_cmd(
     _write_imported(rec, out, force)
 
 
+@app.command("record")
+def record_cmd(
+    video: Annotated[Path, typer.Option(help="Video file to record from (mp4, avi, ...).")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Recording folder (created).")],
+    markers: Annotated[str, typer.Option(help="ArUco dictionary of the markers.")] = "DICT_4X4_50",
+    marker_size: Annotated[
+        float, typer.Option(help="Side of the printed markers (black square) [m].")
+    ] = 0.05,
+    calibration: Annotated[
+        Path | None, typer.Option(help="calibration.json (camera matrix, distortion, size).")
+    ] = None,
+    hfov: Annotated[
+        float, typer.Option(help="Without --calibration: horizontal field of view [deg].")
+    ] = 60.0,
+    force: Annotated[bool, typer.Option(help="Replace an existing recording folder.")] = False,
+) -> None:
+    """Hand keypoints (MediaPipe) and marker poses (ArUco) from a video -> a recording."""
+    from handlfd.capture.record import Camera, record_video
+    from handlfd.outputs import staged_output
+    from handlfd.recording import read_recording, summarize
+
+    camera = Camera.load(calibration) if calibration is not None else None
+    with staged_output(out, force=force) as stage, _progress() as bar:
+        task = bar.add_task("recording: hand and markers", total=None)
+
+        def progress(i: int, n: int) -> None:
+            bar.update(task, completed=i, total=n or None)
+
+        meta = record_video(
+            video,
+            stage,
+            camera=camera,
+            hfov_deg=hfov,
+            dictionary=markers,
+            marker_size_m=marker_size,
+            progress=progress,
+        )
+    summary = summarize(read_recording(out))
+    summary["source"] = str(out)
+    _print_summary(summary)
+    out_console.print(
+        f"hand in {100 * meta['seen']['hand']:.0f} % of {meta['frames']} frames; camera "
+        f"{meta['camera']['from']}"
+    )
+
+
 export_app = typer.Typer(help="Export a recording to other tools' formats.", no_args_is_help=True)
 app.add_typer(export_app, name="export")
 

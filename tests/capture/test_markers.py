@@ -47,7 +47,7 @@ def test_markers_on_cube_tops_are_found_with_their_poses() -> None:
                 pos.append(np.linalg.norm(est[:3, 3] - T[:3, 3]))
                 dR = est[:3, :3].T @ T[:3, :3]
                 ang.append(np.degrees(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1, 1))))
-    # Single frames, 5 cm markers 0.55-0.75 m away (measured: median 4.7 mm, 0.9 deg).
+    # Single frames, 5 cm markers 0.55-0.75 m away (SUBPIX corners gave 4.7 mm, 0.9 deg).
     assert seen == total
     assert np.median(pos) < 0.006 and np.median(ang) < 1.5
     assert 1 not in detector.detect(table_image())  # nothing there, nothing found

@@ -1,7 +1,8 @@
 """Fiducial markers (ArUco) in camera images: detection and pose, with OpenCV.
 
-Per image: ``cv2.aruco.ArucoDetector`` with sub-pixel corner refinement (2-5 mm at
-0.6 m vs 7-20 mm without, DEPENDENCIES.md), then ``cv2.solvePnP`` with
+Per image: ``cv2.aruco.ArucoDetector`` with AprilTag-style corner refinement (edges
+fitted by lines; 1 mm median at 0.65 m where OpenCV's SUBPIX gave 4.5 mm, biased), then
+``cv2.solvePnP`` with
 ``SOLVEPNP_IPPE_SQUARE`` on the marker's four corners. The marker frame is the recording
 format's: origin at the marker centre, z out of its face, x to the right and y up as the
 marker is printed; poses are c_T_o in the camera's optical frame (x right, y down, z
@@ -62,10 +63,11 @@ class MarkerDetector:
     def __post_init__(self) -> None:
         cv2 = _cv2()
         params = cv2.aruco.DetectorParameters()
-        params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
-        params.cornerRefinementWinSize = 5
-        params.cornerRefinementMaxIterations = 50
-        params.cornerRefinementMinAccuracy = 0.01
+        # Measured on rendered 5 cm markers 0.55-0.75 m away (30 poses, sensor noise):
+        # position error median / max NONE 13.0 / 23.8 mm, SUBPIX 4.5 / 16.1 (its corners
+        # sit ~0.45 px inside: the marker looks small, too far), CONTOUR 14.1 / 24.4,
+        # APRILTAG 1.1 / 4.5 mm.
+        params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_APRILTAG
         self._detector = cv2.aruco.ArucoDetector(aruco_dictionary(self.dictionary), params)
         self._object = marker_corners(self.marker_size_m)
 

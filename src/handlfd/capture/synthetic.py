@@ -60,7 +60,10 @@ def render_markers(
         if np.any((corners @ T[:3, :3].T + T[:3, 3])[:, 2] <= 0.05):
             continue  # behind or at the camera
         dst = project(K, T, corners).astype(np.float32)
-        src = np.array([[0, 0], [side, 0], [side, side], [0, side]], np.float32)
+        # Pixel centres sit at integer coordinates (OpenCV): the bitmap's outer edges are at
+        # -0.5 and side - 0.5 (half a pixel off made markers 2 % small: 1 cm in depth).
+        e = side - 0.5
+        src = np.array([[-0.5, -0.5], [e, -0.5], [e, e], [-0.5, e]], np.float32)
         H = cv2.getPerspectiveTransform(src, dst)
         warped = cv2.warpPerspective(bitmap, H, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
         mask = (
