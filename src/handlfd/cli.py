@@ -577,6 +577,48 @@ def record_cmd(
     )
 
 
+class BoardKind(StrEnum):
+    chessboard = "chessboard"
+    charuco = "charuco"
+
+
+@app.command("calibrate")
+def calibrate_cmd(
+    images: Annotated[list[Path], typer.Argument(metavar="IMAGES...", help="Views of the board.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="calibration.json to write.")],
+    board: Annotated[BoardKind, typer.Option(help="The printed board.")] = BoardKind.chessboard,
+    cols: Annotated[
+        int, typer.Option(help="Chessboard: inner corners across; ChArUco: squares across.")
+    ] = 9,
+    rows: Annotated[int, typer.Option(help="Inner corners (chessboard) or squares down.")] = 6,
+    square: Annotated[float, typer.Option(help="Side of a square [m].")] = 0.025,
+    marker: Annotated[
+        float | None, typer.Option(help="ChArUco: side of a marker [m] (default 0.75 square).")
+    ] = None,
+    markers: Annotated[str, typer.Option(help="ChArUco: ArUco dictionary.")] = "DICT_4X4_50",
+    force: Annotated[bool, typer.Option(help="Replace an existing file.")] = False,
+) -> None:
+    """Camera intrinsics from images of a chessboard or ChArUco board -> calibration.json."""
+    from handlfd.capture.calibrate import calibrate, write_calibration
+
+    _refuse_existing(out, force)
+    result = calibrate(
+        images,
+        board=board.value,  # type: ignore[arg-type]
+        cols=cols,
+        rows=rows,
+        square_m=square,
+        marker_m=marker,
+        dictionary=markers,
+    )
+    write_calibration(result, out)
+    K = result["camera_matrix"]
+    out_console.print(
+        f"{out}: fx {K[0][0]:.1f} fy {K[1][1]:.1f} cx {K[0][2]:.1f} cy {K[1][2]:.1f} px, "
+        f"reprojection RMS {result['rms_px']:.3f} px from {len(result['images'])} views"
+    )
+
+
 export_app = typer.Typer(help="Export a recording to other tools' formats.", no_args_is_help=True)
 app.add_typer(export_app, name="export")
 

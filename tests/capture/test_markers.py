@@ -23,9 +23,10 @@ def _camera(elevation_deg: float, distance: float = 0.65):  # type: ignore[no-un
     return transform_from_Rp(np.stack([x, np.cross(z, x), z], axis=1), eye)
 
 
-def test_markers_on_cube_tops_are_found_with_their_poses() -> None:
+@pytest.mark.parametrize("corners", ["lines", "subpix"])
+def test_markers_on_cube_tops_are_found_with_their_poses(corners: str) -> None:
     K = camera_matrix()
-    detector = MarkerDetector(K)
+    detector = MarkerDetector(K, corners=corners)
     rng = np.random.default_rng(3)
     C_T_W = invert_transform(_camera(50.0))
     pos, ang, seen, total = [], [], 0, 0
@@ -47,9 +48,14 @@ def test_markers_on_cube_tops_are_found_with_their_poses() -> None:
                 pos.append(np.linalg.norm(est[:3, 3] - T[:3, 3]))
                 dR = est[:3, :3].T @ T[:3, :3]
                 ang.append(np.degrees(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1, 1))))
-    # Single frames, 5 cm markers 0.55-0.75 m away (SUBPIX corners gave 4.7 mm, 0.9 deg).
+    # Single frames, 5 cm markers 0.55-0.75 m away. Measured: edge-line corners 0.6 mm and
+    # 0.2 deg median, OpenCV's SUBPIX 4.7 mm and 0.9 deg (its corners sit inside the edges).
     assert seen == total
-    assert np.median(pos) < 0.006 and np.median(ang) < 1.5
+    if corners == "lines":
+        assert np.median(pos) < 0.002 and np.median(ang) < 0.5
+        assert np.percentile(pos, 95) < 0.005
+    else:  # the comparison: markedly worse, which is why handlfd fits its own edges
+        assert np.median(pos) > 0.003
     assert 1 not in detector.detect(table_image())  # nothing there, nothing found
 
 

@@ -79,6 +79,39 @@ def render_markers(
     return out
 
 
+def render_plane(
+    image: NDArray[np.uint8],
+    bitmap: NDArray[np.uint8],
+    T: FloatArray,
+    K: FloatArray,
+    width_m: float,
+    height_m: float,
+) -> NDArray[np.uint8]:
+    """``image`` with a planar print (a grey ``bitmap`` spanning ``width_m`` x ``height_m``,
+    centred on its frame's origin, x right, y up) at pose ``T_cam_plane``."""
+    cv2 = _cv2()
+    hw, hh = width_m / 2, height_m / 2
+    corners = np.array([[-hw, hh, 0.0], [hw, hh, 0.0], [hw, -hh, 0.0], [-hw, -hh, 0.0]])
+    dst = project(K, T, corners).astype(np.float32)
+    bh, bw = bitmap.shape[:2]
+    src = np.array(
+        [[-0.5, -0.5], [bw - 0.5, -0.5], [bw - 0.5, bh - 0.5], [-0.5, bh - 0.5]], np.float32
+    )
+    H = cv2.getPerspectiveTransform(src, dst)
+    h, w = image.shape[:2]
+    warped = cv2.warpPerspective(bitmap, H, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
+    mask = (
+        cv2.warpPerspective(
+            np.full_like(bitmap, 255), H, (w, h), flags=cv2.INTER_LINEAR, borderValue=0
+        ).astype(np.float32)
+        / 255.0
+    )
+    if image.ndim == 3:
+        warped = np.repeat(warped[..., None], 3, axis=2)
+        mask = mask[..., None]
+    return (image * (1 - mask) + warped * mask).astype(np.uint8)
+
+
 def noisy(image: NDArray[np.uint8], rng: np.random.Generator, sigma: float = 2.0) -> Any:
     """Sensor noise: Gaussian, ``sigma`` grey levels."""
     noise = rng.normal(0.0, sigma, image.shape)
