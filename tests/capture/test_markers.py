@@ -8,19 +8,15 @@ import pytest
 pytest.importorskip("cv2", reason="markers need the capture extra (opencv-python)")
 
 from handlfd.capture.markers import MarkerDetector, aruco_dictionary
-from handlfd.capture.synthetic import camera_matrix, noisy, render_markers, table_image
+from handlfd.capture.synthetic import (
+    camera_matrix,
+    look_at_table,
+    noisy,
+    render_markers,
+    table_image,
+)
 from handlfd.errors import HandlfdError
 from handlfd.geometry import invert_transform, rot_z, transform_from_Rp
-
-
-def _camera(elevation_deg: float, distance: float = 0.65):  # type: ignore[no-untyped-def]
-    """world_T_cam of a camera looking at the table centre from ``elevation_deg``."""
-    e = np.radians(elevation_deg)
-    eye = np.array([-distance * np.cos(e), 0.0, distance * np.sin(e)])
-    z = -eye / np.linalg.norm(eye)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    return transform_from_Rp(np.stack([x, np.cross(z, x), z], axis=1), eye)
 
 
 @pytest.mark.parametrize("corners", ["lines", "subpix"])
@@ -28,7 +24,7 @@ def test_markers_on_cube_tops_are_found_with_their_poses(corners: str) -> None:
     K = camera_matrix()
     detector = MarkerDetector(K, corners=corners)
     rng = np.random.default_rng(3)
-    C_T_W = invert_transform(_camera(50.0))
+    C_T_W = invert_transform(look_at_table(50.0))
     pos, ang, seen, total = [], [], 0, 0
     for _ in range(30):
         truth, centres = {}, []

@@ -15,7 +15,13 @@ pytest.importorskip("imageio_ffmpeg", reason="writing the test video needs image
 
 import cv2
 
-from handlfd.capture.synthetic import camera_matrix, noisy, render_markers, table_image
+from handlfd.capture.synthetic import (
+    camera_matrix,
+    look_at_table,
+    noisy,
+    render_markers,
+    table_image,
+)
 from handlfd.cli import main
 from handlfd.geometry import invert_transform, matrix_from_quat, rot_z, transform_from_Rp
 from handlfd.recording import read_recording
@@ -23,15 +29,6 @@ from handlfd.recording import read_recording
 PHOTO = Path(__file__).resolve().parents[3] / "shared" / "data" / "images" / "hand0.jpg"
 pytestmark = pytest.mark.skipif(not PHOTO.is_file(), reason="needs ../shared/data (hand photo)")
 FPS, N = 30, 75
-
-
-def _world_T_cam(elevation_deg: float = 50.0, distance: float = 0.65):  # type: ignore[no-untyped-def]
-    e = np.radians(elevation_deg)
-    eye = np.array([-distance * np.cos(e), 0.0, distance * np.sin(e)])
-    z = -eye / np.linalg.norm(eye)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    return transform_from_Rp(np.stack([x, np.cross(z, x), z], axis=1), eye)
 
 
 def _scene(i: int) -> dict[int, np.ndarray]:
@@ -48,7 +45,7 @@ def _render(path: Path) -> dict[int, list[np.ndarray]]:
     import imageio.v2 as imageio
 
     K = camera_matrix()
-    C_T_W = invert_transform(_world_T_cam())
+    C_T_W = invert_transform(look_at_table())
     photo = cv2.imread(str(PHOTO))
     rng = np.random.default_rng(11)
     truth: dict[int, list[np.ndarray]] = {0: [], 2: [], 3: []}

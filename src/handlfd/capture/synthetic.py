@@ -45,37 +45,18 @@ def render_markers(
     cv2 = _cv2()
     d = aruco_dictionary(dictionary)
     out = image.copy()
-    h, w = out.shape[:2]
     for mid, T in markers.items():
         inner = int(round(bitmap_px / (1 + 2 * quiet)))
-        code = cv2.aruco.generateImageMarker(d, int(mid), inner)
         pad = (bitmap_px - inner) // 2
         bitmap = np.full((inner + 2 * pad, inner + 2 * pad), 255, np.uint8)
-        bitmap[pad : pad + inner, pad : pad + inner] = code
-        side = bitmap.shape[0]
-        half = size_m / 2 * side / inner  # the printed square with its quiet zone
-        corners = np.array(
-            [[-half, half, 0.0], [half, half, 0.0], [half, -half, 0.0], [-half, -half, 0.0]]
+        bitmap[pad : pad + inner, pad : pad + inner] = cv2.aruco.generateImageMarker(
+            d, int(mid), inner
         )
-        if np.any((corners @ T[:3, :3].T + T[:3, 3])[:, 2] <= 0.05):
+        side_m = size_m * bitmap.shape[0] / inner  # the printed square with its quiet zone
+        centre_depth = T[2, 3] - 0.5 * side_m * float(np.abs(T[2, :2]).sum())
+        if centre_depth <= 0.05:
             continue  # behind or at the camera
-        dst = project(K, T, corners).astype(np.float32)
-        # Pixel centres sit at integer coordinates (OpenCV): the bitmap's outer edges are at
-        # -0.5 and side - 0.5 (half a pixel off made markers 2 % small: 1 cm in depth).
-        e = side - 0.5
-        src = np.array([[-0.5, -0.5], [e, -0.5], [e, e], [-0.5, e]], np.float32)
-        H = cv2.getPerspectiveTransform(src, dst)
-        warped = cv2.warpPerspective(bitmap, H, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
-        mask = (
-            cv2.warpPerspective(
-                np.full_like(bitmap, 255), H, (w, h), flags=cv2.INTER_LINEAR, borderValue=0
-            ).astype(np.float32)
-            / 255.0
-        )
-        if out.ndim == 3:
-            warped = np.repeat(warped[..., None], 3, axis=2)
-            mask = mask[..., None]
-        out = (out * (1 - mask) + warped * mask).astype(np.uint8)
+        out = render_plane(out, bitmap, T, K, side_m, side_m)
     return out
 
 
@@ -88,7 +69,11 @@ def render_plane(
     height_m: float,
 ) -> NDArray[np.uint8]:
     """``image`` with a planar print (a grey ``bitmap`` spanning ``width_m`` x ``height_m``,
-    centred on its frame's origin, x right, y up) at pose ``T_cam_plane``."""
+    centred on its frame's origin, x right, y up) at pose ``T_cam_plane``.
+
+    Pixel centres sit at integer coordinates (OpenCV): the bitmap's outer edges are at -0.5
+    and size - 0.5 (half a pixel off made markers 2 % small: 1 cm in depth).
+    """
     cv2 = _cv2()
     hw, hh = width_m / 2, height_m / 2
     corners = np.array([[-hw, hh, 0.0], [hw, hh, 0.0], [hw, -hh, 0.0], [-hw, -hh, 0.0]])
@@ -116,6 +101,20 @@ def noisy(image: NDArray[np.uint8], rng: np.random.Generator, sigma: float = 2.0
     """Sensor noise: Gaussian, ``sigma`` grey levels."""
     noise = rng.normal(0.0, sigma, image.shape)
     return np.clip(image.astype(np.float64) + noise, 0, 255).astype(np.uint8)
+
+
+def look_at_table(elevation_deg: float = 50.0, distance_m: float = 0.65) -> FloatArray:
+    """world_T_cam of a camera ``distance_m`` from the table centre (the world origin, z up),
+    looking at it from ``elevation_deg`` above the table, along +x."""
+    e = np.radians(elevation_deg)
+    eye = np.array([-distance_m * np.cos(e), 0.0, distance_m * np.sin(e)])
+    z = -eye / np.linalg.norm(eye)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, :3] = np.stack([x, np.cross(z, x), z], axis=1)
+    T[:3, 3] = eye
+    return T
 
 
 def table_image(width: int = 640, height: int = 480, grey: int = 120) -> NDArray[np.uint8]:
