@@ -533,8 +533,14 @@ def import_rosbag_cmd(
 
 @app.command("record")
 def record_cmd(
-    video: Annotated[Path, typer.Option(help="Video file to record from (mp4, avi, ...).")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Recording folder (created).")],
+    video: Annotated[
+        Path | None, typer.Option(help="Video file to record from (mp4, avi, ...).")
+    ] = None,
+    camera: Annotated[
+        int | None,
+        typer.Option(help="Camera index to record from live (Ctrl-C or q ends, all is kept)."),
+    ] = None,
     markers: Annotated[str, typer.Option(help="ArUco dictionary of the markers.")] = "DICT_4X4_50",
     marker_size: Annotated[
         float, typer.Option(help="Side of the printed markers (black square) [m].")
@@ -547,27 +553,29 @@ def record_cmd(
     ] = 60.0,
     force: Annotated[bool, typer.Option(help="Replace an existing recording folder.")] = False,
 ) -> None:
-    """Hand keypoints (MediaPipe) and marker poses (ArUco) from a video -> a recording."""
-    from handlfd.capture.record import Camera, record_video
+    """Hand keypoints (MediaPipe) and marker poses (ArUco) from a video or camera -> a recording."""
+    from handlfd.capture.record import Camera, record_camera, record_video
     from handlfd.outputs import staged_output
     from handlfd.recording import read_recording, summarize
 
-    camera = Camera.load(calibration) if calibration is not None else None
-    with staged_output(out, force=force) as stage, _progress() as bar:
-        task = bar.add_task("recording: hand and markers", total=None)
+    if (video is None) == (camera is None):
+        raise HandlfdError("record needs one source: --video FILE or --camera INDEX.")
+    intrinsics = Camera.load(calibration) if calibration is not None else None
+    options = {"camera": intrinsics, "hfov_deg": hfov, "dictionary": markers}
+    with staged_output(out, force=force) as stage:
+        if video is not None:
+            with _progress() as bar:
+                task = bar.add_task("recording: hand and markers", total=None)
 
-        def progress(i: int, n: int) -> None:
-            bar.update(task, completed=i, total=n or None)
+                def progress(i: int, n: int) -> None:
+                    bar.update(task, completed=i, total=n or None)
 
-        meta = record_video(
-            video,
-            stage,
-            camera=camera,
-            hfov_deg=hfov,
-            dictionary=markers,
-            marker_size_m=marker_size,
-            progress=progress,
-        )
+                meta = record_video(
+                    video, stage, marker_size_m=marker_size, progress=progress, **options
+                )
+        else:
+            err_console.print(f"recording from camera {camera}: Ctrl-C (or q) ends it")
+            meta = record_camera(camera, stage, marker_size_m=marker_size, **options)  # type: ignore[arg-type]
     summary = summarize(read_recording(out))
     summary["source"] = str(out)
     _print_summary(summary)

@@ -98,8 +98,48 @@ def test_record_refuses_bad_input(tmp_path: Path, capsys) -> None:
     bad.write_bytes(b"\\x00" * 100)
     assert main(["record", "--video", str(bad), "--out", str(tmp_path / "r")]) == 2
     assert "not a video" in capsys.readouterr().err and not (tmp_path / "r").exists()
+    assert main(["record", "--out", str(tmp_path / "r")]) == 2  # no source
+    assert "--video FILE or --camera INDEX" in capsys.readouterr().err
     calib = tmp_path / "c.json"
     calib.write_text('{"camera_matrix": [[1, 0], [0, 1]], "width": 10, "height": 10}')
     video = tmp_path / "missing.mp4"
     assert main(["record", "--video", str(video), "--calibration", str(calib), "--out", "x"]) == 2
     assert "camera_matrix must be 3 x 3" in capsys.readouterr().err
+
+
+def test_ctrl_c_ends_a_live_recording_with_everything_so_far_kept(tmp_path: Path) -> None:
+    from handlfd.capture.record import Camera, draw_overlay, record_frames
+
+    K = camera_matrix()
+    C_T_W = invert_transform(look_at_table())
+    photo = cv2.imread(str(PHOTO))
+
+    def live():  # type: ignore[no-untyped-def]
+        for i in range(1000):
+            if i == 20:
+                raise KeyboardInterrupt  # the user presses Ctrl-C
+            frame = render_markers(table_image(), {m: C_T_W @ T for m, T in _scene(i).items()}, K)
+            frame[245:469, 400:624] = photo
+            yield i / 30, frame
+
+    out = tmp_path / "live"
+    out.mkdir()
+    shown = []
+
+    def on_frame(frame, markers, hand):  # type: ignore[no-untyped-def]
+        shown.append(draw_overlay(frame, markers, hand, Camera(K, np.zeros(5), 640, 480, "test")))
+        return True
+
+    meta = record_frames(
+        live(),
+        out,
+        size=(640, 480),
+        camera=Camera(K, np.zeros(5), 640, 480, "t"),
+        source={"source": "test"},
+        on_frame=on_frame,
+    )
+    assert meta["interrupted"] and meta["frames"] == 20
+    rec = read_recording(out)
+    assert rec.n_hand_samples == 20 and np.isfinite(rec.frame_p[:, 0, 0]).all()
+    # The preview marks what is seen: green outlines on the markers, the hand's skeleton.
+    assert len(shown) == 20 and np.any(shown[0] != render_markers(table_image(), {}, K))

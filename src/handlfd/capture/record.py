@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -73,11 +73,6 @@ def record_video(
     """Write the recording of ``video`` into folder ``out`` (created by the caller); its meta."""
     import cv2
 
-    from handlfd.capture.hands import HandTracker, camera_keypoints
-    from handlfd.capture.markers import MarkerDetector
-    from handlfd.geometry import quat_from_matrix
-    from handlfd.recording import Recording, write_recording
-
     video = Path(video)
     if not video.is_file():
         raise HandlfdError(f"{video} does not exist; pass a video file.")
@@ -86,7 +81,164 @@ def record_video(
         raise HandlfdError(f"{video} is not a video OpenCV can read (try an .mp4 or .avi).")
     fps = float(cap.get(cv2.CAP_PROP_FPS)) or 30.0
     n_frames = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
-    width, height = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+    size = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+
+    def frames() -> Iterator[tuple[float, NDArray[np.uint8]]]:
+        i = 0
+        try:
+            while True:
+                ok, frame = cap.read()
+                if not ok:
+                    return
+                yield i / fps, frame
+                i += 1
+                if progress is not None:
+                    progress(i, n_frames)
+        finally:
+            cap.release()
+
+    meta = record_frames(
+        frames(),
+        out,
+        size=size,
+        camera=camera,
+        hfov_deg=hfov_deg,
+        dictionary=dictionary,
+        marker_size_m=marker_size_m,
+        source={"source": "handlfd record --video", "video": video.name, "fps": fps},
+    )
+    shutil.copyfile(video, out / f"video{video.suffix.lower()}")
+    return meta
+
+
+def record_camera(
+    index: int,
+    out: Path,
+    *,
+    camera: Camera | None = None,
+    hfov_deg: float = 60.0,
+    dictionary: str = "DICT_4X4_50",
+    marker_size_m: float = 0.05,
+    preview: bool | None = None,
+) -> dict[str, Any]:
+    """Record from camera ``index`` until Ctrl-C (or q in the preview); everything so far is
+    written. The preview (when a display exists) shows what is and is not seen: watch the
+    markers and the hand while demonstrating (thesis 3.3)."""
+    import os
+
+    import cv2
+
+    cap = cv2.VideoCapture(index)
+    if not cap.isOpened():
+        raise HandlfdError(f"camera {index} cannot be opened; check the cable or --camera.")
+    size = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+    show = bool(os.environ.get("DISPLAY")) if preview is None else preview
+
+    def frames() -> Iterator[tuple[float, NDArray[np.uint8]]]:
+        import time
+
+        t0 = time.monotonic()
+        try:
+            while True:
+                ok, frame = cap.read()
+                if not ok:
+                    return
+                yield time.monotonic() - t0, frame
+        finally:
+            cap.release()
+            if show:
+                cv2.destroyAllWindows()
+
+    def on_frame(frame: NDArray[np.uint8], markers: dict[int, Any], hand: Any) -> bool:
+        if not show:
+            return True
+        cv2.imshow("handlfd record (q or Ctrl-C ends)", draw_overlay(frame, markers, hand, camera_))
+        return (cv2.waitKey(1) & 0xFF) != ord("q")
+
+    camera_ = camera or Camera.from_fov(size[0], size[1], hfov_deg)
+    return record_frames(
+        frames(),
+        out,
+        size=size,
+        camera=camera_,
+        dictionary=dictionary,
+        marker_size_m=marker_size_m,
+        source={"source": "handlfd record --camera", "camera_index": index},
+        on_frame=on_frame,
+    )
+
+
+def draw_overlay(
+    frame: NDArray[np.uint8], markers: dict[int, Any], hand: Any, camera: Camera
+) -> NDArray[np.uint8]:
+    """The frame with marker outlines and axes, the hand skeleton and what is not seen."""
+    import cv2
+
+    img = frame.copy()
+    for mid, (T, px) in markers.items():
+        cv2.polylines(img, [px.astype(np.int32).reshape(-1, 1, 2)], True, (0, 200, 0), 2)
+        rvec, _ = cv2.Rodrigues(T[:3, :3])
+        cv2.drawFrameAxes(img, camera.matrix, camera.dist, rvec, T[:3, 3], 0.03, 2)
+        cv2.putText(img, str(mid), tuple(int(v) for v in px[0]), 0, 0.6, (0, 200, 0), 2)
+    if hand is not None:
+        for a, b in HAND_BONES:
+            pa, pb = hand.pixels[a].astype(int), hand.pixels[b].astype(int)
+            cv2.line(img, tuple(pa), tuple(pb), (255, 160, 0), 2)
+    missing = [str(m) for m in range(8) if m not in markers]
+    text = f"hand {'seen' if hand is not None else 'NOT SEEN'} | markers seen: "
+    text += " ".join(str(m) for m in sorted(markers)) or "none"
+    cv2.putText(img, text, (10, 24), 0, 0.6, (0, 0, 255) if hand is None else (0, 160, 0), 2)
+    if "0" in missing:
+        cv2.putText(img, "reference marker 0 NOT SEEN", (10, 50), 0, 0.6, (0, 0, 255), 2)
+    return img
+
+
+#: The MediaPipe hand skeleton (pairs of keypoint ids).
+HAND_BONES = (
+    (0, 1),
+    (1, 2),
+    (2, 3),
+    (3, 4),
+    (0, 5),
+    (5, 6),
+    (6, 7),
+    (7, 8),
+    (5, 9),
+    (9, 10),
+    (10, 11),
+    (11, 12),
+    (9, 13),
+    (13, 14),
+    (14, 15),
+    (15, 16),
+    (13, 17),
+    (0, 17),
+    (17, 18),
+    (18, 19),
+    (19, 20),
+)
+
+
+def record_frames(
+    frames: Iterable[tuple[float, NDArray[np.uint8]]],
+    out: Path,
+    *,
+    size: tuple[int, int],
+    camera: Camera | None = None,
+    hfov_deg: float = 60.0,
+    dictionary: str = "DICT_4X4_50",
+    marker_size_m: float = 0.05,
+    source: dict[str, Any] | None = None,
+    on_frame: Callable[[NDArray[np.uint8], dict[int, Any], Any], bool] | None = None,
+) -> dict[str, Any]:
+    """The recording of ``(t [s], BGR frame)`` pairs into ``out``; Ctrl-C (KeyboardInterrupt)
+    or ``on_frame`` returning False ends it with everything so far written."""
+    from handlfd.capture.hands import HandTracker, camera_keypoints
+    from handlfd.capture.markers import MarkerDetector
+    from handlfd.geometry import quat_from_matrix
+    from handlfd.recording import Recording, write_recording
+
+    width, height = size
     camera = camera or Camera.from_fov(width, height, hfov_deg)
     if (camera.width, camera.height) != (width, height):
         raise HandlfdError(
@@ -94,28 +246,27 @@ def record_video(
             f"{width} x {height}: calibrate this camera at this resolution."
         )
     detector = MarkerDetector(camera.matrix, camera.dist, marker_size_m, dictionary)
-    times, keypoints, poses = [], [], []
+    times: list[float] = []
+    keypoints: list[FloatArray] = []
+    poses: list[dict[int, FloatArray]] = []
+    interrupted = False
     with HandTracker(video=True) as tracker:
-        i = 0
-        while True:
-            ok, frame = cap.read()
-            if not ok:
-                break
-            t = i / fps
-            markers = detector.detect(frame)
-            hand = tracker.detect(frame, t)
-            kp = np.full((21, 3), np.nan)
-            if hand is not None:
-                kp, _ = camera_keypoints(hand, camera.matrix, camera.dist)
-            times.append(t)
-            keypoints.append(kp)
-            poses.append({m: T for m, (T, _) in markers.items()})
-            i += 1
-            if progress is not None:
-                progress(i, n_frames)
-    cap.release()
+        try:
+            for t, frame in frames:
+                markers = detector.detect(frame)
+                hand = tracker.detect(frame, t)
+                kp = np.full((21, 3), np.nan)
+                if hand is not None:
+                    kp, _ = camera_keypoints(hand, camera.matrix, camera.dist)
+                times.append(float(t))
+                keypoints.append(kp)
+                poses.append({m: T for m, (T, _) in markers.items()})
+                if on_frame is not None and not on_frame(frame, markers, hand):
+                    break
+        except KeyboardInterrupt:
+            interrupted = True
     if not times:
-        raise HandlfdError(f"{video} has no frames OpenCV can decode.")
+        raise HandlfdError("no frames were recorded (the source gave none).")
     n = len(times)
     t = np.asarray(times)
     kps = np.stack(keypoints)
@@ -128,10 +279,9 @@ def record_video(
     frame_t = np.where(np.isfinite(frame_p[..., 0]), t[:, None], np.nan)
     hand_seen = np.all(np.isfinite(kps), axis=(1, 2))
     meta = {
-        "source": "handlfd record --video",
-        "video": video.name,
-        "fps": fps,
+        **(source or {}),
         "frames": n,
+        "interrupted": interrupted,
         "camera": {
             "matrix": camera.matrix.round(6).tolist(),
             "dist_coeffs": camera.dist.round(8).tolist(),
@@ -158,5 +308,4 @@ def record_video(
         meta=meta,
     )
     write_recording(rec, out)
-    shutil.copyfile(video, out / f"video{video.suffix.lower()}")
     return meta
