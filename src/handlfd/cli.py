@@ -541,6 +541,10 @@ def record_cmd(
         int | None,
         typer.Option(help="Camera index to record from live (Ctrl-C or q ends, all is kept)."),
     ] = None,
+    realsense: Annotated[
+        Path | None,
+        typer.Option(help="RealSense recording (.db3/.bag): colour + aligned depth."),
+    ] = None,
     markers: Annotated[str, typer.Option(help="ArUco dictionary of the markers.")] = "DICT_4X4_50",
     marker_size: Annotated[
         float, typer.Option(help="Side of the printed markers (black square) [m].")
@@ -558,8 +562,10 @@ def record_cmd(
     from handlfd.outputs import staged_output
     from handlfd.recording import read_recording, summarize
 
-    if (video is None) == (camera is None):
-        raise HandlfdError("record needs one source: --video FILE or --camera INDEX.")
+    if sum(x is not None for x in (video, camera, realsense)) != 1:
+        raise HandlfdError(
+            "record needs one source: --video FILE, --camera INDEX or --realsense FILE."
+        )
     intrinsics = Camera.load(calibration) if calibration is not None else None
     options = {"camera": intrinsics, "hfov_deg": hfov, "dictionary": markers}
     with staged_output(out, force=force) as stage:
@@ -573,6 +579,10 @@ def record_cmd(
                 meta = record_video(
                     video, stage, marker_size_m=marker_size, progress=progress, **options
                 )
+        elif realsense is not None:
+            from handlfd.capture.record import record_realsense
+
+            meta = record_realsense(realsense, stage, dictionary=markers, marker_size_m=marker_size)
         else:
             err_console.print(f"recording from camera {camera}: Ctrl-C (or q) ends it")
             meta = record_camera(camera, stage, marker_size_m=marker_size, **options)  # type: ignore[arg-type]

@@ -99,7 +99,7 @@ def test_record_refuses_bad_input(tmp_path: Path, capsys) -> None:
     assert main(["record", "--video", str(bad), "--out", str(tmp_path / "r")]) == 2
     assert "not a video" in capsys.readouterr().err and not (tmp_path / "r").exists()
     assert main(["record", "--out", str(tmp_path / "r")]) == 2  # no source
-    assert "--video FILE or --camera INDEX" in capsys.readouterr().err
+    assert "--video FILE, --camera INDEX or --realsense FILE" in capsys.readouterr().err
     calib = tmp_path / "c.json"
     calib.write_text('{"camera_matrix": [[1, 0], [0, 1]], "width": 10, "height": 10}')
     video = tmp_path / "missing.mp4"

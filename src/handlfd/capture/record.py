@@ -168,6 +168,95 @@ def record_camera(
     )
 
 
+def depth_keypoints(
+    pixels: FloatArray, depth_m: FloatArray, K: FloatArray, *, fallback: FloatArray
+) -> FloatArray:
+    """Keypoints (21, 3) back-projected at the median valid depth around each landmark
+    (5 x 5 pixels); ``fallback`` where there is none."""
+    h, w = depth_m.shape
+    out = fallback.copy()
+    for i, (u, v) in enumerate(pixels):
+        x, y = int(round(u)), int(round(v))
+        if not (0 <= x < w and 0 <= y < h):
+            continue
+        patch = depth_m[max(0, y - 2) : y + 3, max(0, x - 2) : x + 3]
+        valid = patch[(patch > 0.05) & np.isfinite(patch)]
+        if valid.size:
+            z = float(np.median(valid))
+            out[i] = [(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z]
+    return out
+
+
+def record_realsense(
+    path: str | Path,
+    out: Path,
+    *,
+    dictionary: str = "DICT_4X4_50",
+    marker_size_m: float = 0.05,
+) -> dict[str, Any]:
+    """Record from a RealSense recording (``.db3`` / ``.bag``, played back as fast as it
+    decodes): colour for markers and hand, depth aligned to colour for the keypoints; the
+    camera from the colour stream's intrinsics."""
+    try:
+        import pyrealsense2 as rs
+    except ImportError as exc:
+        raise HandlfdError(
+            f"RealSense needs pyrealsense2 ({exc}): pip install pyrealsense2 and, on Debian, "
+            "apt-get install libusb-1.0-0."
+        ) from None
+    path = Path(path)
+    if not path.is_file():
+        raise HandlfdError(f"{path} does not exist; pass a RealSense recording (.db3 or .bag).")
+    pipe = rs.pipeline()
+    cfg = rs.config()
+    try:
+        cfg.enable_device_from_file(str(path), repeat_playback=False)
+        profile = pipe.start(cfg)
+    except RuntimeError as exc:
+        raise HandlfdError(f"{path} is not a RealSense recording it can play ({exc}).") from None
+    profile.get_device().as_playback().set_real_time(False)
+    try:
+        color = profile.get_stream(rs.stream.color).as_video_stream_profile()
+        profile.get_stream(rs.stream.depth)
+    except RuntimeError:
+        pipe.stop()
+        raise HandlfdError(f"{path} needs a colour and a depth stream.") from None
+    intr = color.get_intrinsics()
+    K = np.array([[intr.fx, 0.0, intr.ppx], [0.0, intr.fy, intr.ppy], [0.0, 0.0, 1.0]])
+    camera = Camera(K, np.asarray(intr.coeffs, float), intr.width, intr.height, "RealSense")
+    align = rs.align(rs.stream.color)
+
+    def frames() -> Iterator[tuple[float, NDArray[np.uint8], FloatArray]]:
+        t0 = None
+        try:
+            while True:
+                ok, fs = pipe.try_wait_for_frames(2000)
+                if not ok:
+                    return
+                fs = align.process(fs)
+                d, c = fs.get_depth_frame(), fs.get_color_frame()
+                if not d or not c:
+                    continue
+                t0 = c.get_timestamp() if t0 is None else t0
+                img = np.asanyarray(c.get_data())
+                if c.get_profile().format() == rs.format.rgb8:
+                    img = img[..., ::-1]
+                depth = np.asanyarray(d.get_data()).astype(np.float64) * d.get_units()
+                yield (c.get_timestamp() - t0) / 1000.0, np.ascontiguousarray(img), depth
+        finally:
+            pipe.stop()
+
+    return record_frames(
+        frames(),
+        out,
+        size=(intr.width, intr.height),
+        camera=camera,
+        dictionary=dictionary,
+        marker_size_m=marker_size_m,
+        source={"source": "handlfd record --realsense", "file": path.name},
+    )
+
+
 def draw_overlay(
     frame: NDArray[np.uint8], markers: dict[int, Any], hand: Any, camera: Camera
 ) -> NDArray[np.uint8]:
@@ -220,7 +309,7 @@ HAND_BONES = (
 
 
 def record_frames(
-    frames: Iterable[tuple[float, NDArray[np.uint8]]],
+    frames: Iterable[tuple[Any, ...]],
     out: Path,
     *,
     size: tuple[int, int],
@@ -231,8 +320,9 @@ def record_frames(
     source: dict[str, Any] | None = None,
     on_frame: Callable[[NDArray[np.uint8], dict[int, Any], Any], bool] | None = None,
 ) -> dict[str, Any]:
-    """The recording of ``(t [s], BGR frame)`` pairs into ``out``; Ctrl-C (KeyboardInterrupt)
-    or ``on_frame`` returning False ends it with everything so far written."""
+    """The recording of ``(t [s], BGR frame[, depth [m] aligned to it])`` into ``out``; Ctrl-C
+    (KeyboardInterrupt) or ``on_frame`` returning False ends it with everything so far
+    written. With depth, keypoints are the image landmarks back-projected at their depth."""
     from handlfd.capture.hands import HandTracker, camera_keypoints
     from handlfd.capture.markers import MarkerDetector
     from handlfd.geometry import quat_from_matrix
@@ -250,14 +340,19 @@ def record_frames(
     keypoints: list[FloatArray] = []
     poses: list[dict[int, FloatArray]] = []
     interrupted = False
+    used_depth = False
     with HandTracker(video=True) as tracker:
         try:
-            for t, frame in frames:
+            for t, frame, *rest in frames:
+                depth = rest[0] if rest else None
                 markers = detector.detect(frame)
                 hand = tracker.detect(frame, t)
                 kp = np.full((21, 3), np.nan)
                 if hand is not None:
                     kp, _ = camera_keypoints(hand, camera.matrix, camera.dist)
+                    if depth is not None:
+                        kp = depth_keypoints(hand.pixels, depth, camera.matrix, fallback=kp)
+                        used_depth = True
                 times.append(float(t))
                 keypoints.append(kp)
                 poses.append({m: T for m, (T, _) in markers.items()})
@@ -294,7 +389,11 @@ def record_frames(
             "hand": float(hand_seen.mean()),
             **{str(m): float(np.isfinite(frame_t[:, m]).mean()) for m in range(8)},
         },
-        "hand_3d": "MediaPipe world landmarks fitted to the image landmarks (PnP)",
+        "hand_3d": (
+            "aligned depth at the image landmarks (PnP fit where depth is missing)"
+            if used_depth
+            else "MediaPipe world landmarks fitted to the image landmarks (PnP)"
+        ),
     }
     rec = Recording(
         hand_t=t,
