@@ -542,8 +542,10 @@ def record_cmd(
         typer.Option(help="Camera index to record from live (Ctrl-C or q ends, all is kept)."),
     ] = None,
     realsense: Annotated[
-        Path | None,
-        typer.Option(help="RealSense recording (.db3/.bag): colour + aligned depth."),
+        str | None,
+        typer.Option(
+            help="RealSense: a recording (.db3/.bag) or 'device' (the camera, Ctrl-C ends)."
+        ),
     ] = None,
     markers: Annotated[str, typer.Option(help="ArUco dictionary of the markers.")] = "DICT_4X4_50",
     marker_size: Annotated[

@@ -128,4 +128,9 @@ def test_record_a_realsense_recording_uses_its_depth(tmp_path: Path) -> None:
         assert ok.mean() >= 0.95
         pos = np.linalg.norm(rec.frame_p[ok, m] - T[ok, :3, 3], axis=1)
         assert np.percentile(pos, 95) < 0.005, (m, pos.max())
+    # The colour frames are kept as the raw video.
+    cap = cv2.VideoCapture(str(out / "video.mp4"))
+    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == rec.n_hand_samples
+    cap.release()
     assert main(["process", str(out), "--out", str(tmp_path / "run")]) == 0
+    assert main(["record", "--realsense", str(tmp_path / "none.db3"), "--out", "x"]) == 2

@@ -165,6 +165,7 @@ def record_camera(
         marker_size_m=marker_size_m,
         source={"source": "handlfd record --camera", "camera_index": index},
         on_frame=on_frame,
+        video_fps=float(cap.get(cv2.CAP_PROP_FPS)) or 30.0,
     )
 
 
@@ -195,8 +196,9 @@ def record_realsense(
     marker_size_m: float = 0.05,
 ) -> dict[str, Any]:
     """Record from a RealSense recording (``.db3`` / ``.bag``, played back as fast as it
-    decodes): colour for markers and hand, depth aligned to colour for the keypoints; the
-    camera from the colour stream's intrinsics."""
+    decodes) or, with ``path`` "device", from the connected camera until Ctrl-C: colour for
+    markers and hand, depth aligned to colour for the keypoints; the camera from the colour
+    stream's intrinsics; the colour frames also as ``video.mp4``."""
     try:
         import pyrealsense2 as rs
     except ImportError as exc:
@@ -204,17 +206,26 @@ def record_realsense(
             f"RealSense needs pyrealsense2 ({exc}): pip install pyrealsense2 and, on Debian, "
             "apt-get install libusb-1.0-0."
         ) from None
+    live = str(path) == "device"
     path = Path(path)
-    if not path.is_file():
-        raise HandlfdError(f"{path} does not exist; pass a RealSense recording (.db3 or .bag).")
+    if not live and not path.is_file():
+        raise HandlfdError(
+            f"{path} does not exist; pass a RealSense recording (.db3 or .bag) or 'device'."
+        )
     pipe = rs.pipeline()
     cfg = rs.config()
     try:
-        cfg.enable_device_from_file(str(path), repeat_playback=False)
+        if live:  # the connected camera: colour and depth at 640 x 480, 30 Hz
+            cfg.enable_stream(rs.stream.color, 640, 480, rs.format.bgr8, 30)
+            cfg.enable_stream(rs.stream.depth, 640, 480, rs.format.z16, 30)
+        else:
+            cfg.enable_device_from_file(str(path), repeat_playback=False)
         profile = pipe.start(cfg)
     except RuntimeError as exc:
-        raise HandlfdError(f"{path} is not a RealSense recording it can play ({exc}).") from None
-    profile.get_device().as_playback().set_real_time(False)
+        what = "no RealSense camera could be started" if live else f"{path} cannot be played"
+        raise HandlfdError(f"{what} ({exc}).") from None
+    if not live:
+        profile.get_device().as_playback().set_real_time(False)
     try:
         color = profile.get_stream(rs.stream.color).as_video_stream_profile()
         profile.get_stream(rs.stream.depth)
@@ -253,7 +264,8 @@ def record_realsense(
         camera=camera,
         dictionary=dictionary,
         marker_size_m=marker_size_m,
-        source={"source": "handlfd record --realsense", "file": path.name},
+        source={"source": "handlfd record --realsense", "file": "device" if live else path.name},
+        video_fps=float(color.fps()),
     )
 
 
@@ -319,10 +331,13 @@ def record_frames(
     marker_size_m: float = 0.05,
     source: dict[str, Any] | None = None,
     on_frame: Callable[[NDArray[np.uint8], dict[int, Any], Any], bool] | None = None,
+    video_fps: float | None = None,
 ) -> dict[str, Any]:
     """The recording of ``(t [s], BGR frame[, depth [m] aligned to it])`` into ``out``; Ctrl-C
     (KeyboardInterrupt) or ``on_frame`` returning False ends it with everything so far
-    written. With depth, keypoints are the image landmarks back-projected at their depth."""
+    written. With depth, keypoints are the image landmarks back-projected at their depth.
+    ``video_fps``: also write the frames as ``out/video.mp4`` (live sources keep their raw
+    video this way; a video file is copied instead)."""
     from handlfd.capture.hands import HandTracker, camera_keypoints
     from handlfd.capture.markers import MarkerDetector
     from handlfd.geometry import quat_from_matrix
@@ -341,9 +356,18 @@ def record_frames(
     poses: list[dict[int, FloatArray]] = []
     interrupted = False
     used_depth = False
+    writer = None
+    if video_fps is not None:
+        import cv2
+
+        writer = cv2.VideoWriter(
+            str(out / "video.mp4"), cv2.VideoWriter.fourcc(*"mp4v"), video_fps, (width, height)
+        )
     with HandTracker(video=True) as tracker:
         try:
             for t, frame, *rest in frames:
+                if writer is not None:
+                    writer.write(frame)
                 depth = rest[0] if rest else None
                 markers = detector.detect(frame)
                 hand = tracker.detect(frame, t)
@@ -360,6 +384,9 @@ def record_frames(
                     break
         except KeyboardInterrupt:
             interrupted = True
+        finally:
+            if writer is not None:
+                writer.release()
     if not times:
         raise HandlfdError("no frames were recorded (the source gave none).")
     n = len(times)
