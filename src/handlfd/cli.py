@@ -584,7 +584,15 @@ def record_cmd(
         elif realsense is not None:
             from handlfd.capture.record import record_realsense
 
-            meta = record_realsense(realsense, stage, dictionary=markers, marker_size_m=marker_size)
+            with _progress() as bar:
+                task = bar.add_task("recording: RealSense colour + depth", total=None)
+                meta = record_realsense(
+                    realsense,
+                    stage,
+                    dictionary=markers,
+                    marker_size_m=marker_size,
+                    progress=lambda i, n: bar.update(task, completed=i),
+                )
         else:
             err_console.print(f"recording from camera {camera}: Ctrl-C (or q) ends it")
             meta = record_camera(camera, stage, marker_size_m=marker_size, **options)  # type: ignore[arg-type]

@@ -194,6 +194,7 @@ def record_realsense(
     *,
     dictionary: str = "DICT_4X4_50",
     marker_size_m: float = 0.05,
+    progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Record from a RealSense recording (``.db3`` / ``.bag``, played back as fast as it
     decodes) or, with ``path`` "device", from the connected camera until Ctrl-C: colour for
@@ -236,6 +237,13 @@ def record_realsense(
     K = np.array([[intr.fx, 0.0, intr.ppx], [0.0, intr.fy, intr.ppy], [0.0, 0.0, 1.0]])
     camera = Camera(K, np.asarray(intr.coeffs, float), intr.width, intr.height, "RealSense")
     align = rs.align(rs.stream.color)
+    count = [0]
+
+    def on_frame(frame: Any, markers: Any, hand: Any) -> bool:
+        count[0] += 1
+        if progress is not None:
+            progress(count[0], 0)
+        return True
 
     def frames() -> Iterator[tuple[float, NDArray[np.uint8], FloatArray]]:
         t0 = None
@@ -266,6 +274,7 @@ def record_realsense(
         marker_size_m=marker_size_m,
         source={"source": "handlfd record --realsense", "file": "device" if live else path.name},
         video_fps=float(color.fps()),
+        on_frame=on_frame,
     )
 
 
