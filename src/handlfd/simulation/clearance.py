@@ -191,12 +191,12 @@ def keep_clear(
     def claimed_on(path: FloatArray) -> NDArray[np.bool_]:
         return claim_weights(path[:, :3, 3], start_zone, end_zone) > 0.999
 
-    claimed = claimed_on(T)
     want = clearance_m + PLAN_MARGIN_M
     width = max(3, n // 5)
     idx = np.arange(n)
     height = np.zeros(n)
     out = T.copy()
+    d = None  # the distances of ``out``
     for _ in range(iterations if lift else 0):
         out = T.copy()
         out[:, 2, 3] += height * weight
@@ -212,8 +212,10 @@ def keep_clear(
             bump = np.maximum(bump, need[j] * np.clip(1.5 - np.abs(idx - j) / width, 0.0, 1.0))
         height = np.maximum(height, gaussian_filter1d(bump, sigma=width / 4, mode="nearest"))
         height = np.minimum(height, MAX_LIFT_M)
+    if d is None:  # not lifted: only measured
+        d = model.distances(out)
     claimed = claimed_on(out)
-    least = float(model.distances(out[claimed]).min()) if claimed.any() else None
+    least = float(d[claimed].min()) if claimed.any() else None
     # The lift at the given samples (the robot moves straight between them).
     lifted = original.copy()
     lifted[:, 2, 3] = out[where, 2, 3]
