@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -14,9 +12,9 @@ import cv2
 
 from handlfd.capture.hands import HandTracker, camera_keypoints, model_path
 from handlfd.capture.synthetic import camera_matrix, table_image
+from tests.capture.scenes import PHOTO, needs_photo
 
-PHOTO = Path(__file__).resolve().parents[3] / "shared" / "data" / "images" / "hand0.jpg"
-pytestmark = pytest.mark.skipif(not PHOTO.is_file(), reason="needs ../shared/data (hand photo)")
+pytestmark = needs_photo
 
 
 def test_the_model_ships_with_the_package() -> None:

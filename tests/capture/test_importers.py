@@ -11,9 +11,7 @@ from handlfd.cli import main
 from handlfd.errors import RecordingError
 from handlfd.geometry import matrix_from_quat
 from handlfd.recording import read_recording
-
-SHARED = Path(__file__).resolve().parents[3] / "shared" / "data"
-FPHA = SHARED / "fpha" / "Subject_1" / "close_milk" / "1" / "skeleton.txt"
+from tests.capture.scenes import FPHA
 
 
 @pytest.mark.skipif(not FPHA.is_file(), reason="needs ../shared/data (FPHA sample)")

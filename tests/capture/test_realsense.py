@@ -24,11 +24,11 @@ from handlfd.capture.synthetic import (
     table_image,
 )
 from handlfd.cli import main
-from handlfd.geometry import invert_transform, rot_z, transform_from_Rp
+from handlfd.geometry import invert_transform
 from handlfd.recording import read_recording
+from tests.capture.scenes import PHOTO, needs_photo, table_scene
 
-PHOTO = Path(__file__).resolve().parents[3] / "shared" / "data" / "images" / "hand0.jpg"
-pytestmark = pytest.mark.skipif(not PHOTO.is_file(), reason="needs ../shared/data (hand photo)")
+pytestmark = needs_photo
 W, H, N = 640, 480, 40
 HAND_DEPTH_M = 0.45
 
@@ -73,13 +73,7 @@ def _write(path: Path) -> dict[int, list[np.ndarray]]:
     rng = np.random.default_rng(2)
     truth: dict[int, list[np.ndarray]] = {0: [], 2: [], 3: []}
     for i in range(N):
-        s = i / (N - 1)
-        scene = {
-            0: transform_from_Rp(np.eye(3), np.array([-0.1, 0.15, 0.0])),
-            2: transform_from_Rp(rot_z(0.4), np.array([0.08, -0.12, 0.06])),
-            3: transform_from_Rp(rot_z(-0.3 + 0.8 * s), np.array([-0.05 + 0.15 * s, 0.0, 0.06])),
-        }
-        poses = {m: C_T_W @ T for m, T in scene.items()}
+        poses = {m: C_T_W @ T for m, T in table_scene(i, N).items()}
         for m, T in poses.items():
             truth[m].append(T)
         color = noisy(render_markers(table_image(), poses, K), rng)

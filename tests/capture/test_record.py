@@ -23,22 +23,12 @@ from handlfd.capture.synthetic import (
     table_image,
 )
 from handlfd.cli import main
-from handlfd.geometry import invert_transform, matrix_from_quat, rot_z, transform_from_Rp
+from handlfd.geometry import invert_transform, matrix_from_quat
 from handlfd.recording import read_recording
+from tests.capture.scenes import PHOTO, needs_photo, table_scene
 
-PHOTO = Path(__file__).resolve().parents[3] / "shared" / "data" / "images" / "hand0.jpg"
-pytestmark = pytest.mark.skipif(not PHOTO.is_file(), reason="needs ../shared/data (hand photo)")
+pytestmark = needs_photo
 FPS, N = 30, 75
-
-
-def _scene(i: int) -> dict[int, np.ndarray]:
-    """Marker poses in the world (table) frame at frame i: reference, two cubes, one moving."""
-    s = i / (N - 1)
-    return {
-        0: transform_from_Rp(np.eye(3), np.array([-0.1, 0.15, 0.0])),
-        2: transform_from_Rp(rot_z(0.4), np.array([0.08, -0.12, 0.06])),
-        3: transform_from_Rp(rot_z(-0.3 + 0.8 * s), np.array([-0.05 + 0.15 * s, 0.0, 0.06])),
-    }
 
 
 def _render(path: Path) -> dict[int, list[np.ndarray]]:
@@ -51,7 +41,7 @@ def _render(path: Path) -> dict[int, list[np.ndarray]]:
     truth: dict[int, list[np.ndarray]] = {0: [], 2: [], 3: []}
     with imageio.get_writer(path, fps=FPS, codec="libx264", quality=10, macro_block_size=1) as w:
         for i in range(N):
-            poses = {m: C_T_W @ T for m, T in _scene(i).items()}
+            poses = {m: C_T_W @ T for m, T in table_scene(i, N).items()}
             for m, T in poses.items():
                 truth[m].append(T)
             frame = render_markers(table_image(), poses, K)
@@ -118,7 +108,9 @@ def test_ctrl_c_ends_a_live_recording_with_everything_so_far_kept(tmp_path: Path
         for i in range(1000):
             if i == 20:
                 raise KeyboardInterrupt  # the user presses Ctrl-C
-            frame = render_markers(table_image(), {m: C_T_W @ T for m, T in _scene(i).items()}, K)
+            frame = render_markers(
+                table_image(), {m: C_T_W @ T for m, T in table_scene(i, N).items()}, K
+            )
             frame[245:469, 400:624] = photo
             yield i / 30, frame
 
