@@ -149,6 +149,9 @@ def test_demo_runs_on_the_bundled_recording(tmp_path: Path, capsys) -> None:
     np.testing.assert_allclose(moved, [0.08, -0.05], atol=1e-6)
     _check_report(out / "report.html")
     assert run["summary"]["source"] == "recording"  # not the staging folder
+    text = (out / "report.html").read_text()
+    assert "<h1>handlfd report: demo</h1>" in text and ".partial" not in text
+    assert "processing settings" in text and "{&quot;" not in text  # readable, not raw JSON
 
 
 def _check_report(path: Path) -> None:
@@ -216,7 +219,18 @@ def test_process_writes_demonstration_report_and_plots(tmp_path: Path, capsys) -
 
 @pytest.mark.parametrize(
     "verb",
-    ["synth", "inspect", "demo", "process", "segment", "evaluate", "report", "adapt", "simulate"],
+    [
+        "synth",
+        "inspect",
+        "demo",
+        "process",
+        "segment",
+        "evaluate",
+        "report",
+        "adapt",
+        "simulate",
+        "ui",
+    ],
 )
 def test_help_explains_every_option(verb, capsys) -> None:
     assert main([verb, "--help"]) == 0

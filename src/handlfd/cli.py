@@ -1333,6 +1333,50 @@ DEMO_MOVE = {3: (0.08, -0.05, 25.0)}
 ADAPT_FILES = ("program.json", "dmp.png", "execution.json", "joint_trajectory.csv", "video.mp4")
 
 
+@app.command("ui")
+def ui_cmd(
+    path: Annotated[
+        Path | None,
+        typer.Argument(
+            metavar="[REC|RUN]",
+            help="Recording or run folder to open (default: a copy of the bundled demonstration).",
+        ),
+    ] = None,
+    port: Annotated[int, typer.Option(help="Port of the web application.")] = 8080,
+    host: Annotated[
+        str, typer.Option(help="Address to listen on (0.0.0.0: reachable from other machines).")
+    ] = "127.0.0.1",
+    home: Annotated[
+        Path,
+        typer.Option(help="Folder for uploads, new recordings (and the demo copy)."),
+    ] = Path("handlfd-ui"),
+    resegment: Annotated[
+        bool, typer.Option(help="Segment anew instead of using the recording's labels.json.")
+    ] = False,
+) -> None:
+    """Serve the web application: see the demonstration and its skills, correct them, move
+    objects, run the robot, export. Open the printed address in a browser; Ctrl-C stops."""
+    from handlfd.ui.app import require_viser, serve
+
+    require_viser()
+    if path is None:
+        path = home / "demo-recording"
+        if not path.exists():
+            home.mkdir(parents=True, exist_ok=True)
+            shutil.copytree(bundled_demo_path(), path)
+        err_console.print(f"opening a copy of the bundled demonstration: {path}")
+
+    def ready(url: str) -> None:
+        err_console.print(f"handlfd ui: open {url} in a browser (Ctrl-C stops)")
+
+    try:
+        serve(path, host=host, port=port, home=home, resegment=resegment, on_ready=ready)
+    except OSError as exc:
+        raise HandlfdError(
+            f"cannot listen on {host}:{port} ({exc.strerror}); choose another --port."
+        ) from None
+
+
 def bundled_demo_path() -> Path:
     """The recording shipped with the package (scenario 1, realistic noise)."""
     return Path(str(resources.files("handlfd").joinpath("data", "demo")))
@@ -1360,6 +1404,7 @@ def demo(
         summary = summarize(recording)
         bar.update(task, advance=1, description="demo: process")
         processed = run_process(recording)
+        processed.report["source"] = str(out / "recording")  # not the staging folder's name
         processed.demonstration.save(stage / DEMONSTRATION_FILE)
         (stage / "processing.json").write_text(json.dumps(processed.report, indent=2) + "\n")
         bar.update(task, advance=1, description="demo: plots")
@@ -1446,7 +1491,7 @@ def demo(
         bar.update(task, advance=1, description="demo: report")
         from handlfd.report import write_report
 
-        write_report(stage)
+        write_report(stage, title=out.name)
     summary["source"] = str(out / "recording")
     _print_summary(summary)
     _print_processing(processed.report, out)
@@ -1470,6 +1515,9 @@ def demo(
         f"demo run folder: {out} (videos: {out / 'video.mp4'}, {out / 'adapted' / 'video.mp4'})"
     )
     err_console.print(f"report: {out / 'report.html'} (one file; open it in a browser)")
+    err_console.print(
+        f"web application: handlfd ui {out} (then open http://localhost:8080 in a browser)"
+    )
     if not (execution.success and adapted_execution.success):
         raise typer.Exit(3)
 

@@ -120,10 +120,12 @@ def record_camera(
     dictionary: str = "DICT_4X4_50",
     marker_size_m: float = 0.05,
     preview: bool | None = None,
+    seconds: float | None = None,
 ) -> dict[str, Any]:
-    """Record from camera ``index`` until Ctrl-C (or q in the preview); everything so far is
-    written. The preview (when a display exists) shows what is and is not seen: watch the
-    markers and the hand while demonstrating (thesis 3.3)."""
+    """Record from camera ``index`` until Ctrl-C (or q in the preview, or ``seconds`` of
+    recording); everything so far is written. The preview (when a display exists) shows
+    what is and is not seen: watch the markers and the hand while demonstrating (thesis
+    3.3)."""
     import os
 
     import cv2
@@ -141,9 +143,10 @@ def record_camera(
         try:
             while True:
                 ok, frame = cap.read()
-                if not ok:
+                t = time.monotonic() - t0
+                if not ok or (seconds is not None and t > seconds):
                     return
-                yield time.monotonic() - t0, frame
+                yield t, frame
         finally:
             cap.release()
             if show:

@@ -130,13 +130,42 @@ def _summary_section(run: Path, info: dict[str, Any]) -> str:
     return out
 
 
+def _brief(value: Any) -> str:
+    """A processing result as short text: numbers to 3 digits, matrices named, dicts as pairs."""
+    if isinstance(value, bool) or value is None:
+        return str(value).lower()
+    if isinstance(value, float):
+        return f"{value:.3g}"
+    if isinstance(value, list):
+        if value and all(isinstance(v, list) for v in value):
+            return f"{len(value)}x{len(value[0])} matrix"
+        return "[" + ", ".join(_brief(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return ", ".join(f"{k.replace('_', ' ')} {_brief(v)}" for k, v in value.items())
+    return str(value)
+
+
 def _processing_section(run: Path) -> str:
     parts = [_figure(run / name, cap) for name, cap in PROCESSING_PLOTS if (run / name).is_file()]
     report = run / "processing.json"
     if report.is_file():
         data = _load_json(report)
-        rows = [(k, json.dumps(v) if isinstance(v, dict | list) else v) for k, v in data.items()]
+        rows: list[tuple[str, str]] = []
+        for key, value in data.items():
+            if key in ("schema", "config", "features"):
+                continue
+            if key == "objects" and isinstance(value, dict):
+                rows += [(f"object {m}", _brief(v)) for m, v in value.items()]
+            else:
+                rows.append((key.replace("_", " "), _brief(value)))
         parts.insert(0, _table(("processing step", "result"), rows[:30]))
+        if isinstance(data.get("config"), dict):
+            parts.insert(
+                1,
+                "<details><summary>processing settings</summary>"
+                + _table(("setting", "value"), [(k, _brief(v)) for k, v in data["config"].items()])
+                + "</details>",
+            )
     return "<h2>Processing</h2>" + "".join(parts) if parts else ""
 
 
@@ -246,8 +275,13 @@ def _execution_section(folder: Path, title: str, intro: str = "") -> str:
     return out
 
 
-def write_report(run: str | Path, out: str | Path | None = None) -> Path:
-    """Write the report of run folder ``run`` (default ``RUN/report.html``); its path."""
+def write_report(
+    run: str | Path, out: str | Path | None = None, *, title: str | None = None
+) -> Path:
+    """Write the report of run folder ``run`` (default ``RUN/report.html``); its path.
+
+    ``title``: the run's name in the heading (default the folder's name; give it when the
+    folder is still a staging folder)."""
     from handlfd.recording.csvtable import write_text_atomic
 
     run = Path(run)
@@ -283,10 +317,11 @@ def write_report(run: str | Path, out: str | Path | None = None) -> Path:
             "give the --out folder of handlfd demo, process, simulate or adapt."
         )
     stamp = datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC")
+    name = title or run.name
     doc = (
         '<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
-        f"<title>handlfd report: {_e(run.name)}</title><style>{_CSS}</style></head><body>"
-        f"<h1>handlfd report: {_e(run.name)}</h1>"
+        f"<title>handlfd report: {_e(name)}</title><style>{_CSS}</style></head><body>"
+        f"<h1>handlfd report: {_e(name)}</h1>"
         f'<p class="meta">{_e(info.get("command", "run"))} · written {stamp}</p>'
         f"{body}</body></html>\n"
     )

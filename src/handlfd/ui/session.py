@@ -1,0 +1,390 @@
+"""What the web application does, without the web: open, correct, relocate, run, export.
+
+A :class:`Session` holds one recording, its processed demonstration, its
+segments and the task program derived from them. Corrections of the segments
+are checked (grammar, lengths, a program must follow from them), saved to the
+recording's ``labels.json`` (an existing one is kept once as
+``labels.orig.json``) and the program is re-derived into the session's work
+folder. Relocations are kept as moves; :meth:`Session.run` adapts the program
+and simulates it into a fresh run folder of the work folder.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from handlfd.errors import HandlfdError
+from handlfd.recording import Labels, read_labels, read_recording, write_labels
+from handlfd.segmentation import edit
+from handlfd.skills import default_skill_config
+
+#: The table top the objects may be moved on (the simulated table) [m], x and y ranges.
+TABLE_X = (-0.55, 0.8)
+TABLE_Y = (-0.5, 0.5)
+#: Objects closer than this (centre to centre) would overlap [m] (6 cm cubes + margin).
+MIN_OBJECT_DISTANCE_M = 0.075
+#: Marks labels.json files the application wrote.
+UI_SOURCE = "handlfd ui"
+
+Progress = Callable[[float, str], None]
+
+
+@dataclass
+class RunOutcome:
+    """One Run: its folder, the execution result and the robot's motion for playback."""
+
+    folder: Path
+    result: Any
+    robot: Any  # robot_view.RobotRun
+    moves: dict[int, tuple[float, float, float]]
+
+
+def _is_recording(path: Path) -> bool:
+    return (path / "hand_trajectory.csv").is_file()
+
+
+def locate(path: Path) -> tuple[Path, Path | None]:
+    """The recording folder of ``path`` (a recording or a run folder) and the run's segments."""
+    path = Path(path)
+    if not path.is_dir():
+        raise HandlfdError(f"{path} is not a folder; give a recording folder or a run folder.")
+    if _is_recording(path):
+        return path, None
+    info_file = path / "run.json"
+    rec = path / "recording"
+    if info_file.is_file():
+        try:
+            info = json.loads(info_file.read_text(encoding="utf-8"))
+            named = info.get("recording")
+        except (OSError, ValueError):
+            named = None
+        if named:
+            candidate = Path(named) if Path(named).is_absolute() else path / named
+            if _is_recording(candidate):
+                rec = candidate
+    if not _is_recording(rec):
+        raise HandlfdError(
+            f"{path} is neither a recording (hand_trajectory.csv, object_trajectory.csv, "
+            "coordinate_frame.csv) nor a run folder with its recording; open one of those."
+        )
+    segments = path / "segments.json"
+    return rec, segments if segments.is_file() else None
+
+
+class Session:
+    """One recording being looked at, corrected, relocated and run."""
+
+    def __init__(
+        self,
+        path: str | Path,
+        workdir: str | Path | None = None,
+        *,
+        resegment: bool = False,
+        progress: Progress | None = None,
+    ) -> None:
+        from handlfd.processing import process
+        from handlfd.recording import validate_recording
+        from handlfd.recording.summary import summarize
+        from handlfd.segmentation.api import segment_demonstration
+
+        say = progress or (lambda f, m: None)
+        self.path = Path(path)
+        self.recording_dir, run_segments = locate(self.path)
+        if workdir is None:
+            workdir = (
+                self.path / "ui"
+                if run_segments is not None or self.path != self.recording_dir
+                else self.path.parent / f"{self.path.name}-ui"
+            )
+        self.workdir = Path(workdir)
+        self.config = default_skill_config()
+        self._lock = threading.Lock()
+        say(0.05, "reading the recording")
+        self.recording = validate_recording(read_recording(self.recording_dir))
+        self.summary = summarize(self.recording)
+        say(0.2, "processing (filling gaps, smoothing, mapping the hand to the gripper)")
+        self.demo = process(self.recording).demonstration
+        say(0.6, "segmenting")
+        labels = self.recording.labels
+        self.labels_source = "labels.json"
+        if run_segments is not None and not (
+            labels is not None and labels.extra.get("source") == UI_SOURCE
+        ):
+            labels, self.labels_source = read_labels(run_segments), "segments.json of the run"
+        if labels is None or resegment:
+            labels = segment_demonstration(self.demo, t_end=float(self.recording.hand_t[-1]))
+            self.labels_source = "handlfd's segmentation (hmm)"
+        self.labels: Labels = labels
+        self.program: Any = None
+        self.program_problem: str | None = None
+        say(0.85, "deriving the task program")
+        try:
+            edit.check_segments(labels, self.config)
+            self.program = self._derive(labels)
+        except HandlfdError as exc:
+            self.program_problem = str(exc)
+        self.moves: dict[int, tuple[float, float, float]] = {}
+        self.last_run: RunOutcome | None = None
+        self._history: list[Labels] = []
+        say(1.0, "ready")
+
+    # -- the demonstration ----------------------------------------------------------------
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.demo.t
+
+    @property
+    def duration(self) -> float:
+        return float(self.demo.t[-1] - self.demo.t[0])
+
+    def segment_index_at(self, t: float) -> int:
+        return int(self.labels.index_at(np.array([t]))[0])
+
+    # -- corrections ------------------------------------------------------------------------
+
+    def _derive(self, labels: Labels) -> Any:
+        from handlfd.skills.program import program_from_demonstration
+
+        program = program_from_demonstration(self.demo, labels, source=str(self.recording_dir))
+        try:
+            from handlfd.generalization.dmp import attach_motions
+
+            attach_motions(program, self.demo, labels)
+        except ImportError:  # movement-primitives (the sim extra) missing: planner motions
+            pass
+        return program
+
+    def _commit(self, labels: Labels) -> None:
+        """Make ``labels`` current if a program follows from them; save both."""
+        try:
+            program = self._derive(labels)
+        except HandlfdError as exc:
+            raise edit.EditRefused(f"no task program follows from this: {exc}") from None
+        self._history.append(self.labels)
+        self.labels, self.program, self.program_problem = labels, program, None
+        self.save()
+
+    def save(self) -> list[Path]:
+        """Write the segments to the recording's labels.json and the program to the work folder."""
+        target = self.recording_dir / "labels.json"
+        backup = self.recording_dir / "labels.orig.json"
+        if target.is_file() and not backup.exists():
+            try:
+                current = json.loads(target.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                current = {}
+            if current.get("source") != UI_SOURCE:
+                shutil.copy2(target, backup)
+        labels = Labels(
+            self.labels.segments,
+            self.labels.recording or self.recording_dir.name,
+            {**self.labels.extra, "source": UI_SOURCE},
+        )
+        try:
+            write_labels(labels, target)
+        except OSError as exc:
+            raise HandlfdError(
+                f"cannot write {target} ({exc.strerror}); copy the recording to a folder you "
+                "may write and open that."
+            ) from None
+        self.labels = labels
+        written = [target]
+        if self.program is not None:
+            self.workdir.mkdir(parents=True, exist_ok=True)
+            written.append(self.program.save(self.workdir / "program.json"))
+        return written
+
+    def change(self, i: int, skill: str, obj: int | None) -> None:
+        self._commit(edit.change_segment(self.labels, i, skill, obj, self.config))
+
+    def move_start(self, i: int, t: float) -> None:
+        self._commit(edit.move_boundary(self.labels, i, t, self.config))
+
+    def split(self, i: int, t: float, skill: str, obj: int | None) -> None:
+        self._commit(edit.split_segment(self.labels, i, t, skill, obj, self.config))
+
+    def merge(self, i: int) -> None:
+        self._commit(edit.merge_segments(self.labels, i, self.config))
+
+    def undo(self) -> None:
+        if not self._history:
+            raise edit.EditRefused("nothing to undo.")
+        labels = self._history.pop()
+        self.labels, self.program = labels, self._derive(labels)
+        self.save()
+
+    # -- objects ----------------------------------------------------------------------------
+
+    def _require_program(self) -> Any:
+        if self.program is None:
+            raise HandlfdError(
+                f"there is no task program yet ({self.program_problem}); correct the segments "
+                "first."
+            )
+        return self.program
+
+    def object_ids(self) -> list[int]:
+        return sorted(self._require_program().objects)
+
+    def initial_pose(self, marker: int) -> tuple[float, float, float]:
+        """Where the demonstration had object ``marker``: x, y [m], yaw [deg]."""
+        T = self._require_program().objects[marker]
+        return float(T[0, 3]), float(T[1, 3]), float(np.degrees(np.arctan2(T[1, 0], T[0, 0])))
+
+    def pose(self, marker: int) -> tuple[float, float, float]:
+        """Where object ``marker`` is now (initial pose plus its move)."""
+        x, y, yaw = self.initial_pose(marker)
+        dx, dy, dyaw = self.moves.get(marker, (0.0, 0.0, 0.0))
+        return x + dx, y + dy, yaw + dyaw
+
+    def place_object(self, marker: int, x: float, y: float, yaw_deg: float) -> None:
+        """Put object ``marker`` at x, y [m] turned to yaw [deg] before the task starts."""
+        ids = self.object_ids()
+        if marker not in ids:
+            raise HandlfdError(
+                f"there is no object {marker}; the task has {', '.join(map(str, ids))}."
+            )
+        if not all(np.isfinite([x, y, yaw_deg])):
+            raise HandlfdError("x, y and yaw must be numbers.")
+        if not (TABLE_X[0] <= x <= TABLE_X[1] and TABLE_Y[0] <= y <= TABLE_Y[1]):
+            raise HandlfdError(
+                f"({x:.2f}, {y:.2f}) m is off the table; x must be within {TABLE_X[0]}..."
+                f"{TABLE_X[1]} m and y within {TABLE_Y[0]}...{TABLE_Y[1]} m."
+            )
+        for other in ids:
+            if other == marker:
+                continue
+            ox, oy, _ = self.pose(other)
+            d = float(np.hypot(x - ox, y - oy))
+            if d < MIN_OBJECT_DISTANCE_M:
+                raise HandlfdError(
+                    f"object {marker} would overlap object {other} ({100 * d:.1f} cm apart, "
+                    f"at least {100 * MIN_OBJECT_DISTANCE_M:.1f} cm needed); choose another spot."
+                )
+        x0, y0, yaw0 = self.initial_pose(marker)
+        move = (x - x0, y - y0, yaw_deg - yaw0)
+        if max(abs(move[0]), abs(move[1])) < 1e-6 and abs(move[2]) < 1e-6:
+            self.moves.pop(marker, None)
+        else:
+            self.moves[marker] = move
+
+    def reset_objects(self) -> None:
+        self.moves.clear()
+
+    # -- run --------------------------------------------------------------------------------
+
+    def _next_run_folder(self) -> Path:
+        n = 1
+        while (self.workdir / f"run-{n:03d}").exists():
+            n += 1
+        return self.workdir / f"run-{n:03d}"
+
+    def run(self, progress: Progress | None = None, *, video: bool = True) -> RunOutcome:
+        """Adapt the program to the current object poses, simulate it, keep it in a run folder."""
+        from handlfd.outputs import staged_output
+        from handlfd.simulation.executor import simulate_program
+        from handlfd.simulation.video import VideoRecorder, ensure_offscreen_gl
+        from handlfd.ui.robot_view import PoseRecorder
+
+        ensure_offscreen_gl()
+        say = progress or (lambda f, m: None)
+        program = self._require_program()
+        if not self._lock.acquire(blocking=False):
+            raise HandlfdError("a run is in progress; wait for it to finish.")
+        try:
+            moves = dict(self.moves)
+            adapted = program.relocated(moves)
+            motions, motion_name = None, "planner"
+            if any("motion" in s.params for s in adapted.steps):
+                from handlfd.generalization.dmp import dmp_motions
+
+                motions, motion_name = dmp_motions(adapted), "dmp"
+            # The robot takes about as long as the hand did; the bar stops short of the end.
+            expected = max(1.0, 1.3 * sum(float(s.duration_s or 0.0) for s in adapted.steps))
+            say(0.02, "planning the adapted task")
+            recorder = PoseRecorder(
+                VideoRecorder() if video else None,
+                on_frame=lambda t: say(min(0.95, 0.05 + 0.9 * t / expected), "simulating"),
+            )
+            folder = self._next_run_folder()
+            self.workdir.mkdir(parents=True, exist_ok=True)
+            with staged_output(folder) as stage:
+                result = simulate_program(
+                    adapted, video=recorder, motions=motions, motion_name=motion_name
+                )
+                say(0.96, "writing the run")
+                self._write_run(stage, program, adapted, result, recorder, moves)
+            outcome = RunOutcome(folder, result, recorder.run(), moves)
+            self.last_run = outcome
+            say(1.0, "done")
+            return outcome
+        finally:
+            self._lock.release()
+
+    def _write_run(
+        self, stage: Path, program: Any, adapted: Any, result: Any, recorder: Any, moves: Any
+    ) -> None:
+        write_labels(self.labels, stage / "segments.json")
+        program.save(stage / "program.json")
+        adapted_dir = stage / "adapted"
+        adapted_dir.mkdir()
+        adapted.save(adapted_dir / "program.json")
+        (adapted_dir / "execution.json").write_text(json.dumps(result.to_json(), indent=2) + "\n")
+        header = "t_s," + ",".join(f"joint{i}_rad" for i in range(1, 8)) + ",gripper_opening_m"
+        np.savetxt(
+            adapted_dir / "joint_trajectory.csv",
+            result.joint_trajectory,
+            delimiter=",",
+            fmt="%.6f",
+            header=header,
+            comments="",
+        )
+        if recorder.video is not None:
+            recorder.video.write(adapted_dir / "video.mp4")
+        info = {
+            "command": "ui",
+            "recording": str(self.recording_dir.resolve()),
+            "summary": {**self.summary, "source": str(self.recording_dir)},
+            "relocation": {
+                "moves": {str(k): list(v) for k, v in moves.items()},
+                "execution": result.to_json(),
+            },
+        }
+        (stage / "run.json").write_text(json.dumps(info, indent=2) + "\n")
+
+    # -- exports ----------------------------------------------------------------------------
+
+    def export(self, what: str) -> tuple[str, bytes]:
+        """File name and content of an export: program, trajectory, video or report."""
+        if what == "program":
+            program = self._require_program()
+            if self.last_run is not None and self.moves == self.last_run.moves:
+                path = self.last_run.folder / "adapted" / "program.json"
+                return "program.json", path.read_bytes()
+            return "program.json", (json.dumps(program.to_json(), indent=2) + "\n").encode()
+        run = self.last_run
+        if run is None:
+            raise HandlfdError(f"there is no run to export the {what} of yet; press Run first.")
+        if what == "trajectory":
+            return "joint_trajectory.csv", (
+                run.folder / "adapted/joint_trajectory.csv"
+            ).read_bytes()
+        if what == "video":
+            video = run.folder / "adapted" / "video.mp4"
+            if not video.is_file():
+                raise HandlfdError("this run was simulated without video.")
+            return "video.mp4", video.read_bytes()
+        if what == "report":
+            from handlfd.report import write_report
+
+            return "report.html", write_report(run.folder).read_bytes()
+        raise HandlfdError(f"unknown export {what!r}; use program, trajectory, video or report.")

@@ -1,0 +1,197 @@
+"""The web application in a real browser: Debian's chromium, headless, driven by playwright.
+
+``handlfd ui`` runs as a subprocess (the real command), chromium renders the
+page (WebGL on SwiftShader) and the test works it like a user: reads the
+segment timeline, has an invalid correction refused, moves a boundary, moves
+an object through the number fields, presses Run and waits for the result,
+exports the report and opens it. Screenshots are kept in
+``build/test-artifacts`` (or $HANDLFD_ARTIFACTS).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import REPO, synth_cached
+
+pytest.importorskip("viser", reason="the ui extra (viser) is not installed")
+sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+pytestmark = pytest.mark.skipif(
+    CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install chromium)"
+)
+CHROME_ARGS = ["--no-sandbox", "--use-gl=angle", "--use-angle=swiftshader",
+               "--enable-unsafe-swiftshader"]  # fmt: skip
+
+
+def artifacts_dir() -> Path:
+    path = Path(os.environ.get("HANDLFD_ARTIFACTS", REPO / "build" / "test-artifacts"))
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[str]]:
+    """A scenario-1 recording without labels (the application segments it) and its truth."""
+    synth = synth_cached("scenario1", 11)
+    rec = synth.write(tmp_path_factory.mktemp("ui") / "rec")
+    truth = [s["skill"] for s in json.loads((rec / "labels.json").read_text())["segments"]]
+    (rec / "labels.json").unlink()
+    return rec, truth
+
+
+@pytest.fixture(scope="module")
+def server(recording: tuple[Path, list[str]], tmp_path_factory: pytest.TempPathFactory):
+    rec, _ = recording
+    port = _free_port()
+    home = tmp_path_factory.mktemp("home")
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "handlfd", "ui", str(rec), "--port", str(port), "--home",
+         str(home)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+    )  # fmt: skip
+    url = f"http://localhost:{port}"
+    deadline = time.monotonic() + 90
+    log: list[str] = []
+    assert proc.stdout is not None
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line and proc.poll() is not None:
+            pytest.fail("handlfd ui exited early:\n" + "".join(log))
+        log.append(line)
+        if "open http://" in line:
+            break
+    else:
+        proc.kill()
+        pytest.fail("handlfd ui did not come up in 90 s:\n" + "".join(log))
+    yield url, rec, proc
+    proc.terminate()
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+    proc.stdout.close()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROME_ARGS)
+        yield b
+        b.close()
+
+
+def _panel_text(page) -> str:  # type: ignore[no-untyped-def]
+    return page.inner_text("body")
+
+
+def test_ui_corrects_relocates_runs_and_exports(server, browser, recording, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    url, rec, _ = server
+    _, truth = recording
+    page = browser.new_page(viewport={"width": 1400, "height": 900}, accept_downloads=True)
+    errors: list[str] = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(url)
+
+    # The timeline shows the skills handlfd found; on this recording they are the true ones.
+    page.wait_for_selector(".hl-seg", timeout=60_000)
+    skills = [s.get_attribute("data-skill") for s in page.query_selector_all(".hl-seg")]
+    assert skills == truth
+    assert "segments from handlfd's segmentation" in _panel_text(page)
+
+    # An edit the grammar forbids is refused with its reason and changes nothing.
+    page.get_by_label("segment", exact=True).click()
+    page.get_by_role("option", name=re.compile(r"^2: move_with")).click()
+    page.get_by_label("skill", exact=True).click()
+    page.get_by_role("option", name="place", exact=True).click()
+    page.get_by_role("button", name="Apply skill and object").click()
+    page.get_by_text("refused by the grammar").first.wait_for(timeout=20_000)
+    assert "may not come after 'pick_up'" in _panel_text(page)
+    assert [s.get_attribute("data-skill") for s in page.query_selector_all(".hl-seg")] == truth
+    assert not (rec / "labels.json").exists()
+
+    # A boundary moved to the slider's time is saved to the recording's labels.json.
+    selected = page.get_by_label("segment", exact=True).input_value()
+    start2 = float(re.match(r"2: move_with\(\d\) ([\d.]+)-", selected).group(1))  # type: ignore[union-attr]
+    new_start = round(start2 + 0.2, 2)
+    # The number box beside the slider (the label names the slider itself).
+    time_box = (
+        page.locator("label", has_text="time [s]")
+        .locator("xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]")
+        .locator("input[inputmode]")
+    )
+    time_box.fill(str(new_start))
+    time_box.press("Enter")
+    page.get_by_role("button", name="Move start to the time").click()
+    page.get_by_text(f"now starts at {new_start:.2f} s").first.wait_for(timeout=20_000)
+    saved = json.loads((rec / "labels.json").read_text())
+    assert saved["source"] == "handlfd ui"
+    assert [s["skill"] for s in saved["segments"]] == truth
+    assert saved["segments"][1]["start"] == pytest.approx(new_start, abs=1e-6)
+
+    # Move cube 7 through the number fields, then Run.
+    page.get_by_label("move object").click()
+    page.get_by_role("option", name="cube 7").click()
+    x_box, y_box = page.get_by_label("x [m]"), page.get_by_label("y [m]")
+    time.sleep(0.5)
+    x0, y0 = float(x_box.input_value()), float(y_box.input_value())
+    for box, value in ((x_box, x0 + 0.05), (y_box, y0 - 0.04)):
+        box.fill(f"{value:.3f}")
+        box.press("Enter")
+    time.sleep(0.5)
+    page.get_by_role("button", name="Place object").click()
+    page.get_by_text("cube 7 will start at").first.wait_for(timeout=20_000)
+    page.get_by_role("button", name="Run").click()
+    page.get_by_text("Result:").first.wait_for(timeout=240_000)
+    text = _panel_text(page)
+    assert "Result: success" in text, text
+    time.sleep(2.0)  # the robot plays in the 3D view
+    page.screenshot(path=artifacts_dir() / "ui.png")
+
+    runs = sorted((rec.parent / f"{rec.name}-ui").glob("run-*"))
+    assert len(runs) == 1
+    execution = json.loads((runs[0] / "adapted" / "execution.json").read_text())
+    assert execution["success"] is True
+    moves = json.loads((runs[0] / "run.json").read_text())["relocation"]["moves"]
+    assert moves["7"][:2] == pytest.approx([0.05, -0.04], abs=2e-3)
+
+    # Export the report and open it in the same browser: no console errors.
+    with page.expect_download(timeout=60_000) as download_info:
+        page.get_by_role("button", name="report (HTML)").click()
+    report = tmp_path / "report.html"
+    download_info.value.save_as(report)
+    assert errors == [], errors
+    view = browser.new_page()
+    report_errors: list[str] = []
+    view.on("console", lambda m: report_errors.append(m.text) if m.type == "error" else None)
+    view.on("pageerror", lambda e: report_errors.append(str(e)))
+    view.on("requestfailed", lambda r: report_errors.append(f"failed request {r.url}"))
+    view.goto(report.as_uri())
+    view.wait_for_load_state("load")
+    assert "The adapted run" in view.inner_text("body")
+    assert view.evaluate("document.querySelectorAll('video').length") >= 1
+    view.screenshot(path=artifacts_dir() / "report.png", full_page=False)
+    assert report_errors == [], report_errors
