@@ -873,23 +873,9 @@ def _scene_config(base: str | None, robot: Path | None, flange_site: str = "atta
 
 def write_execution(stage: Path, result: Any, video: Any) -> list[str]:
     """execution.json, joint_trajectory.csv (and video.mp4) of a run into ``stage``."""
-    import numpy as np
+    from handlfd.simulation.executor import write_execution as write
 
-    (stage / "execution.json").write_text(json.dumps(result.to_json(), indent=2) + "\n")
-    header = "t_s," + ",".join(f"joint{i}_rad" for i in range(1, 8)) + ",gripper_opening_m"
-    np.savetxt(
-        stage / "joint_trajectory.csv",
-        result.joint_trajectory,
-        delimiter=",",
-        fmt="%.6f",
-        header=header,
-        comments="",
-    )
-    written = ["execution.json", "joint_trajectory.csv"]
-    if video is not None:
-        video.write(stage / "video.mp4")
-        written.append("video.mp4")
-    return written
+    return write(stage, result, video)
 
 
 @app.command()

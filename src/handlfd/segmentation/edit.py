@@ -41,6 +41,13 @@ def check_segments(labels: Labels, config: SkillConfig | None = None) -> None:
         raise EditRefused(f"refused by the grammar: {problem}.")
 
 
+def _known_skill(skill: str, config: SkillConfig | None) -> SkillConfig:
+    config = config or default_skill_config()
+    if skill not in config.skills:
+        raise EditRefused(f"unknown skill {skill!r}; known skills are {', '.join(config.names)}.")
+    return config
+
+
 def _with(labels: Labels, segments: list[Segment], config: SkillConfig | None) -> Labels:
     out = Labels(tuple(segments), labels.recording, labels.extra)
     check_segments(out, config)
@@ -56,9 +63,7 @@ def change_segment(
 ) -> Labels:
     """Segment ``i`` (0-based) with another skill and object."""
     _check_index(labels, i)
-    config = config or default_skill_config()
-    if skill not in config.skills:
-        raise EditRefused(f"unknown skill {skill!r}; known skills are {', '.join(config.names)}.")
+    config = _known_skill(skill, config)
     segments = list(labels.segments)
     segments[i] = replace(segments[i], skill=skill, object=obj)
     return _with(labels, segments, config)
@@ -93,9 +98,7 @@ def split_segment(
 ) -> Labels:
     """Split segment ``i`` at ``t`` [s]; the part after ``t`` becomes ``skill`` on ``obj``."""
     _check_index(labels, i)
-    config = config or default_skill_config()
-    if skill not in config.skills:
-        raise EditRefused(f"unknown skill {skill!r}; known skills are {', '.join(config.names)}.")
+    config = _known_skill(skill, config)
     seg = labels.segments[i]
     if not seg.start < t < seg.end:
         raise EditRefused(

@@ -18,9 +18,11 @@ free bodies held only by friction.
 from __future__ import annotations
 
 import itertools
+import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -931,6 +933,26 @@ def simulate_program(
     )
 
 
+def write_execution(stage: Path, result: ExecutionResult, video: Any = None) -> list[str]:
+    """execution.json, joint_trajectory.csv (and, given its recorder, video.mp4) of a run
+    into folder ``stage``; the names written."""
+    (stage / "execution.json").write_text(json.dumps(result.to_json(), indent=2) + "\n")
+    header = "t_s," + ",".join(f"joint{i}_rad" for i in range(1, 8)) + ",gripper_opening_m"
+    np.savetxt(
+        stage / "joint_trajectory.csv",
+        result.joint_trajectory,
+        delimiter=",",
+        fmt="%.6f",
+        header=header,
+        comments="",
+    )
+    written = ["execution.json", "joint_trajectory.csv"]
+    if video is not None:
+        video.write(stage / "video.mp4")
+        written.append("video.mp4")
+    return written
+
+
 __all__ = [
     "ExecutionResult",
     "MotionSource",
@@ -942,4 +964,5 @@ __all__ = [
     "plan_segmented",
     "simulate",
     "simulate_program",
+    "write_execution",
 ]

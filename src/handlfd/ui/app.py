@@ -415,7 +415,7 @@ class App:
                 position=(0, 0, CUBE_M / 2 - 0.002),
                 opacity=0.35,
             )
-            handle.on_drag_end(functools.partial(self._on_drag_end, marker))
+            handle.on_update(functools.partial(self._on_handle_update, marker))
             self._handles[marker] = handle
 
     def _show_time(self, t: float) -> None:
@@ -680,6 +680,10 @@ class App:
         self._describe_objects()
         self._fill_object_fields()
         self._info(f"cube {m} will start at ({x:.3f}, {y:.3f}) m, {yaw:.1f}°; press Run.")
+
+    def _on_handle_update(self, marker: int, event: Any) -> None:
+        if getattr(event, "phase", "end") == "end":  # checked once, when the handle is let go
+            self._on_drag_end(marker, event)
 
     def _on_drag_end(self, marker: int, event: Any) -> None:
         s = self.session

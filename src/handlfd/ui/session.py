@@ -333,23 +333,14 @@ class Session:
     def _write_run(
         self, stage: Path, program: Any, adapted: Any, result: Any, recorder: Any, moves: Any
     ) -> None:
+        from handlfd.simulation.executor import write_execution
+
         write_labels(self.labels, stage / "segments.json")
         program.save(stage / "program.json")
         adapted_dir = stage / "adapted"
         adapted_dir.mkdir()
         adapted.save(adapted_dir / "program.json")
-        (adapted_dir / "execution.json").write_text(json.dumps(result.to_json(), indent=2) + "\n")
-        header = "t_s," + ",".join(f"joint{i}_rad" for i in range(1, 8)) + ",gripper_opening_m"
-        np.savetxt(
-            adapted_dir / "joint_trajectory.csv",
-            result.joint_trajectory,
-            delimiter=",",
-            fmt="%.6f",
-            header=header,
-            comments="",
-        )
-        if recorder.video is not None:
-            recorder.video.write(adapted_dir / "video.mp4")
+        write_execution(adapted_dir, result, recorder.video)
         info = {
             "command": "ui",
             "recording": str(self.recording_dir.resolve()),
