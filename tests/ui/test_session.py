@@ -136,8 +136,10 @@ def test_run_adapts_simulates_and_exports(session: Session) -> None:
     assert "adapted/joint_trajectory.csv" in files
 
     name, content = session.export("program")
-    moved = json.loads(content)["objects"]
-    assert name == "program.json" and str(marker) in json.dumps(moved)
+    exported = json.loads(content)
+    assert name == "program.json" and exported["meta"]["relocated"] == {
+        str(marker): pytest.approx([0.05, 0.03, -20.0])
+    }
     name, content = session.export("trajectory")
     rows = np.loadtxt(content.decode().splitlines(), delimiter=",", skiprows=1)
     assert rows.shape[1] == 9 and len(rows) > 100

@@ -355,12 +355,11 @@ class Session:
     # -- exports ----------------------------------------------------------------------------
 
     def export(self, what: str) -> tuple[str, bytes]:
-        """File name and content of an export: program, trajectory, video or report."""
+        """File name and content of an export: the program (adapted to the objects' current
+        poses), or the last run's joint trajectory, video or report."""
         if what == "program":
-            program = self._require_program()
-            if self.last_run is not None and self.moves == self.last_run.moves:
-                path = self.last_run.folder / "adapted" / "program.json"
-                return "program.json", path.read_bytes()
+            # What Run executes: the program with the objects where they are now.
+            program = self._require_program().relocated(self.moves)
             return "program.json", (json.dumps(program.to_json(), indent=2) + "\n").encode()
         run = self.last_run
         if run is None:
