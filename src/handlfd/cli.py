@@ -1357,6 +1357,8 @@ def ui_cmd(
 
     try:
         serve(path, host=host, port=port, home=home, resegment=resegment, on_ready=ready)
+    except KeyboardInterrupt:
+        err_console.print("handlfd ui stopped")
     except OSError as exc:
         raise HandlfdError(
             f"cannot listen on {host}:{port} ({exc.strerror}); choose another --port."
