@@ -217,3 +217,21 @@ def test_thesis_style_butterworth_filter_is_available_and_sane() -> None:
     e_b = errors_against_truth(estimate_of(butter), syn.truth)
     assert e_b["tcp_median_mm"] < 1.5 * e_a["tcp_median_mm"]
     assert not np.allclose(adaptive.p_ref_tcp, butter.p_ref_tcp)
+
+
+def test_a_cube_hidden_under_a_stack_to_the_end_stays_where_it_was_seen() -> None:
+    """The marker of a cube with another stacked on it is covered until the recording ends.
+
+    Found on a harsh recording (bench seed 40000, 4 Hz): the hand working near it made its
+    noisy track look moved, and the unseen end became missing (NaN), which broke the stack.
+    """
+    syn = synthesize("scenario1", seed=40000, noise="harsh", hand_rate_hz=4)
+    stack = [s for s in syn.labels if s.skill == "stack"][0]
+    bottom = int(syn.labels.segments[0].object)  # scenario 1 stacks onto the first cube
+    demo = process(syn.recording).demonstration
+    k, kt = demo.object_index(bottom), list(syn.truth.object_ids).index(bottom)
+    after = demo.t > stack.start
+    assert not demo.obj_observed[demo.t > stack.end - 1.0, k].all()  # it is hidden
+    assert np.all(np.isfinite(demo.p_ref_obj[after, k]))
+    truth = _interp(demo.t[after], syn.truth.t, syn.truth.p_ref_obj[:, kt])
+    assert np.linalg.norm(demo.p_ref_obj[after, k] - truth, axis=1).max() < GAP_FILL_M

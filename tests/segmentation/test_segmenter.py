@@ -117,3 +117,14 @@ def test_too_short_a_recording_is_a_clear_error() -> None:
     short = synthesize("push@2", seed=3, hand_rate_hz=4, speed=1.5).recording
     with pytest.raises(RecordingError, match="processing needs at least 30"):
         segment_recording(short)
+
+
+@pytest.mark.parametrize(("scenario", "seed"), [("scenario1", 44004), ("scenario2", 44103)])
+def test_a_cube_still_carried_onto_a_stack_is_no_locate(scenario, seed) -> None:
+    """While the hand lowers a cube onto another, its TCP glides low over the bottom cube,
+    which looks like a locate of it after a place. A locate needs every object at rest.
+    (Found on harsh bench recordings at 24 Hz; before, stack -> place + locate.)"""
+    syn = synth_cached(scenario, seed, "harsh", 24.0)
+    demo = process(syn.recording).demonstration
+    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]

@@ -358,6 +358,42 @@ def _fill_gap(
         carried = np.arange(g1 - g0) <= k if forward else np.arange(g1 - g0) >= k
         poses = np.where(carried[:, None, None], carried_poses, rest_T[None])
         return poses, carried
+    return _edge_gap(t_in, p_in, q_in, grid, g0, g1)
+
+
+#: Observations within this [s] and this far [m] from the last (first) one before (after) an
+#: edge gap give the pose the object keeps.
+EDGE_WINDOW_S = 0.6
+EDGE_STILL_M = 0.015
+
+
+def _edge_gap(
+    t_in: FloatArray,
+    p_in: FloatArray,
+    q_in: FloatArray,
+    grid: FloatArray,
+    g0: int,
+    g1: int,
+) -> tuple[FloatArray, NDArray[np.bool_]] | None:
+    """A gap that runs to the end of the recording (or from its start): the object is never
+    seen again (or before). It stays where it was last (first) seen: a cube under the one
+    stacked on it, a cube the hand hides when the recording stops."""
+    n = g1 - g0
+    for at_edge, forward in ((g1 == grid.size, True), (g0 == 0, False)):
+        if not at_edge:
+            continue
+        t_edge = grid[g0] if forward else grid[g1 - 1]
+        m = (
+            (t_in >= t_edge - EDGE_WINDOW_S) & (t_in <= t_edge)
+            if forward
+            else ((t_in >= t_edge) & (t_in <= t_edge + EDGE_WINDOW_S))
+        )
+        if not m.any():
+            continue
+        last = np.flatnonzero(m)[-1 if forward else 0]
+        near = m & (np.linalg.norm(p_in - p_in[last], axis=1) < EDGE_STILL_M)
+        rest = transform_from_pq(np.median(p_in[near], axis=0), average_quat(q_in[near]))
+        return np.repeat(rest[None], n, axis=0), np.zeros(n, dtype=bool)
     return None
 
 

@@ -181,7 +181,8 @@ def _physical_evidence(
     pick_up: the object rests and the TCP ends at it; move_with: the object rises;
     place / stack: the object comes down, onto the table or onto another object;
     move_to: nothing rises with the hand; push: the object slides without being
-    lifted; locate: the object rests and the TCP passes over it, travelling 6 cm or more.
+    lifted; locate: every object rests and the TCP passes over this one, travelling 6 cm or
+    more.
     """
     P, K = len(pairs), demo.object_ids.size
     dt = float(demo.t[1] - demo.t[0])
@@ -224,7 +225,8 @@ def _physical_evidence(
         # ... and a glide travels: it passes over the object from one side to the other.
         tcp_xy = np.nan_to_num(demo.p_ref_tcp[i : j + 1, :2])
         travel = float(np.linalg.norm(tcp_xy[-1] - tcp_xy[0])) if j > i else 0.0
-        ev["locate"][p] = rests & passes & (travel >= LOCATE_TRAVEL_M)
+        # Nothing moves while the hand glides (a cube still carried onto a stack is no locate).
+        ev["locate"][p] = rests & passes & (travel >= LOCATE_TRAVEL_M) & bool(np.all(rests))
     return ev
 
 
