@@ -16,6 +16,7 @@ from handlfd.segmentation.edit import (
     change_segment,
     merge_segments,
     move_boundary,
+    segment_problems,
     split_segment,
 )
 from handlfd.ui.session import Session, locate
@@ -195,3 +196,30 @@ def test_ui_command_refuses_what_it_cannot_open(tmp_path: Path, capsys) -> None:
     assert "is not a folder" in capsys.readouterr().err
     assert main(["ui", str(tmp_path), "--home", str(tmp_path / "home")]) == 2
     assert "neither a recording" in capsys.readouterr().err
+
+
+def test_labels_broken_in_two_places_are_mended_one_edit_at_a_time(
+    written_recording: Path,
+) -> None:
+    data = json.loads((written_recording / "labels.json").read_text())
+    wrong = [i for i, s in enumerate(data["segments"]) if s["skill"] == "move_with"][:2]
+    for i in wrong:
+        data["segments"][i]["skill"] = "push"  # push may not follow pick_up
+    (written_recording / "labels.json").write_text(json.dumps(data))
+    session = Session(written_recording)
+    assert session.program is None and "may not come after 'pick_up'" in session.program_problem
+    with pytest.raises(HandlfdError, match="correct the segments first"):
+        session.object_ids()
+    before = len(segment_problems(session.labels))
+    last = session.labels.segments[-1]
+    with pytest.raises(EditRefused, match="grammar"):  # one more problem: refused
+        session.change(len(session.labels) - 1, "stack", last.object)
+    obj = session.labels.segments[wrong[0]].object
+    session.change(wrong[0], "move_with", obj)  # one place mended: saved, no program yet
+    saved = json.loads((written_recording / "labels.json").read_text())
+    assert saved["segments"][wrong[0]]["skill"] == "move_with"
+    assert 0 < len(segment_problems(session.labels)) < before
+    assert session.program is None and "problem(s) left" in session.program_problem
+    session.change(wrong[1], "move_with", session.labels.segments[wrong[1]].object)
+    assert session.program is not None and session.program_problem is None
+    assert (session.workdir / "program.json").is_file()

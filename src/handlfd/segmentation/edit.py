@@ -13,6 +13,7 @@ from handlfd.errors import HandlfdError
 from handlfd.recording import Labels
 from handlfd.recording.labels import Segment
 from handlfd.skills import SkillConfig, default_skill_config
+from handlfd.skills.config import START
 
 #: The shortest segment an edit may leave [s] (a few samples at the usual 30-60 Hz).
 MIN_SEGMENT_S = 0.1
@@ -27,18 +28,46 @@ def _check_index(labels: Labels, i: int, what: str = "segment") -> None:
         raise EditRefused(f"there is no {what} {i + 1}; the segmentation has {len(labels)}.")
 
 
-def check_segments(labels: Labels, config: SkillConfig | None = None) -> None:
-    """Raise :class:`EditRefused` unless every segment is long enough and the grammar holds."""
+def segment_problems(labels: Labels, config: SkillConfig | None = None) -> list[str]:
+    """Every reason the segments are not a valid segmentation (too short, against the grammar)."""
     config = config or default_skill_config()
-    for n, s in enumerate(labels, 1):
-        if s.duration < MIN_SEGMENT_S - 1e-9:
-            raise EditRefused(
-                f"segment {n} ({s.skill}) would last {s.duration:.2f} s; a segment needs at "
-                f"least {MIN_SEGMENT_S:.1f} s."
+    problems = [
+        f"segment {n} ({s.skill}) would last {s.duration:.2f} s; a segment needs at least "
+        f"{MIN_SEGMENT_S:.1f} s"
+        for n, s in enumerate(labels, 1)
+        if s.duration < MIN_SEGMENT_S - 1e-9
+    ]
+    previous: str | None = None
+    for n, seg in enumerate(labels, 1):
+        skill = str(seg.skill)
+        if skill not in config.skills:
+            problems.append(
+                f"skill {n} {skill!r} is unknown; known skills are {', '.join(config.names)}"
             )
-    problem = config.sequence_problem([str(s.skill) for s in labels])
-    if problem:
-        raise EditRefused(f"refused by the grammar: {problem}.")
+        elif not config.may_follow(previous, skill):
+            allowed = sorted(config.grammar.get(previous or START, frozenset()))
+            after = f"after {previous!r}" if previous else "at the start"
+            problems.append(
+                f"refused by the grammar: skill {n} {skill!r} may not come {after} "
+                f"(allowed: {', '.join(allowed) or 'nothing'})"
+            )
+        previous = skill
+    return problems
+
+
+def check_segments(
+    labels: Labels, config: SkillConfig | None = None, *, before: Labels | None = None
+) -> None:
+    """Raise :class:`EditRefused` unless every segment is long enough and the grammar holds.
+
+    Given the segments ``before`` an edit, an edit of segments that were invalid already
+    passes when it leaves no more problems than there were (so that they can be mended one
+    edit at a time).
+    """
+    problems = segment_problems(labels, config)
+    allowed = len(segment_problems(before, config)) if before is not None else 0
+    if len(problems) > allowed:
+        raise EditRefused(f"{problems[0]}.")
 
 
 def _known_skill(skill: str, config: SkillConfig | None) -> SkillConfig:
@@ -50,7 +79,7 @@ def _known_skill(skill: str, config: SkillConfig | None) -> SkillConfig:
 
 def _with(labels: Labels, segments: list[Segment], config: SkillConfig | None) -> Labels:
     out = Labels(tuple(segments), labels.recording, labels.extra)
-    check_segments(out, config)
+    check_segments(out, config, before=labels)
     return out
 
 
@@ -131,5 +160,6 @@ __all__ = [
     "check_segments",
     "merge_segments",
     "move_boundary",
+    "segment_problems",
     "split_segment",
 ]

@@ -126,11 +126,14 @@ class Session:
         self.program: Any = None
         self.program_problem: str | None = None
         say(0.85, "deriving the task program")
-        try:
-            edit.check_segments(labels, self.config)
-            self.program = self._derive(labels)
-        except HandlfdError as exc:
-            self.program_problem = str(exc)
+        problems = edit.segment_problems(labels, self.config)
+        if problems:
+            self.program_problem = f"{problems[0]} ({len(problems)} problem(s) left to correct)"
+        else:
+            try:
+                self.program = self._derive(labels)
+            except HandlfdError as exc:
+                self.program_problem = str(exc)
         self.moves: dict[int, tuple[float, float, float]] = {}
         self.last_run: RunOutcome | None = None
         self._history: list[Labels] = []
@@ -164,13 +167,22 @@ class Session:
         return program
 
     def _commit(self, labels: Labels) -> None:
-        """Make ``labels`` current if a program follows from them; save both."""
-        try:
-            program = self._derive(labels)
-        except HandlfdError as exc:
-            raise edit.EditRefused(f"no task program follows from this: {exc}") from None
+        """Make ``labels`` current if a program follows from them; save both.
+
+        Segments that were invalid already (loaded so) may be mended one edit at a time:
+        while problems are left, they are saved without a program.
+        """
+        problems = edit.segment_problems(labels, self.config)
+        program, problem = None, None
+        if problems:
+            problem = f"{problems[0]} ({len(problems)} problem(s) left to correct)"
+        else:
+            try:
+                program = self._derive(labels)
+            except HandlfdError as exc:
+                raise edit.EditRefused(f"no task program follows from this: {exc}") from None
         self._history.append(self.labels)
-        self.labels, self.program, self.program_problem = labels, program, None
+        self.labels, self.program, self.program_problem = labels, program, problem
         self.save()
 
     def save(self) -> list[Path]:
@@ -219,7 +231,10 @@ class Session:
         if not self._history:
             raise edit.EditRefused("nothing to undo.")
         labels = self._history.pop()
-        self.labels, self.program = labels, self._derive(labels)
+        problems = edit.segment_problems(labels, self.config)
+        self.labels = labels
+        self.program = None if problems else self._derive(labels)
+        self.program_problem = problems[0] if problems else None
         self.save()
 
     # -- objects ----------------------------------------------------------------------------
