@@ -235,3 +235,22 @@ def test_a_cube_hidden_under_a_stack_to_the_end_stays_where_it_was_seen() -> Non
     assert np.all(np.isfinite(demo.p_ref_obj[after, k]))
     truth = _interp(demo.t[after], syn.truth.t, syn.truth.p_ref_obj[:, kt])
     assert np.linalg.norm(demo.p_ref_obj[after, k] - truth, axis=1).max() < GAP_FILL_M
+
+
+@pytest.mark.parametrize(
+    ("scenario", "seed", "rate", "marker"),
+    [("scenario1", 46003, 18.0, 2), ("scenario4", 9302, 30.0, 4)],
+)
+def test_a_cube_moved_while_its_marker_was_lost_follows_the_hand(
+    scenario, seed, rate, marker
+) -> None:
+    """Seen resting at one place, then (after a dropout covering the whole pick, carry and
+    set-down) resting at another: it was taken there by the hand. Before, one 'rest' spanned
+    both places and its median put the cube at one of them all along (37 cm off here)."""
+    syn = synthesize(scenario, seed=seed, noise="harsh", hand_rate_hz=rate)
+    demo = process(syn.recording).demonstration
+    k, kt = demo.object_index(marker), list(syn.truth.object_ids).index(marker)
+    truth = _interp(demo.t, syn.truth.t, syn.truth.p_ref_obj[:, kt])
+    err = np.linalg.norm(demo.p_ref_obj[:, k] - truth, axis=1)
+    assert np.percentile(err, 95) < 0.03 and err.max() < 0.04
+    assert (demo.obj_source[:, k] == SOURCE_HAND).any()

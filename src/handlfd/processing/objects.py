@@ -165,6 +165,18 @@ def process_object(
             continue
         moving |= (grid >= onset - 0.1) & (grid <= offset + 0.1)
 
+    # -- unseen between two different rests: it was moved while unseen ----------
+    jumps = np.zeros(n_grid, dtype=bool)
+    for j in np.flatnonzero(np.diff(t_in) > config.hand_fill_gap_s):
+        t_a, t_b = t_in[j], t_in[j + 1]
+        pa = np.median(p_in[(t_in >= t_a - 0.5) & (t_in <= t_a)], axis=0)
+        pb = np.median(p_in[(t_in >= t_b) & (t_in <= t_b + 0.5)], axis=0)
+        span = (grid > t_a) & (grid < t_b)
+        # Only where nothing else says it moved (a motion near the hand is filled below).
+        if np.linalg.norm(pa - pb) > MOVED_UNSEEN_M and not moving[span].any():
+            jumps |= span
+    moving |= jumps
+
     # -- rests: the robust average of the observations of each rest ------------
     for a, b in _runs(~moving):
         pose = rest_pose(grid[a], grid[b - 1])
@@ -193,12 +205,21 @@ def process_object(
             far = np.ones(span_t.size, dtype=bool)
         for ga, gb in _runs(far):
             g0, g1 = a + ga, a + gb  # grid indices of the gap
-            fill = _fill_gap(t_in, p_in, q_in, grid, T_tcp, g0, g1, p_out, q_out)
+            fill = None
+            if jumps[g0:g1].all() and 0 < g0 and g1 < n_grid:
+                fill = _moved_unseen(T_tcp, g0, g1, p_out, q_out)
+            if fill is None:
+                fill = _fill_gap(t_in, p_in, q_in, grid, T_tcp, g0, g1, p_out, q_out)
             if fill is not None:
                 poses, carried = fill
                 p_out[g0:g1] = poses[:, :3, 3]
                 q_out[g0:g1] = quat_from_matrix(poses[:, :3, :3])
                 source[g0:g1] = np.where(carried, SOURCE_HAND, SOURCE_RESTING)
+            elif jumps[g0:g1].all() and 0 < g0:
+                # Moved unseen, and the hand does not say how: where it was until seen again.
+                p_out[g0:g1] = p_out[g0 - 1]
+                q_out[g0:g1] = q_out[g0 - 1]
+                source[g0:g1] = SOURCE_RESTING
             elif (g1 - g0) * dt > config.max_gap_s:
                 p_out[g0:g1] = np.nan
                 q_out[g0:g1] = np.nan
@@ -361,6 +382,8 @@ def _fill_gap(
     return _edge_gap(t_in, p_in, q_in, grid, g0, g1)
 
 
+#: Seen this far apart [m] before and after a gap, an object was moved while unseen.
+MOVED_UNSEEN_M = 0.03
 #: Observations within this [s] and this far [m] from the last (first) one before (after) an
 #: edge gap give the pose the object keeps.
 EDGE_WINDOW_S = 0.6
@@ -395,6 +418,47 @@ def _edge_gap(
         rest = transform_from_pq(np.median(p_in[near], axis=0), average_quat(q_in[near]))
         return np.repeat(rest[None], n, axis=0), np.zeros(n, dtype=bool)
     return None
+
+
+#: The hand takes (sets down) an unseen object when the TCP comes this close [m] to where it
+#: rested (comes to rest), below the top face it was (will be) seen on.
+GRASP_NEAR_M = 0.06
+
+
+def _moved_unseen(
+    T_tcp: FloatArray, g0: int, g1: int, p_cur: FloatArray, q_cur: FloatArray
+) -> tuple[FloatArray, NDArray[np.bool_]] | None:
+    """Poses (n, 4, 4) over a gap after which an object is seen elsewhere: rests where it
+    was until the TCP is nearest to it (the grasp), follows the hand, and rests where it is
+    seen again from where the TCP is nearest to that (the set-down). The hand-to-object
+    transform blends from the grasp's to the set-down's. None when the hand never reaches it."""
+    T_a = transform_from_pq(p_cur[g0 - 1], q_cur[g0 - 1])
+    T_b = transform_from_pq(p_cur[g1], q_cur[g1])
+    if not (np.all(np.isfinite(T_a)) and np.all(np.isfinite(T_b))):
+        return None
+    p = T_tcp[g0:g1, :3, 3]
+    n = g1 - g0
+
+    def nearest(T: FloatArray, lo: int, hi: int) -> int | None:
+        d = np.linalg.norm(p[lo:hi] - T[:3, 3], axis=1)
+        ok = (d < GRASP_NEAR_M) & (p[lo:hi, 2] < T[2, 3])
+        return None if not ok.any() else lo + int(np.argmin(np.where(ok, d, np.inf)))
+
+    grasp = nearest(T_a, 0, n)
+    if grasp is None:
+        return None
+    release = nearest(T_b, grasp + 1, n)
+    if release is None:
+        return None
+    T_rel_a = invert_transform(T_tcp[g0 + grasp]) @ T_a
+    T_rel_b = invert_transform(T_tcp[g0 + release]) @ T_b
+    poses = np.empty((n, 4, 4))
+    poses[:grasp] = T_a
+    poses[grasp : release + 1] = _hand_fill(T_tcp[g0 + grasp : g0 + release + 1], T_rel_a, T_rel_b)
+    poses[release + 1 :] = T_b
+    carried = np.zeros(n, dtype=bool)
+    carried[grasp : release + 1] = True
+    return poses, carried
 
 
 def _hand_fill(T_tcp: FloatArray, T_rel0: FloatArray, T_rel1: FloatArray) -> FloatArray:
