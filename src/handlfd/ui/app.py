@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import html
+import io
 import logging
 import shutil
 import threading
@@ -287,7 +288,7 @@ class App:
             n += 1
             target = self.home / "uploads" / f"{name}-{n}"
         try:
-            with zipfile.ZipFile(_BytesIO(upload.content)) as zf:
+            with zipfile.ZipFile(io.BytesIO(upload.content)) as zf:
                 for member in zf.namelist():
                     if member.startswith("/") or ".." in Path(member).parts:
                         raise HandlfdError(f"{upload.name} holds an unsafe path {member!r}.")
@@ -746,15 +747,6 @@ class App:
             raise HandlfdError("the download needs a browser tab; open the page and try again.")
         client.send_file_download(name, content, save_immediately=True)
         self._info(f"{name} sent ({len(content) / 1024:.0f} KiB).")
-
-
-class _BytesIO:
-    """Seekable bytes for zipfile (io.BytesIO, imported lazily)."""
-
-    def __new__(cls, data: bytes) -> Any:  # type: ignore[misc]
-        import io
-
-        return io.BytesIO(data)
 
 
 def _capture_available() -> bool:
