@@ -13,7 +13,6 @@ from handlfd.errors import HandlfdError
 from handlfd.recording import Labels
 from handlfd.recording.labels import Segment
 from handlfd.skills import SkillConfig, default_skill_config
-from handlfd.skills.config import START
 
 #: The shortest segment an edit may leave [s] (a few samples at the usual 30-60 Hz).
 MIN_SEGMENT_S = 0.1
@@ -37,21 +36,10 @@ def segment_problems(labels: Labels, config: SkillConfig | None = None) -> list[
         for n, s in enumerate(labels, 1)
         if s.duration < MIN_SEGMENT_S - 1e-9
     ]
-    previous: str | None = None
-    for n, seg in enumerate(labels, 1):
-        skill = str(seg.skill)
-        if skill not in config.skills:
-            problems.append(
-                f"skill {n} {skill!r} is unknown; known skills are {', '.join(config.names)}"
-            )
-        elif not config.may_follow(previous, skill):
-            allowed = sorted(config.grammar.get(previous or START, frozenset()))
-            after = f"after {previous!r}" if previous else "at the start"
-            problems.append(
-                f"refused by the grammar: skill {n} {skill!r} may not come {after} "
-                f"(allowed: {', '.join(allowed) or 'nothing'})"
-            )
-        previous = skill
+    problems += [
+        f"refused by the grammar: {p}"
+        for p in config.sequence_problems([str(s.skill) for s in labels])
+    ]
     return problems
 
 

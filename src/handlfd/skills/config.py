@@ -62,21 +62,28 @@ class SkillConfig:
         """The first grammar violation of a skill sequence as a sentence, or None."""
         if not sequence:
             return "the skill sequence is empty"
+        problems = self.sequence_problems(sequence)
+        return problems[0] if problems else None
+
+    def sequence_problems(self, sequence: Sequence[str]) -> list[str]:
+        """Every grammar violation of a skill sequence, each as a sentence (each skill is
+        checked against the one before it, as written)."""
+        problems = []
         previous: str | None = None
         for i, skill in enumerate(sequence):
             if skill not in self.skills:
-                return (
+                problems.append(
                     f"skill {i + 1} {skill!r} is unknown; known skills are {', '.join(self.names)}"
                 )
-            if not self.may_follow(previous, skill):
+            elif not self.may_follow(previous, skill):
                 allowed = sorted(self.grammar.get(previous or START, frozenset()))
                 after = f"after {previous!r}" if previous else "at the start"
-                return (
+                problems.append(
                     f"skill {i + 1} {skill!r} may not come {after} "
                     f"(allowed: {', '.join(allowed) or 'nothing'})"
                 )
             previous = skill
-        return None
+        return problems
 
 
 def _parse(data: Mapping[str, Any], source: str) -> SkillConfig:
