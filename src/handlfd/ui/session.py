@@ -126,24 +126,16 @@ class Session:
         self.program: Any = None
         self.program_problem: str | None = None
         say(0.85, "deriving the task program")
-        problems = edit.segment_problems(labels, self.config)
-        if problems:
-            self.program_problem = f"{problems[0]} ({len(problems)} problem(s) left to correct)"
-        else:
-            try:
-                self.program = self._derive(labels)
-            except HandlfdError as exc:
-                self.program_problem = str(exc)
+        try:
+            self.program, self.program_problem = self._program_or_problem(labels)
+        except HandlfdError as exc:
+            self.program_problem = str(exc)
         self.moves: dict[int, tuple[float, float, float]] = {}
         self.last_run: RunOutcome | None = None
         self._history: list[Labels] = []
         say(1.0, "ready")
 
     # -- the demonstration ----------------------------------------------------------------
-
-    @property
-    def t(self) -> np.ndarray:
-        return self.demo.t
 
     @property
     def duration(self) -> float:
@@ -166,21 +158,24 @@ class Session:
             pass
         return program
 
+    def _program_or_problem(self, labels: Labels) -> tuple[Any, str | None]:
+        """The task program of ``labels``, or None and the first reason the segments are not
+        valid yet. Raises what deriving the program raises."""
+        problems = edit.segment_problems(labels, self.config)
+        if problems:
+            return None, f"{problems[0]} ({len(problems)} problem(s) left to correct)"
+        return self._derive(labels), None
+
     def _commit(self, labels: Labels) -> None:
         """Make ``labels`` current if a program follows from them; save both.
 
         Segments that were invalid already (loaded so) may be mended one edit at a time:
         while problems are left, they are saved without a program.
         """
-        problems = edit.segment_problems(labels, self.config)
-        program, problem = None, None
-        if problems:
-            problem = f"{problems[0]} ({len(problems)} problem(s) left to correct)"
-        else:
-            try:
-                program = self._derive(labels)
-            except HandlfdError as exc:
-                raise edit.EditRefused(f"no task program follows from this: {exc}") from None
+        try:
+            program, problem = self._program_or_problem(labels)
+        except HandlfdError as exc:
+            raise edit.EditRefused(f"no task program follows from this: {exc}") from None
         self._history.append(self.labels)
         self.labels, self.program, self.program_problem = labels, program, problem
         self.save()
@@ -231,10 +226,8 @@ class Session:
         if not self._history:
             raise edit.EditRefused("nothing to undo.")
         labels = self._history.pop()
-        problems = edit.segment_problems(labels, self.config)
+        self.program, self.program_problem = self._program_or_problem(labels)
         self.labels = labels
-        self.program = None if problems else self._derive(labels)
-        self.program_problem = problems[0] if problems else None
         self.save()
 
     # -- objects ----------------------------------------------------------------------------
