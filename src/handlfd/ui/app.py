@@ -9,6 +9,7 @@ progress bar; every refusal or error shows as a message, never a frozen page.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import html
 import io
@@ -18,7 +19,7 @@ import threading
 import time
 import traceback
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -171,6 +172,15 @@ class App:
                 self._busy.release()
 
         return run
+
+    @contextlib.contextmanager
+    def _quietly(self) -> Iterator[None]:
+        """Set controls from here without their callbacks acting on it (viser calls them)."""
+        self._syncing = True
+        try:
+            yield
+        finally:
+            self._syncing = False
 
     # -- controls ---------------------------------------------------------------------------
 
@@ -538,13 +548,10 @@ class App:
     def _refresh_segments(self) -> None:
         s = self.session
         options = tuple(_segment_label(n, seg) for n, seg in enumerate(s.labels, 1))
-        self._syncing = True
-        try:
+        with self._quietly():
             keep = self._selected_segment()
             self.segment_dropdown.options = options
             self.segment_dropdown.value = options[min(keep, len(options) - 1)]
-        finally:
-            self._syncing = False
         self._on_segment_selected()
         self.timeline.content = timeline_html(s.labels, 0.0, s.duration, float(self.time.value))
         if s.program is None:
@@ -604,9 +611,8 @@ class App:
         t = float(self.time.value)
         i = s.segment_index_at(t)
         s.split(i, t, str(self.skill_dropdown.value), self._object_value())
-        self._syncing = True
-        self.segment_dropdown.value = self.segment_dropdown.options[0]
-        self._syncing = False
+        with self._quietly():
+            self.segment_dropdown.value = self.segment_dropdown.options[0]
         self._edited(f"segment {i + 1} split at {t:.2f} s")
 
     def _on_merge(self, _: Any) -> None:
@@ -629,13 +635,10 @@ class App:
             self._draw_handles()
             return
         options = tuple(f"cube {m}" for m in s.object_ids())
-        self._syncing = True
-        try:
+        with self._quietly():
             current = str(self.object_dropdown.value)
             self.object_dropdown.options = options
             self.object_dropdown.value = current if current in options else options[0]
-        finally:
-            self._syncing = False
         self._fill_object_fields()
         self._draw_handles()
         self._describe_objects()
@@ -699,9 +702,8 @@ class App:
             handle.position = (x, y, 0.002)
             handle.wxyz = _yaw_wxyz(yaw)
             return
-        self._syncing = True
-        self.object_dropdown.value = f"cube {marker}"
-        self._syncing = False
+        with self._quietly():
+            self.object_dropdown.value = f"cube {marker}"
         self._moved(marker)
 
     def _on_reset(self, _: Any) -> None:
