@@ -84,11 +84,11 @@ def main() -> None:
             demo = process(syn.recording).demonstration
             labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
             program = program_from_demonstration(demo, labels)
-            attach_motions(program, demo, labels)
-            programs.append((scenario, program, demo, labels))
+            dmps = attach_motions(program, demo, labels)
+            programs.append((scenario, program, demo, labels, dmps))
     n = tries = 0
     while n < args.runs:
-        scenario, program, demo, labels = programs[n % len(programs)]
+        scenario, program, demo, labels, dmps = programs[n % len(programs)]
         marker = int(rng.choice(sorted(program.objects)))
         move = (
             float(rng.uniform(-0.15, 0.15)),
@@ -101,7 +101,8 @@ def main() -> None:
         if not clear(program, marker, move):
             continue
         adapted = program.relocated({marker: move})
-        goal_err = max(a["goal_error_m"] for a in adapt_with_dmps(demo, labels, program, adapted))
+        adaptation = adapt_with_dmps(demo, labels, program, adapted, dmps=dmps)
+        goal_err = max(a["goal_error_m"] for a in adaptation)
         for motion in ("planner", "dmp"):
             try:
                 result = simulate_program(

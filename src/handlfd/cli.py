@@ -999,12 +999,13 @@ def _demonstration_program(rec: Path, segments: Path | None, with_demo: bool = F
         else segment_demonstration(demo, t_end=float(recording.hand_t[-1]))
     )
     program = program_from_demonstration(demo, labels, source=str(rec))
-    _attach_motions(program, demo, labels)
-    return (program, labels, demo) if with_demo else (program, labels)
+    dmps = _attach_motions(program, demo, labels)
+    return (program, labels, demo, dmps) if with_demo else (program, labels)
 
 
-def _attach_motions(program: Any, demo: Any, labels: Any) -> None:
-    """Each step's learned motion (a DMP) into the program, when movement-primitives is here."""
+def _attach_motions(program: Any, demo: Any, labels: Any) -> Any:
+    """Each step's learned motion (a DMP) into the program, when movement-primitives is here;
+    the segments' DMPs (None without it)."""
     try:
         import movement_primitives  # noqa: F401
     except ImportError:
@@ -1012,10 +1013,10 @@ def _attach_motions(program: Any, demo: Any, labels: Any) -> None:
             "note: movement-primitives is not installed (pip install 'handlfd[sim]'): "
             "the program has no learned motions; the robot will plan its own."
         )
-        return
+        return None
     from handlfd.generalization.dmp import attach_motions
 
-    attach_motions(program, demo, labels)
+    return attach_motions(program, demo, labels)
 
 
 @app.command("program")
@@ -1140,9 +1141,9 @@ def adapt_cmd(
     with staged_output(out, force=force) as stage, _progress() as bar:
         task = bar.add_task("adapting", total=2)
         if source.suffix == ".json":
-            program, labels, demo = Program.load(source), None, None
+            program, labels, demo, dmps = Program.load(source), None, None, None
         else:
-            program, labels, demo = _demonstration_program(source, None, with_demo=True)
+            program, labels, demo, dmps = _demonstration_program(source, None, with_demo=True)
         recorder = VideoRecorder() if video else None
         result = _adapt_into(
             stage,
@@ -1155,6 +1156,7 @@ def adapt_cmd(
             task,
             task_model=task_model,
             motion=motion,
+            dmps=dmps,
         )
     _print_execution(result, out)
     if not result.success:
@@ -1172,8 +1174,11 @@ def _adapt_into(  # type: ignore[no-untyped-def]
     task,
     task_model=None,
     motion: Motion = Motion.dmp,
+    dmps=None,
 ) -> Any:
-    """The adapted program (and, given the demonstration, its DMPs) and its simulated run."""
+    """The adapted program (and, given the demonstration, its DMPs) and its simulated run.
+
+    ``dmps``: the segments' DMPs when learned already (not learned again)."""
     from handlfd.simulation.executor import simulate_program
 
     adapted = program.relocated(moves)
@@ -1185,7 +1190,7 @@ def _adapt_into(  # type: ignore[no-untyped-def]
         from handlfd.generalization.dmp import plot_dmps
         from handlfd.generalization.relocation import adapt_with_dmps
 
-        adaptation = adapt_with_dmps(demo, labels, program, adapted)
+        adaptation = adapt_with_dmps(demo, labels, program, adapted, dmps=dmps)
         plot_dmps([(a["dmp"], a["generated"]) for a in adaptation], stage / "dmp.png")
         dmp_report = [
             {"skill": a["skill"], "object": a["object"], "goal_error_m": a["goal_error_m"]}
@@ -1438,7 +1443,7 @@ def demo(
         from handlfd.skills.program import program_from_demonstration
 
         program = program_from_demonstration(processed.demonstration, segments, source="recording")
-        _attach_motions(program, processed.demonstration, segments)
+        dmps = _attach_motions(program, processed.demonstration, segments)
         program.save(stage / "program.json")
         (stage / "adapted").mkdir()
         adapted_execution = _adapt_into(
@@ -1450,6 +1455,7 @@ def demo(
             VideoRecorder(),
             bar,
             task,
+            dmps=dmps,
         )
         run_info = {
             "command": "demo",

@@ -40,16 +40,20 @@ def step_frames(program: Program) -> list[FloatArray]:
 
 
 def adapt_with_dmps(
-    demo: Any, labels: Any, original: Program, adapted: Program
+    demo: Any, labels: Any, original: Program, adapted: Program, dmps: Any = None
 ) -> list[dict[str, Any]]:
     """Each segment's DMP generated from the adapted start to the adapted goal.
+
+    ``dmps``: the segments' DMPs when learned already (what ``attach_motions`` returns);
+    learned from ``demo`` and ``labels`` otherwise.
 
     Returns per segment: skill, object, the goal pose, the generated (t, p, q), and the
     DMP's goal error [m] (where its motion ends vs the relocated goal).
     """
     from handlfd.generalization.dmp import learn_segment_dmps
 
-    dmps = learn_segment_dmps(demo, labels)
+    if dmps is None:
+        dmps = learn_segment_dmps(demo, labels)
     before, after = step_frames(original), step_frames(adapted)
     out: list[dict[str, Any]] = []
     start = None
