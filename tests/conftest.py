@@ -12,6 +12,15 @@ from handlfd.synth import Synthesized, synthesize
 REPO = Path(__file__).resolve().parents[1]
 
 
+def free_port() -> int:
+    """A TCP port on localhost nobody listens on now (for servers the tests start)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
 def shared_data_dir() -> Path | None:
     """``../shared/data`` beside the repository (CI has it), or $HANDLFD_SHARED_DATA."""
     env = os.environ.get("HANDLFD_SHARED_DATA")

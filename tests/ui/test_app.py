@@ -4,7 +4,6 @@ headless browser cannot work well (dragging in the 3D canvas, uploads, bad folde
 from __future__ import annotations
 
 import io
-import socket
 import zipfile
 from pathlib import Path
 from types import SimpleNamespace
@@ -12,13 +11,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from tests.conftest import free_port
+
 pytest.importorskip("viser", reason="the ui extra (viser) is not installed")
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 @pytest.fixture()
@@ -27,7 +22,7 @@ def app(tmp_path: Path):
 
     from handlfd.ui.app import App
 
-    server = viser.ViserServer(host="127.0.0.1", port=_free_port(), verbose=False)
+    server = viser.ViserServer(host="127.0.0.1", port=free_port(), verbose=False)
     try:
         yield App(server, tmp_path / "home")
     finally:

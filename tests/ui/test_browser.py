@@ -14,7 +14,6 @@ import json
 import os
 import re
 import shutil
-import socket
 import subprocess
 import sys
 import time
@@ -22,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import REPO, synth_cached
+from tests.conftest import REPO, free_port, synth_cached
 
 pytest.importorskip("viser", reason="the ui extra (viser) is not installed")
 sync_api = pytest.importorskip("playwright.sync_api", reason="playwright is not installed")
@@ -41,12 +40,6 @@ def artifacts_dir() -> Path:
     return path
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[str]]:
     """A scenario-1 recording without labels (the application segments it) and its truth."""
@@ -60,7 +53,7 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[str]
 @pytest.fixture(scope="module")
 def server(recording: tuple[Path, list[str]], tmp_path_factory: pytest.TempPathFactory):
     rec, _ = recording
-    port = _free_port()
+    port = free_port()
     home = tmp_path_factory.mktemp("home")
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     proc = subprocess.Popen(
