@@ -68,7 +68,7 @@ def demo_program():
     pytest.importorskip("movement_primitives", reason="DMP motions need movement-primitives")
     from handlfd.cli import _demonstration_program, bundled_demo_path
 
-    program, _, _ = _demonstration_program(bundled_demo_path(), None, with_demo=True)
+    program, _ = _demonstration_program(bundled_demo_path(), None)
     assert all("motion" in s.params for s in program.steps)
     return program
 
