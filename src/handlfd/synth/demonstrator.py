@@ -225,11 +225,11 @@ class Demonstrator:
         return max(arrive, t_h1)
 
     # -- skills --------------------------------------------------------------
-    def pick_up(self, obj: int) -> Segment:
-        if self.held is not None:
-            raise ValueError(f"pick_up({obj}) while holding {self.held}")
-        start, v = self.now, self._v()
-        T_o = self.objects[obj]
+    def _reach_and_close(self, T_o: FloatArray, start: float, v: float) -> float:
+        """Approach the cube at ``T_o`` with opening fingers, pause, close them on it.
+
+        Returns when the fingers have closed [s].
+        """
         yaw_o = float(yaw_from_matrix(T_o[:3, :3]))
         # The grasp heading: the face-aligned heading nearest to the comfortable one.
         pref = self.style.comfort_yaw + self.rng.normal(0, np.deg2rad(15))
@@ -245,9 +245,16 @@ class Demonstrator:
         self._turn(t_rot0, arrive - 0.2 / v, R_g)
         # Pause near the object, then close the fingers slowly on it.
         t_close0 = arrive + self.rng.uniform(0.15, 0.7) / v
-        t_close1 = self._set_aperture(
+        return self._set_aperture(
             t_close0, t_close0 + self.rng.uniform(0.35, 0.8) / v, self.style.hold_aperture
         )
+
+    def pick_up(self, obj: int) -> Segment:
+        if self.held is not None:
+            raise ValueError(f"pick_up({obj}) while holding {self.held}")
+        start, v = self.now, self._v()
+        T_o = self.objects[obj]
+        t_close1 = self._reach_and_close(T_o, start, v)
         T_ref_tcp = transform_from_Rp(self._R(), self._p())
         self._T_tcp_held = invert_transform(T_ref_tcp) @ T_o
         for o in self._carried_with(obj):
@@ -458,6 +465,21 @@ class Demonstrator:
             self._stroke(when(half + m), when(min(half + 0.06, after)), np.array([0.0, 0.0, -lift]))
         self.xy_free_at = t_g1
         return self._end("locate", obj, start, t_g1)
+
+    def touch(self, obj: int) -> Segment:
+        """Reach for ``obj``, close the fingers on it and let go without lifting it.
+
+        The approach of a pick up (open fingers, descent onto the grasp, a pause, the
+        fingers closing on the cube) on an object that stays where it is: nothing is
+        held, so it is a ``locate`` by the skill definitions (the rise after it a
+        ``move_to``). It ends when the fingers have closed.
+        """
+        if self.held is not None:
+            raise ValueError("touch while holding an object")
+        start, v = self.now, self._v()
+        t_close1 = self._reach_and_close(self.objects[self._stack_top(obj)], start, v)
+        self.xy_free_at = t_close1
+        return self._end("locate", obj, start, t_close1)
 
     # -- evaluation ----------------------------------------------------------
     def end_time(self) -> float:

@@ -32,6 +32,10 @@ Each component imitates a passage of the thesis (``shared/seed/thesis.md``):
     3.3: "If one marker has not been detected, then the belonging block is 0".
 ``reference_dropouts``
     Rare, short losses of the reference marker 0.
+``sparse_markers``
+    Off in the presets: the hand as an optical motion-capture system sees it,
+    with markers on a few keypoints only (the others are never estimated) and
+    each marker lost for a while when the hand turns it away from the cameras.
 ``timing_jitter``
     Irregular sample stamps and skipped hand estimates (3.3: the hand
     stream has the fewest rows; the thesis's estimator ran at about 4 Hz).
@@ -54,6 +58,7 @@ COMPONENTS = (
     "marker_dropouts",
     "reference_dropouts",
     "timing_jitter",
+    "sparse_markers",
 )
 
 
@@ -110,14 +115,29 @@ class NoiseModel:
     hand_skip_prob: float = 0.02  # hand estimates skipped
     marker_jitter_s: float = 0.002
 
+    sparse_markers: bool = False
+    tracked_keypoints: tuple[int, ...] = (0, 2, 4, 5, 8, 9, 12, 17)
+    """Keypoints with a marker (wrist, thumb MCP and tip, index MCP and tip, middle MCP and
+    tip, pinky MCP); the others are NaN throughout."""
+    keypoint_gap_rate_hz: float = 0.15  # per tracked keypoint
+    keypoint_gap_mean_s: float = 0.3
+    keypoint_gap_max_s: float = 1.5
+
     def without(self, *components: str) -> NoiseModel:
         """A copy with the named components switched off."""
+        return self._switch(components, False)
+
+    def plus(self, *components: str) -> NoiseModel:
+        """A copy with the named components switched on (e.g. ``sparse_markers``)."""
+        return self._switch(components, True)
+
+    def _switch(self, components: tuple[str, ...], on: bool) -> NoiseModel:
         unknown = [c for c in components if c not in COMPONENTS]
         if unknown:
             raise ValueError(
                 f"unknown noise component(s) {', '.join(unknown)}; known: {', '.join(COMPONENTS)}"
             )
-        return replace(self, **{c: False for c in components})
+        return replace(self, **{c: on for c in components})
 
     def enabled(self) -> tuple[str, ...]:
         return tuple(c for c in COMPONENTS if getattr(self, c))

@@ -9,6 +9,12 @@ left out, the synthesizer chooses (the held object for ``move_with``,
 every ``pick_up`` and ``move_to`` after every ``place``, ``stack``, ``push``
 and ``locate`` (the hand withdraws at the end too). A sequence that names any
 rise is taken as written.
+
+``touch@OBJECT`` is a way of demonstrating ``locate`` that a real demonstrator
+often shows: reach for the object with open fingers, close them on it and
+withdraw without lifting it (a grasp that did not hold). Nothing is held, the
+object does not move: it is labelled ``locate``, and the rise after it is a
+``move_to``.
 """
 
 from __future__ import annotations
@@ -28,6 +34,8 @@ class Step:
     skill: str
     obj: Ref = None
     onto: Ref = None
+    style: str | None = None
+    """How the demonstrator shows the skill (``"touch"`` for a locate), None: its usual way."""
 
 
 #: The four benchmark scenarios of ``shared/spec/skills.md`` (thesis chapter 4).
@@ -37,6 +45,15 @@ SCENARIOS: dict[str, str] = {
     "scenario3": "pick_up@A,stack@A:B,push@C",
     "scenario4": "push@A,pick_up@B,place,push@C",
 }
+
+#: Named sequences beyond the benchmark: 20 reach-close-rise cycles at one object that never
+#: moves (the repetitive motion of real grasping experiments).
+SEQUENCES: dict[str, str] = {
+    "reach_cycles": ",".join(["touch@A"] * 20),
+}
+
+#: Synthesizer-only ways of showing a skill: sequence name -> (skill, style).
+STYLES: dict[str, tuple[str, str]] = {"touch": ("locate", "touch")}
 
 SCENARIO_TITLES: dict[str, str] = {
     "scenario1": "Pick up, Place, Pick up, Stack",
@@ -93,6 +110,8 @@ def parse_sequence(text: str, config: SkillConfig | None = None) -> list[Step]:
     name = text.strip().lower()
     if name in SCENARIOS or (name.isdigit() and f"scenario{name}" in SCENARIOS):
         text = SCENARIOS[name if name in SCENARIOS else f"scenario{name}"]
+    elif name in SEQUENCES:
+        text = SEQUENCES[name]
     steps: list[Step] = []
     for i, raw in enumerate(t for t in text.split(",")):
         raw = raw.strip()
@@ -100,7 +119,7 @@ def parse_sequence(text: str, config: SkillConfig | None = None) -> list[Step]:
         if not raw:
             raise HandlfdError(f"{where} is empty; separate skills with single commas.")
         skill, _, rest = raw.partition("@")
-        skill = skill.strip()
+        skill, style = STYLES.get(skill.strip(), (skill.strip(), None))
         if skill not in config.skills:
             raise HandlfdError(
                 f"{where}: unknown skill {skill!r}; known skills are {', '.join(config.names)} "
@@ -115,7 +134,7 @@ def parse_sequence(text: str, config: SkillConfig | None = None) -> list[Step]:
                 if skill != "stack":
                     raise HandlfdError(f"{where}: only stack takes a second object (':ONTO').")
                 onto = _parse_ref(second, where)
-        steps.append(Step(skill, obj, onto))
+        steps.append(Step(skill, obj, onto, style))
     if not any(s.skill in ("move_to", "move_with") for s in steps):
         expanded: list[Step] = []
         for s in steps:

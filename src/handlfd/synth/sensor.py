@@ -107,6 +107,18 @@ def observe_hand(
             out[r, which] = np.nan
         whole = rng.random(n) < noise.hand_nan_prob
         out[whole] = np.nan
+    if noise.sparse_markers and n:
+        untracked = [k for k in range(21) if k not in noise.tracked_keypoints]
+        out[:, untracked] = np.nan
+        for k in noise.tracked_keypoints:
+            lost = _dropout_mask(
+                rng,
+                t,
+                np.full(n, noise.keypoint_gap_rate_hz),
+                noise.keypoint_gap_mean_s,
+                noise.keypoint_gap_max_s,
+            )
+            out[lost, k] = np.nan
     return out
 
 

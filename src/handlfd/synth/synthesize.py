@@ -194,6 +194,8 @@ def _run_steps(
             demo.move_to()
         elif step.skill == "push":
             demo.push(obj)
+        elif step.skill == "locate" and step.style == "touch":
+            demo.touch(obj)
         elif step.skill == "locate":
             demo.locate(obj)
         else:  # a user-defined skill has no script
