@@ -18,7 +18,12 @@ from numpy.typing import NDArray
 from handlfd.errors import HandlfdError
 from handlfd.features import FEATURE_NAMES, FEATURE_UNITS, compute_features
 from handlfd.geometry import apply_transform, matrix_from_quat, quat_from_matrix
-from handlfd.mapping import grip_state, hand_in_object_frames, tcp_frame_from_keypoints
+from handlfd.mapping import (
+    grip_state,
+    hand_in_object_frames,
+    tcp_frame_from_hand,
+    tcp_frame_from_keypoints,
+)
 from handlfd.processing.config import ProcessingConfig
 from handlfd.processing.hand import HandTrack, smooth_hand
 from handlfd.processing.objects import (
@@ -228,9 +233,7 @@ def track_hand(
     T_ref_cam = np.eye(4) if T_ref_cam is None else T_ref_cam
     hand = smooth_hand(t, keypoints_cam, T_ref_cam, grid, config)
     kp = hand.keypoints
-    p_tcp, R_raw, aperture = tcp_frame_from_keypoints(
-        kp[:, INDEX_MCP], kp[:, INDEX_TIP], kp[:, THUMB_TIP]
-    )
+    p_tcp, R_raw, aperture = tcp_frame_from_hand(kp)
     q_tcp = smooth_orientation(grid, _quats_where_valid(R_raw), config.orientation_cutoff_hz)
     R_tcp = np.full((grid.size, 3, 3), np.nan)
     q_ok = np.all(np.isfinite(q_tcp), axis=1)

@@ -57,6 +57,9 @@ WRIST = 0
 THUMB_TIP = 4  # T
 INDEX_MCP = 5  # B, the "index finger ankle"
 INDEX_TIP = 8  # I
+MIDDLE_MCP = 9
+RING_MCP = 13
+PINKY_MCP = 17
 
 #: Bones of the hand skeleton as (parent, child) keypoint pairs (MediaPipe topology).
 HAND_BONES = (
