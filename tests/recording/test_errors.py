@@ -16,6 +16,7 @@ from handlfd.recording import (
     LABELS_FILE,
     OBJECT_FILE,
     read_recording,
+    recording_limits,
     validate_recording,
 )
 
@@ -118,15 +119,24 @@ def _zero_marker(folder: Path, marker: int) -> None:
         np.savetxt(path, rows.reshape(rows.shape[0], -1), delimiter=",", fmt="%.8f")
 
 
-def test_reference_marker_never_seen(written_recording: Path) -> None:
+def test_reference_marker_never_seen_is_a_limit_not_an_error(
+    written_recording: Path, capsys
+) -> None:
     _zero_marker(written_recording, 0)
-    _expect(written_recording, "reference marker 0 is never seen", validate=True)
+    rec = validate_recording(read_recording(written_recording))  # processable
+    limits = " ".join(recording_limits(rec))
+    assert "reference marker 0 is never seen" in limits and "table plane" in limits
+    assert main(["inspect", str(written_recording)]) == 0
+    said = " ".join(capsys.readouterr().err.split())
+    assert "reference marker 0 is never seen" in said
 
 
-def test_no_object_marker_ever_seen(written_recording: Path) -> None:
-    for m in range(1, 8):
+def test_no_marker_at_all_is_a_hand_only_recording(written_recording: Path) -> None:
+    for m in range(8):
         _zero_marker(written_recording, m)
-    _expect(written_recording, "no object marker", validate=True)
+    rec = validate_recording(read_recording(written_recording))
+    limits = " ".join(recording_limits(rec))
+    assert "no object marker" in limits and "hand-only" in limits and "camera frame" in limits
 
 
 def test_too_few_hand_samples(written_recording: Path) -> None:

@@ -118,8 +118,8 @@ def load_mapping(path: str | Path) -> dict[str, Any]:
         doc = yaml.safe_load(path.read_text(encoding="utf-8"))
     except yaml.YAMLError as exc:
         raise RecordingError(f"{path} is not valid YAML ({exc}).") from None
-    if not isinstance(doc, dict) or "objects" not in doc:
-        raise RecordingError(f"{path}: the mapping needs 'objects' (and usually 'hand').")
+    if not isinstance(doc, dict) or not (doc.get("objects") or doc.get("hand")):
+        raise RecordingError(f"{path}: the mapping needs 'hand' and/or 'objects'.")
     units = doc.get("units", "mm")
     if units not in ("mm", "m"):
         raise RecordingError(f"{path}: units must be mm or m, not {units!r}.")
@@ -128,16 +128,19 @@ def load_mapping(path: str | Path) -> dict[str, Any]:
     if bad:
         raise RecordingError(f"{path}: hand keypoint ids are 0..20 (MediaPipe order), not {bad}.")
     objects: dict[int, list[str]] = {}
-    for k, v in dict(doc["objects"]).items():
+    for k, v in dict(doc.get("objects") or {}).items():
         if not isinstance(v, list) or len(v) != 3:
             raise RecordingError(f"{path}: object {k} needs a list of three marker names.")
         objects[int(k)] = [str(x) for x in v]
-    reference = int(doc.get("reference", 0))
-    if reference not in objects:
+    # No reference object: the recording has no marker 0 (processed in the table plane of
+    # the objects, or, with none, in the capture frame with the mapping's up).
+    reference = doc.get("reference", 0 if 0 in objects else None)
+    if reference is not None and int(reference) not in objects:
         raise RecordingError(
             f"{path}: the reference object {reference} is not among the objects "
-            f"({', '.join(map(str, sorted(objects)))})."
+            f"({', '.join(map(str, sorted(objects))) or 'none'})."
         )
+    reference = None if reference is None else int(reference)
     ids = {0 if k == reference else k for k in objects}
     if len(ids) != len(objects) or not all(0 <= k < N_MARKERS for k in ids):
         raise RecordingError(
@@ -163,7 +166,7 @@ def _pose(a: FloatArray, b: FloatArray, c: FloatArray, up: float) -> tuple[Float
 
 def import_mocap(tsv: str | Path, mapping: str | Path) -> Any:
     """A :class:`~handlfd.recording.Recording` from a Qualisys TSV and its mapping."""
-    from handlfd.recording import Recording
+    from handlfd.recording import Recording, with_lacks
 
     t, names, p = read_qualisys_tsv(tsv)
     m = load_mapping(mapping)
@@ -201,15 +204,18 @@ def import_mocap(tsv: str | Path, mapping: str | Path) -> Any:
         "mapping": str(mapping),
         "rate_hz": float(1.0 / np.median(np.diff(t))) if n > 1 else None,
         "frame": "the capture frame (the recording's camera frame)",
+        "camera_up": [0.0, 0.0, up],
     }
-    return Recording(
-        hand_t=t,
-        keypoint_t=keypoint_t,
-        keypoints=keypoints,
-        marker_t=marker_t,
-        marker_p=marker_p,
-        frame_t=marker_t.copy(),
-        frame_p=frame_p,
-        frame_q=frame_q,
-        meta=meta,
+    return with_lacks(
+        Recording(
+            hand_t=t,
+            keypoint_t=keypoint_t,
+            keypoints=keypoints,
+            marker_t=marker_t,
+            marker_p=marker_p,
+            frame_t=marker_t.copy(),
+            frame_p=frame_p,
+            frame_q=frame_q,
+            meta=meta,
+        )
     )

@@ -57,7 +57,7 @@ def import_rosbag(
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.typesys import Stores, get_typestore
 
-    from handlfd.recording import Recording
+    from handlfd.recording import Recording, with_lacks
 
     path = Path(path)
     if not path.exists():
@@ -123,16 +123,18 @@ def import_rosbag(
         for s, p, q in samples:
             i = row[round(s - t0, 9)]
             frame_t[i, mid], frame_p[i, mid], frame_q[i, mid] = s - t0, p, q / np.linalg.norm(q)
-    return Recording(
-        hand_t=t,
-        keypoint_t=np.where(seen, t[:, None], np.nan),
-        keypoints=np.where(seen[..., None], keypoints, np.nan),
-        marker_t=frame_t.copy(),
-        marker_p=frame_p.copy(),
-        frame_t=frame_t,
-        frame_p=frame_p,
-        frame_q=frame_q,
-        meta={"source": "ros bag", "file": str(path), "hand_topic": hand_topic},
+    return with_lacks(
+        Recording(
+            hand_t=t,
+            keypoint_t=np.where(seen, t[:, None], np.nan),
+            keypoints=np.where(seen[..., None], keypoints, np.nan),
+            marker_t=frame_t.copy(),
+            marker_p=frame_p.copy(),
+            frame_t=frame_t,
+            frame_p=frame_p,
+            frame_q=frame_q,
+            meta={"source": "ros bag", "file": str(path), "hand_topic": hand_topic},
+        )
     )
 
 

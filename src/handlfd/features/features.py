@@ -65,7 +65,8 @@ class Features:
     values : ndarray, shape (T, 8)
         The eight features of :data:`FEATURE_NAMES` for each sample's target object.
     target_object : ndarray, shape (T,)
-        Marker id of the target object used for ``values``.
+        Marker id of the target object used for ``values`` (0 without objects, and then
+        the object features are NaN).
     obj_speed : ndarray, shape (T, K)
         Thresholded object speeds [m/s].
     proximity : ndarray, shape (T, K)
@@ -111,6 +112,8 @@ def _upright_frames(q_obj: FloatArray) -> FloatArray:
 def moving_profile(obj_speed_raw: FloatArray, object_ids: NDArray[np.int64]) -> NDArray[np.int64]:
     """The moving object per sample: speed > 1e-3 m/s on >= 15 of the 20 samples around it."""
     T, K = obj_speed_raw.shape
+    if K == 0:
+        return np.zeros(T, dtype=np.int64)
     fast = np.nan_to_num(obj_speed_raw) > MOVING_SPEED
     kernel = np.ones(MOVING_WINDOW)
     counts = np.stack([np.convolve(fast[:, k], kernel, mode="same") for k in range(K)], axis=1)
@@ -146,34 +149,37 @@ def compute_features(
     tcp_in_obj = np.einsum("tkji,tkj->tki", frames, rel)
     obj_height = p_obj[..., 2]
 
-    # Target object: the moving one, else the nearest.
-    nearest = np.argmin(np.where(np.isfinite(proximity), proximity, np.inf), axis=1)
-    index_of = {int(i): k for k, i in enumerate(object_ids)}
-    target_k = np.array(
-        [index_of[int(m)] if m else int(n) for m, n in zip(moving, nearest, strict=True)]
-    )
-    rows = np.arange(T)
     a_ok = np.isfinite(aperture)
     lo, hi = np.percentile(aperture[a_ok], [1, 99]) if a_ok.any() else (0.0, 1.0)
     finger = np.clip((aperture - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
     vz = v_tcp[:, 2]
     rise = np.where(vz > RISE_DEADBAND, 1.0, np.where(vz < -RISE_DEADBAND, -1.0, 0.0))
-    values = np.stack(
-        [
-            hand_speed,
+    if K == 0:  # a hand-only recording: the object features are absent, not zero
+        target_id = np.zeros(T, dtype=np.int64)
+        of_target = [np.full(T, np.nan)] * 5
+    else:
+        # Target object: the moving one, else the nearest.
+        nearest = np.argmin(np.where(np.isfinite(proximity), proximity, np.inf), axis=1)
+        index_of = {int(i): k for k, i in enumerate(object_ids)}
+        target_k = np.array(
+            [index_of[int(m)] if m else int(n) for m, n in zip(moving, nearest, strict=True)]
+        )
+        rows = np.arange(T)
+        target_id = object_ids[target_k].astype(np.int64)
+        of_target = [
             obj_speed[rows, target_k],
             moving.astype(np.float64),
-            finger,
             proximity[rows, target_k],
-            rise,
             np.linalg.norm(tcp_in_obj[rows, target_k, :2], axis=-1),
             obj_height[rows, target_k],
-        ],
-        axis=1,
+        ]
+    speed_o, moving_o, proximity_o, in_object_o, height_o = of_target
+    values = np.stack(
+        [hand_speed, speed_o, moving_o, finger, proximity_o, rise, in_object_o, height_o], axis=1
     )
     return Features(
         values=values,
-        target_object=object_ids[target_k].astype(np.int64),
+        target_object=target_id,
         obj_speed=obj_speed,
         proximity=proximity,
         tcp_in_obj=tcp_in_obj,

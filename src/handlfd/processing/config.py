@@ -56,6 +56,9 @@ class ProcessingConfig:
     """Half-width of the hysteresis band of the open/closed gripper state."""
     object_speed_threshold: float = 0.01
     """Object speeds below this [m/s] count as zero (thesis 3.6.2)."""
+    camera_up: tuple[float, float, float] | None = None
+    """Up in the camera frame for a recording without any marker (default: ``meta.json``'s
+    ``camera_up``, else -y: a level camera)."""
     axis_remap: str | None = None
     """Camera axis remap applied while reading ('thesis' for eq. 3.1)."""
 

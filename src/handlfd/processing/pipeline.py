@@ -247,12 +247,13 @@ def process(rec: Recording, config: ProcessingConfig | None = None) -> Processed
     Raises
     ------
     RecordingError
-        When the recording cannot be processed (too few hand samples, no
-        reference marker, no object).
+        When the recording cannot be processed (too few hand samples). Without
+        marker 0 the reference frame is the table plane of the object markers, without
+        any marker the camera frame (``Processed.reference`` says which).
     """
     config = config or ProcessingConfig()
     validate_recording(rec)
-    ref = estimate_reference(rec)
+    ref = estimate_reference(rec, camera_up=config.camera_up)
     grid = uniform_time_base(float(rec.hand_t[0]), float(rec.hand_t[-1]), config.rate_hz)
     dt = 1.0 / config.rate_hz
 

@@ -178,10 +178,16 @@ def plot_features(processed: Processed, path: Path, labels: Labels | None = None
             }[name]
             for k, marker in enumerate(demo.object_ids):
                 ax.plot(demo.t, per_object[:, k], lw=0.7, alpha=0.6, label=f"object {marker}")
-        ax.plot(demo.t, demo.feature(name), color="black", lw=1.1, label="target object")
+        values = demo.feature(name)
+        if np.all(np.isnan(values)):  # an object feature of a hand-only recording
+            ax.text(0.5, 0.5, "absent: no object in this recording", transform=ax.transAxes,
+                    ha="center", va="center", fontsize=8, color="0.4")  # fmt: skip
+        else:
+            ax.plot(demo.t, values, color="black", lw=1.1, label="target object")
         ax.set_ylabel(f"{name}\n[{FEATURE_UNITS[name]}]", fontsize=7)
         ax.tick_params(labelsize=7)
-    axes[1].legend(fontsize=6, loc="upper right", ncol=4)
+    if demo.object_ids.size:
+        axes[1].legend(fontsize=6, loc="upper right", ncol=4)
     axes[-1].set_xlabel("time [s]")
     fig.tight_layout()
     fig.savefig(path, dpi=85)

@@ -25,8 +25,11 @@ from handlfd.recording.recording import (
     Recording,
     Repairs,
     read_recording,
+    recording_lacks,
+    recording_limits,
     recording_problems,
     validate_recording,
+    with_lacks,
     write_recording,
 )
 from handlfd.recording.summary import summarize
@@ -47,9 +50,12 @@ __all__ = [
     "labels_from_json",
     "read_labels",
     "read_recording",
+    "recording_lacks",
+    "recording_limits",
     "recording_problems",
     "summarize",
     "validate_recording",
+    "with_lacks",
     "write_labels",
     "write_recording",
 ]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Collection, Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -425,17 +425,53 @@ def recording_problems(
             f"tip estimated (of {rec.n_hand_samples} rows); processing needs at least "
             f"{min_hand_samples}: record a longer demonstration or at a higher hand rate."
         )
-    if not rec.frame_seen[:, fmt.REFERENCE_MARKER].any():
-        problems.append(
-            f"reference marker 0 is never seen in {fmt.FRAME_FILE}; it defines the table "
-            "frame: put marker 0 flat on the table in view of the camera and record again."
-        )
-    if not rec.frame_seen[:, 1:].any():
-        problems.append(
-            f"no object marker (1..7) is ever seen in {fmt.FRAME_FILE}; the demonstration "
-            "needs at least one object with a marker in view of the camera."
-        )
     return problems
+
+
+def recording_limits(rec: Recording) -> list[str]:
+    """What a processable recording lacks, each as one sentence (empty list: nothing).
+
+    A recording without marker 0 is processed in the table plane of its object
+    markers, one without any marker in the camera frame (hand only): it is
+    processed and segmented, but gives no robot program.
+    """
+    limits: list[str] = []
+    objects = rec.frame_seen[:, 1:].any()
+    if not rec.frame_seen[:, fmt.REFERENCE_MARKER].any():
+        limits.append(
+            f"reference marker 0 is never seen in {fmt.FRAME_FILE}: the reference frame is "
+            + (
+                "the table plane of the object markers"
+                if objects
+                else "the camera frame (z up, z = 0 at the lowest the hand reaches)"
+            )
+            + "; put marker 0 flat on the table in view of the camera for the table's frame."
+        )
+    if not objects:
+        limits.append(
+            f"no object marker (1..7) is ever seen in {fmt.FRAME_FILE}: a hand-only recording; "
+            "it is processed and segmented (segments with no object), a robot program needs "
+            "at least one object with a marker in view."
+        )
+    return limits
+
+
+def recording_lacks(rec: Recording) -> list[str]:
+    """What a recording lacks, one short phrase each: for the ``meta.json`` importers write."""
+    lacks = []
+    if not rec.frame_seen[:, fmt.REFERENCE_MARKER].any():
+        lacks.append("reference marker 0 (no table frame)")
+    if not rec.frame_seen[:, 1:].any():
+        lacks.append("object markers (a hand-only recording)")
+    never = [k for k in range(fmt.N_KEYPOINTS) if not rec.keypoint_observed[:, k].any()]
+    if never:
+        lacks.append(f"keypoints {', '.join(map(str, never))} (never estimated)")
+    return lacks
+
+
+def with_lacks(rec: Recording) -> Recording:
+    """``rec`` with ``meta["lacks"]`` set to :func:`recording_lacks`."""
+    return replace(rec, meta={**rec.meta, "lacks": recording_lacks(rec)})
 
 
 def validate_recording(

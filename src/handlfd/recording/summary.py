@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.recording import format as fmt
-from handlfd.recording.recording import Recording, recording_problems
+from handlfd.recording.recording import Recording, recording_limits, recording_problems
 
 
 def _rate_hz(t: NDArray[np.float64]) -> float | None:
@@ -90,4 +90,5 @@ def summarize(rec: Recording) -> dict[str, Any]:
         "repairs": rec.repairs.as_dict(),
         "labels": labels,
         "problems": recording_problems(rec),
+        "limits": recording_limits(rec),
     }
