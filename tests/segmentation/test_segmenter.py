@@ -82,7 +82,9 @@ def test_candidates_find_the_true_boundaries(unseen) -> None:
         assert candidate_recall(cuts, truth, 0.5) == 1.0
 
 
-def test_no_objects_is_a_clear_error(unseen) -> None:
+def test_without_objects_the_hand_alone_is_cut_and_no_program_follows(unseen) -> None:
+    from handlfd.skills.program import program_from_demonstration
+
     syn, demo = unseen[0]
     empty = Demonstration(
         **{
@@ -105,8 +107,11 @@ def test_no_objects_is_a_clear_error(unseen) -> None:
             },
         }
     )
-    with pytest.raises(HandlfdError, match="no objects"):
-        segment_demonstration(empty, templates=load_templates(None))
+    labels = segment_demonstration(empty, templates=load_templates(None))
+    assert len(labels) >= 4 and all(s.object is None for s in labels)
+    assert default_skill_config().sequence_problem(list(labels.skills)) is None
+    with pytest.raises(HandlfdError, match=r"no objects .* a robot program needs"):
+        program_from_demonstration(empty, labels)
 
 
 def test_too_short_a_recording_is_a_clear_error() -> None:

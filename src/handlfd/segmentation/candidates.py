@@ -84,7 +84,7 @@ def candidate_cuts(
     speed = np.nan_to_num(np.linalg.norm(demo.v_ref_tcp, axis=1))
     minima, _ = find_peaks(-speed, prominence=0.03, distance=max(1, int(0.2 / dt)))
     add(list(minima), "speed_minimum")
-    moving = demo.feature("moving_object").astype(np.int64)
+    moving = np.nan_to_num(demo.feature("moving_object")).astype(np.int64)
     add(list(np.flatnonzero(np.diff(moving)) + 1), "moving_object")
     for k in range(demo.object_ids.size):
         add(_runs_edges(demo.obj_speed[:, k] > 0.02, min_len), "object_motion")

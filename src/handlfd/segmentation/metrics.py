@@ -13,7 +13,9 @@ Segments without a skill (the baselines' ``state`` output) compare by their
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 
@@ -123,3 +125,108 @@ def evaluate(truth: Labels, pred: Labels) -> dict[str, float]:
     b = boundary_scores(truth, pred)
     out.update({f"boundary_{k}": v for k, v in b.items()})
     return out
+
+
+# -- structure: where the rises are ---------------------------------------------------------
+
+#: A climb of the TCP by at least this much [m] is a rise for the structure checks ...
+RISE_CHECK_M = 0.04
+#: ... and the climb ends where the TCP has come down this much [m] from its top.
+TURN_M = 0.015
+
+
+@dataclass(frozen=True)
+class Swing:
+    """A rise or a fall of a height curve: start, middle and end times [s]."""
+
+    rising: bool
+    start: float
+    middle: float
+    """Where the curve first crosses halfway between the swing's ends."""
+    end: float
+    height: float
+    """Signed change of height [m]."""
+
+
+def height_swings(t: np.ndarray, z: np.ndarray, turn_m: float = TURN_M) -> list[Swing]:
+    """The rises and falls of a height curve, in order and alternating: a zig-zag with
+    hysteresis ``turn_m`` (smaller wiggles are part of the swing around them).
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+    z : ndarray, shape (N,)
+        Height [m] (the TCP's, in the reference frame); NaN samples are skipped.
+    """
+    ok = np.isfinite(z)
+    t, z = np.asarray(t, dtype=np.float64)[ok], np.asarray(z, dtype=np.float64)[ok]
+    pivots: list[int] = []
+    trend, lo, hi, ext = 0, 0, 0, 0
+    for i in range(1, z.size):
+        if trend == 0:
+            lo = i if z[i] < z[lo] else lo
+            hi = i if z[i] > z[hi] else hi
+            if z[hi] - z[lo] >= turn_m:
+                pivots.append(min(lo, hi))
+                trend, ext = (1, hi) if hi > lo else (-1, lo)
+        elif (z[i] - z[ext]) * trend > 0:
+            ext = i
+        elif (z[ext] - z[i]) * trend >= turn_m:
+            pivots.append(ext)
+            trend, ext = -trend, i
+    if trend:
+        pivots.append(ext)
+    swings = []
+    for a, b in pairwise(pivots):
+        rising = bool(z[b] > z[a])
+        part = z[a : b + 1] - 0.5 * (z[a] + z[b])
+        mid = a + int(np.argmax(part >= 0 if rising else part <= 0))
+        swings.append(Swing(rising, float(t[a]), float(t[mid]), float(t[b]), float(z[b] - z[a])))
+    return swings
+
+
+def structure_problems(
+    labels: Labels,
+    t: np.ndarray,
+    z: np.ndarray,
+    rising_skills: Collection[str] = ("move_to", "move_with"),
+    min_rise_m: float = RISE_CHECK_M,
+) -> list[str]:
+    """Where a segmentation breaks the motion's structure (empty list: it keeps it).
+
+    Every rise of the TCP (a climb of ``min_rise_m`` or more, :func:`height_swings`)
+    lies in a segment of a rising skill, and no segment holds two rises. The one
+    exception is a ``locate`` glide that rises over its object and comes down behind
+    it within the segment (a hop: the rise and the fall after it both in it, and no
+    other rise). A rise is placed by its middle.
+    """
+    swings = height_swings(t, z)
+    segs = list(labels)
+    where = labels.index_at(np.array([s.middle for s in swings])) if swings else []
+    held: list[list[int]] = [[] for _ in segs]  # the rises (indices into swings) per segment
+    for n, (sw, k) in enumerate(zip(swings, where, strict=True)):
+        if sw.height >= min_rise_m:
+            held[int(k)].append(n)
+    problems: list[str] = []
+    for seg, rises in zip(segs, held, strict=True):
+        if len(rises) > 1:
+            problems.append(
+                f"the {seg.skill} segment {seg.start:.2f}-{seg.end:.2f} s spans {len(rises)} rises"
+            )
+        if seg.skill in rising_skills or not rises:
+            continue
+        n = rises[0]
+        fall = swings[n + 1] if n + 1 < len(swings) else None
+        if (
+            len(rises) == 1
+            and seg.skill == "locate"
+            and fall is not None
+            and fall.middle <= seg.end
+        ):
+            continue  # the hop of a glide over its object
+        for n in rises:
+            problems.append(
+                f"the rise at {swings[n].start:.2f}-{swings[n].end:.2f} s lies in a {seg.skill} "
+                f"segment ({seg.start:.2f}-{seg.end:.2f} s), not a rise of its own"
+            )
+    return problems

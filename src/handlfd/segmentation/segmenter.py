@@ -30,7 +30,7 @@ from handlfd.errors import HandlfdError
 from handlfd.processing.pipeline import Demonstration
 from handlfd.recording.labels import Labels, Segment
 from handlfd.segmentation.candidates import Candidates, candidate_cuts
-from handlfd.segmentation.templates import Templates, object_features, resample
+from handlfd.segmentation.templates import Templates, hand_features, object_features, resample
 from handlfd.skills.config import START, SkillConfig, default_skill_config
 
 FloatArray = NDArray[np.float64]
@@ -80,16 +80,14 @@ class _Scored:
     per_sample: FloatArray  # (P, S)
 
 
-def _states(
-    config: SkillConfig, templates: Templates, object_ids: NDArray[np.int64]
-) -> list[tuple[str, int]]:
+def _states(config: SkillConfig, templates: Templates, n_objects: int) -> list[tuple[str, int]]:
     missing = [s for s in config.names if s not in templates.skills_]
     if missing:
         raise HandlfdError(
             f"the templates have no model for skill(s) {', '.join(missing)}; train templates that "
             "include them (`handlfd templates train`)."
         )
-    return [(s, int(k)) for s in config.names for k in range(object_ids.size)]
+    return [(s, int(k)) for s in config.names for k in range(max(n_objects, 1))]
 
 
 def _score_segments(
@@ -104,8 +102,14 @@ def _score_segments(
     t = demo.t
     z = np.nan_to_num(demo.p_ref_tcp[:, 2])
     vz = np.nan_to_num(demo.v_ref_tcp[:, 2])
-    X = object_features(demo)
-    K = demo.object_ids.size
+    hand_only = demo.object_ids.size == 0
+    # Without objects one "object slot" carries the hand features; the object features
+    # weigh nothing there (they are absent, not zero).
+    X = object_features(demo) if not hand_only else hand_features(demo)
+    K = X.shape[1]
+    present = np.array(
+        [not hand_only or f in HAND_FEATURES for f in skill_config.features], dtype=np.float64
+    )
     pairs = []
     for a in range(idx.size - 1):
         for b in range(a + 1, min(idx.size, a + 1 + config.max_span)):
@@ -140,14 +144,18 @@ def _score_segments(
         i, j = idx[pairs_arr[p, 0]], idx[pairs_arr[p, 1]]
         for k in range(K):
             batch[p, k] = resample(X[i : j + 1, k], L)
-    evidence = _physical_evidence(demo, idx, pairs_arr, rise_ok | approach_ok)
+    evidence = (hand_evidence if hand_only else _physical_evidence)(
+        demo, idx, pairs_arr, rise_ok | approach_ok
+    )
     per_sample = np.full((P, S), np.nan)
     score = np.full((P, S), np.nan)
     for skill in skill_config.names:
         gate = rise_ok if skill_config.skills[skill].rises else approach_ok
+        if hand_only and skill in NEEDS_OBJECTS:
+            continue
         if not gate.any():
             continue
-        w = np.asarray(skill_config.feature_weights(skill))
+        w = np.asarray(skill_config.feature_weights(skill)) * present
         G = int(gate.sum())
         ll = templates.score(
             skill, batch[gate].reshape(G * K, L, -1), dtw=config.dtw, relative=config.relative
@@ -171,6 +179,10 @@ def _score_segments(
 #: A locate glide passes over its object: the TCP ends at least this far [m] from where the
 #: segment began (the hand hovering over a stack it just built is no locate).
 LOCATE_TRAVEL_M = 0.06
+#: A locate may also be a touch: the TCP ends within this [m] of the object's vertical axis.
+TOUCH_RADIUS_M = 0.025
+#: ... and the fingers close on it: the aperture ends at least this much [m] below its widest.
+TOUCH_CLOSING_M = 0.005
 
 
 def _physical_evidence(
@@ -182,7 +194,7 @@ def _physical_evidence(
     place / stack: the object comes down, onto the table or onto another object;
     move_to: nothing rises with the hand; push: the object slides without being
     lifted; locate: every object rests and the TCP passes over this one, travelling 6 cm or
-    more.
+    more, or ends centred on it below its top, the fingers closing (a touch: nothing lifted).
     """
     P, K = len(pairs), demo.object_ids.size
     dt = float(demo.t[1] - demo.t[0])
@@ -225,9 +237,59 @@ def _physical_evidence(
         # ... and a glide travels: it passes over the object from one side to the other.
         tcp_xy = np.nan_to_num(demo.p_ref_tcp[i : j + 1, :2])
         travel = float(np.linalg.norm(tcp_xy[-1] - tcp_xy[0])) if j > i else 0.0
+        # ... or it reaches the object and closes the fingers on it without lifting it (a
+        # touch, or a grasp that did not hold): it ends centred on the object below its
+        # top, and the fingers close while it is there (a push closes them on the way).
+        at = (horizontal < TOUCH_RADIUS_M) & (above < 0.01) & (above > -0.08)  # (n, K)
+        touches = _closes_while(demo.aperture[i : j + 1], at)
         # Nothing moves while the hand glides (a cube still carried onto a stack is no locate).
-        ev["locate"][p] = rests & passes & (travel >= LOCATE_TRAVEL_M) & bool(np.all(rests))
+        ev["locate"][p] = (
+            rests & ((passes & (travel >= LOCATE_TRAVEL_M)) | touches) & bool(np.all(rests))
+        )
     return ev
+
+
+#: The segmentation features a hand alone gives (the others need an object).
+HAND_FEATURES = frozenset({"hand_speed", "fingertip_distance", "tcp_rise_fall"})
+#: Skills a hand alone cannot show (stack onto what? push what?).
+NEEDS_OBJECTS = frozenset({"stack", "push"})
+
+
+def hand_evidence(
+    demo: Demonstration, idx: NDArray[np.int64], pairs: NDArray[np.int64], active: NDArray[np.bool_]
+) -> dict[str, NDArray[np.bool_]]:
+    """What a hand alone says about each segment: ``{skill: (P, 1) bool}``.
+
+    Without objects, holding can only be read from the fingers: pick_up ends with
+    fingers that closed in its second half; move_with keeps them closed; place opens
+    them and ends open; locate keeps them closed through its second half.
+    (:data:`NEEDS_OBJECTS` are not segments of a hand alone.)
+    """
+    P = len(pairs)
+    closed = demo.grip_closed
+    ev = {s: np.zeros((P, 1), dtype=bool) for s in ("pick_up", "move_with", "place", "locate")}
+    for p in np.flatnonzero(active):
+        i, j = idx[pairs[p, 0]], idx[pairs[p, 1]]
+        c = closed[i : j + 1]
+        half = c[c.size // 2 :]
+        closes_late = bool(c[-1]) and not bool(half.all())
+        ev["pick_up"][p] = closes_late
+        ev["move_with"][p] = float(np.mean(c)) >= 0.8
+        ev["place"][p] = (not bool(c[-1])) and bool(c.any())
+        ev["locate"][p] = bool(half.all())
+    return ev
+
+
+def _closes_while(aperture: FloatArray, at: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Per object: ``at`` holds at the end and, over that last run of it, the aperture
+    falls by more than :data:`TOUCH_CLOSING_M` to the end. ``aperture`` (n,), ``at`` (n, K)."""
+    out = np.zeros(at.shape[1], dtype=bool)
+    for k in np.flatnonzero(at[-1]):
+        away = np.flatnonzero(~at[:, k])
+        first = int(away[-1]) + 1 if away.size else 0
+        run = aperture[first:]
+        out[k] = bool(np.nanmax(run) - run[-1] > TOUCH_CLOSING_M) if run.size > 1 else False
+    return out
 
 
 def _transitions(
@@ -327,20 +389,18 @@ def segment(
     ``t_end``: the last hand sample [s], where the last segment ends (the
     uniform time base may stop a fraction of a sample before it).
 
+    A demonstration without objects (a hand-only recording) is cut by the hand
+    features and the fingers alone (:func:`hand_evidence`); its segments name no object.
+
     Raises
     ------
     HandlfdError
-        No objects, or no segmentation the grammar allows.
+        No segmentation the grammar allows.
     """
     config = config or SegmenterConfig()
     skill_config = skill_config or default_skill_config()
-    if demo.object_ids.size == 0:
-        raise HandlfdError(
-            "the demonstration has no objects; segmentation needs at least one "
-            "object marker in view."
-        )
     cands = candidates or candidate_cuts(demo)
-    states = _states(skill_config, templates, demo.object_ids)
+    states = _states(skill_config, templates, demo.object_ids.size)
     scored = _score_segments(demo, cands, templates, skill_config, states, config)
     allowed, start = _transitions(states, skill_config, config.repeat_penalty)
     search = _optimal if config.search == "optimal" else _greedy
@@ -362,25 +422,36 @@ def segment(
         segs.append(
             Segment(
                 skill,
-                int(demo.object_ids[k]),
+                int(demo.object_ids[k]) if demo.object_ids.size else None,
                 float(t[bounds[n]]),
                 float(t[bounds[n + 1]]),
                 {"score": round(float(scored.per_sample[p, s]), 4)},
             )
         )
     return finish_labels(
-        _merge_split_locates(segs), t_end, {"method": "hmm", "search": config.search}
+        _merge_split_locates(demo, segs), t_end, {"method": "hmm", "search": config.search}
     )
 
 
-#: A move_to between two locates of one object shorter than this [s] is the hand rising over
-#: the object in the middle of one locate (a glide near the table, skills.md), not a skill.
+#: A move_to between two locates of one object shorter than this [s] may be the hand rising
+#: over the object in the middle of one locate (a glide near the table, skills.md).
 LOCATE_HOP_S = 1.5
+#: Horizontally this far [m] from its vertical axis the TCP is beside a cube, not over it.
+FOOTPRINT_RADIUS_M = 0.035
 
 
-def _merge_split_locates(segs: list[Segment]) -> list[Segment]:
-    """locate(X), a short move_to, locate(X) -> one locate(X)."""
+def _merge_split_locates(demo: Demonstration, segs: list[Segment]) -> list[Segment]:
+    """locate(X), a hop over X, locate(X) -> one locate(X).
+
+    A glide near the table rises over its object and comes down behind it: the
+    cut-up glide reads locate, move_to, locate. It is one locate when the short
+    move_to starts on one side of the object and the second locate ends on the
+    other (the hand passed over it), and a glide passes over its object once.
+    A hand that rises from the object and reaches for it again (repeated
+    touches) is two locates and a move_to: every such rise stays its own segment.
+    """
     out: list[Segment] = []
+    merged: set[int] = set()  # indices into out of locates that already hold a hop
     for seg in segs:
         if (
             len(out) >= 2
@@ -389,12 +460,29 @@ def _merge_split_locates(segs: list[Segment]) -> list[Segment]:
             and out[-1].end - out[-1].start < LOCATE_HOP_S
             and out[-2].skill == "locate"
             and out[-2].object == seg.object
+            and len(out) - 2 not in merged
+            and _passes_over(demo, seg.object, out[-1].start, seg.end)
         ):
             first = out[-2]
             out[-2:] = [Segment("locate", seg.object, first.start, seg.end, dict(first.extra))]
+            merged.add(len(out) - 1)
             continue
         out.append(seg)
     return out
+
+
+def _passes_over(demo: Demonstration, marker: int | None, t0: float, t1: float) -> bool:
+    """Whether the TCP is beside the object at ``t0`` and beside it on the other side at
+    ``t1`` (horizontally outside its footprint both times, offsets pointing apart)."""
+    if marker is None or marker not in demo.object_ids:
+        return False
+    k = demo.object_index(marker)
+    i0, i1 = (int(np.clip(np.searchsorted(demo.t, t), 0, demo.t.size - 1)) for t in (t0, t1))
+    a, b = demo.tcp_in_obj[i0, k, :2], demo.tcp_in_obj[i1, k, :2]
+    if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+        return False
+    outside = min(np.linalg.norm(a), np.linalg.norm(b)) > FOOTPRINT_RADIUS_M
+    return bool(outside and float(a @ b) < 0.0)
 
 
 def _snap_to_rises(

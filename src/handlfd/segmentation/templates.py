@@ -54,19 +54,26 @@ def object_features(demo: Demonstration) -> FloatArray:
     vertical TCP velocity mapped from [-0.3, 0.3] m/s; horizontal TCP
     distance in the object frame / 0.3 m; object height / 0.2 m.
     """
-    T, K = demo.t.size, demo.object_ids.size
-    X = np.zeros((T, K, len(SEGMENT_FEATURES)))
-    speed = np.linalg.norm(demo.v_ref_tcp, axis=1)
+    X = np.repeat(hand_features(demo), demo.object_ids.size, axis=1)
     moving = demo.feature("moving_object")
-    vz = demo.v_ref_tcp[:, 2]
-    X[:, :, 0] = (speed / 0.6)[:, None]
     X[:, :, 1] = demo.obj_speed / 0.6
     X[:, :, 2] = moving[:, None] == demo.object_ids[None, :]
-    X[:, :, 3] = demo.feature("fingertip_distance")[:, None]
     X[:, :, 4] = demo.proximity / 0.4
-    X[:, :, 5] = ((vz / 0.3 + 1.0) / 2.0)[:, None]
     X[:, :, 6] = np.linalg.norm(demo.tcp_in_obj[:, :, :2], axis=-1) / 0.3
     X[:, :, 7] = demo.obj_height / 0.2
+    return np.clip(np.nan_to_num(X, nan=1.0), 0.0, 1.0)
+
+
+def hand_features(demo: Demonstration) -> FloatArray:
+    """The features of :func:`object_features` a hand alone gives, in one slot: (T, 1, 8).
+
+    For a demonstration without objects: hand speed, fingertip distance and the
+    vertical TCP velocity as there; the object columns are 0 and carry no weight.
+    """
+    X = np.zeros((demo.t.size, 1, len(SEGMENT_FEATURES)))
+    X[:, 0, 0] = np.linalg.norm(demo.v_ref_tcp, axis=1) / 0.6
+    X[:, 0, 3] = demo.feature("fingertip_distance")
+    X[:, 0, 5] = (demo.v_ref_tcp[:, 2] / 0.3 + 1.0) / 2.0
     return np.clip(np.nan_to_num(X, nan=1.0), 0.0, 1.0)
 
 

@@ -376,6 +376,11 @@ def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> P
     """The task program of a processed demonstration and its segments."""
     t = demo.t
     ids = [int(i) for i in demo.object_ids]
+    if not ids:
+        raise HandlfdError(
+            "the demonstration has no objects (a hand-only recording): a robot program needs "
+            "at least one object with a marker in view; the segments still show its skills."
+        )
 
     def obj_pose(k: int, i: int) -> FloatArray:
         return upright_pose_from_quat(demo.p_ref_obj[i, k], demo.q_ref_obj[i, k])
