@@ -16,6 +16,7 @@ from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
@@ -100,6 +101,14 @@ def synth(
             "marker_dropouts, reference_dropouts, timing_jitter.",
         ),
     ] = None,
+    plus: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--with",
+            help="Switch on a noise component (repeatable), e.g. sparse_markers: the hand as "
+            "optical motion capture sees it (markers on 8 keypoints, each lost at times).",
+        ),
+    ] = None,
     per_skill: Annotated[int, typer.Option(help="Recordings per skill for 'templates'.")] = 9,
     force: Annotated[bool, typer.Option(help="Replace an existing output folder.")] = False,
 ) -> None:
@@ -108,11 +117,10 @@ def synth(
     from handlfd.synth import noise_preset, synthesize, synthesize_templates
 
     model = noise_preset(noise.value)
-    if without:
-        try:
-            model = model.without(*without)
-        except ValueError as exc:
-            raise HandlfdError(f"--without: {exc}.") from None
+    try:
+        model = model.without(*(without or ())).plus(*(plus or ()))
+    except ValueError as exc:
+        raise HandlfdError(f"--without/--with: {exc}.") from None
     if what.strip().lower() == "templates":
         from handlfd.synth.scenarios import TEMPLATE_CONTEXTS
 
@@ -166,6 +174,16 @@ def synth(
 
 # ---------------------------------------------------------------------------
 # inspect
+def _process_noted(recording: Any, config: Any = None) -> Any:
+    """Process a recording; say once on stderr how its reference frame was found when it is
+    not marker 0's (a recording without marker 0, or without any marker)."""
+    from handlfd.processing import process
+
+    processed = process(recording, config)
+    note = processed.reference.note
+    if note:
+        err_console.print(f"note: {escape(note)}")
+    return processed
 
 
 def _fmt(value: float | None, unit: str = "", digits: int = 1) -> str:
@@ -211,8 +229,10 @@ def _print_summary(summary: dict[str, Any]) -> None:
         out_console.print(
             f"labels: {labels['segments']} segments: " + " -> ".join(map(str, labels["sequence"]))
         )
+    for limit in summary["limits"]:
+        err_console.print(f"[bold]note:[/] {escape(limit)}")
     for problem in summary["problems"]:
-        err_console.print(f"[bold red]problem:[/] {problem}")
+        err_console.print(f"[bold red]problem:[/] {escape(problem)}")
 
 
 @app.command()
@@ -277,7 +297,6 @@ def process(
     """
     from handlfd.outputs import staged_output
     from handlfd.processing import DEMONSTRATION_FILE, ProcessingConfig
-    from handlfd.processing import process as run_process
     from handlfd.recording import read_recording
 
     config = ProcessingConfig(
@@ -293,7 +312,7 @@ def process(
     recording = read_recording(rec, axis_remap=axis_remap)  # type: ignore[arg-type]
     with staged_output(out, force=force) as stage, _progress() as bar:
         task = bar.add_task("processing", total=3 if plots else 2)
-        processed = run_process(recording, config)
+        processed = _process_noted(recording, config)
         bar.advance(task)
         processed.demonstration.save(stage / DEMONSTRATION_FILE)
         (stage / "processing.json").write_text(json.dumps(processed.report, indent=2) + "\n")
@@ -315,12 +334,20 @@ def _print_processing(report: dict[str, Any], out: Path) -> None:
         "time base",
         f"{report['time_base']['samples']} samples at {report['time_base']['rate_hz']:g} Hz",
     )
-    table.add_row(
-        "reference marker 0",
-        f"{ref['observations']} observations, {ref['outliers']} outliers, "
-        f"spread {1000 * ref['position_spread_m']:.1f} mm / "
-        f"{ref['rotation_spread_deg']:.2f} deg",
-    )
+    if ref["kind"] == "marker0":
+        table.add_row(
+            "reference marker 0",
+            f"{ref['observations']} observations, {ref['outliers']} outliers, "
+            f"spread {1000 * ref['position_spread_m']:.1f} mm / "
+            f"{ref['rotation_spread_deg']:.2f} deg",
+        )
+    else:
+        table.add_row(
+            "reference frame",
+            "the table plane of the object markers"
+            if ref["kind"] == "table_plane"
+            else "the camera frame, z up (no marker)",
+        )
     table.add_row(
         "hand",
         f"{hand['deformations_removed']} deformed keypoints removed, "
@@ -387,7 +414,6 @@ def segment_cmd(
     force: Annotated[bool, typer.Option(help="Replace an existing segments file.")] = False,
 ) -> None:
     """Cut a demonstration into skills; writes the segments (labels schema) and a chart."""
-    from handlfd.processing import process as run_process
     from handlfd.processing.plots import plot_features
     from handlfd.recording import read_recording, write_labels
     from handlfd.segmentation.api import load_templates, segment_demonstration
@@ -397,7 +423,7 @@ def segment_cmd(
     tpl = load_templates(templates) if method == Method.hmm else None
     with _progress() as bar:
         task = bar.add_task("processing", total=3)
-        processed = run_process(recording)
+        processed = _process_noted(recording)
         bar.update(task, advance=1, description="segmenting")
         labels = segment_demonstration(
             processed.demonstration,
@@ -912,7 +938,6 @@ def simulate(
 ) -> None:
     """Reproduce the demonstration on the simulated KUKA iiwa 14 (MuJoCo physics)."""
     from handlfd.outputs import staged_output
-    from handlfd.processing import process as run_process
     from handlfd.recording import read_labels, read_recording, write_labels
     from handlfd.segmentation.api import segment_demonstration
     from handlfd.simulation.video import VideoRecorder, ensure_offscreen_gl
@@ -950,7 +975,7 @@ def simulate(
     recording = read_recording(rec)
     with staged_output(out, force=force) as stage, _progress() as bar:
         task = bar.add_task("processing", total=3)
-        demo = run_process(recording).demonstration
+        demo = _process_noted(recording).demonstration
         labels = None
         if mode == Mode.segmented:
             bar.update(task, description="segmenting")
@@ -986,13 +1011,12 @@ def simulate(
 
 def _demonstration_program(rec: Path, segments: Path | None, with_demo: bool = False):  # type: ignore[no-untyped-def]
     """Process, segment (unless given) and turn a recording into its task program."""
-    from handlfd.processing import process as run_process
     from handlfd.recording import read_labels, read_recording
     from handlfd.segmentation.api import segment_demonstration
     from handlfd.skills.program import program_from_demonstration
 
     recording = read_recording(rec)
-    demo = run_process(recording).demonstration
+    demo = _process_noted(recording).demonstration
     labels = (
         read_labels(segments)
         if segments is not None
@@ -1070,7 +1094,6 @@ def learn_cmd(
     """Learn a TP-GMM per skill from several demonstrations of the same task."""
     from handlfd.generalization.tpgmm import learn_task_model, save_task_model
     from handlfd.outputs import staged_output
-    from handlfd.processing import process as run_process
     from handlfd.recording import read_recording
     from handlfd.segmentation.api import segment_demonstration
 
@@ -1081,7 +1104,7 @@ def learn_cmd(
         runs = []
         for rec in recordings:
             recording = read_recording(rec)
-            demo = run_process(recording).demonstration
+            demo = _process_noted(recording).demonstration
             labels = segment_demonstration(demo, t_end=float(recording.hand_t[-1]))
             runs.append((rec, demo, labels))
             bar.advance(task)
@@ -1385,7 +1408,6 @@ def demo(
     """Run handlfd on the bundled demonstration (scenario 1) and summarize it."""
     from handlfd.outputs import staged_output
     from handlfd.processing import DEMONSTRATION_FILE
-    from handlfd.processing import process as run_process
     from handlfd.processing.plots import plot_features, write_all
     from handlfd.recording import read_recording, summarize, validate_recording
 
@@ -1396,7 +1418,7 @@ def demo(
         recording = validate_recording(read_recording(stage / "recording"))
         summary = summarize(recording)
         bar.update(task, advance=1, description="demo: process")
-        processed = run_process(recording)
+        processed = _process_noted(recording)
         processed.report["source"] = str(out / "recording")  # not the staging folder's name
         processed.demonstration.save(stage / DEMONSTRATION_FILE)
         (stage / "processing.json").write_text(json.dumps(processed.report, indent=2) + "\n")

@@ -11,7 +11,9 @@ import pytest
 
 pytest.importorskip("cv2", reason="needs the capture extra (opencv-python)")
 pytest.importorskip("mediapipe", reason="needs the capture extra (mediapipe)")
-pytest.importorskip("pyrealsense2", reason="needs pyrealsense2 (and libusb-1.0-0)")
+pytest.importorskip(
+    "pyrealsense2", reason="needs pyrealsense2 (and libusb-1.0-0)", exc_type=ImportError
+)
 
 import cv2
 import pyrealsense2 as rs

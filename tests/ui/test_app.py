@@ -11,6 +11,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from tests.capture.scenes import FPHA
 from tests.conftest import free_port
 
 pytest.importorskip("viser", reason="the ui extra (viser) is not installed")
@@ -89,3 +90,28 @@ def test_dragging_an_object_moves_it_or_snaps_back(app, written_recording: Path)
     i = len(demo.t) // 2
     app.time.value = round(float(demo.t[i] - demo.t[0]), 2)
     assert np.allclose(app._scene_nodes["tcp"].position, demo.p_ref_tcp[i], atol=0.02)
+
+
+@pytest.mark.skipif(not FPHA.is_file(), reason="needs ../shared/data (FPHA sample)")
+def test_a_hand_only_recording_opens_and_its_segments_can_be_corrected(  # type: ignore[no-untyped-def]
+    app, tmp_path: Path
+) -> None:
+    from handlfd.cli import main
+
+    folder = tmp_path / "fpha"
+    assert main(["import", "fpha", str(FPHA), "--out", str(folder)]) == 0
+    _click(app, lambda _: app.open(folder))
+    s = app.session
+    assert s is not None, app.message.content
+    assert s.program is None and "hand-only" in (s.program_problem or "")
+    assert "no objects" in app.summary.content and "hand-only" in app.program_text.content
+    assert "data-skill=" in app.timeline.content and not app._handles
+    # A correction that keeps the grammar is saved even though no program follows.
+    before = s.labels.segments[1].start
+    s.move_start(1, before + 0.1 * (s.labels.segments[1].end - before))
+    assert s.labels.segments[1].start > before
+    assert (folder / "labels.json").is_file()
+    # Run says why it cannot, in the robot panel too.
+    _click(app, app._on_run)
+    assert "no task program" in app.message.content
+    assert "no task program" in app.result_text.content

@@ -275,11 +275,12 @@ class App:
         self.session, self.robot = session, None
         self.path_text.value = str(path)
         s = session.summary
+        ids = session.demo.object_ids
+        objects = f"objects {', '.join(map(str, ids))}" if ids.size else "no objects (hand only)"
         self.summary.content = (
             f"`{session.recording_dir.resolve()}`: {s['duration_s']:.1f} s, "
             f"{s['hand']['samples']} hand samples at {s['hand']['rate_hz']:.0f} Hz, "
-            f"objects {', '.join(str(i) for i in session.demo.object_ids)}; "
-            f"segments from {session.labels_source}."
+            f"{objects}; segments from {session.labels_source}."
         )
         self._build_scene()
         self._refresh_segments()
@@ -720,7 +721,11 @@ class App:
         self._playing = False
         self.play.value = False
         self.result_text.content = "*running…*"
-        outcome = s.run(self._progress)
+        try:
+            outcome = s.run(self._progress)
+        except Exception as exc:  # the panel answers whatever the run ends with
+            self.result_text.content = f"**Not run:** {exc}"
+            raise
         result = outcome.result
         self.robot = outcome.robot
         self._build_robot(outcome.robot)

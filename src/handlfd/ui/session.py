@@ -79,6 +79,13 @@ def locate(path: Path) -> tuple[Path, Path | None]:
     return rec, segments if segments.is_file() else None
 
 
+#: Why a hand-only recording has no task program (its segments can still be corrected).
+HAND_ONLY = (
+    "a hand-only recording (no object marker is ever seen): its skills can be looked at and "
+    "corrected, but a robot program needs at least one object with a marker in view"
+)
+
+
 class Session:
     """One recording being looked at, corrected, relocated and run."""
 
@@ -164,6 +171,8 @@ class Session:
         problems = edit.segment_problems(labels, self.config)
         if problems:
             return None, f"{problems[0]} ({len(problems)} problem(s) left to correct)"
+        if self.demo.object_ids.size == 0:  # hand only: segments to look at, no program
+            return None, HAND_ONLY
         return self._derive(labels), None
 
     def _commit(self, labels: Labels) -> None:
