@@ -30,6 +30,17 @@ class ProcessingConfig:
     slower, the smoother averages more (noise), faster, less (lag), by (v0 / v)^2."""
     adaptive_range: float = 16.0
     """Largest factor the adaptive smoother changes the penalty by, either way (1: off)."""
+    hand_model: Literal["palm", "keypoints"] = "palm"
+    """``palm``: the hand as a palm pose and a shape in the palm frame, with a temporal
+    deformation test there and the shape denoised in its principal components
+    (:mod:`handlfd.processing.hand_shape`; default, measured better); ``keypoints``: every
+    keypoint smoothed on its own (also used when the palm is not seen)."""
+    shape_cutoff_hz: float = 1.0
+    """Smoother cut-off for the hand's shape in the palm frame (fingers bending) at 5 mm of
+    noise; scaled by each recording's own noise (sigma^(-1/3))."""
+    hand_outlier_m: float = 0.025
+    """A keypoint this far (at least) from its running median in the palm frame is a
+    deformation (the threshold grows with the recording's own spread)."""
     hand_robust: bool = False
     """Reject keypoint outliers in time as well (bisquare on the residuals). Off by
     default: bursts are contiguous and fast motions look like outliers; the bone test

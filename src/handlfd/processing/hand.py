@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from handlfd.geometry import apply_transform
 from handlfd.processing.align import gap_lengths
 from handlfd.processing.config import ProcessingConfig
+from handlfd.processing.hand_shape import smooth_palm_and_shape
 from handlfd.processing.smoothing import butter_lowpass, whittaker
 from handlfd.recording.format import HAND_BONES, INDEX_MCP, INDEX_TIP, N_KEYPOINTS, THUMB_TIP
 
@@ -141,6 +142,48 @@ class HandTrack:
     unfilled_s: float
 
 
+def _smooth_keypoint(
+    t: FloatArray,
+    y: FloatArray,
+    grid: FloatArray,
+    k: int,
+    rate: float,
+    limit: float,
+    weights: FloatArray | None,
+    config: ProcessingConfig,
+) -> tuple[FloatArray, int]:
+    """One keypoint (N, 3) smoothed on its own onto ``grid``; and its rejected observations."""
+    cutoff = config.tcp_cutoff_hz if k in (INDEX_TIP, THUMB_TIP) else config.hand_cutoff_hz
+    cutoff = min(cutoff, limit)
+    obs = np.all(np.isfinite(y), axis=1)
+    if config.hand_filter == "butterworth":
+        # The thesis's filter: gaps filled first (lightly smoothed), then a
+        # zero-phase Butterworth low-pass at the cut-off.
+        fit = whittaker(
+            t,
+            y,
+            grid,
+            0.45 * rate,
+            robust=config.hand_robust,
+            robust_scale_floor=0.008,
+            order=config.smoother_order,
+        )
+        z = butter_lowpass(fit.z, cutoff, config.rate_hz)
+    else:
+        fit = whittaker(
+            t,
+            y,
+            grid,
+            cutoff,
+            robust=config.hand_robust,
+            robust_scale_floor=0.008,
+            order=config.smoother_order,
+            penalty_weights=weights,
+        )
+        z = fit.z.copy()
+    return z, int(np.count_nonzero(obs & (fit.weights == 0)))
+
+
 def smooth_hand(
     t: FloatArray,
     keypoints_cam: FloatArray,
@@ -158,44 +201,36 @@ def smooth_hand(
     rate = 1.0 / float(np.median(np.diff(t))) if t.size > 1 else config.rate_hz
     limit = MAX_CUTOFF_FRACTION_OF_RATE * rate
     weights = _adaptive_weights(t, kp_ref, grid, min(config.tcp_cutoff_hz, limit), config)
-    gap_limit = np.zeros(grid.size, dtype=bool)
+    modelled = None
+    if config.hand_model == "palm" and config.hand_filter == "adaptive":
+        modelled = smooth_palm_and_shape(
+            t,
+            kp_ref,
+            grid,
+            cutoff_hz=min(config.tcp_cutoff_hz, limit),
+            rotation_cutoff_hz=min(config.orientation_cutoff_hz, limit),
+            shape_cutoff_hz=config.shape_cutoff_hz,
+            max_cutoff_hz=limit,
+            outlier_floor_m=config.hand_outlier_m,
+            penalty_weights=weights,
+            R_ref_cam=T_ref_cam[:3, :3],
+            order=config.smoother_order,
+        )
+    if modelled is not None:
+        out, temporal, outliers = modelled
+        removed |= temporal
+        kp_ref = np.where(temporal[..., None], np.nan, kp_ref)
     for k in range(N_KEYPOINTS):
-        cutoff = config.tcp_cutoff_hz if k in (INDEX_TIP, THUMB_TIP) else config.hand_cutoff_hz
-        cutoff = min(cutoff, limit)
         obs = np.all(np.isfinite(kp_ref[:, k]), axis=1)
         if obs.sum() < 3:
+            out[:, k] = np.nan
             continue
-        if config.hand_filter == "butterworth":
-            # The thesis's filter: gaps filled first (lightly smoothed), then a
-            # zero-phase Butterworth low-pass at the cut-off.
-            fit = whittaker(
-                t,
-                kp_ref[:, k],
-                grid,
-                0.45 * rate,
-                robust=config.hand_robust,
-                robust_scale_floor=0.008,
-                order=config.smoother_order,
+        if modelled is None:
+            out[:, k], rejected = _smooth_keypoint(
+                t, kp_ref[:, k], grid, k, rate, limit, weights, config
             )
-            z = butter_lowpass(fit.z, cutoff, config.rate_hz)
-        else:
-            fit = whittaker(
-                t,
-                kp_ref[:, k],
-                grid,
-                cutoff,
-                robust=config.hand_robust,
-                robust_scale_floor=0.008,
-                order=config.smoother_order,
-                penalty_weights=weights,
-            )
-            z = fit.z.copy()
-        outliers += int(np.count_nonzero(obs & (fit.weights == 0)))
-        too_long = gap_lengths(grid, t[obs]) > config.max_gap_s
-        z[too_long] = np.nan
-        out[:, k] = z
-        if k in (INDEX_MCP, INDEX_TIP, THUMB_TIP):
-            gap_limit |= too_long
+            outliers += rejected
+        out[gap_lengths(grid, t[obs]) > config.max_gap_s, k] = np.nan
     bit = np.all(np.isfinite(keypoints_cam[:, [INDEX_MCP, INDEX_TIP, THUMB_TIP]]), axis=(1, 2))
     bit_t = t[bit]
     gaps = (

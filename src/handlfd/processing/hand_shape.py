@@ -1,0 +1,361 @@
+"""The hand as a palm pose and a shape in the palm frame: denoised by what a hand can do.
+
+Smoothing each keypoint on its own leaves every estimator's independent noise
+in the fingertips (the TCP is two of them). A hand is not 21 free points:
+
+1. **Palm pose.** The wrist and the MCPs (and the thumb's CMC) hardly move
+   against each other. A template of them (their Procrustes mean) is fitted to
+   every sample (weighted Kabsch), a point more than :data:`PALM_OUTLIER_M` off
+   the fit dropped: the palm pose ``(R, o)``.
+2. **Temporal test in the palm frame.** In the palm frame a keypoint moves only
+   as its finger bends: slowly against the estimator's faults. A keypoint more
+   than ``max(hand_outlier_m, 4 robust std)`` away from its running median over
+   +-0.5 s (at least two samples each side, for 4 Hz streams) is a deformation
+   the bone test missed (neighbours displaced together keep their bone). The
+   median of a monotonic motion is the motion itself: fingers closing on a
+   cube are not touched.
+3. **Smoothing of the shape.** Every keypoint's palm-frame coordinates with the
+   speed-adaptive smoother at ``shape_cutoff_hz``, scaled by the recording's own
+   shape noise against :data:`SHAPE_NOISE_REF_M` (``sigma^(-1/3)``, the order-3
+   penalty's optimum: a low-noise tracker keeps fast finger motion, a noisy one is
+   smoothed harder).
+4. **Shape space.** The smoothed finger coordinates vary along a few directions
+   (the fingers' synergies). Their principal components, in units of the noise the
+   smoothing left (the estimator's, from second differences, times what the
+   smoother passes of white noise), are shrunk by ``max(0, 1 - 1 / eigenvalue)``
+   (each component's Wiener gain): what only the noise explains goes, while a brief
+   real motion (fingers closing once) stands far above the smoothed noise and stays.
+5. **Pose again.** The pose is fitted once more to every keypoint against the
+   denoised shape (21 points, not 6: a steadier rotation), twice, and steps 3-4
+   repeated.
+6. **Palm smoothing.** The palm origin with the speed-adaptive smoother, per camera
+   axis with cut-offs scaled by that axis's noise (``sigma^(-1/3)``: depth is
+   noisier than the image plane); the palm rotation at the orientation cut-off; the
+   keypoints rebuilt as ``o + R @ shape``.
+
+Measured in ``benchmarks/bench_processing.py``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from handlfd.geometry import matrix_from_quat, quat_from_matrix
+from handlfd.processing.rotations import quat_continuity
+from handlfd.processing.smoothing import whittaker
+from handlfd.recording.format import MIDDLE_MCP, N_KEYPOINTS, PINKY_MCP, RING_MCP, WRIST
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+#: The keypoints that move together as the palm: wrist, thumb CMC, the four MCPs.
+PALM = (WRIST, 1, 5, MIDDLE_MCP, RING_MCP, PINKY_MCP)
+#: A palm keypoint this far [m] off the fitted palm is not used for its pose.
+PALM_OUTLIER_M = 0.02
+#: The palm points a pose is fitted to span at least this much [m] across their widest line.
+PALM_MIN_SPREAD_M = 0.01
+#: Weight of the palm points borrowed from the nearest full pose (a seen one weighs 1).
+BORROWED_WEIGHT = 0.1
+#: A keypoint seen in fewer samples than this share takes no part in the palm or shape.
+MIN_SEEN_SHARE = 0.3
+#: Samples with every shape keypoint seen that the principal components need at least.
+MIN_SHAPE_SAMPLES = 20
+TEMPORAL_WINDOW_S = 0.5
+TEMPORAL_SIGMAS = 4.0
+POSE_REFITS = 2
+#: The shape's noise [m] (per coordinate) at which it is smoothed at ``shape_cutoff_hz``.
+SHAPE_NOISE_REF_M = 0.005
+
+
+@dataclass(frozen=True)
+class PalmFrames:
+    """Per-sample palm poses: ``x = R @ local + o``; NaN where too few palm points."""
+
+    R: FloatArray  # (N, 3, 3)
+    o: FloatArray  # (N, 3)
+    template: FloatArray  # (len(palm), 3) the palm's shape in its own frame
+    palm: tuple[int, ...]
+    rejected: int  # palm observations left out of their pose fit
+
+
+def kabsch(
+    template: FloatArray, points: FloatArray, w: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Rigid fits ``points ~ R @ template + o`` per sample, weighted (Kabsch).
+
+    Parameters
+    ----------
+    template : ndarray, shape (m, 3) or (N, m, 3)
+        The shape to place, one for all samples or one each.
+    points : ndarray, shape (N, m, 3)
+        The observations (NaN where the weight is 0).
+    w : ndarray, shape (N, m)
+        Weights; every sample needs three or more points with weight > 0.
+
+    Returns
+    -------
+    R : ndarray, shape (N, 3, 3)
+    o : ndarray, shape (N, 3)
+    """
+    A = np.broadcast_to(template, points.shape)
+    Y = np.nan_to_num(points)
+    wsum = w.sum(axis=1, keepdims=True)
+    ca = np.einsum("nm,nmi->ni", w, A) / wsum
+    cb = np.einsum("nm,nmi->ni", w, Y) / wsum
+    H = np.einsum("nm,nmi,nmj->nij", w, A - ca[:, None], Y - cb[:, None])
+    U, _, Vt = np.linalg.svd(H)
+    V = np.swapaxes(Vt, 1, 2)
+    d = np.sign(np.linalg.det(V @ np.swapaxes(U, 1, 2)))
+    D = np.broadcast_to(np.eye(3), H.shape).copy()
+    D[:, 2, 2] = np.where(d == 0, 1.0, d)
+    R = V @ D @ np.swapaxes(U, 1, 2)
+    return R, cb - np.einsum("nij,nj->ni", R, ca)
+
+
+def _spread(template: FloatArray, w: FloatArray) -> FloatArray:
+    """Per sample, the second-largest RMS extent [m] of the template points it has (w > 0)."""
+    sw = np.maximum(w.sum(axis=1, keepdims=True), 1e-12)
+    mean = (w @ template) / sw
+    X = template[None] - mean[:, None]
+    cov = np.einsum("nm,nmi,nmj->nij", w, X, X) / sw[..., None]
+    return np.sqrt(np.maximum(np.linalg.eigvalsh(cov)[:, 1], 0.0))
+
+
+def palm_frames(kp: FloatArray) -> PalmFrames | None:
+    """Robust palm poses of hand keypoints (N, 21, 3); None when the palm is not seen."""
+    seen = np.all(np.isfinite(kp), axis=2)
+    palm = tuple(k for k in PALM if seen[:, k].mean() >= MIN_SEEN_SHARE)
+    if len(palm) < 3:
+        return None
+    pts = kp[:, palm]
+    ok = seen[:, palm]
+    full = np.flatnonzero(ok.all(axis=1))
+    if full.size < 3:
+        return None
+    template = pts[full[full.size // 2]] - pts[full[full.size // 2]].mean(axis=0)
+    for _ in range(3):  # the Procrustes mean
+        R, o = kabsch(template, pts[full], np.ones((full.size, len(palm))))
+        aligned = np.einsum("nji,nmj->nmi", R, pts[full] - o[:, None])
+        template = np.median(aligned, axis=0)
+        template -= template.mean(axis=0)
+    w = ok.astype(np.float64)
+    rejected = 0
+    for _ in range(len(palm) - 3):  # drop the worst point of a sample while it is off
+        fit = w.sum(axis=1) >= 3
+        R, o = kabsch(template, pts[fit], w[fit])
+        pred = np.einsum("nij,mj->nmi", R, template) + o[:, None]
+        res = np.linalg.norm(np.nan_to_num(pts[fit]) - pred, axis=2) * w[fit]
+        worst = np.argmax(res, axis=1)
+        off = res[np.arange(worst.size), worst] > PALM_OUTLIER_M
+        if not off.any():
+            break
+        rows = np.flatnonzero(fit)[off]
+        w[rows, worst[off]] = 0.0
+        rejected += int(off.sum())
+    # Three or more points, and not in a row (the MCPs alone are: the turn about their line
+    # would be anyone's guess).
+    fit = (w.sum(axis=1) >= 3) & (_spread(template, w) > PALM_MIN_SPREAD_M)
+    R_all = np.full((kp.shape[0], 3, 3), np.nan)
+    o_all = np.full((kp.shape[0], 3), np.nan)
+    R_all[fit], o_all[fit] = kabsch(template, pts[fit], w[fit])
+    # Two points, or points in a row: the turn the seen points leave open is borrowed from
+    # the nearest sample with a full pose (its missing points, placed on the seen ones'
+    # centroid, join the fit with a small weight).
+    weak = ~fit & (w.sum(axis=1) >= 2)
+    good = np.flatnonzero(fit)
+    if weak.any() and good.size:
+        rows = np.flatnonzero(weak)
+        near = good[np.clip(np.searchsorted(good, rows), 0, good.size - 1)]
+        before = good[np.clip(np.searchsorted(good, rows) - 1, 0, good.size - 1)]
+        near = np.where(np.abs(before - rows) < np.abs(near - rows), before, near)
+        ww = w[rows]
+        c_seen = np.einsum("nm,nmi->ni", ww, np.nan_to_num(pts[rows])) / ww.sum(1, keepdims=True)
+        c_tpl = (ww @ template) / ww.sum(1, keepdims=True)
+        borrowed = np.einsum("nij,nmj->nmi", R_all[near], template[None] - c_tpl[:, None])
+        borrowed += c_seen[:, None]
+        aug = np.where(ww[..., None] > 0, pts[rows], borrowed)
+        R_all[rows], o_all[rows] = kabsch(template, aug, np.where(ww > 0, 1.0, BORROWED_WEIGHT))
+    return PalmFrames(R_all, o_all, template, palm, rejected)
+
+
+def to_palm(frames: PalmFrames, kp: FloatArray) -> FloatArray:
+    """Keypoints (N, 21, 3) in the palm frame of their sample."""
+    return np.einsum("nji,nkj->nki", frames.R, kp - frames.o[:, None])
+
+
+def temporal_outliers(t: FloatArray, local: FloatArray, floor_m: float) -> BoolArray:
+    """Keypoints far from their running median in the palm frame: (N, 21) bool."""
+    from scipy.ndimage import median_filter
+
+    n = local.shape[0]
+    dt = float(np.median(np.diff(t))) if n > 1 else 1.0
+    half = max(2, int(round(TEMPORAL_WINDOW_S / dt)))
+    flat = local.reshape(n, -1).copy()
+    rows = np.arange(n)
+    for c in range(flat.shape[1]):  # gaps bridged for the running median only
+        ok = np.isfinite(flat[:, c])
+        if ok.any() and not ok.all():
+            flat[~ok, c] = np.interp(rows[~ok], rows[ok], flat[ok, c])
+    median = median_filter(flat, size=(2 * half + 1, 1), mode="nearest").reshape(local.shape)
+    dev = np.linalg.norm(local - median, axis=2)
+    out = np.zeros(dev.shape, dtype=bool)
+    for k in range(N_KEYPOINTS):
+        d = dev[:, k]
+        ok = np.isfinite(d)
+        if ok.sum() < 5:
+            continue
+        sigma = 1.4826 * float(np.median(d[ok]))
+        out[:, k] = ok & (d > max(floor_m, TEMPORAL_SIGMAS * sigma))
+    return out
+
+
+def noise_std(x: FloatArray) -> FloatArray:
+    """Per-column white-noise std of rows of samples (N, d), from second differences (MAD)."""
+    d2 = np.diff(x, n=2, axis=0)
+    mad = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
+    return np.maximum(1.4826 * mad / np.sqrt(6.0), 1e-6)
+
+
+def refit_poses(frames: PalmFrames, kp: FloatArray, shape: FloatArray) -> PalmFrames:
+    """Poses fitted to every usable keypoint against its sample's denoised shape."""
+    target = np.nan_to_num(shape)
+    target[:, frames.palm] = frames.template
+    w = (np.all(np.isfinite(kp), axis=2) & np.all(np.isfinite(shape), axis=2)).astype(float)
+    fit = (w.sum(axis=1) >= 6) & np.all(np.isfinite(frames.o), axis=1)
+    R, o = frames.R.copy(), frames.o.copy()
+    if fit.any():
+        R[fit], o[fit] = kabsch(target[fit], kp[fit], w[fit])
+    return PalmFrames(R, o, frames.template, frames.palm, frames.rejected)
+
+
+def shape_keypoints(seen: BoolArray, palm: tuple[int, ...]) -> list[int]:
+    """The keypoints outside the palm seen often enough to take part in the shape."""
+    return [k for k in range(N_KEYPOINTS) if k not in palm and seen[:, k].mean() >= MIN_SEEN_SHARE]
+
+
+def smooth_shape(
+    t: FloatArray,
+    local: FloatArray,
+    grid: FloatArray,
+    cutoff_hz: float,
+    smoothing: dict[str, Any],
+) -> FloatArray:
+    """Every keypoint's palm-frame coordinates (N, 21, 3) smoothed onto ``grid``."""
+    out = np.full((grid.size, N_KEYPOINTS, 3), np.nan)
+    for k in range(N_KEYPOINTS):
+        obs = np.all(np.isfinite(local[:, k]), axis=1)
+        if obs.sum() >= 3:
+            out[:, k] = whittaker(t[obs], local[obs, k], grid, cutoff_hz, **smoothing).z
+    return out
+
+
+def shrink_shape(shape: FloatArray, keypoints: list[int], noise: FloatArray) -> FloatArray:
+    """The smoothed shape (T, 21, 3) of ``keypoints`` denoised in its principal components.
+
+    ``noise`` (3 x len(keypoints),): the std of what is left of the estimator's noise
+    in each coordinate after the smoothing. In units of it, each component's variance
+    ``lambda`` is shrunk by the Wiener gain ``max(0, 1 - 1 / lambda)``: smoothing first
+    keeps a brief real motion (fingers closing once) far above the noise that remains.
+    """
+    n = shape.shape[0]
+    X = shape[:, keypoints].reshape(n, -1)
+    full = np.all(np.isfinite(X), axis=1)
+    if full.sum() < MIN_SHAPE_SAMPLES:
+        return shape
+    mean = X[full].mean(axis=0)
+    Z = (X[full] - mean) / noise
+    _, S, Vt = np.linalg.svd(Z, full_matrices=False)
+    gain = np.clip(1.0 - full.sum() / np.maximum(S**2, 1e-12), 0.0, 1.0)
+    X[full] = mean + ((Z @ Vt.T) * gain) @ Vt * noise
+    out = shape.copy()
+    out[:, keypoints] = X.reshape(n, len(keypoints), 3)
+    return out
+
+
+def _at_samples(t: FloatArray, grid: FloatArray, shape: FloatArray) -> FloatArray:
+    """A grid shape (T, 21, 3) interpolated at the sample times ``t``: (N, 21, 3)."""
+    flat = shape.reshape(grid.size, -1)
+    return np.stack([np.interp(t, grid, flat[:, c]) for c in range(flat.shape[1])], axis=1).reshape(
+        t.size, N_KEYPOINTS, 3
+    )
+
+
+def smooth_palm_and_shape(
+    t: FloatArray,
+    kp: FloatArray,
+    grid: FloatArray,
+    *,
+    cutoff_hz: float,
+    rotation_cutoff_hz: float,
+    shape_cutoff_hz: float,
+    max_cutoff_hz: float,
+    outlier_floor_m: float,
+    penalty_weights: FloatArray | None,
+    R_ref_cam: FloatArray,
+    order: int = 3,
+) -> tuple[FloatArray, BoolArray, int] | None:
+    """The hand on ``grid`` from keypoints (N, 21, 3) in the reference frame.
+
+    ``penalty_weights``: the speed-adaptive penalty multipliers on ``grid``.
+
+    Returns the smoothed keypoints (T, 21, 3) (NaN where a keypoint is never seen),
+    the observations the temporal test removed (N, 21), and the palm observations
+    left out of their pose; None when the palm is not seen well enough (then smooth
+    keypoint by keypoint).
+    """
+    frames = palm_frames(kp)
+    if frames is None:
+        return None
+    local = to_palm(frames, kp)
+    removed = temporal_outliers(t, local, outlier_floor_m)
+    kp = np.where(removed[..., None], np.nan, kp)
+    local[removed] = np.nan
+    members = shape_keypoints(np.all(np.isfinite(kp), axis=2), frames.palm)
+    smoothing: dict[str, Any] = {
+        "robust": False,
+        "order": order,
+        "penalty_weights": penalty_weights,
+    }
+
+    def raw_noise() -> FloatArray | None:
+        X = local[:, members].reshape(local.shape[0], -1)
+        full = np.all(np.isfinite(X), axis=1)
+        return noise_std(X[full]) if full.sum() >= MIN_SHAPE_SAMPLES else None
+
+    # The shape's cut-off is the one for SHAPE_NOISE_REF_M noise, scaled as the order-3
+    # penalty's optimum with the recording's own noise: a clean tracker keeps fast fingers.
+    noise = raw_noise()
+    if noise is not None:
+        shape_cutoff_hz *= (SHAPE_NOISE_REF_M / float(np.median(noise))) ** (1.0 / 3.0)
+    shape_cutoff_hz = float(np.clip(shape_cutoff_hz, 0.5, max_cutoff_hz))
+    # What the smoother leaves of white noise (its variance ratio), measured on the spot.
+    white = np.random.default_rng(0).normal(size=t.size)
+    kept = float(np.var(whittaker(t, white, grid, shape_cutoff_hz, **smoothing).z) / np.var(white))
+    for refit in range(POSE_REFITS + 1):
+        shape = smooth_shape(t, local, grid, shape_cutoff_hz, smoothing)
+        noise = raw_noise()
+        if noise is not None:
+            shape = shrink_shape(shape, members, noise * np.sqrt(kept))
+        if refit == POSE_REFITS:
+            break
+        target = _at_samples(t, grid, shape)
+        target[~np.all(np.isfinite(local), axis=2)] = np.nan
+        frames = refit_poses(frames, kp, target)
+        local = to_palm(frames, kp)
+    shape[:, list(frames.palm)] = frames.template[None]
+    ok = np.all(np.isfinite(frames.o), axis=1)
+    if ok.sum() < 3:
+        return None
+    # The palm origin per camera axis, each with the cut-off its noise calls for.
+    o_cam = frames.o[ok] @ R_ref_cam
+    sigma = noise_std(o_cam)
+    cutoffs = cutoff_hz * (sigma / np.exp(np.mean(np.log(sigma)))) ** (-1.0 / 3.0)
+    o_s = whittaker(t[ok], o_cam, grid, cutoffs, **smoothing).z @ R_ref_cam.T
+    q = quat_continuity(quat_from_matrix(frames.R[ok]))
+    q_s = whittaker(t[ok], q, grid, rotation_cutoff_hz, **smoothing).z
+    R_s = matrix_from_quat(q_s / np.linalg.norm(q_s, axis=1, keepdims=True))
+    return o_s[:, None] + np.einsum("nij,nkj->nki", R_s, shape), removed, frames.rejected
