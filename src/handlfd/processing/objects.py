@@ -194,7 +194,15 @@ def process_object(
         source[a:b] = SOURCE_RESTING
 
     # -- moving spans: smoothed fit, lost markers filled from the hand ---------
-    T_tcp = transform_from_Rp(np.where(np.isfinite(R_tcp), R_tcp, np.eye(3)), p_tcp_filled)
+    # Where the hand's orientation is unknown, the nearest known one (not the identity: a
+    # hand-to-object transform taken there would turn the carried object upside down).
+    R_ok = np.flatnonzero(np.all(np.isfinite(R_tcp.reshape(n_grid, 9)), axis=1))
+    if R_ok.size:
+        nearest_R, _ = nearest_observation(grid, grid[R_ok], np.inf)
+        R_filled = R_tcp[R_ok[nearest_R]]
+    else:
+        R_filled = np.broadcast_to(np.eye(3), R_tcp.shape)
+    T_tcp = transform_from_Rp(R_filled, p_tcp_filled)
     for a, b in _runs(moving):
         span_t = grid[a:b]
         near_obs_t = t_in[(t_in >= span_t[0] - 0.5) & (t_in <= span_t[-1] + 0.5)]
@@ -328,6 +336,21 @@ def _side_transforms(
     )
 
 
+def _carried(
+    t_in: FloatArray, p_in: FloatArray, grid: FloatArray, T_tcp: FloatArray, lo: float, hi: float
+) -> bool:
+    """Whether the observations in [lo, hi] show the object moving with the hand: it
+    travelled 1.5 cm or more and kept its place in the hand within 1 cm."""
+    m = (t_in >= lo) & (t_in <= hi)
+    if m.sum() < 2:
+        return False
+    p = p_in[m]
+    idx = np.clip(np.searchsorted(grid, t_in[m]), 0, grid.size - 1)
+    rel = p - T_tcp[idx, :3, 3]
+    spread = float(np.max(np.linalg.norm(rel - np.median(rel, axis=0), axis=1)))
+    return bool(np.linalg.norm(p[-1] - p[0]) >= 0.015 and spread < 0.01)
+
+
 def _fill_gap(
     t_in: FloatArray,
     p_in: FloatArray,
@@ -342,10 +365,12 @@ def _fill_gap(
     """Poses (n, 4, 4) for a gap in a moving object's track, and where they are hand-carried.
 
     Cases, from the hand-to-object transforms just before and just after the gap:
-    held throughout (they agree) -> the object follows the hand; carried, then
-    set down (only the one before is a grasp) -> it follows the hand until the
-    hand brings it to where it is seen next, then rests; picked up inside the
-    gap -> the mirror case. None when no case explains the gap.
+    held throughout (they agree) -> the object follows the hand; carried, then set
+    down (only the one before is a grasp) -> it follows the hand until the hand brings
+    it to where it is seen next, then rests; picked up inside the gap -> the mirror
+    case; never seen again after it was seen moving with the hand -> carried until the
+    hand took it lowest, resting there (the mirror at the recording's start); never
+    seen again otherwise -> :func:`_edge_gap`. None when no case explains the gap.
     """
     t0, t1 = grid[g0], grid[g1 - 1]
     before = _side_transforms(t_in, p_in, q_in, grid, T_tcp, t0 - 0.5, t0)
@@ -363,6 +388,8 @@ def _fill_gap(
         )
         if shift < 0.03 and turn < 20.0:
             return _hand_fill(T_gap, before, after), np.ones(g1 - g0, dtype=bool)
+    held_before = _carried(t_in, p_in, grid, T_tcp, t0 - 0.5, t0)
+    held_after = _carried(t_in, p_in, grid, T_tcp, t1, t1 + 0.5)
     for T_rel, rest_index, forward in ((before, g1, True), (after, g0 - 1, False)):
         if not grasp_like(T_rel) or not 0 <= rest_index < grid.size:
             continue
@@ -379,6 +406,17 @@ def _fill_gap(
         carried = np.arange(g1 - g0) <= k if forward else np.arange(g1 - g0) >= k
         poses = np.where(carried[:, None, None], carried_poses, rest_T[None])
         return poses, carried
+    # Never seen again after it was last seen held (or seen first held): the hand carried
+    # it to where it set it down, the lowest it took it (or from where it picked it up).
+    edges = ((before, g1 == grid.size, held_before, True), (after, g0 == 0, held_after, False))
+    for T_rel, at_edge, held, forward in edges:
+        if at_edge and held and grasp_like(T_rel):
+            assert T_rel is not None
+            carried_poses = T_gap @ T_rel
+            k = int(np.argmin(carried_poses[:, 2, 3]))
+            carried = np.arange(g1 - g0) <= k if forward else np.arange(g1 - g0) >= k
+            poses = np.where(carried[:, None, None], carried_poses, carried_poses[k][None])
+            return poses, carried
     return _edge_gap(t_in, p_in, q_in, grid, g0, g1)
 
 
