@@ -84,11 +84,12 @@ def _clearance_of(result, phase: str, obj: int) -> float:
 def test_a_moved_cube_in_the_way_of_the_next_motion_is_passed_with_2_cm(demo_program) -> None:
     """Cube 7 (never handled) moved next to cube 2: the demonstrated lift-off of cube 2, run
     as a DMP, swings over it. With the via-points the robot and the cube it carries keep
-    2 cm from it (measured on the physics, all robot bodies); without, they do not."""
+    2 cm from it (measured on the physics, all robot bodies); without, they do not
+    (measured: 26.9 mm kept, 17.8 mm without)."""
     from handlfd.generalization.dmp import dmp_motions
     from handlfd.simulation.executor import simulate_program
 
-    adapted = demo_program.relocated({7: (0.35, 0.125, 0.0)})
+    adapted = demo_program.relocated({7: (0.35, 0.10, 0.0)})
     kept = simulate_program(adapted, motions=dmp_motions(adapted), motion_name="dmp")
     assert kept.success, kept.objects
     assert _clearance_of(kept, "move_with", 2) >= CLEARANCE_M

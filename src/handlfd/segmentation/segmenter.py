@@ -31,7 +31,7 @@ from handlfd.processing.pipeline import Demonstration
 from handlfd.recording.labels import Labels, Segment
 from handlfd.segmentation.candidates import Candidates, candidate_cuts
 from handlfd.segmentation.templates import Templates, hand_features, object_features, resample
-from handlfd.skills.config import START, SkillConfig, default_skill_config
+from handlfd.skills.config import START, Skill, SkillConfig, default_skill_config
 
 FloatArray = NDArray[np.float64]
 
@@ -64,6 +64,8 @@ class SegmenterConfig:
     """Cuts between an approach and a rise move to the rise's start or end within this."""
     snap_rise_speed: float = 0.02
     """Vertical TCP speed [m/s] that counts as rising for the snap."""
+    rise_end_speed: float = 0.01
+    """A rise ends where the TCP climbs slower than this [m/s] (the rise/fall dead band)."""
     repeat_penalty: float = -30.0
     """Added when a segment repeats the previous skill on the same object."""
     evidence_penalty: float = -500.0
@@ -127,6 +129,11 @@ def _score_segments(
     n_samples = np.zeros(P)
     durations = np.zeros(P)
     rising = vz > 0.01
+    mid_rise = np.zeros(t.size, dtype=bool)  # inside the middle half of a rise's climb
+    for r0, r1 in rise_runs(demo, config):
+        z0, z1 = z[r0], z[min(r1, z.size - 1)]
+        part = z[r0 : r1 + 1]
+        mid_rise[r0 : r1 + 1] = (part > z0 + 0.25 * (z1 - z0)) & (part < z0 + 0.75 * (z1 - z0))
     for p, (a, b) in enumerate(pairs_arr):
         i, j = idx[a], idx[b]
         seg = slice(i, j + 1)
@@ -134,10 +141,15 @@ def _score_segments(
         durations[p] = t[j] - t[i]
         zs = z[seg]
         up = float(np.max(zs - np.minimum.accumulate(zs)))
-        rise_ok[p] = (zs[-1] - zs[0] > config.rise_min_m) and np.mean(
-            rising[seg]
-        ) > config.rise_share
-        approach_ok[p] = up < config.approach_max_rise_m
+        climb = rising[seg]
+        if b == idx.size - 1:  # the recording may end with the hand held still up there
+            top = int(np.argmax(zs >= zs.max() - 0.005))  # where it got (nearly) to the top
+            if zs[top:].min() > zs.max() - 0.01:  # and stayed there
+                climb, zs = climb[: top + 1], zs[: top + 1]
+        rise_ok[p] = (zs[-1] - zs[0] > config.rise_min_m) and np.mean(climb) > config.rise_share
+        # An approach neither starts nor ends in the middle of a rise (half a rise on either
+        # side of a cut would hide the rise in two approaches).
+        approach_ok[p] = up < config.approach_max_rise_m and not (mid_rise[i] or mid_rise[j])
     # Only segments some skill may be are resampled and scored.
     batch = np.zeros((P, K, L, X.shape[2]))
     for p in np.flatnonzero(rise_ok | approach_ok):
@@ -190,8 +202,10 @@ def _physical_evidence(
 ) -> dict[str, NDArray[np.bool_]]:
     """Per segment and object: is the skill physically possible? ``{skill: (P, K) bool}``.
 
-    pick_up: the object rests and the TCP ends at it; move_with: the object rises;
-    place / stack: the object comes down, onto the table or onto another object;
+    pick_up: the object rests, the TCP ends at it and the fingers close; move_with: the
+    object rises;
+    place / stack: the object comes down (from its highest in the segment), onto the table
+    or onto another object;
     move_to: nothing rises with the hand; push: the object slides without being
     lifted; locate: every object rests and the TCP passes over this one, travelling 6 cm or
     more, or ends centred on it below its top, the fingers closing (a touch: nothing lifted).
@@ -211,6 +225,7 @@ def _physical_evidence(
         path_xy = np.max(np.linalg.norm(seg[:, :, :2] - seg[0, :, :2], axis=-1), axis=0)
         lift = np.max(seg[:, :, 2], axis=0) - seg[0, :, 2]
         gain = seg[-1, :, 2] - seg[0, :, 2]
+        descent = np.max(seg[:, :, 2], axis=0) - seg[-1, :, 2]  # from its highest to its end
         rests = (path_xy < 0.03) & (lift < 0.02)
         horizontal = np.linalg.norm(rel[i : j + 1, :, :2], axis=-1)
         above = rel[i : j + 1, :, 2]
@@ -228,10 +243,13 @@ def _physical_evidence(
                     and end[k, 2] - end[m, 2] > 0.03
                 ):
                     on_other[k] = True
-        ev["pick_up"][p] = rests & (prox[j] < 0.08)
+        # ... and the fingers close on it (a hand that only hovers there grasps nothing).
+        aperture = demo.aperture[i : j + 1]
+        closes = j > i and bool(np.nanmax(aperture) - aperture[-1] > TOUCH_CLOSING_M)
+        ev["pick_up"][p] = rests & (prox[j] < 0.08) & closes
         ev["move_with"][p] = gain > 0.02
-        ev["place"][p] = (gain < -0.015) & ~on_other
-        ev["stack"][p] = (gain < -0.01) & on_other
+        ev["place"][p] = (descent > 0.015) & ~on_other
+        ev["stack"][p] = (descent > 0.005) & on_other
         ev["move_to"][p] = np.all(lift < 0.02)
         ev["push"][p] = (path_xy > 0.025) & (lift < 0.015)
         # ... and a glide travels: it passes over the object from one side to the other.
@@ -416,6 +434,7 @@ def segment(
     bounds = [int(cands.index[a]) for a, _, _, _ in path] + [int(cands.index[path[-1][1]])]
     rises = [skill_config.skills[states[s][0]].rises for _, _, s, _ in path]
     bounds = _snap_to_rises(demo, bounds, rises, config)
+    bounds = _end_approaches(demo, bounds, [skill_config.skills[states[s][0]] for *_, s, _ in path])
     segs = []
     for n, (_a, _b, s, p) in enumerate(path):
         skill, k = states[s]
@@ -441,12 +460,14 @@ FOOTPRINT_RADIUS_M = 0.035
 
 
 def _merge_split_locates(demo: Demonstration, segs: list[Segment]) -> list[Segment]:
-    """locate(X), a hop over X, locate(X) -> one locate(X).
+    """locate, a hop over X, locate(X) -> one locate(X).
 
     A glide near the table rises over its object and comes down behind it: the
     cut-up glide reads locate, move_to, locate. It is one locate when the short
     move_to starts on one side of the object and the second locate ends on the
-    other (the hand passed over it), and a glide passes over its object once.
+    other (the hand passed over it), and a glide passes over its object once. (The
+    part before the hop may have been given another object: the glide only reaches
+    its object at the hop.)
     A hand that rises from the object and reaches for it again (repeated
     touches) is two locates and a move_to: every such rise stays its own segment.
     """
@@ -459,7 +480,6 @@ def _merge_split_locates(demo: Demonstration, segs: list[Segment]) -> list[Segme
             and out[-1].skill == "move_to"
             and out[-1].end - out[-1].start < LOCATE_HOP_S
             and out[-2].skill == "locate"
-            and out[-2].object == seg.object
             and len(out) - 2 not in merged
             and _passes_over(demo, seg.object, out[-1].start, seg.end)
         ):
@@ -485,15 +505,10 @@ def _passes_over(demo: Demonstration, marker: int | None, t0: float, t1: float) 
     return bool(outside and float(a @ b) < 0.0)
 
 
-def _snap_to_rises(
-    demo: Demonstration, bounds: list[int], rises: list[bool], config: SegmenterConfig
-) -> list[int]:
-    """Put each cut between an approach and a rise where the rise starts or ends.
-
-    The rise is the most distinctive event (thesis 3.6.3): its start and end are
-    where the TCP starts and stops climbing, sharper than any template's sense
-    of where a skill ends. Cuts move at most ``snap_s``.
-    """
+def rise_runs(demo: Demonstration, config: SegmenterConfig) -> list[list[int]]:
+    """The rises of the TCP as ``[start, end]`` sample indices: climbs faster than
+    ``snap_rise_speed`` (hesitations under 0.25 s joined) by more than ``rise_min_m``,
+    walked out to where the climb starts and to where it slows under ``rise_end_speed``."""
     vz = np.nan_to_num(demo.v_ref_tcp[:, 2])
     z = np.nan_to_num(demo.p_ref_tcp[:, 2])
     dt = float(demo.t[1] - demo.t[0])
@@ -506,15 +521,31 @@ def _snap_to_rises(
         else:
             runs.append([int(a), int(b)])
     runs = [r for r in runs if z[min(r[1], z.size - 1)] - z[r[0]] > config.rise_min_m]
-    # The threshold crossing lags the onset: walk out to where the climb really starts/stops.
+    # The threshold crossing lags the onset: walk out to where the climb really starts, and
+    # to where the TCP stops climbing (the rise/fall feature's dead band).
     creep = 0.25 * config.snap_rise_speed
     for r in runs:
         while r[0] > 0 and vz[r[0] - 1] > creep:
             r[0] -= 1
-        while r[1] < z.size - 1 and vz[r[1]] > creep:
+        while r[1] < z.size - 1 and vz[r[1]] > config.rise_end_speed:
             r[1] += 1
+    return runs
+
+
+def _snap_to_rises(
+    demo: Demonstration, bounds: list[int], rises: list[bool], config: SegmenterConfig
+) -> list[int]:
+    """Put each cut between an approach and a rise where the rise starts or ends.
+
+    The rise is the most distinctive event (thesis 3.6.3): its start and end are
+    where the TCP starts and stops climbing, sharper than any template's sense
+    of where a skill ends. Cuts move at most ``snap_s``.
+    """
+    dt = float(demo.t[1] - demo.t[0])
+    runs = rise_runs(demo, config)
+    last = demo.t.size - 1
     starts = np.array([r[0] for r in runs], dtype=np.int64)
-    ends = np.array([min(r[1], z.size - 1) for r in runs], dtype=np.int64)
+    ends = np.array([min(r[1], last) for r in runs], dtype=np.int64)
     limit = int(round(config.snap_s / dt))
     out = list(bounds)
     for n in range(1, len(bounds) - 1):
@@ -529,6 +560,43 @@ def _snap_to_rises(
         best = int(targets[np.argmin(np.abs(targets - bounds[n]))])
         if abs(best - bounds[n]) <= limit and out[n - 1] < best < bounds[n + 1]:
             out[n] = best
+    return out
+
+
+#: An approach's defining event ends at most this long [s] before the rise after it starts.
+APPROACH_END_S = 0.6
+
+
+def _end_approaches(demo: Demonstration, bounds: list[int], skills: list[Skill]) -> list[int]:
+    """Move each cut from a grasp or release to a rise back to where the fingers stopped.
+
+    By the skill definitions the rise begins when the approach has done its work, not
+    when the TCP starts to climb: a pick up ends when the fingers have closed, a place
+    or stack when they have opened. Demonstrators often pause between the two; the cut
+    goes to the end of the fingers' motion within :data:`APPROACH_END_S` before the
+    climb. (A push's or locate's end, the hand leaving the object or ending its glide,
+    is no sharper than the climb itself: measured, a speed minimum put those cuts
+    0.5 s early at 4 Hz; they stay at the climb.)
+    """
+    dt = float(demo.t[1] - demo.t[0])
+    window = max(1, int(round(APPROACH_END_S / dt)))
+    da = np.abs(np.gradient(np.nan_to_num(demo.aperture), dt))
+    speed_xy = np.linalg.norm(np.nan_to_num(demo.v_ref_tcp[:, :2]), axis=1)
+    out = list(bounds)
+    for n in range(1, len(bounds) - 1):
+        approach, rise = skills[n - 1], skills[n]
+        if approach.rises or not rise.rises:
+            continue
+        lo = max(out[n - 1] + 1, bounds[n] - window)
+        if lo >= bounds[n]:
+            continue
+        # The fingers' motion (grasp, release) or the hand's across the table (others):
+        # faster than a tenth of its peak in the window.
+        fingers = approach.grasps or approach.releases
+        part = (da if fingers else speed_xy)[lo : bounds[n] + 1]
+        moving = np.flatnonzero(part > max(0.1 * float(part.max()), 0.01 if fingers else 0.02))
+        if moving.size and lo + int(moving[-1]) + 1 < bounds[n]:
+            out[n] = lo + int(moving[-1]) + 1
     return out
 
 
