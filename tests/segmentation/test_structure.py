@@ -82,3 +82,15 @@ def test_benchmark_scenarios_keep_their_structure(noise: str) -> None:
             t, z = syn.truth.t, syn.truth.p_ref_tcp[:, 2]
             assert structure_problems(syn.labels, t, z) == []  # the truth keeps it
             assert structure_problems(labels, t, z) == [], (scenario, rate, labels.skills)
+
+
+def test_the_segmentation_benchmark_checks_the_structure_of_every_recording(tmp_path) -> None:
+    from handlfd.segmentation.api import bench_segmentation, write_bench
+
+    result = bench_segmentation(tmp_path, recordings_per_scenario=1, seed_base=7600, charts=False)
+    hmm = [r for r in result.rows if r["method"] == "hmm-optimal"]
+    assert len(hmm) == 4 and all(r["structure_problems"] == [] for r in hmm)
+    # The finger baseline cuts by finger state only: its segments hold the rises.
+    assert any(r["structure_problems"] for r in result.rows if r["method"] == "finger")
+    text = write_bench(result, tmp_path, "realistic")
+    assert "recordings of 4: rules" in text and "hmm-optimal 0." in text

@@ -17,7 +17,7 @@ from handlfd.processing.pipeline import Demonstration
 from handlfd.recording import Labels, Recording
 from handlfd.segmentation.baselines import finger_segments, proximity_segments, rule_segments
 from handlfd.segmentation.candidates import candidate_cuts, candidate_recall
-from handlfd.segmentation.metrics import evaluate
+from handlfd.segmentation.metrics import evaluate, structure_problems
 from handlfd.segmentation.segmenter import SegmenterConfig, segment
 from handlfd.segmentation.templates import Templates, default_templates_path
 from handlfd.skills.config import SkillConfig, default_skill_config
@@ -167,6 +167,11 @@ def bench_segmentation(
                         "method": name,
                         "seconds": elapsed,
                         "metrics": evaluate(syn.labels, labels),
+                        # Every rise its own segment, no segment spanning two (the truth's
+                        # heights decide where the rises are).
+                        "structure_problems": structure_problems(
+                            labels, syn.truth.t, syn.truth.p_ref_tcp[:, 2]
+                        ),
                     }
                 )
             if charts:
@@ -207,6 +212,18 @@ def write_bench(result: BenchResult, out: Path, noise: str) -> str:
                 f"{r['boundary_f1']:.3f}",
             ]
             lines.append(f"| {sc} | {m} | " + " | ".join(cells) + " |")
+    structure = [
+        f"{m} {sum(bool(r['structure_problems']) for r in result.rows if r['method'] == m)}"
+        for m in ("rules", "hmm-greedy", "hmm-optimal")
+        if any(r["method"] == m for r in result.rows)
+    ]
+    if structure:
+        n = sum(r["method"] == "hmm-optimal" for r in result.rows)
+        lines += [
+            "",
+            f"Structure (a rise inside another skill, or a segment spanning two rises), "
+            f"recordings of {n}: " + ", ".join(structure) + ".",
+        ]
     if result.candidate_recall:
         r = np.array(result.candidate_recall)
         lines += [
