@@ -29,9 +29,10 @@ in the fingertips (the TCP is two of them). A hand is not 21 free points:
    denoised shape (21 points, not 6: a steadier rotation), twice, and steps 3-4
    repeated.
 6. **Palm smoothing.** The palm origin with the speed-adaptive smoother, per camera
-   axis with cut-offs scaled by that axis's noise (``sigma^(-1/3)``: depth is
-   noisier than the image plane); the palm rotation at the orientation cut-off; the
-   keypoints rebuilt as ``o + R @ shape``.
+   axis with cut-offs scaled by that axis's noise (``sigma^(-1/3)``, the noise read
+   off the palm points' residuals to their rigid fit: depth is noisier than the
+   image plane); the palm rotation at the orientation cut-off scaled the same way by
+   the noise it puts on a fingertip; the keypoints rebuilt as ``o + R @ shape``.
 
 Measured in ``benchmarks/bench_processing.py``.
 """
@@ -67,8 +68,11 @@ MIN_SHAPE_SAMPLES = 20
 TEMPORAL_WINDOW_S = 0.5
 TEMPORAL_SIGMAS = 4.0
 POSE_REFITS = 2
-#: The shape's noise [m] (per coordinate) at which it is smoothed at ``shape_cutoff_hz``.
+#: The shape's noise [m] (per coordinate) at which it is smoothed at ``shape_cutoff_hz``
+#: (and the palm's rotation at the orientation cut-off, for the noise it puts on a fingertip
+#: FINGERTIP_LEVER_M from the palm).
 SHAPE_NOISE_REF_M = 0.005
+FINGERTIP_LEVER_M = 0.1
 
 
 @dataclass(frozen=True)
@@ -350,12 +354,26 @@ def smooth_palm_and_shape(
     ok = np.all(np.isfinite(frames.o), axis=1)
     if ok.sum() < 3:
         return None
-    # The palm origin per camera axis, each with the cut-off its noise calls for.
+    # The palm origin per camera axis, each with the cut-off its noise calls for: the
+    # estimator's noise along that axis, read off the palm points' residuals to their
+    # rigid fit (pure noise, whatever the hand does).
     o_cam = frames.o[ok] @ R_ref_cam
-    sigma = noise_std(o_cam)
+    fitted = np.einsum("nij,mj->nmi", frames.R[ok], frames.template) + frames.o[ok, None]
+    residual = (kp[ok][:, list(frames.palm)] - fitted).reshape(-1, 3) @ R_ref_cam
+    residual = residual[np.all(np.isfinite(residual), axis=1)]
+    sigma = (
+        np.maximum(1.4826 * np.median(np.abs(residual), axis=0), 1e-4)
+        if residual.size
+        else np.ones(3)
+    )
     cutoffs = cutoff_hz * (sigma / np.exp(np.mean(np.log(sigma)))) ** (-1.0 / 3.0)
     o_s = whittaker(t[ok], o_cam, grid, cutoffs, **smoothing).z @ R_ref_cam.T
     q = quat_continuity(quat_from_matrix(frames.R[ok]))
+    # The palm's rotation at the cut-off its noise calls for, judged by the noise it puts
+    # on a fingertip (a quaternion component's noise is half the angle's, in radians).
+    tip_noise = 2.0 * float(np.median(noise_std(q))) * FINGERTIP_LEVER_M
+    rotation_cutoff_hz *= (SHAPE_NOISE_REF_M / max(tip_noise, 1e-6)) ** (1.0 / 3.0)
+    rotation_cutoff_hz = float(np.clip(rotation_cutoff_hz, 0.5, max_cutoff_hz))
     q_s = whittaker(t[ok], q, grid, rotation_cutoff_hz, **smoothing).z
     R_s = matrix_from_quat(q_s / np.linalg.norm(q_s, axis=1, keepdims=True))
     return o_s[:, None] + np.einsum("nij,nkj->nki", R_s, shape), removed, frames.rejected

@@ -234,8 +234,10 @@ def process_object(
                 source[g0:g1] = SOURCE_MISSING
         _blend_edges(p_out, q_out, source, a, b, int(round(0.2 / dt)))
 
-    q_out = quat_continuity(q_out)
     _, obs_ok = nearest_observation(grid, t_in, config.align_gap_s)
+    for a, b in _runs((source == SOURCE_RESTING) & ~obs_ok):
+        _pushed_unseen(p_out, source, p_tcp_filled, t_in, p_in, grid, a, b)
+    q_out = quat_continuity(q_out)
     gaps = (
         np.diff(np.concatenate([[grid[0]], t_in, [grid[-1]]]))
         if t_in.size
@@ -365,12 +367,14 @@ def _fill_gap(
     """Poses (n, 4, 4) for a gap in a moving object's track, and where they are hand-carried.
 
     Cases, from the hand-to-object transforms just before and just after the gap:
-    held throughout (they agree) -> the object follows the hand; carried, then set
-    down (only the one before is a grasp) -> it follows the hand until the hand brings
-    it to where it is seen next, then rests; picked up inside the gap -> the mirror
-    case; never seen again after it was seen moving with the hand -> carried until the
-    hand took it lowest, resting there (the mirror at the recording's start); never
-    seen again otherwise -> :func:`_edge_gap`. None when no case explains the gap.
+    held throughout (they agree) -> the object follows the hand; still before and
+    after, the hand lifting it in between -> picked and set down unseen
+    (:func:`_moved_unseen`); carried, then set down (only the one before is a grasp)
+    -> it follows the hand until the hand brings it to where it is seen next, then
+    rests; picked up inside the gap -> the mirror case; never seen again after it was
+    seen moving with the hand -> carried until the hand took it lowest, resting there
+    (the mirror at the recording's start); never seen again otherwise ->
+    :func:`_edge_gap`. None when no case explains the gap.
     """
     t0, t1 = grid[g0], grid[g1 - 1]
     before = _side_transforms(t_in, p_in, q_in, grid, T_tcp, t0 - 0.5, t0)
@@ -390,6 +394,12 @@ def _fill_gap(
             return _hand_fill(T_gap, before, after), np.ones(g1 - g0, dtype=bool)
     held_before = _carried(t_in, p_in, grid, T_tcp, t0 - 0.5, t0)
     held_after = _carried(t_in, p_in, grid, T_tcp, t1, t1 + 0.5)
+    if not (held_before or held_after) and 0 < g0 and g1 < grid.size:
+        # Still before the gap and after it: picked up and set down unseen (if the hand lifted
+        # it in between; a push is :func:`_pushed_unseen`'s).
+        moved = _moved_unseen(T_tcp, g0, g1, p_cur, q_cur, lifted=True)
+        if moved is not None:
+            return moved
     for T_rel, rest_index, forward in ((before, g1, True), (after, g0 - 1, False)):
         if not grasp_like(T_rel) or not 0 <= rest_index < grid.size:
             continue
@@ -458,18 +468,27 @@ def _edge_gap(
     return None
 
 
+#: A hand that carries an object lifts the TCP at least this much [m] above its top.
+PICKED_LIFT_M = 0.02
 #: The hand takes (sets down) an unseen object when the TCP comes this close [m] to where it
 #: rested (comes to rest), below the top face it was (will be) seen on.
 GRASP_NEAR_M = 0.06
 
 
 def _moved_unseen(
-    T_tcp: FloatArray, g0: int, g1: int, p_cur: FloatArray, q_cur: FloatArray
+    T_tcp: FloatArray,
+    g0: int,
+    g1: int,
+    p_cur: FloatArray,
+    q_cur: FloatArray,
+    *,
+    lifted: bool = False,
 ) -> tuple[FloatArray, NDArray[np.bool_]] | None:
     """Poses (n, 4, 4) over a gap after which an object is seen elsewhere: rests where it
     was until the TCP is nearest to it (the grasp), follows the hand, and rests where it is
     seen again from where the TCP is nearest to that (the set-down). The hand-to-object
-    transform blends from the grasp's to the set-down's. None when the hand never reaches it."""
+    transform blends from the grasp's to the set-down's. None when the hand never reaches it
+    (or, with ``lifted``, never lifts it above where it rested between the two)."""
     T_a = transform_from_pq(p_cur[g0 - 1], q_cur[g0 - 1])
     T_b = transform_from_pq(p_cur[g1], q_cur[g1])
     if not (np.all(np.isfinite(T_a)) and np.all(np.isfinite(T_b))):
@@ -488,6 +507,8 @@ def _moved_unseen(
     release = nearest(T_b, grasp + 1, n)
     if release is None:
         return None
+    if lifted and float(np.max(p[grasp : release + 1, 2])) < T_a[2, 3] + PICKED_LIFT_M:
+        return None  # the hand never lifted it: slid, not carried
     T_rel_a = invert_transform(T_tcp[g0 + grasp]) @ T_a
     T_rel_b = invert_transform(T_tcp[g0 + release]) @ T_b
     poses = np.empty((n, 4, 4))
@@ -497,6 +518,67 @@ def _moved_unseen(
     carried = np.zeros(n, dtype=bool)
     carried[grasp : release + 1] = True
     return poses, carried
+
+
+#: The TCP this near [m] a resting cube's vertical axis, below its top, is inside the cube ...
+INSIDE_M = 0.025
+#: ... moving across faster than this [m/s]: it pushes it (a grasp comes down and stays).
+PUSHING_SPEED_M_S = 0.03
+#: A push's contact: the TCP beside the cube, this far [m] or more from its axis.
+BESIDE_M = 0.035
+
+
+def _pushed_unseen(
+    p_out: FloatArray,
+    source: NDArray[np.int8],
+    p_tcp: FloatArray,
+    t_in: FloatArray,
+    p_in: FloatArray,
+    grid: FloatArray,
+    a: int,
+    b: int,
+) -> None:
+    """An unseen rest ``[a, b)`` through which the hand sweeps low: it was pushed.
+
+    A cube does not let the hand through. Where the TCP, below the cube's top, moves
+    across the place the cube rests at (inside its footprint, moving sideways: not a
+    grasp, which comes down and stays), the cube was pushed from where the TCP was last
+    beside it: it moves with the hand's horizontal motion while the hand advances low
+    along the push (not while it retreats), and rests there (unless it is seen again
+    elsewhere: then nothing is changed).
+    Changes ``p_out`` and ``source`` in place.
+    """
+    rest = p_out[a]
+    dt = float(grid[1] - grid[0])
+    tcp = p_tcp[a:b]
+    d = np.linalg.norm(tcp[:, :2] - rest[:2], axis=1)
+    low = tcp[:, 2] < rest[2] - 0.01
+    inside = np.flatnonzero((d < INSIDE_M) & low)
+    if inside.size * dt < 0.1:
+        return
+    vel = np.gradient(tcp[:, :2], dt, axis=0)
+    if np.median(np.linalg.norm(vel[inside], axis=1)) < PUSHING_SPEED_M_S:
+        return
+    beside = np.flatnonzero((d[: inside[0]] >= BESIDE_M) & low[: inside[0]])
+    if beside.size == 0:
+        return
+    c = int(beside[-1])
+    # The push lasts while the hand advances low along the push (its retreat does not push).
+    along = vel[inside].mean(axis=0)
+    along /= max(float(np.linalg.norm(along)), 1e-9)
+    advancing = (vel @ along >= 0.01) & low
+    e = inside[0]
+    while e + 1 < b - a and advancing[e + 1]:
+        e += 1
+    shift = np.zeros((b - a, 2))
+    shift[c : e + 1] = tcp[c : e + 1, :2] - tcp[c, :2]
+    shift[e + 1 :] = shift[e]
+    pushed = rest[:2] + shift
+    later = t_in > grid[b - 1]
+    if later.any() and np.linalg.norm(p_in[later][0, :2] - pushed[-1]) > 0.03:
+        return  # seen again, not where this push would have left it
+    p_out[a:b, :2] = pushed
+    source[a + c : a + e + 1] = SOURCE_HAND
 
 
 def _hand_fill(T_tcp: FloatArray, T_rel0: FloatArray, T_rel1: FloatArray) -> FloatArray:

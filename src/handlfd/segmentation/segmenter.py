@@ -191,6 +191,9 @@ def _score_segments(
 #: A locate glide passes over its object: the TCP ends at least this far [m] from where the
 #: segment began (the hand hovering over a stack it just built is no locate).
 LOCATE_TRAVEL_M = 0.06
+#: A pushed object slides: its marker rises less than this [m] (a marker's height drifts by
+#: up to a centimetre either way with the light, thesis 3.7; a pick lifts it 5 cm or more).
+PUSH_MAX_LIFT_M = 0.025
 #: A locate may also be a touch: the TCP ends within this [m] of the object's vertical axis.
 TOUCH_RADIUS_M = 0.025
 #: ... and the fingers close on it: the aperture ends at least this much [m] below its widest.
@@ -251,7 +254,7 @@ def _physical_evidence(
         ev["place"][p] = (descent > 0.015) & ~on_other
         ev["stack"][p] = (descent > 0.005) & on_other
         ev["move_to"][p] = np.all(lift < 0.02)
-        ev["push"][p] = (path_xy > 0.025) & (lift < 0.015)
+        ev["push"][p] = (path_xy > 0.025) & (lift < PUSH_MAX_LIFT_M)
         # ... and a glide travels: it passes over the object from one side to the other.
         tcp_xy = np.nan_to_num(demo.p_ref_tcp[i : j + 1, :2])
         travel = float(np.linalg.norm(tcp_xy[-1] - tcp_xy[0])) if j > i else 0.0
