@@ -254,3 +254,25 @@ def test_a_cube_moved_while_its_marker_was_lost_follows_the_hand(
     err = np.linalg.norm(demo.p_ref_obj[:, k] - truth, axis=1)
     assert np.percentile(err, 95) < 0.03 and err.max() < 0.04
     assert (demo.obj_source[:, k] == SOURCE_HAND).any()
+
+
+def _final_error(syn, marker: int) -> float:  # type: ignore[no-untyped-def]
+    demo = process(syn.recording).demonstration
+    k, kt = demo.object_index(marker), list(syn.truth.object_ids).index(marker)
+    return float(np.linalg.norm(demo.p_ref_obj[-1, k] - syn.truth.p_ref_obj[-1, kt]))
+
+
+def test_a_cube_pushed_while_unseen_is_moved_by_the_hand() -> None:
+    """Harsh bench seed 46104 (30 Hz): cube 3's marker is lost as the hand comes to push it
+    and never seen again. The hand sweeps low through where it stood: it was pushed (it
+    stayed where last seen, 7.5 cm from where the push left it, and the push read locate)."""
+    syn = synthesize("scenario2", seed=46104, noise="harsh", hand_rate_hz=30)
+    assert np.nanmax(syn.recording.frame_t[:, 3]) < 12.0  # never seen after 12 s (of 16)
+    assert _final_error(syn, 3) < 0.02
+
+
+def test_a_cube_carried_out_of_sight_to_the_end_is_set_down_where_the_hand_took_it() -> None:
+    """Harsh bench seed 46005 (30 Hz): cube 7's marker is lost while the hand carries it to
+    the stack and never seen again: it rested 3 cm in the air where last seen."""
+    syn = synthesize("scenario1", seed=46005, noise="harsh", hand_rate_hz=30)
+    assert _final_error(syn, 7) < 0.015
