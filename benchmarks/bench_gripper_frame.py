@@ -82,12 +82,19 @@ def main() -> None:
             f"| {name} | {ours:.0f} | {palm:.0f} | {ours / palm:.2f}x | {thesis:.0f} | "
             f"{thesis / palm:.2f}x |"
         )
-    print(
-        f"\nmedian ratio: handlfd {np.median(ratios):.2f}x, thesis frame "
-        f"{np.median(thesis_ratios):.2f}x; worst: handlfd {max(ratios):.2f}x, thesis frame "
-        f"{max(thesis_ratios):.2f}x; goal (none above 1.0x): "
-        f"{'met' if max(ratios) <= 1.0 else 'NOT met'}"
-    )
+    print("\n| recordings | handlfd, worst / median | thesis frame (smoothed), worst / median |")
+    print("|---|---|---|")
+    for group in ("FPHA", "synthetic"):
+        sel = [i for i, r in enumerate(rows) if r[0].startswith(group)]
+        if not sel:
+            continue
+        ours = [ratios[i] for i in sel]
+        thesis = [thesis_ratios[i] for i in sel]
+        print(
+            f"| {group} ({len(sel)}) | {max(ours):.2f}x / {np.median(ours):.2f}x | "
+            f"{max(thesis):.2f}x / {np.median(thesis):.2f}x |"
+        )
+    print(f"\ngoal (no recording above 1.0x): {'met' if max(ratios) <= 1.0 else 'NOT met'}")
 
 
 if __name__ == "__main__":

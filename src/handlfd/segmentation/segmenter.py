@@ -571,15 +571,16 @@ APPROACH_END_S = 0.6
 
 
 def _end_approaches(demo: Demonstration, bounds: list[int], skills: list[Skill]) -> list[int]:
-    """Move each cut from a grasp or release to a rise back to where the fingers stopped.
+    """Move each cut from an approach to a rise back to where the approach's work ended.
 
     By the skill definitions the rise begins when the approach has done its work, not
     when the TCP starts to climb: a pick up ends when the fingers have closed, a place
-    or stack when they have opened. Demonstrators often pause between the two; the cut
-    goes to the end of the fingers' motion within :data:`APPROACH_END_S` before the
-    climb. (A push's or locate's end, the hand leaving the object or ending its glide,
-    is no sharper than the climb itself: measured, a speed minimum put those cuts
-    0.5 s early at 4 Hz; they stay at the climb.)
+    or stack when they have opened, a push when the hand has left the object, a locate
+    when its glide ends. Demonstrators often pause before climbing; the cut goes to the
+    end of the fingers' motion (grasp, release) or of the hand's motion across the
+    table (others) within :data:`APPROACH_END_S` before the climb: where it last ran
+    faster than a tenth of its peak there. (The hand's slowest moment instead put a
+    push's cut 0.5 s early at 4 Hz, before the hand had left the cube.)
     """
     dt = float(demo.t[1] - demo.t[0])
     window = max(1, int(round(APPROACH_END_S / dt)))
