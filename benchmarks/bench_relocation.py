@@ -24,7 +24,7 @@ import numpy as np
 
 from handlfd.errors import HandlfdError
 from handlfd.generalization.dmp import attach_motions, dmp_motions
-from handlfd.generalization.relocation import adapt_with_dmps
+from handlfd.generalization.relocation import adapt_with_dmps, relocation_problems
 from handlfd.processing import process
 from handlfd.segmentation.api import segment_demonstration
 from handlfd.simulation.executor import simulate_program
@@ -32,16 +32,9 @@ from handlfd.skills.program import program_from_demonstration
 from handlfd.synth import SCENARIOS, synthesize
 
 
-def _segment_distance(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
-    """Distance from point ``c`` to the segment ``a``-``b`` (2D)."""
-    ab = b - a
-    s = 0.0 if not ab.any() else float(np.clip(np.dot(c - a, ab) / np.dot(ab, ab), 0.0, 1.0))
-    return float(np.linalg.norm(a + s * ab - c))
-
-
 def clear(program, marker: int, move: tuple[float, float, float]) -> bool:  # type: ignore[no-untyped-def]
-    """The moved object stays on the table, 10 cm from every other object at the start, and
-    no step of the adapted task puts or pushes two cubes at one level within 8 cm."""
+    """The moved object stays in the demonstrations' workspace, 10 cm from every other
+    object at the start, and the move is one the task allows (:func:`relocation_problems`)."""
     return valid_relocation(program, {marker: move})
 
 
@@ -55,15 +48,7 @@ def valid_relocation(program, moves: dict[int, tuple[float, float, float]]) -> b
         for k, T in moved.objects.items():
             if k != marker and np.linalg.norm(T[:2, 3] - xy) < 0.10:
                 return False
-    history = moved.pose_history()
-    for step, before, after in zip(moved.steps, history, history[1:], strict=False):
-        for k, T in after.items():
-            a = before[k][:2, 3] if step.skill == "push" and k == step.object else T[:2, 3]
-            for j, U in after.items():
-                if j != k and abs(U[2, 3] - T[2, 3]) < 0.03:
-                    if _segment_distance(a, T[:2, 3], U[:2, 3]) < 0.08:
-                        return False
-    return True
+    return not relocation_problems(program, moves)
 
 
 def main() -> None:

@@ -374,6 +374,10 @@ def test_program_simulate_program_and_adapt(tmp_path: Path, capsys) -> None:
     capsys.readouterr()
     assert main(["adapt", str(prog), "--move", "3=up", "--out", str(tmp_path / "x")]) == 2
     assert "ID=DX,DY" in capsys.readouterr().err
+    # Moves the web application refuses are refused with the same sentence, nothing written.
+    for move, said in ((f"{obj}=5,5", "off the table"), (f"{obj}=nan,0", "must be numbers")):
+        assert main(["adapt", str(prog), "--move", move, "--out", str(tmp_path / "y")]) == 2
+        assert said in " ".join(capsys.readouterr().err.split()) and not (tmp_path / "y").exists()
     # Without learned motions: a clear error for --motion dmp, the planner still runs it.
     bare = tmp_path / "bare.json"
     bare.write_text(

@@ -1202,8 +1202,12 @@ def _adapt_into(  # type: ignore[no-untyped-def]
     """The adapted program (and, given the demonstration, its DMPs) and its simulated run.
 
     ``dmps``: the segments' DMPs when learned already (not learned again)."""
+    from handlfd.generalization.relocation import relocation_problems
     from handlfd.simulation.executor import simulate_program
 
+    problems = relocation_problems(program, moves)  # the web application's words too
+    if problems:
+        raise HandlfdError(problems[0])
     adapted = program.relocated(moves)
     motions = _motion_source(motion, adapted, task_model)
     adapted.save(stage / "program.json")

@@ -73,3 +73,83 @@ def adapt_with_dmps(
         )
         start = goal
     return out
+
+
+#: The table top the objects may be moved on (the simulated table) [m], x and y ranges.
+TABLE_X = (-0.55, 0.8)
+TABLE_Y = (-0.5, 0.5)
+#: Objects closer than this (centre to centre) would overlap [m] (6 cm cubes + margin).
+MIN_OBJECT_DISTANCE_M = 0.075
+#: Two cubes the task puts, or pushes past, at one level closer than this [m] would collide.
+TASK_CLEARANCE_M = 0.08
+
+
+def _segment_distance(a: FloatArray, b: FloatArray, c: FloatArray) -> float:
+    """Distance from point ``c`` to the segment ``a``-``b`` (2D)."""
+    ab = b - a
+    s = 0.0 if not ab.any() else float(np.clip(np.dot(c - a, ab) / np.dot(ab, ab), 0.0, 1.0))
+    return float(np.linalg.norm(a + s * ab - c))
+
+
+def relocation_problems(
+    program: Program, moves: dict[int, tuple[float, float, float]]
+) -> list[str]:
+    """Why the objects may not be moved so before the task starts (empty list: they may).
+
+    ``moves``: marker -> (dx, dy [m], dyaw [deg]). Each moved object must land on the
+    table, not on another object, and the adapted task must not put or push one cube
+    where another stands at the same level (within :data:`TASK_CLEARANCE_M`). Every
+    problem is one sentence naming the objects and, for the task, the step. The command
+    line and the web application refuse the same moves with the same words.
+    """
+    from handlfd.skills.program import ProgramError
+
+    problems: list[str] = []
+    for marker, move in moves.items():
+        if not np.all(np.isfinite(np.asarray(move, dtype=np.float64))):
+            problems.append(f"the move of object {marker} must be numbers, not {move}.")
+    if problems:
+        return problems
+    try:
+        moved = program.relocated(moves)
+    except ProgramError as exc:
+        return [str(exc)]
+    for marker in moves:
+        x, y = (float(v) for v in moved.objects[marker][:2, 3])
+        if not (TABLE_X[0] <= x <= TABLE_X[1] and TABLE_Y[0] <= y <= TABLE_Y[1]):
+            problems.append(
+                f"object {marker} would be at ({x:.2f}, {y:.2f}) m, off the table; x must be "
+                f"within {TABLE_X[0]}...{TABLE_X[1]} m and y within {TABLE_Y[0]}...{TABLE_Y[1]} m."
+            )
+            continue
+        for other, T in sorted(moved.objects.items()):
+            d = float(np.hypot(x - T[0, 3], y - T[1, 3]))
+            if other != marker and d < MIN_OBJECT_DISTANCE_M:
+                problems.append(
+                    f"object {marker} would overlap object {other} ({100 * d:.1f} cm apart, at "
+                    f"least {100 * MIN_OBJECT_DISTANCE_M:.1f} cm needed); choose another spot."
+                )
+    if problems:
+        return problems
+    states = moved.states()
+    for n, (step, before, after) in enumerate(
+        zip(moved.steps, states, states[1:], strict=False), 1
+    ):
+        if step.skill not in ("place", "stack", "push"):
+            continue
+        verb = "push" if step.skill == "push" else "put"
+        for k, T in sorted(after.poses.items()):  # what the step moves (a stack goes along)
+            if np.allclose(T, before.poses[k]) and k != step.object:
+                continue
+            a = before.poses[k][:2, 3] if step.skill == "push" else T[:2, 3]
+            for j, U in sorted(after.poses.items()):
+                if j == k or abs(U[2, 3] - T[2, 3]) >= 0.03:
+                    continue
+                d = _segment_distance(a, T[:2, 3], U[:2, 3])
+                if d < TASK_CLEARANCE_M:
+                    problems.append(
+                        f"step {n} ({step.skill}) would {verb} object {k} within "
+                        f"{100 * d:.1f} cm of object {j} (at least {100 * TASK_CLEARANCE_M:.0f} "
+                        "cm needed); move the objects apart or edit the task."
+                    )
+    return problems

@@ -307,10 +307,8 @@ def plan_program(
     phases: list[Phase] = []
     gripper = OPEN_M
     current = program.start_tcp.copy()
-    poses = {k: T.copy() for k, T in program.objects.items()}
-    on_top: dict[int, int] = {}
+    states = program.states()  # where every object is before each step: the forward model
     grasps: dict[int, FloatArray] = {}
-    held: int | None = None
     sizes = program.object_sizes()  # footprints that locate steps measured
 
     def travel(
@@ -367,6 +365,7 @@ def plan_program(
 
     for i, step in enumerate(program.steps):
         skill, obj = step.skill, step.object
+        poses, held = states[i].poses, states[i].held
         if skill in ("move_to", "move_with"):
             tops = max((T[2, 3] for T in poses.values()), default=0.06)
             clear = tops + (RISE_CLEAR_HELD_M if skill == "move_with" else RISE_CLEAR_M)
@@ -383,10 +382,6 @@ def plan_program(
                     LEAVE_ZONE_M,  # a rise leaves a contact
                 )
             )
-            if skill == "move_with" and obj is not None:  # the held object rises too
-                lift = end[2, 3] - current[2, 3]
-                poses[obj] = poses[obj].copy()
-                poses[obj][2, 3] += lift
             current = end
             continue
         if skill == "pick_up":
@@ -401,7 +396,7 @@ def plan_program(
                     i,
                     skill,
                     above,
-                    lambda a=start, b=above, o={obj}: _transit(a, b, poses, o, holding=False),
+                    lambda a=start, b=above, o={obj}, p=poses: _transit(a, b, p, o, holding=False),
                     set(),
                 )
             )
@@ -409,12 +404,11 @@ def plan_program(
             phases.append(Phase(f"{skill} descent", tt, TT, gripper, object=obj))
             gripper = CLOSED_M
             phases.append(Phase("grasp", tt[-1:], TT[-1:], gripper, "grasp", obj))
-            on_top.pop(obj, None)
-            current, held = end, obj
+            current = end
             continue
         if skill in ("place", "stack"):
             assert obj is not None
-            target = program.place_pose(step, poses)
+            target = states[i + 1].poses[obj]
             # Let go a few millimetres above the set-down pose: how the cube sits between the
             # robot's fingers differs a little from the human grasp, and pressing it down onto
             # another cube would shove that one.
@@ -427,7 +421,9 @@ def plan_program(
                     i,
                     skill,
                     above,
-                    lambda a=start, b=above, o={obj, *onto}: _transit(a, b, poses, o, holding=True),
+                    lambda a=start, b=above, o={obj, *onto}, p=poses: _transit(
+                        a, b, p, o, holding=True
+                    ),
                     set(),
                 )
             )
@@ -435,10 +431,7 @@ def plan_program(
             phases.append(Phase(f"{skill} descent", tt, TT, gripper, object=obj))
             gripper = OPEN_M
             phases.append(Phase("release", tt[-1:], TT[-1:], gripper, "release", obj))
-            poses[obj] = target
-            if skill == "stack":
-                on_top[obj] = int(step.params["onto"])
-            current, held = end, None
+            current = end
             continue
         if phases and phases[-1].wait_for == "release":
             # Straight from a set-down to a closed-finger skill: leave the released cube with
@@ -449,8 +442,7 @@ def plan_program(
             current = up
         gripper = CLOSED_M
         if skill == "push" and obj is not None:
-            T0 = poses[obj]
-            T1 = program.pushed_pose(step, poses)
+            T0, T1 = poses[obj], states[i + 1].poses[obj]
             p0, p1 = T0[:3, 3], T1[:3, 3]
             if np.linalg.norm(p1[:2] - p0[:2]) > 0.005:
                 d = np.append((p1[:2] - p0[:2]) / np.linalg.norm(p1[:2] - p0[:2]), 0.0)
@@ -482,9 +474,6 @@ def plan_program(
                     _p2p(finish, leave, 0.5),
                 )
                 phases.append(Phase(skill, tt, TT, gripper, object=obj))
-                delta = T1 @ invert_transform(T0)
-                for k in [obj, *[u for u, low in on_top.items() if low == obj]]:
-                    poses[k] = delta @ poses[k]
                 current = leave
             continue
         if skill == "locate" and obj is not None:

@@ -97,6 +97,22 @@ def _pose_from_json(data: Any, where: str) -> FloatArray:
     return transform_from_pq(p, q / np.linalg.norm(q))
 
 
+#: Objects are cubes of this size [m] (the recording format's 6 cm cubes, their marker on
+#: top): a set-down cube's marker is this high above what supports it.
+CUBE_SIZE_M = 0.06
+
+
+@dataclass(frozen=True)
+class WorldState:
+    """The objects at one moment of a task (see :meth:`Program.states`)."""
+
+    poses: dict[int, FloatArray]
+    """Marker pose (4, 4) of every object; a held object's where it was taken."""
+    held: int | None
+    on_top: dict[int, int]
+    """Object -> the object it stands on."""
+
+
 @dataclass
 class Step:
     """One skill instance; ``params`` as documented in the module docstring."""
@@ -262,26 +278,42 @@ class Program:
             if s.skill in ("place", "stack"):
                 held = None
 
-    def pose_history(self) -> list[dict[int, FloatArray]]:
-        """Every object's marker pose before the first step and after each step, if every step
-        succeeds (reference frame): ``len(steps) + 1`` dicts; a cube on a pushed one moves too."""
+    def states(self) -> list[WorldState]:
+        """The forward model of the task: the world before the first step and after each
+        step, if every step succeeds (``len(steps) + 1`` states, reference frame).
+
+        The one place the effect of every skill is written: ``pick_up`` takes the object
+        into the hand (its pose stays where it was taken until it is set down), ``place``
+        sets it on the table and ``stack`` on the object below (both resting upright: the
+        height is what supports it, not what the demonstration measured), ``push`` slides
+        it (and whatever stands on it) by its displacement and turn; the rest move nothing.
+        The planner, the success checks, relocation and the benchmarks all read it.
+        """
         poses = {k: T.copy() for k, T in self.objects.items()}
         on_top: dict[int, int] = {}
-        history = [dict(poses)]
+        held: int | None = None
+        out = [WorldState(dict(poses), held, dict(on_top))]
         for s in self.steps:
-            if s.skill == "place":
-                poses[s.object] = self.place_pose(s, poses)  # type: ignore[index]
+            if s.skill == "pick_up":
+                held = s.object
                 on_top.pop(s.object, None)  # type: ignore[arg-type]
-            elif s.skill == "stack":
+            elif s.skill in ("place", "stack"):
                 poses[s.object] = self.place_pose(s, poses)  # type: ignore[index]
-                on_top[s.object] = int(s.params["onto"])  # type: ignore[index]
+                if s.skill == "stack":
+                    on_top[s.object] = int(s.params["onto"])  # type: ignore[index]
+                held = None
             elif s.skill == "push":
                 moved = self.pushed_pose(s, poses)
                 delta = moved @ invert_transform(poses[s.object])  # type: ignore[index]
                 for k in [s.object, *[u for u, low in on_top.items() if low == s.object]]:
                     poses[k] = delta @ poses[k]  # type: ignore[index]
-            history.append(dict(poses))
-        return history
+            out.append(WorldState(dict(poses), held, dict(on_top)))
+        return out
+
+    def pose_history(self) -> list[dict[int, FloatArray]]:
+        """Every object's marker pose before the first step and after each step
+        (:meth:`states`' poses)."""
+        return [state.poses for state in self.states()]
 
     def object_sizes(self) -> dict[int, float]:
         """Footprint half sizes [m] that locate steps measured (the longest per object)."""
@@ -297,9 +329,17 @@ class Program:
         return self.pose_history()[-1]
 
     def place_pose(self, step: Step, poses: dict[int, FloatArray]) -> FloatArray:
+        """Where a ``place`` or ``stack`` leaves its object: upright, resting on the table
+        (marker :data:`CUBE_SIZE_M` up) or on the object below (its marker height plus
+        that), at the step's position and heading."""
         if step.skill == "stack":
-            return poses[int(step.params["onto"])] @ step.params["target_in_onto"]
-        return step.params["target"]
+            below = poses[int(step.params["onto"])]
+            T = below @ step.params["target_in_onto"]
+            z = float(below[2, 3]) + CUBE_SIZE_M
+        else:
+            T = step.params["target"]
+            z = CUBE_SIZE_M
+        return upright_pose(np.array([T[0, 3], T[1, 3], z]), float(yaw_from_matrix(T[:3, :3])))
 
     def pushed_pose(self, step: Step, poses: dict[int, FloatArray]) -> FloatArray:
         T = poses[step.object]  # type: ignore[index]
@@ -431,8 +471,9 @@ def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> P
             if not below:  # nothing under it: it rests on the table
                 skill, params["target"] = "place", obj_pose(k, r)
             else:  # it rests on another object: a stack, whatever the segment was called
-                skill, u = "stack", ids.index(below[0])
-                params["onto"] = below[0]
+                top = max(below, key=lambda m: float(end[ids.index(m), 2]))  # right under it
+                skill, u = "stack", ids.index(top)
+                params["onto"] = top
                 params["target_in_onto"] = invert_transform(obj_pose(u, r)) @ obj_pose(k, r)
         elif skill == "push" and k is not None:
             T0, T1 = obj_pose(k, a), obj_pose(k, b)

@@ -266,11 +266,11 @@ class Demonstrator:
         self.xy_free_at = t_close1
         return self._end("pick_up", obj, start, t_close1)
 
-    def _rise(self, skill: str, obj: int | None) -> Segment:
+    def _rise(self, skill: str, obj: int | None, at_least: float = 0.0) -> Segment:
         start, v = self.now, self._v()
         p = self._p()
         z_top = min(float(p[2]) + self.rng.uniform(0.07, 0.18), MAX_HAND_HEIGHT_M)
-        z_top = max(z_top, float(p[2]) + 0.05)
+        z_top = max(z_top, float(p[2]) + 0.05, at_least)
         dz = z_top - float(p[2])
         drift = self.rng.normal(0, 0.015, 2)
         t0 = start + self.rng.uniform(0.0, 0.25) / v
@@ -283,7 +283,14 @@ class Demonstrator:
     def move_with(self, obj: int | None = None) -> Segment:
         if self.held is None or (obj is not None and obj != self.held):
             raise ValueError("move_with needs the object held")
-        return self._rise("move_with", self.held)
+        # High enough to carry the cube over the tallest other object (its bottom 1 cm above
+        # that top): a cube set onto a stack of two needs it.
+        carried = self._carried_with(self.held)
+        tops = [float(T[2, 3]) for i, T in self.objects.items() if i not in carried]
+        marker_above_tcp = float(self.objects[self.held][2, 3] - self._p()[2])
+        bottom_below_tcp = CUBE_SIZE_M - marker_above_tcp
+        at_least = max(tops, default=0.0) + 0.01 + bottom_below_tcp
+        return self._rise("move_with", self.held, at_least=at_least)
 
     def move_to(self, obj: int | None = None) -> Segment:
         if self.held is not None:

@@ -26,11 +26,6 @@ from handlfd.recording import Labels, read_labels, read_recording, write_labels
 from handlfd.segmentation import edit
 from handlfd.skills import default_skill_config
 
-#: The table top the objects may be moved on (the simulated table) [m], x and y ranges.
-TABLE_X = (-0.55, 0.8)
-TABLE_Y = (-0.5, 0.5)
-#: Objects closer than this (centre to centre) would overlap [m] (6 cm cubes + margin).
-MIN_OBJECT_DISTANCE_M = 0.075
 #: Marks labels.json files the application wrote.
 UI_SOURCE = "handlfd ui"
 
@@ -272,23 +267,14 @@ class Session:
             )
         if not all(np.isfinite([x, y, yaw_deg])):
             raise HandlfdError("x, y and yaw must be numbers.")
-        if not (TABLE_X[0] <= x <= TABLE_X[1] and TABLE_Y[0] <= y <= TABLE_Y[1]):
-            raise HandlfdError(
-                f"({x:.2f}, {y:.2f}) m is off the table; x must be within {TABLE_X[0]}..."
-                f"{TABLE_X[1]} m and y within {TABLE_Y[0]}...{TABLE_Y[1]} m."
-            )
-        for other in ids:
-            if other == marker:
-                continue
-            ox, oy, _ = self.pose(other)
-            d = float(np.hypot(x - ox, y - oy))
-            if d < MIN_OBJECT_DISTANCE_M:
-                raise HandlfdError(
-                    f"object {marker} would overlap object {other} ({100 * d:.1f} cm apart, "
-                    f"at least {100 * MIN_OBJECT_DISTANCE_M:.1f} cm needed); choose another spot."
-                )
+        from handlfd.generalization.relocation import relocation_problems
+
         x0, y0, yaw0 = self.initial_pose(marker)
         move = (x - x0, y - y0, yaw_deg - yaw0)
+        moves = {**self.moves, marker: move}
+        problems = relocation_problems(self.program, moves)
+        if problems:
+            raise HandlfdError(problems[0])
         if max(abs(move[0]), abs(move[1])) < 1e-6 and abs(move[2]) < 1e-6:
             self.moves.pop(marker, None)
         else:

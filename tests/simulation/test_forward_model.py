@@ -1,0 +1,91 @@
+"""One forward model of the task (Program.states): where every object ends after every
+step is written once, and the simulated robot leaves the objects there, relocated or not."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+pytest.importorskip("mujoco", reason="simulation tests need the sim extra (MuJoCo)")
+
+from handlfd.generalization.relocation import relocation_problems
+from handlfd.processing import process
+from handlfd.simulation.executor import simulate_program
+from handlfd.skills.program import CUBE_SIZE_M, Program, program_from_demonstration
+from handlfd.synth import SCENARIOS, synthesize
+
+POS_ATOL_M = 1e-9
+SUCCESS_M = 0.02
+
+
+def _program(sequence: str, seed: int, noise: str = "clean") -> Program:
+    syn = synthesize(sequence, seed=seed, noise=noise, hand_rate_hz=30)  # type: ignore[arg-type]
+    return program_from_demonstration(process(syn.recording).demonstration, syn.labels)
+
+
+def _ids(program: Program, skill: str) -> list[int]:
+    return [int(s.object) for s in program.steps if s.skill == skill]  # type: ignore[arg-type]
+
+
+def test_a_stack_rests_on_its_base_whatever_height_the_demonstration_measured() -> None:
+    program = _program("pick_up@A,stack@A:B", seed=31)
+    top, base = _ids(program, "stack")[0], int(program.steps[2].params["onto"])
+    # A foreign demonstrator's marker read 9.5 cm high when the cube was stacked.
+    program.steps[2].params["target_in_onto"][2, 3] += 0.095
+    moved = program.relocated({base: (0.06, -0.04, 20.0)})
+    final = moved.final_poses()
+    assert final[top][2, 3] == pytest.approx(final[base][2, 3] + CUBE_SIZE_M, abs=POS_ATOL_M)
+    result = simulate_program(moved)
+    assert result.success, result.objects
+    assert result.objects[str(top)]["error_m"] < 0.01
+
+
+def test_a_stack_of_three_and_a_push_of_a_placed_cube() -> None:
+    three = _program("pick_up@A,stack@A:B,pick_up@C,stack@C:A", seed=32)
+    first, second = _ids(three, "stack")
+    final = three.final_poses()
+    heights = sorted(round(float(T[2, 3]), 6) for T in final.values())[-3:]
+    assert heights == pytest.approx([CUBE_SIZE_M, 2 * CUBE_SIZE_M, 3 * CUBE_SIZE_M])
+    assert final[second][2, 3] == pytest.approx(3 * CUBE_SIZE_M)
+    result = simulate_program(three)
+    assert result.success, result.objects
+
+    pushed = _program("pick_up@A,place,push@A", seed=33)
+    states = pushed.states()
+    cube = _ids(pushed, "push")[0]
+    placed, after = states[3].poses[cube], states[-1].poses[cube]
+    assert np.linalg.norm(placed[:2, 3] - pushed.steps[2].params["target"][:2, 3]) < 1e-9
+    assert np.linalg.norm(after[:2, 3] - placed[:2, 3]) > 0.04  # pushed from where it was put
+    result = simulate_program(pushed)
+    assert result.success, result.objects
+
+
+@pytest.mark.parametrize("scenario", list(SCENARIOS))
+def test_relocations_of_every_kind_end_where_the_forward_model_says(scenario: str) -> None:
+    program = _program(scenario, seed=34 + list(SCENARIOS).index(scenario), noise="realistic")
+    handled = sorted({int(s.object) for s in program.steps if s.object is not None})
+    tried = 0
+    for marker in handled:  # the picked, the base of a stack, the pushed, the located cube
+        for move in ((0.05, -0.04, 20.0), (-0.05, 0.05, -25.0), (0.06, 0.04, 10.0)):
+            if not relocation_problems(program, {marker: move}):
+                break
+        else:
+            continue
+        moved = program.relocated({marker: move})
+        tried += 1
+        result = simulate_program(moved)
+        assert result.success, (scenario, marker, move, result.objects)
+        for k, T in moved.final_poses().items():
+            assert np.allclose(result.objects[str(k)]["expected_position"], T[:3, 3], atol=1e-4)
+    assert tried >= 2
+
+
+def test_moves_the_task_cannot_take_are_refused_with_the_step() -> None:
+    program = _program("scenario4", seed=37, noise="realistic")
+    problems = relocation_problems(program, {2: (0.05, -0.04, 20.0)})
+    assert any("step 7 (push) would push object 7 within" in p for p in problems), problems
+    assert "off the table" in relocation_problems(program, {2: (5.0, 5.0, 0.0)})[0]
+    assert "must be numbers" in relocation_problems(program, {2: (float("nan"), 0.0, 0.0)})[0]
