@@ -1315,6 +1315,22 @@ def _print_execution(result: Any, out: Path) -> None:
                     f"{s['skill']} {1000 * s['goal_error_m']:.1f} mm" for s in e["segments"]
                 )
             )
+        elif e["event"] == "corrective push":
+            out_console.print(
+                f"  {e['t']:.2f} s: cube {e['object']} pushed {1000 * e['error_m']:.1f} mm off "
+                f"its target: pushed again (attempt {e['attempt']})"
+            )
+        elif e["event"] == "push result":
+            out_console.print(
+                f"  {e['t']:.2f} s: cube {e['object']} pushed to within "
+                f"{1000 * e['error_m']:.1f} mm of its target"
+                + (f" after {e['corrections']} correction(s)" if e["corrections"] else "")
+            )
+        elif e["event"] == "grasp retry":
+            out_console.print(
+                f"  {e['t']:.2f} s: grasp of cube {e['object']} does not hold ({e['reason']}): "
+                f"grasping again (attempt {e['attempt']})"
+            )
         elif not e["event"].startswith("start"):
             out_console.print(f"  {e['t']:.2f} s: {e['event']}")
 

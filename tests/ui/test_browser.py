@@ -188,3 +188,29 @@ def test_ui_corrects_relocates_runs_and_exports(server, browser, recording, tmp_
     assert view.evaluate("document.querySelectorAll('video').length") >= 1
     view.screenshot(path=artifacts_dir() / "report.png", full_page=False)
     assert report_errors == [], report_errors
+
+
+def test_a_run_that_fails_says_why_in_the_robot_panel(server, browser) -> None:  # type: ignore[no-untyped-def]
+    """Cubes 1 and 7 (both picked) moved to opposite corners of the table: no robot base
+    reaches both. The Robot panel says why the run did not happen, and keeps saying it."""
+    url, _, _ = server
+    page = browser.new_page(viewport={"width": 1400, "height": 900})
+    page.goto(url)
+    page.wait_for_selector(".hl-seg", timeout=60_000)
+    for cube, (x, y) in ((1, (0.78, -0.48)), (7, (-0.52, 0.48))):
+        page.get_by_label("move object").click()
+        page.get_by_role("option", name=f"cube {cube}").click()
+        time.sleep(0.5)
+        for box, value in ((page.get_by_label("x [m]"), x), (page.get_by_label("y [m]"), y)):
+            box.fill(f"{value:.3f}")
+            box.press("Enter")
+        time.sleep(0.5)
+        page.get_by_role("button", name="Place object").click()
+        page.get_by_text(f"cube {cube} will start at").first.wait_for(timeout=20_000)
+    page.get_by_role("button", name="Run").click()
+    page.get_by_text("Not run:").first.wait_for(timeout=240_000)
+    time.sleep(3.0)  # it stays: no "running..." left behind
+    text = _panel_text(page)
+    assert "Not run:" in text and "running…" not in text, text
+    assert "reach" in text, text
+    page.screenshot(path=artifacts_dir() / "ui-failed-run.png")

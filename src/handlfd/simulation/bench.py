@@ -38,11 +38,15 @@ def bench_simulation(
                 row: dict[str, Any] = {"scenario": scenario, "seed": seed, "mode": mode}
                 try:
                     r = simulate(demo, mode=mode, labels=labels)  # type: ignore[arg-type]
+                    pushes = [e for e in r.events if e["event"] == "push result"]
                     row.update(
                         success=r.success,
                         path_length_m=r.path_length_m,
                         max_error_m=max(v["error_m"] for v in r.objects.values()),
                         realtime_factor=r.sim_time_s / r.wall_time_s,
+                        push_errors_m=[e["error_m"] for e in pushes],
+                        push_corrections=sum(e["corrections"] for e in pushes),
+                        grasp_retries=sum(e["event"] == "grasp retry" for e in r.events),
                     )
                 except HandlfdError as exc:
                     row.update(
@@ -85,6 +89,17 @@ def write_bench_simulation(rows: list[dict[str, Any]], out: Path, noise: str) ->
             f"{100 * np.mean(pick(sc, 'segmented', 'success')):.0f} % | "
             f"{np.nanmedian(pick(sc, 'segmented', 'realtime_factor')):.0f}x |"
         )
+    pushes = [e for r in rows if r["mode"] == "segmented" for e in r.get("push_errors_m", [])]
+    if pushes:
+        corrections = sum(r.get("push_corrections", 0) for r in rows if r["mode"] == "segmented")
+        retries = sum(r.get("grasp_retries", 0) for r in rows if r["mode"] == "segmented")
+        lines += [
+            "",
+            f"Pushes (segmented, {len(pushes)}): final error median "
+            f"{1000 * np.median(pushes):.1f} mm, p95 {1000 * np.percentile(pushes, 95):.1f} mm, "
+            f"max {1000 * max(pushes):.1f} mm; {corrections} corrective pushes, "
+            f"{retries} grasps made again.",
+        ]
     text = "\n".join(lines) + "\n"
     (out / "simulation.md").write_text(text)
     (out / "simulation.json").write_text(

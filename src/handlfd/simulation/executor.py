@@ -64,6 +64,13 @@ OPEN_M = 0.05  # each finger: 10 cm opening
 CLOSED_M = 0.0  # commanded into the object: the force limit does the holding
 CONTROL_DT = 0.01
 SUCCESS_TOL_M = 0.02
+#: A push that leaves its cube farther than this [m] from where the task wants it is pushed
+#: again; a grasp whose fingers close to less than GRASP_MIN_OPENING_M apart (on nothing) or
+#: off the cube's centre by more than GRASP_MAX_OFFSET_M is made again; MAX_CORRECTIONS each.
+PUSH_TOL_M = 0.01
+GRASP_MIN_OPENING_M = 0.02
+GRASP_MAX_OFFSET_M = 0.02
+MAX_CORRECTIONS = 2
 
 
 @dataclass
@@ -87,6 +94,9 @@ class Phase:
     #: A travel with a generated motion (DMP, TP-GMM): True; the planner's although one was
     #: given: False; not a travel or none given: None.
     generated: bool | None = None
+    #: The object's marker pose (4, 4) this phase must leave it at (a push) or finds it at (a
+    #: grasp): what execution checks on the simulated objects and corrects.
+    goal: FloatArray | None = None
 
 
 @dataclass
@@ -274,6 +284,57 @@ def _transit(
     )
 
 
+def push_path(
+    current: FloatArray,
+    T0: FloatArray,
+    T1: FloatArray,
+    poses: dict[int, FloatArray],
+    obj: int,
+) -> tuple[FloatArray, FloatArray] | None:
+    """The TCP path (t, T) that pushes cube ``obj`` from its marker pose ``T0`` to ``T1``:
+    over to behind it, down, onto its face, along the displacement, and back off it.
+
+    Closed vertical fingers with their flat side facing the push (a known contact offset);
+    the palm turned along the push when across it would clip a tall neighbour. None when
+    there is nothing to push (under 5 mm).
+    """
+    p0, p1 = T0[:3, 3], T1[:3, 3]
+    if np.linalg.norm(p1[:2] - p0[:2]) <= 0.005:
+        return None
+    d = np.append((p1[:2] - p0[:2]) / np.linalg.norm(p1[:2] - p0[:2]), 0.0)
+    R = rotation_from_zy(np.array([0.0, 0.0, -1.0]), np.cross([0.0, 0.0, 1.0], d))
+    # The closed fingers are square; the palm is long. Turn the palm along the push
+    # when across it would clip a tall neighbour (a stack beside the path).
+    track = [p0[:2] - d[:2] * (PUSH_CONTACT_M + 0.04), p1[:2] - d[:2] * PUSH_CONTACT_M]
+    tall = [T[:2, 3] for k, T in poses.items() if k != obj and T[2, 3] > PALM_LOW_M]
+    R90 = R @ rot_z(np.pi / 2)
+    if _palm_clearance(R90, track, tall) > _palm_clearance(R, track, tall) and (
+        _palm_clearance(R, track, tall) < PALM_CLEARANCE_M
+    ):
+        R = R90
+
+    def pose_at(xy: FloatArray) -> FloatArray:
+        return transform_from_Rp(R, np.array([xy[0], xy[1], PUSH_HEIGHT_M]))
+
+    start = pose_at(p0[:2] - d[:2] * (PUSH_CONTACT_M + 0.04))
+    contact = pose_at(p0[:2] - d[:2] * PUSH_CONTACT_M)
+    finish = pose_at(p1[:2] - d[:2] * PUSH_CONTACT_M)
+    leave = pose_at(p1[:2] - d[:2] * (PUSH_CONTACT_M + 0.03))
+    above = _lifted(start, 0.05)
+    # From beside the cube (a push again after a push): up over it before going round.
+    up = current.copy()
+    up[2, 3] = p0[2] + 0.05
+    lift = [_p2p(current, up, _p2p_speed(current, up))] if current[2, 3] < up[2, 3] else []
+    return _chain(
+        *lift,
+        _transit(up if lift else current, above, poses, {obj}, holding=False),
+        _p2p(above, start, _p2p_speed(above, start, speed=0.1)),
+        _p2p(start, contact, 0.6),
+        _p2p(contact, finish, _p2p_speed(contact, finish, speed=0.08)),
+        _p2p(finish, leave, 0.5),
+    )
+
+
 #: A source of generated motions: step index, start and goal TCP poses -> (t, T) or None.
 MotionSource = Callable[[int, FloatArray, FloatArray], "tuple[FloatArray, FloatArray] | None"]
 
@@ -403,7 +464,7 @@ def plan_program(
             tt, TT = _p2p(above, end, _p2p_speed(above, end, speed=0.08))
             phases.append(Phase(f"{skill} descent", tt, TT, gripper, object=obj))
             gripper = CLOSED_M
-            phases.append(Phase("grasp", tt[-1:], TT[-1:], gripper, "grasp", obj))
+            phases.append(Phase("grasp", tt[-1:], TT[-1:], gripper, "grasp", obj, goal=poses[obj]))
             current = end
             continue
         if skill in ("place", "stack"):
@@ -443,38 +504,11 @@ def plan_program(
         gripper = CLOSED_M
         if skill == "push" and obj is not None:
             T0, T1 = poses[obj], states[i + 1].poses[obj]
-            p0, p1 = T0[:3, 3], T1[:3, 3]
-            if np.linalg.norm(p1[:2] - p0[:2]) > 0.005:
-                d = np.append((p1[:2] - p0[:2]) / np.linalg.norm(p1[:2] - p0[:2]), 0.0)
-                # Closed vertical fingers, their flat side facing the push: a known contact offset.
-                R = rotation_from_zy(np.array([0.0, 0.0, -1.0]), np.cross([0.0, 0.0, 1.0], d))
-                # The closed fingers are square; the palm is long. Turn the palm along the push
-                # when across it would clip a tall neighbour (a stack beside the path).
-                track = [p0[:2] - d[:2] * (PUSH_CONTACT_M + 0.04), p1[:2] - d[:2] * PUSH_CONTACT_M]
-                tall = [T[:2, 3] for k, T in poses.items() if k != obj and T[2, 3] > PALM_LOW_M]
-                R90 = R @ rot_z(np.pi / 2)
-                if _palm_clearance(R90, track, tall) > _palm_clearance(R, track, tall) and (
-                    _palm_clearance(R, track, tall) < PALM_CLEARANCE_M
-                ):
-                    R = R90
-
-                def pose_at(xy: FloatArray, R: FloatArray = R) -> FloatArray:
-                    return transform_from_Rp(R, np.array([xy[0], xy[1], PUSH_HEIGHT_M]))
-
-                start = pose_at(p0[:2] - d[:2] * (PUSH_CONTACT_M + 0.04))
-                contact = pose_at(p0[:2] - d[:2] * PUSH_CONTACT_M)
-                finish = pose_at(p1[:2] - d[:2] * PUSH_CONTACT_M)
-                leave = pose_at(p1[:2] - d[:2] * (PUSH_CONTACT_M + 0.03))
-                above = _lifted(start, 0.05)
-                tt, TT = _chain(
-                    _transit(current, above, poses, {obj}, holding=False),
-                    _p2p(above, start, _p2p_speed(above, start, speed=0.1)),
-                    _p2p(start, contact, 0.6),
-                    _p2p(contact, finish, _p2p_speed(contact, finish, speed=0.08)),
-                    _p2p(finish, leave, 0.5),
-                )
-                phases.append(Phase(skill, tt, TT, gripper, object=obj))
-                current = leave
+            pushed = push_path(current, T0, T1, poses, obj)
+            if pushed is not None:
+                tt, TT = pushed
+                phases.append(Phase(skill, tt, TT, gripper, object=obj, goal=T1))
+                current = TT[-1]
             continue
         if skill == "locate" and obj is not None:
             path = _clear_of_others(poses[obj] @ step.params["path_in_object"], poses, obj)
@@ -661,6 +695,7 @@ def execute(
     arm_act = np.array([act_of[model.joint(j).id] for j in joints])
     finger_act = np.array([act_of[model.joint(f).id] for f in FINGER_JOINTS])
     finger_qpos = [model.joint("finger_left").qposadr[0], model.joint("finger_right").qposadr[0]]
+    finger_dof = [model.joint("finger_left").dofadr[0], model.joint("finger_right").dofadr[0]]
 
     # IK for every phase, from the previous solution on (the first from home,
     # on the gripper branch nearer the home wrist).
@@ -742,7 +777,8 @@ def execute(
 
     for _ in range(int(0.3 / CONTROL_DT)):  # settle
         step_once(joint_paths[0][1][0], phases[0].gripper)
-    for ph, (tt, q) in zip(phases, joint_paths, strict=True):
+
+    def run_phase(ph: Phase, tt: FloatArray, q: FloatArray) -> None:
         start = {"t": float(data.time), "event": f"start {ph.name}", "object": ph.object}
         if ph.generated is not None:
             start["generated"] = ph.generated
@@ -778,14 +814,7 @@ def execute(
             stable = 0
             while data.time - t0 < 3.0:
                 step_once(q[-1], ph.gripper)
-                v = np.abs(
-                    data.qvel[
-                        [
-                            model.joint("finger_left").dofadr[0],
-                            model.joint("finger_right").dofadr[0],
-                        ]
-                    ]
-                )
+                v = np.abs(data.qvel[finger_dof])
                 stable = stable + 1 if np.all(v < 0.002) else 0
                 if stable >= int(0.15 / CONTROL_DT):
                     break
@@ -797,6 +826,123 @@ def execute(
                     "object": ph.object,
                 }
             )
+
+    def marker_pose(m: int) -> FloatArray:
+        """The upright marker pose of simulated cube ``m`` (what a camera would see)."""
+        body = data.body(f"cube{m}")
+        R = body.xmat.reshape(3, 3)
+        axis = int(np.argmax(np.abs(R[2])))
+        up = R[:, axis] * np.sign(R[2, axis])
+        heading = R[:, (axis + 1) % 3]
+        return transform_from_Rp(
+            rot_z(float(np.arctan2(heading[1], heading[0]))), body.xpos + CUBE_HALF_M * up
+        )
+
+    def tcp_now() -> FloatArray:
+        return transform_from_Rp(data.site("tcp").xmat.reshape(3, 3), data.site("tcp").xpos)
+
+    def run_path(
+        name: str,
+        path: tuple[FloatArray, FloatArray],
+        gripper: float,
+        obj: int | None,
+        wait: Literal["none", "grasp", "release"] = "none",
+    ) -> None:
+        """Plan and run a correction from where the robot is now."""
+        tt, TT = path
+        ik.set_arm(data.qpos[arm_qpos].copy())
+        q = ik.solve_path(TT, f"{mode} {name}", tt)
+        run_phase(Phase(name, tt, TT, gripper, wait, obj), _retime(q, tt, vmax, amax), q)
+
+    def settle(seconds: float, gripper: float) -> None:
+        hold = data.qpos[arm_qpos].copy()
+        for _ in range(int(seconds / CONTROL_DT)):
+            step_once(hold, gripper)
+
+    def others(obj: int) -> dict[int, FloatArray]:
+        return {m: marker_pose(m) for m in cubes if m != obj}
+
+    def note(event: str, obj: int | None, **fields: Any) -> None:
+        events.append({"t": float(data.time), "event": event, "object": obj, **fields})
+
+    def correct_push(ph: Phase) -> bool:
+        """A push that left its cube more than PUSH_TOL_M off is pushed again."""
+        assert ph.goal is not None and ph.object is not None
+        settle(0.3, ph.gripper)
+        corrections = 0
+        for attempt in range(1, MAX_CORRECTIONS + 1):
+            now = marker_pose(ph.object)
+            error = float(np.linalg.norm(now[:2, 3] - ph.goal[:2, 3]))
+            path = push_path(tcp_now(), now, ph.goal, others(ph.object), ph.object)
+            if error <= PUSH_TOL_M or path is None:
+                break
+            note("corrective push", ph.object, attempt=attempt, error_m=round(error, 5))
+            run_path(f"corrective push {attempt}", path, ph.gripper, ph.object)
+            settle(0.3, ph.gripper)
+            corrections += 1
+        error = float(np.linalg.norm(marker_pose(ph.object)[:2, 3] - ph.goal[:2, 3]))
+        note("push result", ph.object, error_m=round(error, 5), corrections=corrections)
+        return corrections > 0
+
+    def grasp_missed(ph: Phase) -> str | None:
+        """Why the grasp just made does not hold its cube, or None."""
+        assert ph.object is not None
+        opening = float(np.sum(data.qpos[finger_qpos]))
+        if opening < GRASP_MIN_OPENING_M:
+            return f"the fingers closed on nothing ({1000 * opening:.0f} mm apart)"
+        off = float(np.linalg.norm(data.body(f"cube{ph.object}").xpos[:2] - tcp_now()[:2, 3]))
+        if off > GRASP_MAX_OFFSET_M:
+            return f"the cube is {1000 * off:.0f} mm off the fingers' centre"
+        return None
+
+    def retry_grasp(ph: Phase) -> bool:
+        """A grasp that does not hold is made again on the cube where it is now."""
+        assert ph.goal is not None and ph.object is not None
+        in_cube = invert_transform(ph.goal) @ ph.T[-1]  # the grasp in the cube's frame
+        retries = 0
+        for attempt in range(1, MAX_CORRECTIONS + 1):
+            why = grasp_missed(ph)
+            if why is None:
+                break
+            note("grasp retry", ph.object, attempt=attempt, reason=why)
+            run_path("regrasp open", (np.zeros(1), tcp_now()[None]), OPEN_M, ph.object, "release")
+            here = tcp_now()
+            up = _lifted(here, PRE_GRASP_M)
+            grasp = marker_pose(ph.object) @ in_cube
+            above = _lifted(grasp, PRE_GRASP_M)
+            approach = _chain(
+                _p2p(here, up, 0.6),
+                _transit(up, above, others(ph.object), {ph.object}, holding=False),
+                _p2p(above, grasp, _p2p_speed(above, grasp, speed=0.08)),
+            )
+            run_path("regrasp approach", approach, OPEN_M, ph.object)
+            run_path("regrasp", (np.zeros(1), grasp[None]), CLOSED_M, ph.object, "grasp")
+            retries += 1
+        return retries > 0
+
+    i = 0
+    while i < len(phases):
+        ph, (tt, q) = phases[i], joint_paths[i]
+        run_phase(ph, tt, q)
+        corrected = False
+        if ph.goal is not None and ph.name == "push":
+            corrected = correct_push(ph)
+        elif ph.goal is not None and ph.wait_for == "grasp":
+            corrected = retry_grasp(ph)
+        if corrected and i + 1 < len(phases):
+            # Back onto the plan: to where the next phase starts, then the rest of the plan
+            # solved again from there (the robot is not where the plan left it).
+            here, there = tcp_now(), phases[i + 1].T[0]
+            cubes_now = {m: marker_pose(m) for m in cubes}
+            holding = ph.wait_for == "grasp"
+            skip = {ph.object} if holding else set()
+            back = _transit(here, there, cubes_now, skip, holding=holding)  # round, not through
+            run_path("back to the plan", back, ph.gripper, ph.object)
+            ik.set_arm(data.qpos[arm_qpos].copy())
+            for j in range(i + 1, len(phases)):
+                qj = ik.solve_path(phases[j].T, f"{mode} {phases[j].name}", phases[j].t)
+                joint_paths[j] = (_retime(qj, phases[j].t, vmax, amax), qj)
+        i += 1
     for _ in range(int(0.5 / CONTROL_DT)):  # let everything come to rest
         step_once(joint_paths[-1][1][-1], phases[-1].gripper)
 

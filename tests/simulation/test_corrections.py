@@ -1,0 +1,55 @@
+"""Closed-loop execution: the executor watches the simulated cubes, as a cell would with its
+camera, and corrects a push that left its cube off target and a grasp that does not hold."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+pytest.importorskip("mujoco", reason="simulation tests need the sim extra (MuJoCo)")
+
+from handlfd.processing import process
+from handlfd.simulation.executor import PUSH_TOL_M, execute, plan_program
+from handlfd.skills.program import Program, program_from_demonstration
+from handlfd.synth import synthesize
+
+
+def _program(sequence: str, seed: int) -> Program:
+    syn = synthesize(sequence, seed=seed, noise="clean", hand_rate_hz=30)
+    return program_from_demonstration(process(syn.recording).demonstration, syn.labels)
+
+
+def _run_misplanned(program: Program, marker: int, offset: tuple[float, float]):  # type: ignore[no-untyped-def]
+    """Plan as if cube ``marker`` stood ``offset`` [m] from where it really stands."""
+    believed = program.relocated({marker: (*offset, 0.0)})
+    phases = plan_program(believed)
+    expected = {k: T[:3, 3] for k, T in program.final_poses().items()}
+    return execute(program.objects, phases, mode="test", expected=expected)
+
+
+def test_a_push_that_misses_its_target_is_pushed_again() -> None:
+    program = _program("push@A", seed=41)
+    cube = int(program.steps[0].object)  # type: ignore[arg-type]
+    # The plan thinks the cube 2.5 cm beside where it is: its push ends off target.
+    believed_final = program.relocated({cube: (0.0, 0.025, 0.0)}).final_poses()[cube]
+    result = _run_misplanned(program, cube, (0.0, 0.025))
+    pushes = [e for e in result.events if e["event"] == "corrective push"]
+    final = [e for e in result.events if e["event"] == "push result"]
+    assert pushes and pushes[0]["error_m"] > PUSH_TOL_M
+    assert final[-1]["error_m"] <= PUSH_TOL_M and final[-1]["corrections"] == len(pushes)
+    # Where the plan wanted it (what the corrections aim at), within 1 cm.
+    got = np.array(result.objects[str(cube)]["final_position"])
+    assert np.linalg.norm(got[:2] - believed_final[:2, 3]) <= PUSH_TOL_M + 0.002
+
+
+def test_a_grasp_that_does_not_hold_is_made_again_where_the_cube_is() -> None:
+    program = _program("pick_up@A,place", seed=42)
+    cube = int(program.steps[0].object)  # type: ignore[arg-type]
+    result = _run_misplanned(program, cube, (0.035, 0.0))  # the fingers come down beside it
+    retries = [e for e in result.events if e["event"] == "grasp retry"]
+    assert retries and any(w in retries[0]["reason"] for w in ("off the fingers", "nothing"))
+    assert result.objects[str(cube)]["error_m"] < 0.02, result.objects
+    assert result.success
