@@ -1326,6 +1326,23 @@ def _print_execution(result: Any, out: Path) -> None:
                 f"{1000 * e['error_m']:.1f} mm of its target"
                 + (f" after {e['corrections']} correction(s)" if e["corrections"] else "")
             )
+        elif e["event"] == "clamped to reach":
+            what = []
+            if e["shortened_m"]:
+                what.append(f"glide shortened by {1000 * e['shortened_m']:.0f} mm")
+            if e["poses"]:
+                what.append(
+                    f"{e['poses']} poses pulled into reach by up to {1000 * e['moved_m']:.0f} mm"
+                )
+            out_console.print(
+                f"  {e['t']:.2f} s: step {e['step']} ({e['phase']}) out of the arm's reach: "
+                + ", ".join(what)
+            )
+        elif e["event"] == "correction out of reach":
+            out_console.print(
+                f"  {e['t']:.2f} s: cube {e['object']}: no {e['correction']} (out of the arm's "
+                "reach from its base)"
+            )
         elif e["event"] == "grasp retry":
             out_console.print(
                 f"  {e['t']:.2f} s: grasp of cube {e['object']} does not hold ({e['reason']}): "

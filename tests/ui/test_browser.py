@@ -208,7 +208,9 @@ def test_a_run_that_fails_says_why_in_the_robot_panel(server, browser) -> None: 
         page.get_by_role("button", name="Place object").click()
         page.get_by_text(f"cube {cube} will start at").first.wait_for(timeout=20_000)
     page.get_by_role("button", name="Run").click()
-    page.get_by_text("Not run:").first.wait_for(timeout=240_000)
+    page.wait_for_function(
+        "() => /Not run:|Result:/.test(document.body.innerText)", timeout=240_000
+    )
     time.sleep(3.0)  # it stays: no "running..." left behind
     text = _panel_text(page)
     assert "Not run:" in text and "running…" not in text, text

@@ -41,7 +41,7 @@ from handlfd.geometry import (
 from handlfd.processing.pipeline import Demonstration
 from handlfd.recording.labels import Labels
 from handlfd.simulation.clearance import CLEARANCE_M, END_ZONE_M, LEAVE_ZONE_M
-from handlfd.simulation.ik import IKSolver
+from handlfd.simulation.ik import IKSolver, UnreachableError
 from handlfd.simulation.scene import (
     ACCELERATION_LIMITS,
     ARM_JOINTS,
@@ -52,7 +52,9 @@ from handlfd.simulation.scene import (
     auto_base,
     build_model,
     cube_pose_from_marker,
+    pulled_into_reach,
     reach_margin,
+    reach_margins,
     velocity_limits,
 )
 from handlfd.skills.program import Program, ProgramError, program_from_demonstration
@@ -97,6 +99,26 @@ class Phase:
     #: The object's marker pose (4, 4) this phase must leave it at (a push) or finds it at (a
     #: grasp): what execution checks on the simulated objects and corrects.
     goal: FloatArray | None = None
+    #: The program step (1-based) the phase belongs to.
+    step: int | None = None
+    #: Poses of this phase that were out of the arm's reach and were pulled into it
+    #: (:func:`fit_to_reach`): how many and the farthest [m]; how much of a locate glide
+    #: beyond the object was cut off to stay in reach [m].
+    clamped: int = 0
+    clamped_m: float = 0.0
+    shortened_m: float = 0.0
+    #: The poses (n,) of a glide that pass over its object (the ones that locate it).
+    at_object: NDArray[np.bool_] | None = None
+
+    def required(self) -> NDArray[np.bool_]:
+        """The poses (n,) that must be reached where planned, or the skill is not done: a
+        descent, grasp, release, and a push at pushing height (its way there may move)."""
+        n = self.T.shape[0]
+        if self.name in ("grasp", "release") or self.name.endswith(" descent"):
+            return np.ones(n, bool)
+        if self.name == "push" and self.step is not None:
+            return self.T[:, 2, 3] <= PUSH_HEIGHT_M + 1e-6
+        return np.zeros(n, bool)
 
 
 @dataclass
@@ -344,7 +366,8 @@ def plan_program(
     motions: MotionSource | None = None,
     *,
     clearance_m: float | None = CLEARANCE_M,
-    reachable: Callable[[FloatArray], bool] | None = None,
+    base_xy: tuple[float, float] | None = None,
+    base_chosen: bool = False,
 ) -> list[Phase]:
     """Phases for a task program (what ``segmented`` execution runs).
 
@@ -352,9 +375,12 @@ def plan_program(
     ``pick_up``, ``place``, ``stack`` (to above the grasp or set-down pose) and the rises of
     ``move_to`` / ``move_with``; without them (or for a step without one) the planner's
     straight motions. Every travel is lifted over the cubes it does not handle where it
-    would come closer than ``clearance_m`` (None: as generated or planned). ``reachable``:
-    a test of a path (n, 4, 4); a generated motion that fails it is replaced by the
-    planner's (the phase says which it runs: ``generated``).
+    would come closer than ``clearance_m`` (None: as generated or planned). ``base_xy``:
+    where the robot stands; the plan is then fitted to its reach: a generated motion that
+    leaves it is replaced by the planner's (the phase says which it runs: ``generated``), a
+    locate glide that goes on out of reach past its object is shortened, and what is still
+    out of reach is pulled into it (:func:`fit_to_reach`; ``base_chosen``: by
+    :func:`auto_base`).
 
     ``move_to`` / ``move_with``: straight point-to-point rises, only as high as
     clearing every object needs. ``pick_up``, ``place``, ``stack``: a
@@ -381,6 +407,7 @@ def plan_program(
         start_zone: float = END_ZONE_M,
     ) -> Phase:
         """The phase that takes the TCP from ``current`` to ``goal``: generated or planned."""
+        poses, held, obj = states[i].poses, states[i].held, program.steps[i].object
         obstacles = {k: T for k, T in poses.items() if k != held and k not in ignore}
         generated = motions(i, current, goal) if motions is not None else None
         zone = start_zone
@@ -404,7 +431,10 @@ def plan_program(
         result = None
         if generated is not None:
             result = cleared(*generated)
-            if reachable is not None and not reachable(result[1]):
+            if (
+                base_xy is not None
+                and reach_margin(result[1][:, :3, 3], result[1][:, :3, :3], base_xy) < 0
+            ):
                 result = None  # out of the arm's reach: the planner's motion instead
         is_generated = result is not None
         if result is None:
@@ -424,9 +454,11 @@ def plan_program(
             generated=is_generated if generated is not None else None,
         )
 
-    for i, step in enumerate(program.steps):
+    def plan_step(i: int, step: Any) -> None:
+        """Append the phases of step ``i``."""
+        nonlocal current, gripper
         skill, obj = step.skill, step.object
-        poses, held = states[i].poses, states[i].held
+        poses = states[i].poses
         if skill in ("move_to", "move_with"):
             tops = max((T[2, 3] for T in poses.values()), default=0.06)
             clear = tops + (RISE_CLEAR_HELD_M if skill == "move_with" else RISE_CLEAR_M)
@@ -444,7 +476,7 @@ def plan_program(
                 )
             )
             current = end
-            continue
+            return
         if skill == "pick_up":
             assert obj is not None
             grasps[obj] = gripper_grasp(step.params["grasp"])
@@ -466,7 +498,7 @@ def plan_program(
             gripper = CLOSED_M
             phases.append(Phase("grasp", tt[-1:], TT[-1:], gripper, "grasp", obj, goal=poses[obj]))
             current = end
-            continue
+            return
         if skill in ("place", "stack"):
             assert obj is not None
             target = states[i + 1].poses[obj]
@@ -493,7 +525,7 @@ def plan_program(
             gripper = OPEN_M
             phases.append(Phase("release", tt[-1:], TT[-1:], gripper, "release", obj))
             current = end
-            continue
+            return
         if phases and phases[-1].wait_for == "release":
             # Straight from a set-down to a closed-finger skill: leave the released cube with
             # the fingers still open, or closing them would grasp it again.
@@ -509,7 +541,7 @@ def plan_program(
                 tt, TT = pushed
                 phases.append(Phase(skill, tt, TT, gripper, object=obj, goal=T1))
                 current = TT[-1]
-            continue
+            return
         if skill == "locate" and obj is not None:
             path = _clear_of_others(poses[obj] @ step.params["path_in_object"], poses, obj)
             t_glide = np.linspace(0.0, max(step.duration_s, 0.5), path.shape[0])
@@ -523,6 +555,9 @@ def plan_program(
                 path, planned = lifted_clear(
                     path, ClearanceModel(poses, measured_half_m=sizes), clearance_m
                 )
+            shortened = 0.0
+            if base_xy is not None:
+                path, t_glide, shortened = _glide_in_reach(path, t_glide, poses[obj], base_xy)
             tt, TT = _chain(
                 _transit(current, path[0], poses, {obj}, holding=False),
                 (t_glide, path),
@@ -536,12 +571,109 @@ def plan_program(
                     object=obj,
                     obstacles=tuple(sorted(poses)) if clearance_m is not None else (),
                     planned_clearance_m=planned,
+                    shortened_m=shortened,
+                    at_object=_near(TT, poses[obj]),
                 )
             )
             current = path[-1]
-            continue
+            return
         raise ProgramError(f"the executor has no motion for skill {skill!r}.")
+
+    for i, step in enumerate(program.steps):
+        first = len(phases)
+        plan_step(i, step)
+        for ph in phases[first:]:
+            ph.step = i + 1
+    if base_xy is not None:
+        steps = [describe_step(s) for s in program.steps]
+        fit_to_reach(phases, base_xy, steps, base_chosen=base_chosen)
     return phases
+
+
+def describe_step(step: Any) -> str:
+    """A step as a user reads it: "stack cube 3 onto cube 1"."""
+    what = step.skill.replace("_", " ")
+    if step.object is not None:
+        what += f" cube {step.object}"
+    if step.skill == "stack" and "onto" in step.params:
+        what += f" onto cube {int(step.params['onto'])}"
+    return what
+
+
+#: A locate glide's poses this near [m, horizontally] its object are the ones that locate it.
+LOCATE_NEAR_M = 0.10
+
+
+def _near(T: FloatArray, T_obj: FloatArray) -> NDArray[np.bool_]:
+    return np.asarray(np.linalg.norm(T[:, :2, 3] - T_obj[:2, 3], axis=1) <= LOCATE_NEAR_M)
+
+
+def _glide_in_reach(
+    path: FloatArray, t: FloatArray, T_obj: FloatArray, base_xy: tuple[float, float]
+) -> tuple[FloatArray, FloatArray, float]:
+    """A locate glide (n, 4, 4) cut to its stretch in reach that passes over its object the
+    longest, and how long the cut-off stretches were [m]; unchanged when it is all in reach,
+    or when no stretch in reach passes over the object (:func:`fit_to_reach` pulls it in)."""
+    ok = reach_margins(path[:, :3, 3], path[:, :3, :3], base_xy) >= 0
+    if ok.all():
+        return path, t, 0.0
+    near = _near(path, T_obj)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(int), [0]])))
+    runs = [(a, b) for a, b in zip(edges[::2], edges[1::2], strict=True) if b - a >= 2]
+    if not runs:
+        return path, t, 0.0
+    a, b = max(runs, key=lambda r: (int(near[r[0] : r[1]].sum()), r[1] - r[0]))
+    if not near[a:b].any():
+        return path, t, 0.0
+    steps = np.linalg.norm(np.diff(path[:, :3, 3], axis=0), axis=1)
+    removed = float(steps[:a].sum() + steps[b - 1 :].sum())
+    return path[a:b], t[a:b] - t[a], removed
+
+
+def fit_to_reach(
+    phases: list[Phase],
+    base_xy: tuple[float, float],
+    steps: list[str] | None = None,
+    *,
+    base_chosen: bool = False,
+) -> None:
+    """Pull every pose out of the arm's reach (with the base at ``base_xy``) into it, in
+    place (:func:`pulled_into_reach`; shared end poses move alike, so the plan stays
+    continuous), and note it on the phase (``clamped``, ``clamped_m``).
+
+    Raises
+    ------
+    UnreachableError
+        When a pose the skill needs where it is (:meth:`Phase.required`) is out of reach;
+        the message names the step (``steps``: their descriptions). ``base_chosen``: the
+        base was placed by :func:`auto_base` (no base reaches the whole task).
+    """
+    for ph in phases:
+        m = reach_margins(ph.T[:, :3, 3], ph.T[:, :3, :3], base_xy)
+        out = m < 0
+        if not out.any():
+            continue
+        need = ph.required() & out
+        if need.any():
+            what = {"grasp": "grasp", "release": "set-down", "push": "push"}.get(
+                ph.name, "approach to the object" if ph.name.endswith("descent") else ph.name
+            )
+            step = "" if ph.step is None else f"step {ph.step}"
+            if ph.step is not None and steps is not None:
+                step += f" ({steps[ph.step - 1]})"
+            where = f"the robot base at ({base_xy[0]:.2f}, {base_xy[1]:.2f}) m"
+            if base_chosen:
+                where += ", where it reaches the most of the task (none reaches all of it)"
+            raise UnreachableError(
+                f"{step or ph.name}: the {what} is out of the arm's reach, "
+                f"{1000 * float(-m[need].min()):.0f} mm beyond it from {where}; "
+                "move the object nearer the others, or place the base yourself "
+                "(--base X,Y[,YAW_DEG])."
+            )
+        pulled = pulled_into_reach(ph.T, base_xy)
+        ph.clamped = int(out.sum())
+        ph.clamped_m = float(np.max(np.linalg.norm(pulled[:, :3, 3] - ph.T[:, :3, 3], axis=1)))
+        ph.T = pulled
 
 
 #: Palm half extents [m] across and along the finger axis (gripper.xml) and how far it is
@@ -629,34 +761,37 @@ def _plan_with(
     motions: MotionSource | None,
     scene: SceneConfig | None,
     clearance_m: float | None,
-) -> tuple[list[Phase], SceneConfig | None]:
-    """The plan with generated motions and the scene it runs in.
+) -> tuple[list[Phase], SceneConfig]:
+    """The plan (with generated motions) and the scene it runs in.
 
-    The base is placed for the task's own poses (the planner's plan); a generated motion
-    that leaves the arm's reach from there gives way to the planner's.
+    The base is placed for the task's own poses (the planner's plan); the plan is then
+    fitted to the arm's reach from there (:func:`plan_program`).
     """
-    if motions is None:
-        return plan_program(program, clearance_m=clearance_m), scene
-    scene = _placed(scene or SceneConfig(), plan_program(program), program.objects)
+    scene = _placed(
+        scene or SceneConfig(), plan_program(program, clearance_m=clearance_m), program.objects
+    )
     base_xy = scene.base_xyz[:2]  # type: ignore[index]
-
-    def reachable(T: FloatArray) -> bool:
-        return reach_margin(T[:, :3, 3], T[:, :3, :3], base_xy) >= 0.0
-
-    return plan_program(program, motions, clearance_m=clearance_m, reachable=reachable), scene
+    phases = plan_program(program, motions, clearance_m=clearance_m, base_xy=base_xy)
+    return phases, scene
 
 
 def _placed(scene: SceneConfig, phases: list[Phase], objects: dict[int, FloatArray]) -> SceneConfig:
-    """The scene with its robot base placed (:func:`auto_base`) unless it has one."""
+    """The scene with its robot base placed (:func:`auto_base`) unless it has one: a task's
+    plan must reach the poses its skills need (:meth:`Phase.required`) and the most of the
+    rest; a replay every pose."""
     if scene.base_xyz is not None:
         return scene
     from dataclasses import replace
 
-    # Every pose the plan asks for must be reachable (segmented plans replace the
-    # demonstrated transports and pushes, so their own poses count).
     planned = np.concatenate([ph.T for ph in phases])
+    required = wanted = None
+    if any(ph.step is not None for ph in phases):
+        required = np.concatenate([ph.required() for ph in phases])
+        wanted = np.concatenate(
+            [ph.at_object if ph.at_object is not None else ph.required() for ph in phases]
+        )
     objs = np.array([T[:2, 3] for T in objects.values()]).reshape(-1, 2)
-    bx, by, yaw = auto_base(planned[:, :3, 3], planned[:, :3, :3], objs)
+    bx, by, yaw = auto_base(planned[:, :3, 3], planned[:, :3, :3], objs, required, wanted)
     return replace(scene, base_xyz=(bx, by, 0.0), base_yaw=yaw)
 
 
@@ -783,6 +918,19 @@ def execute(
         if ph.generated is not None:
             start["generated"] = ph.generated
         events.append(start)
+        if ph.clamped or ph.shortened_m:
+            events.append(
+                {
+                    "t": float(data.time),
+                    "event": "clamped to reach",
+                    "step": ph.step,
+                    "phase": ph.name,
+                    "object": ph.object,
+                    "poses": ph.clamped,
+                    "moved_m": ph.clamped_m,
+                    "shortened_m": ph.shortened_m,
+                }
+            )
         if tt[-1] > 0:
             grid = np.arange(0.0, tt[-1] + 1e-9, CONTROL_DT)
             q_ref = np.stack([np.interp(grid, tt, q[:, j]) for j in range(q.shape[1])], axis=1)
@@ -854,6 +1002,21 @@ def execute(
         q = ik.solve_path(TT, f"{mode} {name}", tt)
         run_phase(Phase(name, tt, TT, gripper, wait, obj), _retime(q, tt, vmax, amax), q)
 
+    def in_reach(name: str, path: tuple[FloatArray, FloatArray], ph: Phase) -> bool:
+        """Whether a correction of ``ph`` can be made: its way there pulled into reach (in
+        place), the part at the object reachable; an event says why not."""
+        tt, TT = path
+        trial = Phase(ph.name, tt, TT, ph.gripper, object=ph.object, step=ph.step)
+        try:
+            fit_to_reach([trial], scene.base_xyz[:2])  # type: ignore[index]
+            ik.set_arm(data.qpos[arm_qpos].copy())
+            ik.solve_path(trial.T, f"{mode} {name}", tt)
+        except UnreachableError as exc:
+            note("correction out of reach", ph.object, correction=name, reason=str(exc))
+            return False
+        TT[...] = trial.T
+        return True
+
     def settle(seconds: float, gripper: float) -> None:
         hold = data.qpos[arm_qpos].copy()
         for _ in range(int(seconds / CONTROL_DT)):
@@ -876,8 +1039,11 @@ def execute(
             path = push_path(tcp_now(), now, ph.goal, others(ph.object), ph.object)
             if error <= PUSH_TOL_M or path is None:
                 break
+            name = f"corrective push {attempt}"
+            if not in_reach(name, path, ph):
+                break
             note("corrective push", ph.object, attempt=attempt, error_m=round(error, 5))
-            run_path(f"corrective push {attempt}", path, ph.gripper, ph.object)
+            run_path(name, path, ph.gripper, ph.object)
             settle(0.3, ph.gripper)
             corrections += 1
         error = float(np.linalg.norm(marker_pose(ph.object)[:2, 3] - ph.goal[:2, 3]))
@@ -904,8 +1070,6 @@ def execute(
             why = grasp_missed(ph)
             if why is None:
                 break
-            note("grasp retry", ph.object, attempt=attempt, reason=why)
-            run_path("regrasp open", (np.zeros(1), tcp_now()[None]), OPEN_M, ph.object, "release")
             here = tcp_now()
             up = _lifted(here, PRE_GRASP_M)
             grasp = marker_pose(ph.object) @ in_cube
@@ -915,6 +1079,10 @@ def execute(
                 _transit(up, above, others(ph.object), {ph.object}, holding=False),
                 _p2p(above, grasp, _p2p_speed(above, grasp, speed=0.08)),
             )
+            if not in_reach("regrasp approach", approach, ph):
+                break
+            note("grasp retry", ph.object, attempt=attempt, reason=why)
+            run_path("regrasp open", (np.zeros(1), tcp_now()[None]), OPEN_M, ph.object, "release")
             run_path("regrasp approach", approach, OPEN_M, ph.object)
             run_path("regrasp", (np.zeros(1), grasp[None]), CLOSED_M, ph.object, "grasp")
             retries += 1

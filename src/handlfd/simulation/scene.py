@@ -36,7 +36,7 @@ class SceneConfig:
 
     base_xyz: tuple[float, float, float] | None = None
     """Robot base position in the reference frame; None: placed automatically where the
-    arm reaches every demonstrated TCP pose with the most margin (:func:`auto_base`)."""
+    arm reaches the most of the task (:func:`auto_base`)."""
     base_yaw: float = 0.0
     """Heading of the robot base about z [rad]."""
     robot_xml: str | None = None
@@ -55,6 +55,25 @@ J2_HEIGHT_M = 0.36
 J6_TO_TCP_M = 0.276
 REACH_MIN_M = 0.44
 REACH_MAX_M = 0.80
+#: How far inside the reach [m] a pose out of it is pulled (the model is approximate).
+REACH_PULL_MARGIN_M = 0.01
+
+
+def _wrist_reach(p_tcp: FloatArray, R_tcp: FloatArray, base_xy: FloatArray) -> FloatArray:
+    """Margin [m] of each TCP pose (n, 3), (n, 3, 3) inside the reach of an arm based at
+    ``base_xy``: the wrist (joint 6) 0.276 m behind the TCP on its approach axis must stay
+    0.44-0.80 m from joint 2 (negative: out of reach)."""
+    wrist = p_tcp - J6_TO_TCP_M * R_tcp[:, :, 2]
+    b = np.asarray(base_xy, dtype=np.float64)
+    r = np.sqrt(np.sum((wrist[:, :2] - b) ** 2, axis=1) + (wrist[:, 2] - J2_HEIGHT_M) ** 2)
+    return np.minimum(r - REACH_MIN_M, REACH_MAX_M - r)
+
+
+def _share(margins: FloatArray, which: NDArray[np.bool_] | None) -> float:
+    """The share of the poses ``which`` (all when none is) inside the reach."""
+    if which is None or not which.any():
+        return float(np.mean(margins >= 0))
+    return float(np.mean(margins[which] >= 0))
 
 
 def auto_base(
@@ -62,39 +81,48 @@ def auto_base(
     R_tcp: FloatArray,
     keep_clear: FloatArray,
     required: NDArray[np.bool_] | None = None,
+    wanted: NDArray[np.bool_] | None = None,
 ) -> tuple[float, float, float]:
-    """A base pose (x, y, yaw) from which every required TCP pose is inside the arm's reach.
+    """A base pose (x, y, yaw) from which the arm reaches the task (see :func:`reach_margins`).
 
-    With the TCP orientation given, the wrist (joint 6) sits 0.276 m behind the
-    TCP on its approach axis; it must stay between 0.44 and 0.80 m from joint 2.
-    Bases on rings around the demonstration are tried; the one with the largest
-    worst-case margin wins, facing the demonstration. ``keep_clear`` (n, 2):
-    positions the base must stay 0.15 m from (objects). ``required`` (n,): the poses
-    that must be reachable (default all; segmented execution needs only those near
-    objects, its transports are planned anew).
+    Bases on rings around the demonstration are tried, facing it. From one that reaches
+    every TCP pose, the one with the largest worst-case margin wins. When none does and
+    ``required`` (n,) marks the poses the task needs where they are (its grasps, set-downs,
+    pushes), the base reaches the most of them, then the most of the ``wanted`` ones (n,)
+    (also a locate glide where it passes over its object), then the most of the others:
+    what it does not reach is pulled into reach, or named as the step that cannot be done
+    (the executor's ``fit_to_reach``). ``keep_clear`` (n, 2): positions the base must stay
+    0.15 m from (objects).
 
     Raises
     ------
     HandlfdError
-        When no base reaches everything.
+        Without ``required``, when no base reaches every pose.
     """
     ok = np.all(np.isfinite(p_tcp), axis=1) & np.all(np.isfinite(R_tcp.reshape(-1, 9)), axis=1)
-    must = ok if required is None else ok & required
-    if not must.any():
-        must = ok
-    wrist = p_tcp[must] - J6_TO_TCP_M * R_tcp[must][:, :, 2]
-    centre = np.median(p_tcp[ok, :2], axis=0)
-    best, best_margin = None, -np.inf
+    p_tcp, R_tcp = p_tcp[ok], R_tcp[ok]
+    must = None if required is None else np.asarray(required)[ok]
+    want = must if wanted is None or must is None else np.asarray(wanted)[ok] | must
+    centre = np.median(p_tcp[:, :2], axis=0)
+    best, best_score = None, (-np.inf, -np.inf, -np.inf)
     for dist in np.arange(0.30, 0.91, 0.025):
         for ang in np.radians(np.arange(0, 360, 5)):
             b = centre + dist * np.array([np.cos(ang), np.sin(ang)])
             if keep_clear.size and np.min(np.linalg.norm(keep_clear - b, axis=1)) < 0.15:
                 continue
-            r = np.sqrt(np.sum((wrist[:, :2] - b) ** 2, axis=1) + (wrist[:, 2] - J2_HEIGHT_M) ** 2)
-            margin = float(min(np.min(r - REACH_MIN_M), np.min(REACH_MAX_M - r)))
-            if margin > best_margin:
-                best, best_margin = b, margin
-    if best is None or best_margin < 0:
+            m = _wrist_reach(p_tcp, R_tcp, b)
+            worst = float(m.min())
+            if worst >= 0:
+                score = (2.0, worst, 0.0)  # reaches everything: the most margin
+            elif must is None:
+                continue
+            elif not must.any() or float(m[must].min()) >= 0:
+                score = (1.0, _share(m, want), float(np.mean(m >= 0)))
+            else:
+                score = (0.0, _share(m, must), _share(m, want))
+            if score > best_score:
+                best, best_score = b, score
+    if best is None:
         raise HandlfdError(
             "no robot base position reaches every demonstrated TCP pose (the demonstration spans "
             "more than the iiwa's reach); pass --base X,Y[,YAW_DEG] and expect unreachable poses, "
@@ -104,13 +132,40 @@ def auto_base(
     return float(best[0]), float(best[1]), yaw
 
 
-def reach_margin(p_tcp: FloatArray, R_tcp: FloatArray, base_xy: tuple[float, float]) -> float:
-    """The least margin [m] of TCP poses (n, 3), (n, 3, 3) inside the reach of an arm with its
+def reach_margins(p_tcp: FloatArray, R_tcp: FloatArray, base_xy: tuple[float, float]) -> FloatArray:
+    """The margin [m] of each TCP pose (n, 3), (n, 3, 3) inside the reach of an arm with its
     base at ``base_xy`` (the model of :func:`auto_base`; negative: out of reach)."""
-    wrist = p_tcp - J6_TO_TCP_M * R_tcp[:, :, 2]
+    return _wrist_reach(p_tcp, R_tcp, np.asarray(base_xy, dtype=np.float64))
+
+
+def reach_margin(p_tcp: FloatArray, R_tcp: FloatArray, base_xy: tuple[float, float]) -> float:
+    """The least of :func:`reach_margins`."""
+    return float(reach_margins(p_tcp, R_tcp, base_xy).min())
+
+
+def pulled_into_reach(T: FloatArray, base_xy: tuple[float, float]) -> FloatArray:
+    """TCP poses (n, 4, 4) moved into the arm's reach: each pose out of it (and only those)
+    is shifted horizontally, its height and orientation kept, towards (or away from) the
+    base until its wrist is :data:`REACH_PULL_MARGIN_M` inside; where no height-keeping
+    shift reaches (the wrist too far above or below joint 2), straight at joint 2."""
+    out = np.array(T, dtype=np.float64, copy=True)
     b = np.asarray(base_xy, dtype=np.float64)
-    r = np.sqrt(np.sum((wrist[:, :2] - b) ** 2, axis=1) + (wrist[:, 2] - J2_HEIGHT_M) ** 2)
-    return float(min(np.min(r - REACH_MIN_M), np.min(REACH_MAX_M - r)))
+    m = reach_margins(out[:, :3, 3], out[:, :3, :3], base_xy)
+    for i in np.flatnonzero(m < 0.0):
+        wrist = out[i, :3, 3] - J6_TO_TCP_M * out[i, :3, 2]
+        dz = wrist[2] - J2_HEIGHT_M
+        h = wrist[:2] - b
+        rh = float(np.linalg.norm(h))
+        too_far = np.hypot(rh, dz) > 0.5 * (REACH_MIN_M + REACH_MAX_M)
+        target = REACH_MAX_M - REACH_PULL_MARGIN_M if too_far else REACH_MIN_M + REACH_PULL_MARGIN_M
+        if abs(dz) < target and rh > 1e-9:
+            new_h = h * np.sqrt(target**2 - dz**2) / rh
+            shift = np.append(new_h - h, 0.0)
+        else:
+            j2 = np.array([b[0], b[1], J2_HEIGHT_M])
+            shift = j2 + (wrist - j2) * target / max(np.linalg.norm(wrist - j2), 1e-9) - wrist
+        out[i, :3, 3] += shift
+    return out
 
 
 def arm_joints(model) -> list[str]:  # type: ignore[no-untyped-def]

@@ -736,8 +736,11 @@ class App:
         moved = ", ".join(f"cube {m}" for m in sorted(outcome.moves)) or "nothing moved"
         self.result_text.content = (
             f"Result: {verdict} ({moved}; {result.sim_time_s:.1f} s of robot time, "
-            f"{result.wall_time_s:.1f} s to simulate)\n\n" + "\n".join(rows) + "\n\n"
-            f"Run folder: `{outcome.folder}`"
+            f"{result.wall_time_s:.1f} s to simulate)\n\n"
+            + "\n".join(rows)
+            + "\n\n"
+            + "".join(f"- {note}\n" for note in _run_notes(result.events))
+            + f"\nRun folder: `{outcome.folder}`"
         )
         self.view_dropdown.value = "robot run"
         self._set_view("robot run")
@@ -754,6 +757,26 @@ class App:
             raise HandlfdError("the download needs a browser tab; open the page and try again.")
         client.send_file_download(name, content, save_immediately=True)
         self._info(f"{name} sent ({len(content) / 1024:.0f} KiB).")
+
+
+def _run_notes(events: list[dict[str, Any]]) -> list[str]:
+    """What the robot did differently from the plan: corrections and poses out of reach."""
+    notes = []
+    for e in events:
+        if e["event"] == "clamped to reach":
+            how = f"pulled into reach by up to {1000 * e['moved_m']:.0f} mm" if e["poses"] else ""
+            if e["shortened_m"]:
+                how = f"glide shortened by {1000 * e['shortened_m']:.0f} mm" + (
+                    f", {how}" if how else ""
+                )
+            notes.append(f"step {e['step']} ({e['phase']}) out of the arm's reach: {how}")
+        elif e["event"] == "corrective push":
+            notes.append(f"cube {e['object']} pushed again ({1000 * e['error_m']:.0f} mm off)")
+        elif e["event"] == "correction out of reach":
+            notes.append(f"cube {e['object']}: no {e['correction']} (out of the arm's reach)")
+        elif e["event"] == "grasp retry":
+            notes.append(f"grasp of cube {e['object']} made again ({e['reason']})")
+    return notes
 
 
 def _capture_available() -> bool:

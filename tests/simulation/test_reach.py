@@ -1,0 +1,162 @@
+"""Reachability that degrades: a pose out of the arm's reach is pulled into it (a locate
+glide that goes on past its object is shortened first) and the run goes on; only a grasp,
+set-down or push the arm cannot reach stops the task, with a sentence naming the step."""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from handlfd.errors import HandlfdError
+from handlfd.geometry import transform_from_Rp
+from handlfd.simulation.scene import (
+    REACH_PULL_MARGIN_M,
+    SceneConfig,
+    auto_base,
+    pulled_into_reach,
+    reach_margins,
+)
+
+DOWN = np.diag([1.0, -1.0, -1.0])  # TCP approach axis straight down
+
+
+def _poses(*xyz: tuple[float, float, float]) -> np.ndarray:
+    return np.stack([transform_from_Rp(DOWN, np.array(p)) for p in xyz])
+
+
+def test_poses_out_of_reach_are_pulled_in_and_only_those() -> None:
+    base = (0.0, 0.0)
+    T = _poses((0.6, 0.1, 0.2), (1.25, 0.3, 0.15), (0.08, -0.05, 0.35))
+    before = reach_margins(T[:, :3, 3], T[:, :3, :3], base)
+    assert before[0] > 0 and before[1] < 0 and before[2] < 0  # in, too far, too close
+    pulled = pulled_into_reach(T, base)
+    after = reach_margins(pulled[:, :3, 3], pulled[:, :3, :3], base)
+    np.testing.assert_array_equal(pulled[0], T[0])
+    np.testing.assert_allclose(after[1:], REACH_PULL_MARGIN_M, atol=1e-9)
+    # Moved sideways only: height and orientation kept, along the line to the base.
+    np.testing.assert_allclose(pulled[:, 2, 3], T[:, 2, 3])
+    np.testing.assert_allclose(pulled[:, :3, :3], T[:, :3, :3])
+    for k in (1, 2):
+        a, b = T[k, :2, 3], pulled[k, :2, 3]
+        assert abs(a[0] * b[1] - a[1] * b[0]) < 1e-9  # same bearing from the base
+    assert np.linalg.norm(pulled[1, :2, 3]) < np.linalg.norm(T[1, :2, 3])
+    assert np.linalg.norm(pulled[2, :2, 3]) > np.linalg.norm(T[2, :2, 3])
+
+
+def test_the_base_reaches_every_required_pose_when_none_reaches_everything() -> None:
+    near = [(0.05 * i, 0.03 * i, 0.1) for i in range(5)]
+    far = [(2.0, 2.0, 0.15)]  # a travel no base can reach together with the rest
+    T = _poses(*near, *far)
+    objects = np.array([[0.0, 0.0], [0.2, 0.12]])
+    with pytest.raises(HandlfdError, match="no robot base position reaches"):
+        auto_base(T[:, :3, 3], T[:, :3, :3], objects)
+    required = np.array([True] * len(near) + [False])
+    x, y, _ = auto_base(T[:, :3, 3], T[:, :3, :3], objects, required)
+    margins = reach_margins(T[:, :3, 3], T[:, :3, :3], (x, y))
+    assert np.all(margins[required] >= 0), margins
+    # When one base reaches everything, which poses are required changes nothing.
+    T2 = T[: len(near)]
+    assert auto_base(T2[:, :3, 3], T2[:, :3, :3], objects) == auto_base(
+        T2[:, :3, 3], T2[:, :3, :3], objects, required[: len(near)]
+    )
+
+
+# -- on the simulated arm ----------------------------------------------------------------
+
+mujoco = pytest.importorskip("mujoco", reason="simulation tests need the sim extra (MuJoCo)")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from handlfd.cli import main  # noqa: E402
+from handlfd.processing import process  # noqa: E402
+from handlfd.simulation.executor import _placed, plan_program, simulate_program  # noqa: E402
+from handlfd.simulation.ik import UnreachableError  # noqa: E402
+from handlfd.skills.program import Program, program_from_demonstration  # noqa: E402
+from handlfd.synth import synthesize  # noqa: E402
+
+
+def _program(sequence: str, seed: int) -> Program:
+    syn = synthesize(sequence, seed=seed, noise="clean", hand_rate_hz=30)
+    return program_from_demonstration(process(syn.recording).demonstration, syn.labels)
+
+
+def _step_of(program: Program, skill: str) -> int:
+    return next(i for i, s in enumerate(program.steps) if s.skill == skill)
+
+
+def test_a_glide_that_goes_on_out_of_reach_is_shortened_and_the_task_runs(
+    tmp_path: Path, capsys
+) -> None:
+    program = _program("locate@A,pick_up@B,place", seed=51)
+    k = _step_of(program, "locate")
+    step = program.steps[k]
+    glide = step.params["path_in_object"]
+    # Where the robot stands for the task as demonstrated.
+    scene = _placed(SceneConfig(), plan_program(program), program.objects)
+    base = np.array(scene.base_xyz[:2])  # type: ignore[index]
+    # The demonstrator's hand went on 1.3 m past the object, away from the robot.
+    T_obj = program.objects[int(step.object)]  # type: ignore[arg-type]
+    away = np.append(T_obj[:2, 3] - base, 0.0)
+    away = T_obj[:3, :3].T @ (away / np.linalg.norm(away))  # in the object's frame
+    tail = np.repeat(glide[-1:], 40, axis=0)
+    tail[:, :3, 3] += np.linspace(0.03, 1.3, 40)[:, None] * away
+    step.params["path_in_object"] = np.concatenate([glide, tail])
+
+    result = simulate_program(program, scene=scene)
+    assert result.success, result.objects
+    clamped = [e for e in result.events if e["event"] == "clamped to reach"]
+    assert [e["step"] for e in clamped] == [k + 1], clamped
+    # The reach ends at most 0.8 m from the base's axis: at least 0.5 m of the tail goes, and
+    # never more than the tail and the lead-in (the glide over the object is kept).
+    assert clamped[0]["shortened_m"] > 0.5, clamped
+    assert clamped[0]["shortened_m"] < 1.3 + np.sum(
+        np.linalg.norm(np.diff(glide[:, :3, 3], axis=0), axis=1)
+    )
+
+    # The same program on the command line: it runs, and says what it changed.
+    path = program.save(tmp_path / "program.json")
+    x, y = base
+    assert main(["simulate", str(path), "--out", str(tmp_path / "run"), "--base", f"{x},{y}"]) == 0
+    out = capsys.readouterr().out
+    assert re.search(rf"step {k + 1} \(locate\) out of the arm's reach: glide shortened", out), out
+
+
+def test_a_located_object_out_of_reach_is_glided_at_from_as_near_as_the_arm_reaches() -> None:
+    program = _program("locate@A,pick_up@B,place", seed=52)
+    k = _step_of(program, "locate")
+    located = int(program.steps[k].object)  # type: ignore[arg-type]
+    others = [T[:2, 3] for m, T in program.objects.items() if m != located]
+    away = program.objects[located][:2, 3] - np.mean(others, axis=0)
+    dx, dy = 1.2 * away / np.linalg.norm(away)
+    moved = program.relocated({located: (float(dx), float(dy), 0.0)})
+
+    scene = _placed(SceneConfig(), plan_program(moved), moved.objects)
+    base = scene.base_xyz[:2]  # type: ignore[index]
+    phases = plan_program(moved, base_xy=base, base_chosen=True)
+    for ph in phases:
+        margins = reach_margins(ph.T[:, :3, 3], ph.T[:, :3, :3], base)
+        assert margins.min() >= -1e-9, (ph.step, ph.name, margins.min())
+    glide = [ph for ph in phases if ph.name == "locate"]
+    assert len(glide) == 1 and glide[0].step == k + 1
+    assert glide[0].clamped > 0 and glide[0].clamped_m > 0.05, glide[0].clamped_m
+    assert all(ph.clamped == 0 for ph in phases if ph.required().any()), "a grasp moved"
+
+
+def test_a_grasp_out_of_reach_stops_the_task_with_a_sentence_naming_the_step() -> None:
+    program = _program("pick_up@A,place,pick_up@B,place", seed=53)
+    second = [i for i, s in enumerate(program.steps) if s.skill == "pick_up"][1]
+    cube = int(program.steps[second].object)  # type: ignore[arg-type]
+    first = int(program.steps[_step_of(program, "pick_up")].object)  # type: ignore[arg-type]
+    away = program.objects[cube][:2, 3] - program.objects[first][:2, 3]
+    dx, dy = 1.4 * away / np.linalg.norm(away)
+    moved = program.relocated({cube: (float(dx), float(dy), 0.0)})
+    with pytest.raises(UnreachableError) as err:
+        simulate_program(moved)
+    message = str(err.value)
+    assert re.match(
+        rf"step {second + 1} \(pick up cube {cube}\): the .* is out of the arm's reach", message
+    ), message
+    assert "\n" not in message and "--base" in message
