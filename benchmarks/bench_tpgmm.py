@@ -47,8 +47,9 @@ def approach(demo, labels):  # type: ignore[no-untyped-def]
     return t, p, demo.q_ref_tcp[a : b + 1], frames
 
 
-def simulated_success(train, test) -> dict[str, list[tuple[bool, float]]]:  # type: ignore[no-untyped-def]
-    """Success and largest object error of the whole task at each held-out placement."""
+def simulated_success(train, test) -> tuple[dict[str, list[tuple[bool, float]]], dict[str, list]]:  # type: ignore[no-untyped-def]
+    """Success and largest object error of the whole task at each held-out placement, and
+    each step's travel record (which motion ran, its generated end error)."""
     from bench_relocation import valid_relocation
     from handlfd.generalization.dmp import attach_motions, dmp_motions
     from handlfd.generalization.tpgmm import learn_task_model, tpgmm_motions
@@ -60,6 +61,7 @@ def simulated_success(train, test) -> dict[str, list[tuple[bool, float]]]:  # ty
     reference = program_from_demonstration(*train[0])
     attach_motions(reference, *train[0])
     out: dict[str, list[tuple[bool, float]]] = {"DMP (1 demo)": [], "TP-GMM": []}
+    travels: dict[str, list] = {name: [] for name in out}
     for demo, labels in test:
         placed = program_from_demonstration(demo, labels).objects
         moves = {
@@ -83,13 +85,14 @@ def simulated_success(train, test) -> dict[str, list[tuple[bool, float]]]:  # ty
                 result = simulate_program(adapted, motions=motions, motion_name=name)
                 err = max(v["error_m"] for v in result.objects.values())
                 out[name].append((result.success, err))
+                travels[name] += [st for st in result.steps if st["motion"] is not None]
                 if not result.success:
                     worst = max(result.objects, key=lambda k: result.objects[k]["error_m"])
                     print(f"  {name}: object {worst} off by {1000 * err:.0f} mm; moves {moves}")
             except HandlfdError as exc:
                 print(f"  {name}: {exc}")
                 out[name].append((False, float("nan")))
-    return out
+    return out, travels
 
 
 def pose(frame) -> np.ndarray:  # type: ignore[no-untyped-def]
@@ -133,13 +136,25 @@ def main() -> None:
             f"| {name} | {np.median(e[:, 0]):.1f} / {e[:, 0].max():.1f} | "
             f"{np.median(e[:, 1]):.1f} / {e[:, 1].max():.1f} |"
         )
-    print("\n| motions | held-out placements | simulated success | median max object error [mm] |")
-    print("|---|---|---|---|")
-    for name, r in simulated_success(train_demos, test_demos).items():
+    print(
+        "\n| motions | held-out placements | simulated success | median max object error [mm] "
+        "| travels: as generated / bent onto goal / planner instead "
+        "| generated end error median / max [mm] |"
+    )
+    print("|---|---|---|---|---|---|")
+    success, travels = simulated_success(train_demos, test_demos)
+    for name, r in success.items():
         ok = [x[0] for x in r]
         errs = np.array([x[1] for x in r], dtype=float)
+        kinds = [st["motion"] for st in travels[name]]
+        ends = 1000 * np.array(
+            [st["generated_end_error_m"] for st in travels[name] if st["generated_end_error_m"]]
+        )
         print(
-            f"| {name} | {len(r)} | {100 * np.mean(ok):.0f} % | {1000 * np.nanmedian(errs):.1f} |"
+            f"| {name} | {len(r)} | {100 * np.mean(ok):.0f} % | {1000 * np.nanmedian(errs):.1f} "
+            f"| {sum(k == name for k in kinds)} / {sum(k.endswith('(corrected)') for k in kinds)}"
+            f" / {sum(k == 'planner' for k in kinds)} "
+            f"| {np.median(ends):.1f} / {ends.max():.1f} |"
         )
 
 

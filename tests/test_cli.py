@@ -171,6 +171,8 @@ def _check_report(path: Path) -> None:
     assert all(base64.b64decode(v[:64])[4:8] == b"ftyp" for v in videos)
     # The success table and the path lengths of the robot against the hand.
     assert "within 2 cm" in text and "demonstrated hand (TCP)" in text
+    # Each step's motion and how near the robot came to its end.
+    assert "TCP off end [mm]" in text and "pick up cube 3" in text
 
 
 def test_report_of_a_run_folder_and_bad_folders(tmp_path: Path, capsys) -> None:

@@ -1284,14 +1284,24 @@ def _print_execution(result: Any, out: Path) -> None:
     )
     travels = [e["generated"] for e in result.events if "generated" in e]
     if travels:
-        out_console.print(
-            f"  generated motions: {sum(travels)} of {len(travels)} travels"
-            + (
-                f" ({len(travels) - sum(travels)} would leave the arm's reach: planned instead)"
-                if not all(travels)
-                else ""
+        out_console.print(f"  generated motions: {sum(travels)} of {len(travels)} travels")
+    for st in result.steps:
+        motion = st["motion"] or ""
+        if motion.endswith("(corrected)"):
+            out_console.print(
+                f"  step {st['step']} ({st['what']}): its generated motion ended "
+                f"{1000 * st['generated_end_error_m']:.1f} mm from the goal: bent onto it"
             )
-        )
+        elif st["motion_note"]:
+            out_console.print(
+                f"  step {st['step']} ({st['what']}): the planner's motion instead of the "
+                f"generated one: {st['motion_note']}"
+            )
+        if not st["reached"]:
+            out_console.print(
+                f"  [red]step {st['step']} ({st['what']}) did not reach its goal[/]: the TCP "
+                f"came no nearer than {1000 * st['end_error_m']:.1f} mm"
+            )
     clearances = [e for e in result.events if e["event"] == "clearance"]
     if clearances:
         worst = min(clearances, key=lambda e: e["least_m"])

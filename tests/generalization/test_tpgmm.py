@@ -137,7 +137,9 @@ def test_learn_writes_a_task_model_that_reproduces_its_demonstrations(tmp_path, 
     assert report[2]["goal_error_m"] < 0.015
     assert "TP-GMM end points" in capsys.readouterr().out
 
-    # --motion tpgmm: the TP-GMM paths drive the robot (blended onto the executor's ends).
+    # --motion tpgmm: the TP-GMM paths drive the robot, from the executor's start; their end
+    # is the model's (the human's grasp), and the source says how far it is from where the
+    # object's frame puts it (the executor bends the path onto its own goal).
     from handlfd.cli import _demonstration_program
     from handlfd.generalization.tpgmm import tpgmm_motions
 
@@ -146,15 +148,22 @@ def test_learn_writes_a_task_model_that_reproduces_its_demonstrations(tmp_path, 
     source = tpgmm_motions(steps, moved)
     start, goal = moved.start_tcp, moved.start_tcp.copy()
     goal[:3, 3] = moved.objects[3][:3, 3] + [0.0, 0.0, 0.06]
-    t, T = source(0, start, goal)
+    t, T, end_error = source(0, start, goal)
     np.testing.assert_allclose(T[0], start, atol=1e-9)
-    np.testing.assert_allclose(T[-1], goal, atol=1e-9)
+    np.testing.assert_allclose(T[-1, :3, :3], goal[:3, :3], atol=1e-9)
+    assert np.linalg.norm(T[-1, :3, 3] - moved.objects[3][:3, 3]) < 0.05  # at the cube
+    assert 0.0 <= end_error < 0.015
     assert t[-1] == pytest.approx(steps[0]["model"].duration_s)
     run = tmp_path / "tp"
     args_tp = [*move, "--model", str(tmp_path / "model"), "--motion", "tpgmm", "--out", str(run)]
     assert main(["adapt", args[0], *args_tp]) == 0
     execution = json.loads((run / "execution.json").read_text())
     assert execution["success"] and execution["mode"] == "program (tpgmm motions)"
+    # What each step ran is reported; the grasp approach ran the TP-GMM.
+    ran = {st["what"]: st for st in execution["steps"]}
+    assert ran["pick up cube 3"]["motion"] in ("tpgmm", "tpgmm (corrected)"), ran
+    assert ran["pick up cube 3"]["generated_end_error_m"] < 0.015
+    assert all(st["reached"] for st in execution["steps"])
 
     assert main(["learn", args[0], "--out", str(tmp_path / "m1")]) == 2
     assert "at least two demonstrations" in capsys.readouterr().err

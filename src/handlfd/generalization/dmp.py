@@ -268,7 +268,8 @@ def program_dmps(program: Any) -> list[SegmentDMP | None]:
 def dmp_motions(program: Any, rate_hz: float = 30.0) -> Any:
     """A motion source for the executor: step ``i``'s DMP from ``start`` to ``goal`` (4x4).
 
-    Returns ``(t, T)`` sampled at ``rate_hz``, or None for a step without a DMP.
+    Returns ``(t, T)`` sampled at ``rate_hz`` (its end as the DMP made it), or None for a
+    step without a DMP.
     """
     from handlfd.geometry import transform_from_pq
 
@@ -281,9 +282,9 @@ def dmp_motions(program: Any, rate_hz: float = 30.0) -> Any:
         t, p, q = seg.generate(start=start, goal=goal)
         n = max(3, int(round(t[-1] * rate_hz)) + 1)
         idx = np.unique(np.linspace(0, t.size - 1, n).round().astype(int))
-        T = transform_from_pq(p[idx], q[idx])
-        T[-1] = goal  # the DMP ends within a millimetre of its goal: end exactly there
-        return t[idx], T
+        # As generated: the executor checks its end against the goal (a DMP converges to
+        # within a millimetre) and bends it onto the goal exactly.
+        return t[idx], transform_from_pq(p[idx], q[idx])
 
     return source
 

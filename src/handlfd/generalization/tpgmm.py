@@ -189,6 +189,25 @@ class TPGMM:
             x += h[:, k : k + 1] * (mus[k, 1:][None, :] + np.outer(t - mus[k, 0], gain))
         return t, x
 
+    def end_in(self, frames: list[Frame], j: int) -> FloatArray:
+        """Where frame ``j`` alone puts the motion's end (D,): GMR at the last instant on its
+        local Gaussians, mapped by the frame (the step's goal as the demonstrations place
+        it relative to that frame, e.g. the grasp on the object)."""
+        t = self.duration_s
+        means, covs = self.means[j], self.covs[j]
+        log_h = (
+            np.log(self.priors)
+            - 0.5 * (t - means[:, 0]) ** 2 / covs[:, 0, 0]
+            - 0.5 * np.log(2 * np.pi * covs[:, 0, 0])
+        )
+        h = np.exp(log_h - log_h.max())
+        h /= h.sum()
+        local = sum(
+            h[k] * (means[k, 1:] + (t - means[k, 0]) * covs[k, 1:, 0] / covs[k, 0, 0])
+            for k in range(self.priors.size)
+        )
+        return np.asarray(frames[j].A @ local + frames[j].b)
+
 
 # -- a model of a task from several demonstrations -------------------------------------------
 
@@ -357,8 +376,12 @@ def tpgmm_motions(task_model: list[dict[str, Any]], program: Any, rate_hz: float
 
     Step ``i``'s TP-GMM reproduces the path for the frames of this execution (its start pose;
     the step's object where the program's forward model has it after the step); the path is
-    then blended onto the executor's start and goal (the robot's grasp is squared up for two
-    rigid fingers, the model's end point is the human's), orientation slerped between them.
+    blended onto the executor's start, its orientation slerped from the start's to the goal's.
+    Its end point is the model's, the human's: the executor bends the path onto its own goal
+    (the robot's grasp is squared up for two rigid fingers, approached from above). With an
+    object frame the source also says how far the end misses the step's goal as the
+    demonstrations place it on the object (:meth:`TPGMM.end_in`); the executor corrects or
+    replaces a motion that misses by more than a centimetre.
     """
     from scipy.spatial.transform import Rotation, Slerp
 
@@ -379,11 +402,14 @@ def tpgmm_motions(task_model: list[dict[str, Any]], program: Any, rate_hz: float
         t, x = model.reproduce(frames[: model.n_frames], n_samples=n)
         s = np.linspace(0.0, 1.0, n)
         b = (s**3 * (10 - 15 * s + 6 * s**2))[:, None]
-        x = x + (1 - b) * (start[:3, 3] - x[0]) + b * (goal[:3, 3] - x[-1])
+        x = x + (1 - b) * (start[:3, 3] - x[0])
         rot = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([start[:3, :3], goal[:3, :3]])))
         T = np.tile(np.eye(4), (n, 1, 1))
         T[:, :3, :3] = rot(b[:, 0]).as_matrix()
         T[:, :3, 3] = x
-        return t, T
+        if model.n_frames < 2:
+            return t, T
+        # How far the end misses the step's goal: where the object's frame puts the end.
+        return t, T, float(np.linalg.norm(x[-1] - model.end_in(frames, model.n_frames - 1)))
 
     return source

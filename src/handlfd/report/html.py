@@ -242,6 +242,35 @@ def _execution_section(folder: Path, title: str, intro: str = "") -> str:
         f"in {ex.get('wall_time_s', 0):.1f} s.</p>"
     )
     out += _table(("object", "final [m]", "expected [m]", "error [mm]", "within 2 cm"), rows)
+    steps = ex.get("steps", [])
+    if steps:
+        out += (
+            "<p>Each step: the motion its travel ran, and how near the robot came to its end:</p>"
+        )
+        out += _table(
+            (
+                "step",
+                "skill",
+                "motion",
+                "generated end off goal [mm]",
+                "TCP off end [mm]",
+                "reached",
+            ),
+            [
+                (
+                    st["step"],
+                    st["what"],
+                    (st["motion"] or "-")
+                    + (f" ({st['motion_note']})" if st["motion_note"] else ""),
+                    "-"
+                    if st["generated_end_error_m"] is None
+                    else round(1000 * st["generated_end_error_m"], 1),
+                    round(1000 * st["end_error_m"], 1),
+                    _verdict(bool(st["reached"])),
+                )
+                for st in steps
+            ],
+        )
     events = ex.get("events", [])
     lengths = [("robot TCP", round(ex.get("path_length_m", 0.0), 3))]
     demo_len = _path_length(folder / "demonstration.npz")

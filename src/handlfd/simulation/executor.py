@@ -70,6 +70,13 @@ SUCCESS_TOL_M = 0.02
 #: again; a grasp whose fingers close to less than GRASP_MIN_OPENING_M apart (on nothing) or
 #: off the cube's centre by more than GRASP_MAX_OFFSET_M is made again; MAX_CORRECTIONS each.
 PUSH_TOL_M = 0.01
+#: A generated motion (DMP, TP-GMM) whose end misses its goal by more than GENERATED_TOL_M
+#: is bent onto it (a via-point at the goal, the offset blended in smoothly along the path)
+#: when it misses by at most GENERATED_MAX_FIX_M; farther, the planner's motion runs. A step
+#: whose TCP ends farther than STEP_TOL_M from where the plan ends it did not reach its goal.
+GENERATED_TOL_M = 0.01
+GENERATED_MAX_FIX_M = 0.05
+STEP_TOL_M = 0.01
 GRASP_MIN_OPENING_M = 0.02
 GRASP_MAX_OFFSET_M = 0.02
 MAX_CORRECTIONS = 2
@@ -96,6 +103,12 @@ class Phase:
     #: A travel with a generated motion (DMP, TP-GMM): True; the planner's although one was
     #: given: False; not a travel or none given: None.
     generated: bool | None = None
+    #: What a travel runs ("planner", or the generated motions' name, "... (corrected)" when
+    #: bent onto its goal) and why not the generated one; how far the generated motion's own
+    #: end was from the goal [m].
+    motion: str | None = None
+    motion_note: str | None = None
+    generated_end_error_m: float | None = None
     #: The object's marker pose (4, 4) this phase must leave it at (a push) or finds it at (a
     #: grasp): what execution checks on the simulated objects and corrects.
     goal: FloatArray | None = None
@@ -109,6 +122,8 @@ class Phase:
     shortened_m: float = 0.0
     #: The poses (n,) of a glide that pass over its object (the ones that locate it).
     at_object: NDArray[np.bool_] | None = None
+    #: The step as a user reads it ("stack cube 3 onto cube 1").
+    what: str | None = None
 
     def required(self) -> NDArray[np.bool_]:
         """The poses (n,) that must be reached where planned, or the skill is not done: a
@@ -131,12 +146,17 @@ class ExecutionResult:
     wall_time_s: float
     events: list[dict[str, Any]] = field(default_factory=list)
     joint_trajectory: FloatArray = field(default_factory=lambda: np.zeros((0, 9)))
+    #: Per program step: what it is, which motion its travel ran (and why not the generated
+    #: one), how far the generated motion's end was from the goal, how far the TCP ended
+    #: from where the plan ends the step, and whether it reached it (within STEP_TOL_M).
+    steps: list[dict[str, Any]] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         return {
             "mode": self.mode,
             "success": self.success,
             "objects": self.objects,
+            "steps": self.steps,
             "path_length_m": self.path_length_m,
             "sim_time_s": self.sim_time_s,
             "wall_time_s": self.wall_time_s,
@@ -357,8 +377,27 @@ def push_path(
     )
 
 
-#: A source of generated motions: step index, start and goal TCP poses -> (t, T) or None.
-MotionSource = Callable[[int, FloatArray, FloatArray], "tuple[FloatArray, FloatArray] | None"]
+#: A source of generated motions: step index, start and goal TCP poses -> (t, T) or None,
+#: the motion's end as generated; or (t, T, end error [m]) when the motion's goal is not the
+#: travel's (a TP-GMM's is the human's grasp, the travel's the robot's pre-grasp pose). The
+#: executor bends it onto the travel's goal or replaces it (:data:`GENERATED_TOL_M`).
+MotionSource = Callable[[int, FloatArray, FloatArray], "tuple[FloatArray, ...] | None"]
+
+
+def onto_goal(T: FloatArray, goal: FloatArray) -> FloatArray:
+    """A path (n, 4, 4) bent to end at ``goal``: the end's position and rotation offsets
+    blended in along the path with a minimum-jerk weight (0 at the start, 1 at the end)."""
+    from scipy.spatial.transform import Rotation
+
+    n = T.shape[0]
+    s = np.linspace(0.0, 1.0, n)
+    w = s**3 * (10 - 15 * s + 6 * s**2)
+    out = T.copy()
+    out[:, :3, 3] += w[:, None] * (goal[:3, 3] - T[-1, :3, 3])
+    dR = Rotation.from_matrix(goal[:3, :3] @ T[-1, :3, :3].T).as_rotvec()
+    out[:, :3, :3] = Rotation.from_rotvec(w[:, None] * dR).as_matrix() @ T[:, :3, :3]
+    out[-1] = goal
+    return out
 
 
 def plan_program(
@@ -368,6 +407,7 @@ def plan_program(
     clearance_m: float | None = CLEARANCE_M,
     base_xy: tuple[float, float] | None = None,
     base_chosen: bool = False,
+    motion_name: str = "generated",
 ) -> list[Phase]:
     """Phases for a task program (what ``segmented`` execution runs).
 
@@ -375,7 +415,10 @@ def plan_program(
     ``pick_up``, ``place``, ``stack`` (to above the grasp or set-down pose) and the rises of
     ``move_to`` / ``move_with``; without them (or for a step without one) the planner's
     straight motions. Every travel is lifted over the cubes it does not handle where it
-    would come closer than ``clearance_m`` (None: as generated or planned). ``base_xy``:
+    would come closer than ``clearance_m`` (None: as generated or planned). A generated
+    motion that ends more than :data:`GENERATED_TOL_M` from its goal is bent onto it
+    (:func:`onto_goal`), or, beyond :data:`GENERATED_MAX_FIX_M`, replaced by the planner's;
+    each travel says what it runs (``motion``, named ``motion_name``). ``base_xy``:
     where the robot stands; the plan is then fitted to its reach: a generated motion that
     leaves it is replaced by the planner's (the phase says which it runs: ``generated``), a
     locate glide that goes on out of reach past its object is shortened, and what is still
@@ -429,13 +472,28 @@ def plan_program(
             return c.t, c.T, c.least_m, c.start_zone_m, c.end_zone_m
 
         result = None
+        motion, note, end_error = "planner", None, None
         if generated is not None:
-            result = cleared(*generated)
-            if (
-                base_xy is not None
-                and reach_margin(result[1][:, :3, 3], result[1][:, :3, :3], base_xy) < 0
-            ):
-                result = None  # out of the arm's reach: the planner's motion instead
+            tg, Tg = generated[0], generated[1]
+            # The source's own miss of the step's goal, or its end against the travel's goal.
+            end_error = (
+                float(generated[2])
+                if len(generated) > 2
+                else float(np.linalg.norm(Tg[-1, :3, 3] - goal[:3, 3]))
+            )
+            if end_error > GENERATED_MAX_FIX_M:
+                note = f"its end missed the goal by {1000 * end_error:.1f} mm"
+            else:
+                motion = (
+                    motion_name if end_error <= GENERATED_TOL_M else f"{motion_name} (corrected)"
+                )
+                result = cleared(tg, onto_goal(Tg, goal))
+                if (
+                    base_xy is not None
+                    and reach_margin(result[1][:, :3, 3], result[1][:, :3, :3], base_xy) < 0
+                ):
+                    # out of the arm's reach: the planner's motion instead
+                    result, motion, note = None, "planner", "it leaves the arm's reach"
         is_generated = result is not None
         if result is None:
             result = cleared(*fallback())
@@ -452,6 +510,9 @@ def plan_program(
             start_zone_m=start_zone,
             end_zone_m=end_zone,
             generated=is_generated if generated is not None else None,
+            motion=motion,
+            motion_note=note,
+            generated_end_error_m=end_error,
         )
 
     def plan_step(i: int, step: Any) -> None:
@@ -583,7 +644,7 @@ def plan_program(
         first = len(phases)
         plan_step(i, step)
         for ph in phases[first:]:
-            ph.step = i + 1
+            ph.step, ph.what = i + 1, describe_step(step)
     if base_xy is not None:
         steps = [describe_step(s) for s in program.steps]
         fit_to_reach(phases, base_xy, steps, base_chosen=base_chosen)
@@ -761,17 +822,26 @@ def _plan_with(
     motions: MotionSource | None,
     scene: SceneConfig | None,
     clearance_m: float | None,
+    motion_name: str = "generated",
 ) -> tuple[list[Phase], SceneConfig]:
     """The plan (with generated motions) and the scene it runs in.
 
     The base is placed for the task's own poses (the planner's plan); the plan is then
     fitted to the arm's reach from there (:func:`plan_program`).
     """
+    given = scene is not None and scene.base_xyz is not None
     scene = _placed(
         scene or SceneConfig(), plan_program(program, clearance_m=clearance_m), program.objects
     )
     base_xy = scene.base_xyz[:2]  # type: ignore[index]
-    phases = plan_program(program, motions, clearance_m=clearance_m, base_xy=base_xy)
+    phases = plan_program(
+        program,
+        motions,
+        clearance_m=clearance_m,
+        base_xy=base_xy,
+        base_chosen=not given,
+        motion_name=motion_name,
+    )
     return phases, scene
 
 
@@ -1088,6 +1158,31 @@ def execute(
             retries += 1
         return retries > 0
 
+    steps: list[dict[str, Any]] = []
+    step_ends: list[tuple[int, int]] = []  # (last phase of a step, tcp_path index at its end)
+
+    def record_step(k: int, at: int) -> None:
+        """What step ``phases[k].step`` (its last phase ``k``) ran and how near the TCP came
+        to where the plan ends it: the closest in the 0.5 s after its commands end (the arm's
+        servos lag a moving command by millimetres)."""
+        ph = phases[k]
+        own = [p for p in phases if p.step == ph.step]
+        runs = [p for p in own if p.motion is not None]
+        errors = [p.generated_end_error_m for p in runs if p.generated_end_error_m is not None]
+        window = np.array(tcp_path[at : at + int(0.5 / CONTROL_DT) + 1])
+        end = float(np.min(np.linalg.norm(window - ph.T[-1, :3, 3], axis=1)))
+        steps.append(
+            {
+                "step": ph.step,
+                "what": ph.what,
+                "motion": ", ".join(dict.fromkeys(p.motion for p in runs if p.motion)) or None,
+                "motion_note": "; ".join(p.motion_note for p in runs if p.motion_note) or None,
+                "generated_end_error_m": round(max(errors), 5) if errors else None,
+                "end_error_m": round(end, 5),
+                "reached": end <= STEP_TOL_M,
+            }
+        )
+
     i = 0
     while i < len(phases):
         ph, (tt, q) = phases[i], joint_paths[i]
@@ -1110,13 +1205,17 @@ def execute(
             for j in range(i + 1, len(phases)):
                 qj = ik.solve_path(phases[j].T, f"{mode} {phases[j].name}", phases[j].t)
                 joint_paths[j] = (_retime(qj, phases[j].t, vmax, amax), qj)
+        if ph.step is not None and (i + 1 == len(phases) or phases[i + 1].step != ph.step):
+            step_ends.append((i, len(tcp_path) - 1))
         i += 1
     for _ in range(int(0.5 / CONTROL_DT)):  # let everything come to rest
         step_once(joint_paths[-1][1][-1], phases[-1].gripper)
+    for k, at in step_ends:
+        record_step(k, at)
 
     # -- checks -----------------------------------------------------------------
     objects: dict[str, dict[str, Any]] = {}
-    success = not collided
+    success = not collided and all(st["reached"] for st in steps)
     for marker in cubes:
         body = data.body(f"cube{marker}")
         R = body.xmat.reshape(3, 3)
@@ -1158,6 +1257,7 @@ def execute(
         wall_time_s=time.perf_counter() - wall0,
         events=events,
         joint_trajectory=np.array(traj),
+        steps=steps,
     )
 
 
@@ -1225,7 +1325,7 @@ def simulate_program(
     ``motion_name`` in the result's mode.
     """
     expected = {k: T[:3, 3] for k, T in program.final_poses().items()}
-    phases, scene = _plan_with(program, motions, scene, clearance_m)
+    phases, scene = _plan_with(program, motions, scene, clearance_m, motion_name)
     return execute(
         program.objects,
         phases,

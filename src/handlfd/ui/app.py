@@ -739,7 +739,7 @@ class App:
             f"{result.wall_time_s:.1f} s to simulate)\n\n"
             + "\n".join(rows)
             + "\n\n"
-            + "".join(f"- {note}\n" for note in _run_notes(result.events))
+            + "".join(f"- {note}\n" for note in _run_notes(result.events, result.steps))
             + f"\nRun folder: `{outcome.folder}`"
         )
         self.view_dropdown.value = "robot run"
@@ -759,9 +759,23 @@ class App:
         self._info(f"{name} sent ({len(content) / 1024:.0f} KiB).")
 
 
-def _run_notes(events: list[dict[str, Any]]) -> list[str]:
-    """What the robot did differently from the plan: corrections and poses out of reach."""
+def _run_notes(events: list[dict[str, Any]], steps: list[dict[str, Any]]) -> list[str]:
+    """What the robot did differently from the plan: corrections, poses out of reach,
+    generated motions bent or replaced, steps not reached."""
     notes = []
+    for st in steps:
+        if (st["motion"] or "").endswith("(corrected)"):
+            notes.append(
+                f"step {st['step']} ({st['what']}): generated motion bent onto its goal "
+                f"({1000 * st['generated_end_error_m']:.0f} mm off)"
+            )
+        elif st["motion_note"]:
+            notes.append(f"step {st['step']} ({st['what']}): planner instead ({st['motion_note']})")
+        if not st["reached"]:
+            notes.append(
+                f"step {st['step']} ({st['what']}) **did not reach its goal** "
+                f"({1000 * st['end_error_m']:.0f} mm off)"
+            )
     for e in events:
         if e["event"] == "clamped to reach":
             how = f"pulled into reach by up to {1000 * e['moved_m']:.0f} mm" if e["poses"] else ""
