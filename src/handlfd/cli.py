@@ -109,6 +109,18 @@ def synth(
             "optical motion capture sees it (markers on 8 keypoints, each lost at times).",
         ),
     ] = None,
+    hand_scale: Annotated[
+        float | None,
+        typer.Option(help="Hand size against the model hand, e.g. 0.75 (drawn from 0.85-1.15)."),
+    ] = None,
+    camera_distance: Annotated[
+        float | None,
+        typer.Option(help="Camera distance from the table centre [m] (drawn from 0.55-0.95)."),
+    ] = None,
+    camera_elevation: Annotated[
+        float | None,
+        typer.Option(help="Camera elevation above the table [deg], 90: overhead (drawn 35-70)."),
+    ] = None,
     per_skill: Annotated[int, typer.Option(help="Recordings per skill for 'templates'.")] = 9,
     force: Annotated[bool, typer.Option(help="Replace an existing output folder.")] = False,
 ) -> None:
@@ -163,6 +175,9 @@ def synth(
         marker_rate_hz=marker_rate,
         speed=speed,
         objects=ids,
+        hand_scale=hand_scale,
+        camera_distance_m=camera_distance,
+        camera_elevation_deg=camera_elevation,
     )
     with staged_output(out, force=force) as stage:
         demo.write(stage)

@@ -276,3 +276,23 @@ def test_a_cube_carried_out_of_sight_to_the_end_is_set_down_where_the_hand_took_
     the stack and never seen again: it rested 3 cm in the air where last seen."""
     syn = synthesize("scenario1", seed=46005, noise="harsh", hand_rate_hz=30)
     assert _final_error(syn, 7) < 0.015
+
+
+def test_a_cube_lost_while_being_pushed_follows_the_hand_until_seen_again() -> None:
+    """Harsh noise at 4 Hz, seed 88101: cube 5's marker is lost 0.4 s into the push and seen
+    again 2.6 s later 11 cm on, at rest. The hand stays beside it and below its top: it was
+    pushed (the gap was left missing and the push read as a locate of another cube)."""
+    syn = synthesize("scenario2", seed=88101, noise="harsh", hand_rate_hz=4)
+    demo = process(syn.recording).demonstration
+    k, kt = demo.object_index(5), list(syn.truth.object_ids).index(5)
+    stamps = syn.recording.frame_t[:, 5]
+    assert not np.any((stamps > 25.75) & (stamps < 28.25))  # the marker is not seen
+    gap = (demo.t > 25.8) & (demo.t < 28.2)
+    assert np.all(np.isfinite(demo.p_ref_obj[gap, k]))
+    truth = np.stack(
+        [np.interp(demo.t[gap], syn.truth.t, syn.truth.p_ref_obj[:, kt, c]) for c in range(3)],
+        axis=1,
+    )
+    err = np.linalg.norm(demo.p_ref_obj[gap, k, :2] - truth[:, :2], axis=1)
+    assert np.median(err) < 0.02 and err.max() < 0.04, err
+    assert (demo.obj_source[gap, k] == SOURCE_HAND).all()

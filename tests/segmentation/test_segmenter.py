@@ -133,3 +133,13 @@ def test_a_cube_still_carried_onto_a_stack_is_no_locate(scenario, seed) -> None:
     demo = process(syn.recording).demonstration
     labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
     assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
+
+
+def test_a_cube_set_down_onto_another_is_no_push() -> None:
+    """Harsh noise at 4 Hz, a fast demonstrator (seed 88001): the cube lowered onto the stack
+    moves sideways as it comes down, which read as a short place and a push of the cube on
+    top of the stack. A pushed cube slides: it is neither lifted nor set down."""
+    syn = synth_cached("scenario1", 88001, "harsh", 4.0)
+    demo = process(syn.recording).demonstration
+    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]

@@ -53,3 +53,22 @@ def test_a_grasp_that_does_not_hold_is_made_again_where_the_cube_is() -> None:
     assert retries and any(w in retries[0]["reason"] for w in ("off the fingers", "nothing"))
     assert result.objects[str(cube)]["error_m"] < 0.02, result.objects
     assert result.success
+
+
+def test_after_a_correction_the_robot_goes_on_without_swinging_its_wrist() -> None:
+    """Unseen-recordings bench, clean noise at 8 Hz, seed 81301: a corrective push, then back
+    to the plan. The IK once started that way on the other gripper branch: the wrist swung
+    half a turn and flung the cube 56 cm. The robot's joints move smoothly throughout."""
+    from handlfd.segmentation.api import segment_demonstration
+    from handlfd.simulation.executor import CONTROL_DT, simulate
+
+    syn = synthesize("scenario4", seed=81301, noise="clean", hand_rate_hz=8)
+    demo = process(syn.recording).demonstration
+    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+    result = simulate(demo, mode="segmented", labels=labels)
+    assert any(e["event"] == "corrective push" for e in result.events)
+    assert result.success, result.objects
+    q = result.joint_trajectory[:, 1:8]
+    # Commands at 100 Hz within the iiwa's joint speeds (135 deg/s at most), jumps excluded.
+    speed = np.abs(np.diff(q, axis=0)) / CONTROL_DT
+    assert speed.max() < np.radians(140.0), np.degrees(speed.max())

@@ -316,3 +316,30 @@ def test_start_with_move_to_starts_low() -> None:
     demo = synthesize("move_to,push@2,move_to", seed=3, noise="clean")
     assert demo.labels.skills == ("move_to", "push", "move_to")
     assert demo.truth.p_ref_tcp[0, 2] < 0.1
+
+
+def test_hand_size_and_camera_pose_can_be_set_and_leave_the_rest_of_the_seed() -> None:
+    """Robustness variants: another hand size, another camera height and tilt; the task,
+    layout and demonstrator of the seed stay (so a variant differs in that alone)."""
+    base = synthesize("scenario2", seed=77, noise="clean", hand_rate_hz=15)
+    other = synthesize(
+        "scenario2",
+        seed=77,
+        noise="clean",
+        hand_rate_hz=15,
+        hand_scale=0.72,
+        camera_distance_m=1.3,
+        camera_elevation_deg=22.0,
+    )
+    assert other.meta["hand_scale"] == 0.72 and base.meta["hand_scale"] != 0.72
+    np.testing.assert_allclose(other.truth.p_ref_obj[0], base.truth.p_ref_obj[0])
+    assert other.labels.skills == base.labels.skills
+    look_at = np.array([0.27, 0.0, 0.05])
+    cam = other.truth.T_ref_cam[:3, 3] - look_at
+    assert np.linalg.norm(cam) == pytest.approx(1.3)
+    assert np.degrees(np.arcsin(cam[2] / np.linalg.norm(cam))) == pytest.approx(22.0)
+    # A smaller hand has a smaller span: thumb tip to little finger tip when open.
+    span = lambda s: np.linalg.norm(s.truth.keypoints_ref[0, 4] - s.truth.keypoints_ref[0, 20])  # noqa: E731
+    assert span(other) < span(base)
+    with pytest.raises(HandlfdError, match="hand scale"):
+        synthesize("scenario2", seed=77, hand_scale=3.0)

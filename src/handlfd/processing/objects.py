@@ -416,6 +416,11 @@ def _fill_gap(
         carried = np.arange(g1 - g0) <= k if forward else np.arange(g1 - g0) >= k
         poses = np.where(carried[:, None, None], carried_poses, rest_T[None])
         return poses, carried
+    pushed = _pushed_in_gap(
+        T_gap, g0, g1, p_cur, q_cur, T_tcp, grasp_like(before) and grasp_like(after)
+    )
+    if pushed is not None:
+        return pushed
     # Never seen again after it was last seen held (or seen first held): the hand carried
     # it to where it set it down, the lowest it took it (or from where it picked it up).
     edges = ((before, g1 == grid.size, held_before, True), (after, g0 == 0, held_after, False))
@@ -428,6 +433,40 @@ def _fill_gap(
             poses = np.where(carried[:, None, None], carried_poses, carried_poses[k][None])
             return poses, carried
     return _edge_gap(t_in, p_in, q_in, grid, g0, g1)
+
+
+def _pushed_in_gap(
+    T_gap: FloatArray,
+    g0: int,
+    g1: int,
+    p_cur: FloatArray,
+    q_cur: FloatArray,
+    T_tcp: FloatArray,
+    hand_beside: bool,
+) -> tuple[FloatArray, NDArray[np.bool_]] | None:
+    """Pushed while unseen: the hand beside the object at both edges of the gap and below its
+    top throughout, the object elsewhere after it. It moved with the hand's horizontal motion,
+    its offset from the hand blended from the one before the gap to the one after; height and
+    orientation blended. None when the gap does not look so."""
+    if not hand_beside or g0 == 0 or g1 >= p_cur.shape[0]:
+        return None
+    p0, p1 = p_cur[g0 - 1], p_cur[g1]
+    if not (np.all(np.isfinite(p0)) and np.all(np.isfinite(p1))):
+        return None
+    if np.linalg.norm(p1[:2] - p0[:2]) <= MOVED_UNSEEN_M:
+        return None
+    if float(np.max(T_gap[:, 2, 3])) > max(p0[2], p1[2]):  # the hand went over it: not a push
+        return None
+    n = g1 - g0
+    s = np.linspace(0.0, 1.0, n + 2)[1:-1]
+    off0 = p0[:2] - T_tcp[g0 - 1, :2, 3]
+    off1 = p1[:2] - T_tcp[g1, :2, 3]
+    p = np.empty((n, 3))
+    p[:, :2] = T_gap[:, :2, 3] + (1 - s)[:, None] * off0 + s[:, None] * off1
+    p[:, 2] = (1 - s) * p0[2] + s * p1[2]
+    slerp = Slerp([0.0, 1.0], Rotation.from_quat(np.stack([q_cur[g0 - 1], q_cur[g1]])))
+    poses = transform_from_Rp(slerp(s).as_matrix(), p)
+    return poses, np.ones(n, dtype=bool)
 
 
 #: Seen this far apart [m] before and after a gap, an object was moved while unseen.

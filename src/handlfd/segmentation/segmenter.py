@@ -191,8 +191,9 @@ def _score_segments(
 #: A locate glide passes over its object: the TCP ends at least this far [m] from where the
 #: segment began (the hand hovering over a stack it just built is no locate).
 LOCATE_TRAVEL_M = 0.06
-#: A pushed object slides: its marker rises less than this [m] (a marker's height drifts by
-#: up to a centimetre either way with the light, thesis 3.7; a pick lifts it 5 cm or more).
+#: A pushed object slides: its marker rises (or comes down) less than this [m] (a marker's
+#: height drifts by up to a centimetre either way with the light, thesis 3.7; a pick lifts it
+#: 5 cm or more, a set-down onto another cube brings it down as far).
 PUSH_MAX_LIFT_M = 0.025
 #: A locate may also be a touch: the TCP ends within this [m] of the object's vertical axis.
 TOUCH_RADIUS_M = 0.025
@@ -210,8 +211,9 @@ def _physical_evidence(
     place / stack: the object comes down (from its highest in the segment), onto the table
     or onto another object;
     move_to: nothing rises with the hand; push: the object slides without being
-    lifted; locate: every object rests and the TCP passes over this one, travelling 6 cm or
-    more, or ends centred on it below its top, the fingers closing (a touch: nothing lifted).
+    lifted or set down; locate: every object rests and the TCP passes over this one,
+    travelling 6 cm or more, or ends centred on it below its top, the fingers closing (a
+    touch: nothing lifted).
     """
     P, K = len(pairs), demo.object_ids.size
     dt = float(demo.t[1] - demo.t[0])
@@ -254,7 +256,7 @@ def _physical_evidence(
         ev["place"][p] = (descent > 0.015) & ~on_other
         ev["stack"][p] = (descent > 0.005) & on_other
         ev["move_to"][p] = np.all(lift < 0.02)
-        ev["push"][p] = (path_xy > 0.025) & (lift < PUSH_MAX_LIFT_M)
+        ev["push"][p] = (path_xy > 0.025) & (lift < PUSH_MAX_LIFT_M) & (descent < PUSH_MAX_LIFT_M)
         # ... and a glide travels: it passes over the object from one side to the other.
         tcp_xy = np.nan_to_num(demo.p_ref_tcp[i : j + 1, :2])
         travel = float(np.linalg.norm(tcp_xy[-1] - tcp_xy[0])) if j > i else 0.0

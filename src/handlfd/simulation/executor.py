@@ -1068,9 +1068,15 @@ def execute(
     ) -> None:
         """Plan and run a correction from where the robot is now."""
         tt, TT = path
-        ik.set_arm(data.qpos[arm_qpos].copy())
+        from_here(TT[0])
         q = ik.solve_path(TT, f"{mode} {name}", tt)
         run_phase(Phase(name, tt, TT, gripper, wait, obj), _retime(q, tt, vmax, amax), q)
+
+    def from_here(T0: FloatArray) -> None:
+        """The IK starts from the arm as it is, on the gripper branch it is on at ``T0``
+        (a half turn of the wrist would swing the fingers through the cubes)."""
+        ik.set_arm(data.qpos[arm_qpos].copy())
+        ik.flipped = _symmetric_choice(T0, tcp_now()[:3, :3]) is not T0
 
     def in_reach(name: str, path: tuple[FloatArray, FloatArray], ph: Phase) -> bool:
         """Whether a correction of ``ph`` can be made: its way there pulled into reach (in
@@ -1079,7 +1085,7 @@ def execute(
         trial = Phase(ph.name, tt, TT, ph.gripper, object=ph.object, step=ph.step)
         try:
             fit_to_reach([trial], scene.base_xyz[:2])  # type: ignore[index]
-            ik.set_arm(data.qpos[arm_qpos].copy())
+            from_here(trial.T[0])
             ik.solve_path(trial.T, f"{mode} {name}", tt)
         except UnreachableError as exc:
             note("correction out of reach", ph.object, correction=name, reason=str(exc))
@@ -1201,7 +1207,7 @@ def execute(
             skip = {ph.object} if holding else set()
             back = _transit(here, there, cubes_now, skip, holding=holding)  # round, not through
             run_path("back to the plan", back, ph.gripper, ph.object)
-            ik.set_arm(data.qpos[arm_qpos].copy())
+            from_here(phases[i + 1].T[0])
             for j in range(i + 1, len(phases)):
                 qj = ik.solve_path(phases[j].T, f"{mode} {phases[j].name}", phases[j].t)
                 joint_paths[j] = (_retime(qj, phases[j].t, vmax, amax), qj)

@@ -17,14 +17,25 @@ FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
 
-def camera_pose(rng: np.random.Generator, look_at: FloatArray) -> FloatArray:
+def camera_pose(
+    rng: np.random.Generator,
+    look_at: FloatArray,
+    distance_m: float | None = None,
+    elevation_deg: float | None = None,
+) -> FloatArray:
     """A random camera pose ``T_ref_cam`` (OpenCV optical axes) looking at the table.
 
     Distance 0.55-0.95 m from ``look_at``, elevation 35-70 degrees, any
     azimuth, a little roll (thesis 3.3 levelled the camera with a spirit level).
+    ``distance_m``, ``elevation_deg``: fixed instead of drawn (the draws are made anyway, so
+    every other draw of a seed stays the same).
     """
     dist = rng.uniform(0.55, 0.95)
     elev = np.deg2rad(rng.uniform(35, 70))
+    if distance_m is not None:
+        dist = float(distance_m)
+    if elevation_deg is not None:
+        elev = np.deg2rad(float(elevation_deg))
     az = rng.uniform(-np.pi, np.pi)
     offset = dist * np.array([np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.sin(elev)])
     position = np.asarray(look_at) + offset

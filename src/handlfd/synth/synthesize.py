@@ -216,6 +216,9 @@ def synthesize(
     speed: float | None = None,
     objects: Sequence[int] | None = None,
     config: SkillConfig | None = None,
+    hand_scale: float | None = None,
+    camera_distance_m: float | None = None,
+    camera_elevation_deg: float | None = None,
 ) -> Synthesized:
     """Synthesize one demonstration.
 
@@ -236,7 +239,19 @@ def synthesize(
         Demonstrator speed factor; drawn from [0.5, 1.5] when None.
     objects : sequence of int, optional
         Marker ids of the cubes on the table; drawn when None (3 cubes).
+    hand_scale : float, optional
+        Size of the demonstrator's hand against the model hand (drawn from [0.85, 1.15]).
+    camera_distance_m, camera_elevation_deg : float, optional
+        The camera's distance from the table centre [m] and its elevation above the table
+        [deg] (drawn from 0.55-0.95 m, 35-70 deg). Fixing any of these leaves every other
+        draw of the seed as it was.
     """
+    if hand_scale is not None and not 0.5 <= hand_scale <= 1.6:
+        raise HandlfdError(f"hand scale {hand_scale} is outside 0.5..1.6.")
+    if camera_distance_m is not None and not 0.3 <= camera_distance_m <= 2.5:
+        raise HandlfdError(f"camera distance {camera_distance_m} m is outside 0.3..2.5 m.")
+    if camera_elevation_deg is not None and not 10.0 <= camera_elevation_deg <= 90.0:
+        raise HandlfdError(f"camera elevation {camera_elevation_deg} deg is outside 10..90.")
     if not 1.0 <= hand_rate_hz <= 120.0:
         raise HandlfdError(f"hand rate {hand_rate_hz} Hz is outside 1..120 Hz.")
     if not 5.0 <= marker_rate_hz <= 240.0:
@@ -251,7 +266,10 @@ def synthesize(
     ids, roles = _resolve_objects(rng, steps, objects)
     scene = _layout(rng, ids)
 
-    hand = HandModel(scale=rng.uniform(0.85, 1.15), other_curl=rng.uniform(0.3, 0.8))
+    scale = rng.uniform(0.85, 1.15)
+    hand = HandModel(
+        scale=scale if hand_scale is None else float(hand_scale), other_curl=rng.uniform(0.3, 0.8)
+    )
     a_min, a_max = hand.aperture_range()
     style = Style(
         speed=float(speed if speed is not None else rng.uniform(0.5, 1.5)),
@@ -310,7 +328,9 @@ def synthesize(
     p_obj = np.stack([T_obj[i][:, :3, 3] for i in ids], axis=1)
     q_obj = np.stack([pq_from_transform(T_obj[i])[1] for i in ids], axis=1)
     held = _held_at(demo, t_hand)
-    T_ref_cam = sensor.camera_pose(rng, np.array([0.27, 0.0, 0.05]))
+    T_ref_cam = sensor.camera_pose(
+        rng, np.array([0.27, 0.0, 0.05]), camera_distance_m, camera_elevation_deg
+    )
     T_cam_ref = invert_transform(T_ref_cam)
     p_tcp, q_tcp = pq_from_transform(T_ref_tcp)
     truth = Truth(
