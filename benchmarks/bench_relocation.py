@@ -9,7 +9,7 @@ motions and with the demonstrated motions as DMPs (``handlfd adapt``'s default);
 beside success: the DMPs' goal errors (eq. 3.7 goals) and the least clearance the robot
 kept from cubes a motion does not handle, measured on the physics.
 
-    python benchmarks/bench_relocation.py [--runs 52] [--seed 9700]
+    python benchmarks/bench_relocation.py [--runs 104] [--seed 9700]
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ def valid_relocation(program, moves: dict[int, tuple[float, float, float]]) -> b
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=int, default=52)
+    parser.add_argument("--runs", type=int, default=104)
     parser.add_argument(
         "--seed", type=int, default=9700, help="First synthesizer seed (the moves follow it)."
     )

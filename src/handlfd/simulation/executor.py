@@ -131,7 +131,7 @@ class Phase:
         n = self.T.shape[0]
         if self.name in ("grasp", "release") or self.name.endswith(" descent"):
             return np.ones(n, bool)
-        if self.name == "push" and self.step is not None:
+        if self.name == "push":
             return self.T[:, 2, 3] <= PUSH_HEIGHT_M + 1e-6
         return np.zeros(n, bool)
 
