@@ -296,3 +296,38 @@ def test_a_cube_lost_while_being_pushed_follows_the_hand_until_seen_again() -> N
     err = np.linalg.norm(demo.p_ref_obj[gap, k, :2] - truth[:, :2], axis=1)
     assert np.median(err) < 0.02 and err.max() < 0.04, err
     assert (demo.obj_source[gap, k] == SOURCE_HAND).all()
+
+
+def test_a_cube_lost_as_the_hand_slows_to_stack_it_is_carried_to_the_stack() -> None:
+    """Long dropouts (1.5 s mean, 5 s max), seed 196000: cube 2 is lost 4 s before the end
+    as the hand, slowing down, lowers it onto cube 4 (1.2 cm in the last 0.5 s seen). It was
+    left in mid-air, 5 cm above the stack."""
+    from dataclasses import replace
+
+    from handlfd.synth import noise_preset
+
+    noise = replace(
+        noise_preset("realistic"),
+        dropout_rate_near_hand_hz=0.6,
+        dropout_mean_s=1.5,
+        dropout_max_s=5.0,
+    )
+    syn = synthesize("scenario1", seed=196000, noise=noise, hand_rate_hz=15)
+    assert np.nanmax(syn.recording.frame_t[:, 2]) < 22.5  # not seen after 22.5 s (of 26.6)
+    assert _final_error(syn, 2) < 0.015
+
+
+def test_a_cube_lost_before_the_hand_comes_down_to_push_it_is_pushed() -> None:
+    """Harsh noise at 30 Hz, seed 191300: cube 5's marker is lost as the hand comes down
+    beside it from 12 cm above, for the whole 4 s push, and seen again 10 cm on. The gap
+    was left missing (no hand beside it at the gap's start) and the push read locate."""
+    syn = synthesize("scenario4", seed=191300, noise="harsh", hand_rate_hz=30)
+    demo = process(syn.recording).demonstration
+    k, kt = demo.object_index(5), list(syn.truth.object_ids).index(5)
+    gap = (demo.t > 13.5) & (demo.t < 17.4)
+    stamps = syn.recording.frame_t[:, 5]
+    assert not np.any((stamps > 13.5) & (stamps < 17.4))  # the marker is not seen
+    assert np.all(np.isfinite(demo.p_ref_obj[gap, k]))
+    assert (demo.obj_source[gap, k] == SOURCE_HAND).any()
+    truth_end = syn.truth.p_ref_obj[np.searchsorted(syn.truth.t, 17.4), kt]
+    assert np.linalg.norm(demo.p_ref_obj[gap, k][-1, :2] - truth_end[:2]) < 0.03

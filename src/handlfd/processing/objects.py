@@ -381,7 +381,7 @@ def _fill_gap(
     after = _side_transforms(t_in, p_in, q_in, grid, T_tcp, t1, t1 + 0.5)
 
     def grasp_like(T_rel: FloatArray | None) -> bool:
-        return T_rel is not None and float(np.linalg.norm(T_rel[:3, 3])) < 0.12
+        return T_rel is not None and float(np.linalg.norm(T_rel[:3, 3])) < HAND_BESIDE_M
 
     T_gap = T_tcp[g0:g1]
     if grasp_like(before) and grasp_like(after):
@@ -423,6 +423,10 @@ def _fill_gap(
         return pushed
     # Never seen again after it was last seen held (or seen first held): the hand carried
     # it to where it set it down, the lowest it took it (or from where it picked it up).
+    # Held over the last second if not the last half (a hand slowing down as it lowers a
+    # cube onto another moves it less than 1.5 cm in 0.5 s).
+    held_before = held_before or _carried(t_in, p_in, grid, T_tcp, t0 - 1.0, t0)
+    held_after = held_after or _carried(t_in, p_in, grid, T_tcp, t1, t1 + 1.0)
     edges = ((before, g1 == grid.size, held_before, True), (after, g0 == 0, held_after, False))
     for T_rel, at_edge, held, forward in edges:
         if at_edge and held and grasp_like(T_rel):
@@ -445,30 +449,51 @@ def _pushed_in_gap(
     hand_beside: bool,
 ) -> tuple[FloatArray, NDArray[np.bool_]] | None:
     """Pushed while unseen: the hand beside the object at both edges of the gap and below its
-    top throughout, the object elsewhere after it. It moved with the hand's horizontal motion,
-    its offset from the hand blended from the one before the gap to the one after; height and
-    orientation blended. None when the gap does not look so."""
-    if not hand_beside or g0 == 0 or g1 >= p_cur.shape[0]:
+    top in one stretch (it may come down into the gap and go up out of it, not go over the
+    object in between), the object elsewhere after it. Over that stretch it moved with the
+    hand's horizontal motion, its offset from the hand blended from the one where the
+    stretch starts to the one where it ends; height and orientation blended; before it
+    (after it) the object rests where it was seen last (next). None when the gap does not
+    look so."""
+    if g0 == 0 or g1 >= p_cur.shape[0]:
         return None
     p0, p1 = p_cur[g0 - 1], p_cur[g1]
     if not (np.all(np.isfinite(p0)) and np.all(np.isfinite(p1))):
         return None
     if np.linalg.norm(p1[:2] - p0[:2]) <= MOVED_UNSEEN_M:
         return None
-    if float(np.max(T_gap[:, 2, 3])) > max(p0[2], p1[2]):  # the hand went over it: not a push
+    low = _runs(T_gap[:, 2, 3] <= max(p0[2], p1[2]))
+    if len(low) != 1:  # the hand went over it: not a push
+        return None
+    la, lb = low[0]
+    near = (
+        np.linalg.norm(T_gap[la, :3, 3] - p0) < HAND_BESIDE_M
+        and np.linalg.norm(T_gap[lb - 1, :3, 3] - p1) < HAND_BESIDE_M
+    )
+    if not (hand_beside or near):  # the hand beside it where the low stretch starts and ends
         return None
     n = g1 - g0
-    s = np.linspace(0.0, 1.0, n + 2)[1:-1]
-    off0 = p0[:2] - T_tcp[g0 - 1, :2, 3]
-    off1 = p1[:2] - T_tcp[g1, :2, 3]
+    m = lb - la
+    s = np.linspace(0.0, 1.0, m + 2)[1:-1]
+    off0 = p0[:2] - T_tcp[g0 + la - 1, :2, 3]
+    off1 = p1[:2] - T_tcp[g0 + lb, :2, 3]
     p = np.empty((n, 3))
-    p[:, :2] = T_gap[:, :2, 3] + (1 - s)[:, None] * off0 + s[:, None] * off1
-    p[:, 2] = (1 - s) * p0[2] + s * p1[2]
-    slerp = Slerp([0.0, 1.0], Rotation.from_quat(np.stack([q_cur[g0 - 1], q_cur[g1]])))
-    poses = transform_from_Rp(slerp(s).as_matrix(), p)
-    return poses, np.ones(n, dtype=bool)
+    p[:la], p[lb:] = p0, p1
+    p[la:lb, :2] = T_gap[la:lb, :2, 3] + (1 - s)[:, None] * off0 + s[:, None] * off1
+    p[la:lb, 2] = (1 - s) * p0[2] + s * p1[2]
+    r0, r1 = Rotation.from_quat(q_cur[g0 - 1]), Rotation.from_quat(q_cur[g1])
+    slerp = Slerp([0.0, 1.0], Rotation.concatenate([r0, r1]))
+    R = np.empty((n, 3, 3))
+    R[:la], R[lb:] = r0.as_matrix(), r1.as_matrix()
+    R[la:lb] = slerp(s).as_matrix()
+    poses = transform_from_Rp(R, p)
+    carried = np.zeros(n, dtype=bool)
+    carried[la:lb] = True
+    return poses, carried
 
 
+#: The TCP this near an object [m] may be holding or pushing it.
+HAND_BESIDE_M = 0.12
 #: Seen this far apart [m] before and after a gap, an object was moved while unseen.
 MOVED_UNSEEN_M = 0.03
 #: Observations within this [s] and this far [m] from the last (first) one before (after) an
