@@ -132,3 +132,19 @@ def test_a_locate_glide_near_the_table_measures_the_object_length() -> None:
     # A 6 cm cube is 6-8.5 cm long along a glide; the hand's margins add up to 3 cm.
     assert len(measured) >= 3
     assert all(0.06 <= m <= 0.14 for m in measured), measured
+
+
+def test_a_push_goes_to_where_the_cube_comes_to_rest() -> None:
+    """Harsh noise at 30 Hz, seed 191301: the push of cube 5 is cut 0.5 s early, where its
+    noisy track overshoots by 2 cm as the hand lets go. The pushed pose is the cube's pose
+    at rest after the push (the median over up to 1 s), not the one at the cut."""
+    from handlfd.segmentation.api import segment_demonstration
+    from handlfd.synth import synthesize
+
+    syn = synthesize("scenario4", seed=191301, noise="harsh", hand_rate_hz=30)
+    demo = process(syn.recording).demonstration
+    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+    assert [s.skill for s in labels.segments] == [s.skill for s in syn.labels.segments]
+    final = program_from_demonstration(demo, labels).final_poses()[5]
+    truth = syn.truth.p_ref_obj[-1, list(syn.truth.object_ids).index(5)]
+    assert np.linalg.norm(final[:2, 3] - truth[:2]) < 0.01

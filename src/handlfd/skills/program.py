@@ -430,21 +430,61 @@ def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> P
 
     rest_samples = max(3, int(round(0.3 * demo.rate_hz)))
 
-    def rest_index(k: int, i: int) -> int:
-        """The first sample from ``i`` on where object ``k`` has stayed still for 0.3 s."""
+    def still_runs(k: int) -> NDArray[np.int_]:
+        """run[j]: how many of the samples j..j+0.3 s object ``k`` is still in."""
         speed = np.nan_to_num(demo.obj_speed[:, k], nan=np.inf)
         still = speed < REST_SPEED_M_S
         run = np.convolve(still.astype(int), np.ones(rest_samples, int), mode="full")
-        run = run[rest_samples - 1 : rest_samples - 1 + still.size]  # run[j]: still[j..j+n-1]
-        later = np.flatnonzero(run[i:] >= rest_samples)
+        return run[rest_samples - 1 : rest_samples - 1 + still.size]
+
+    def rest_index(k: int, i: int, until: int | None = None) -> int:
+        """The first sample from ``i`` on (before ``until``) where object ``k`` has stayed
+        still for 0.3 s; ``i`` if there is none."""
+        later = np.flatnonzero(still_runs(k)[i:until] >= rest_samples)
         return i if later.size == 0 else int(i + later[0])
+
+    def rest_before(k: int, i: int, since: int = 0) -> int:
+        """The last sample up to ``i`` (from ``since`` on) that ends 0.3 s in which object
+        ``k`` was still; ``i`` if there is none."""
+        run = still_runs(k)
+        starts = np.flatnonzero(run[since : max(since, i - rest_samples + 2)] >= rest_samples)
+        return i if starts.size == 0 else int(since + starts[-1] + rest_samples - 1)
+
+    def settled_pose(k: int, lo: int, hi: int) -> FloatArray:
+        """Object ``k``'s pose over samples ``lo..hi``: the median position, the turn of the
+        sample nearest to it."""
+        p = demo.p_ref_obj[lo : hi + 1, k]
+        ok = np.flatnonzero(np.all(np.isfinite(p), axis=1))
+        if ok.size == 0:
+            return obj_pose(k, hi)
+        median = np.median(p[ok], axis=0)
+        i = lo + int(ok[np.argmin(np.linalg.norm(p[ok] - median, axis=1))])
+        T = obj_pose(k, i)
+        T[:3, 3] = median
+        return T
+
+    def handled(k_obj: int | None, after: int, before: bool) -> int | None:
+        """Sample index where the nearest other segment that moves object ``k_obj`` (pick
+        up or push) starts after segment ``after`` (or ends before it)."""
+        order = range(after + 1, len(segs)) if not before else range(after - 1, -1, -1)
+        for j in order:
+            if segs[j].object == k_obj and str(segs[j].skill) in (
+                "pick_up",
+                "push",
+                "place",
+                "stack",
+            ):
+                edge = segs[j].start if not before else segs[j].end
+                return int(np.clip(np.searchsorted(t, edge), 0, t.size - 1))
+        return None
 
     objects = {
         m: obj_pose(k, 0) for k, m in enumerate(ids) if np.all(np.isfinite(demo.p_ref_obj[0, k]))
     }
     steps: list[Step] = []
     grasp: dict[int, FloatArray] = {}
-    for seg in labels:
+    segs = list(labels)
+    for n_seg, seg in enumerate(segs):
         a = int(np.clip(np.searchsorted(t, seg.start), 0, t.size - 1))
         b = int(np.clip(np.searchsorted(t, seg.end), a + 1, t.size - 1))
         skill = str(seg.skill)
@@ -476,7 +516,16 @@ def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> P
                 params["onto"] = top
                 params["target_in_onto"] = invert_transform(obj_pose(u, r)) @ obj_pose(k, r)
         elif skill == "push" and k is not None:
-            T0, T1 = obj_pose(k, a), obj_pose(k, b)
+            # From where the object rested before to where it comes to rest after, not where
+            # the segment happens to start and end: a boundary put early or late by the
+            # segmenter must not shorten the push (the cube still slides under the hand).
+            # Each the median over up to 1 s of rest (a noisy track spikes as the hand
+            # lets go).
+            prev, nxt = handled(obj, n_seg, before=True), handled(obj, n_seg, before=False)
+            a0, b0 = rest_before(k, a, since=prev or 0), rest_index(k, b, until=nxt)
+            window = int(round(demo.rate_hz))
+            T0 = settled_pose(k, max(a0 - window, prev or 0), a0)
+            T1 = settled_pose(k, b0, min(b0 + window, t.size - 1 if nxt is None else nxt))
             params["displacement_in_object"] = (T0[:3, :3].T @ (T1[:3, 3] - T0[:3, 3]))[:2]
             params["turn_deg"] = round(
                 float(
