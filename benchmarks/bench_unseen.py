@@ -114,11 +114,16 @@ def main() -> None:
                 + ("" if r.get("segments_right") else ", skills segmented wrong")
             )
             print(f"  failed: {r['condition']}, {r['scenario']} seed {r['seed']}: {why}")
+    for r in rows:
+        off = [p for p in r["pushes"] if p > 0.01]
+        if off:
+            mm = ", ".join(f"{1000 * p:.1f}" for p in off)
+            print(f"  push off by {mm} mm: {r['condition']}, {r['scenario']} seed {r['seed']}")
     print(
         "\n| recordings | runs | skill sequence right | segmented success "
-        "| median max error [mm] | pushes within 1 cm |"
+        "| median max error [mm] | pushes within 1 cm | push error median / max [mm] |"
     )
-    print("|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|")
     for name in [*CONDITIONS, None]:
         sel = [r for r in rows if name is None or r["condition"] == name]
         pushes = np.array([p for r in sel for p in r["pushes"]])
@@ -128,7 +133,12 @@ def main() -> None:
             f"{sum(bool(r.get('segments_right')) for r in sel)} | "
             f"{100 * np.mean([r['success'] for r in sel]):.0f} % | "
             f"{1000 * np.nanmedian(errs):.1f} | "
-            f"{np.sum(pushes <= 0.01)} of {pushes.size} |"
+            f"{np.sum(pushes <= 0.01)} of {pushes.size} | "
+            + (
+                f"{1000 * np.median(pushes):.1f} / {1000 * pushes.max():.1f} |"
+                if pushes.size
+                else "|"
+            )
         )
 
 

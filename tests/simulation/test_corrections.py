@@ -72,3 +72,38 @@ def test_after_a_correction_the_robot_goes_on_without_swinging_its_wrist() -> No
     # Commands at 100 Hz within the iiwa's joint speeds (135 deg/s at most), jumps excluded.
     speed = np.abs(np.diff(q, axis=0)) / CONTROL_DT
     assert speed.max() < np.radians(140.0), np.degrees(speed.max())
+
+
+@pytest.mark.parametrize("turn_deg", [35.0, 45.0])
+def test_a_cube_turned_to_its_push_is_met_where_its_footprint_reaches(turn_deg: float) -> None:
+    """Harsh bench seed 191300: a cube turned 45 degrees to its push, pushed as if square to
+    it, went on 1 cm past its goal, and back 1 cm past it on each of the two corrections
+    (ending 10.3 mm off). Here: the same push, the cube turned on its spot."""
+    from dataclasses import replace as dc_replace
+
+    from handlfd.geometry import rot_z
+
+    program = _program("push@A", seed=43)
+    cube = int(program.steps[0].object)  # type: ignore[arg-type]
+    turn = np.radians(turn_deg)
+    objects = dict(program.objects)
+    objects[cube] = objects[cube].copy()
+    objects[cube][:3, :3] = objects[cube][:3, :3] @ rot_z(turn)[:3, :3]
+    step = program.steps[0]
+    d = np.asarray(step.params["displacement_in_object"], float)
+    c, s = np.cos(-turn), np.sin(-turn)
+    params = {
+        **step.params,
+        "displacement_in_object": np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]]),
+    }
+    turned = dc_replace(
+        program, objects=objects, steps=[dc_replace(step, params=params), *program.steps[1:]]
+    )
+    # The same displacement in the world; the cube meets the fingers turned.
+    assert np.allclose(
+        turned.final_poses()[cube][:2, 3], program.final_poses()[cube][:2, 3], atol=1e-6
+    )
+    expected = {k: T[:3, 3] for k, T in turned.final_poses().items()}
+    result = execute(turned.objects, plan_program(turned), mode="test", expected=expected)
+    final = [e for e in result.events if e["event"] == "push result"][-1]
+    assert final["error_m"] <= PUSH_TOL_M and final["corrections"] <= 1, result.events

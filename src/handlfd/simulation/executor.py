@@ -69,7 +69,7 @@ SUCCESS_TOL_M = 0.02
 #: A push that leaves its cube farther than this [m] from where the task wants it is pushed
 #: again; a grasp whose fingers close to less than GRASP_MIN_OPENING_M apart (on nothing) or
 #: off the cube's centre by more than GRASP_MAX_OFFSET_M is made again; MAX_CORRECTIONS each.
-PUSH_TOL_M = 0.01
+PUSH_TOL_M = 0.006  # 6 mm: a cube pushed on its corner falls up to 1 cm short
 #: A generated motion (DMP, TP-GMM) whose end misses its goal by more than GENERATED_TOL_M
 #: is bent onto it (a via-point at the goal, the offset blended in smoothly along the path)
 #: when it misses by at most GENERATED_MAX_FIX_M; farther, the planner's motion runs. A step
@@ -326,6 +326,18 @@ def _transit(
     )
 
 
+def _push_contact_m(T: FloatArray, d: FloatArray) -> float:
+    """How far behind the centre of the cube at marker pose ``T`` the TCP touches it when
+    pushing along the horizontal unit vector ``d``: the half extent of the cube's footprint
+    along ``d`` (its faces' directions from the marker's x and y axes) + the closed fingers'
+    half width (PUSH_CONTACT_M for a face square to the push)."""
+    axes = [T[:2, k] / max(float(np.linalg.norm(T[:2, k])), 1e-9) for k in (0, 1)]
+    extent = CUBE_HALF_M * sum(abs(float(a @ d[:2])) for a in axes)
+    return (
+        PUSH_CONTACT_M - CUBE_HALF_M + float(np.clip(extent, CUBE_HALF_M, CUBE_HALF_M * np.sqrt(2)))
+    )
+
+
 def push_path(
     current: FloatArray,
     T0: FloatArray,
@@ -336,18 +348,24 @@ def push_path(
     """The TCP path (t, T) that pushes cube ``obj`` from its marker pose ``T0`` to ``T1``:
     over to behind it, down, onto its face, along the displacement, and back off it.
 
-    Closed vertical fingers with their flat side facing the push (a known contact offset);
-    the palm turned along the push when across it would clip a tall neighbour. None when
-    there is nothing to push (under 5 mm).
+    Closed vertical fingers with their flat side facing the push, in contact with the cube
+    where its footprint in the pose ``T0`` reaches along the push (a face square to it, up
+    to a corner for a cube turned 45 degrees: 12 mm farther back). Pushed as if square, a
+    cube turned 45 degrees went on 1 cm past its goal, and back 1 cm past it on each
+    correction; met at its corner, a turned cube turns towards the fingers and falls short
+    by up to 1 cm, which a correction (:data:`PUSH_TOL_M`) makes up. The palm turned along
+    the push when across it would clip a tall neighbour. None when there is nothing to
+    push (under 5 mm).
     """
     p0, p1 = T0[:3, 3], T1[:3, 3]
     if np.linalg.norm(p1[:2] - p0[:2]) <= 0.005:
         return None
     d = np.append((p1[:2] - p0[:2]) / np.linalg.norm(p1[:2] - p0[:2]), 0.0)
+    contact_m = _push_contact_m(T0, d)
     R = rotation_from_zy(np.array([0.0, 0.0, -1.0]), np.cross([0.0, 0.0, 1.0], d))
     # The closed fingers are square; the palm is long. Turn the palm along the push
     # when across it would clip a tall neighbour (a stack beside the path).
-    track = [p0[:2] - d[:2] * (PUSH_CONTACT_M + 0.04), p1[:2] - d[:2] * PUSH_CONTACT_M]
+    track = [p0[:2] - d[:2] * (contact_m + 0.04), p1[:2] - d[:2] * contact_m]
     tall = [T[:2, 3] for k, T in poses.items() if k != obj and T[2, 3] > PALM_LOW_M]
     R90 = R @ rot_z(np.pi / 2)
     if _palm_clearance(R90, track, tall) > _palm_clearance(R, track, tall) and (
@@ -358,10 +376,10 @@ def push_path(
     def pose_at(xy: FloatArray) -> FloatArray:
         return transform_from_Rp(R, np.array([xy[0], xy[1], PUSH_HEIGHT_M]))
 
-    start = pose_at(p0[:2] - d[:2] * (PUSH_CONTACT_M + 0.04))
-    contact = pose_at(p0[:2] - d[:2] * PUSH_CONTACT_M)
-    finish = pose_at(p1[:2] - d[:2] * PUSH_CONTACT_M)
-    leave = pose_at(p1[:2] - d[:2] * (PUSH_CONTACT_M + 0.03))
+    start = pose_at(p0[:2] - d[:2] * (contact_m + 0.04))
+    contact = pose_at(p0[:2] - d[:2] * contact_m)
+    finish = pose_at(p1[:2] - d[:2] * contact_m)
+    leave = pose_at(p1[:2] - d[:2] * (contact_m + 0.03))
     above = _lifted(start, 0.05)
     # From beside the cube (a push again after a push): up over it before going round.
     up = current.copy()
