@@ -1368,6 +1368,11 @@ def _print_execution(result: Any, out: Path) -> None:
                 f"  {e['t']:.2f} s: cube {e['object']}: no {e['correction']} (out of the arm's "
                 "reach from its base)"
             )
+        elif e["event"] == "correction blocked":
+            out_console.print(
+                f"  {e['t']:.2f} s: cube {e['object']}: no {e['correction']} ({e['reason']}); "
+                f"left {1000 * e['error_m']:.0f} mm off"
+            )
         elif e["event"] == "grasp retry":
             out_console.print(
                 f"  {e['t']:.2f} s: grasp of cube {e['object']} does not hold ({e['reason']}): "

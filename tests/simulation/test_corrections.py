@@ -107,3 +107,28 @@ def test_a_cube_turned_to_its_push_is_met_where_its_footprint_reaches(turn_deg: 
     result = execute(turned.objects, plan_program(turned), mode="test", expected=expected)
     final = [e for e in result.events if e["event"] == "push result"][-1]
     assert final["error_m"] <= PUSH_TOL_M and final["corrections"] <= 1, result.events
+
+
+def test_a_push_again_that_would_knock_a_stack_is_not_made() -> None:
+    """Flickering markers, seed 297200: the push of cube 6 ends 12.8 mm off, towards the
+    stack of cube 5 on cube 1; pushed again from that side, the fingers knocked cube 5 off
+    the stack (16 cm off). The correction is left out and said why."""
+    from dataclasses import replace
+
+    from handlfd.segmentation.api import segment_demonstration
+    from handlfd.simulation.executor import simulate
+    from handlfd.synth import noise_preset
+
+    noise = replace(
+        noise_preset("realistic"),
+        dropout_rate_near_hand_hz=3.0,
+        dropout_mean_s=0.12,
+        dropout_max_s=0.4,
+    )
+    syn = synthesize("scenario3", seed=297200, noise=noise, hand_rate_hz=15)
+    demo = process(syn.recording).demonstration
+    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+    result = simulate(demo, mode="segmented", labels=labels)
+    blocked = [e for e in result.events if e["event"] == "correction blocked"]
+    assert blocked and blocked[0]["object"] == 6 and "cube 5" in blocked[0]["reason"]
+    assert result.objects["5"]["error_m"] < 0.01 and result.success

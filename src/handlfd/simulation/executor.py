@@ -779,6 +779,41 @@ def _palm_clearance(R: FloatArray, track: list[FloatArray], centres: list[FloatA
     return float(min(gaps))
 
 
+#: The closed fingers reach this far [m] from the TCP axis (half their 2.4 cm square's
+#: diagonal) and 1.5 cm below the TCP; the palm's underside is 6.5 cm above it.
+FINGERS_REACH_M = 0.012 * np.sqrt(2)
+FINGERTIPS_BELOW_TCP_M = 0.015
+PALM_ABOVE_TCP_M = 0.065
+#: A push again after a push is not made where it would come this close [m] to another cube.
+PUSH_AGAIN_CLEAR_M = 0.004
+
+
+def push_blocked(T: FloatArray, others: dict[int, FloatArray]) -> tuple[int, float] | None:
+    """The first cube (marker id, gap [m]) that the closed fingers or the palm along the TCP
+    path ``T`` (n, 4, 4) would come within PUSH_AGAIN_CLEAR_M of, or None. Cubes are their
+    6 cm footprints at their marker poses (top faces); the fingers a 2.4 cm square, the
+    palm its 6 x 15 cm footprint above them. The path's first poses straight above its
+    start (where the robot is) are not checked."""
+    moved = np.linalg.norm(T[:, :2, 3] - T[0, :2, 3], axis=1) > 0.01
+    for Tk in T[int(np.argmax(moved)) :] if moved.any() else T[:0]:
+        xy, z = Tk[:2, 3], Tk[2, 3]
+        for k, Tc in others.items():
+            top = Tc[2, 3]
+            yaw = np.arctan2(Tc[1, 0], Tc[0, 0])
+            c, s = np.cos(yaw), np.sin(yaw)
+            local = np.array([[c, s], [-s, c]]) @ (xy - Tc[:2, 3])
+            out = np.maximum(np.abs(local) - CUBE_HALF_M, 0.0)
+            if z - FINGERTIPS_BELOW_TCP_M < top:
+                gap = float(np.hypot(*out)) - FINGERS_REACH_M
+                if gap < PUSH_AGAIN_CLEAR_M:
+                    return k, gap
+            if z + PALM_ABOVE_TCP_M < top:
+                gap = _palm_clearance(Tk[:3, :3], [xy, xy], [Tc[:2, 3]])
+                if gap < PUSH_AGAIN_CLEAR_M:
+                    return k, gap
+    return None
+
+
 #: How far [m] a locate glide keeps above the top of objects other than its target.
 LOCATE_CLEARANCE_M = 0.02
 
@@ -1134,6 +1169,18 @@ def execute(
             if error <= PUSH_TOL_M or path is None:
                 break
             name = f"corrective push {attempt}"
+            blocked = push_blocked(path[1], others(ph.object))
+            if blocked is not None:
+                note(
+                    "correction blocked",
+                    ph.object,
+                    correction=name,
+                    reason=f"it would touch cube {blocked[0]}"
+                    if blocked[1] <= 0
+                    else f"it would pass {1000 * blocked[1]:.0f} mm from cube {blocked[0]}",
+                    error_m=round(error, 5),
+                )
+                break
             if not in_reach(name, path, ph):
                 break
             note("corrective push", ph.object, attempt=attempt, error_m=round(error, 5))

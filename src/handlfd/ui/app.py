@@ -788,6 +788,8 @@ def _run_notes(events: list[dict[str, Any]], steps: list[dict[str, Any]]) -> lis
             notes.append(f"cube {e['object']} pushed again ({1000 * e['error_m']:.0f} mm off)")
         elif e["event"] == "correction out of reach":
             notes.append(f"cube {e['object']}: no {e['correction']} (out of the arm's reach)")
+        elif e["event"] == "correction blocked":
+            notes.append(f"cube {e['object']}: no {e['correction']} ({e['reason']})")
         elif e["event"] == "grasp retry":
             notes.append(f"grasp of cube {e['object']} made again ({e['reason']})")
     return notes
