@@ -331,3 +331,13 @@ def test_a_cube_lost_before_the_hand_comes_down_to_push_it_is_pushed() -> None:
     assert (demo.obj_source[gap, k] == SOURCE_HAND).any()
     truth_end = syn.truth.p_ref_obj[np.searchsorted(syn.truth.t, 17.4), kt]
     assert np.linalg.norm(demo.p_ref_obj[gap, k][-1, :2] - truth_end[:2]) < 0.03
+
+
+def test_a_cube_lost_after_a_carry_filled_from_the_hand_is_carried_to_the_stack() -> None:
+    """Harsh noise at 4 Hz, seed 388001: cube 5, carried unseen for 1.5 s (filled from the
+    hand), is seen three times and then lost to the end as the hand lowers it onto cube 7.
+    Three observations do not show it moving with the hand; its track so far does. It was
+    left 5 cm above the stack."""
+    syn = synthesize("scenario1", seed=388001, noise="harsh", hand_rate_hz=4)
+    assert np.nanmax(syn.recording.frame_t[:, 5]) < 12.3  # not seen after 12.3 s (of 14.5)
+    assert _final_error(syn, 5) < 0.015

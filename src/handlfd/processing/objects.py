@@ -353,6 +353,21 @@ def _carried(
     return bool(np.linalg.norm(p[-1] - p[0]) >= 0.015 and spread < 0.01)
 
 
+def _carried_track(p_cur: FloatArray, T_tcp: FloatArray, a: int, b: int) -> bool:
+    """Whether the track so far over grid samples ``[a, b)`` moves with the hand: it
+    travelled 1.5 cm or more and kept its place in the hand within 1 cm, or within 15 % of
+    its travel up to 3 cm (a carry filled from a noisy hand at 4 Hz wanders 2.7 cm in 22)."""
+    p = p_cur[a:b]
+    ok = np.all(np.isfinite(p), axis=1)
+    if ok.sum() < 2:
+        return False
+    p = p[ok]
+    rel = p - T_tcp[a:b][ok, :3, 3]
+    spread = float(np.max(np.linalg.norm(rel - np.median(rel, axis=0), axis=1)))
+    travel = float(np.linalg.norm(p[-1] - p[0]))
+    return bool(travel >= 0.015 and spread < max(0.01, min(0.03, 0.15 * travel)))
+
+
 def _fill_gap(
     t_in: FloatArray,
     p_in: FloatArray,
@@ -425,8 +440,18 @@ def _fill_gap(
     # it to where it set it down, the lowest it took it (or from where it picked it up).
     # Held over the last second if not the last half (a hand slowing down as it lowers a
     # cube onto another moves it less than 1.5 cm in 0.5 s).
-    held_before = held_before or _carried(t_in, p_in, grid, T_tcp, t0 - 1.0, t0)
-    held_after = held_after or _carried(t_in, p_in, grid, T_tcp, t1, t1 + 1.0)
+    # Or its track so far (a gap filled from the hand just before) moving with the hand.
+    second = int(round(1.0 / float(grid[1] - grid[0]))) if grid.size > 1 else 1
+    held_before = (
+        held_before
+        or _carried(t_in, p_in, grid, T_tcp, t0 - 1.0, t0)
+        or _carried_track(p_cur, T_tcp, max(0, g0 - second), g0)
+    )
+    held_after = (
+        held_after
+        or _carried(t_in, p_in, grid, T_tcp, t1, t1 + 1.0)
+        or _carried_track(p_cur, T_tcp, g1, min(grid.size, g1 + second))
+    )
     edges = ((before, g1 == grid.size, held_before, True), (after, g0 == 0, held_after, False))
     for T_rel, at_edge, held, forward in edges:
         if at_edge and held and grasp_like(T_rel):
