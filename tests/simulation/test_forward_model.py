@@ -89,3 +89,36 @@ def test_moves_the_task_cannot_take_are_refused_with_the_step() -> None:
     assert any("step 7 (push) would push object 7 within" in p for p in problems), problems
     assert "off the table" in relocation_problems(program, {2: (5.0, 5.0, 0.0)})[0]
     assert "must be numbers" in relocation_problems(program, {2: (float("nan"), 0.0, 0.0)})[0]
+
+
+def _relocation_bench_program(seed: int) -> Program:
+    """A program as bench_relocation makes it (8 Hz, realistic noise, HMM segments)."""
+    from handlfd.segmentation.api import segment_demonstration
+
+    syn = synthesize("scenario4", seed=seed, hand_rate_hz=8.0)
+    demo = process(syn.recording).demonstration
+    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+    return program_from_demonstration(demo, labels)
+
+
+def test_a_move_that_leaves_a_cube_where_the_fingers_push_from_is_refused() -> None:
+    """bench_relocation seed 24300: cube 4 moved 12.7 cm, 11 cm in front of cube 6 along
+    its push; the fingers came down behind cube 4 onto cube 6 and pushed it 4 cm away."""
+    program = _relocation_bench_program(24300)
+    problems = relocation_problems(program, {4: (-0.009, -0.127, 9.0)})
+    assert any("behind object 4 onto object 6" in p for p in problems), problems
+    assert not _push_approach_before_moves(program)
+
+
+def _push_approach_before_moves(program: Program) -> list[str]:
+    """The demonstrated task's own pushes are not refused (no move, no problem)."""
+    return relocation_problems(program, {})
+
+
+def test_a_push_with_a_cube_close_behind_it_runs_up_short() -> None:
+    """The same task with cube 6 moved 11.8 cm to 8.2 cm behind cube 4 (the planner asked
+    directly, without the relocation check): the fingers come down 4 mm behind cube 4
+    instead of 4 cm, and cube 6 stays where it is (it was knocked 4.4 cm)."""
+    moved = _relocation_bench_program(24300).relocated({6: (-0.020, 0.118, -20.0)})
+    result = simulate_program(moved)
+    assert result.objects["6"]["error_m"] < 0.01 and result.success, result.objects

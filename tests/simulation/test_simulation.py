@@ -174,3 +174,20 @@ def test_a_push_beside_a_moved_stack_turns_the_palm_and_leaves_the_stack_standin
     result = simulate_program(moved)
     assert result.success, {k: v["error_m"] for k, v in result.objects.items()}
     assert result.objects["6"]["final_position"][2] > 0.1  # still on top of cube 7
+
+
+def test_success_reads_a_demonstrated_stack_at_the_height_a_cube_rests_at() -> None:
+    """Harsh noise at 4 Hz, seed 488001: cube 7, stacked and hidden under the hand, ends the
+    demonstration 2.1 cm too low (9.9 cm for 12); the robot stacked it right and the run
+    failed on that height."""
+    from handlfd.segmentation.api import segment_demonstration
+    from handlfd.synth import synthesize
+
+    syn = synthesize("scenario1", seed=488001, noise="harsh", hand_rate_hz=4)
+    demo = process(syn.recording).demonstration
+    k = demo.object_index(7)
+    assert abs(demo.p_ref_obj[-1, k, 2] - 0.12) > 0.015  # the camera's height is off
+    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+    result = simulate(demo, mode="segmented", labels=labels)
+    assert result.objects["7"]["expected_position"][2] == pytest.approx(0.12)
+    assert result.success, result.objects

@@ -98,7 +98,9 @@ def relocation_problems(
 
     ``moves``: marker -> (dx, dy [m], dyaw [deg]). Each moved object must land on the
     table, not on another object, and the adapted task must not put or push one cube
-    where another stands at the same level (within :data:`TASK_CLEARANCE_M`). Every
+    where another stands at the same level (within :data:`TASK_CLEARANCE_M`), nor leave
+    another cube where the fingers come down behind one to push it (:data:`PUSH_APPROACH_M`;
+    unless the demonstrated task had it so). Every
     problem is one sentence naming the objects and, for the task, the step. The command
     line and the web application refuse the same moves with the same words.
     """
@@ -152,4 +154,52 @@ def relocation_problems(
                         f"{100 * d:.1f} cm of object {j} (at least {100 * TASK_CLEARANCE_M:.0f} "
                         "cm needed); move the objects apart or edit the task."
                     )
+    problems += _push_approach_problems(program, moved)
     return problems
+
+
+#: Where the fingers come down behind a pushed cube [m from its centre, against the push],
+#: and how far from there another cube at its level must stand (its half diagonal + the
+#: closed fingers' half diagonal + 2 mm).
+PUSH_APPROACH_M = 0.06
+PUSH_APPROACH_CLEAR_M = (0.03 + 0.012) * np.sqrt(2) + 0.002
+
+
+def _push_approaches(program: Program) -> list[tuple[int, int, int, float]]:
+    """(step number, pushed object, nearest other object at its level, distance [m] from
+    where the fingers come down behind the pushed cube to that object's centre)."""
+    states = program.states()
+    out = []
+    for n, (step, before, after) in enumerate(
+        zip(program.steps, states, states[1:], strict=False), 1
+    ):
+        k = step.object
+        if step.skill != "push" or k is None:
+            continue
+        a, b = before.poses[k][:2, 3], after.poses[k][:2, 3]
+        if np.linalg.norm(b - a) < 1e-6:
+            continue
+        back = a - PUSH_APPROACH_M * (b - a) / np.linalg.norm(b - a)
+        level = before.poses[k][2, 3]
+        near = [
+            (float(np.linalg.norm(U[:2, 3] - back)), j)
+            for j, U in before.poses.items()
+            if j != k and abs(U[2, 3] - level) < 0.03
+        ]
+        if near:
+            d, j = min(near)
+            out.append((n, k, j, d))
+    return out
+
+
+def _push_approach_problems(program: Program, moved: Program) -> list[str]:
+    """Pushes of the moved task whose fingers would come down onto another cube behind the
+    pushed one, where the demonstrated task had room (a move must not take it away)."""
+    had = {n: d for n, _, _, d in _push_approaches(program)}
+    return [
+        f"step {n} (push) would bring the fingers down behind object {k} onto object {j} "
+        f"({100 * d:.1f} cm from where they come down, at least "
+        f"{100 * PUSH_APPROACH_CLEAR_M:.1f} cm needed); move the objects apart or edit the task."
+        for n, k, j, d in _push_approaches(moved)
+        if d < PUSH_APPROACH_CLEAR_M and d < had.get(n, np.inf)
+    ]

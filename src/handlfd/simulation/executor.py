@@ -344,9 +344,11 @@ def push_path(
     T1: FloatArray,
     poses: dict[int, FloatArray],
     obj: int,
+    run_up_m: float = 0.04,
 ) -> tuple[FloatArray, FloatArray] | None:
     """The TCP path (t, T) that pushes cube ``obj`` from its marker pose ``T0`` to ``T1``:
-    over to behind it, down, onto its face, along the displacement, and back off it.
+    over to ``run_up_m`` behind it, down, onto its face, along the displacement, and back
+    off it (three quarters of the run-up).
 
     Closed vertical fingers with their flat side facing the push, in contact with the cube
     where its footprint in the pose ``T0`` reaches along the push (a face square to it, up
@@ -365,7 +367,7 @@ def push_path(
     R = rotation_from_zy(np.array([0.0, 0.0, -1.0]), np.cross([0.0, 0.0, 1.0], d))
     # The closed fingers are square; the palm is long. Turn the palm along the push
     # when across it would clip a tall neighbour (a stack beside the path).
-    track = [p0[:2] - d[:2] * (contact_m + 0.04), p1[:2] - d[:2] * contact_m]
+    track = [p0[:2] - d[:2] * (contact_m + run_up_m), p1[:2] - d[:2] * contact_m]
     tall = [T[:2, 3] for k, T in poses.items() if k != obj and T[2, 3] > PALM_LOW_M]
     R90 = R @ rot_z(np.pi / 2)
     if _palm_clearance(R90, track, tall) > _palm_clearance(R, track, tall) and (
@@ -376,10 +378,10 @@ def push_path(
     def pose_at(xy: FloatArray) -> FloatArray:
         return transform_from_Rp(R, np.array([xy[0], xy[1], PUSH_HEIGHT_M]))
 
-    start = pose_at(p0[:2] - d[:2] * (contact_m + 0.04))
+    start = pose_at(p0[:2] - d[:2] * (contact_m + run_up_m))
     contact = pose_at(p0[:2] - d[:2] * contact_m)
     finish = pose_at(p1[:2] - d[:2] * contact_m)
-    leave = pose_at(p1[:2] - d[:2] * (contact_m + 0.03))
+    leave = pose_at(p1[:2] - d[:2] * (contact_m + 0.75 * run_up_m))
     above = _lifted(start, 0.05)
     # From beside the cube (a push again after a push): up over it before going round.
     up = current.copy()
@@ -615,7 +617,13 @@ def plan_program(
         gripper = CLOSED_M
         if skill == "push" and obj is not None:
             T0, T1 = poses[obj], states[i + 1].poses[obj]
+            others = {k: T for k, T in poses.items() if k != obj}
             pushed = push_path(current, T0, T1, poses, obj)
+            if pushed is not None and push_blocked(pushed[1], others) is not None:
+                # Another cube where the fingers come down behind this one: a short run-up.
+                short = push_path(current, T0, T1, poses, obj, PUSH_SHORT_RUN_UP_M)
+                if short is not None and push_blocked(short[1], others) is None:
+                    pushed = short
             if pushed is not None:
                 tt, TT = pushed
                 phases.append(Phase(skill, tt, TT, gripper, object=obj, goal=T1))
@@ -784,6 +792,9 @@ def _palm_clearance(R: FloatArray, track: list[FloatArray], centres: list[FloatA
 FINGERS_REACH_M = 0.012 * np.sqrt(2)
 FINGERTIPS_BELOW_TCP_M = 0.015
 PALM_ABOVE_TCP_M = 0.065
+#: The run-up [m] of a push whose usual 4 cm would bring the fingers onto another cube, or
+#: out of the arm's reach.
+PUSH_SHORT_RUN_UP_M = 0.004
 #: A push again after a push is not made where it would come this close [m] to another cube.
 PUSH_AGAIN_CLEAR_M = 0.004
 
@@ -1131,9 +1142,9 @@ def execute(
         ik.set_arm(data.qpos[arm_qpos].copy())
         ik.flipped = _symmetric_choice(T0, tcp_now()[:3, :3]) is not T0
 
-    def in_reach(name: str, path: tuple[FloatArray, FloatArray], ph: Phase) -> bool:
-        """Whether a correction of ``ph`` can be made: its way there pulled into reach (in
-        place), the part at the object reachable; an event says why not."""
+    def reach_problem(name: str, path: tuple[FloatArray, FloatArray], ph: Phase) -> str | None:
+        """Why a correction of ``ph`` cannot be made, or None: its way there pulled into
+        reach (in place), the part at the object reachable."""
         tt, TT = path
         trial = Phase(ph.name, tt, TT, ph.gripper, object=ph.object, step=ph.step)
         try:
@@ -1141,10 +1152,16 @@ def execute(
             from_here(trial.T[0])
             ik.solve_path(trial.T, f"{mode} {name}", tt)
         except UnreachableError as exc:
-            note("correction out of reach", ph.object, correction=name, reason=str(exc))
-            return False
+            return str(exc)
         TT[...] = trial.T
-        return True
+        return None
+
+    def in_reach(name: str, path: tuple[FloatArray, FloatArray], ph: Phase) -> bool:
+        """Whether a correction of ``ph`` can be made; an event says why not."""
+        why = reach_problem(name, path, ph)
+        if why is not None:
+            note("correction out of reach", ph.object, correction=name, reason=why)
+        return why is None
 
     def settle(seconds: float, gripper: float) -> None:
         hold = data.qpos[arm_qpos].copy()
@@ -1170,6 +1187,18 @@ def execute(
                 break
             name = f"corrective push {attempt}"
             blocked = push_blocked(path[1], others(ph.object))
+            why = None if blocked is not None else reach_problem(name, path, ph)
+            if blocked is not None or why is not None:
+                # A run-up of 1.2 cm instead of 4 (a cube, or the arm's reach, behind it).
+                short = push_path(
+                    tcp_now(), now, ph.goal, others(ph.object), ph.object, PUSH_SHORT_RUN_UP_M
+                )
+                if (
+                    short is not None
+                    and push_blocked(short[1], others(ph.object)) is None
+                    and reach_problem(name, short, ph) is None
+                ):
+                    path, blocked, why = short, None, None
             if blocked is not None:
                 note(
                     "correction blocked",
@@ -1181,7 +1210,8 @@ def execute(
                     error_m=round(error, 5),
                 )
                 break
-            if not in_reach(name, path, ph):
+            if why is not None:
+                note("correction out of reach", ph.object, correction=name, reason=why)
                 break
             note("corrective push", ph.object, attempt=attempt, error_m=round(error, 5))
             run_path(name, path, ph.gripper, ph.object)
@@ -1340,6 +1370,15 @@ def _initial_from_demonstration(demo: Demonstration) -> dict[int, FloatArray]:
     return out
 
 
+def _at_rest(p: FloatArray) -> FloatArray:
+    """A cube's marker position at the end of a demonstration, its height the nearest a cube
+    can rest at (on the table, or on one, two ... cubes): the camera's height of a cube
+    stacked and hidden under the hand was 2 cm off (harsh noise at 4 Hz, seed 488001)."""
+    top = 2 * CUBE_HALF_M
+    level = max(0.0, float(np.round((p[2] - top) / top))) if np.isfinite(p[2]) else 0.0
+    return np.array([p[0], p[1], top * (1.0 + level)]) if np.isfinite(p[2]) else p
+
+
 def simulate(
     demo: Demonstration,
     *,
@@ -1351,10 +1390,11 @@ def simulate(
 ) -> ExecutionResult:
     """Replay or execute the segmented demonstration on the simulated arm.
 
-    Success means every object ends within 2 cm of where the demonstration left it.
+    Success means every object ends within 2 cm of where the demonstration left it (at the
+    nearest height a cube rests at: :func:`_at_rest`).
     ``motions``: makes the generated motions from the task program (segmented only).
     """
-    expected = {int(m): demo.p_ref_obj[-1, k] for k, m in enumerate(demo.object_ids)}
+    expected = {int(m): _at_rest(demo.p_ref_obj[-1, k]) for k, m in enumerate(demo.object_ids)}
     if mode == "replay":
         return execute(
             _initial_from_demonstration(demo),
