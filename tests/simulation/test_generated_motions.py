@@ -122,3 +122,37 @@ def test_a_step_the_robot_did_not_reach_is_not_a_success() -> None:
     st = next(s for s in result.steps if s["step"] == k + 1)
     assert not st["reached"] and st["end_error_m"] > 0.01, st
     assert not result.success
+
+
+def test_a_generated_rise_leaves_its_start_upwards() -> None:
+    from handlfd.simulation.executor import RISE_FIRST_M, up_first
+
+    n = 60
+    s = np.linspace(0.0, 1.0, n)
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, 0, 3] = 0.3 - 0.035 * np.clip(3 * s, 0, 1)  # slides 3.5 cm across first ...
+    T[:, 2, 3] = 0.04 - 0.018 * np.sin(np.pi * np.clip(3 * s, 0, 1)) + 0.15 * s**2  # ... dipping
+    out = up_first(T)
+    assert np.all(out[:, 2, 3] >= T[0, 2, 3] - 1e-12)  # never below where it starts
+    low = out[:, 2, 3] < T[0, 2, 3] + 1e-3
+    assert np.allclose(out[low, :2, 3], T[0, :2, 3])  # no motion across while still down
+    high = out[:, 2, 3] >= T[0, 2, 3] + RISE_FIRST_M
+    assert np.allclose(out[high, :2, 3], T[high, :2, 3])  # as generated once clear
+    assert np.allclose(out[[0, -1]], T[[0, -1]])
+
+
+def test_a_dmp_of_a_lift_off_that_dips_does_not_drag_the_cube() -> None:
+    """bench_relocation seed 30302 (8 Hz ... 30 Hz cycle, here 30 Hz): the DMP of the rise
+    with cube 3 first dips 1.8 cm and slides 3.5 cm; the cube was dragged along the table
+    and placed 2.2 cm off (six relocations failed so)."""
+    from handlfd.generalization.dmp import attach_motions, dmp_motions
+    from handlfd.segmentation.api import segment_demonstration
+
+    syn = synthesize("scenario4", seed=30302, hand_rate_hz=30.0)
+    demo = process(syn.recording).demonstration
+    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+    program = program_from_demonstration(demo, labels)
+    attach_motions(program, demo, labels)
+    moved = program.relocated({7: (-0.059, -0.023, 3.0)})
+    result = simulate_program(moved, motions=dmp_motions(moved), motion_name="dmp")
+    assert result.objects["3"]["error_m"] < 0.01 and result.success, result.objects

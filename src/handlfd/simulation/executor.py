@@ -420,6 +420,27 @@ def onto_goal(T: FloatArray, goal: FloatArray) -> FloatArray:
     return out
 
 
+#: The skills whose travel is a rise from where the hand let go or took hold.
+RISES = ("move_to", "move_with")
+#: A generated rise moves across only once this far [m] above where it starts.
+RISE_FIRST_M = 0.02
+
+
+def up_first(T: FloatArray) -> FloatArray:
+    """A generated rise (n, 4, 4) that never goes below its start and leaves it upwards: its
+    motion across follows the generated one only as it gets RISE_FIRST_M above the start.
+    A DMP of a demonstrated lift-off that first dipped 1.8 cm and slid 3.5 cm dragged the
+    grasped cube along the table and left it 1.5 cm off the fingers' centre."""
+    out = T.copy()
+    z0 = T[0, 2, 3]
+    out[:, 2, 3] = np.maximum(T[:, 2, 3], z0)
+    share = np.clip((out[:, 2, 3] - z0) / RISE_FIRST_M, 0.0, 1.0)
+    share = np.maximum.accumulate(share)  # once across, it stays across
+    out[:, :2, 3] = T[0, :2, 3] + share[:, None] * (T[:, :2, 3] - T[0, :2, 3])
+    out[-1] = T[-1]
+    return out
+
+
 def plan_program(
     program: Program,
     motions: MotionSource | None = None,
@@ -507,7 +528,8 @@ def plan_program(
                 motion = (
                     motion_name if end_error <= GENERATED_TOL_M else f"{motion_name} (corrected)"
                 )
-                result = cleared(tg, onto_goal(Tg, goal))
+                bent = onto_goal(Tg, goal)
+                result = cleared(tg, up_first(bent) if name in RISES else bent)
                 if (
                     base_xy is not None
                     and reach_margin(result[1][:, :3, 3], result[1][:, :3, :3], base_xy) < 0
