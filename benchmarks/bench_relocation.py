@@ -22,13 +22,9 @@ import argparse
 
 import numpy as np
 
+from handlfd import workflow
 from handlfd.errors import HandlfdError
-from handlfd.generalization.dmp import attach_motions, dmp_motions
-from handlfd.generalization.relocation import adapt_with_dmps, relocation_problems
-from handlfd.processing import process
-from handlfd.segmentation.api import segment_demonstration
-from handlfd.simulation.executor import simulate_program
-from handlfd.skills.program import program_from_demonstration
+from handlfd.generalization.relocation import relocation_problems
 from handlfd.synth import SCENARIOS, synthesize
 
 
@@ -66,14 +62,11 @@ def main() -> None:
             syn = synthesize(
                 scenario, seed=args.seed + 100 * si + i, hand_rate_hz=(8.0, 15.0, 30.0)[i]
             )
-            demo = process(syn.recording).demonstration
-            labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
-            program = program_from_demonstration(demo, labels)
-            dmps = attach_motions(program, demo, labels)
-            programs.append((scenario, program, demo, labels, dmps))
+            programs.append((scenario, workflow.teach(syn.recording)))
     n = tries = 0
     while n < args.runs:
-        scenario, program, demo, labels, dmps = programs[n % len(programs)]
+        scenario, taught = programs[n % len(programs)]
+        program = taught.program
         marker = int(rng.choice(sorted(program.objects)))
         move = (
             float(rng.uniform(-0.15, 0.15)),
@@ -85,14 +78,12 @@ def main() -> None:
             raise SystemExit("no valid relocations found: the filter rejects every move")
         if not clear(program, marker, move):
             continue
-        adapted = program.relocated({marker: move})
-        adaptation = adapt_with_dmps(demo, labels, program, adapted, dmps=dmps)
-        goal_err = max(a["goal_error_m"] for a in adaptation)
+        goal_err = float("nan")
         for motion in ("planner", "dmp"):
             try:
-                result = simulate_program(
-                    adapted, motions=dmp_motions(adapted) if motion == "dmp" else None
-                )
+                task = workflow.adapt(taught, {marker: move}, motion=motion)  # type: ignore[arg-type]
+                goal_err = max(a["goal_error_m"] for a in task.dmp_goal_errors or [])
+                result = workflow.run(task)
                 ok, err = result.success, max(v["error_m"] for v in result.objects.values())
                 least = min(
                     (e["least_m"] for e in result.events if e["event"] == "clearance"),

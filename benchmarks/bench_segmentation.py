@@ -41,10 +41,9 @@ def main() -> None:
         "pick_up,place,pick_up,stack,push,pick_up,place,push", seed=5, hand_rate_hz=30, speed=0.55
     )
     demo = process(syn.recording).demonstration
-    t_end = float(syn.recording.hand_t[-1])
-    seg_time = median_time(lambda: segment_demonstration(demo, templates=tpl, t_end=t_end), 5)
+    seg_time = median_time(lambda: segment_demonstration(demo, templates=tpl), 5)
     greedy_time = median_time(
-        lambda: segment_demonstration(demo, search="greedy", templates=tpl, t_end=t_end), 3
+        lambda: segment_demonstration(demo, search="greedy", templates=tpl), 3
     )
 
     with tempfile.TemporaryDirectory() as tmp:

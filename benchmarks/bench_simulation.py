@@ -15,9 +15,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import statistics
 import time
 
-from handlfd.processing import process
-from handlfd.segmentation.api import segment_demonstration
-from handlfd.simulation.executor import simulate
+from handlfd import workflow
 from handlfd.simulation.video import VideoRecorder
 from handlfd.synth import SCENARIOS, synthesize
 
@@ -26,13 +24,12 @@ def main() -> None:
     factors, fps = [], []
     for i, scenario in enumerate(SCENARIOS):
         syn = synthesize(scenario, seed=9900 + i, hand_rate_hz=15)
-        demo = process(syn.recording).demonstration
-        labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
-        result = simulate(demo, mode="segmented", labels=labels)
+        taught = workflow.teach(syn.recording, motions=False)
+        result = workflow.simulate(taught)
         factors.append(result.sim_time_s / result.wall_time_s)
         recorder = VideoRecorder()
         t0 = time.perf_counter()
-        with_video = simulate(demo, mode="segmented", labels=labels, video=recorder)
+        with_video = workflow.simulate(taught, video=recorder)
         elapsed = time.perf_counter() - t0
         render_s = max(elapsed - result.wall_time_s, 1e-9)
         fps.append(len(recorder.frames) / render_s)

@@ -51,19 +51,16 @@ def simulated_success(train, test) -> tuple[dict[str, list[tuple[bool, float]]],
     """Success and largest object error of the whole task at each held-out placement, and
     each step's travel record (which motion ran, its generated end error)."""
     from bench_relocation import valid_relocation
-    from handlfd.generalization.dmp import attach_motions, dmp_motions
-    from handlfd.generalization.tpgmm import learn_task_model, tpgmm_motions
+    from handlfd import workflow
+    from handlfd.generalization.tpgmm import learn_task_model
     from handlfd.geometry import yaw_from_matrix
-    from handlfd.simulation.executor import simulate_program
-    from handlfd.skills.program import program_from_demonstration
 
     task_model = learn_task_model([(f"train {i}", d, l) for i, (d, l) in enumerate(train)])
-    reference = program_from_demonstration(*train[0])
-    attach_motions(reference, *train[0])
+    reference, _ = workflow.program(*train[0])
     out: dict[str, list[tuple[bool, float]]] = {"DMP (1 demo)": [], "TP-GMM": []}
     travels: dict[str, list] = {name: [] for name in out}
     for demo, labels in test:
-        placed = program_from_demonstration(demo, labels).objects
+        placed = workflow.program(demo, labels, motions=False)[0].objects
         moves = {
             k: (
                 float(placed[k][0, 3] - T[0, 3]),
@@ -76,13 +73,10 @@ def simulated_success(train, test) -> tuple[dict[str, list[tuple[bool, float]]],
         if not valid_relocation(reference, moves):
             print(f"  skipped by bench_relocation's validity filter: {moves}")
             continue
-        adapted = reference.relocated(moves)
-        for name, motions in (
-            ("DMP (1 demo)", dmp_motions(adapted)),
-            ("TP-GMM", tpgmm_motions(task_model, adapted)),
-        ):
+        for name, motion in (("DMP (1 demo)", "dmp"), ("TP-GMM", "tpgmm")):
             try:
-                result = simulate_program(adapted, motions=motions, motion_name=name)
+                task = workflow.adapt(reference, moves, motion=motion, task_model=task_model)
+                result = workflow.run(task)
                 err = max(v["error_m"] for v in result.objects.values())
                 out[name].append((result.success, err))
                 travels[name] += [st for st in result.steps if st["motion"] is not None]
@@ -152,7 +146,8 @@ def main() -> None:
         )
         print(
             f"| {name} | {len(r)} | {100 * np.mean(ok):.0f} % | {1000 * np.nanmedian(errs):.1f} "
-            f"| {sum(k == name for k in kinds)} / {sum(k.endswith('(corrected)') for k in kinds)}"
+            f"| {sum(k != 'planner' and not k.endswith('(corrected)') for k in kinds)} / "
+            f"{sum(k.endswith('(corrected)') for k in kinds)}"
             f" / {sum(k == 'planner' for k in kinds)} "
             f"| {np.median(ends):.1f} / {ends.max():.1f} |"
         )

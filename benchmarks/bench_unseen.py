@@ -64,9 +64,7 @@ CONDITIONS: dict[str, tuple[str, float, dict[str, float], dict[str, Any]]] = {
 
 def run(job: tuple[str, str, int]) -> dict[str, Any]:
     """One recording of a condition, processed, segmented, executed."""
-    from handlfd.processing import process
-    from handlfd.segmentation.api import segment_demonstration
-    from handlfd.simulation.executor import simulate
+    from handlfd import workflow
     from handlfd.synth import synthesize
 
     condition, scenario, seed = job
@@ -75,12 +73,11 @@ def run(job: tuple[str, str, int]) -> dict[str, Any]:
     row: dict[str, Any] = {"condition": condition, "scenario": scenario, "seed": seed}
     try:
         syn = synthesize(scenario, seed=seed, noise=model, hand_rate_hz=rate, **keywords)  # type: ignore[arg-type]
-        demo = process(syn.recording).demonstration
-        labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
-        row["segments_right"] = [s.skill for s in labels.segments] == [
+        taught = workflow.teach(syn.recording, with_program=False)
+        row["segments_right"] = [s.skill for s in taught.labels.segments] == [
             s.skill for s in syn.labels.segments
         ]
-        result = simulate(demo, mode="segmented", labels=labels)
+        result = workflow.simulate(taught)
         row.update(
             success=result.success,
             max_error_m=max(v["error_m"] for v in result.objects.values()),

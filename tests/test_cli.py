@@ -373,6 +373,9 @@ def test_program_simulate_program_and_adapt(tmp_path: Path, capsys) -> None:
 
     jsonschema.validate(data, json.loads(schema_text()))
     assert all(s["motion"]["kind"] == "cartesian_dmp" for s in data["steps"])
+    from handlfd.simulation.executor import execution_schema
+
+    jsonschema.validate(execution, execution_schema())
     capsys.readouterr()
     assert main(["adapt", str(prog), "--move", "3=up", "--out", str(tmp_path / "x")]) == 2
     assert "ID=DX,DY" in capsys.readouterr().err

@@ -55,7 +55,7 @@ def test_a_real_hand_only_recording_processes_and_segments(skeleton: Path, tmp_p
     demo = processed.demonstration
     assert np.all(np.isfinite(demo.p_ref_tcp)) and np.all(np.isfinite(demo.q_ref_tcp))
     assert peak_angular_speed_ratio(rec, demo) <= 1.0
-    labels = segment_demonstration(demo, t_end=float(rec.hand_t[-1]))
+    labels = segment_demonstration(demo)
     labels.check_covers(float(rec.hand_t[0]), float(rec.hand_t[-1]))
     assert default_skill_config().sequence_problem(list(labels.skills)) is None
     assert all(s.object is None for s in labels)

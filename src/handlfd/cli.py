@@ -189,16 +189,17 @@ def synth(
 
 # ---------------------------------------------------------------------------
 # inspect
+def _note(text: str) -> None:
+    """A note on stderr (how the reference frame was found, an optional package missing)."""
+    err_console.print(f"note: {escape(text)}")
+
+
 def _process_noted(recording: Any, config: Any = None) -> Any:
     """Process a recording; say once on stderr how its reference frame was found when it is
     not marker 0's (a recording without marker 0, or without any marker)."""
-    from handlfd.processing import process
+    from handlfd import workflow
 
-    processed = process(recording, config)
-    note = processed.reference.note
-    if note:
-        err_console.print(f"note: {escape(note)}")
-    return processed
+    return workflow.process(recording, config, say=_note)
 
 
 def _fmt(value: float | None, unit: str = "", digits: int = 1) -> str:
@@ -429,9 +430,10 @@ def segment_cmd(
     force: Annotated[bool, typer.Option(help="Replace an existing segments file.")] = False,
 ) -> None:
     """Cut a demonstration into skills; writes the segments (labels schema) and a chart."""
+    from handlfd import workflow
     from handlfd.processing.plots import plot_features
-    from handlfd.recording import read_recording, write_labels
-    from handlfd.segmentation.api import load_templates, segment_demonstration
+    from handlfd.recording import Labels, read_recording, write_labels
+    from handlfd.segmentation.api import load_templates
 
     _refuse_existing(out, force)
     recording = read_recording(rec)
@@ -440,15 +442,13 @@ def segment_cmd(
         task = bar.add_task("processing", total=3)
         processed = _process_noted(recording)
         bar.update(task, advance=1, description="segmenting")
-        labels = segment_demonstration(
+        labels = workflow.segment(
             processed.demonstration,
             method=method.value,
             search=search.value,  # type: ignore[arg-type]
             templates=tpl,
             dtw=dtw,
-            t_end=float(recording.hand_t[-1]),
         )
-        from handlfd.recording import Labels
 
         labels = Labels(labels.segments, recording=rec.name, extra=labels.extra)
         bar.update(task, advance=1, description="writing")
@@ -778,8 +778,9 @@ def bench_segmentation_cmd(
     """All segmentation methods on the four scenarios against ground truth (thesis chapter 4)."""
     import logging
 
+    from handlfd.benches.segmentation import bench_segmentation, write_bench
     from handlfd.outputs import staged_output
-    from handlfd.segmentation.api import bench_segmentation, load_templates, write_bench
+    from handlfd.segmentation.api import load_templates
 
     logging.getLogger("hmmlearn").setLevel(logging.ERROR)
     tpl = load_templates(templates)
@@ -809,8 +810,8 @@ def bench_simulation_cmd(
     force: Annotated[bool, typer.Option(help="Replace an existing output folder.")] = False,
 ) -> None:
     """Replay vs segmented execution of the four scenarios: path lengths, success (table 4.1)."""
+    from handlfd.benches.simulation import bench_simulation, write_bench_simulation
     from handlfd.outputs import staged_output
-    from handlfd.simulation.bench import bench_simulation, write_bench_simulation
     from handlfd.simulation.video import ensure_offscreen_gl
 
     ensure_offscreen_gl()
@@ -847,40 +848,6 @@ MOTION_HELP = (
     "motion of each segment as a DMP) or tpgmm (a task model from handlfd learn, --model). "
     "All keep 2 cm from the cubes they do not handle."
 )
-
-
-def _motion_source(motion: Motion, program: Any, task_model: Any = None) -> Any:
-    """The executor's motion source for ``--motion`` (None: the planner)."""
-    if motion == Motion.planner:
-        return None
-    if motion == Motion.tpgmm:
-        if task_model is None:
-            raise HandlfdError("--motion tpgmm needs --model MODEL (a task model: handlfd learn).")
-        from handlfd.generalization.tpgmm import tpgmm_motions
-
-        _check_same_task(task_model, program)
-        return tpgmm_motions(task_model, program)
-    from handlfd.generalization.dmp import dmp_motions
-
-    if not any("motion" in s.params for s in program.steps):
-        raise HandlfdError(
-            "the program has no learned motions ('motion' in its steps): re-create it with "
-            "`handlfd program REC`, or run with --motion planner."
-        )
-    return dmp_motions(program)
-
-
-def _check_same_task(task_model: Any, program: Any) -> None:
-    wanted = [(s.skill, s.object) for s in program.steps]
-    got = [(s["skill"], s["object"]) for s in task_model]
-    if wanted != got:
-        raise HandlfdError(
-            "the TP-GMM model was learned on another task: "
-            + " -> ".join(f"{a}({b})" for a, b in got)
-            + "; this program is "
-            + " -> ".join(f"{a}({b})" for a, b in wanted)
-            + "."
-        )
 
 
 def _scene_config(base: str | None, robot: Path | None, flange_site: str = "attachment_site"):  # type: ignore[no-untyped-def]
@@ -952,33 +919,25 @@ def simulate(
     force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
 ) -> None:
     """Reproduce the demonstration on the simulated KUKA iiwa 14 (MuJoCo physics)."""
+    from handlfd import workflow
     from handlfd.outputs import staged_output
     from handlfd.recording import read_labels, read_recording, write_labels
-    from handlfd.segmentation.api import segment_demonstration
     from handlfd.simulation.video import VideoRecorder, ensure_offscreen_gl
 
     ensure_offscreen_gl()
-    from handlfd.simulation.executor import simulate as run_simulation
-
     scene = _scene_config(base, robot, flange_site)
-    task_model = None
-    if model is not None:
-        from handlfd.generalization.tpgmm import load_task_model
-
-        task_model = load_task_model(model)
+    task_model = _task_model(model)
     if motion != Motion.planner and mode == Mode.replay:
         raise HandlfdError("--motion applies to segmented execution; replay follows the hand.")
+    recorder = VideoRecorder() if video else None
     if rec.suffix == ".json":  # a task program
-        from handlfd.simulation.executor import simulate_program
         from handlfd.skills.program import Program
 
         program = Program.load(rec)
-        motions = _motion_source(motion, program, task_model)
         with staged_output(out, force=force) as stage, _progress() as bar:
             task = bar.add_task("simulating the program", total=1)
-            recorder = VideoRecorder() if video else None
-            result = simulate_program(
-                program, scene=scene, video=recorder, motions=motions, motion_name=motion.value
+            result = workflow.run(
+                program, motion=motion.value, task_model=task_model, scene=scene, video=recorder
             )
             program.save(stage / "program.json")
             write_execution(stage, result, recorder)
@@ -989,32 +948,25 @@ def simulate(
         return
     recording = read_recording(rec)
     with staged_output(out, force=force) as stage, _progress() as bar:
-        task = bar.add_task("processing", total=3)
-        demo = _process_noted(recording).demonstration
-        labels = None
+        task = bar.add_task("processing and segmenting", total=3)
+        taught = workflow.teach(
+            recording,
+            segments=read_labels(segments) if segments is not None else None,
+            with_program=mode == Mode.segmented,
+            motions=motion == Motion.dmp,
+            source=str(rec),
+            say=_note,
+        )
         if mode == Mode.segmented:
-            bar.update(task, description="segmenting")
-            labels = (
-                read_labels(segments)
-                if segments is not None
-                else segment_demonstration(demo, t_end=float(recording.hand_t[-1]))
-            )
-            write_labels(labels, stage / "segments.json")
+            write_labels(taught.labels, stage / "segments.json")
         bar.update(task, advance=1, description="simulating")
-        recorder = VideoRecorder() if video else None
-
-        def motions(program: Any) -> Any:
-            if motion == Motion.dmp:
-                _attach_motions(program, demo, labels)
-            return _motion_source(motion, program, task_model)
-
-        result = run_simulation(
-            demo,
+        result = workflow.simulate(
+            taught,
             mode=mode.value,  # type: ignore[arg-type]
-            labels=labels,
+            motion=motion.value,
+            task_model=task_model,
             scene=scene,
             video=recorder,
-            motions=motions,
         )
         bar.update(task, advance=1, description="writing")
         write_execution(stage, result, recorder)
@@ -1024,38 +976,27 @@ def simulate(
         raise typer.Exit(3)
 
 
-def _demonstration_program(rec: Path, segments: Path | None, with_demo: bool = False):  # type: ignore[no-untyped-def]
-    """Process, segment (unless given) and turn a recording into its task program."""
-    from handlfd.recording import read_labels, read_recording
-    from handlfd.segmentation.api import segment_demonstration
-    from handlfd.skills.program import program_from_demonstration
-
-    recording = read_recording(rec)
-    demo = _process_noted(recording).demonstration
-    labels = (
-        read_labels(segments)
-        if segments is not None
-        else segment_demonstration(demo, t_end=float(recording.hand_t[-1]))
-    )
-    program = program_from_demonstration(demo, labels, source=str(rec))
-    dmps = _attach_motions(program, demo, labels)
-    return (program, labels, demo, dmps) if with_demo else (program, labels)
-
-
-def _attach_motions(program: Any, demo: Any, labels: Any) -> Any:
-    """Each step's learned motion (a DMP) into the program, when movement-primitives is here;
-    the segments' DMPs (None without it)."""
-    try:
-        import movement_primitives  # noqa: F401
-    except ImportError:
-        err_console.print(
-            "note: movement-primitives is not installed (pip install 'handlfd[sim]'): "
-            "the program has no learned motions; the robot will plan its own."
-        )
+def _task_model(model: Path | None) -> Any:
+    """The TP-GMM task model of ``--model`` (None without)."""
+    if model is None:
         return None
-    from handlfd.generalization.dmp import attach_motions
+    from handlfd.generalization.tpgmm import load_task_model
 
-    return attach_motions(program, demo, labels)
+    return load_task_model(model)
+
+
+def _teach(rec: Path, segments: Path | None = None) -> Any:
+    """A recording taught: processed, segmented (unless ``segments`` are given), its task
+    program with the segments' DMPs."""
+    from handlfd import workflow
+    from handlfd.recording import read_labels, read_recording
+
+    return workflow.teach(
+        read_recording(rec),
+        segments=read_labels(segments) if segments is not None else None,
+        source=str(rec),
+        say=_note,
+    )
 
 
 @app.command("program")
@@ -1071,7 +1012,7 @@ def program_cmd(
     _refuse_existing(out, force)
     with _progress() as bar:
         task = bar.add_task("processing and segmenting", total=1)
-        program, _ = _demonstration_program(rec, segments)
+        program = _teach(rec, segments).program
         bar.advance(task)
     program.save(out)
     table = Table(title=f"task program -> {out}")
@@ -1107,10 +1048,10 @@ def learn_cmd(
     force: Annotated[bool, typer.Option(help="Replace an existing model folder.")] = False,
 ) -> None:
     """Learn a TP-GMM per skill from several demonstrations of the same task."""
+    from handlfd import workflow
     from handlfd.generalization.tpgmm import learn_task_model, save_task_model
     from handlfd.outputs import staged_output
     from handlfd.recording import read_recording
-    from handlfd.segmentation.api import segment_demonstration
 
     if len(recordings) < 2:
         raise HandlfdError("learn needs at least two demonstrations of the task; got one.")
@@ -1118,10 +1059,8 @@ def learn_cmd(
         task = bar.add_task("processing and segmenting", total=len(recordings))
         runs = []
         for rec in recordings:
-            recording = read_recording(rec)
-            demo = _process_noted(recording).demonstration
-            labels = segment_demonstration(demo, t_end=float(recording.hand_t[-1]))
-            runs.append((rec, demo, labels))
+            taught = workflow.teach(read_recording(rec), with_program=False, say=_note)
+            runs.append((rec, taught.demo, taught.labels))
             bar.advance(task)
     steps = learn_task_model(runs)
     with staged_output(out, force=force) as stage:
@@ -1169,32 +1108,15 @@ def adapt_cmd(
 
     ensure_offscreen_gl()
     moves = _parse_moves(move)
-    task_model = None
-    if model is not None:
-        from handlfd.generalization.tpgmm import load_task_model
-
-        if source.suffix == ".json":
-            raise HandlfdError("--model needs the recording (REC), not a program: give REC.")
-        task_model = load_task_model(model)
+    if model is not None and source.suffix == ".json":
+        raise HandlfdError("--model needs the recording (REC), not a program: give REC.")
+    task_model = _task_model(model)
     with staged_output(out, force=force) as stage, _progress() as bar:
         task = bar.add_task("adapting", total=2)
-        if source.suffix == ".json":
-            program, labels, demo, dmps = Program.load(source), None, None, None
-        else:
-            program, labels, demo, dmps = _demonstration_program(source, None, with_demo=True)
+        taught = Program.load(source) if source.suffix == ".json" else _teach(source)
         recorder = VideoRecorder() if video else None
         result = _adapt_into(
-            stage,
-            program,
-            moves,
-            demo,
-            labels,
-            recorder,
-            bar,
-            task,
-            task_model=task_model,
-            motion=motion,
-            dmps=dmps,
+            stage, taught, moves, recorder, bar, task, task_model=task_model, motion=motion
         )
     _print_execution(result, out)
     if not result.success:
@@ -1202,80 +1124,23 @@ def adapt_cmd(
 
 
 def _adapt_into(  # type: ignore[no-untyped-def]
-    stage: Path,
-    program,
-    moves,
-    demo,
-    labels,
-    recorder,
-    bar,
-    task,
-    task_model=None,
-    motion: Motion = Motion.dmp,
-    dmps=None,
+    stage: Path, taught, moves, recorder, bar, task, task_model=None, motion: Motion = Motion.dmp
 ) -> Any:
-    """The adapted program (and, given the demonstration, its DMPs) and its simulated run.
+    """The task (a taught demonstration or a program) adapted to ``moves`` and run: the
+    adapted program, the DMPs' plot (from a demonstration), the execution into ``stage``."""
+    from handlfd import workflow
 
-    ``dmps``: the segments' DMPs when learned already (not learned again)."""
-    from handlfd.generalization.relocation import relocation_problems
-    from handlfd.simulation.executor import simulate_program
-
-    problems = relocation_problems(program, moves)  # the web application's words too
-    if problems:
-        raise HandlfdError(problems[0])
-    adapted = program.relocated(moves)
-    motions = _motion_source(motion, adapted, task_model)
-    adapted.save(stage / "program.json")
-    dmp_report = tpgmm_report = None
-    if demo is not None:
-        # The demonstrated motion of every segment as a DMP, sent to the relocated goals.
+    adapted = workflow.adapt(taught, moves, motion=motion.value, task_model=task_model)
+    adapted.program.save(stage / "program.json")
+    if adapted.dmp_paths is not None:
         from handlfd.generalization.dmp import plot_dmps
-        from handlfd.generalization.relocation import adapt_with_dmps
 
-        adaptation = adapt_with_dmps(demo, labels, program, adapted, dmps=dmps)
-        plot_dmps([(a["dmp"], a["generated"]) for a in adaptation], stage / "dmp.png")
-        dmp_report = [
-            {"skill": a["skill"], "object": a["object"], "goal_error_m": a["goal_error_m"]}
-            for a in adaptation
-        ]
-        if task_model is not None:
-            tpgmm_report = _tpgmm_report(task_model, adapted, adaptation)
+        plot_dmps(adapted.dmp_paths, stage / "dmp.png")
     bar.update(task, advance=1, description="simulating the adapted task")
-    result = simulate_program(adapted, video=recorder, motions=motions, motion_name=motion.value)
-    if dmp_report is not None:
-        result.events.append({"t": 0.0, "event": "dmp goal errors", "segments": dmp_report})
-    if tpgmm_report is not None:
-        result.events.append({"t": 0.0, "event": "tpgmm goal errors", "segments": tpgmm_report})
+    result = workflow.run(adapted, video=recorder)
     write_execution(stage, result, recorder)
     bar.advance(task)
     return result
-
-
-def _tpgmm_report(task_model: Any, adapted: Any, adaptation: Any) -> list[dict[str, Any]]:
-    """Each step's TP-GMM end point against the relocated goal (eq. 3.7)."""
-    import numpy as np
-
-    from handlfd.generalization.tpgmm import program_frames
-    from handlfd.geometry import transform_from_pq
-
-    _check_same_task(task_model, adapted)
-    first = adaptation[0]["dmp"]
-    starts = [transform_from_pq(first.p[0], first.q[0])] + [a["goal"] for a in adaptation[:-1]]
-    report = []
-    for step, frames, a in zip(
-        task_model, program_frames(adapted, starts), adaptation, strict=True
-    ):
-        m = step["model"]
-        frames = frames[: m.n_frames]
-        _, x = m.reproduce(frames)
-        report.append(
-            {
-                "skill": step["skill"],
-                "object": step["object"],
-                "goal_error_m": float(np.linalg.norm(x[-1] - a["goal"][:3, 3])),
-            }
-        )
-    return report
 
 
 def _print_execution(result: Any, out: Path) -> None:
@@ -1492,59 +1357,37 @@ def demo(
         bar.update(task, advance=1, description="demo: plots")
         plots = write_all(processed, stage, recording.labels)
         bar.update(task, advance=1, description="demo: segment")
+        from handlfd import workflow
         from handlfd.recording import Labels, write_labels
-        from handlfd.segmentation.api import segment_demonstration
         from handlfd.segmentation.metrics import evaluate
         from handlfd.segmentation.plots import plot_segmentations
 
-        t_end = float(recording.hand_t[-1])
-        segments = segment_demonstration(processed.demonstration, t_end=t_end)
+        segments = workflow.segment(processed.demonstration)
         segments = Labels(segments.segments, recording="recording", extra=segments.extra)
         write_labels(segments, stage / "segments.json")
         plot_features(processed, stage / "segments.png", segments)
         rows = [("ground truth", recording.labels), ("handlfd (hmm)", segments)]
         for method in ("rules", "finger", "proximity"):
-            rows.append(
-                (
-                    method,
-                    segment_demonstration(
-                        processed.demonstration,
-                        method=method,  # type: ignore[arg-type]
-                        t_end=t_end,
-                    ),
-                )
-            )
+            rows.append((method, workflow.segment(processed.demonstration, method=method)))
         plot_segmentations(rows, stage / "segmentation_methods.png", title="bundled demonstration")
         metrics = evaluate(recording.labels, segments) if recording.labels is not None else None
+        program, dmps = workflow.program(
+            processed.demonstration, segments, source="recording", say=_note
+        )
+        taught = workflow.Taught(recording, processed, segments, program, dmps)
         bar.update(task, advance=1, description="demo: simulate (video)")
         from handlfd.simulation.video import VideoRecorder, ensure_offscreen_gl
 
         ensure_offscreen_gl()
-        from handlfd.simulation.executor import simulate as run_simulation
-
         recorder = VideoRecorder()
-        execution = run_simulation(
-            processed.demonstration, mode="segmented", labels=segments, video=recorder
-        )
+        execution = workflow.simulate(taught, video=recorder)
         sim_files = write_execution(stage, execution, recorder)
         bar.update(task, advance=1, description="demo: relocate an object")
         # The learned task with one cube moved and turned: adapted program, DMPs, new run.
-        from handlfd.skills.program import program_from_demonstration
-
-        program = program_from_demonstration(processed.demonstration, segments, source="recording")
-        dmps = _attach_motions(program, processed.demonstration, segments)
         program.save(stage / "program.json")
         (stage / "adapted").mkdir()
         adapted_execution = _adapt_into(
-            stage / "adapted",
-            program,
-            DEMO_MOVE,
-            processed.demonstration,
-            segments,
-            VideoRecorder(),
-            bar,
-            task,
-            dmps=dmps,
+            stage / "adapted", taught, DEMO_MOVE, VideoRecorder(), bar, task
         )
         run_info = {
             "command": "demo",

@@ -116,7 +116,7 @@ def test_a_short_segment_cut_by_the_segmenter_is_learned_without_blowing_up() ->
 
     syn = synthesize("scenario2", seed=9802, hand_rate_hz=30.0)
     demo = process(syn.recording).demonstration
-    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+    labels = segment_demonstration(demo)
     dmps = learn_segment_dmps(demo, labels)
     short = min(dmps, key=lambda d: d.t[-1])
     assert short.t[-1] < 0.8

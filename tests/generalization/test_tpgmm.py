@@ -140,10 +140,10 @@ def test_learn_writes_a_task_model_that_reproduces_its_demonstrations(tmp_path, 
     # --motion tpgmm: the TP-GMM paths drive the robot, from the executor's start; their end
     # is the model's (the human's grasp), and the source says how far it is from where the
     # object's frame puts it (the executor bends the path onto its own goal).
-    from handlfd.cli import _demonstration_program
+    from handlfd import workflow
     from handlfd.generalization.tpgmm import tpgmm_motions
 
-    program, _ = _demonstration_program(tmp_path / "rec31", None)
+    program = workflow.teach(workflow.read(tmp_path / "rec31")).program
     moved = program.relocated({3: (0.04, -0.03, 15.0)})
     source = tpgmm_motions(steps, moved)
     start, goal = moved.start_tcp, moved.start_tcp.copy()

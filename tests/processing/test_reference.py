@@ -90,7 +90,7 @@ def test_a_hand_only_recording_is_cut_into_rises_and_approaches(scenario: Synthe
     demo = process(
         replace(rec, meta={"camera_up": (R_cam_ref @ [0, 0, 1.0]).tolist()})
     ).demonstration
-    labels = segment_demonstration(demo, t_end=float(rec.hand_t[-1]))
+    labels = segment_demonstration(demo)
     labels.check_covers(float(rec.hand_t[0]), float(rec.hand_t[-1]))
     assert all(s.object is None for s in labels)
     assert default_skill_config().sequence_problem(list(labels.skills)) is None

@@ -41,6 +41,6 @@ def test_user_defined_skill_from_config_and_labels(tmp_path: Path) -> None:
 
     test = synthesize("scenario2", seed=123, hand_rate_hz=15)  # starts with a locate
     demo = process(test.recording).demonstration
-    pred = segment(demo, templates, skill_config=config, t_end=float(test.recording.hand_t[-1]))
+    pred = segment(demo, templates, skill_config=config)
     assert pred.segments[0].skill == "hover"
     assert read_recording(recs[0], known_skills=config.names).labels is not None

@@ -38,7 +38,7 @@ def test_segments_unseen_recordings_well(unseen) -> None:
     tpl = load_templates(None)
     accs, edits = [], []
     for syn, demo in unseen:
-        pred = segment_demonstration(demo, templates=tpl, t_end=float(syn.recording.hand_t[-1]))
+        pred = segment_demonstration(demo, templates=tpl)
         m = evaluate(syn.labels, pred)
         accs.append(m["frame_accuracy"])
         edits.append(m["edit"])
@@ -53,8 +53,9 @@ def test_output_obeys_grammar_and_covers_the_hand_stream(unseen, method, search)
     tpl = load_templates(None)
     config = default_skill_config()
     for syn, demo in unseen:
-        t_end = float(syn.recording.hand_t[-1])
-        pred = segment_demonstration(demo, method=method, search=search, templates=tpl, t_end=t_end)
+        t_end = float(syn.recording.hand_t[-1])  # the demonstration knows where it ends
+        assert demo.t_end == t_end
+        pred = segment_demonstration(demo, method=method, search=search, templates=tpl)
         assert config.sequence_problem([str(s.skill) for s in pred]) is None
         assert pred.segments[0].start == syn.recording.hand_t[0]
         assert pred.segments[-1].end == t_end
@@ -70,7 +71,7 @@ def test_output_obeys_grammar_and_covers_the_hand_stream(unseen, method, search)
 def test_thesis_baselines_give_states(unseen) -> None:
     syn, demo = unseen[0]
     for method, states in (("finger", {"open", "closed"}), ("proximity", {"near", "far"})):
-        pred = segment_demonstration(demo, method=method, t_end=float(syn.recording.hand_t[-1]))
+        pred = segment_demonstration(demo, method=method)
         assert all(s.skill is None for s in pred)
         assert {s.extra["state"] for s in pred} == states
 
@@ -115,13 +116,13 @@ def test_without_objects_the_hand_alone_is_cut_and_no_program_follows(unseen) ->
 
 
 def test_too_short_a_recording_is_a_clear_error() -> None:
+    from handlfd import workflow
     from handlfd.errors import RecordingError
-    from handlfd.segmentation.api import segment_recording
     from handlfd.synth import synthesize
 
     short = synthesize("push@2", seed=3, hand_rate_hz=4, speed=1.5).recording
     with pytest.raises(RecordingError, match="processing needs at least 30"):
-        segment_recording(short)
+        workflow.teach(short)
 
 
 @pytest.mark.parametrize(("scenario", "seed"), [("scenario1", 44004), ("scenario2", 44103)])
@@ -131,7 +132,7 @@ def test_a_cube_still_carried_onto_a_stack_is_no_locate(scenario, seed) -> None:
     (Found on harsh bench recordings at 24 Hz; before, stack -> place + locate.)"""
     syn = synth_cached(scenario, seed, "harsh", 24.0)
     demo = process(syn.recording).demonstration
-    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+    labels = segment_demonstration(demo)
     assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
 
 
@@ -141,5 +142,5 @@ def test_a_cube_set_down_onto_another_is_no_push() -> None:
     top of the stack. A pushed cube slides: it is neither lifted nor set down."""
     syn = synth_cached("scenario1", 88001, "harsh", 4.0)
     demo = process(syn.recording).demonstration
-    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+    labels = segment_demonstration(demo)
     assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]

@@ -24,7 +24,7 @@ CYCLES = 20
 
 def _segment(syn) -> Labels:  # type: ignore[no-untyped-def]
     demo = process(syn.recording).demonstration
-    return segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+    return segment_demonstration(demo)
 
 
 def _one_pair_per_cycle(labels: Labels) -> None:
@@ -85,7 +85,7 @@ def test_benchmark_scenarios_keep_their_structure(noise: str) -> None:
 
 
 def test_the_segmentation_benchmark_checks_the_structure_of_every_recording(tmp_path) -> None:
-    from handlfd.segmentation.api import bench_segmentation, write_bench
+    from handlfd.benches.segmentation import bench_segmentation, write_bench
 
     result = bench_segmentation(tmp_path, recordings_per_scenario=1, seed_base=7600, charts=False)
     hmm = [r for r in result.rows if r["method"] == "hmm-optimal"]

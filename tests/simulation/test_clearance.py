@@ -66,9 +66,10 @@ def test_a_path_through_a_cube_is_lifted_over_it_and_keeps_its_ends() -> None:
 @pytest.fixture(scope="module")
 def demo_program():
     pytest.importorskip("movement_primitives", reason="DMP motions need movement-primitives")
-    from handlfd.cli import _demonstration_program, bundled_demo_path
+    from handlfd import workflow
+    from handlfd.cli import bundled_demo_path
 
-    program, _ = _demonstration_program(bundled_demo_path(), None)
+    program = workflow.teach(workflow.read(bundled_demo_path())).program
     assert all("motion" in s.params for s in program.steps)
     return program
 

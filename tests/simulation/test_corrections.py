@@ -60,12 +60,13 @@ def test_after_a_correction_the_robot_goes_on_without_swinging_its_wrist() -> No
     to the plan. The IK once started that way on the other gripper branch: the wrist swung
     half a turn and flung the cube 56 cm. The robot's joints move smoothly throughout."""
     from handlfd.segmentation.api import segment_demonstration
-    from handlfd.simulation.executor import CONTROL_DT, simulate
+    from handlfd.simulation.executor import CONTROL_DT
+    from handlfd.workflow import simulate
 
     syn = synthesize("scenario4", seed=81301, noise="clean", hand_rate_hz=8)
     demo = process(syn.recording).demonstration
-    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
-    result = simulate(demo, mode="segmented", labels=labels)
+    labels = segment_demonstration(demo)
+    result = simulate(demo, labels)
     assert any(e["event"] == "corrective push" for e in result.events)
     assert result.success, result.objects
     q = result.joint_trajectory[:, 1:8]
@@ -116,8 +117,8 @@ def test_a_push_again_that_would_knock_a_stack_is_not_made() -> None:
     from dataclasses import replace
 
     from handlfd.segmentation.api import segment_demonstration
-    from handlfd.simulation.executor import simulate
     from handlfd.synth import noise_preset
+    from handlfd.workflow import simulate
 
     noise = replace(
         noise_preset("realistic"),
@@ -127,8 +128,8 @@ def test_a_push_again_that_would_knock_a_stack_is_not_made() -> None:
     )
     syn = synthesize("scenario3", seed=297200, noise=noise, hand_rate_hz=15)
     demo = process(syn.recording).demonstration
-    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
-    result = simulate(demo, mode="segmented", labels=labels)
+    labels = segment_demonstration(demo)
+    result = simulate(demo, labels)
     blocked = [e for e in result.events if e["event"] == "correction blocked"]
     assert blocked and blocked[0]["object"] == 6 and "cube 5" in blocked[0]["reason"]
     assert result.objects["5"]["error_m"] < 0.01 and result.success

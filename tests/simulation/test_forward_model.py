@@ -97,7 +97,7 @@ def _relocation_bench_program(seed: int) -> Program:
 
     syn = synthesize("scenario4", seed=seed, hand_rate_hz=8.0)
     demo = process(syn.recording).demonstration
-    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+    labels = segment_demonstration(demo)
     return program_from_demonstration(demo, labels)
 
 

@@ -12,10 +12,10 @@ mujoco = pytest.importorskip("mujoco", reason="simulation tests need the sim ext
 
 from handlfd.geometry import rot_z  # noqa: E402
 from handlfd.processing import process  # noqa: E402
-from handlfd.simulation.executor import simulate  # noqa: E402
 from handlfd.simulation.ik import IKSolver, UnreachableError  # noqa: E402
 from handlfd.simulation.scene import HOME_Q, SceneConfig, build_model  # noqa: E402
 from handlfd.synth import synthesize  # noqa: E402
+from handlfd.workflow import simulate  # noqa: E402
 
 POS_TOL_M = 1e-3
 ROT_TOL_DEG = 1.0
@@ -54,7 +54,7 @@ def _run(sequence: str, seed: int, objects: list[int]):  # type: ignore[no-untyp
     syn = synthesize(sequence, seed=seed, noise="clean", hand_rate_hz=30, objects=objects)
     demo = process(syn.recording).demonstration
     log = CubeLog()
-    result = simulate(demo, mode="segmented", labels=syn.labels, video=log)
+    result = simulate(demo, syn.labels, video=log)
     return syn, demo, result, log
 
 
@@ -65,6 +65,7 @@ def test_a_grasped_cube_is_lifted_and_placed() -> None:
     assert result.objects["3"]["error_m"] < PLACE_TOL_M
     assert result.success
     assert any(e["event"] == "grasp secure" for e in result.events)
+    _check_schema(result)
 
 
 def test_a_stack_stands() -> None:
@@ -96,6 +97,17 @@ def test_replay_runs_and_is_reported() -> None:
     assert result.mode == "replay" and result.path_length_m > 0.3
     assert set(result.objects) == {"3", "5", "6"}
     assert result.joint_trajectory.shape[1] == 9
+    _check_schema(result)
+
+
+def _check_schema(result) -> None:  # type: ignore[no-untyped-def]
+    """execution.json as written (through JSON) against its schema."""
+    import json
+
+    jsonschema = pytest.importorskip("jsonschema")
+    from handlfd.simulation.executor import execution_schema
+
+    jsonschema.validate(json.loads(json.dumps(result.to_json())), execution_schema())
 
 
 def test_an_unreachable_pose_is_a_clear_error() -> None:
@@ -187,7 +199,7 @@ def test_success_reads_a_demonstrated_stack_at_the_height_a_cube_rests_at() -> N
     demo = process(syn.recording).demonstration
     k = demo.object_index(7)
     assert abs(demo.p_ref_obj[-1, k, 2] - 0.12) > 0.015  # the camera's height is off
-    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
-    result = simulate(demo, mode="segmented", labels=labels)
+    labels = segment_demonstration(demo)
+    result = simulate(demo, labels)
     assert result.objects["7"]["expected_position"][2] == pytest.approx(0.12)
     assert result.success, result.objects

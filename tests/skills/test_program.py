@@ -143,7 +143,7 @@ def test_a_push_goes_to_where_the_cube_comes_to_rest() -> None:
 
     syn = synthesize("scenario4", seed=191301, noise="harsh", hand_rate_hz=30)
     demo = process(syn.recording).demonstration
-    labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+    labels = segment_demonstration(demo)
     assert [s.skill for s in labels.segments] == [s.skill for s in syn.labels.segments]
     final = program_from_demonstration(demo, labels).final_poses()[5]
     truth = syn.truth.p_ref_obj[-1, list(syn.truth.object_ids).index(5)]

@@ -31,14 +31,12 @@ def model_path() -> Path:
 
 
 def _mediapipe() -> Any:
-    try:
-        import mediapipe as mp
-        from mediapipe.tasks.python import BaseOptions, vision
-    except ImportError:
-        raise HandlfdError(
-            "hand tracking needs MediaPipe: pip install 'handlfd[capture]'."
-        ) from None
-    return mp, BaseOptions, vision
+    from handlfd.extras import require
+
+    mp = require("mediapipe", "capture", "hand tracking")
+    tasks = require("mediapipe.tasks.python", "capture", "hand tracking")
+    vision = require("mediapipe.tasks.python.vision", "capture", "hand tracking")
+    return mp, tasks.BaseOptions, vision
 
 
 @dataclass

@@ -25,13 +25,9 @@ DEFAULT_MARKER_SIZE_M = 0.05
 
 
 def _cv2() -> Any:
-    try:
-        import cv2
-    except ImportError:
-        raise HandlfdError(
-            "markers need OpenCV: pip install 'handlfd[capture]' (opencv-python)."
-        ) from None
-    return cv2
+    from handlfd.extras import require
+
+    return require("cv2", "capture", "markers")
 
 
 def aruco_dictionary(name: str) -> Any:

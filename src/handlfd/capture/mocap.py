@@ -107,10 +107,9 @@ def _is_number(text: str) -> bool:
 
 def load_mapping(path: str | Path) -> dict[str, Any]:
     """The YAML mapping, checked (clear errors for what is wrong)."""
-    try:
-        import yaml
-    except ImportError:
-        raise RecordingError("the mocap importer needs PyYAML: pip install pyyaml") from None
+    from handlfd.extras import require
+
+    yaml = require("yaml", None, "the mocap importer", RecordingError)
     path = Path(path)
     if not path.is_file():
         raise RecordingError(f"{path} does not exist; write the marker mapping (YAML).")

@@ -33,12 +33,9 @@ TF_MESSAGE = "tf2_msgs/msg/TFMessage"
 
 
 def _require() -> Any:
-    try:
-        import rosbags  # noqa: F401
-    except ImportError:
-        raise RecordingError(
-            "ROS bags need rosbags: pip install 'handlfd[capture]' (or pip install rosbags)."
-        ) from None
+    from handlfd.extras import require
+
+    return require("rosbags", "capture", "ROS bags", RecordingError)
 
 
 def _stamp(header: Any) -> float:

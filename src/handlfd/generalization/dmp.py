@@ -40,11 +40,9 @@ REGULARIZATION = 1e-7
 
 
 def _require() -> Any:
-    try:
-        from movement_primitives.dmp import CartesianDMP
-    except ImportError:
-        raise HandlfdError("DMPs need movement-primitives: pip install 'handlfd[sim]'") from None
-    return CartesianDMP
+    from handlfd.extras import require
+
+    return require("movement_primitives.dmp", "sim", "DMPs").CartesianDMP
 
 
 def _to_mp(p: FloatArray, q_xyzw: FloatArray) -> FloatArray:

@@ -92,6 +92,9 @@ class Demonstration:
         TCP in each object's gravity-aligned frame [m].
     T_ref_cam : ndarray, shape (4, 4)
         The estimated camera pose.
+    t_end : float
+        The recording's last hand sample [s], where its last segment ends (the uniform time
+        base may stop a fraction of a sample before it); NaN when not known.
     """
 
     t: FloatArray
@@ -119,6 +122,7 @@ class Demonstration:
     obj_height: FloatArray
     tcp_in_obj: FloatArray
     T_ref_cam: FloatArray
+    t_end: float = float("nan")
 
     def __post_init__(self) -> None:
         T = self.t.shape[0]
@@ -138,6 +142,11 @@ class Demonstration:
                 raise ValueError(
                     f"Demonstration.{name} has shape {getattr(self, name).shape}, expected {shape}"
                 )
+
+    @property
+    def end(self) -> float | None:
+        """:attr:`t_end`, or None when not known."""
+        return float(self.t_end) if np.isfinite(self.t_end) else None
 
     @property
     def rate_hz(self) -> float:
@@ -166,12 +175,15 @@ class Demonstration:
         if not path.is_file():
             raise HandlfdError(f"{path} does not exist; run `handlfd process` first.")
         with np.load(path, allow_pickle=False) as data:
-            missing = [f.name for f in fields(cls) if f.name not in data]
+            missing = [f.name for f in fields(cls) if f.name not in data and f.name != "t_end"]
             if missing:
                 raise HandlfdError(
                     f"{path} lacks {', '.join(missing)}; process the recording again."
                 )
-            return cls(**{f.name: data[f.name] for f in fields(cls)})
+            values = {f.name: data[f.name] for f in fields(cls) if f.name in data}
+            if "t_end" in values:
+                values["t_end"] = float(values["t_end"])
+            return cls(**values)
 
 
 @dataclass(frozen=True)
@@ -315,6 +327,7 @@ def process(rec: Recording, config: ProcessingConfig | None = None) -> Processed
         obj_height=feats.obj_height,
         tcp_in_obj=feats.tcp_in_obj,
         T_ref_cam=ref.T_ref_cam,
+        t_end=float(rec.hand_t[-1]),
     )
 
     raw_I, raw_T, raw_B = (rec.keypoints[:, k] for k in (INDEX_TIP, THUMB_TIP, INDEX_MCP))

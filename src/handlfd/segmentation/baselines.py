@@ -41,7 +41,7 @@ def _state_segments(
         segs.append(
             Segment(None, None, float(t[a]), float(t[b]), {"state": on if state[a] else off})
         )
-    return finish_labels(segs, t_end, {"method": method})
+    return finish_labels(segs, demo.end if t_end is None else t_end, {"method": method})
 
 
 def finger_segments(demo: Demonstration, t_end: float | None = None) -> Labels:
@@ -151,4 +151,4 @@ def rule_segments(demo: Demonstration, t_end: float | None = None) -> Labels:
             continue
         obj = int(demo.object_ids[k]) if k is not None else None
         out.append(Segment(skill, obj, float(t[a]), float(t[b])))
-    return finish_labels(out, t_end, {"method": "rules"})
+    return finish_labels(out, demo.end if t_end is None else t_end, {"method": "rules"})

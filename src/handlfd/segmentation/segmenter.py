@@ -410,7 +410,7 @@ def segment(
     """Segment a processed demonstration into skills.
 
     ``t_end``: the last hand sample [s], where the last segment ends (the
-    uniform time base may stop a fraction of a sample before it).
+    uniform time base may stop a fraction of a sample before it; default ``demo.t_end``).
 
     A demonstration without objects (a hand-only recording) is cut by the hand
     features and the fingers alone (:func:`hand_evidence`); its segments name no object.
@@ -453,7 +453,9 @@ def segment(
             )
         )
     return finish_labels(
-        _merge_split_locates(demo, segs), t_end, {"method": "hmm", "search": config.search}
+        _merge_split_locates(demo, segs),
+        demo.end if t_end is None else t_end,
+        {"method": "hmm", "search": config.search},
     )
 
 

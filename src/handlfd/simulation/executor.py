@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,8 +38,6 @@ from handlfd.geometry import (
     transform_from_pq,
     transform_from_Rp,
 )
-from handlfd.processing.pipeline import Demonstration
-from handlfd.recording.labels import Labels
 from handlfd.simulation.clearance import CLEARANCE_M, END_ZONE_M, LEAVE_ZONE_M
 from handlfd.simulation.ik import IKSolver, UnreachableError
 from handlfd.simulation.scene import (
@@ -57,10 +55,24 @@ from handlfd.simulation.scene import (
     reach_margins,
     velocity_limits,
 )
-from handlfd.skills.program import Program, ProgramError, program_from_demonstration
+from handlfd.skills.program import Program, ProgramError
 
 FloatArray = NDArray[np.float64]
-Mode = Literal["replay", "segmented"]
+
+
+class Demonstrated(Protocol):
+    """What the simulation reads of a processed demonstration (processing's
+    ``Demonstration`` is one): the TCP path, the fingers' aperture, the objects."""
+
+    t: FloatArray
+    p_ref_tcp: FloatArray
+    q_ref_tcp: FloatArray
+    aperture: FloatArray
+    hand_valid: NDArray[np.bool_]
+    object_ids: NDArray[np.int64]
+    p_ref_obj: FloatArray
+    q_ref_obj: FloatArray
+
 
 OPEN_M = 0.05  # each finger: 10 cm opening
 CLOSED_M = 0.0  # commanded into the object: the force limit does the holding
@@ -194,12 +206,12 @@ def _gripper_closed_states(aperture: FloatArray, change_m: float = 0.012) -> NDA
     return out
 
 
-def _poses(demo: Demonstration, a: int = 0, b: int | None = None) -> FloatArray:
+def _poses(demo: Demonstrated, a: int = 0, b: int | None = None) -> FloatArray:
     sl = slice(a, b)
     return transform_from_pq(demo.p_ref_tcp[sl], demo.q_ref_tcp[sl])
 
 
-def plan_replay(demo: Demonstration) -> list[Phase]:
+def plan_replay(demo: Demonstrated) -> list[Phase]:
     """The whole demonstration as one TCP path, the gripper switching with the hand."""
     ok = demo.hand_valid
     if not ok.all():
@@ -863,11 +875,6 @@ def _clear_of_others(path: FloatArray, poses: dict[int, FloatArray], target: int
     return path
 
 
-def plan_segmented(demo: Demonstration, labels: Labels) -> list[Phase]:
-    """The phases of the demonstration's task program (see :func:`plan_program`)."""
-    return plan_program(program_from_demonstration(demo, labels))
-
-
 def _symmetric_choice(T: FloatArray, R_prev: FloatArray) -> FloatArray:
     """The parallel gripper is symmetric: T or T turned by pi about its z, whichever is nearer."""
     flipped = T.copy()
@@ -1384,7 +1391,7 @@ def execute(
     )
 
 
-def _initial_from_demonstration(demo: Demonstration) -> dict[int, FloatArray]:
+def _initial_from_demonstration(demo: Demonstrated) -> dict[int, FloatArray]:
     out = {}
     for k, m in enumerate(demo.object_ids):
         if np.all(np.isfinite(demo.p_ref_obj[0, k])):
@@ -1401,42 +1408,37 @@ def _at_rest(p: FloatArray) -> FloatArray:
     return np.array([p[0], p[1], top * (1.0 + level)]) if np.isfinite(p[2]) else p
 
 
-def simulate(
-    demo: Demonstration,
+def simulate_demonstration(
+    demo: Demonstrated,
+    program: Program | None,
     *,
-    mode: Mode = "segmented",
-    labels: Labels | None = None,
+    motions: MotionSource | None = None,
+    motion_name: str = "planner",
     scene: SceneConfig | None = None,
     video: Any = None,
-    motions: Callable[[Program], MotionSource | None] | None = None,
 ) -> ExecutionResult:
-    """Replay or execute the segmented demonstration on the simulated arm.
+    """A demonstration reproduced on the simulated arm: its task ``program`` (segmented
+    execution, ``motions`` for its travels) or, with None, the demonstrated TCP path
+    (replay).
 
     Success means every object ends within 2 cm of where the demonstration left it (at the
     nearest height a cube rests at: :func:`_at_rest`).
-    ``motions``: makes the generated motions from the task program (segmented only).
     """
     expected = {int(m): _at_rest(demo.p_ref_obj[-1, k]) for k, m in enumerate(demo.object_ids)}
-    if mode == "replay":
+    if program is None:
         return execute(
             _initial_from_demonstration(demo),
             plan_replay(demo),
-            mode=mode,
+            mode="replay",
             expected=expected,
             scene=scene,
             video=video,
         )
-    if mode != "segmented":
-        raise HandlfdError(f"unknown mode {mode!r}; use replay or segmented.")
-    if labels is None:
-        raise HandlfdError("segmented execution needs the segments (run `handlfd segment`).")
-    program = program_from_demonstration(demo, labels)
-    source = motions(program) if motions is not None else None
-    phases, scene = _plan_with(program, source, scene, CLEARANCE_M)
+    phases, scene = _plan_with(program, motions, scene, CLEARANCE_M, motion_name)
     return execute(
         program.objects,
         phases,
-        mode=mode if source is None else f"{mode} (generated motions)",
+        mode="segmented" if motions is None else f"segmented ({motion_name} motions)",
         expected=expected,
         scene=scene,
         video=video,
@@ -1469,6 +1471,14 @@ def simulate_program(
     )
 
 
+def execution_schema() -> dict[str, Any]:
+    """The JSON schema of ``execution.json`` (:meth:`ExecutionResult.to_json`)."""
+    from importlib import resources
+
+    text = resources.files("handlfd.simulation").joinpath("execution.schema.json").read_text()
+    return json.loads(text)  # type: ignore[no-any-return]
+
+
 def write_execution(stage: Path, result: ExecutionResult, video: Any = None) -> list[str]:
     """execution.json, joint_trajectory.csv (and, given its recorder, video.mp4) of a run
     into folder ``stage``; the names written."""
@@ -1494,11 +1504,11 @@ __all__ = [
     "MotionSource",
     "Phase",
     "execute",
+    "execution_schema",
     "matrix_from_quat",
     "plan_program",
     "plan_replay",
-    "plan_segmented",
-    "simulate",
+    "simulate_demonstration",
     "simulate_program",
     "write_execution",
 ]

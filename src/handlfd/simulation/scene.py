@@ -370,8 +370,6 @@ def build_model(config: SceneConfig, cubes: dict[int, tuple[FloatArray, float]])
 
 
 def require_mujoco():  # type: ignore[no-untyped-def]
-    try:
-        import mujoco
-    except ImportError:
-        raise HandlfdError("simulation needs MuJoCo: pip install 'handlfd[sim]'") from None
-    return mujoco
+    from handlfd.extras import require
+
+    return require("mujoco", "sim", "the simulation")

@@ -802,11 +802,9 @@ def _capture_available() -> bool:
 
 
 def require_viser() -> Any:
-    try:
-        import viser
-    except ImportError:
-        raise HandlfdError("the web application needs viser: pip install 'handlfd[ui]'.") from None
-    return viser
+    from handlfd.extras import require
+
+    return require("viser", "ui", "the web application")
 
 
 def serve(

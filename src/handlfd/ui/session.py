@@ -92,10 +92,9 @@ class Session:
         resegment: bool = False,
         progress: Progress | None = None,
     ) -> None:
-        from handlfd.processing import process
+        from handlfd import workflow
         from handlfd.recording import validate_recording
         from handlfd.recording.summary import summarize
-        from handlfd.segmentation.api import segment_demonstration
 
         say = progress or (lambda f, m: None)
         self.path = Path(path)
@@ -113,7 +112,10 @@ class Session:
         self.recording = validate_recording(read_recording(self.recording_dir))
         self.summary = summarize(self.recording)
         say(0.2, "processing (filling gaps, smoothing, mapping the hand to the gripper)")
-        self.demo = process(self.recording).demonstration
+        #: What the workflow said once (how the reference frame was found, an optional
+        #: package missing).
+        self.notes: list[str] = []
+        self.demo = workflow.process(self.recording, say=self._note).demonstration
         say(0.6, "segmenting")
         labels = self.recording.labels
         self.labels_source = "labels.json"
@@ -122,7 +124,7 @@ class Session:
         ):
             labels, self.labels_source = read_labels(run_segments), "segments.json of the run"
         if labels is None or resegment:
-            labels = segment_demonstration(self.demo, t_end=float(self.recording.hand_t[-1]))
+            labels = workflow.segment(self.demo)
             self.labels_source = "handlfd's segmentation (hmm)"
         self.labels: Labels = labels
         self.program: Any = None
@@ -149,16 +151,18 @@ class Session:
     # -- corrections ------------------------------------------------------------------------
 
     def _derive(self, labels: Labels) -> Any:
-        from handlfd.skills.program import program_from_demonstration
+        """The task program of ``labels`` with its DMPs (without movement-primitives: none,
+        the planner moves the arm, said once in :attr:`notes`)."""
+        from handlfd import workflow
 
-        program = program_from_demonstration(self.demo, labels, source=str(self.recording_dir))
-        try:
-            from handlfd.generalization.dmp import attach_motions
-
-            attach_motions(program, self.demo, labels)
-        except ImportError:  # movement-primitives (the sim extra) missing: planner motions
-            pass
+        program, _ = workflow.program(
+            self.demo, labels, source=str(self.recording_dir), say=self._note
+        )
         return program
+
+    def _note(self, text: str) -> None:
+        if text not in self.notes:
+            self.notes.append(text)
 
     def _program_or_problem(self, labels: Labels) -> tuple[Any, str | None]:
         """The task program of ``labels``, or None and the first reason the segments are not
@@ -293,8 +297,8 @@ class Session:
 
     def run(self, progress: Progress | None = None, *, video: bool = True) -> RunOutcome:
         """Adapt the program to the current object poses, simulate it, keep it in a run folder."""
+        from handlfd import workflow
         from handlfd.outputs import staged_output
-        from handlfd.simulation.executor import simulate_program
         from handlfd.simulation.video import VideoRecorder, ensure_offscreen_gl
         from handlfd.ui.robot_view import PoseRecorder
 
@@ -305,12 +309,9 @@ class Session:
             raise HandlfdError("a run is in progress; wait for it to finish.")
         try:
             moves = dict(self.moves)
-            adapted = program.relocated(moves)
-            motions, motion_name = None, "planner"
-            if any("motion" in s.params for s in adapted.steps):
-                from handlfd.generalization.dmp import dmp_motions
-
-                motions, motion_name = dmp_motions(adapted), "dmp"
+            learned = any("motion" in s.params for s in program.steps)
+            task = workflow.adapt(program, moves, motion="dmp" if learned else "planner")
+            adapted = task.program
             # The robot takes about as long as the hand did; the bar stops short of the end.
             expected = max(1.0, 1.3 * sum(float(s.duration_s or 0.0) for s in adapted.steps))
             say(0.02, "planning the adapted task")
@@ -321,9 +322,7 @@ class Session:
             folder = self._next_run_folder()
             self.workdir.mkdir(parents=True, exist_ok=True)
             with staged_output(folder) as stage:
-                result = simulate_program(
-                    adapted, video=recorder, motions=motions, motion_name=motion_name
-                )
+                result = workflow.run(task, video=recorder)
                 say(0.96, "writing the run")
                 self._write_run(stage, program, adapted, result, recorder, moves)
             outcome = RunOutcome(folder, result, recorder.run(), moves)

@@ -21,9 +21,7 @@ def bench_simulation(
     progress: Callable[[], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Synthesize the four scenarios, segment them, execute both modes; one row per run."""
-    from handlfd.processing import process
-    from handlfd.segmentation.api import segment_demonstration
-    from handlfd.simulation.executor import simulate
+    from handlfd import workflow
     from handlfd.synth import SCENARIOS, synthesize
 
     rows: list[dict[str, Any]] = []
@@ -32,12 +30,11 @@ def bench_simulation(
         for i in range(per_scenario):
             seed = seed_base + 100 * si + i
             syn = synthesize(scenario, seed=seed, noise=noise, hand_rate_hz=rates[(si + i) % 4])  # type: ignore[arg-type]
-            demo = process(syn.recording).demonstration
-            labels = segment_demonstration(demo, t_end=float(syn.recording.hand_t[-1]))
+            taught = workflow.teach(syn.recording, with_program=False)
             for mode in ("replay", "segmented"):
                 row: dict[str, Any] = {"scenario": scenario, "seed": seed, "mode": mode}
                 try:
-                    r = simulate(demo, mode=mode, labels=labels)  # type: ignore[arg-type]
+                    r = workflow.simulate(taught, mode=mode)  # type: ignore[arg-type]
                     pushes = [e for e in r.events if e["event"] == "push result"]
                     row.update(
                         success=r.success,

@@ -1,0 +1,1 @@
+"""Benchmarks behind `handlfd bench`: the whole pipeline on synthesized recordings."""

@@ -1,0 +1,355 @@
+"""The chain of stages, written once: a demonstration taught, adapted and run.
+
+read -> process -> segment -> task program (+ each segment's DMP) -> adapt (relocation,
+generated motions) -> simulate. The command line, the web application and the benchmarks
+call these functions; the stages do the work. ::
+
+    from handlfd import workflow
+
+    taught = workflow.teach(workflow.read("rec1"))      # process, segment, program, DMPs
+    result = workflow.simulate(taught)                  # segmented execution
+    adapted = workflow.adapt(taught, {3: (0.05, 0.0, 0.0)})
+    result = workflow.run(adapted)                      # the moved task on the robot
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+from handlfd.errors import HandlfdError
+
+if TYPE_CHECKING:
+    from handlfd.generalization.dmp import SegmentDMP
+    from handlfd.processing import Demonstration, Processed, ProcessingConfig
+    from handlfd.recording import Labels, Recording
+    from handlfd.segmentation.templates import Templates
+    from handlfd.simulation.executor import ExecutionResult, MotionSource
+    from handlfd.simulation.scene import SceneConfig
+    from handlfd.skills.program import Program
+
+Motion = Literal["planner", "dmp", "tpgmm"]
+MOTIONS: tuple[Motion, ...] = ("planner", "dmp", "tpgmm")
+#: Where a step says something once (a note for stderr): how the reference frame was
+#: found, an optional package missing.
+Say = Callable[[str], None]
+#: marker -> (dx, dy [m], dyaw [deg])
+Moves = dict[int, tuple[float, float, float]]
+
+
+def _quiet(_: str) -> None:
+    return None
+
+
+@dataclass(frozen=True)
+class Taught:
+    """A demonstration turned into a task: what each stage made of it.
+
+    ``program``: None when not asked for; ``dmps``: the segments' DMPs, attached to the
+    program's steps (None when not learned: not asked for, or movement-primitives is
+    missing; the planner then moves the arm)."""
+
+    recording: Recording
+    processed: Processed
+    labels: Labels
+    program: Program | None = None
+    dmps: list[SegmentDMP] | None = None
+
+    @property
+    def demo(self) -> Demonstration:
+        return self.processed.demonstration
+
+
+@dataclass(frozen=True)
+class Adapted:
+    """A task program moved to new object poses, and what moves the arm in it.
+
+    ``original``: the program before the moves; ``motions``: the generated motions (None:
+    the planner's), named ``motion``. With the demonstration at hand, ``dmp_goal_errors``
+    and ``tpgmm_goal_errors``: each segment's generated end point against its relocated
+    goal (thesis eq. 3.7), and ``dmp_paths``: (DMP, generated path) per segment."""
+
+    original: Program
+    program: Program
+    moves: Moves
+    motion: Motion
+    motions: MotionSource | None
+    dmp_goal_errors: list[dict[str, Any]] | None = None
+    tpgmm_goal_errors: list[dict[str, Any]] | None = None
+    dmp_paths: list[tuple[Any, Any]] | None = None
+
+
+# -- the demonstration ------------------------------------------------------------------
+
+
+def read(path: str | Path) -> Recording:
+    """A recording folder, read and checked (one sentence for what is wrong with it)."""
+    from handlfd.recording import read_recording, validate_recording
+
+    return validate_recording(read_recording(Path(path)))
+
+
+def process(
+    recording: Recording, config: ProcessingConfig | None = None, *, say: Say = _quiet
+) -> Processed:
+    """The recording processed; how its reference frame was found is said once when it is
+    not marker 0's (a recording without marker 0, or without any marker)."""
+    from handlfd.processing import process as run
+
+    processed = run(recording, config)
+    if processed.reference.note:
+        say(processed.reference.note)
+    return processed
+
+
+def segment(
+    demo: Demonstration,
+    *,
+    method: str = "hmm",
+    search: Literal["greedy", "optimal"] = "optimal",
+    templates: Templates | None = None,
+    dtw: bool = False,
+) -> Labels:
+    """The demonstration cut into skills; its last segment ends where the recording does."""
+    from handlfd.segmentation.api import segment_demonstration
+
+    return segment_demonstration(
+        demo,
+        method=method,  # type: ignore[arg-type]
+        search=search,
+        templates=templates,
+        dtw=dtw,
+    )
+
+
+def program(
+    demo: Demonstration,
+    labels: Labels,
+    *,
+    source: str = "",
+    motions: bool = True,
+    say: Say = _quiet,
+) -> tuple[Program, list[SegmentDMP] | None]:
+    """The task program of a demonstration and its segments, and (``motions``) each
+    segment's demonstrated motion learned as a DMP and attached to its step; without
+    movement-primitives, said once, the program has none and the planner moves the arm."""
+    from handlfd.skills.program import program_from_demonstration
+
+    made = program_from_demonstration(demo, labels, source=source)
+    if not motions:
+        return made, None
+    from handlfd.extras import missing
+
+    absent = missing("movement_primitives", "sim", "learned motions (DMPs)")
+    if absent is not None:
+        say(f"{absent}; the robot plans its own motions.")
+        return made, None
+    from handlfd.generalization.dmp import attach_motions
+
+    return made, attach_motions(made, demo, labels)
+
+
+def teach(
+    recording: Recording,
+    *,
+    segments: Labels | None = None,
+    templates: Templates | None = None,
+    processing: ProcessingConfig | None = None,
+    with_program: bool = True,
+    motions: bool = True,
+    source: str = "",
+    say: Say = _quiet,
+) -> Taught:
+    """A recording processed, segmented (unless ``segments`` are given) and, with
+    ``with_program``, turned into its task program with the segments' DMPs."""
+    processed = process(recording, processing, say=say)
+    demo = processed.demonstration
+    labels = segments if segments is not None else segment(demo, templates=templates)
+    if not with_program:
+        return Taught(recording, processed, labels)
+    made, dmps = program(demo, labels, source=source, motions=motions, say=say)
+    return Taught(recording, processed, labels, made, dmps)
+
+
+# -- adapting and running ---------------------------------------------------------------
+
+
+def check_same_task(task_model: Any, program: Program) -> None:
+    """One sentence when a TP-GMM task model was learned on another task than the program."""
+    wanted = [(s.skill, s.object) for s in program.steps]
+    got = [(s["skill"], s["object"]) for s in task_model]
+    if wanted != got:
+        raise HandlfdError(
+            "the TP-GMM model was learned on another task: "
+            + " -> ".join(f"{a}({b})" for a, b in got)
+            + "; this program is "
+            + " -> ".join(f"{a}({b})" for a, b in wanted)
+            + "."
+        )
+
+
+def motion_source(program: Program, motion: Motion, task_model: Any = None) -> MotionSource | None:
+    """What moves the arm between contacts in ``program`` (None: the planner's motions)."""
+    if motion == "planner":
+        return None
+    if motion == "tpgmm":
+        if task_model is None:
+            raise HandlfdError("--motion tpgmm needs --model MODEL (a task model: handlfd learn).")
+        from handlfd.generalization.tpgmm import tpgmm_motions
+
+        check_same_task(task_model, program)
+        return tpgmm_motions(task_model, program)
+    if motion != "dmp":
+        raise HandlfdError(f"unknown motion {motion!r}; use one of {', '.join(MOTIONS)}.")
+    if not any("motion" in s.params for s in program.steps):
+        raise HandlfdError(
+            "the program has no learned motions ('motion' in its steps): re-create it with "
+            "`handlfd program REC` (with the sim extra: its DMPs need movement-primitives), "
+            "or run with --motion planner."
+        )
+    from handlfd.generalization.dmp import dmp_motions
+
+    return dmp_motions(program)
+
+
+def adapt(
+    source: Taught | Program,
+    moves: Moves,
+    *,
+    motion: Motion = "dmp",
+    task_model: Any = None,
+) -> Adapted:
+    """The task moved: every object of ``moves`` shifted and turned before it starts (one
+    sentence when it may not be moved so), and its motions. From a demonstration
+    (``Taught``), each segment's DMP is also sent to its relocated goal and its end point
+    reported (and the TP-GMM's, with ``task_model``)."""
+    from handlfd.generalization.relocation import relocation_problems
+
+    taught = source if isinstance(source, Taught) else None
+    original = source.program if isinstance(source, Taught) else source
+    if original is None:
+        raise HandlfdError("no task program to adapt: teach the demonstration with its program.")
+    problems = relocation_problems(original, moves)  # the web application's words too
+    if problems:
+        raise HandlfdError(problems[0])
+    moved = original.relocated(moves)
+    motions = motion_source(moved, motion, task_model)
+    if taught is None:
+        return Adapted(original, moved, dict(moves), motion, motions)
+    # The demonstrated motion of every segment as a DMP, sent to the relocated goals.
+    from handlfd.generalization.relocation import adapt_with_dmps
+
+    adaptation = adapt_with_dmps(taught.demo, taught.labels, original, moved, dmps=taught.dmps)
+    dmp_errors = [
+        {"skill": a["skill"], "object": a["object"], "goal_error_m": a["goal_error_m"]}
+        for a in adaptation
+    ]
+    tpgmm_errors = None if task_model is None else _tpgmm_goal_errors(task_model, moved, adaptation)
+    return Adapted(
+        original,
+        moved,
+        dict(moves),
+        motion,
+        motions,
+        dmp_errors,
+        tpgmm_errors,
+        [(a["dmp"], a["generated"]) for a in adaptation],
+    )
+
+
+def _tpgmm_goal_errors(task_model: Any, adapted: Program, adaptation: Any) -> list[dict[str, Any]]:
+    """Each step's TP-GMM end point against the relocated goal (eq. 3.7)."""
+    import numpy as np
+
+    from handlfd.generalization.tpgmm import program_frames
+    from handlfd.geometry import transform_from_pq
+
+    check_same_task(task_model, adapted)
+    first = adaptation[0]["dmp"]
+    starts = [transform_from_pq(first.p[0], first.q[0])] + [a["goal"] for a in adaptation[:-1]]
+    report = []
+    for step, frames, a in zip(
+        task_model, program_frames(adapted, starts), adaptation, strict=True
+    ):
+        m = step["model"]
+        _, x = m.reproduce(frames[: m.n_frames])
+        report.append(
+            {
+                "skill": step["skill"],
+                "object": step["object"],
+                "goal_error_m": float(np.linalg.norm(x[-1] - a["goal"][:3, 3])),
+            }
+        )
+    return report
+
+
+def run(
+    task: Adapted | Program,
+    *,
+    motion: Motion = "planner",
+    task_model: Any = None,
+    scene: SceneConfig | None = None,
+    video: Any = None,
+) -> ExecutionResult:
+    """A task program (moved or not) on the simulated arm; success: every object within 2
+    cm of where the program leaves it. ``motion``/``task_model`` for a plain program; an
+    adapted one brings its motions, and its goal errors become events of the result."""
+    from handlfd.simulation.executor import simulate_program
+
+    if isinstance(task, Adapted):
+        program, motions, name = task.program, task.motions, task.motion
+    else:
+        program, motions, name = task, motion_source(task, motion, task_model), motion
+    result = simulate_program(program, scene=scene, video=video, motions=motions, motion_name=name)
+    if isinstance(task, Adapted) and task.dmp_goal_errors is not None:
+        result.events.append(
+            {"t": 0.0, "event": "dmp goal errors", "segments": task.dmp_goal_errors}
+        )
+    if isinstance(task, Adapted) and task.tpgmm_goal_errors is not None:
+        result.events.append(
+            {"t": 0.0, "event": "tpgmm goal errors", "segments": task.tpgmm_goal_errors}
+        )
+    return result
+
+
+def simulate(
+    source: Taught | Demonstration,
+    labels: Labels | None = None,
+    *,
+    mode: Literal["segmented", "replay"] = "segmented",
+    motion: Motion = "planner",
+    task_model: Any = None,
+    scene: SceneConfig | None = None,
+    video: Any = None,
+) -> ExecutionResult:
+    """A demonstration reproduced on the simulated arm: its task program (``segmented``:
+    a taught one's, or that of a processed demonstration and its ``labels``) or the
+    demonstrated TCP path (``replay``); success: every object within 2 cm of where the
+    demonstration left it."""
+    from handlfd.simulation.executor import simulate_demonstration
+
+    taught = source if isinstance(source, Taught) else None
+    demo = taught.demo if taught is not None else source
+    if mode == "replay":
+        if motion != "planner":
+            raise HandlfdError("--motion applies to segmented execution; replay follows the hand.")
+        return simulate_demonstration(demo, None, scene=scene, video=video)  # type: ignore[arg-type]
+    if mode != "segmented":
+        raise HandlfdError(f"unknown mode {mode!r}; use replay or segmented.")
+    made = taught.program if taught is not None else None
+    if made is None:  # the program of the segments
+        labels = taught.labels if taught is not None else labels
+        if labels is None:
+            raise HandlfdError("segmented execution needs the segments (run `handlfd segment`).")
+        made, _ = program(demo, labels, motions=motion == "dmp")  # type: ignore[arg-type]
+    motions = motion_source(made, motion, task_model)
+    return simulate_demonstration(
+        demo,  # type: ignore[arg-type]
+        made,
+        motions=motions,
+        motion_name=motion,
+        scene=scene,
+        video=video,
+    )

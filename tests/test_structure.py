@@ -1,0 +1,176 @@
+"""The shape of the code (STYLE.md): stage imports point down the pipeline, files and
+functions stay short, the chain of stages is written once (handlfd.workflow).
+
+What is over a limit today is listed with its size: a listed file or function may only
+shrink (the test fails when one grows, and when one comes under its limit: take it off the
+list), and nothing new may pass a limit."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "handlfd"
+#: The pipeline's stages in order: a stage may import itself and the stages before it.
+STAGES = (
+    "recording",
+    "processing",
+    "mapping",
+    "features",
+    "segmentation",
+    "skills",
+    "generalization",
+    "simulation",
+)
+MAX_FILE_LINES = 600
+MAX_FUNCTION_LINES = 80
+
+#: Imports that point up the pipeline today: (stage, the later stage it imports) -> why.
+UPWARD_TODAY = {
+    ("processing", "mapping"): "process() maps the hand to the TCP (pipeline.py, quality.py)",
+    ("processing", "features"): "process() computes the features (pipeline.py, plots.py)",
+    ("segmentation", "skills"): "the grammar and skill definitions live in skills.config",
+}
+#: Files over MAX_FILE_LINES today, with their length.
+LONG_FILES_TODAY = {
+    "simulation/executor.py": 1505,
+    "cli.py": 1482,
+    "ui/app.py": 848,
+    "processing/objects.py": 703,
+    "segmentation/segmenter.py": 619,
+}
+#: Functions over MAX_FUNCTION_LINES today, with their length.
+LONG_FUNCTIONS_TODAY = {
+    "simulation/executor.py:execute": 431,
+    "simulation/executor.py:plan_program": 256,
+    "synth/synthesize.py:synthesize": 202,
+    "processing/objects.py:process_object": 161,
+    "skills/program.py:program_from_demonstration": 138,
+    "processing/pipeline.py:process": 132,
+    "simulation/executor.py:plan_program.plan_step": 130,
+    "cli.py:synth": 126,
+    "processing/smoothing.py:whittaker": 125,
+    "cli.py:demo": 116,
+    "capture/record.py:record_frames": 115,
+    "recording/recording.py:read_recording": 110,
+    "cli.py:_print_execution": 102,
+    "processing/objects.py:_fill_gap": 94,
+    "segmentation/segmenter.py:_score_segments": 94,
+    "capture/rosbag.py:import_rosbag": 91,
+    "processing/hand_shape.py:smooth_palm_and_shape": 89,
+    "capture/record.py:record_realsense": 88,
+    "cli.py:simulate": 88,
+    "segmentation/baselines.py:rule_segments": 88,
+    "report/html.py:_execution_section": 82,
+}
+
+
+def _sources() -> list[tuple[str, ast.Module, int]]:
+    out = []
+    for path in sorted(SRC.rglob("*.py")):
+        text = path.read_text()
+        out.append((path.relative_to(SRC).as_posix(), ast.parse(text), len(text.splitlines())))
+    return out
+
+
+def _stage(rel: str) -> str:
+    return rel.split("/")[0] if "/" in rel else rel.removesuffix(".py")
+
+
+def _imports(tree: ast.Module) -> set[str]:
+    """The handlfd packages a module imports, lazily inside functions too."""
+    out = set()
+    for node in ast.walk(tree):
+        names = []
+        if isinstance(node, ast.ImportFrom) and node.module:
+            names = [node.module]
+        elif isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        for name in names:
+            parts = name.split(".")
+            if parts[0] == "handlfd" and len(parts) > 1:
+                out.add(parts[1])
+    return out
+
+
+def _functions(tree: ast.Module) -> list[tuple[str, int]]:
+    """(name, lines) of every function, methods and nested ones too (decorators counted)."""
+    out = []
+
+    def walk(node: ast.AST, prefix: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef):
+                start = min([d.lineno for d in child.decorator_list] + [child.lineno])
+                name = prefix + child.name
+                out.append((name, int(child.end_lineno or child.lineno) - start + 1))
+                walk(child, name + ".")
+            elif isinstance(child, ast.ClassDef):
+                walk(child, prefix + child.name + ".")
+
+    walk(tree, "")
+    return out
+
+
+SOURCES = _sources()
+
+
+def test_stage_imports_point_down_the_pipeline() -> None:
+    upward = {}
+    for rel, tree, _ in SOURCES:
+        stage = _stage(rel)
+        if stage not in STAGES:
+            continue
+        for target in _imports(tree):
+            if target in STAGES and STAGES.index(target) > STAGES.index(stage):
+                upward.setdefault((stage, target), []).append(rel)
+    new = {k: v for k, v in upward.items() if k not in UPWARD_TODAY}
+    assert not new, f"imports from a stage to a later one: {new}"
+    gone = set(UPWARD_TODAY) - set(upward)
+    assert not gone, f"no longer imported upwards, take off UPWARD_TODAY: {gone}"
+
+
+def test_the_simulation_takes_a_program_and_nothing_upstream() -> None:
+    for rel, tree, _ in SOURCES:
+        if _stage(rel) == "simulation":
+            got = _imports(tree) & {"processing", "segmentation", "synth", "features", "mapping"}
+            assert not got, f"{rel} imports {got}"
+
+
+def test_no_stage_chains_the_stages_again() -> None:
+    """process -> segment -> program is the workflow's; a stage calls at most its own."""
+    chain = {"process", "segment_demonstration", "program_from_demonstration", "attach_motions"}
+    for rel, tree, _ in SOURCES:
+        if rel == "workflow.py":
+            continue
+        called = {
+            node.func.id if isinstance(node.func, ast.Name) else node.func.attr
+            for node in ast.walk(tree)
+            if isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Name | ast.Attribute)
+            and not (
+                isinstance(node.func, ast.Attribute)
+                and isinstance(node.func.value, ast.Name)
+                and node.func.value.id == "workflow"
+            )
+        }
+        used = called & chain
+        assert len(used) <= 1, f"{rel} chains {sorted(used)}: call handlfd.workflow"
+
+
+@pytest.mark.parametrize("limit", ["files", "functions"])
+def test_files_and_functions_stay_short(limit: str) -> None:
+    if limit == "files":
+        sizes = {rel: n for rel, _, n in SOURCES}
+        today, most = LONG_FILES_TODAY, MAX_FILE_LINES
+    else:
+        sizes = {f"{rel}:{name}": n for rel, tree, _ in SOURCES for name, n in _functions(tree)}
+        today, most = LONG_FUNCTIONS_TODAY, MAX_FUNCTION_LINES
+    over = {k: n for k, n in sizes.items() if n > most}
+    new = {k: n for k, n in over.items() if k not in today}
+    assert not new, f"over {most} lines: {new}"
+    grown = {k: (n, today[k]) for k, n in over.items() if k in today and n > today[k]}
+    assert not grown, f"grew (now, listed): {grown}"
+    done = sorted(set(today) - set(over))
+    assert not done, f"now within {most} lines, take off the list: {done}"
