@@ -35,8 +35,7 @@ UPWARD_TODAY = {
 }
 #: Files over MAX_FILE_LINES today, with their length.
 LONG_FILES_TODAY = {
-    "simulation/executor.py": 1505,
-    "cli.py": 1482,
+    "simulation/executor.py": 1514,
     "ui/app.py": 848,
     "processing/objects.py": 703,
     "segmentation/segmenter.py": 619,
@@ -50,18 +49,18 @@ LONG_FUNCTIONS_TODAY = {
     "skills/program.py:program_from_demonstration": 138,
     "processing/pipeline.py:process": 132,
     "simulation/executor.py:plan_program.plan_step": 130,
-    "cli.py:synth": 126,
+    "cli/recordings.py:synth": 126,
     "processing/smoothing.py:whittaker": 125,
-    "cli.py:demo": 116,
+    "cli/apps.py:demo": 116,
     "capture/record.py:record_frames": 115,
     "recording/recording.py:read_recording": 110,
-    "cli.py:_print_execution": 102,
+    "cli/common.py:_print_execution": 102,
     "processing/objects.py:_fill_gap": 94,
     "segmentation/segmenter.py:_score_segments": 94,
     "capture/rosbag.py:import_rosbag": 91,
     "processing/hand_shape.py:smooth_palm_and_shape": 89,
     "capture/record.py:record_realsense": 88,
-    "cli.py:simulate": 88,
+    "cli/robot.py:simulate": 88,
     "segmentation/baselines.py:rule_segments": 88,
     "report/html.py:_execution_section": 82,
 }

@@ -1,0 +1,383 @@
+"""What every group of verbs shares: the application, consoles, options, printing."""
+
+from __future__ import annotations
+
+from enum import StrEnum
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from handlfd.errors import HandlfdError
+
+app = typer.Typer(
+    name="handlfd",
+    help="Teach a robot table-top manipulation by showing it with your hand.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+
+out_console = Console()
+
+
+err_console = Console(stderr=True)
+
+
+class HandFilter(StrEnum):
+    adaptive = "adaptive"
+    butterworth = "butterworth"
+
+
+class Noise(StrEnum):
+    clean = "clean"
+    realistic = "realistic"
+    harsh = "harsh"
+
+
+def _progress() -> Progress:
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=err_console,
+        transient=False,
+    )
+
+
+def _note(text: str) -> None:
+    """A note on stderr (how the reference frame was found, an optional package missing)."""
+    err_console.print(f"note: {escape(text)}")
+
+
+def _process_noted(recording: Any, config: Any = None) -> Any:
+    """Process a recording; say once on stderr how its reference frame was found when it is
+    not marker 0's (a recording without marker 0, or without any marker)."""
+    from handlfd import workflow
+
+    return workflow.process(recording, config, say=_note)
+
+
+def _fmt(value: float | None, unit: str = "", digits: int = 1) -> str:
+    return "-" if value is None else f"{value:.{digits}f}{unit}"
+
+
+def _print_summary(summary: dict[str, Any]) -> None:
+    hand = summary["hand"]
+    markers = summary["markers"]
+    head = Table(title=f"recording {summary['source']}", show_header=False, box=None)
+    head.add_row("duration", f"{summary['duration_s']:.2f} s")
+    head.add_row("hand samples", f"{hand['samples']} at {_fmt(hand['rate_hz'], ' Hz')}")
+    head.add_row("hand keypoints missing", f"{100 * hand['keypoints_missing_share']:.1f} %")
+    head.add_row("samples without B, I or T", str(hand["samples_without_B_I_T"]))
+    head.add_row(
+        "marker rows",
+        f"{markers['rows_coordinate_frame']} poses, {markers['rows_object_trajectory']} positions "
+        f"at {_fmt(markers['rate_hz'], ' Hz')}",
+    )
+    out_console.print(head)
+    table = Table(title="markers")
+    for col in ("marker", "role", "pose seen", "position seen", "longest gap"):
+        table.add_column(col, justify="right" if col != "role" else "left")
+    for m, info in summary["markers"]["per_marker"].items():
+        table.add_row(
+            m,
+            info["role"],
+            f"{100 * info['pose_seen_share']:.1f} %",
+            f"{100 * info['position_seen_share']:.1f} %",
+            f"{info['longest_gap_s']:.2f} s",
+        )
+    out_console.print(table)
+    repairs = {k: v for k, v in summary["repairs"].items() if v}
+    if repairs:
+        rt = Table(title="repaired into missing observations")
+        rt.add_column("glitch")
+        rt.add_column("count", justify="right")
+        for k, v in repairs.items():
+            rt.add_row(k.replace("_", " "), str(v))
+        out_console.print(rt)
+    labels = summary["labels"]
+    if labels:
+        out_console.print(
+            f"labels: {labels['segments']} segments: " + " -> ".join(map(str, labels["sequence"]))
+        )
+    for limit in summary["limits"]:
+        err_console.print(f"[bold]note:[/] {escape(limit)}")
+    for problem in summary["problems"]:
+        err_console.print(f"[bold red]problem:[/] {escape(problem)}")
+
+
+def _print_processing(report: dict[str, Any], out: Path) -> None:
+    hand = report["hand"]
+    ref = report["reference"]
+    table = Table(title=f"processed -> {out}", show_header=False, box=None)
+    table.add_row(
+        "time base",
+        f"{report['time_base']['samples']} samples at {report['time_base']['rate_hz']:g} Hz",
+    )
+    if ref["kind"] == "marker0":
+        table.add_row(
+            "reference marker 0",
+            f"{ref['observations']} observations, {ref['outliers']} outliers, "
+            f"spread {1000 * ref['position_spread_m']:.1f} mm / "
+            f"{ref['rotation_spread_deg']:.2f} deg",
+        )
+    else:
+        table.add_row(
+            "reference frame",
+            "the table plane of the object markers"
+            if ref["kind"] == "table_plane"
+            else "the camera frame, z up (no marker)",
+        )
+    table.add_row(
+        "hand",
+        f"{hand['deformations_removed']} deformed keypoints removed, "
+        f"{hand['keypoints_not_estimated']} not estimated, "
+        f"longest gap {hand['longest_gap_s']:.2f} s",
+    )
+    for marker, info in report["objects"].items():
+        table.add_row(
+            f"object {marker}",
+            f"seen {100 * info['seen_share']:.0f} %, {info['position_outliers']} position / "
+            f"{info['orientation_outliers']} orientation outliers, "
+            f"longest gap {info['longest_gap_s']:.2f} s, "
+            f"filled from the hand {info['filled_from_hand_s']:.2f} s, "
+            f"missing {info['missing_s']:.2f} s",
+        )
+    out_console.print(table)
+
+
+class Method(StrEnum):
+    hmm = "hmm"
+    rules = "rules"
+    finger = "finger"
+    proximity = "proximity"
+
+
+class Search(StrEnum):
+    optimal = "optimal"
+    greedy = "greedy"
+
+
+def _refuse_existing(path: Path, force: bool) -> None:
+    from handlfd.errors import OutputExistsError
+
+    if path.exists() and not force:
+        raise OutputExistsError(
+            f"{path} exists; choose another --out or pass --force to replace it."
+        )
+
+
+class Mode(StrEnum):
+    segmented = "segmented"
+    replay = "replay"
+
+
+class Motion(StrEnum):
+    planner = "planner"
+    dmp = "dmp"
+    tpgmm = "tpgmm"
+
+
+MOTION_HELP = (
+    "What moves the arm between contacts: planner (straight motions), dmp (the demonstrated "
+    "motion of each segment as a DMP) or tpgmm (a task model from handlfd learn, --model). "
+    "All keep 2 cm from the cubes they do not handle."
+)
+
+
+def _scene_config(base: str | None, robot: Path | None, flange_site: str = "attachment_site"):  # type: ignore[no-untyped-def]
+    import os
+
+    from handlfd.simulation.scene import SceneConfig
+
+    kwargs: dict[str, Any] = {}
+    if base:
+        try:
+            parts = [float(x) for x in base.split(",")]
+        except ValueError:
+            raise HandlfdError(
+                f"--base {base!r} must be X,Y[,YAW_DEG] in metres and degrees."
+            ) from None
+        if len(parts) not in (2, 3):
+            raise HandlfdError(f"--base {base!r} must be X,Y[,YAW_DEG].")
+        kwargs["base_xyz"] = (parts[0], parts[1], 0.0)
+        if len(parts) == 3:
+            import math
+
+            kwargs["base_yaw"] = math.radians(parts[2])
+    if robot is not None:
+        path = robot
+        if not path.is_absolute() and not path.exists() and os.environ.get("MENAGERIE_ROOT"):
+            path = Path(os.environ["MENAGERIE_ROOT"]) / path
+        kwargs["robot_xml"] = str(path)
+        kwargs["flange_site"] = flange_site
+    return SceneConfig(**kwargs)
+
+
+def write_execution(stage: Path, result: Any, video: Any) -> list[str]:
+    """execution.json, joint_trajectory.csv (and video.mp4) of a run into ``stage``."""
+    from handlfd.simulation.executor import write_execution as write
+
+    return write(stage, result, video)
+
+
+def _task_model(model: Path | None) -> Any:
+    """The TP-GMM task model of ``--model`` (None without)."""
+    if model is None:
+        return None
+    from handlfd.generalization.tpgmm import load_task_model
+
+    return load_task_model(model)
+
+
+def _teach(rec: Path, segments: Path | None = None) -> Any:
+    """A recording taught: processed, segmented (unless ``segments`` are given), its task
+    program with the segments' DMPs."""
+    from handlfd import workflow
+    from handlfd.recording import read_labels, read_recording
+
+    return workflow.teach(
+        read_recording(rec),
+        segments=read_labels(segments) if segments is not None else None,
+        source=str(rec),
+        say=_note,
+    )
+
+
+def _parse_moves(moves: list[str]) -> dict[int, tuple[float, float, float]]:
+    out: dict[int, tuple[float, float, float]] = {}
+    for m in moves:
+        try:
+            key, _, value = m.partition("=")
+            parts = [float(x) for x in value.split(",")]
+            if len(parts) not in (2, 3):
+                raise ValueError
+            out[int(key)] = (parts[0], parts[1], parts[2] if len(parts) == 3 else 0.0)
+        except ValueError:
+            raise HandlfdError(
+                f"--move {m!r} must be ID=DX,DY[,DYAW_DEG], e.g. 3=0.05,-0.02,30 (metres, degrees)."
+            ) from None
+    return out
+
+
+def _print_execution(result: Any, out: Path) -> None:
+    table = Table(
+        title=f"{result.mode} execution -> {out}: "
+        + ("[green]success[/]" if result.success else "[red]failed[/]")
+    )
+    for col in ("object", "final [m]", "expected [m]", "error [mm]"):
+        table.add_column(col)
+    for marker, info in result.objects.items():
+        table.add_row(
+            marker,
+            " ".join(f"{v:.3f}" for v in info["final_position"]),
+            " ".join(f"{v:.3f}" for v in info["expected_position"]),
+            f"{1000 * info['error_m']:.1f}",
+        )
+    out_console.print(table)
+    out_console.print(
+        f"TCP path {result.path_length_m:.3f} m, simulated {result.sim_time_s:.1f} s "
+        f"in {result.wall_time_s:.1f} s"
+    )
+    travels = [e["generated"] for e in result.events if "generated" in e]
+    if travels:
+        out_console.print(f"  generated motions: {sum(travels)} of {len(travels)} travels")
+    for st in result.steps:
+        motion = st["motion"] or ""
+        if motion.endswith("(corrected)"):
+            out_console.print(
+                f"  step {st['step']} ({st['what']}): its generated motion ended "
+                f"{1000 * st['generated_end_error_m']:.1f} mm from the goal: bent onto it"
+            )
+        elif st["motion_note"]:
+            out_console.print(
+                f"  step {st['step']} ({st['what']}): the planner's motion instead of the "
+                f"generated one: {st['motion_note']}"
+            )
+        if not st["reached"]:
+            out_console.print(
+                f"  [red]step {st['step']} ({st['what']}) did not reach its goal[/]: the TCP "
+                f"came no nearer than {1000 * st['end_error_m']:.1f} mm"
+            )
+    clearances = [e for e in result.events if e["event"] == "clearance"]
+    if clearances:
+        worst = min(clearances, key=lambda e: e["least_m"])
+        out_console.print(
+            f"  least clearance to cubes not handled: {1000 * worst['least_m']:.1f} mm "
+            f"({worst['phase']} {worst['object']}; {len(clearances)} motions measured)"
+        )
+    for e in result.events:
+        if e["event"] == "clearance":
+            continue
+        if e["event"] == "dmp goal errors":
+            worst = max(s["goal_error_m"] for s in e["segments"])
+            out_console.print(
+                f"  DMPs of {len(e['segments'])} segments reach their relocated goals "
+                f"within {1000 * worst:.2f} mm"
+            )
+        elif e["event"] == "tpgmm goal errors":
+            out_console.print(
+                "  TP-GMM end points from the relocated goals: "
+                + ", ".join(
+                    f"{s['skill']} {1000 * s['goal_error_m']:.1f} mm" for s in e["segments"]
+                )
+            )
+        elif e["event"] == "corrective push":
+            out_console.print(
+                f"  {e['t']:.2f} s: cube {e['object']} pushed {1000 * e['error_m']:.1f} mm off "
+                f"its target: pushed again (attempt {e['attempt']})"
+            )
+        elif e["event"] == "push result":
+            out_console.print(
+                f"  {e['t']:.2f} s: cube {e['object']} pushed to within "
+                f"{1000 * e['error_m']:.1f} mm of its target"
+                + (f" after {e['corrections']} correction(s)" if e["corrections"] else "")
+            )
+        elif e["event"] == "clamped to reach":
+            what = []
+            if e["shortened_m"]:
+                what.append(f"glide shortened by {1000 * e['shortened_m']:.0f} mm")
+            if e["poses"]:
+                what.append(
+                    f"{e['poses']} poses pulled into reach by up to {1000 * e['moved_m']:.0f} mm"
+                )
+            out_console.print(
+                f"  {e['t']:.2f} s: step {e['step']} ({e['phase']}) out of the arm's reach: "
+                + ", ".join(what)
+            )
+        elif e["event"] == "correction out of reach":
+            out_console.print(
+                f"  {e['t']:.2f} s: cube {e['object']}: no {e['correction']} (out of the arm's "
+                "reach from its base)"
+            )
+        elif e["event"] == "correction blocked":
+            out_console.print(
+                f"  {e['t']:.2f} s: cube {e['object']}: no {e['correction']} ({e['reason']}); "
+                f"left {1000 * e['error_m']:.0f} mm off"
+            )
+        elif e["event"] == "grasp retry":
+            out_console.print(
+                f"  {e['t']:.2f} s: grasp of cube {e['object']} does not hold ({e['reason']}): "
+                f"grasping again (attempt {e['attempt']})"
+            )
+        elif not e["event"].startswith("start"):
+            out_console.print(f"  {e['t']:.2f} s: {e['event']}")
+
+
+def bundled_demo_path() -> Path:
+    """The recording shipped with the package (scenario 1, realistic noise)."""
+    return Path(str(resources.files("handlfd").joinpath("data", "demo")))
+
+
+DEMO_MOVE = {3: (0.08, -0.05, 25.0)}
+
+
+ADAPT_FILES = ("program.json", "dmp.png", "execution.json", "joint_trajectory.csv", "video.mp4")

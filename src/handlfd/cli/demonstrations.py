@@ -1,0 +1,216 @@
+"""Verbs on a demonstration: process, segment, evaluate, templates."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from handlfd.cli.common import (
+    HandFilter,
+    Method,
+    Search,
+    _print_processing,
+    _process_noted,
+    _progress,
+    _refuse_existing,
+    app,
+    err_console,
+    out_console,
+)
+
+
+@app.command()
+def process(
+    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Run folder (created).")],
+    rate: Annotated[float, typer.Option(help="Rate of the uniform output time base [Hz].")] = 30.0,
+    tcp_cutoff: Annotated[
+        float, typer.Option(help="Smoother cut-off for the hand keypoints [Hz].")
+    ] = 1.7,
+    orientation_cutoff: Annotated[
+        float, typer.Option(help="Smoother cut-off for the TCP orientation [Hz].")
+    ] = 1.0,
+    object_cutoff: Annotated[
+        float, typer.Option(help="Smoother cut-off for moving objects [Hz].")
+    ] = 2.0,
+    max_gap: Annotated[
+        float, typer.Option(help="Longest gap [s] the smoother fills; longer ones stay missing.")
+    ] = 2.0,
+    axis_remap: Annotated[
+        str | None, typer.Option(help="Camera axis remap while reading: 'thesis' (eq. 3.1).")
+    ] = None,
+    hand_filter: Annotated[
+        HandFilter,
+        typer.Option(help="adaptive (penalised, speed-adaptive) or butterworth (the thesis's)."),
+    ] = "adaptive",  # type: ignore[assignment]
+    plots: Annotated[bool, typer.Option(help="Write the PNG plots.")] = True,
+    force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
+) -> None:
+    """Clean a recording: reference frame, gap repair, filtering, TCP pose, features.
+
+    Writes demonstration.npz, processing.json and plots (trajectories_3d.png,
+    euler_angles.png, tcp_kinematics.png, features.png) into the run folder.
+    """
+    from handlfd.outputs import staged_output
+    from handlfd.processing import DEMONSTRATION_FILE, ProcessingConfig
+    from handlfd.recording import read_recording
+
+    config = ProcessingConfig(
+        rate_hz=rate,
+        tcp_cutoff_hz=tcp_cutoff,
+        hand_cutoff_hz=tcp_cutoff,
+        orientation_cutoff_hz=orientation_cutoff,
+        object_cutoff_hz=object_cutoff,
+        max_gap_s=max_gap,
+        axis_remap=axis_remap,
+        hand_filter=HandFilter(hand_filter).value,  # type: ignore[arg-type]
+    )
+    recording = read_recording(rec, axis_remap=axis_remap)  # type: ignore[arg-type]
+    with staged_output(out, force=force) as stage, _progress() as bar:
+        task = bar.add_task("processing", total=3 if plots else 2)
+        processed = _process_noted(recording, config)
+        bar.advance(task)
+        processed.demonstration.save(stage / DEMONSTRATION_FILE)
+        (stage / "processing.json").write_text(json.dumps(processed.report, indent=2) + "\n")
+        bar.advance(task)
+        if plots:
+            from handlfd.processing.plots import write_all
+
+            bar.update(task, description="plotting")
+            write_all(processed, stage, recording.labels)
+            bar.advance(task)
+    _print_processing(processed.report, out)
+
+
+@app.command("segment")
+def segment_cmd(
+    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Segments file to write (labels schema).")
+    ],
+    method: Annotated[
+        Method, typer.Option(help="hmm (templates), rules, finger or proximity.")
+    ] = Method.hmm,
+    search: Annotated[
+        Search,
+        typer.Option(help="hmm search: optimal (dynamic programming) or greedy (the thesis's)."),
+    ] = Search.optimal,
+    templates: Annotated[
+        Path | None,
+        typer.Option(help="Template file or folder (default: the templates shipped with handlfd)."),
+    ] = None,
+    dtw: Annotated[
+        bool, typer.Option(help="DTW-align segments to the template means before scoring.")
+    ] = False,
+    force: Annotated[bool, typer.Option(help="Replace an existing segments file.")] = False,
+) -> None:
+    """Cut a demonstration into skills; writes the segments (labels schema) and a chart."""
+    from handlfd import workflow
+    from handlfd.processing.plots import plot_features
+    from handlfd.recording import Labels, read_recording, write_labels
+    from handlfd.segmentation.api import load_templates
+
+    _refuse_existing(out, force)
+    recording = read_recording(rec)
+    tpl = load_templates(templates) if method == Method.hmm else None
+    with _progress() as bar:
+        task = bar.add_task("processing", total=3)
+        processed = _process_noted(recording)
+        bar.update(task, advance=1, description="segmenting")
+        labels = workflow.segment(
+            processed.demonstration,
+            method=method.value,
+            search=search.value,  # type: ignore[arg-type]
+            templates=tpl,
+            dtw=dtw,
+        )
+
+        labels = Labels(labels.segments, recording=rec.name, extra=labels.extra)
+        bar.update(task, advance=1, description="writing")
+        write_labels(labels, out)
+        chart = out.with_suffix(".png")
+        plot_features(processed, chart, labels)
+        bar.advance(task)
+    table = Table(title=f"{method.value} segments -> {out}")
+    for col in ("#", "skill", "object", "start [s]", "end [s]", "score"):
+        table.add_column(col)
+    for i, seg in enumerate(labels, 1):
+        label = str(seg.skill) if seg.skill is not None else str(seg.extra.get("state"))
+        table.add_row(
+            str(i),
+            label,
+            str(seg.object),
+            f"{seg.start:.2f}",
+            f"{seg.end:.2f}",
+            str(seg.extra.get("score", "")),
+        )
+    out_console.print(table)
+    err_console.print(f"chart: {chart}")
+
+
+@app.command("evaluate")
+def evaluate_cmd(
+    truth: Annotated[Path, typer.Option("--truth", help="Ground-truth labels.json.")],
+    pred: Annotated[Path, typer.Option("--pred", help="Predicted segments.json.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the metrics as JSON.")] = False,
+) -> None:
+    """Compare predicted segments with the truth: frame accuracy, edit score, F1@k, boundaries."""
+    from handlfd.recording import read_labels
+    from handlfd.segmentation.metrics import evaluate
+
+    metrics = evaluate(read_labels(truth), read_labels(pred, allow_null_skill=True))
+    if as_json:
+        out_console.print_json(json.dumps(metrics))
+        return
+    table = Table(title=f"{pred} vs {truth}")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    for k, v in metrics.items():
+        table.add_row(k, f"{v:.3f}" if k != "edit" else f"{v:.1f}")
+    out_console.print(table)
+
+
+templates_app = typer.Typer(help="Skill templates (HMMs) for the segmenter.", no_args_is_help=True)
+app.add_typer(templates_app, name="templates")
+
+
+@templates_app.command("train")
+def templates_train(
+    recordings: Annotated[
+        list[Path],
+        typer.Argument(
+            metavar="RECORDINGS...", help="Labelled recording folders, or folders of them."
+        ),
+    ],
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="Folder (gets templates.json) or a .json file.")
+    ],
+    skills: Annotated[
+        Path | None, typer.Option(help="Skill config (TOML) with the skills to train.")
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing template file.")] = False,
+) -> None:
+    """Train one HMM per skill and feature from labelled recordings (JSON output, never pickle)."""
+    from handlfd.segmentation.training import find_labelled_recordings, train_templates
+    from handlfd.skills import load_skill_config
+
+    target = out if out.suffix == ".json" else out / "templates.json"
+    _refuse_existing(target, force)
+    config = load_skill_config(skills)
+    folders = find_labelled_recordings(recordings)
+    import logging
+
+    logging.getLogger("hmmlearn").setLevel(logging.ERROR)
+    with _progress() as bar:
+        task = bar.add_task("training templates", total=len(folders))
+        tpl = train_templates(folders, skill_config=config, progress=lambda: bar.advance(task))
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tpl.save(target)
+    err_console.print(
+        f"wrote {target}: {len(tpl.skill_names)} skills x {len(tpl.features)} features "
+        f"from {len(folders)} recordings"
+    )

@@ -1,0 +1,387 @@
+"""Verbs that make and look at recordings: synth, inspect, import, record, calibrate, export."""
+
+from __future__ import annotations
+
+import json
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from handlfd.cli.common import (
+    Noise,
+    _print_summary,
+    _progress,
+    _refuse_existing,
+    app,
+    err_console,
+    out_console,
+)
+from handlfd.errors import HandlfdError
+
+
+@app.command()
+def synth(
+    what: Annotated[
+        str,
+        typer.Argument(
+            metavar="SCENARIO|SEQUENCE|templates",
+            help="scenario1..scenario4, a skill sequence such as "
+            "'pick_up@3,place,pick_up@5,stack@5:3' (rises are inserted when none is named), "
+            "or 'templates' for the per-skill template sets.",
+        ),
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder (created).")],
+    seed: Annotated[int, typer.Option(help="Seed of every random draw.")] = 0,
+    noise: Annotated[
+        Noise, typer.Option(help="Camera faults: clean, realistic or harsh.")
+    ] = Noise.realistic,
+    hand_rate: Annotated[
+        float | None,
+        typer.Option(
+            "--hand-rate",
+            help="Hand estimator rate [Hz], 4-30 typical (the thesis's: about 4). "
+            "Default 15; for 'templates' each recording draws one from 4-30.",
+        ),
+    ] = None,
+    marker_rate: Annotated[
+        float, typer.Option("--marker-rate", help="Marker tracker rate [Hz].")
+    ] = 30.0,
+    speed: Annotated[
+        float | None, typer.Option(help="Demonstrator speed factor (drawn from 0.5-1.5 if unset).")
+    ] = None,
+    objects: Annotated[
+        str | None, typer.Option(help="Marker ids of the cubes, e.g. '3,4,5' (drawn if unset).")
+    ] = None,
+    without: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--without",
+            help="Switch off a noise component (repeatable): keypoint_noise, deformation, "
+            "keypoint_nans, marker_noise, marker_oscillation, orientation_outliers, "
+            "marker_dropouts, reference_dropouts, timing_jitter.",
+        ),
+    ] = None,
+    plus: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--with",
+            help="Switch on a noise component (repeatable), e.g. sparse_markers: the hand as "
+            "optical motion capture sees it (markers on 8 keypoints, each lost at times).",
+        ),
+    ] = None,
+    hand_scale: Annotated[
+        float | None,
+        typer.Option(help="Hand size against the model hand, e.g. 0.75 (drawn from 0.85-1.15)."),
+    ] = None,
+    camera_distance: Annotated[
+        float | None,
+        typer.Option(help="Camera distance from the table centre [m] (drawn from 0.55-0.95)."),
+    ] = None,
+    camera_elevation: Annotated[
+        float | None,
+        typer.Option(help="Camera elevation above the table [deg], 90: overhead (drawn 35-70)."),
+    ] = None,
+    per_skill: Annotated[int, typer.Option(help="Recordings per skill for 'templates'.")] = 9,
+    force: Annotated[bool, typer.Option(help="Replace an existing output folder.")] = False,
+) -> None:
+    """Synthesize a demonstration (recording, labels.json, truth.npz) with ground truth."""
+    from handlfd.outputs import staged_output
+    from handlfd.synth import noise_preset, synthesize, synthesize_templates
+
+    model = noise_preset(noise.value)
+    try:
+        model = model.without(*(without or ())).plus(*(plus or ()))
+    except ValueError as exc:
+        raise HandlfdError(f"--without/--with: {exc}.") from None
+    if what.strip().lower() == "templates":
+        from handlfd.synth.scenarios import TEMPLATE_CONTEXTS
+
+        if per_skill < 1:
+            raise HandlfdError("--per-skill must be at least 1.")
+        total = per_skill * len(TEMPLATE_CONTEXTS)
+        with staged_output(out, force=force) as stage, _progress() as bar:
+            task = bar.add_task("synthesizing templates", total=total)
+            paths = synthesize_templates(
+                stage,
+                per_skill=per_skill,
+                seed=seed,
+                noise=model,
+                hand_rate_hz=hand_rate,
+                progress=lambda: bar.advance(task),
+            )
+            index = {
+                "schema": "handlfd.template_set/1",
+                "seed": seed,
+                "noise": noise.value,
+                "per_skill": per_skill,
+                "recordings": [str(p.relative_to(stage)) for p in paths],
+            }
+            (stage / "index.json").write_text(json.dumps(index, indent=2) + "\n")
+        err_console.print(f"wrote {len(paths)} labelled recordings to {out}")
+        return
+    ids = None
+    if objects:
+        try:
+            ids = [int(x) for x in objects.split(",") if x.strip()]
+        except ValueError:
+            raise HandlfdError(
+                f"--objects {objects!r} must be comma-separated marker ids, e.g. 3,4,5."
+            ) from None
+    demo = synthesize(
+        what,
+        seed=seed,
+        noise=model,
+        hand_rate_hz=hand_rate if hand_rate is not None else 15.0,
+        marker_rate_hz=marker_rate,
+        speed=speed,
+        objects=ids,
+        hand_scale=hand_scale,
+        camera_distance_m=camera_distance,
+        camera_elevation_deg=camera_elevation,
+    )
+    with staged_output(out, force=force) as stage:
+        demo.write(stage)
+    err_console.print(
+        f"wrote {out}: {demo.recording.duration:.1f} s, {demo.recording.n_hand_samples} hand "
+        f"samples, skills: {' -> '.join(str(s) for s in demo.labels.skills)}"
+    )
+
+
+@app.command()
+def inspect(
+    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
+    axis_remap: Annotated[
+        str | None, typer.Option(help="Camera axis remap while reading: 'thesis' (eq. 3.1).")
+    ] = None,
+) -> None:
+    """Summarize a recording: duration, stream rates, marker visibility and gaps, repairs, labels.
+
+    Exits 2 when the recording cannot be processed (the problems are listed).
+    """
+    from handlfd.recording import read_recording, summarize
+
+    recording = read_recording(rec, axis_remap=axis_remap)  # type: ignore[arg-type]
+    summary = summarize(recording)
+    if as_json:
+        out_console.print_json(json.dumps(summary))
+    else:
+        _print_summary(summary)
+    if summary["problems"]:
+        raise typer.Exit(2)
+
+
+import_app = typer.Typer(
+    help="Import foreign files as a recording folder (recording-format.md).", no_args_is_help=True
+)
+app.add_typer(import_app, name="import")
+
+
+def _write_imported(recording: Any, out: Path, force: bool) -> None:
+    from handlfd.outputs import staged_output
+    from handlfd.recording import read_recording, summarize, write_recording
+
+    with staged_output(out, force=force) as stage:
+        write_recording(recording, stage)
+        read_recording(stage)  # what was written reads back
+    summary = summarize(read_recording(out))
+    summary["source"] = str(out)
+    _print_summary(summary)
+
+
+@import_app.command("fpha")
+def import_fpha_cmd(
+    src: Annotated[Path, typer.Argument(metavar="SKELETON", help="FPHA skeleton.txt.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Recording folder (created).")],
+    fps: Annotated[float, typer.Option(help="Frame rate of the file [Hz].")] = 30.0,
+    force: Annotated[bool, typer.Option(help="Replace an existing recording folder.")] = False,
+) -> None:
+    """FPHA hand skeletons (mm, FPHA joint order) -> a hand-only recording (no markers)."""
+    from handlfd.capture import import_fpha
+
+    _write_imported(import_fpha(src, fps=fps), out, force)
+
+
+@import_app.command("mocap")
+def import_mocap_cmd(
+    src: Annotated[Path, typer.Argument(metavar="TSV", help="Qualisys TSV export (3D).")],
+    mapping: Annotated[
+        Path,
+        typer.Option(help="YAML: hand keypoint -> marker, object id -> three markers, reference."),
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Recording folder (created).")],
+    force: Annotated[bool, typer.Option(help="Replace an existing recording folder.")] = False,
+) -> None:
+    """Motion capture (Qualisys TSV) -> a recording, markers named by a YAML mapping."""
+    from handlfd.capture import import_mocap
+
+    _write_imported(import_mocap(src, mapping), out, force)
+
+
+def _parse_topics(items: list[str]) -> dict[int, str]:
+    out: dict[int, str] = {}
+    for item in items:
+        key, sep, topic = item.partition("=")
+        if not sep or not key.strip().isdigit() or not topic.startswith("/"):
+            raise HandlfdError(f"--pose-topic {item!r} must be ID=/topic, e.g. 3=/aruco/cube3.")
+        out[int(key)] = topic
+    return out
+
+
+@import_app.command("rosbag")
+def import_rosbag_cmd(
+    src: Annotated[Path, typer.Argument(metavar="BAG", help="ROS 1 .bag file or ROS 2 folder.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Recording folder (created).")],
+    hand_topic: Annotated[
+        str, typer.Option(help="geometry_msgs/PoseArray topic with the 21 keypoints [m].")
+    ] = "/handlfd/hand",
+    pose_topic: Annotated[
+        list[str] | None,
+        typer.Option(help="ID=/topic: marker ID's poses (PoseStamped) instead of /tf marker_ID."),
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing recording folder.")] = False,
+) -> None:
+    """A ROS bag (hand keypoints, marker poses from /tf or pose topics) -> a recording."""
+    from handlfd.capture.rosbag import import_rosbag
+
+    rec = import_rosbag(src, hand_topic=hand_topic, pose_topics=_parse_topics(pose_topic or []))
+    _write_imported(rec, out, force)
+
+
+@app.command("record")
+def record_cmd(
+    out: Annotated[Path, typer.Option("--out", "-o", help="Recording folder (created).")],
+    video: Annotated[
+        Path | None, typer.Option(help="Video file to record from (mp4, avi, ...).")
+    ] = None,
+    camera: Annotated[
+        int | None,
+        typer.Option(help="Camera index to record from live (Ctrl-C or q ends, all is kept)."),
+    ] = None,
+    realsense: Annotated[
+        str | None,
+        typer.Option(
+            help="RealSense: a recording (.db3/.bag) or 'device' (the camera, Ctrl-C ends)."
+        ),
+    ] = None,
+    markers: Annotated[str, typer.Option(help="ArUco dictionary of the markers.")] = "DICT_4X4_50",
+    marker_size: Annotated[
+        float, typer.Option(help="Side of the printed markers (black square) [m].")
+    ] = 0.05,
+    calibration: Annotated[
+        Path | None, typer.Option(help="calibration.json (camera matrix, distortion, size).")
+    ] = None,
+    hfov: Annotated[
+        float, typer.Option(help="Without --calibration: horizontal field of view [deg].")
+    ] = 60.0,
+    force: Annotated[bool, typer.Option(help="Replace an existing recording folder.")] = False,
+) -> None:
+    """Hand keypoints (MediaPipe) and marker poses (ArUco) from a video or camera -> a recording."""
+    from handlfd.capture.record import Camera, record_camera, record_video
+    from handlfd.outputs import staged_output
+    from handlfd.recording import read_recording, summarize
+
+    if sum(x is not None for x in (video, camera, realsense)) != 1:
+        raise HandlfdError(
+            "record needs one source: --video FILE, --camera INDEX or --realsense FILE."
+        )
+    intrinsics = Camera.load(calibration) if calibration is not None else None
+    options = {"camera": intrinsics, "hfov_deg": hfov, "dictionary": markers}
+    with staged_output(out, force=force) as stage:
+        if video is not None:
+            with _progress() as bar:
+                task = bar.add_task("recording: hand and markers", total=None)
+
+                def progress(i: int, n: int) -> None:
+                    bar.update(task, completed=i, total=n or None)
+
+                meta = record_video(
+                    video, stage, marker_size_m=marker_size, progress=progress, **options
+                )
+        elif realsense is not None:
+            from handlfd.capture.record import record_realsense
+
+            with _progress() as bar:
+                task = bar.add_task("recording: RealSense colour + depth", total=None)
+                meta = record_realsense(
+                    realsense,
+                    stage,
+                    dictionary=markers,
+                    marker_size_m=marker_size,
+                    progress=lambda i, n: bar.update(task, completed=i),
+                )
+        else:
+            err_console.print(f"recording from camera {camera}: Ctrl-C (or q) ends it")
+            meta = record_camera(camera, stage, marker_size_m=marker_size, **options)  # type: ignore[arg-type]
+    summary = summarize(read_recording(out))
+    summary["source"] = str(out)
+    _print_summary(summary)
+    out_console.print(
+        f"hand in {100 * meta['seen']['hand']:.0f} % of {meta['frames']} frames; camera "
+        f"{meta['camera']['from']}"
+    )
+
+
+class BoardKind(StrEnum):
+    chessboard = "chessboard"
+    charuco = "charuco"
+
+
+@app.command("calibrate")
+def calibrate_cmd(
+    images: Annotated[list[Path], typer.Argument(metavar="IMAGES...", help="Views of the board.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="calibration.json to write.")],
+    board: Annotated[BoardKind, typer.Option(help="The printed board.")] = BoardKind.chessboard,
+    cols: Annotated[
+        int, typer.Option(help="Chessboard: inner corners across; ChArUco: squares across.")
+    ] = 9,
+    rows: Annotated[int, typer.Option(help="Inner corners (chessboard) or squares down.")] = 6,
+    square: Annotated[float, typer.Option(help="Side of a square [m].")] = 0.025,
+    marker: Annotated[
+        float | None, typer.Option(help="ChArUco: side of a marker [m] (default 0.75 square).")
+    ] = None,
+    markers: Annotated[str, typer.Option(help="ChArUco: ArUco dictionary.")] = "DICT_4X4_50",
+    force: Annotated[bool, typer.Option(help="Replace an existing file.")] = False,
+) -> None:
+    """Camera intrinsics from images of a chessboard or ChArUco board -> calibration.json."""
+    from handlfd.capture.calibrate import calibrate, write_calibration
+
+    _refuse_existing(out, force)
+    result = calibrate(
+        images,
+        board=board.value,  # type: ignore[arg-type]
+        cols=cols,
+        rows=rows,
+        square_m=square,
+        marker_m=marker,
+        dictionary=markers,
+    )
+    write_calibration(result, out)
+    K = result["camera_matrix"]
+    out_console.print(
+        f"{out}: fx {K[0][0]:.1f} fy {K[1][1]:.1f} cx {K[0][2]:.1f} cy {K[1][2]:.1f} px, "
+        f"reprojection RMS {result['rms_px']:.3f} px from {len(result['images'])} views"
+    )
+
+
+export_app = typer.Typer(help="Export a recording to other tools' formats.", no_args_is_help=True)
+app.add_typer(export_app, name="export")
+
+
+@export_app.command("rosbag")
+def export_rosbag_cmd(
+    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
+    out: Annotated[
+        Path, typer.Option("--out", "-o", help="FILE.bag (ROS 1) or a folder (ROS 2), created.")
+    ],
+    ros: Annotated[int, typer.Option(help="ROS version: 1 or 2 (default: 1 for .bag).")] = 0,
+) -> None:
+    """A recording -> a ROS bag: PoseArray /handlfd/hand, /tf marker_<id> in frame camera."""
+    from handlfd.capture.rosbag import export_rosbag
+    from handlfd.recording import read_recording
+
+    version = ros or (1 if out.suffix == ".bag" else 2)
+    path = export_rosbag(read_recording(rec), out, ros=version)
+    out_console.print(f"ROS {version} bag: {path}")

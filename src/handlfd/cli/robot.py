@@ -1,0 +1,245 @@
+"""Verbs that turn a demonstration into robot motion: program, simulate, learn, adapt."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.table import Table
+
+from handlfd.cli.common import (
+    MOTION_HELP,
+    Mode,
+    Motion,
+    _note,
+    _parse_moves,
+    _print_execution,
+    _progress,
+    _refuse_existing,
+    _scene_config,
+    _task_model,
+    _teach,
+    app,
+    out_console,
+    write_execution,
+)
+from handlfd.errors import HandlfdError
+
+
+@app.command()
+def simulate(
+    rec: Annotated[
+        Path, typer.Argument(metavar="REC|PROGRAM", help="Recording folder or program.json.")
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Run folder (created).")],
+    mode: Annotated[
+        Mode, typer.Option(help="segmented (skills) or replay (the raw trajectory).")
+    ] = Mode.segmented,
+    segments: Annotated[
+        Path | None, typer.Option(help="Segments to execute (default: segment the recording now).")
+    ] = None,
+    video: Annotated[bool, typer.Option(help="Render video.mp4 (640x480, offscreen).")] = False,
+    base: Annotated[
+        str | None, typer.Option(help="Robot base X,Y[,YAW_DEG] in the reference frame [m, deg].")
+    ] = None,
+    robot: Annotated[
+        Path | None,
+        typer.Option(
+            help="Another MJCF arm (site tcp, joints joint1..7, fingers); "
+            "relative paths are looked up in $MENAGERIE_ROOT."
+        ),
+    ] = None,
+    flange_site: Annotated[
+        str, typer.Option(help="Site of --robot where handlfd's gripper is attached.")
+    ] = "attachment_site",
+    motion: Annotated[Motion, typer.Option(help=MOTION_HELP)] = Motion.planner,
+    model: Annotated[
+        Path | None, typer.Option(help="TP-GMM task model (handlfd learn) for --motion tpgmm.")
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
+) -> None:
+    """Reproduce the demonstration on the simulated KUKA iiwa 14 (MuJoCo physics)."""
+    from handlfd import workflow
+    from handlfd.outputs import staged_output
+    from handlfd.recording import read_labels, read_recording, write_labels
+    from handlfd.simulation.video import VideoRecorder, ensure_offscreen_gl
+
+    ensure_offscreen_gl()
+    scene = _scene_config(base, robot, flange_site)
+    task_model = _task_model(model)
+    if motion != Motion.planner and mode == Mode.replay:
+        raise HandlfdError("--motion applies to segmented execution; replay follows the hand.")
+    recorder = VideoRecorder() if video else None
+    if rec.suffix == ".json":  # a task program
+        from handlfd.skills.program import Program
+
+        program = Program.load(rec)
+        with staged_output(out, force=force) as stage, _progress() as bar:
+            task = bar.add_task("simulating the program", total=1)
+            result = workflow.run(
+                program, motion=motion.value, task_model=task_model, scene=scene, video=recorder
+            )
+            program.save(stage / "program.json")
+            write_execution(stage, result, recorder)
+            bar.advance(task)
+        _print_execution(result, out)
+        if not result.success:
+            raise typer.Exit(3)
+        return
+    recording = read_recording(rec)
+    with staged_output(out, force=force) as stage, _progress() as bar:
+        task = bar.add_task("processing and segmenting", total=3)
+        taught = workflow.teach(
+            recording,
+            segments=read_labels(segments) if segments is not None else None,
+            with_program=mode == Mode.segmented,
+            motions=motion == Motion.dmp,
+            source=str(rec),
+            say=_note,
+        )
+        if mode == Mode.segmented:
+            write_labels(taught.labels, stage / "segments.json")
+        bar.update(task, advance=1, description="simulating")
+        result = workflow.simulate(
+            taught,
+            mode=mode.value,  # type: ignore[arg-type]
+            motion=motion.value,
+            task_model=task_model,
+            scene=scene,
+            video=recorder,
+        )
+        bar.update(task, advance=1, description="writing")
+        write_execution(stage, result, recorder)
+        bar.advance(task)
+    _print_execution(result, out)
+    if not result.success:
+        raise typer.Exit(3)
+
+
+@app.command("program")
+def program_cmd(
+    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="program.json to write.")],
+    segments: Annotated[
+        Path | None, typer.Option(help="Segments to use (default: segment the recording now).")
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing program file.")] = False,
+) -> None:
+    """Turn a demonstration into an editable task program (skills with reusable parameters)."""
+    _refuse_existing(out, force)
+    with _progress() as bar:
+        task = bar.add_task("processing and segmenting", total=1)
+        program = _teach(rec, segments).program
+        bar.advance(task)
+    program.save(out)
+    table = Table(title=f"task program -> {out}")
+    for col in ("#", "skill", "object", "parameters"):
+        table.add_column(col)
+    for i, step in enumerate(program.steps, 1):
+        table.add_row(str(i), step.skill, str(step.object), ", ".join(step.params))
+    out_console.print(table)
+
+
+@app.command("learn")
+def learn_cmd(
+    recordings: Annotated[
+        list[Path], typer.Argument(metavar="REC...", help="Demonstrations of one task (>= 2).")
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Model folder (created).")],
+    force: Annotated[bool, typer.Option(help="Replace an existing model folder.")] = False,
+) -> None:
+    """Learn a TP-GMM per skill from several demonstrations of the same task."""
+    from handlfd import workflow
+    from handlfd.generalization.tpgmm import learn_task_model, save_task_model
+    from handlfd.outputs import staged_output
+    from handlfd.recording import read_recording
+
+    if len(recordings) < 2:
+        raise HandlfdError("learn needs at least two demonstrations of the task; got one.")
+    with _progress() as bar:
+        task = bar.add_task("processing and segmenting", total=len(recordings))
+        runs = []
+        for rec in recordings:
+            taught = workflow.teach(read_recording(rec), with_program=False, say=_note)
+            runs.append((rec, taught.demo, taught.labels))
+            bar.advance(task)
+    steps = learn_task_model(runs)
+    with staged_output(out, force=force) as stage:
+        save_task_model(stage, steps, [str(r) for r in recordings])
+    table = Table(title=f"TP-GMM task model -> {out}")
+    for col in ("#", "skill", "object", "frames", "components", "training error [mm]"):
+        table.add_column(col)
+    for i, s in enumerate(steps, 1):
+        table.add_row(
+            str(i),
+            s["skill"],
+            str(s["object"]),
+            str(s["model"].n_frames),
+            str(s["model"].priors.size),
+            f"{1000 * s['error_m']:.1f}",
+        )
+    out_console.print(table)
+
+
+@app.command("adapt")
+def adapt_cmd(
+    source: Annotated[
+        Path, typer.Argument(metavar="REC|PROGRAM", help="Recording folder or program.json.")
+    ],
+    move: Annotated[
+        list[str],
+        typer.Option(
+            "--move",
+            help="ID=DX,DY[,DYAW_DEG]: move object ID by DX, DY [m] and turn it [deg]; repeatable.",
+        ),
+    ],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Run folder (created).")],
+    video: Annotated[bool, typer.Option(help="Render video.mp4.")] = False,
+    model: Annotated[
+        Path | None,
+        typer.Option(help="TP-GMM task model (handlfd learn) to generalize with beside the DMPs."),
+    ] = None,
+    motion: Annotated[Motion, typer.Option(help=MOTION_HELP)] = Motion.dmp,
+    force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
+) -> None:
+    """Move objects and run the task again: the adapted program, its execution, its video."""
+    from handlfd.outputs import staged_output
+    from handlfd.simulation.video import VideoRecorder, ensure_offscreen_gl
+    from handlfd.skills.program import Program
+
+    ensure_offscreen_gl()
+    moves = _parse_moves(move)
+    if model is not None and source.suffix == ".json":
+        raise HandlfdError("--model needs the recording (REC), not a program: give REC.")
+    task_model = _task_model(model)
+    with staged_output(out, force=force) as stage, _progress() as bar:
+        task = bar.add_task("adapting", total=2)
+        taught = Program.load(source) if source.suffix == ".json" else _teach(source)
+        recorder = VideoRecorder() if video else None
+        result = _adapt_into(
+            stage, taught, moves, recorder, bar, task, task_model=task_model, motion=motion
+        )
+    _print_execution(result, out)
+    if not result.success:
+        raise typer.Exit(3)
+
+
+def _adapt_into(  # type: ignore[no-untyped-def]
+    stage: Path, taught, moves, recorder, bar, task, task_model=None, motion: Motion = Motion.dmp
+) -> Any:
+    """The task (a taught demonstration or a program) adapted to ``moves`` and run: the
+    adapted program, the DMPs' plot (from a demonstration), the execution into ``stage``."""
+    from handlfd import workflow
+
+    adapted = workflow.adapt(taught, moves, motion=motion.value, task_model=task_model)
+    adapted.program.save(stage / "program.json")
+    if adapted.dmp_paths is not None:
+        from handlfd.generalization.dmp import plot_dmps
+
+        plot_dmps(adapted.dmp_paths, stage / "dmp.png")
+    bar.update(task, advance=1, description="simulating the adapted task")
+    result = workflow.run(adapted, video=recorder)
+    write_execution(stage, result, recorder)
+    bar.advance(task)
+    return result
