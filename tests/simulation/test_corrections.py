@@ -40,6 +40,8 @@ def test_a_push_that_misses_its_target_is_pushed_again() -> None:
     final = [e for e in result.events if e["event"] == "push result"]
     assert pushes and pushes[0]["error_m"] > PUSH_TOL_M
     assert final[-1]["error_m"] <= PUSH_TOL_M and final[-1]["corrections"] == len(pushes)
+    # The corrections' path is counted apart (the task's own path is the thesis's measure).
+    assert 0.05 < result.correction_path_m < result.path_length_m
     # Where the plan wanted it (what the corrections aim at), within 1 cm.
     got = np.array(result.objects[str(cube)]["final_position"])
     assert np.linalg.norm(got[:2] - believed_final[:2, 3]) <= PUSH_TOL_M + 0.002

@@ -95,6 +95,7 @@ def test_replay_runs_and_is_reported() -> None:
     demo = process(syn.recording).demonstration
     result = simulate(demo, mode="replay")
     assert result.mode == "replay" and result.path_length_m > 0.3
+    assert result.correction_path_m == 0.0  # a replay corrects nothing
     assert set(result.objects) == {"3", "5", "6"}
     assert result.joint_trajectory.shape[1] == 9
     _check_schema(result)

@@ -39,6 +39,7 @@ def bench_simulation(
                     row.update(
                         success=r.success,
                         path_length_m=r.path_length_m,
+                        correction_path_m=r.correction_path_m,
                         max_error_m=max(v["error_m"] for v in r.objects.values()),
                         realtime_factor=r.sim_time_s / r.wall_time_s,
                         push_errors_m=[e["error_m"] for e in pushes],
@@ -49,6 +50,7 @@ def bench_simulation(
                     row.update(
                         success=False,
                         path_length_m=float("nan"),
+                        correction_path_m=float("nan"),
                         max_error_m=float("nan"),
                         realtime_factor=float("nan"),
                         error=str(exc),
@@ -60,13 +62,14 @@ def bench_simulation(
 
 
 def write_bench_simulation(rows: list[dict[str, Any]], out: Path, noise: str) -> str:
-    """``simulation.md`` (table 4.1 per scenario, success rates) and ``simulation.json``."""
+    """``simulation.md`` (table 4.1 per scenario: the segmented path without what corrections
+    added, which is its own column; success rates) and ``simulation.json``."""
     lines = [
         f"## Simulation benchmark ({noise} noise)",
         "",
-        "| scenario | replay path [m] | segmented path [m] | ratio | replay success | "
-        "segmented success | real-time factor (segmented) |",
-        "|---|---|---|---|---|---|---|",
+        "| scenario | replay path [m] | segmented path [m] | ratio | corrections [m] "
+        "| replay success | segmented success | real-time factor (segmented) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     scenarios = sorted({r["scenario"] for r in rows})
 
@@ -78,10 +81,12 @@ def write_bench_simulation(rows: list[dict[str, Any]], out: Path, noise: str) ->
 
     for sc in [*scenarios, None]:
         rp, sp = pick(sc, "replay", "path_length_m"), pick(sc, "segmented", "path_length_m")
-        ratio = np.nanmean(sp / rp)
+        cp = pick(sc, "segmented", "correction_path_m")
+        planned = sp - cp  # the task's own path (thesis table 4.1), corrections apart
+        ratio = np.nanmean(planned / rp)
         lines.append(
-            f"| {sc or 'all'} | {np.nanmean(rp):.3f} | {np.nanmean(sp):.3f} | "
-            f"{100 * ratio:.1f} % | "
+            f"| {sc or 'all'} | {np.nanmean(rp):.3f} | {np.nanmean(planned):.3f} | "
+            f"{100 * ratio:.1f} % | {np.nanmean(cp):.3f} | "
             f"{100 * np.mean(pick(sc, 'replay', 'success')):.0f} % | "
             f"{100 * np.mean(pick(sc, 'segmented', 'success')):.0f} % | "
             f"{np.nanmedian(pick(sc, 'segmented', 'realtime_factor')):.0f}x |"

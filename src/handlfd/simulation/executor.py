@@ -162,6 +162,9 @@ class ExecutionResult:
     #: one), how far the generated motion's end was from the goal, how far the TCP ended
     #: from where the plan ends the step, and whether it reached it (within STEP_TOL_M).
     steps: list[dict[str, Any]] = field(default_factory=list)
+    #: The part of ``path_length_m`` that corrections added (pushes again, grasps made
+    #: again, the ways back to the plan).
+    correction_path_m: float = 0.0
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -170,6 +173,7 @@ class ExecutionResult:
             "objects": self.objects,
             "steps": self.steps,
             "path_length_m": self.path_length_m,
+            "correction_path_m": self.correction_path_m,
             "sim_time_s": self.sim_time_s,
             "wall_time_s": self.wall_time_s,
             "events": self.events,
@@ -1053,6 +1057,8 @@ def execute(
     tcp_path: list[FloatArray] = []
     next_frame = 0.0
     collided = False
+    correcting = False  # a correction is running (its path counted apart)
+    tcp_correcting: list[bool] = []
 
     def step_once(q_cmd: FloatArray, g_cmd: float) -> None:
         nonlocal next_frame, collided
@@ -1062,6 +1068,7 @@ def execute(
             mujoco.mj_step(model, data)
         traj.append(np.concatenate([[data.time], q_cmd, [2 * g_cmd]]))
         tcp_path.append(data.site("tcp").xpos.copy())
+        tcp_correcting.append(correcting)
         if not collided:
             for c in data.contact[: data.ncon]:
                 pair = {int(c.geom1), int(c.geom2)}
@@ -1160,10 +1167,15 @@ def execute(
         wait: Literal["none", "grasp", "release"] = "none",
     ) -> None:
         """Plan and run a correction from where the robot is now."""
+        nonlocal correcting
         tt, TT = path
         from_here(TT[0])
         q = ik.solve_path(TT, f"{mode} {name}", tt)
-        run_phase(Phase(name, tt, TT, gripper, wait, obj), _retime(q, tt, vmax, amax), q)
+        correcting = True
+        try:
+            run_phase(Phase(name, tt, TT, gripper, wait, obj), _retime(q, tt, vmax, amax), q)
+        finally:
+            correcting = False
 
     def from_here(T0: FloatArray) -> None:
         """The IK starts from the arm as it is, on the gripper branch it is on at ``T0``
@@ -1366,9 +1378,9 @@ def execute(
             )
             success = False
     tcp = np.array(tcp_path)
-    path_length = (
-        float(np.sum(np.linalg.norm(np.diff(tcp, axis=0), axis=1))) if len(tcp) > 1 else 0.0
-    )
+    pieces = np.linalg.norm(np.diff(tcp, axis=0), axis=1) if len(tcp) > 1 else np.zeros(0)
+    path_length = float(np.sum(pieces))
+    correction_path = float(np.sum(pieces[np.array(tcp_correcting[1:], dtype=bool)]))
     events.insert(
         0,
         {
@@ -1383,6 +1395,7 @@ def execute(
         success=success,
         objects=objects,
         path_length_m=path_length,
+        correction_path_m=correction_path,
         sim_time_s=float(data.time),
         wall_time_s=time.perf_counter() - wall0,
         events=events,
