@@ -51,7 +51,6 @@ LONG_FUNCTIONS_TODAY = {
     "simulation/executor.py:plan_program.plan_step": 130,
     "cli/recordings.py:synth": 126,
     "processing/smoothing.py:whittaker": 125,
-    "cli/apps.py:demo": 116,
     "capture/record.py:record_frames": 115,
     "recording/recording.py:read_recording": 110,
     "cli/common.py:_print_execution": 102,

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import shutil
 from pathlib import Path
 from typing import Annotated
@@ -10,22 +9,17 @@ from typing import Annotated
 import typer
 
 from handlfd.cli.common import (
-    ADAPT_FILES,
-    DEMO_MOVE,
     _note,
     _print_execution,
     _print_processing,
     _print_summary,
-    _process_noted,
     _progress,
     _refuse_existing,
     app,
     bundled_demo_path,
     err_console,
     out_console,
-    write_execution,
 )
-from handlfd.cli.robot import _adapt_into
 from handlfd.errors import HandlfdError
 
 
@@ -102,87 +96,21 @@ def demo(
     force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
 ) -> None:
     """Run handlfd on the bundled demonstration (scenario 1) and summarize it."""
+    from handlfd import workflow
     from handlfd.outputs import staged_output
-    from handlfd.processing import DEMONSTRATION_FILE
-    from handlfd.processing.plots import plot_features, write_all
-    from handlfd.recording import read_recording, summarize, validate_recording
 
-    source = bundled_demo_path()
     with staged_output(out, force=force) as stage, _progress() as bar:
-        task = bar.add_task("demo: inspect", total=8)
-        shutil.copytree(source, stage / "recording")
-        recording = validate_recording(read_recording(stage / "recording"))
-        summary = summarize(recording)
-        bar.update(task, advance=1, description="demo: process")
-        processed = _process_noted(recording)
-        processed.report["source"] = str(out / "recording")  # not the staging folder's name
-        processed.demonstration.save(stage / DEMONSTRATION_FILE)
-        (stage / "processing.json").write_text(json.dumps(processed.report, indent=2) + "\n")
-        bar.update(task, advance=1, description="demo: plots")
-        plots = write_all(processed, stage, recording.labels)
-        bar.update(task, advance=1, description="demo: segment")
-        from handlfd import workflow
-        from handlfd.recording import Labels, write_labels
-        from handlfd.segmentation.metrics import evaluate
-        from handlfd.segmentation.plots import plot_segmentations
+        task = bar.add_task("demo", total=8)
+        done: list[str] = []
 
-        segments = workflow.segment(processed.demonstration)
-        segments = Labels(segments.segments, recording="recording", extra=segments.extra)
-        write_labels(segments, stage / "segments.json")
-        plot_features(processed, stage / "segments.png", segments)
-        rows = [("ground truth", recording.labels), ("handlfd (hmm)", segments)]
-        for method in ("rules", "finger", "proximity"):
-            rows.append((method, workflow.segment(processed.demonstration, method=method)))
-        plot_segmentations(rows, stage / "segmentation_methods.png", title="bundled demonstration")
-        metrics = evaluate(recording.labels, segments) if recording.labels is not None else None
-        program, dmps = workflow.program(
-            processed.demonstration, segments, source="recording", say=_note
-        )
-        taught = workflow.Taught(recording, processed, segments, program, dmps)
-        bar.update(task, advance=1, description="demo: simulate (video)")
-        from handlfd.simulation.video import VideoRecorder, ensure_offscreen_gl
+        def step(what: str) -> None:
+            bar.update(task, advance=1 if done else 0, description=f"demo: {what}")
+            done.append(what)
 
-        ensure_offscreen_gl()
-        recorder = VideoRecorder()
-        execution = workflow.simulate(taught, video=recorder)
-        sim_files = write_execution(stage, execution, recorder)
-        bar.update(task, advance=1, description="demo: relocate an object")
-        # The learned task with one cube moved and turned: adapted program, DMPs, new run.
-        program.save(stage / "program.json")
-        (stage / "adapted").mkdir()
-        adapted_execution = _adapt_into(
-            stage / "adapted", taught, DEMO_MOVE, VideoRecorder(), bar, task
-        )
-        run_info = {
-            "command": "demo",
-            "recording": "recording",
-            "summary": summary,
-            "segmentation": metrics,
-            "execution": execution.to_json(),
-            "outputs": [
-                DEMONSTRATION_FILE,
-                "processing.json",
-                *(p.name for p in plots),
-                "segments.json",
-                "segments.png",
-                "segmentation_methods.png",
-                *sim_files,
-                "program.json",
-                *(f"adapted/{name}" for name in ADAPT_FILES),
-            ],
-            "relocation": {
-                "moves": {str(k): list(v) for k, v in DEMO_MOVE.items()},
-                "execution": adapted_execution.to_json(),
-            },
-        }
-        run_info["summary"] = {**summary, "source": "recording"}
-        run_info["outputs"].append("report.html")
-        (stage / "run.json").write_text(json.dumps(run_info, indent=2) + "\n")
-        bar.update(task, advance=1, description="demo: report")
-        from handlfd.report import write_report
-
-        write_report(stage, title=out.name)
-    summary["source"] = str(out / "recording")
+        run = workflow.demo(stage, out, step=step, say=_note)
+        bar.update(task, completed=8)
+    summary, segments, metrics = run.summary, run.taught.labels, run.metrics
+    execution, adapted_execution, processed = run.execution, run.adapted, run.taught.processed
     _print_summary(summary)
     _print_processing(processed.report, out)
     out_console.print(
@@ -197,7 +125,7 @@ def demo(
     _print_execution(execution, out)
     moved = ", ".join(
         f"cube {k} by {dx * 100:+.0f} cm, {dy * 100:+.0f} cm, {yaw:+.0f} deg"
-        for k, (dx, dy, yaw) in DEMO_MOVE.items()
+        for k, (dx, dy, yaw) in run.moves.items()
     )
     out_console.print(f"relocated: {moved}")
     _print_execution(adapted_execution, out / "adapted")

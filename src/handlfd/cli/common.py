@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from enum import StrEnum
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -374,10 +373,6 @@ def _print_execution(result: Any, out: Path) -> None:
 
 def bundled_demo_path() -> Path:
     """The recording shipped with the package (scenario 1, realistic noise)."""
-    return Path(str(resources.files("handlfd").joinpath("data", "demo")))
+    from handlfd.workflow import bundled_demo_path as path
 
-
-DEMO_MOVE = {3: (0.08, -0.05, 25.0)}
-
-
-ADAPT_FILES = ("program.json", "dmp.png", "execution.json", "joint_trajectory.csv", "video.mp4")
+    return path()

@@ -233,13 +233,8 @@ def _adapt_into(  # type: ignore[no-untyped-def]
     from handlfd import workflow
 
     adapted = workflow.adapt(taught, moves, motion=motion.value, task_model=task_model)
-    adapted.program.save(stage / "program.json")
-    if adapted.dmp_paths is not None:
-        from handlfd.generalization.dmp import plot_dmps
-
-        plot_dmps(adapted.dmp_paths, stage / "dmp.png")
     bar.update(task, advance=1, description="simulating the adapted task")
     result = workflow.run(adapted, video=recorder)
-    write_execution(stage, result, recorder)
+    workflow.write_adapted(stage, adapted, result, recorder)
     bar.advance(task)
     return result
