@@ -35,20 +35,20 @@ UPWARD_TODAY = {
 }
 #: Files over MAX_FILE_LINES today, with their length.
 LONG_FILES_TODAY = {
-    "simulation/executor.py": 1527,
     "ui/app.py": 848,
     "processing/objects.py": 703,
+    "simulation/executor.py": 660,
     "segmentation/segmenter.py": 619,
 }
 #: Functions over MAX_FUNCTION_LINES today, with their length.
 LONG_FUNCTIONS_TODAY = {
     "simulation/executor.py:execute": 440,
-    "simulation/executor.py:plan_program": 256,
+    "simulation/plan.py:plan_program": 256,
     "synth/synthesize.py:synthesize": 202,
     "processing/objects.py:process_object": 161,
     "skills/program.py:program_from_demonstration": 138,
     "processing/pipeline.py:process": 132,
-    "simulation/executor.py:plan_program.plan_step": 130,
+    "simulation/plan.py:plan_program.plan_step": 130,
     "cli/recordings.py:synth": 126,
     "processing/smoothing.py:whittaker": 125,
     "capture/record.py:record_frames": 115,

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from handlfd.geometry import rot_z, transform_from_Rp
-from handlfd.simulation.executor import GENERATED_MAX_FIX_M, GENERATED_TOL_M, onto_goal
+from handlfd.simulation.paths import onto_goal
+from handlfd.simulation.plan import GENERATED_MAX_FIX_M, GENERATED_TOL_M
 
 
 def test_a_path_bent_onto_its_goal_keeps_its_start_and_ends_exactly_there() -> None:
@@ -125,7 +126,7 @@ def test_a_step_the_robot_did_not_reach_is_not_a_success() -> None:
 
 
 def test_a_generated_rise_leaves_its_start_upwards() -> None:
-    from handlfd.simulation.executor import RISE_FIRST_M, up_first
+    from handlfd.simulation.paths import RISE_FIRST_M, up_first
 
     n = 60
     s = np.linspace(0.0, 1.0, n)

@@ -1,0 +1,354 @@
+"""TCP paths the executor is made of: point-to-point motions, transits over cubes, pushes,
+the gripper's geometry against the cubes, generated rises made safe."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from handlfd.geometry import (
+    rot_z,
+    rotation_from_zy,
+    transform_from_Rp,
+)
+from handlfd.simulation.scene import (
+    CUBE_HALF_M,
+)
+
+FloatArray = NDArray[np.float64]
+
+
+OPEN_M = 0.05  # each finger: 10 cm opening
+
+
+CLOSED_M = 0.0  # commanded into the object: the force limit does the holding
+
+
+def _p2p(
+    T0: FloatArray, T1: FloatArray, duration: float, dt: float = 1 / 30
+) -> tuple[FloatArray, FloatArray]:
+    """A straight minimum-jerk TCP motion from T0 to T1 (position line, orientation slerp)."""
+    from scipy.spatial.transform import Rotation, Slerp
+
+    n = max(int(np.ceil(duration / dt)) + 1, 3)
+    tau = np.linspace(0, 1, n)
+    s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+    p = T0[:3, 3] + s[:, None] * (T1[:3, 3] - T0[:3, 3])
+    R = Slerp([0, 1], Rotation.from_matrix(np.stack([T0[:3, :3], T1[:3, :3]])))(s).as_matrix()
+    T = np.tile(np.eye(4), (n, 1, 1))
+    T[:, :3, :3] = R
+    T[:, :3, 3] = p
+    return tau * duration, T
+
+
+def _lifted(T: FloatArray, height: float) -> FloatArray:
+    """The pose ``height`` [m] higher in the world (same orientation)."""
+    out = T.copy()
+    out[2, 3] += height
+    return out
+
+
+def _p2p_speed(T0: FloatArray, T1: FloatArray, speed: float = 0.25, min_s: float = 0.6) -> float:
+    return max(min_s, float(np.linalg.norm(T1[:3, 3] - T0[:3, 3])) / speed)
+
+
+def _chain(*moves: tuple[FloatArray, FloatArray]) -> tuple[FloatArray, FloatArray]:
+    """Concatenate (t, T) pieces into one path with increasing time."""
+    ts, Ts, t0 = [], [], 0.0
+    for k, (t, T) in enumerate(moves):
+        if k:
+            t, T = t[1:], T[1:]
+        ts.append(t + t0)
+        Ts.append(T)
+        t0 = ts[-1][-1] if ts[-1].size else t0
+    return np.concatenate(ts), np.concatenate(Ts)
+
+
+RISE_CLEAR_M = 0.07  # TCP height above the highest marker after an empty rise [m]
+
+
+RISE_CLEAR_HELD_M = 0.11  # ... and when carrying a cube (its bottom 4-5 cm below the TCP)
+
+
+PRE_GRASP_M = 0.075  # pre-grasp height above the grasp pose [m]: fingertips clear the top
+
+
+TRANSIT_CLEAR_M = 0.035  # TCP height above another cube's top that its fingertips clear [m]
+
+
+TRANSIT_CLEAR_HELD_M = 0.085  # ... and when carrying a cube below the fingers
+
+
+RELEASE_ABOVE_M = 0.008  # the gripper opens this far above the set-down pose [m]
+
+
+PRE_PLACE_M = 0.04  # pre-place height above the set-down pose [m]
+
+
+PUSH_CONTACT_M = 0.03 + 0.013  # cube half size + the closed fingers' half width (+1 mm)
+
+
+PUSH_HEIGHT_M = 0.035  # TCP height while pushing: fingertips 2 cm above the table
+
+
+def gripper_grasp(T_obj_tcp: FloatArray) -> FloatArray:
+    """The demonstrated grasp made right for a parallel gripper on a cube.
+
+    A hand's grasp estimate is off by millimetres to centimetres and may tilt;
+    two rigid fingers must straddle the cube squarely: the TCP on the cube's
+    vertical axis, its approach axis straight down, the fingers closing on two
+    faces (the demonstrated heading snapped to the nearest face), at the
+    demonstrated depth below the marker (clipped to 1.5-3.5 cm).
+    """
+    x = T_obj_tcp[:3, 0]
+    yaw = float(np.arctan2(x[1], x[0]))
+    yaw = float(np.round(yaw / (np.pi / 2)) * (np.pi / 2))
+    depth = float(np.clip(T_obj_tcp[2, 3], -0.035, -0.015))
+    return transform_from_Rp(rot_z(yaw) @ np.diag([1.0, -1.0, -1.0]), np.array([0.0, 0.0, depth]))
+
+
+def _transit(
+    current: FloatArray,
+    goal: FloatArray,
+    poses: dict[int, FloatArray],
+    ignore: set[int],
+    holding: bool,
+) -> tuple[FloatArray, FloatArray]:
+    """A point-to-point motion to ``goal`` that does not sweep through other objects.
+
+    The straight line is kept unless it passes over another object (within the
+    gripper's reach of it, 9 cm) too low (the fingertips, or a held cube, would
+    touch its top); then the robot goes up, across at a safe height and down.
+    """
+    tt, TT = _p2p(current, goal, _p2p_speed(current, goal))
+    below = TRANSIT_CLEAR_HELD_M if holding else TRANSIT_CLEAR_M
+    others = [T for k, T in poses.items() if k not in ignore]
+    blocked = any(
+        np.any(
+            (np.linalg.norm(TT[:, :2, 3] - T[:2, 3], axis=1) < 0.09)
+            & (TT[:, 2, 3] < T[2, 3] + below)
+        )
+        for T in others
+    )
+    if not blocked:
+        return tt, TT
+    z_safe = max(current[2, 3], goal[2, 3], max(T[2, 3] for T in others) + below + 0.01)
+    up, across = current.copy(), goal.copy()
+    up[2, 3] = z_safe
+    across[2, 3] = z_safe
+    return _chain(
+        _p2p(current, up, _p2p_speed(current, up)),
+        _p2p(up, across, _p2p_speed(up, across)),
+        _p2p(across, goal, _p2p_speed(across, goal)),
+    )
+
+
+def _push_contact_m(T: FloatArray, d: FloatArray) -> float:
+    """How far behind the centre of the cube at marker pose ``T`` the TCP touches it when
+    pushing along the horizontal unit vector ``d``: the half extent of the cube's footprint
+    along ``d`` (its faces' directions from the marker's x and y axes) + the closed fingers'
+    half width (PUSH_CONTACT_M for a face square to the push)."""
+    axes = [T[:2, k] / max(float(np.linalg.norm(T[:2, k])), 1e-9) for k in (0, 1)]
+    extent = CUBE_HALF_M * sum(abs(float(a @ d[:2])) for a in axes)
+    return (
+        PUSH_CONTACT_M - CUBE_HALF_M + float(np.clip(extent, CUBE_HALF_M, CUBE_HALF_M * np.sqrt(2)))
+    )
+
+
+def push_path(
+    current: FloatArray,
+    T0: FloatArray,
+    T1: FloatArray,
+    poses: dict[int, FloatArray],
+    obj: int,
+    run_up_m: float = 0.04,
+) -> tuple[FloatArray, FloatArray] | None:
+    """The TCP path (t, T) that pushes cube ``obj`` from its marker pose ``T0`` to ``T1``:
+    over to ``run_up_m`` behind it, down, onto its face, along the displacement, and back
+    off it (three quarters of the run-up).
+
+    Closed vertical fingers with their flat side facing the push, in contact with the cube
+    where its footprint in the pose ``T0`` reaches along the push (a face square to it, up
+    to a corner for a cube turned 45 degrees: 12 mm farther back). Pushed as if square, a
+    cube turned 45 degrees went on 1 cm past its goal, and back 1 cm past it on each
+    correction; met at its corner, a turned cube turns towards the fingers and falls short
+    by up to 1 cm, which a correction (:data:`PUSH_TOL_M`) makes up. The palm turned along
+    the push when across it would clip a tall neighbour. None when there is nothing to
+    push (under 5 mm).
+    """
+    p0, p1 = T0[:3, 3], T1[:3, 3]
+    if np.linalg.norm(p1[:2] - p0[:2]) <= 0.005:
+        return None
+    d = np.append((p1[:2] - p0[:2]) / np.linalg.norm(p1[:2] - p0[:2]), 0.0)
+    contact_m = _push_contact_m(T0, d)
+    R = rotation_from_zy(np.array([0.0, 0.0, -1.0]), np.cross([0.0, 0.0, 1.0], d))
+    # The closed fingers are square; the palm is long. Turn the palm along the push
+    # when across it would clip a tall neighbour (a stack beside the path).
+    track = [p0[:2] - d[:2] * (contact_m + run_up_m), p1[:2] - d[:2] * contact_m]
+    tall = [T[:2, 3] for k, T in poses.items() if k != obj and T[2, 3] > PALM_LOW_M]
+    R90 = R @ rot_z(np.pi / 2)
+    if _palm_clearance(R90, track, tall) > _palm_clearance(R, track, tall) and (
+        _palm_clearance(R, track, tall) < PALM_CLEARANCE_M
+    ):
+        R = R90
+
+    def pose_at(xy: FloatArray) -> FloatArray:
+        return transform_from_Rp(R, np.array([xy[0], xy[1], PUSH_HEIGHT_M]))
+
+    start = pose_at(p0[:2] - d[:2] * (contact_m + run_up_m))
+    contact = pose_at(p0[:2] - d[:2] * contact_m)
+    finish = pose_at(p1[:2] - d[:2] * contact_m)
+    leave = pose_at(p1[:2] - d[:2] * (contact_m + 0.75 * run_up_m))
+    above = _lifted(start, 0.05)
+    # From beside the cube (a push again after a push): up over it before going round.
+    up = current.copy()
+    up[2, 3] = p0[2] + 0.05
+    lift = [_p2p(current, up, _p2p_speed(current, up))] if current[2, 3] < up[2, 3] else []
+    return _chain(
+        *lift,
+        _transit(up if lift else current, above, poses, {obj}, holding=False),
+        _p2p(above, start, _p2p_speed(above, start, speed=0.1)),
+        _p2p(start, contact, 0.6),
+        _p2p(contact, finish, _p2p_speed(contact, finish, speed=0.08)),
+        _p2p(finish, leave, 0.5),
+    )
+
+
+def onto_goal(T: FloatArray, goal: FloatArray) -> FloatArray:
+    """A path (n, 4, 4) bent to end at ``goal``: the end's position and rotation offsets
+    blended in along the path with a minimum-jerk weight (0 at the start, 1 at the end)."""
+    from scipy.spatial.transform import Rotation
+
+    n = T.shape[0]
+    s = np.linspace(0.0, 1.0, n)
+    w = s**3 * (10 - 15 * s + 6 * s**2)
+    out = T.copy()
+    out[:, :3, 3] += w[:, None] * (goal[:3, 3] - T[-1, :3, 3])
+    dR = Rotation.from_matrix(goal[:3, :3] @ T[-1, :3, :3].T).as_rotvec()
+    out[:, :3, :3] = Rotation.from_rotvec(w[:, None] * dR).as_matrix() @ T[:, :3, :3]
+    out[-1] = goal
+    return out
+
+
+#: The skills whose travel is a rise from where the hand let go or took hold.
+RISES = ("move_to", "move_with")
+
+
+#: A generated rise moves across only once this far [m] above where it starts.
+RISE_FIRST_M = 0.02
+
+
+def up_first(T: FloatArray) -> FloatArray:
+    """A generated rise (n, 4, 4) that never goes below its start and leaves it upwards: its
+    motion across follows the generated one only as it gets RISE_FIRST_M above the start.
+    A DMP of a demonstrated lift-off that first dipped 1.8 cm and slid 3.5 cm dragged the
+    grasped cube along the table and left it 1.5 cm off the fingers' centre."""
+    out = T.copy()
+    z0 = T[0, 2, 3]
+    out[:, 2, 3] = np.maximum(T[:, 2, 3], z0)
+    share = np.clip((out[:, 2, 3] - z0) / RISE_FIRST_M, 0.0, 1.0)
+    share = np.maximum.accumulate(share)  # once across, it stays across
+    out[:, :2, 3] = T[0, :2, 3] + share[:, None] * (T[:, :2, 3] - T[0, :2, 3])
+    out[-1] = T[-1]
+    return out
+
+
+#: Palm half extents [m] across and along the finger axis (gripper.xml) and how far it is
+#: above the TCP; a cube whose top (its pose: the marker) is above PALM_LOW_M reaches the
+#: palm while pushing (a stack of two does, a cube on the table does not).
+PALM_HALF_M = (0.03, 0.075)
+
+
+PALM_LOW_M = PUSH_HEIGHT_M + 0.04 - 0.005
+
+
+PALM_CLEARANCE_M = 0.015
+
+
+def _palm_clearance(R: FloatArray, track: list[FloatArray], centres: list[FloatArray]) -> float:
+    """Smallest gap [m] between the palm swept along ``track`` and cubes at ``centres``."""
+    if not centres:
+        return np.inf
+    a, b = track
+    gaps = []
+    for s in np.linspace(0.0, 1.0, 11):
+        xy = a + s * (b - a)
+        for c in centres:
+            local = R[:2, :2].T @ (c - xy)
+            gaps.append(
+                max(abs(local[0]) - PALM_HALF_M[0], abs(local[1]) - PALM_HALF_M[1]) - CUBE_HALF_M
+            )
+    return float(min(gaps))
+
+
+#: The closed fingers reach this far [m] from the TCP axis (half their 2.4 cm square's
+#: diagonal) and 1.5 cm below the TCP; the palm's underside is 6.5 cm above it.
+FINGERS_REACH_M = 0.012 * np.sqrt(2)
+
+
+FINGERTIPS_BELOW_TCP_M = 0.015
+
+
+PALM_ABOVE_TCP_M = 0.065
+
+
+#: The run-up [m] of a push whose usual 4 cm would bring the fingers onto another cube, or
+#: out of the arm's reach.
+PUSH_SHORT_RUN_UP_M = 0.004
+
+
+#: A push again after a push is not made where it would come this close [m] to another cube.
+PUSH_AGAIN_CLEAR_M = 0.004
+
+
+def push_blocked(T: FloatArray, others: dict[int, FloatArray]) -> tuple[int, float] | None:
+    """The first cube (marker id, gap [m]) that the closed fingers or the palm along the TCP
+    path ``T`` (n, 4, 4) would come within PUSH_AGAIN_CLEAR_M of, or None. Cubes are their
+    6 cm footprints at their marker poses (top faces); the fingers a 2.4 cm square, the
+    palm its 6 x 15 cm footprint above them. The path's first poses straight above its
+    start (where the robot is) are not checked."""
+    moved = np.linalg.norm(T[:, :2, 3] - T[0, :2, 3], axis=1) > 0.01
+    for Tk in T[int(np.argmax(moved)) :] if moved.any() else T[:0]:
+        xy, z = Tk[:2, 3], Tk[2, 3]
+        for k, Tc in others.items():
+            top = Tc[2, 3]
+            yaw = np.arctan2(Tc[1, 0], Tc[0, 0])
+            c, s = np.cos(yaw), np.sin(yaw)
+            local = np.array([[c, s], [-s, c]]) @ (xy - Tc[:2, 3])
+            out = np.maximum(np.abs(local) - CUBE_HALF_M, 0.0)
+            if z - FINGERTIPS_BELOW_TCP_M < top:
+                gap = float(np.hypot(*out)) - FINGERS_REACH_M
+                if gap < PUSH_AGAIN_CLEAR_M:
+                    return k, gap
+            if z + PALM_ABOVE_TCP_M < top:
+                gap = _palm_clearance(Tk[:3, :3], [xy, xy], [Tc[:2, 3]])
+                if gap < PUSH_AGAIN_CLEAR_M:
+                    return k, gap
+    return None
+
+
+#: How far [m] a locate glide keeps above the top of objects other than its target.
+LOCATE_CLEARANCE_M = 0.02
+
+
+def _clear_of_others(path: FloatArray, poses: dict[int, FloatArray], target: int) -> FloatArray:
+    """A locate glide lifted over every object but its target (e.g. a cube stacked on it)."""
+    path = path.copy()
+    for k, T in poses.items():
+        if k == target:
+            continue
+        near = np.linalg.norm(path[:, :2, 3] - T[:2, 3], axis=1) < CUBE_HALF_M + 0.03
+        top = T[2, 3] + CUBE_HALF_M + LOCATE_CLEARANCE_M
+        path[near, 2, 3] = np.maximum(path[near, 2, 3], top)
+    return path
+
+
+def _symmetric_choice(T: FloatArray, R_prev: FloatArray) -> FloatArray:
+    """The parallel gripper is symmetric: T or T turned by pi about its z, whichever is nearer."""
+    flipped = T.copy()
+    flipped[:3, :3] = T[:3, :3] @ rot_z(np.pi)
+
+    def dist(R: FloatArray) -> float:
+        return float(np.arccos(np.clip((np.trace(R_prev.T @ R) - 1) / 2, -1, 1)))
+
+    return flipped if dist(flipped[:3, :3]) < dist(T[:3, :3]) else T
