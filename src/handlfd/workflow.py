@@ -222,8 +222,8 @@ def adapt(
     task_model: Any = None,
 ) -> Adapted:
     """The task moved: every object of ``moves`` shifted and turned before it starts (one
-    sentence when it may not be moved so), and its motions. From a demonstration
-    (``Taught``), each segment's DMP is also sent to its relocated goal and its end point
+    sentence when it may not be moved so), and its motions. From a demonstration taught
+    with its DMPs, each segment's DMP is also sent to its relocated goal and its end point
     reported (and the TP-GMM's, with ``task_model``)."""
     from handlfd.generalization.relocation import relocation_problems
 
@@ -236,7 +236,7 @@ def adapt(
         raise HandlfdError(problems[0])
     moved = original.relocated(moves)
     motions = motion_source(moved, motion, task_model)
-    if taught is None:
+    if taught is None or taught.dmps is None:  # no demonstration, or no DMPs learned
         return Adapted(original, moved, dict(moves), motion, motions)
     # The demonstrated motion of every segment as a DMP, sent to the relocated goals.
     from handlfd.generalization.relocation import adapt_with_dmps

@@ -42,7 +42,7 @@ REGULARIZATION = 1e-7
 def _require() -> Any:
     from handlfd.extras import require
 
-    return require("movement_primitives.dmp", "sim", "DMPs").CartesianDMP
+    return require("movement_primitives.dmp", "sim", "learning DMPs").CartesianDMP
 
 
 def _to_mp(p: FloatArray, q_xyzw: FloatArray) -> FloatArray:
