@@ -13,6 +13,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from handlfd.errors import HandlfdError
+from handlfd.workflow import bundled_demo_path  # noqa: F401  (handlfd.cli.bundled_demo_path)
 
 app = typer.Typer(
     name="handlfd",
@@ -369,10 +370,3 @@ def _print_execution(result: Any, out: Path) -> None:
             )
         elif not e["event"].startswith("start"):
             out_console.print(f"  {e['t']:.2f} s: {e['event']}")
-
-
-def bundled_demo_path() -> Path:
-    """The recording shipped with the package (scenario 1, realistic noise)."""
-    from handlfd.workflow import bundled_demo_path as path
-
-    return path()

@@ -346,26 +346,28 @@ def _carried(
     m = (t_in >= lo) & (t_in <= hi)
     if m.sum() < 2:
         return False
-    p = p_in[m]
     idx = np.clip(np.searchsorted(grid, t_in[m]), 0, grid.size - 1)
-    rel = p - T_tcp[idx, :3, 3]
-    spread = float(np.max(np.linalg.norm(rel - np.median(rel, axis=0), axis=1)))
-    return bool(np.linalg.norm(p[-1] - p[0]) >= 0.015 and spread < 0.01)
+    travel, spread = _travel_in_hand(p_in[m], T_tcp[idx, :3, 3])
+    return travel >= 0.015 and spread < 0.01
+
+
+def _travel_in_hand(p: FloatArray, p_tcp: FloatArray) -> tuple[float, float]:
+    """The travel of positions ``p`` (n, 3), and how far their offset from the TCP at
+    ``p_tcp`` strays from its median [m]."""
+    rel = p - p_tcp
+    stray = np.linalg.norm(rel - np.median(rel, axis=0), axis=1)
+    return float(np.linalg.norm(p[-1] - p[0])), float(np.max(stray))
 
 
 def _carried_track(p_cur: FloatArray, T_tcp: FloatArray, a: int, b: int) -> bool:
     """Whether the track so far over grid samples ``[a, b)`` moves with the hand: it
     travelled 1.5 cm or more and kept its place in the hand within 1 cm, or within 15 % of
     its travel up to 3 cm (a carry filled from a noisy hand at 4 Hz wanders 2.7 cm in 22)."""
-    p = p_cur[a:b]
-    ok = np.all(np.isfinite(p), axis=1)
+    ok = np.all(np.isfinite(p_cur[a:b]), axis=1)
     if ok.sum() < 2:
         return False
-    p = p[ok]
-    rel = p - T_tcp[a:b][ok, :3, 3]
-    spread = float(np.max(np.linalg.norm(rel - np.median(rel, axis=0), axis=1)))
-    travel = float(np.linalg.norm(p[-1] - p[0]))
-    return bool(travel >= 0.015 and spread < max(0.01, min(0.03, 0.15 * travel)))
+    travel, spread = _travel_in_hand(p_cur[a:b][ok], T_tcp[a:b][ok, :3, 3])
+    return travel >= 0.015 and spread < max(0.01, min(0.03, 0.15 * travel))
 
 
 def _fill_gap(
@@ -498,23 +500,18 @@ def _pushed_in_gap(
     if not (hand_beside or near):  # the hand beside it where the low stretch starts and ends
         return None
     n = g1 - g0
-    m = lb - la
-    s = np.linspace(0.0, 1.0, m + 2)[1:-1]
-    off0 = p0[:2] - T_tcp[g0 + la - 1, :2, 3]
-    off1 = p1[:2] - T_tcp[g0 + lb, :2, 3]
-    p = np.empty((n, 3))
-    p[:la], p[lb:] = p0, p1
-    p[la:lb, :2] = T_gap[la:lb, :2, 3] + (1 - s)[:, None] * off0 + s[:, None] * off1
-    p[la:lb, 2] = (1 - s) * p0[2] + s * p1[2]
-    r0, r1 = Rotation.from_quat(q_cur[g0 - 1]), Rotation.from_quat(q_cur[g1])
-    slerp = Slerp([0.0, 1.0], Rotation.concatenate([r0, r1]))
-    R = np.empty((n, 3, 3))
-    R[:la], R[lb:] = r0.as_matrix(), r1.as_matrix()
-    R[la:lb] = slerp(s).as_matrix()
-    poses = transform_from_Rp(R, p)
     carried = np.zeros(n, dtype=bool)
     carried[la:lb] = True
-    return poses, carried
+    w = np.ones(n)  # from the pose before the gap (0) to the one after it (1)
+    w[:la] = 0.0
+    w[la:lb] = np.linspace(0.0, 1.0, lb - la + 2)[1:-1]
+    off0 = p0[:2] - T_tcp[g0 + la - 1, :2, 3]
+    off1 = p1[:2] - T_tcp[g0 + lb, :2, 3]
+    p = (1 - w)[:, None] * p0 + w[:, None] * p1
+    wc = w[carried][:, None]
+    p[carried, :2] = T_gap[carried, :2, 3] + (1 - wc) * off0 + wc * off1
+    slerp = Slerp([0.0, 1.0], Rotation.from_quat(np.stack([q_cur[g0 - 1], q_cur[g1]])))
+    return transform_from_Rp(slerp(w).as_matrix(), p), carried
 
 
 #: The TCP this near an object [m] may be holding or pushing it.

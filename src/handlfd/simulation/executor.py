@@ -400,7 +400,7 @@ def execute(
             blocked = push_blocked(path[1], others(ph.object))
             why = None if blocked is not None else reach_problem(name, path, ph)
             if blocked is not None or why is not None:
-                # A run-up of 1.2 cm instead of 4 (a cube, or the arm's reach, behind it).
+                # A short run-up instead of 4 cm (a cube, or the arm's reach, behind it).
                 short = push_path(
                     tcp_now(), now, ph.goal, others(ph.object), ph.object, PUSH_SHORT_RUN_UP_M
                 )

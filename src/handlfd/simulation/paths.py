@@ -270,15 +270,13 @@ def _palm_clearance(R: FloatArray, track: list[FloatArray], centres: list[FloatA
     if not centres:
         return np.inf
     a, b = track
-    gaps = []
-    for s in np.linspace(0.0, 1.0, 11):
-        xy = a + s * (b - a)
-        for c in centres:
-            local = R[:2, :2].T @ (c - xy)
-            gaps.append(
-                max(abs(local[0]) - PALM_HALF_M[0], abs(local[1]) - PALM_HALF_M[1]) - CUBE_HALF_M
-            )
-    return float(min(gaps))
+    return min(_palm_gap(R, a + s * (b - a), c) for s in np.linspace(0.0, 1.0, 11) for c in centres)
+
+
+def _palm_gap(R: FloatArray, xy: FloatArray, centre: FloatArray) -> float:
+    """The gap [m] between the palm, turned ``R``, over ``xy`` and a cube at ``centre``."""
+    local = R[:2, :2].T @ (centre - xy)
+    return float(max(abs(local[0]) - PALM_HALF_M[0], abs(local[1]) - PALM_HALF_M[1]) - CUBE_HALF_M)
 
 
 #: The closed fingers reach this far [m] from the TCP axis (half their 2.4 cm square's
@@ -321,7 +319,7 @@ def push_blocked(T: FloatArray, others: dict[int, FloatArray]) -> tuple[int, flo
                 if gap < PUSH_AGAIN_CLEAR_M:
                     return k, gap
             if z + PALM_ABOVE_TCP_M < top:
-                gap = _palm_clearance(Tk[:3, :3], [xy, xy], [Tc[:2, 3]])
+                gap = _palm_gap(Tk[:3, :3], xy, Tc[:2, 3])
                 if gap < PUSH_AGAIN_CLEAR_M:
                     return k, gap
     return None

@@ -465,7 +465,7 @@ def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> P
 
     def handled(k_obj: int | None, after: int, before: bool) -> int | None:
         """Sample index where the nearest other segment that moves object ``k_obj`` (pick
-        up or push) starts after segment ``after`` (or ends before it)."""
+        up, push, place, stack) starts after segment ``after`` (or ends before it)."""
         order = range(after + 1, len(segs)) if not before else range(after - 1, -1, -1)
         for j in order:
             if segs[j].object == k_obj and str(segs[j].skill) in (
