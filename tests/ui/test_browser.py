@@ -201,12 +201,19 @@ def test_a_run_that_fails_says_why_in_the_robot_panel(server, browser) -> None: 
         page.get_by_label("move object").click()
         page.get_by_role("option", name=f"cube {cube}").click()
         time.sleep(0.5)
-        for box, value in ((page.get_by_label("x [m]"), x), (page.get_by_label("y [m]"), y)):
-            box.fill(f"{value:.3f}")
-            box.press("Enter")
-        time.sleep(0.5)
-        page.get_by_role("button", name="Place object").click()
-        page.get_by_text(f"cube {cube} will start at").first.wait_for(timeout=20_000)
+        placed = page.get_by_text(f"cube {cube} will start at ({x:.3f}, {y:.3f}) m").first
+        for _ in range(3):  # a number typed while the box is refreshed can be lost: again
+            for box, value in ((page.get_by_label("x [m]"), x), (page.get_by_label("y [m]"), y)):
+                box.fill(f"{value:.3f}")
+                box.press("Enter")
+            time.sleep(0.5)
+            page.get_by_role("button", name="Place object").click()
+            try:
+                placed.wait_for(timeout=10_000)
+                break
+            except sync_api.TimeoutError:
+                continue
+        placed.wait_for(timeout=10_000)  # where the test put it, or the test fails here
     page.get_by_role("button", name="Run").click()
     page.wait_for_function(
         "() => /Not run:|Result:/.test(document.body.innerText)", timeout=240_000
