@@ -82,7 +82,7 @@ def main() -> None:
         for motion in ("planner", "dmp"):
             try:
                 task = workflow.adapt(taught, {marker: move}, motion=motion)  # type: ignore[arg-type]
-                goal_err = max(a["goal_error_m"] for a in task.dmp_goal_errors or [])
+                goal_err = max(a.goal_error_m for a in task.dmp_goal_errors or [])
                 result = workflow.run(task)
                 ok, err = result.success, max(v["error_m"] for v in result.objects.values())
                 least = min(

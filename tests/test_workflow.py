@@ -32,7 +32,7 @@ def test_without_the_dmp_package_the_planner_moves_the_arm(
     notes: list[str] = []
     taught = workflow.teach(workflow.read(written_recording), say=notes.append)
     assert taught.dmps is None
-    assert not any("motion" in s.params for s in taught.program.steps)  # type: ignore[union-attr]
+    assert not any(s.motion is not None for s in taught.program.steps)  # type: ignore[union-attr]
     assert [n for n in notes if "movement-primitives" in n and "handlfd[sim]" in n]
     with pytest.raises(HandlfdError, match="no learned motions"):
         workflow.adapt(taught, {}, motion="dmp")

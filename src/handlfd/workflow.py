@@ -23,6 +23,8 @@ from handlfd.errors import HandlfdError
 
 if TYPE_CHECKING:
     from handlfd.generalization.dmp import SegmentDMP
+    from handlfd.generalization.relocation import GoalError, SegmentGoal
+    from handlfd.generalization.tpgmm import TaskModel
     from handlfd.processing import Demonstration, Processed, ProcessingConfig
     from handlfd.recording import Labels, Recording
     from handlfd.segmentation.templates import Templates
@@ -76,9 +78,9 @@ class Adapted:
     moves: Moves
     motion: Motion
     motions: MotionSource | None
-    dmp_goal_errors: list[dict[str, Any]] | None = None
-    tpgmm_goal_errors: list[dict[str, Any]] | None = None
-    dmp_paths: list[tuple[Any, Any]] | None = None
+    dmp_goal_errors: list[GoalError] | None = None
+    tpgmm_goal_errors: list[GoalError] | None = None
+    dmp_paths: list[tuple[SegmentDMP, Any]] | None = None
 
 
 # -- the demonstration ------------------------------------------------------------------
@@ -176,10 +178,10 @@ def teach(
 # -- adapting and running ---------------------------------------------------------------
 
 
-def check_same_task(task_model: Any, program: Program) -> None:
+def check_same_task(task_model: TaskModel, program: Program) -> None:
     """One sentence when a TP-GMM task model was learned on another task than the program."""
     wanted = [(s.skill, s.object) for s in program.steps]
-    got = [(s["skill"], s["object"]) for s in task_model]
+    got = task_model.task
     if wanted != got:
         raise HandlfdError(
             "the TP-GMM model was learned on another task: "
@@ -190,7 +192,9 @@ def check_same_task(task_model: Any, program: Program) -> None:
         )
 
 
-def motion_source(program: Program, motion: Motion, task_model: Any = None) -> MotionSource | None:
+def motion_source(
+    program: Program, motion: Motion, task_model: TaskModel | None = None
+) -> MotionSource | None:
     """What moves the arm between contacts in ``program`` (None: the planner's motions)."""
     if motion == "planner":
         return None
@@ -203,7 +207,7 @@ def motion_source(program: Program, motion: Motion, task_model: Any = None) -> M
         return tpgmm_motions(task_model, program)
     if motion != "dmp":
         raise HandlfdError(f"unknown motion {motion!r}; use one of {', '.join(MOTIONS)}.")
-    if not any("motion" in s.params for s in program.steps):
+    if not any(s.motion is not None for s in program.steps):
         raise HandlfdError(
             "the program has no learned motions ('motion' in its steps): re-create it with "
             "`handlfd program REC` (with the sim extra: its DMPs need movement-primitives), "
@@ -219,7 +223,7 @@ def adapt(
     moves: Moves,
     *,
     motion: Motion = "dmp",
-    task_model: Any = None,
+    task_model: TaskModel | None = None,
 ) -> Adapted:
     """The task moved: every object of ``moves`` shifted and turned before it starts (one
     sentence when it may not be moved so), and its motions. From a demonstration taught
@@ -242,10 +246,7 @@ def adapt(
     from handlfd.generalization.relocation import adapt_with_dmps
 
     adaptation = adapt_with_dmps(taught.demo, taught.labels, original, moved, dmps=taught.dmps)
-    dmp_errors = [
-        {"skill": a["skill"], "object": a["object"], "goal_error_m": a["goal_error_m"]}
-        for a in adaptation
-    ]
+    dmp_errors = [a.error for a in adaptation]
     tpgmm_errors = None if task_model is None else _tpgmm_goal_errors(task_model, moved, adaptation)
     return Adapted(
         original,
@@ -255,32 +256,31 @@ def adapt(
         motions,
         dmp_errors,
         tpgmm_errors,
-        [(a["dmp"], a["generated"]) for a in adaptation],
+        [(a.dmp, a.generated) for a in adaptation],
     )
 
 
-def _tpgmm_goal_errors(task_model: Any, adapted: Program, adaptation: Any) -> list[dict[str, Any]]:
+def _tpgmm_goal_errors(
+    task_model: TaskModel, adapted: Program, adaptation: list[SegmentGoal]
+) -> list[GoalError]:
     """Each step's TP-GMM end point against the relocated goal (eq. 3.7)."""
     import numpy as np
 
+    from handlfd.generalization.relocation import GoalError
     from handlfd.generalization.tpgmm import program_frames
     from handlfd.geometry import transform_from_pq
 
     check_same_task(task_model, adapted)
-    first = adaptation[0]["dmp"]
-    starts = [transform_from_pq(first.p[0], first.q[0])] + [a["goal"] for a in adaptation[:-1]]
+    first = adaptation[0].dmp
+    starts = [transform_from_pq(first.p[0], first.q[0])] + [a.goal for a in adaptation[:-1]]
     report = []
     for step, frames, a in zip(
         task_model, program_frames(adapted, starts), adaptation, strict=True
     ):
-        m = step["model"]
+        m = step.model
         _, x = m.reproduce(frames[: m.n_frames])
         report.append(
-            {
-                "skill": step["skill"],
-                "object": step["object"],
-                "goal_error_m": float(np.linalg.norm(x[-1] - a["goal"][:3, 3])),
-            }
+            GoalError(step.skill, step.object, float(np.linalg.norm(x[-1] - a.goal[:3, 3])))
         )
     return report
 
@@ -289,7 +289,7 @@ def run(
     task: Adapted | Program,
     *,
     motion: Motion = "planner",
-    task_model: Any = None,
+    task_model: TaskModel | None = None,
     scene: SceneConfig | None = None,
     video: Any = None,
 ) -> ExecutionResult:
@@ -305,11 +305,19 @@ def run(
     result = simulate_program(program, scene=scene, video=video, motions=motions, motion_name=name)
     if isinstance(task, Adapted) and task.dmp_goal_errors is not None:
         result.events.append(
-            {"t": 0.0, "event": "dmp goal errors", "segments": task.dmp_goal_errors}
+            {
+                "t": 0.0,
+                "event": "dmp goal errors",
+                "segments": [e.to_json() for e in task.dmp_goal_errors],
+            }
         )
     if isinstance(task, Adapted) and task.tpgmm_goal_errors is not None:
         result.events.append(
-            {"t": 0.0, "event": "tpgmm goal errors", "segments": task.tpgmm_goal_errors}
+            {
+                "t": 0.0,
+                "event": "tpgmm goal errors",
+                "segments": [e.to_json() for e in task.tpgmm_goal_errors],
+            }
         )
     return result
 
@@ -320,7 +328,7 @@ def simulate(
     *,
     mode: Literal["segmented", "replay"] = "segmented",
     motion: Motion = "planner",
-    task_model: Any = None,
+    task_model: TaskModel | None = None,
     scene: SceneConfig | None = None,
     video: Any = None,
 ) -> ExecutionResult:

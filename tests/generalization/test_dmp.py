@@ -53,12 +53,12 @@ def test_relocated_dmp_goals_follow_the_objects() -> None:
     first = program.steps[0]  # pick_up
     moved = program.relocated({first.object: (0.05, -0.03, 25.0)})
     result = adapt_with_dmps(demo, syn.labels, program, moved)
-    assert all(r["goal_error_m"] < REPRO_TOL_M for r in result)
+    assert all(r.goal_error_m < REPRO_TOL_M for r in result)
     # The new grasp is the old one in the moved object's frame (eq. 3.7).
-    dmp0 = result[0]["dmp"]
+    dmp0 = result[0].dmp
     T_end = transform_from_pq(dmp0.p[-1], dmp0.q[-1])
     rel_before = invert_transform(program.objects[first.object]) @ T_end
-    rel_after = invert_transform(moved.objects[first.object]) @ result[0]["goal"]
+    rel_after = invert_transform(moved.objects[first.object]) @ result[0].goal
     np.testing.assert_allclose(rel_after, rel_before, atol=1e-9)
 
 

@@ -113,12 +113,13 @@ def test_learn_writes_a_task_model_that_reproduces_its_demonstrations(tmp_path, 
     args = [str(tmp_path / f"rec{s}") for s in (31, 32, 33, 34)]
     assert main(["learn", *args, "--out", str(tmp_path / "model")]) == 0
     steps = load_task_model(tmp_path / "model")
-    assert [s["skill"] for s in steps] == ["pick_up", "move_with", "place", "move_to"]
+    assert [s.skill for s in steps] == ["pick_up", "move_with", "place", "move_to"]
+    assert steps.recordings == tuple(args)
     # The grasp approach reaches where the demonstrator grasped, from each demo's own frames.
     demo = process(recs[0].recording).demonstration
     seg = next(s for s in recs[0].labels if s.skill == "pick_up")
     _, p, frames = segment_data(demo, seg)
-    _, x = steps[0]["model"].reproduce(frames)
+    _, x = steps[0].model.reproduce(frames)
     assert np.linalg.norm(x[-1] - p[-1]) < 0.01
 
     # adapt --model: the TP-GMMs generalize beside the DMPs, end points reported per step.
@@ -153,7 +154,7 @@ def test_learn_writes_a_task_model_that_reproduces_its_demonstrations(tmp_path, 
     np.testing.assert_allclose(T[-1, :3, :3], goal[:3, :3], atol=1e-9)
     assert np.linalg.norm(T[-1, :3, 3] - moved.objects[3][:3, 3]) < 0.05  # at the cube
     assert 0.0 <= end_error < 0.015
-    assert t[-1] == pytest.approx(steps[0]["model"].duration_s)
+    assert t[-1] == pytest.approx(steps[0].model.duration_s)
     run = tmp_path / "tp"
     args_tp = [*move, "--model", str(tmp_path / "model"), "--motion", "tpgmm", "--out", str(run)]
     assert main(["adapt", args[0], *args_tp]) == 0

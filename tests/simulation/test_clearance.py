@@ -70,7 +70,7 @@ def demo_program():
     from handlfd.cli import bundled_demo_path
 
     program = workflow.teach(workflow.read(bundled_demo_path())).program
-    assert all("motion" in s.params for s in program.steps)
+    assert all(s.motion is not None for s in program.steps)
     return program
 
 

@@ -93,12 +93,11 @@ def test_a_cube_turned_to_its_push_is_met_where_its_footprint_reaches(turn_deg: 
     objects[cube] = objects[cube].copy()
     objects[cube][:3, :3] = objects[cube][:3, :3] @ rot_z(turn)[:3, :3]
     step = program.steps[0]
-    d = np.asarray(step.params["displacement_in_object"], float)
+    d = step.params.displacement_in_object
     c, s = np.cos(-turn), np.sin(-turn)
-    params = {
-        **step.params,
-        "displacement_in_object": np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]]),
-    }
+    params = dc_replace(
+        step.params, displacement_in_object=np.array([c * d[0] - s * d[1], s * d[0] + c * d[1]])
+    )
     turned = dc_replace(
         program, objects=objects, steps=[dc_replace(step, params=params), *program.steps[1:]]
     )

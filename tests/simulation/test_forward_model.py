@@ -4,6 +4,7 @@ step is written once, and the simulated robot leaves the objects there, relocate
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -32,9 +33,12 @@ def _ids(program: Program, skill: str) -> list[int]:
 
 def test_a_stack_rests_on_its_base_whatever_height_the_demonstration_measured() -> None:
     program = _program("pick_up@A,stack@A:B", seed=31)
-    top, base = _ids(program, "stack")[0], int(program.steps[2].params["onto"])
+    top, base = _ids(program, "stack")[0], program.steps[2].params.onto
     # A foreign demonstrator's marker read 9.5 cm high when the cube was stacked.
-    program.steps[2].params["target_in_onto"][2, 3] += 0.095
+    stack = program.steps[2]
+    high = stack.params.target_in_onto.copy()
+    high[2, 3] += 0.095
+    program.steps[2] = replace(stack, params=replace(stack.params, target_in_onto=high))
     moved = program.relocated({base: (0.06, -0.04, 20.0)})
     final = moved.final_poses()
     assert final[top][2, 3] == pytest.approx(final[base][2, 3] + CUBE_SIZE_M, abs=POS_ATOL_M)
@@ -57,7 +61,7 @@ def test_a_stack_of_three_and_a_push_of_a_placed_cube() -> None:
     states = pushed.states()
     cube = _ids(pushed, "push")[0]
     placed, after = states[3].poses[cube], states[-1].poses[cube]
-    assert np.linalg.norm(placed[:2, 3] - pushed.steps[2].params["target"][:2, 3]) < 1e-9
+    assert np.linalg.norm(placed[:2, 3] - pushed.steps[2].params.target[:2, 3]) < 1e-9
     assert np.linalg.norm(after[:2, 3] - placed[:2, 3]) > 0.04  # pushed from where it was put
     result = simulate_program(pushed)
     assert result.success, result.objects

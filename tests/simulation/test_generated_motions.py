@@ -6,6 +6,7 @@ its end was; a step the robot did not reach is never reported a success."""
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -98,7 +99,7 @@ def test_a_step_the_robot_did_not_reach_is_not_a_success() -> None:
     step = program.steps[k]
     T_obj = program.objects[int(step.object)]  # type: ignore[arg-type]
     base = _placed(SceneConfig(), plan_program(program), program.objects).base_xyz[:2]  # type: ignore[index]
-    glide = step.params["path_in_object"]
+    glide = step.params.path_in_object
     end = T_obj @ glide[-1]
     # Away from every cube, inside the arm's reach: the direction whose end is clearest.
     cubes = np.array([T[:2, 3] for T in program.objects.values()])
@@ -116,7 +117,12 @@ def test_a_step_the_robot_did_not_reach_is_not_a_success() -> None:
     assert best is not None and best[0] > 0.12, best
     tail = np.stack([end + s * (best[1] - end) for s in np.linspace(0.1, 1.0, 20)])
     tail[:, :3, :3] = end[:3, :3]
-    step.params["path_in_object"] = np.concatenate([glide, np.linalg.inv(T_obj) @ tail])
+    program.steps[k] = replace(
+        step,
+        params=replace(
+            step.params, path_in_object=np.concatenate([glide, np.linalg.inv(T_obj) @ tail])
+        ),
+    )
 
     result = simulate_program(program, clearance_m=None)
     assert max(o["error_m"] for o in result.objects.values()) < 0.02, result.objects

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -93,7 +94,7 @@ def test_a_glide_that_goes_on_out_of_reach_is_shortened_and_the_task_runs(
     program = _program("locate@A,pick_up@B,place", seed=51)
     k = _step_of(program, "locate")
     step = program.steps[k]
-    glide = step.params["path_in_object"]
+    glide = step.params.path_in_object
     # Where the robot stands for the task as demonstrated.
     scene = _placed(SceneConfig(), plan_program(program), program.objects)
     base = np.array(scene.base_xyz[:2])  # type: ignore[index]
@@ -103,7 +104,9 @@ def test_a_glide_that_goes_on_out_of_reach_is_shortened_and_the_task_runs(
     away = T_obj[:3, :3].T @ (away / np.linalg.norm(away))  # in the object's frame
     tail = np.repeat(glide[-1:], 40, axis=0)
     tail[:, :3, 3] += np.linspace(0.03, 1.3, 40)[:, None] * away
-    step.params["path_in_object"] = np.concatenate([glide, tail])
+    program.steps[k] = replace(
+        step, params=replace(step.params, path_in_object=np.concatenate([glide, tail]))
+    )
 
     result = simulate_program(program, scene=scene)
     assert result.success, result.objects

@@ -26,7 +26,7 @@ def test_program_matches_the_demonstration(program) -> None:
     for k, marker in enumerate(syn.truth.object_ids):
         np.testing.assert_allclose(final[int(marker)][:3, 3], syn.truth.p_ref_obj[-1, k], atol=0.01)
     stack = next(s for s in program.steps if s.skill == "stack")
-    assert stack.params["onto"] in program.objects
+    assert stack.params.onto in program.objects
 
 
 def test_json_round_trip_and_schema(tmp_path: Path, program) -> None:
@@ -66,7 +66,7 @@ def test_relocation_keeps_grasps_in_the_object_frame_and_follows_stacks(program)
     placed = next(s for s in program.steps if s.skill == "place")
     moved = program.relocated({first.object: (-0.03, 0.02, 15.0)})
     before, after = program.final_poses(), moved.final_poses()
-    np.testing.assert_allclose(moved.steps[0].params["grasp"], first.params["grasp"])  # same grasp
+    np.testing.assert_allclose(moved.steps[0].params.grasp, first.params.grasp)  # same grasp
     np.testing.assert_allclose(
         after[placed.object], before[placed.object], atol=1e-12
     )  # target stays
@@ -74,7 +74,7 @@ def test_relocation_keeps_grasps_in_the_object_frame_and_follows_stacks(program)
     syn = synth_cached("scenario3", 62, "clean", 30.0)
     prog3 = program_from_demonstration(process(syn.recording).demonstration, syn.labels)
     stacked = next(s for s in prog3.steps if s.skill == "stack")
-    lower = int(stacked.params["onto"])
+    lower = stacked.params.onto
     moved3 = prog3.relocated({lower: (0.05, -0.04, 30.0)})
     b3, a3 = prog3.final_poses(), moved3.final_poses()
     np.testing.assert_allclose(
@@ -126,9 +126,10 @@ def test_a_locate_glide_near_the_table_measures_the_object_length() -> None:
         syn = synthesize("locate@3", seed=seed, hand_rate_hz=(8.0, 15.0, 30.0)[seed % 3])
         program = program_from_demonstration(process(syn.recording).demonstration, syn.labels)
         step = next(s for s in program.steps if s.skill == "locate")
-        if "measured_length_m" in step.params:
-            measured.append(step.params["measured_length_m"])
-            assert program.object_sizes()[3] == pytest.approx(step.params["measured_length_m"] / 2)
+        length = getattr(step.params, "measured_length_m", None)
+        if length is not None:
+            measured.append(length)
+            assert program.object_sizes()[3] == pytest.approx(length / 2)
     # A 6 cm cube is 6-8.5 cm long along a glide; the hand's margins add up to 3 cm.
     assert len(measured) >= 3
     assert all(0.06 <= m <= 0.14 for m in measured), measured

@@ -137,7 +137,7 @@ def program_cmd(
     for col in ("#", "skill", "object", "parameters"):
         table.add_column(col)
     for i, step in enumerate(program.steps, 1):
-        table.add_row(str(i), step.skill, str(step.object), ", ".join(step.params))
+        table.add_row(str(i), step.skill, str(step.object), ", ".join(step.params.names()))
     out_console.print(table)
 
 
@@ -166,18 +166,18 @@ def learn_cmd(
             bar.advance(task)
     steps = learn_task_model(runs)
     with staged_output(out, force=force) as stage:
-        save_task_model(stage, steps, [str(r) for r in recordings])
+        save_task_model(stage, steps)
     table = Table(title=f"TP-GMM task model -> {out}")
     for col in ("#", "skill", "object", "frames", "components", "training error [mm]"):
         table.add_column(col)
     for i, s in enumerate(steps, 1):
         table.add_row(
             str(i),
-            s["skill"],
-            str(s["object"]),
-            str(s["model"].n_frames),
-            str(s["model"].priors.size),
-            f"{1000 * s['error_m']:.1f}",
+            s.skill,
+            str(s.object),
+            str(s.model.n_frames),
+            str(s.model.priors.size),
+            f"{1000 * s.training_error_m:.1f}",
         )
     out_console.print(table)
 

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from handlfd.errors import HandlfdError
 from handlfd.geometry import pq_from_transform
+from handlfd.skills.params import StepMotion
 
 FloatArray = NDArray[np.float64]
 
@@ -188,76 +189,71 @@ def learn_segment_dmps(demo: Any, labels: Any) -> list[SegmentDMP]:
     return out
 
 
-MOTION_KIND = "cartesian_dmp"
+def step_motion(seg: SegmentDMP) -> StepMotion:
+    """A segment's DMP as a program step's motion: duration, weights, start and goal (as
+    saved: positions to 6 decimals, quaternions to 6, weights to 4)."""
+    from handlfd.geometry import transform_from_pq
+
+    def pose(p: FloatArray, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        pp, qq = pq_from_transform(transform_from_pq(p, q))
+        return np.round(pp, 6), np.round(qq, 6)
+
+    return StepMotion(
+        round(float(seg.dmp.execution_time_), 6),
+        int(seg.dmp.n_weights_per_dim),
+        *pose(seg.p[0], seg.q[0]),
+        *pose(seg.p[-1], seg.q[-1]),
+        np.round(seg.dmp.get_weights(), 4),
+    )
 
 
 def motion_json(seg: SegmentDMP) -> dict[str, Any]:
-    """A segment's DMP as a program step's ``motion``: duration, weights, start and goal."""
-    from handlfd.geometry import transform_from_pq
-
-    def pose(p: FloatArray, q: FloatArray) -> dict[str, Any]:
-        T = transform_from_pq(p, q)
-        pp, qq = pq_from_transform(T)
-        return {"position": np.round(pp, 6).tolist(), "quaternion": np.round(qq, 6).tolist()}
-
-    return {
-        "kind": MOTION_KIND,
-        "duration_s": round(float(seg.dmp.execution_time_), 6),
-        "n_weights": int(seg.dmp.n_weights_per_dim),
-        "start": pose(seg.p[0], seg.q[0]),
-        "goal": pose(seg.p[-1], seg.q[-1]),
-        "weights": np.round(seg.dmp.get_weights(), 4).tolist(),
-    }
+    """A segment's DMP as a program step's ``motion`` JSON object."""
+    return step_motion(seg).to_json()
 
 
-def dmp_from_motion(skill: str, obj: int | None, motion: Any, where: str = "step") -> SegmentDMP:
-    """The :class:`SegmentDMP` a program step's ``motion`` describes (a clear error if bad)."""
+def dmp_from_motion(
+    skill: str, obj: int | None, motion: StepMotion | Any, where: str = "step"
+) -> SegmentDMP:
+    """The :class:`SegmentDMP` a program step's motion describes (given as a
+    :class:`StepMotion` or its JSON object: a clear error if bad)."""
     CartesianDMP = _require()
-    try:
-        if motion.get("kind") != MOTION_KIND:
-            raise ValueError(f"kind must be {MOTION_KIND!r}")
-        duration = float(motion["duration_s"])
-        n = int(motion["n_weights"])
-        weights = np.asarray(motion["weights"], dtype=np.float64)
-        ends = []
-        for key in ("start", "goal"):
-            p = np.asarray(motion[key]["position"], dtype=np.float64)
-            q = np.asarray(motion[key]["quaternion"], dtype=np.float64)
-            if p.shape != (3,) or q.shape != (4,) or not np.isfinite(np.linalg.norm(q)):
-                raise ValueError(f"{key} needs a position [x, y, z] and a quaternion [x, y, z, w]")
-            ends.append((p, q / np.linalg.norm(q)))
-        if not (duration > 0 and n > 0 and weights.shape == (6 * n,)):
-            raise ValueError("needs duration_s > 0 and 6 x n_weights weights")
-        if not np.all(np.isfinite(weights)):
-            raise ValueError("weights must be finite numbers")
-    except (AttributeError, KeyError, TypeError, ValueError) as exc:
-        raise HandlfdError(
-            f"{where}: bad 'motion' ({exc}); delete it to let the robot plan the motion, "
-            "or re-create the program with `handlfd program`."
-        ) from None
-    dmp = CartesianDMP(execution_time=duration, dt=DMP_DT, n_weights_per_dim=n, int_dt=INT_DT)
-    dmp.set_weights(weights)
-    (p0, q0), (p1, q1) = ends
+    if not isinstance(motion, StepMotion):
+        motion = StepMotion.from_json(motion, where)
+    dmp = CartesianDMP(
+        execution_time=motion.duration_s,
+        dt=DMP_DT,
+        n_weights_per_dim=motion.n_weights,
+        int_dt=INT_DT,
+    )
+    dmp.set_weights(np.array(motion.weights))
+    p0, p1 = motion.start_position, motion.goal_position
+    q0 = motion.start_quaternion / np.linalg.norm(motion.start_quaternion)
+    q1 = motion.goal_quaternion / np.linalg.norm(motion.goal_quaternion)
     if np.dot(q0, q1) < 0:
         q1 = -q1
     return SegmentDMP(
-        skill, obj, np.array([0.0, duration]), np.stack([p0, p1]), np.stack([q0, q1]), dmp
+        skill, obj, np.array([0.0, motion.duration_s]), np.stack([p0, p1]), np.stack([q0, q1]), dmp
     )
 
 
 def attach_motions(program: Any, demo: Any, labels: Any) -> list[SegmentDMP]:
-    """Learn each segment's DMP and store it in the program's steps (``motion``)."""
+    """Learn each segment's DMP and store it in the program's steps (their ``motion``)."""
+    from dataclasses import replace
+
     dmps = learn_segment_dmps(demo, labels)
-    for step, seg in zip(program.steps, dmps, strict=True):
-        step.params["motion"] = motion_json(seg)
+    program.steps[:] = [
+        replace(step, motion=step_motion(seg))
+        for step, seg in zip(program.steps, dmps, strict=True)
+    ]
     return dmps
 
 
 def program_dmps(program: Any) -> list[SegmentDMP | None]:
-    """The DMP of every step that has a ``motion`` (None where it has none)."""
+    """The DMP of every step that has a motion (None where it has none)."""
     return [
-        dmp_from_motion(s.skill, s.object, s.params["motion"], f"program step {i + 1}")
-        if "motion" in s.params
+        dmp_from_motion(s.skill, s.object, s.motion, f"program step {i + 1}")
+        if s.motion is not None
         else None
         for i, s in enumerate(program.steps)
     ]

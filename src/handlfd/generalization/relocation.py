@@ -11,15 +11,44 @@ segment's DMP and the start of the next one.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.geometry import invert_transform, transform_from_pq
+from handlfd.skills.params import Stack
 from handlfd.skills.program import Program
 
 FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class GoalError:
+    """How far a segment's generated motion ends from its relocated goal [m] (eq. 3.7)."""
+
+    skill: str
+    object: int | None
+    goal_error_m: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {"skill": self.skill, "object": self.object, "goal_error_m": self.goal_error_m}
+
+
+@dataclass(frozen=True)
+class SegmentGoal:
+    """A segment's DMP sent to its relocated goal: the goal pose (4, 4), the generated
+    ``(t, p, q)`` and how far its end misses the goal."""
+
+    dmp: Any
+    goal: FloatArray
+    generated: tuple[FloatArray, FloatArray, FloatArray]
+    goal_error_m: float
+
+    @property
+    def error(self) -> GoalError:
+        return GoalError(self.dmp.skill, self.dmp.object, self.goal_error_m)
 
 
 def step_frames(program: Program) -> list[FloatArray]:
@@ -28,8 +57,8 @@ def step_frames(program: Program) -> list[FloatArray]:
     for s, poses in zip(program.steps, program.pose_history(), strict=False):  # poses before s
         if s.skill in ("pick_up", "push", "locate") and s.object is not None:
             frames.append(poses[s.object].copy())
-        elif s.skill == "stack":
-            frames.append(poses[int(s.params["onto"])].copy())
+        elif isinstance(s.params, Stack):
+            frames.append(poses[s.params.onto].copy())
         elif s.skill in ("move_to", "move_with") and frames:
             # A rise goes up from where the step before it ended: it follows that step's frame
             # (the cube just grasped, the cube a stack stands on; a place's reference frame).
@@ -41,36 +70,28 @@ def step_frames(program: Program) -> list[FloatArray]:
 
 def adapt_with_dmps(
     demo: Any, labels: Any, original: Program, adapted: Program, dmps: Any = None
-) -> list[dict[str, Any]]:
+) -> list[SegmentGoal]:
     """Each segment's DMP generated from the adapted start to the adapted goal.
 
     ``dmps``: the segments' DMPs when learned already (what ``attach_motions`` returns);
     learned from ``demo`` and ``labels`` otherwise.
 
-    Returns per segment: skill, object, the goal pose, the generated (t, p, q), and the
-    DMP's goal error [m] (where its motion ends vs the relocated goal).
+    Returns per segment its DMP, the goal pose, the generated (t, p, q), and the DMP's goal
+    error [m] (where its motion ends vs the relocated goal).
     """
     from handlfd.generalization.dmp import learn_segment_dmps
 
     if dmps is None:
         dmps = learn_segment_dmps(demo, labels)
     before, after = step_frames(original), step_frames(adapted)
-    out: list[dict[str, Any]] = []
+    out: list[SegmentGoal] = []
     start = None
     for seg_dmp, F0, F1 in zip(dmps, before, after, strict=True):
         T_end = transform_from_pq(seg_dmp.p[-1], seg_dmp.q[-1])
         goal = F1 @ invert_transform(F0) @ T_end
         t, p, q = seg_dmp.generate(start=start, goal=goal)
-        out.append(
-            {
-                "skill": seg_dmp.skill,
-                "object": seg_dmp.object,
-                "goal": goal,
-                "dmp": seg_dmp,
-                "generated": (t, p, q),
-                "goal_error_m": float(np.linalg.norm(p[-1] - goal[:3, 3])),
-            }
-        )
+        error = float(np.linalg.norm(p[-1] - goal[:3, 3]))
+        out.append(SegmentGoal(seg_dmp, goal, (t, p, q), error))
         start = goal
     return out
 

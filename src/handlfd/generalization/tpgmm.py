@@ -236,7 +236,41 @@ def segment_data(demo: Any, seg: Any) -> tuple[FloatArray, FloatArray, list[Fram
     return t[a : b + 1] - t[a], p, frames
 
 
-def learn_task_model(runs: list[tuple[Any, Any, Any]]) -> list[dict[str, Any]]:
+@dataclass(frozen=True)
+class TaskStep:
+    """One step of a task model: its skill, object, TP-GMM and the model's error [m] on
+    its own demonstrations (:func:`fit_best`)."""
+
+    skill: str
+    object: int | None
+    model: TPGMM
+    training_error_m: float
+
+
+@dataclass(frozen=True)
+class TaskModel:
+    """A TP-GMM per step of a task (``handlfd learn``), in program order; iterates and
+    indexes like its steps."""
+
+    steps: tuple[TaskStep, ...]
+    recordings: tuple[str, ...] = ()
+
+    def __len__(self) -> int:
+        return len(self.steps)
+
+    def __iter__(self) -> Any:
+        return iter(self.steps)
+
+    def __getitem__(self, i: int) -> TaskStep:
+        return self.steps[i]
+
+    @property
+    def task(self) -> list[tuple[str, int | None]]:
+        """The (skill, object) of every step."""
+        return [(s.skill, s.object) for s in self.steps]
+
+
+def learn_task_model(runs: list[tuple[Any, Any, Any]]) -> TaskModel:
     """A TP-GMM per step from demonstrations ``(name, demo, labels)`` of one task.
 
     Every demonstration must show the same (skill, object) sequence; each step's model has
@@ -262,8 +296,8 @@ def learn_task_model(runs: list[tuple[Any, Any, Any]]) -> list[dict[str, Any]]:
         if len({len(f) for f in frames}) != 1:
             raise HandlfdError(f"step {i + 1} ({skill}): object {obj} is not seen in every demo.")
         model, error = fit_best([(d[0], d[1]) for d in data], frames)
-        steps.append({"skill": skill, "object": obj, "model": model, "error_m": error})
-    return steps
+        steps.append(TaskStep(skill, obj, model, error))
+    return TaskModel(tuple(steps), tuple(str(name) for name, _, _ in runs))
 
 
 def fit_best(
@@ -312,32 +346,32 @@ def path_rms(p: FloatArray, ref: FloatArray, n: int = 100) -> float:
 MODEL_SCHEMA = "handlfd.tpgmm/1"
 
 
-def save_task_model(folder: Path, steps: list[dict[str, Any]], recordings: list[str]) -> None:
+def save_task_model(folder: Path, task_model: TaskModel) -> None:
     """``folder/model.json`` (steps, components, errors) and ``folder/tpgmm.npz`` (arrays)."""
     arrays: dict[str, FloatArray] = {}
     manifest = []
-    for i, step in enumerate(steps):
-        model: TPGMM = step["model"]
+    for i, step in enumerate(task_model):
+        model = step.model
         arrays[f"step{i}_priors"] = model.priors
         arrays[f"step{i}_means"] = model.means
         arrays[f"step{i}_covs"] = model.covs
         manifest.append(
             {
-                "skill": step["skill"],
-                "object": step["object"],
+                "skill": step.skill,
+                "object": step.object,
                 "frames": ["segment start", "target object"][: model.n_frames],
                 "components": int(model.priors.size),
                 "duration_s": model.duration_s,
-                "training_error_m": round(float(step["error_m"]), 6),
+                "training_error_m": round(float(step.training_error_m), 6),
             }
         )
     np.savez_compressed(folder / "tpgmm.npz", **arrays)
-    doc = {"schema": MODEL_SCHEMA, "recordings": recordings, "steps": manifest}
+    doc = {"schema": MODEL_SCHEMA, "recordings": list(task_model.recordings), "steps": manifest}
     (folder / "model.json").write_text(json.dumps(doc, indent=2) + "\n")
 
 
-def load_task_model(folder: Path) -> list[dict[str, Any]]:
-    """The steps of a saved task model, each with its ``TPGMM`` under ``model``."""
+def load_task_model(folder: Path) -> TaskModel:
+    """A saved task model (:func:`save_task_model`)."""
     try:
         doc = json.loads((folder / "model.json").read_text())
         arrays = np.load(folder / "tpgmm.npz")
@@ -348,15 +382,28 @@ def load_task_model(folder: Path) -> list[dict[str, Any]]:
     if doc.get("schema") != MODEL_SCHEMA:
         raise HandlfdError(f"{folder}/model.json: not a handlfd TP-GMM model (schema).")
     steps = []
-    for i, step in enumerate(doc["steps"]):
-        model = TPGMM(
-            arrays[f"step{i}_priors"],
-            arrays[f"step{i}_means"],
-            arrays[f"step{i}_covs"],
-            float(step["duration_s"]),
-        )
-        steps.append({**step, "model": model})
-    return steps
+    try:
+        for i, step in enumerate(doc["steps"]):
+            model = TPGMM(
+                arrays[f"step{i}_priors"],
+                arrays[f"step{i}_means"],
+                arrays[f"step{i}_covs"],
+                float(step["duration_s"]),
+            )
+            obj = step["object"]
+            steps.append(
+                TaskStep(
+                    str(step["skill"]),
+                    None if obj is None else int(obj),
+                    model,
+                    float(step["training_error_m"]),
+                )
+            )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise HandlfdError(
+            f"{folder}: a damaged TP-GMM model ({exc!r} missing or bad); run handlfd learn again."
+        ) from None
+    return TaskModel(tuple(steps), tuple(str(r) for r in doc.get("recordings", [])))
 
 
 def program_frames(program: Any, starts: list[FloatArray]) -> list[list[Frame]]:
@@ -371,7 +418,7 @@ def program_frames(program: Any, starts: list[FloatArray]) -> list[list[Frame]]:
     return out
 
 
-def tpgmm_motions(task_model: list[dict[str, Any]], program: Any, rate_hz: float = 30.0) -> Any:
+def tpgmm_motions(task_model: TaskModel, program: Any, rate_hz: float = 30.0) -> Any:
     """A motion source for the executor from a task model (``handlfd learn``).
 
     Step ``i``'s TP-GMM reproduces the path for the frames of this execution (its start pose;
@@ -390,7 +437,7 @@ def tpgmm_motions(task_model: list[dict[str, Any]], program: Any, rate_hz: float
     def source(i: int, start: FloatArray, goal: FloatArray) -> Any:
         if i >= len(task_model):
             return None
-        model: TPGMM = task_model[i]["model"]
+        model = task_model[i].model
         step = program.steps[i]
         frames = [Frame(start[:3, :3], start[:3, 3])]
         if step.object is not None and step.object in after[i]:

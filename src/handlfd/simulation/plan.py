@@ -49,6 +49,7 @@ from handlfd.simulation.scene import (
     reach_margin,
     reach_margins,
 )
+from handlfd.skills.params import Locate, PickUp, Rise, Stack
 from handlfd.skills.program import Program, ProgramError
 
 FloatArray = NDArray[np.float64]
@@ -320,7 +321,7 @@ def plan_program(
             tops = max((T[2, 3] for T in poses.values()), default=0.06)
             clear = tops + (RISE_CLEAR_HELD_M if skill == "move_with" else RISE_CLEAR_M)
             end = current.copy()
-            end[2, 3] = max(min(float(step.params["rise_to_z_m"]), clear), current[2, 3] + 0.03)
+            end[2, 3] = max(min(step.params_as(Rise).rise_to_z_m, clear), current[2, 3] + 0.03)
             start = current
             phases.append(
                 travel(
@@ -336,7 +337,7 @@ def plan_program(
             return
         if skill == "pick_up":
             assert obj is not None
-            grasps[obj] = gripper_grasp(step.params["grasp"])
+            grasps[obj] = gripper_grasp(step.params_as(PickUp).grasp)
             end = poses[obj] @ grasps[obj]
             gripper = OPEN_M
             above = _lifted(end, PRE_GRASP_M)
@@ -364,7 +365,7 @@ def plan_program(
             # another cube would shove that one.
             end = _lifted(target @ grasps[obj], RELEASE_ABOVE_M)
             above = _lifted(end, PRE_PLACE_M)
-            onto = {int(step.params["onto"])} if skill == "stack" else set()
+            onto = {step.params.onto} if isinstance(step.params, Stack) else set()
             start = current
             phases.append(
                 travel(
@@ -406,7 +407,7 @@ def plan_program(
                 current = TT[-1]
             return
         if skill == "locate" and obj is not None:
-            path = _clear_of_others(poses[obj] @ step.params["path_in_object"], poses, obj)
+            path = _clear_of_others(poses[obj] @ step.params_as(Locate).path_in_object, poses, obj)
             t_glide = np.linspace(0.0, max(step.duration_s, 0.5), path.shape[0])
             planned = None
             if clearance_m is not None:
@@ -458,8 +459,8 @@ def describe_step(step: Any) -> str:
     what = step.skill.replace("_", " ")
     if step.object is not None:
         what += f" cube {step.object}"
-    if step.skill == "stack" and "onto" in step.params:
-        what += f" onto cube {int(step.params['onto'])}"
+    if isinstance(step.params, Stack):
+        what += f" onto cube {step.params.onto}"
     return what
 
 

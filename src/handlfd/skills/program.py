@@ -1,18 +1,13 @@
 """The task program: a demonstration as an editable list of skill instances.
 
 Each step names its skill and object and keeps its parameters in the frame
-that makes them reusable (thesis 3.9):
-
-- ``pick_up``: the grasp, the TCP pose in the object's frame (o_T_h, eq. 3.6);
-- ``move_with`` / ``move_to``: the height [m] the TCP rises to;
-- ``place``: the target pose of the object in the reference frame;
-- ``stack``: the target pose of the object in the frame of the object below;
-- ``push``: the displacement [m] and turn [deg] of the object in its own frame;
-- ``locate``: the TCP path in the object's frame, and where the glide measured it, the
-  object's length along the glide (``measured_length_m``; obstacles get that size);
-- every step, optionally: ``motion``, the demonstrated motion of its segment as a
-  Cartesian DMP (written by ``handlfd program``; ``handlfd.generalization.dmp``), which
-  the robot runs from where it is to the goal the executor sets.
+that makes them reusable (thesis 3.9), one frozen dataclass per skill
+(:mod:`handlfd.skills.params`): the grasp in the object's frame, the height of a rise,
+a place target in the reference frame, a stack target in the frame of the object below,
+a push's displacement and turn in the object's own frame, a locate glide in the object's
+frame. A step may also carry its segment's demonstrated motion as a Cartesian DMP
+(:class:`~handlfd.skills.params.StepMotion`, written by ``handlfd program``), which the
+robot runs from where it is to the goal the executor sets.
 
 Objects are listed with their initial pose (marker position, heading). Moving
 an object (relocation) changes only its initial pose: every parameter in its
@@ -24,10 +19,10 @@ JSON schema: ``program.schema.json`` beside this file (``handlfd.program/1``).
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,32 +30,32 @@ from numpy.typing import NDArray
 from handlfd.errors import HandlfdError
 from handlfd.geometry import (
     invert_transform,
-    pq_from_transform,
     rot_z,
     transform_from_pq,
     transform_from_Rp,
     yaw_from_matrix,
 )
 from handlfd.skills.config import SkillConfig, default_skill_config
+from handlfd.skills.params import (
+    PARAMS_OF,
+    Locate,
+    NoParams,
+    Params,
+    PickUp,
+    Place,
+    ProgramError,
+    Push,
+    Rise,
+    Stack,
+    StepMotion,
+    params_from_json,
+    pose_from_json,
+    pose_json,
+)
 
 FloatArray = NDArray[np.float64]
 SCHEMA = "handlfd.program/1"
-
-
-#: Parameters every step of a skill needs.
-REQUIRED_PARAMS: dict[str, tuple[str, ...]] = {
-    "pick_up": ("grasp",),
-    "place": ("target",),
-    "stack": ("onto", "target_in_onto"),
-    "push": ("displacement_in_object", "turn_deg"),
-    "locate": ("path_in_object",),
-    "move_with": ("rise_to_z_m",),
-    "move_to": ("rise_to_z_m",),
-}
-
-
-class ProgramError(HandlfdError):
-    """A task program is malformed or cannot be executed."""
+P = TypeVar("P", bound=Params)
 
 
 def upright_pose(position: FloatArray, yaw: float) -> FloatArray:
@@ -79,24 +74,6 @@ def upright_pose_from_quat(position: FloatArray, q_xyzw: FloatArray) -> FloatArr
     return upright_pose(position, float(np.arctan2(heading[1], heading[0])))
 
 
-def _pose_json(T: FloatArray) -> dict[str, Any]:
-    p, q = pq_from_transform(T)
-    return {"position": np.round(p, 6).tolist(), "quaternion": np.round(q, 8).tolist()}
-
-
-def _pose_from_json(data: Any, where: str) -> FloatArray:
-    try:
-        p = np.asarray(data["position"], dtype=np.float64)
-        q = np.asarray(data["quaternion"], dtype=np.float64)
-    except (KeyError, TypeError, ValueError):
-        raise ProgramError(
-            f"{where} needs 'position' [x, y, z] and 'quaternion' [x, y, z, w]."
-        ) from None
-    if p.shape != (3,) or q.shape != (4,) or not np.all(np.isfinite(p)) or np.linalg.norm(q) < 1e-6:
-        raise ProgramError(f"{where}: position must be 3 numbers and quaternion 4 (not all zero).")
-    return transform_from_pq(p, q / np.linalg.norm(q))
-
-
 #: Objects are cubes of this size [m] (the recording format's 6 cm cubes, their marker on
 #: top): a set-down cube's marker is this high above what supports it.
 CUBE_SIZE_M = 0.06
@@ -113,14 +90,34 @@ class WorldState:
     """Object -> the object it stands on."""
 
 
-@dataclass
+@dataclass(frozen=True)
 class Step:
-    """One skill instance; ``params`` as documented in the module docstring."""
+    """One skill instance: its skill, object, parameters (the skill's
+    :class:`~handlfd.skills.params.Params`), demonstrated duration [s] and, when learned,
+    its segment's motion."""
 
     skill: str
     object: int | None
-    params: dict[str, Any] = field(default_factory=dict)
+    params: Params = field(default_factory=NoParams)
     duration_s: float = 0.0
+    motion: StepMotion | None = None
+
+    def params_as(self, cls: type[P]) -> P:
+        """The step's parameters as the skill's class (an error naming the step if not)."""
+        if not isinstance(self.params, cls):
+            raise ProgramError(
+                f"a {self.skill} step has {type(self.params).__name__} parameters, "
+                f"not {cls.__name__}."
+            )
+        return self.params
+
+    def to_json(self) -> dict[str, Any]:
+        item: dict[str, Any] = {"skill": self.skill, "object": self.object}
+        item.update(self.params.to_json())
+        if self.motion is not None:
+            item["motion"] = self.motion.to_json()
+        item["duration_s"] = round(float(self.duration_s), 3)
+        return item
 
 
 @dataclass
@@ -141,26 +138,12 @@ class Program:
                 "position": np.round(T[:3, 3], 6).tolist(),
                 "yaw_deg": round(float(np.degrees(yaw_from_matrix(T[:3, :3]))), 4),
             }
-        steps = []
-        for s in self.steps:
-            item: dict[str, Any] = {"skill": s.skill, "object": s.object}
-            for k, v in s.params.items():
-                if isinstance(v, np.ndarray) and v.shape == (4, 4):
-                    item[k] = _pose_json(v)
-                elif isinstance(v, np.ndarray) and v.ndim == 3:
-                    item[k] = [_pose_json(T) for T in v]
-                elif isinstance(v, np.ndarray):
-                    item[k] = np.round(v, 6).tolist()
-                else:
-                    item[k] = v
-            item["duration_s"] = round(float(s.duration_s), 3)
-            steps.append(item)
         return {
             "schema": SCHEMA,
             "source": self.source,
-            "start_tcp": _pose_json(self.start_tcp),
+            "start_tcp": pose_json(self.start_tcp),
             "objects": objects,
-            "steps": steps,
+            "steps": [s.to_json() for s in self.steps],
             "meta": self.meta,
         }
 
@@ -207,30 +190,29 @@ class Program:
                     f"{where} names object {obj}, which the program does not list "
                     f"(objects: {', '.join(map(str, sorted(objects))) or 'none'})."
                 )
-            params: dict[str, Any] = {}
-            for k, v in item.items():
-                if k in ("skill", "object", "duration_s"):
-                    continue
-                if isinstance(v, dict) and "quaternion" in v:
-                    params[k] = _pose_from_json(v, f"{where} {k}")
-                elif isinstance(v, list) and v and isinstance(v[0], dict):
-                    params[k] = np.stack([_pose_from_json(x, f"{where} {k}") for x in v])
-                elif isinstance(v, list):
-                    params[k] = np.asarray(v, dtype=np.float64)
-                else:
-                    params[k] = v
+            known = {"skill", "object", "duration_s", "motion"}
+            cls_params = PARAMS_OF.get(skill, NoParams)
+            extra = sorted(set(item) - known - {f for f in cls_params.__dataclass_fields__})
+            if extra:
+                raise ProgramError(
+                    f"{where}: unknown key {extra[0]!r} for a {skill} step; it takes "
+                    + (", ".join(cls_params.__dataclass_fields__) or "no parameters")
+                    + ", 'motion' and 'duration_s'."
+                )
+            motion = item.get("motion")
             steps.append(
                 Step(
                     skill,
                     None if obj is None else int(obj),
-                    params,
+                    params_from_json(skill, item, where),
                     float(item.get("duration_s", 0.0)),
+                    None if motion is None else StepMotion.from_json(motion, where),
                 )
             )
         program = cls(
             objects,
             steps,
-            _pose_from_json(data.get("start_tcp"), f"{source} start_tcp"),
+            pose_from_json(data.get("start_tcp"), f"{source} start_tcp"),
             str(data.get("source", "")),
             dict(data.get("meta", {})),
         )
@@ -259,9 +241,11 @@ class Program:
         held: int | None = None
         for i, s in enumerate(self.steps):
             where = f"{source} step {i + 1} ({s.skill})"
-            for key in REQUIRED_PARAMS.get(s.skill, ()):
-                if key not in s.params:
-                    raise ProgramError(f"{where} lacks its parameter {key!r}.")
+            wanted = PARAMS_OF.get(s.skill, NoParams)
+            if not isinstance(s.params, wanted):
+                first = next(iter(wanted.__dataclass_fields__), None)
+                lack = f"lacks its parameter {first!r}" if first else "takes no parameters"
+                raise ProgramError(f"{where} {lack}.")
             if (
                 s.skill in ("pick_up", "push", "locate", "place", "stack", "move_with")
                 and s.object is None
@@ -271,9 +255,9 @@ class Program:
                 held = s.object
             elif s.skill in ("move_with", "place", "stack") and s.object != held:
                 raise ProgramError(f"{where} acts on object {s.object} but the hand holds {held}.")
-            if s.skill == "stack" and int(s.params["onto"]) not in self.objects:
+            if isinstance(s.params, Stack) and s.params.onto not in self.objects:
                 raise ProgramError(
-                    f"{where} stacks onto object {s.params['onto']}, which is not listed."
+                    f"{where} stacks onto object {s.params.onto}, which is not listed."
                 )
             if s.skill in ("place", "stack"):
                 held = None
@@ -299,8 +283,8 @@ class Program:
                 on_top.pop(s.object, None)  # type: ignore[arg-type]
             elif s.skill in ("place", "stack"):
                 poses[s.object] = self.place_pose(s, poses)  # type: ignore[index]
-                if s.skill == "stack":
-                    on_top[s.object] = int(s.params["onto"])  # type: ignore[index]
+                if isinstance(s.params, Stack):
+                    on_top[s.object] = s.params.onto  # type: ignore[index]
                 held = None
             elif s.skill == "push":
                 moved = self.pushed_pose(s, poses)
@@ -319,8 +303,12 @@ class Program:
         """Footprint half sizes [m] that locate steps measured (the longest per object)."""
         out: dict[int, float] = {}
         for s in self.steps:
-            if s.skill == "locate" and s.object is not None and "measured_length_m" in s.params:
-                half = 0.5 * float(s.params["measured_length_m"])
+            if (
+                isinstance(s.params, Locate)
+                and s.object is not None
+                and s.params.measured_length_m is not None
+            ):
+                half = 0.5 * s.params.measured_length_m
                 out[s.object] = max(out.get(s.object, 0.0), half)
         return out
 
@@ -332,21 +320,26 @@ class Program:
         """Where a ``place`` or ``stack`` leaves its object: upright, resting on the table
         (marker :data:`CUBE_SIZE_M` up) or on the object below (its marker height plus
         that), at the step's position and heading."""
-        if step.skill == "stack":
-            below = poses[int(step.params["onto"])]
-            T = below @ step.params["target_in_onto"]
+        if isinstance(step.params, Stack):
+            below = poses[step.params.onto]
+            T = below @ step.params.target_in_onto
             z = float(below[2, 3]) + CUBE_SIZE_M
-        else:
-            T = step.params["target"]
+        elif isinstance(step.params, Place):
+            T = step.params.target
             z = CUBE_SIZE_M
+        else:
+            raise ProgramError(f"a {step.skill} step sets nothing down.")
         return upright_pose(np.array([T[0, 3], T[1, 3], z]), float(yaw_from_matrix(T[:3, :3])))
 
     def pushed_pose(self, step: Step, poses: dict[int, FloatArray]) -> FloatArray:
+        """Where a ``push`` leaves its object: slid and turned in its own frame."""
+        if not isinstance(step.params, Push):
+            raise ProgramError(f"a {step.skill} step pushes nothing.")
         T = poses[step.object]  # type: ignore[index]
-        d = np.asarray(step.params["displacement_in_object"], dtype=np.float64)
+        d = step.params.displacement_in_object
         R = T[:3, :3]
         p = T[:3, 3] + R[:, :2] @ d[:2]
-        return transform_from_Rp(rot_z(np.radians(float(step.params["turn_deg"]))) @ R, p)
+        return transform_from_Rp(rot_z(np.radians(step.params.turn_deg)) @ R, p)
 
     def relocated(self, moves: dict[int, tuple[float, float, float]]) -> Program:
         """A copy with objects moved by (dx, dy [m], dyaw [deg]) before the task starts."""
@@ -363,7 +356,7 @@ class Program:
             )
         return Program(
             objects,
-            [Step(s.skill, s.object, dict(s.params), s.duration_s) for s in self.steps],
+            list(self.steps),  # frozen: shared, not copied
             self.start_tcp.copy(),
             self.source,
             {**self.meta, "relocated": {str(k): list(v) for k, v in moves.items()}},
@@ -412,60 +405,62 @@ def locate_length(rel: FloatArray) -> float | None:
     return float(along.max() - along.min())
 
 
-def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> Program:
-    """The task program of a processed demonstration and its segments."""
-    t = demo.t
-    ids = [int(i) for i in demo.object_ids]
-    if not ids:
-        raise HandlfdError(
-            "the demonstration has no objects (a hand-only recording): a robot program needs "
-            "at least one object with a marker in view; the segments still show its skills."
-        )
+class _Demonstrated:
+    """What a step's parameters are read from: the demonstration's objects and TCP, and
+    its segments (for where else an object is handled)."""
 
-    def obj_pose(k: int, i: int) -> FloatArray:
-        return upright_pose_from_quat(demo.p_ref_obj[i, k], demo.q_ref_obj[i, k])
+    def __init__(self, demo: Any, segs: list[Any]) -> None:
+        self.demo, self.t, self.segs = demo, demo.t, segs
+        self.ids = [int(i) for i in demo.object_ids]
+        self.rest_samples = max(3, int(round(0.3 * demo.rate_hz)))
 
-    def tcp(i: int) -> FloatArray:
-        return transform_from_pq(demo.p_ref_tcp[i], demo.q_ref_tcp[i])
+    def obj_pose(self, k: int, i: int) -> FloatArray:
+        return upright_pose_from_quat(self.demo.p_ref_obj[i, k], self.demo.q_ref_obj[i, k])
 
-    rest_samples = max(3, int(round(0.3 * demo.rate_hz)))
+    def tcp(self, i: int) -> FloatArray:
+        return transform_from_pq(self.demo.p_ref_tcp[i], self.demo.q_ref_tcp[i])
 
-    def still_runs(k: int) -> NDArray[np.int_]:
+    def index(self, time: float, lo: int = 0) -> int:
+        return int(np.clip(np.searchsorted(self.t, time), lo, self.t.size - 1))
+
+    def still_runs(self, k: int) -> NDArray[np.int_]:
         """run[j]: how many of the samples j..j+0.3 s object ``k`` is still in."""
-        speed = np.nan_to_num(demo.obj_speed[:, k], nan=np.inf)
+        n = self.rest_samples
+        speed = np.nan_to_num(self.demo.obj_speed[:, k], nan=np.inf)
         still = speed < REST_SPEED_M_S
-        run = np.convolve(still.astype(int), np.ones(rest_samples, int), mode="full")
-        return run[rest_samples - 1 : rest_samples - 1 + still.size]
+        run = np.convolve(still.astype(int), np.ones(n, int), mode="full")
+        return run[n - 1 : n - 1 + still.size]
 
-    def rest_index(k: int, i: int, until: int | None = None) -> int:
+    def rest_index(self, k: int, i: int, until: int | None = None) -> int:
         """The first sample from ``i`` on (before ``until``) where object ``k`` has stayed
         still for 0.3 s; ``i`` if there is none."""
-        later = np.flatnonzero(still_runs(k)[i:until] >= rest_samples)
+        later = np.flatnonzero(self.still_runs(k)[i:until] >= self.rest_samples)
         return i if later.size == 0 else int(i + later[0])
 
-    def rest_before(k: int, i: int, since: int = 0) -> int:
+    def rest_before(self, k: int, i: int, since: int = 0) -> int:
         """The last sample up to ``i`` (from ``since`` on) that ends 0.3 s in which object
         ``k`` was still; ``i`` if there is none."""
-        run = still_runs(k)
-        starts = np.flatnonzero(run[since : max(since, i - rest_samples + 2)] >= rest_samples)
-        return i if starts.size == 0 else int(since + starts[-1] + rest_samples - 1)
+        n, run = self.rest_samples, self.still_runs(k)
+        starts = np.flatnonzero(run[since : max(since, i - n + 2)] >= n)
+        return i if starts.size == 0 else int(since + starts[-1] + n - 1)
 
-    def settled_pose(k: int, lo: int, hi: int) -> FloatArray:
+    def settled_pose(self, k: int, lo: int, hi: int) -> FloatArray:
         """Object ``k``'s pose over samples ``lo..hi``: the median position, the turn of the
         sample nearest to it."""
-        p = demo.p_ref_obj[lo : hi + 1, k]
+        p = self.demo.p_ref_obj[lo : hi + 1, k]
         ok = np.flatnonzero(np.all(np.isfinite(p), axis=1))
         if ok.size == 0:
-            return obj_pose(k, hi)
+            return self.obj_pose(k, hi)
         median = np.median(p[ok], axis=0)
         i = lo + int(ok[np.argmin(np.linalg.norm(p[ok] - median, axis=1))])
-        T = obj_pose(k, i)
+        T = self.obj_pose(k, i)
         T[:3, 3] = median
         return T
 
-    def handled(k_obj: int | None, after: int, before: bool) -> int | None:
+    def handled(self, k_obj: int | None, after: int, before: bool) -> int | None:
         """Sample index where the nearest other segment that moves object ``k_obj`` (pick
         up, push, place, stack) starts after segment ``after`` (or ends before it)."""
+        segs = self.segs
         order = range(after + 1, len(segs)) if not before else range(after - 1, -1, -1)
         for j in order:
             if segs[j].object == k_obj and str(segs[j].skill) in (
@@ -474,79 +469,99 @@ def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> P
                 "place",
                 "stack",
             ):
-                edge = segs[j].start if not before else segs[j].end
-                return int(np.clip(np.searchsorted(t, edge), 0, t.size - 1))
+                return self.index(segs[j].start if not before else segs[j].end)
         return None
 
-    objects = {
-        m: obj_pose(k, 0) for k, m in enumerate(ids) if np.all(np.isfinite(demo.p_ref_obj[0, k]))
-    }
-    steps: list[Step] = []
-    grasp: dict[int, FloatArray] = {}
-    segs = list(labels)
-    for n_seg, seg in enumerate(segs):
-        a = int(np.clip(np.searchsorted(t, seg.start), 0, t.size - 1))
-        b = int(np.clip(np.searchsorted(t, seg.end), a + 1, t.size - 1))
+    def set_down(self, obj: int, k: int, b: int) -> tuple[str, Params]:
+        """A place or a stack, whatever the segment was called: where the object comes to
+        rest, not where the segment happens to end (a boundary put early by the segmenter
+        must not turn into a set-down in mid-air), on whatever is right under it."""
+        r = self.rest_index(k, b)
+        end = self.demo.p_ref_obj[r]
+        below = [
+            m
+            for kk, m in enumerate(self.ids)
+            if kk != k
+            and np.linalg.norm(end[kk, :2] - end[k, :2]) < 0.045
+            and end[k, 2] > end[kk, 2] + 0.03
+        ]
+        if not below:  # nothing under it: it rests on the table
+            return "place", Place(self.obj_pose(k, r))
+        top = max(below, key=lambda m: float(end[self.ids.index(m), 2]))  # right under it
+        u = self.ids.index(top)
+        return "stack", Stack(top, invert_transform(self.obj_pose(u, r)) @ self.obj_pose(k, r))
+
+    def push(self, obj: int, k: int, n_seg: int, a: int, b: int) -> Push:
+        """From where the object rested before to where it comes to rest after, not where
+        the segment happens to start and end: a boundary put early or late by the segmenter
+        must not shorten the push (the cube still slides under the hand). Each the median
+        over up to 1 s of rest (a noisy track spikes as the hand lets go)."""
+        prev, nxt = self.handled(obj, n_seg, before=True), self.handled(obj, n_seg, before=False)
+        a0, b0 = self.rest_before(k, a, since=prev or 0), self.rest_index(k, b, until=nxt)
+        window = int(round(self.demo.rate_hz))
+        T0 = self.settled_pose(k, max(a0 - window, prev or 0), a0)
+        T1 = self.settled_pose(k, b0, min(b0 + window, self.t.size - 1 if nxt is None else nxt))
+        turn = (yaw_from_matrix(T1[:3, :3]) - yaw_from_matrix(T0[:3, :3]) + np.pi) % (
+            2 * np.pi
+        ) - np.pi
+        return Push((T0[:3, :3].T @ (T1[:3, 3] - T0[:3, 3]))[:2], round(float(np.degrees(turn)), 3))
+
+    def locate(self, k: int, a: int, b: int) -> Locate:
+        """The glide in the object's frame, and the object's length along it if measured."""
+        idx = np.linspace(a, b, min(25, b - a + 1)).round().astype(int)
+        T_obj = self.obj_pose(k, a)
+        path = np.stack([invert_transform(T_obj) @ self.tcp(i) for i in idx])
+        inv = invert_transform(T_obj)
+        rel = np.einsum("ij,nj->ni", inv[:3, :3], self.demo.p_ref_tcp[a : b + 1]) + inv[:3, 3]
+        length = locate_length(rel)
+        return Locate(path, None if length is None else round(length, 4))
+
+    def step(self, n_seg: int, seg: Any) -> Step:
+        """The step of segment ``n_seg``, its parameters read from the demonstration."""
+        a = self.index(seg.start)
+        b = self.index(seg.end, lo=a + 1)
         skill = str(seg.skill)
         obj = None if seg.object is None else int(seg.object)
-        k = ids.index(obj) if obj in ids else None
-        params: dict[str, Any] = {}
-        if skill == "pick_up" and k is not None:
-            params["grasp"] = invert_transform(obj_pose(k, b)) @ tcp(b)
-            grasp[obj] = params["grasp"]  # type: ignore[index]
+        k = self.ids.index(obj) if obj in self.ids else None
+        params: Params = NoParams()
+        if k is None or obj is None:
+            if skill in ("move_with", "move_to"):
+                params = Rise(round(float(self.demo.p_ref_tcp[b, 2]), 4))
+        elif skill == "pick_up":
+            params = PickUp(invert_transform(self.obj_pose(k, b)) @ self.tcp(b))
         elif skill in ("move_with", "move_to"):
-            params["rise_to_z_m"] = round(float(demo.p_ref_tcp[b, 2]), 4)
-        elif skill in ("place", "stack") and k is not None:
-            # Where the object comes to rest, not where the segment happens to end: a boundary
-            # put early by the segmenter must not turn into a set-down in mid-air.
-            r = rest_index(k, b)
-            end = demo.p_ref_obj[r]
-            below = [
-                m
-                for kk, m in enumerate(ids)
-                if kk != k
-                and np.linalg.norm(end[kk, :2] - end[k, :2]) < 0.045
-                and end[k, 2] > end[kk, 2] + 0.03
-            ]
-            if not below:  # nothing under it: it rests on the table
-                skill, params["target"] = "place", obj_pose(k, r)
-            else:  # it rests on another object: a stack, whatever the segment was called
-                top = max(below, key=lambda m: float(end[ids.index(m), 2]))  # right under it
-                skill, u = "stack", ids.index(top)
-                params["onto"] = top
-                params["target_in_onto"] = invert_transform(obj_pose(u, r)) @ obj_pose(k, r)
-        elif skill == "push" and k is not None:
-            # From where the object rested before to where it comes to rest after, not where
-            # the segment happens to start and end: a boundary put early or late by the
-            # segmenter must not shorten the push (the cube still slides under the hand).
-            # Each the median over up to 1 s of rest (a noisy track spikes as the hand
-            # lets go).
-            prev, nxt = handled(obj, n_seg, before=True), handled(obj, n_seg, before=False)
-            a0, b0 = rest_before(k, a, since=prev or 0), rest_index(k, b, until=nxt)
-            window = int(round(demo.rate_hz))
-            T0 = settled_pose(k, max(a0 - window, prev or 0), a0)
-            T1 = settled_pose(k, b0, min(b0 + window, t.size - 1 if nxt is None else nxt))
-            params["displacement_in_object"] = (T0[:3, :3].T @ (T1[:3, 3] - T0[:3, 3]))[:2]
-            params["turn_deg"] = round(
-                float(
-                    np.degrees(
-                        (yaw_from_matrix(T1[:3, :3]) - yaw_from_matrix(T0[:3, :3]) + np.pi)
-                        % (2 * np.pi)
-                        - np.pi
-                    )
-                ),
-                3,
-            )
-        elif skill == "locate" and k is not None:
-            idx = np.linspace(a, b, min(25, b - a + 1)).round().astype(int)
-            T_obj = obj_pose(k, a)
-            params["path_in_object"] = np.stack([invert_transform(T_obj) @ tcp(i) for i in idx])
-            inv = invert_transform(T_obj)
-            rel = np.einsum("ij,nj->ni", inv[:3, :3], demo.p_ref_tcp[a : b + 1]) + inv[:3, 3]
-            length = locate_length(rel)
-            if length is not None:
-                params["measured_length_m"] = round(length, 4)
-        steps.append(Step(skill, obj, params, float(seg.end - seg.start)))
-    program = Program(objects, steps, tcp(0), source, {"from": "demonstration"})
+            params = Rise(round(float(self.demo.p_ref_tcp[b, 2]), 4))
+        elif skill in ("place", "stack"):
+            skill, params = self.set_down(obj, k, b)
+        elif skill == "push":
+            params = self.push(obj, k, n_seg, a, b)
+        elif skill == "locate":
+            params = self.locate(k, a, b)
+        return Step(skill, obj, params, float(seg.end - seg.start))
+
+
+def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> Program:
+    """The task program of a processed demonstration and its segments."""
+    if not len(demo.object_ids):
+        raise HandlfdError(
+            "the demonstration has no objects (a hand-only recording): a robot program needs "
+            "at least one object with a marker in view; the segments still show its skills."
+        )
+    read = _Demonstrated(demo, list(labels))
+    objects = {
+        m: read.obj_pose(k, 0)
+        for k, m in enumerate(read.ids)
+        if np.all(np.isfinite(demo.p_ref_obj[0, k]))
+    }
+    steps = [read.step(n, seg) for n, seg in enumerate(read.segs)]
+    program = Program(objects, steps, read.tcp(0), source, {"from": "demonstration"})
     program.check()
     return program
+
+
+def with_motions(program: Program, motions: list[StepMotion | None]) -> Program:
+    """The program with each step's learned motion (None: the step keeps none)."""
+    if len(motions) != len(program.steps):
+        raise ProgramError(f"{len(motions)} motions for {len(program.steps)} steps.")
+    steps = [replace(s, motion=m) for s, m in zip(program.steps, motions, strict=True)]
+    return replace(program, steps=steps)

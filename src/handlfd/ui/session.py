@@ -309,7 +309,7 @@ class Session:
             raise HandlfdError("a run is in progress; wait for it to finish.")
         try:
             moves = dict(self.moves)
-            learned = any("motion" in s.params for s in program.steps)
+            learned = any(s.motion is not None for s in program.steps)
             task = workflow.adapt(program, moves, motion="dmp" if learned else "planner")
             adapted = task.program
             # The robot takes about as long as the hand did; the bar stops short of the end.
