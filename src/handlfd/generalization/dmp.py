@@ -18,7 +18,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,6 +26,11 @@ from numpy.typing import NDArray
 from handlfd.errors import HandlfdError
 from handlfd.geometry import pq_from_transform
 from handlfd.skills.params import StepMotion
+
+if TYPE_CHECKING:
+    from handlfd.processing import Demonstration
+    from handlfd.recording import Labels
+    from handlfd.skills.program import Program
 
 FloatArray = NDArray[np.float64]
 
@@ -174,7 +179,7 @@ def segment_span(t: FloatArray, seg: Any) -> tuple[int, int]:
     return a, b
 
 
-def learn_segment_dmps(demo: Any, labels: Any) -> list[SegmentDMP]:
+def learn_segment_dmps(demo: Demonstration, labels: Labels) -> list[SegmentDMP]:
     """One DMP per segment of a processed demonstration."""
     out = []
     t = demo.t
@@ -237,7 +242,7 @@ def dmp_from_motion(
     )
 
 
-def attach_motions(program: Any, demo: Any, labels: Any) -> list[SegmentDMP]:
+def attach_motions(program: Program, demo: Demonstration, labels: Labels) -> list[SegmentDMP]:
     """Learn each segment's DMP and store it in the program's steps (their ``motion``)."""
     from dataclasses import replace
 
@@ -249,7 +254,7 @@ def attach_motions(program: Any, demo: Any, labels: Any) -> list[SegmentDMP]:
     return dmps
 
 
-def program_dmps(program: Any) -> list[SegmentDMP | None]:
+def program_dmps(program: Program) -> list[SegmentDMP | None]:
     """The DMP of every step that has a motion (None where it has none)."""
     return [
         dmp_from_motion(s.skill, s.object, s.motion, f"program step {i + 1}")
@@ -259,7 +264,7 @@ def program_dmps(program: Any) -> list[SegmentDMP | None]:
     ]
 
 
-def dmp_motions(program: Any, rate_hz: float = 30.0) -> Any:
+def dmp_motions(program: Program, rate_hz: float = 30.0) -> Any:
     """A motion source for the executor: step ``i``'s DMP from ``start`` to ``goal`` (4x4).
 
     Returns ``(t, T)`` sampled at ``rate_hz`` (its end as the DMP made it), or None for a

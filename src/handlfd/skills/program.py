@@ -22,7 +22,7 @@ import json
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,6 +52,10 @@ from handlfd.skills.params import (
     pose_from_json,
     pose_json,
 )
+
+if TYPE_CHECKING:
+    from handlfd.processing import Demonstration
+    from handlfd.recording import Labels, Segment
 
 FloatArray = NDArray[np.float64]
 SCHEMA = "handlfd.program/1"
@@ -409,7 +413,7 @@ class _Demonstrated:
     """What a step's parameters are read from: the demonstration's objects and TCP, and
     its segments (for where else an object is handled)."""
 
-    def __init__(self, demo: Any, segs: list[Any]) -> None:
+    def __init__(self, demo: Demonstration, segs: list[Segment]) -> None:
         self.demo, self.t, self.segs = demo, demo.t, segs
         self.ids = [int(i) for i in demo.object_ids]
         self.rest_samples = max(3, int(round(0.3 * demo.rate_hz)))
@@ -516,7 +520,7 @@ class _Demonstrated:
         length = locate_length(rel)
         return Locate(path, None if length is None else round(length, 4))
 
-    def step(self, n_seg: int, seg: Any) -> Step:
+    def step(self, n_seg: int, seg: Segment) -> Step:
         """The step of segment ``n_seg``, its parameters read from the demonstration."""
         a = self.index(seg.start)
         b = self.index(seg.end, lo=a + 1)
@@ -540,7 +544,7 @@ class _Demonstrated:
         return Step(skill, obj, params, float(seg.end - seg.start))
 
 
-def program_from_demonstration(demo: Any, labels: Any, *, source: str = "") -> Program:
+def program_from_demonstration(demo: Demonstration, labels: Labels, *, source: str = "") -> Program:
     """The task program of a processed demonstration and its segments."""
     if not len(demo.object_ids):
         raise HandlfdError(
