@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import shutil
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -216,20 +216,7 @@ def record_realsense(
         raise HandlfdError(
             f"{path} does not exist; pass a RealSense recording (.db3 or .bag) or 'device'."
         )
-    pipe = rs.pipeline()
-    cfg = rs.config()
-    try:
-        if live:  # the connected camera: colour and depth at 640 x 480, 30 Hz
-            cfg.enable_stream(rs.stream.color, 640, 480, rs.format.bgr8, 30)
-            cfg.enable_stream(rs.stream.depth, 640, 480, rs.format.z16, 30)
-        else:
-            cfg.enable_device_from_file(str(path), repeat_playback=False)
-        profile = pipe.start(cfg)
-    except RuntimeError as exc:
-        what = "no RealSense camera could be started" if live else f"{path} cannot be played"
-        raise HandlfdError(f"{what} ({exc}).") from None
-    if not live:
-        profile.get_device().as_playback().set_real_time(False)
+    pipe, profile = _start_realsense(rs, path, live)
     try:
         color = profile.get_stream(rs.stream.color).as_video_stream_profile()
         profile.get_stream(rs.stream.depth)
@@ -248,28 +235,8 @@ def record_realsense(
             progress(count[0], 0)
         return True
 
-    def frames() -> Iterator[tuple[float, NDArray[np.uint8], FloatArray]]:
-        t0 = None
-        try:
-            while True:
-                ok, fs = pipe.try_wait_for_frames(2000)
-                if not ok:
-                    return
-                fs = align.process(fs)
-                d, c = fs.get_depth_frame(), fs.get_color_frame()
-                if not d or not c:
-                    continue
-                t0 = c.get_timestamp() if t0 is None else t0
-                img = np.asanyarray(c.get_data())
-                if c.get_profile().format() == rs.format.rgb8:
-                    img = img[..., ::-1]
-                depth = np.asanyarray(d.get_data()).astype(np.float64) * d.get_units()
-                yield (c.get_timestamp() - t0) / 1000.0, np.ascontiguousarray(img), depth
-        finally:
-            pipe.stop()
-
     return record_frames(
-        frames(),
+        _realsense_frames(rs, pipe, align),
         out,
         size=(intr.width, intr.height),
         camera=camera,
@@ -279,6 +246,51 @@ def record_realsense(
         video_fps=float(color.fps()),
         on_frame=on_frame,
     )
+
+
+def _start_realsense(rs: Any, path: Path, live: bool) -> tuple[Any, Any]:
+    """The started pipeline of the connected camera (``live``) or of the recording ``path``
+    (played back as fast as it decodes), and its profile."""
+    pipe = rs.pipeline()
+    cfg = rs.config()
+    try:
+        if live:  # the connected camera: colour and depth at 640 x 480, 30 Hz
+            cfg.enable_stream(rs.stream.color, 640, 480, rs.format.bgr8, 30)
+            cfg.enable_stream(rs.stream.depth, 640, 480, rs.format.z16, 30)
+        else:
+            cfg.enable_device_from_file(str(path), repeat_playback=False)
+        profile = pipe.start(cfg)
+    except RuntimeError as exc:
+        what = "no RealSense camera could be started" if live else f"{path} cannot be played"
+        raise HandlfdError(f"{what} ({exc}).") from None
+    if not live:
+        profile.get_device().as_playback().set_real_time(False)
+    return pipe, profile
+
+
+def _realsense_frames(
+    rs: Any, pipe: Any, align: Any
+) -> Iterator[tuple[float, NDArray[np.uint8], FloatArray]]:
+    """(t [s] from the first colour frame, BGR colour, depth [m] aligned to it) of the
+    pipeline until it gives no frame for 2 s; the pipeline is stopped at the end."""
+    t0 = None
+    try:
+        while True:
+            ok, fs = pipe.try_wait_for_frames(2000)
+            if not ok:
+                return
+            fs = align.process(fs)
+            d, c = fs.get_depth_frame(), fs.get_color_frame()
+            if not d or not c:
+                continue
+            t0 = c.get_timestamp() if t0 is None else t0
+            img = np.asanyarray(c.get_data())
+            if c.get_profile().format() == rs.format.rgb8:
+                img = img[..., ::-1]
+            depth = np.asanyarray(d.get_data()).astype(np.float64) * d.get_units()
+            yield (c.get_timestamp() - t0) / 1000.0, np.ascontiguousarray(img), depth
+    finally:
+        pipe.stop()
 
 
 def draw_overlay(
@@ -350,9 +362,7 @@ def record_frames(
     written. With depth, keypoints are the image landmarks back-projected at their depth.
     ``video_fps``: also write the frames as ``out/video.mp4`` (live sources keep their raw
     video this way; a video file is copied instead)."""
-    from handlfd.capture.hands import HandTracker, camera_keypoints
     from handlfd.capture.markers import MarkerDetector
-    from handlfd.geometry import quat_from_matrix
     from handlfd.recording import Recording, write_recording
 
     width, height = size
@@ -363,59 +373,18 @@ def record_frames(
             f"{width} x {height}: calibrate this camera at this resolution."
         )
     detector = MarkerDetector(camera.matrix, camera.dist, marker_size_m, dictionary)
-    times: list[float] = []
-    keypoints: list[FloatArray] = []
-    poses: list[dict[int, FloatArray]] = []
-    interrupted = False
-    used_depth = False
-    writer = None
-    if video_fps is not None:
-        import cv2
-
-        writer = cv2.VideoWriter(
-            str(out / "video.mp4"), cv2.VideoWriter.fourcc(*"mp4v"), video_fps, (width, height)
-        )
-    with HandTracker(video=True) as tracker:
-        try:
-            for t, frame, *rest in frames:
-                if writer is not None:
-                    writer.write(frame)
-                depth = rest[0] if rest else None
-                markers = detector.detect(frame)
-                hand = tracker.detect(frame, t)
-                kp = np.full((21, 3), np.nan)
-                if hand is not None:
-                    kp, _ = camera_keypoints(hand, camera.matrix, camera.dist)
-                    if depth is not None:
-                        kp = depth_keypoints(hand.pixels, depth, camera.matrix, fallback=kp)
-                        used_depth = True
-                times.append(float(t))
-                keypoints.append(kp)
-                poses.append({m: T for m, (T, _) in markers.items()})
-                if on_frame is not None and not on_frame(frame, markers, hand):
-                    break
-        except KeyboardInterrupt:
-            interrupted = True
-        finally:
-            if writer is not None:
-                writer.release()
-    if not times:
+    writer = _video_writer(out, video_fps, (width, height))
+    seen = _track_frames(frames, detector, camera, on_frame, writer)
+    if not seen.times:
         raise HandlfdError("no frames were recorded (the source gave none).")
-    n = len(times)
-    t = np.asarray(times)
-    kps = np.stack(keypoints)
-    frame_p = np.full((n, 8, 3), np.nan)
-    frame_q = np.full((n, 8, 4), np.nan)
-    for k, seen in enumerate(poses):
-        for m, T in seen.items():
-            frame_p[k, m] = T[:3, 3]
-            frame_q[k, m] = quat_from_matrix(T[:3, :3])
-    frame_t = np.where(np.isfinite(frame_p[..., 0]), t[:, None], np.nan)
+    t = np.asarray(seen.times)
+    kps = np.stack(seen.keypoints)
+    frame_t, frame_p, frame_q = _marker_blocks(t, seen.poses)
     hand_seen = np.all(np.isfinite(kps), axis=(1, 2))
     meta = {
         **(source or {}),
-        "frames": n,
-        "interrupted": interrupted,
+        "frames": len(seen.times),
+        "interrupted": seen.interrupted,
         "camera": {
             "matrix": camera.matrix.round(6).tolist(),
             "dist_coeffs": camera.dist.round(8).tolist(),
@@ -430,7 +399,7 @@ def record_frames(
         },
         "hand_3d": (
             "aligned depth at the image landmarks (PnP fit where depth is missing)"
-            if used_depth
+            if seen.used_depth
             else "MediaPipe world landmarks fitted to the image landmarks (PnP)"
         ),
     }
@@ -447,3 +416,82 @@ def record_frames(
     )
     write_recording(rec, out)
     return meta
+
+
+def _video_writer(out: Path, video_fps: float | None, size: tuple[int, int]) -> Any:
+    """The writer of ``out/video.mp4`` at ``video_fps`` (None without a rate)."""
+    if video_fps is None:
+        return None
+    import cv2
+
+    return cv2.VideoWriter(str(out / "video.mp4"), cv2.VideoWriter.fourcc(*"mp4v"), video_fps, size)
+
+
+@dataclass
+class _Tracked:
+    """What :func:`_track_frames` saw, frame by frame: times [s], keypoints (21, 3) [m] in
+    the camera frame (NaN: no hand), marker poses c_T_o by id; whether Ctrl-C ended it and
+    whether depth placed the keypoints."""
+
+    times: list[float] = field(default_factory=list)
+    keypoints: list[FloatArray] = field(default_factory=list)
+    poses: list[dict[int, FloatArray]] = field(default_factory=list)
+    interrupted: bool = False
+    used_depth: bool = False
+
+
+def _track_frames(
+    frames: Iterable[tuple[Any, ...]],
+    detector: Any,
+    camera: Camera,
+    on_frame: Callable[[NDArray[np.uint8], dict[int, Any], Any], bool] | None,
+    writer: Any,
+) -> _Tracked:
+    """Markers and hand of every frame until the frames end, ``on_frame`` says stop or
+    Ctrl-C; each frame also into ``writer`` (released at the end) when there is one."""
+    from handlfd.capture.hands import HandTracker, camera_keypoints
+
+    seen = _Tracked()
+    with HandTracker(video=True) as tracker:
+        try:
+            for t, frame, *rest in frames:
+                if writer is not None:
+                    writer.write(frame)
+                depth = rest[0] if rest else None
+                markers = detector.detect(frame)
+                hand = tracker.detect(frame, t)
+                kp = np.full((21, 3), np.nan)
+                if hand is not None:
+                    kp, _ = camera_keypoints(hand, camera.matrix, camera.dist)
+                    if depth is not None:
+                        kp = depth_keypoints(hand.pixels, depth, camera.matrix, fallback=kp)
+                        seen.used_depth = True
+                seen.times.append(float(t))
+                seen.keypoints.append(kp)
+                seen.poses.append({m: T for m, (T, _) in markers.items()})
+                if on_frame is not None and not on_frame(frame, markers, hand):
+                    break
+        except KeyboardInterrupt:
+            seen.interrupted = True
+        finally:
+            if writer is not None:
+                writer.release()
+    return seen
+
+
+def _marker_blocks(
+    t: FloatArray, poses: list[dict[int, FloatArray]]
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Per frame and marker 0..7: time [s], position [m] and quaternion (x, y, z, w) of the
+    poses seen; NaN where a marker was not."""
+    from handlfd.geometry import quat_from_matrix
+
+    n = len(t)
+    frame_p = np.full((n, 8, 3), np.nan)
+    frame_q = np.full((n, 8, 4), np.nan)
+    for k, seen in enumerate(poses):
+        for m, T in seen.items():
+            frame_p[k, m] = T[:3, 3]
+            frame_q[k, m] = quat_from_matrix(T[:3, :3])
+    frame_t = np.where(np.isfinite(frame_p[..., 0]), t[:, None], np.nan)
+    return frame_t, frame_p, frame_q

@@ -51,34 +51,55 @@ def import_rosbag(
 ) -> Any:
     """A :class:`~handlfd.recording.Recording` from a bag (see the module docstring)."""
     _require()
-    from rosbags.highlevel import AnyReader, AnyReaderError
-    from rosbags.typesys import Stores, get_typestore
-
     from handlfd.recording import Recording, with_lacks
 
     path = Path(path)
     if not path.exists():
         raise RecordingError(f"{path} does not exist; pass a ROS 1 .bag file or ROS 2 bag folder.")
     pose_topics = pose_topics or {}
+    hand, markers = _read_bag(path, hand_topic, pose_topics, tf_topic)
+    if not hand:
+        raise RecordingError(f"{path}: {hand_topic} has no messages.")
+    t0 = min([h[0] for h in hand] + [m[0] for v in markers.values() for m in v])
+    hand.sort(key=lambda h: h[0])
+    t = np.array([h[0] for h in hand]) - t0
+    keypoints = np.stack([h[1] for h in hand])
+    seen = np.all(np.isfinite(keypoints), axis=2)
+    frame_t, frame_p, frame_q = _marker_rows(markers, t0)
+    return with_lacks(
+        Recording(
+            hand_t=t,
+            keypoint_t=np.where(seen, t[:, None], np.nan),
+            keypoints=np.where(seen[..., None], keypoints, np.nan),
+            marker_t=frame_t.copy(),
+            marker_p=frame_p.copy(),
+            frame_t=frame_t,
+            frame_p=frame_p,
+            frame_q=frame_q,
+            meta={"source": "ros bag", "file": str(path), "hand_topic": hand_topic},
+        )
+    )
+
+
+#: Marker id -> its samples (stamp [s], position [m], quaternion x, y, z, w as sent).
+MarkerSamples = dict[int, list[tuple[float, FloatArray, FloatArray]]]
+
+
+def _read_bag(
+    path: Path, hand_topic: str, pose_topics: dict[int, str], tf_topic: str
+) -> tuple[list[tuple[float, FloatArray]], MarkerSamples]:
+    """The hand samples (stamp [s], keypoints (21, 3) [m]) and the marker samples of the
+    bag, in the order of its messages."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+    from rosbags.typesys import Stores, get_typestore
+
     hand: list[tuple[float, FloatArray]] = []
-    markers: dict[int, list[tuple[float, FloatArray, FloatArray]]] = {}
+    markers: MarkerSamples = {}
     try:
         with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as reader:
             topics = {c.topic: c.msgtype for c in reader.connections}
-            if hand_topic not in topics:
-                raise RecordingError(
-                    f"{path} has no hand topic {hand_topic} (it has "
-                    f"{', '.join(sorted(topics)) or 'no topics'}); pass --hand-topic."
-                )
-            if topics[hand_topic] != POSE_ARRAY:
-                raise RecordingError(
-                    f"{path}: {hand_topic} is {topics[hand_topic]}, not {POSE_ARRAY} with 21 "
-                    "keypoints."
-                )
             by_topic = {v: k for k, v in pose_topics.items()}
-            missing = [t for t in by_topic if t not in topics]
-            if missing:
-                raise RecordingError(f"{path} has no pose topic {', '.join(missing)}.")
+            _check_topics(path, topics, hand_topic, by_topic)
             wanted = [c for c in reader.connections if c.topic in (hand_topic, tf_topic, *by_topic)]
             for conn, _, raw in reader.messages(connections=wanted):
                 msg = reader.deserialize(raw, conn.msgtype)
@@ -93,23 +114,45 @@ def import_rosbag(
                 elif conn.topic in by_topic:
                     _add_pose(markers, by_topic[conn.topic], _stamp(msg.header), msg.pose)
                 elif conn.msgtype == TF_MESSAGE:
-                    for tr in msg.transforms:
-                        name = tr.child_frame_id.lstrip("/")
-                        prefix = MARKER_FRAME.format("")
-                        if name.startswith(prefix) and name[len(prefix) :].isdigit():
-                            mid = int(name[len(prefix) :])
-                            if 0 <= mid < 8 and mid not in pose_topics:
-                                _add_tf(markers, mid, _stamp(tr.header), tr.transform)
+                    _add_marker_transforms(markers, msg, pose_topics)
     except AnyReaderError as exc:
         raise RecordingError(f"{path} is not a readable ROS bag ({exc}).") from None
-    if not hand:
-        raise RecordingError(f"{path}: {hand_topic} has no messages.")
-    t0 = min([h[0] for h in hand] + [m[0] for v in markers.values() for m in v])
-    hand.sort(key=lambda h: h[0])
-    t = np.array([h[0] for h in hand]) - t0
-    keypoints = np.stack([h[1] for h in hand])
-    seen = np.all(np.isfinite(keypoints), axis=2)
-    # Marker samples: one row per distinct stamp over all markers.
+    return hand, markers
+
+
+def _check_topics(
+    path: Path, topics: dict[str, str], hand_topic: str, by_topic: dict[str, int]
+) -> None:
+    """Raise unless the bag has the hand topic (a PoseArray) and every pose topic."""
+    if hand_topic not in topics:
+        raise RecordingError(
+            f"{path} has no hand topic {hand_topic} (it has "
+            f"{', '.join(sorted(topics)) or 'no topics'}); pass --hand-topic."
+        )
+    if topics[hand_topic] != POSE_ARRAY:
+        raise RecordingError(
+            f"{path}: {hand_topic} is {topics[hand_topic]}, not {POSE_ARRAY} with 21 keypoints."
+        )
+    missing = [t for t in by_topic if t not in topics]
+    if missing:
+        raise RecordingError(f"{path} has no pose topic {', '.join(missing)}.")
+
+
+def _add_marker_transforms(markers: MarkerSamples, msg: Any, pose_topics: dict[int, str]) -> None:
+    """The transforms of a TF message to child frames ``marker_<id>`` (id 0..7, not read
+    from a pose topic) into ``markers``."""
+    for tr in msg.transforms:
+        name = tr.child_frame_id.lstrip("/")
+        prefix = MARKER_FRAME.format("")
+        if name.startswith(prefix) and name[len(prefix) :].isdigit():
+            mid = int(name[len(prefix) :])
+            if 0 <= mid < 8 and mid not in pose_topics:
+                _add_tf(markers, mid, _stamp(tr.header), tr.transform)
+
+
+def _marker_rows(markers: MarkerSamples, t0: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Marker samples as rows: one row per distinct stamp over all markers (at least one),
+    times [s] from ``t0``, positions [m], unit quaternions; NaN where a marker has none."""
     stamps = sorted({round(s - t0, 9) for v in markers.values() for s, _, _ in v})
     row = {s: i for i, s in enumerate(stamps)}
     n = max(len(stamps), 1)
@@ -120,19 +163,7 @@ def import_rosbag(
         for s, p, q in samples:
             i = row[round(s - t0, 9)]
             frame_t[i, mid], frame_p[i, mid], frame_q[i, mid] = s - t0, p, q / np.linalg.norm(q)
-    return with_lacks(
-        Recording(
-            hand_t=t,
-            keypoint_t=np.where(seen, t[:, None], np.nan),
-            keypoints=np.where(seen[..., None], keypoints, np.nan),
-            marker_t=frame_t.copy(),
-            marker_p=frame_p.copy(),
-            frame_t=frame_t,
-            frame_p=frame_p,
-            frame_q=frame_q,
-            meta={"source": "ros bag", "file": str(path), "hand_topic": hand_topic},
-        )
-    )
+    return frame_t, frame_p, frame_q
 
 
 def _add_pose(markers: dict, mid: int, stamp: float, pose: Any) -> None:  # type: ignore[type-arg]

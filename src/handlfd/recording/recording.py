@@ -330,24 +330,7 @@ def read_recording(
             "hand_trajectory.csv, object_trajectory.csv and coordinate_frame.csv."
         )
     repairs = {f.name: 0 for f in fields(Repairs)}
-    hand_table = read_table(
-        folder / fmt.HAND_FILE,
-        fmt.HAND_COLUMNS,
-        lambda c: fmt.describe_column(fmt.HAND_FILE, c),
-        what=_hand_what(),
-    )
-    obj_table = read_table(
-        folder / fmt.OBJECT_FILE,
-        fmt.OBJECT_COLUMNS,
-        lambda c: fmt.describe_column(fmt.OBJECT_FILE, c),
-        what="8 blocks x 5: t, m, x, y, z",
-    )
-    frame_table = read_table(
-        folder / fmt.FRAME_FILE,
-        fmt.FRAME_COLUMNS,
-        lambda c: fmt.describe_column(fmt.FRAME_FILE, c),
-        what="8 blocks x 8: t, tx, ty, tz, qx, qy, qz, qw",
-    )
+    hand_table, obj_table, frame_table = _read_tables(folder)
     repairs["header_rows"] = sum(t.header_skipped for t in (hand_table, obj_table, frame_table))
     hand_t, keypoint_t, keypoints = _parse_hand(hand_table, repairs)
     marker_t, marker_p = _parse_markers(obj_table, repairs)
@@ -355,33 +338,10 @@ def read_recording(
 
     M = _remap_matrix(axis_remap)
     if M is not None:
-        keypoints = keypoints @ M.T
-        marker_p = marker_p @ M.T
-        frame_p = frame_p @ M.T
-        from handlfd.geometry import matrix_from_quat, quat_from_matrix
-
-        seen = np.isfinite(frame_t)
-        if np.any(seen):
-            R = matrix_from_quat(frame_q[seen])
-            R = M @ R if np.linalg.det(M) > 0 else M @ R @ M.T
-            frame_q = frame_q.copy()
-            frame_q[seen] = quat_from_matrix(R)
-
-    meta: dict[str, Any] = {}
-    meta_path = folder / fmt.META_FILE
-    if meta_path.is_file():
-        try:
-            loaded = json.loads(meta_path.read_text(encoding="utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise RecordingError(
-                f"{meta_path} is not valid JSON ({exc}); fix it or delete it (it is optional)."
-            ) from None
-        if not isinstance(loaded, dict):
-            raise RecordingError(
-                f"{meta_path} must hold a JSON object; fix it or delete it (it is optional)."
-            )
-        meta = loaded
-
+        keypoints, marker_p, frame_p, frame_q = _remapped(
+            M, keypoints, marker_p, frame_p, frame_t, frame_q
+        )
+    meta = _read_meta(folder / fmt.META_FILE)
     labels = None
     labels_path = folder / fmt.LABELS_FILE
     if read_labels_file and labels_path.is_file():
@@ -403,6 +363,71 @@ def read_recording(
         repairs=Repairs(**repairs),
         source=str(folder),
     )
+
+
+def _read_tables(folder: Path) -> tuple[Table, Table, Table]:
+    """The hand, object and coordinate-frame tables of a recording folder, read and checked
+    against their columns."""
+    hand_table = read_table(
+        folder / fmt.HAND_FILE,
+        fmt.HAND_COLUMNS,
+        lambda c: fmt.describe_column(fmt.HAND_FILE, c),
+        what=_hand_what(),
+    )
+    obj_table = read_table(
+        folder / fmt.OBJECT_FILE,
+        fmt.OBJECT_COLUMNS,
+        lambda c: fmt.describe_column(fmt.OBJECT_FILE, c),
+        what="8 blocks x 5: t, m, x, y, z",
+    )
+    frame_table = read_table(
+        folder / fmt.FRAME_FILE,
+        fmt.FRAME_COLUMNS,
+        lambda c: fmt.describe_column(fmt.FRAME_FILE, c),
+        what="8 blocks x 8: t, tx, ty, tz, qx, qy, qz, qw",
+    )
+    return hand_table, obj_table, frame_table
+
+
+def _remapped(
+    M: FloatArray,
+    keypoints: FloatArray,
+    marker_p: FloatArray,
+    frame_p: FloatArray,
+    frame_t: FloatArray,
+    frame_q: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Keypoints, marker positions, frame positions and frame quaternions in the axes of
+    ``M`` (``p' = M p``); a reflection turns rotations into ``M R M^T`` so they stay proper."""
+    keypoints = keypoints @ M.T
+    marker_p = marker_p @ M.T
+    frame_p = frame_p @ M.T
+    from handlfd.geometry import matrix_from_quat, quat_from_matrix
+
+    seen = np.isfinite(frame_t)
+    if np.any(seen):
+        R = matrix_from_quat(frame_q[seen])
+        R = M @ R if np.linalg.det(M) > 0 else M @ R @ M.T
+        frame_q = frame_q.copy()
+        frame_q[seen] = quat_from_matrix(R)
+    return keypoints, marker_p, frame_p, frame_q
+
+
+def _read_meta(meta_path: Path) -> dict[str, Any]:
+    """The JSON object of the optional ``meta.json`` ({} without the file)."""
+    if not meta_path.is_file():
+        return {}
+    try:
+        loaded = json.loads(meta_path.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise RecordingError(
+            f"{meta_path} is not valid JSON ({exc}); fix it or delete it (it is optional)."
+        ) from None
+    if not isinstance(loaded, dict):
+        raise RecordingError(
+            f"{meta_path} must hold a JSON object; fix it or delete it (it is optional)."
+        )
+    return loaded
 
 
 # ----------------------------------------------------------------------------
