@@ -49,13 +49,11 @@ LONG_FUNCTIONS_TODAY = {
     "skills/program.py:program_from_demonstration": 138,
     "processing/pipeline.py:process": 132,
     "simulation/plan.py:plan_program.plan_step": 130,
-    "cli/recordings.py:synth": 126,
     "processing/smoothing.py:whittaker": 125,
     "cli/common.py:_print_execution": 102,
     "processing/objects.py:_fill_gap": 94,
     "segmentation/segmenter.py:_score_segments": 94,
     "processing/hand_shape.py:smooth_palm_and_shape": 89,
-    "cli/robot.py:simulate": 88,
     "segmentation/baselines.py:rule_segments": 88,
     "report/html.py:_execution_section": 82,
 }

@@ -9,6 +9,8 @@ from typing import Annotated
 import typer
 
 from handlfd.cli.common import (
+    ForceRun,
+    RunOut,
     _note,
     _print_execution,
     _print_processing,
@@ -90,10 +92,8 @@ def ui_cmd(
 
 @app.command()
 def demo(
-    out: Annotated[Path, typer.Option("--out", "-o", help="Run folder (created).")] = Path(
-        "handlfd-demo"
-    ),
-    force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
+    out: RunOut = Path("handlfd-demo"),
+    force: ForceRun = False,
 ) -> None:
     """Run handlfd on the bundled demonstration (scenario 1) and summarize it."""
     from handlfd import workflow

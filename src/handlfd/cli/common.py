@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from enum import StrEnum
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
@@ -191,6 +191,21 @@ MOTION_HELP = (
     "motion of each segment as a DMP) or tpgmm (a task model from handlfd learn, --model). "
     "All keep 2 cm from the cubes they do not handle."
 )
+
+# -- options that several verbs take: declared once, so that their help reads the same
+
+RecArg = Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")]
+RecOrProgramArg = Annotated[
+    Path, typer.Argument(metavar="REC|PROGRAM", help="Recording folder or program.json.")
+]
+RunOut = Annotated[Path, typer.Option("--out", "-o", help="Run folder (created).")]
+RecordingOut = Annotated[Path, typer.Option("--out", "-o", help="Recording folder (created).")]
+ForceRun = Annotated[bool, typer.Option(help="Replace an existing run folder.")]
+ForceRecording = Annotated[bool, typer.Option(help="Replace an existing recording folder.")]
+AxisRemapOption = Annotated[
+    str | None, typer.Option(help="Camera axis remap while reading: 'thesis' (eq. 3.1).")
+]
+MotionOption = Annotated[Motion, typer.Option(help=MOTION_HELP)]
 
 
 def _scene_config(base: str | None, robot: Path | None, flange_site: str = "attachment_site"):  # type: ignore[no-untyped-def]

@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 from rich.table import Table
 
 from handlfd.cli.common import (
+    AxisRemapOption,
+    ForceRun,
     HandFilter,
     Method,
+    RecArg,
+    RunOut,
     Search,
     _print_processing,
     _process_noted,
@@ -22,41 +26,43 @@ from handlfd.cli.common import (
     out_console,
 )
 
+# -- process's options
+
+Rate = Annotated[float, typer.Option(help="Rate of the uniform output time base [Hz].")]
+TcpCutoff = Annotated[float, typer.Option(help="Smoother cut-off for the hand keypoints [Hz].")]
+OrientationCutoff = Annotated[
+    float, typer.Option(help="Smoother cut-off for the TCP orientation [Hz].")
+]
+ObjectCutoff = Annotated[float, typer.Option(help="Smoother cut-off for moving objects [Hz].")]
+MaxGap = Annotated[
+    float, typer.Option(help="Longest gap [s] the smoother fills; longer ones stay missing.")
+]
+HandFilterOption = Annotated[
+    HandFilter,
+    typer.Option(help="adaptive (penalised, speed-adaptive) or butterworth (the thesis's)."),
+]
+
 
 @app.command()
 def process(
-    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Run folder (created).")],
-    rate: Annotated[float, typer.Option(help="Rate of the uniform output time base [Hz].")] = 30.0,
-    tcp_cutoff: Annotated[
-        float, typer.Option(help="Smoother cut-off for the hand keypoints [Hz].")
-    ] = 1.7,
-    orientation_cutoff: Annotated[
-        float, typer.Option(help="Smoother cut-off for the TCP orientation [Hz].")
-    ] = 1.0,
-    object_cutoff: Annotated[
-        float, typer.Option(help="Smoother cut-off for moving objects [Hz].")
-    ] = 2.0,
-    max_gap: Annotated[
-        float, typer.Option(help="Longest gap [s] the smoother fills; longer ones stay missing.")
-    ] = 2.0,
-    axis_remap: Annotated[
-        str | None, typer.Option(help="Camera axis remap while reading: 'thesis' (eq. 3.1).")
-    ] = None,
-    hand_filter: Annotated[
-        HandFilter,
-        typer.Option(help="adaptive (penalised, speed-adaptive) or butterworth (the thesis's)."),
-    ] = "adaptive",  # type: ignore[assignment]
+    rec: RecArg,
+    out: RunOut,
+    rate: Rate = 30.0,
+    tcp_cutoff: TcpCutoff = 1.7,
+    orientation_cutoff: OrientationCutoff = 1.0,
+    object_cutoff: ObjectCutoff = 2.0,
+    max_gap: MaxGap = 2.0,
+    axis_remap: AxisRemapOption = None,
+    hand_filter: HandFilterOption = "adaptive",  # type: ignore[assignment]
     plots: Annotated[bool, typer.Option(help="Write the PNG plots.")] = True,
-    force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
+    force: ForceRun = False,
 ) -> None:
     """Clean a recording: reference frame, gap repair, filtering, TCP pose, features.
 
     Writes demonstration.npz, processing.json and plots (trajectories_3d.png,
     euler_angles.png, tcp_kinematics.png, features.png) into the run folder.
     """
-    from handlfd.outputs import staged_output
-    from handlfd.processing import DEMONSTRATION_FILE, ProcessingConfig
+    from handlfd.processing import ProcessingConfig
     from handlfd.recording import read_recording
 
     config = ProcessingConfig(
@@ -70,6 +76,16 @@ def process(
         hand_filter=HandFilter(hand_filter).value,  # type: ignore[arg-type]
     )
     recording = read_recording(rec, axis_remap=axis_remap)  # type: ignore[arg-type]
+    processed = _process_into(out, recording, config, plots=plots, force=force)
+    _print_processing(processed.report, out)
+
+
+def _process_into(out: Path, recording: Any, config: Any, *, plots: bool, force: bool) -> Any:
+    """The recording processed; demonstration.npz, processing.json (and the plots) into
+    the run folder ``out``."""
+    from handlfd.outputs import staged_output
+    from handlfd.processing import DEMONSTRATION_FILE
+
     with staged_output(out, force=force) as stage, _progress() as bar:
         task = bar.add_task("processing", total=3 if plots else 2)
         processed = _process_noted(recording, config)
@@ -83,29 +99,34 @@ def process(
             bar.update(task, description="plotting")
             write_all(processed, stage, recording.labels)
             bar.advance(task)
-    _print_processing(processed.report, out)
+    return processed
+
+
+# -- segment's options
+
+SegmentsOut = Annotated[
+    Path, typer.Option("--out", "-o", help="Segments file to write (labels schema).")
+]
+MethodOption = Annotated[Method, typer.Option(help="hmm (templates), rules, finger or proximity.")]
+SearchOption = Annotated[
+    Search,
+    typer.Option(help="hmm search: optimal (dynamic programming) or greedy (the thesis's)."),
+]
+TemplatesOption = Annotated[
+    Path | None,
+    typer.Option(help="Template file or folder (default: the templates shipped with handlfd)."),
+]
+Dtw = Annotated[bool, typer.Option(help="DTW-align segments to the template means before scoring.")]
 
 
 @app.command("segment")
 def segment_cmd(
-    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
-    out: Annotated[
-        Path, typer.Option("--out", "-o", help="Segments file to write (labels schema).")
-    ],
-    method: Annotated[
-        Method, typer.Option(help="hmm (templates), rules, finger or proximity.")
-    ] = Method.hmm,
-    search: Annotated[
-        Search,
-        typer.Option(help="hmm search: optimal (dynamic programming) or greedy (the thesis's)."),
-    ] = Search.optimal,
-    templates: Annotated[
-        Path | None,
-        typer.Option(help="Template file or folder (default: the templates shipped with handlfd)."),
-    ] = None,
-    dtw: Annotated[
-        bool, typer.Option(help="DTW-align segments to the template means before scoring.")
-    ] = False,
+    rec: RecArg,
+    out: SegmentsOut,
+    method: MethodOption = Method.hmm,
+    search: SearchOption = Search.optimal,
+    templates: TemplatesOption = None,
+    dtw: Dtw = False,
     force: Annotated[bool, typer.Option(help="Replace an existing segments file.")] = False,
 ) -> None:
     """Cut a demonstration into skills; writes the segments (labels schema) and a chart."""
@@ -135,7 +156,13 @@ def segment_cmd(
         chart = out.with_suffix(".png")
         plot_features(processed, chart, labels)
         bar.advance(task)
-    table = Table(title=f"{method.value} segments -> {out}")
+    _print_segments(labels, f"{method.value} segments -> {out}")
+    err_console.print(f"chart: {chart}")
+
+
+def _print_segments(labels: Any, title: str) -> None:
+    """The segments as a table: skill (or state), object, start and end [s], score."""
+    table = Table(title=title)
     for col in ("#", "skill", "object", "start [s]", "end [s]", "score"):
         table.add_column(col)
     for i, seg in enumerate(labels, 1):
@@ -149,7 +176,6 @@ def segment_cmd(
             str(seg.extra.get("score", "")),
         )
     out_console.print(table)
-    err_console.print(f"chart: {chart}")
 
 
 @app.command("evaluate")

@@ -10,7 +10,11 @@ from typing import Annotated, Any
 import typer
 
 from handlfd.cli.common import (
+    AxisRemapOption,
+    ForceRecording,
     Noise,
+    RecArg,
+    RecordingOut,
     _print_summary,
     _progress,
     _refuse_existing,
@@ -20,115 +24,93 @@ from handlfd.cli.common import (
 )
 from handlfd.errors import HandlfdError
 
+# -- synth's options
+
+SynthWhat = Annotated[
+    str,
+    typer.Argument(
+        metavar="SCENARIO|SEQUENCE|templates",
+        help="scenario1..scenario4, a skill sequence such as "
+        "'pick_up@3,place,pick_up@5,stack@5:3' (rises are inserted when none is named), "
+        "or 'templates' for the per-skill template sets.",
+    ),
+]
+SynthOut = Annotated[Path, typer.Option("--out", "-o", help="Output folder (created).")]
+SynthNoise = Annotated[Noise, typer.Option(help="Camera faults: clean, realistic or harsh.")]
+HandRate = Annotated[
+    float | None,
+    typer.Option(
+        "--hand-rate",
+        help="Hand estimator rate [Hz], 4-30 typical (the thesis's: about 4). "
+        "Default 15; for 'templates' each recording draws one from 4-30.",
+    ),
+]
+MarkerRate = Annotated[float, typer.Option("--marker-rate", help="Marker tracker rate [Hz].")]
+Speed = Annotated[
+    float | None, typer.Option(help="Demonstrator speed factor (drawn from 0.5-1.5 if unset).")
+]
+Objects = Annotated[
+    str | None, typer.Option(help="Marker ids of the cubes, e.g. '3,4,5' (drawn if unset).")
+]
+NoiseWithout = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--without",
+        help="Switch off a noise component (repeatable): keypoint_noise, deformation, "
+        "keypoint_nans, marker_noise, marker_oscillation, orientation_outliers, "
+        "marker_dropouts, reference_dropouts, timing_jitter.",
+    ),
+]
+NoiseWith = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--with",
+        help="Switch on a noise component (repeatable), e.g. sparse_markers: the hand as "
+        "optical motion capture sees it (markers on 8 keypoints, each lost at times).",
+    ),
+]
+HandScale = Annotated[
+    float | None,
+    typer.Option(help="Hand size against the model hand, e.g. 0.75 (drawn from 0.85-1.15)."),
+]
+CameraDistance = Annotated[
+    float | None,
+    typer.Option(help="Camera distance from the table centre [m] (drawn from 0.55-0.95)."),
+]
+CameraElevation = Annotated[
+    float | None,
+    typer.Option(help="Camera elevation above the table [deg], 90: overhead (drawn 35-70)."),
+]
+PerSkill = Annotated[int, typer.Option(help="Recordings per skill for 'templates'.")]
+ForceOutput = Annotated[bool, typer.Option(help="Replace an existing output folder.")]
+
 
 @app.command()
 def synth(
-    what: Annotated[
-        str,
-        typer.Argument(
-            metavar="SCENARIO|SEQUENCE|templates",
-            help="scenario1..scenario4, a skill sequence such as "
-            "'pick_up@3,place,pick_up@5,stack@5:3' (rises are inserted when none is named), "
-            "or 'templates' for the per-skill template sets.",
-        ),
-    ],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder (created).")],
+    what: SynthWhat,
+    out: SynthOut,
     seed: Annotated[int, typer.Option(help="Seed of every random draw.")] = 0,
-    noise: Annotated[
-        Noise, typer.Option(help="Camera faults: clean, realistic or harsh.")
-    ] = Noise.realistic,
-    hand_rate: Annotated[
-        float | None,
-        typer.Option(
-            "--hand-rate",
-            help="Hand estimator rate [Hz], 4-30 typical (the thesis's: about 4). "
-            "Default 15; for 'templates' each recording draws one from 4-30.",
-        ),
-    ] = None,
-    marker_rate: Annotated[
-        float, typer.Option("--marker-rate", help="Marker tracker rate [Hz].")
-    ] = 30.0,
-    speed: Annotated[
-        float | None, typer.Option(help="Demonstrator speed factor (drawn from 0.5-1.5 if unset).")
-    ] = None,
-    objects: Annotated[
-        str | None, typer.Option(help="Marker ids of the cubes, e.g. '3,4,5' (drawn if unset).")
-    ] = None,
-    without: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--without",
-            help="Switch off a noise component (repeatable): keypoint_noise, deformation, "
-            "keypoint_nans, marker_noise, marker_oscillation, orientation_outliers, "
-            "marker_dropouts, reference_dropouts, timing_jitter.",
-        ),
-    ] = None,
-    plus: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--with",
-            help="Switch on a noise component (repeatable), e.g. sparse_markers: the hand as "
-            "optical motion capture sees it (markers on 8 keypoints, each lost at times).",
-        ),
-    ] = None,
-    hand_scale: Annotated[
-        float | None,
-        typer.Option(help="Hand size against the model hand, e.g. 0.75 (drawn from 0.85-1.15)."),
-    ] = None,
-    camera_distance: Annotated[
-        float | None,
-        typer.Option(help="Camera distance from the table centre [m] (drawn from 0.55-0.95)."),
-    ] = None,
-    camera_elevation: Annotated[
-        float | None,
-        typer.Option(help="Camera elevation above the table [deg], 90: overhead (drawn 35-70)."),
-    ] = None,
-    per_skill: Annotated[int, typer.Option(help="Recordings per skill for 'templates'.")] = 9,
-    force: Annotated[bool, typer.Option(help="Replace an existing output folder.")] = False,
+    noise: SynthNoise = Noise.realistic,
+    hand_rate: HandRate = None,
+    marker_rate: MarkerRate = 30.0,
+    speed: Speed = None,
+    objects: Objects = None,
+    without: NoiseWithout = None,
+    plus: NoiseWith = None,
+    hand_scale: HandScale = None,
+    camera_distance: CameraDistance = None,
+    camera_elevation: CameraElevation = None,
+    per_skill: PerSkill = 9,
+    force: ForceOutput = False,
 ) -> None:
     """Synthesize a demonstration (recording, labels.json, truth.npz) with ground truth."""
     from handlfd.outputs import staged_output
-    from handlfd.synth import noise_preset, synthesize, synthesize_templates
+    from handlfd.synth import synthesize
 
-    model = noise_preset(noise.value)
-    try:
-        model = model.without(*(without or ())).plus(*(plus or ()))
-    except ValueError as exc:
-        raise HandlfdError(f"--without/--with: {exc}.") from None
+    model = _noise_model(noise, without, plus)
     if what.strip().lower() == "templates":
-        from handlfd.synth.scenarios import TEMPLATE_CONTEXTS
-
-        if per_skill < 1:
-            raise HandlfdError("--per-skill must be at least 1.")
-        total = per_skill * len(TEMPLATE_CONTEXTS)
-        with staged_output(out, force=force) as stage, _progress() as bar:
-            task = bar.add_task("synthesizing templates", total=total)
-            paths = synthesize_templates(
-                stage,
-                per_skill=per_skill,
-                seed=seed,
-                noise=model,
-                hand_rate_hz=hand_rate,
-                progress=lambda: bar.advance(task),
-            )
-            index = {
-                "schema": "handlfd.template_set/1",
-                "seed": seed,
-                "noise": noise.value,
-                "per_skill": per_skill,
-                "recordings": [str(p.relative_to(stage)) for p in paths],
-            }
-            (stage / "index.json").write_text(json.dumps(index, indent=2) + "\n")
-        err_console.print(f"wrote {len(paths)} labelled recordings to {out}")
+        _synth_templates(out, noise, model, per_skill, seed=seed, hand_rate=hand_rate, force=force)
         return
-    ids = None
-    if objects:
-        try:
-            ids = [int(x) for x in objects.split(",") if x.strip()]
-        except ValueError:
-            raise HandlfdError(
-                f"--objects {objects!r} must be comma-separated marker ids, e.g. 3,4,5."
-            ) from None
     demo = synthesize(
         what,
         seed=seed,
@@ -136,7 +118,7 @@ def synth(
         hand_rate_hz=hand_rate if hand_rate is not None else 15.0,
         marker_rate_hz=marker_rate,
         speed=speed,
-        objects=ids,
+        objects=_marker_ids(objects),
         hand_scale=hand_scale,
         camera_distance_m=camera_distance,
         camera_elevation_deg=camera_elevation,
@@ -149,13 +131,74 @@ def synth(
     )
 
 
+def _noise_model(noise: Noise, without: list[str] | None, plus: list[str] | None) -> Any:
+    """The noise preset ``noise`` with the components of --without off and of --with on."""
+    from handlfd.synth import noise_preset
+
+    model = noise_preset(noise.value)
+    try:
+        return model.without(*(without or ())).plus(*(plus or ()))
+    except ValueError as exc:
+        raise HandlfdError(f"--without/--with: {exc}.") from None
+
+
+def _marker_ids(objects: str | None) -> list[int] | None:
+    """The marker ids of --objects ('3,4,5'); None when unset (the synthesizer draws them)."""
+    if not objects:
+        return None
+    try:
+        return [int(x) for x in objects.split(",") if x.strip()]
+    except ValueError:
+        raise HandlfdError(
+            f"--objects {objects!r} must be comma-separated marker ids, e.g. 3,4,5."
+        ) from None
+
+
+def _synth_templates(
+    out: Path,
+    noise: Noise,
+    model: Any,
+    per_skill: int,
+    *,
+    seed: int,
+    hand_rate: float | None,
+    force: bool,
+) -> None:
+    """The per-skill template sets: ``per_skill`` labelled recordings per skill context,
+    drawn with noise ``model`` (the preset ``noise``), and their ``index.json``."""
+    from handlfd.outputs import staged_output
+    from handlfd.synth import synthesize_templates
+    from handlfd.synth.scenarios import TEMPLATE_CONTEXTS
+
+    if per_skill < 1:
+        raise HandlfdError("--per-skill must be at least 1.")
+    total = per_skill * len(TEMPLATE_CONTEXTS)
+    with staged_output(out, force=force) as stage, _progress() as bar:
+        task = bar.add_task("synthesizing templates", total=total)
+        paths = synthesize_templates(
+            stage,
+            per_skill=per_skill,
+            seed=seed,
+            noise=model,
+            hand_rate_hz=hand_rate,
+            progress=lambda: bar.advance(task),
+        )
+        index = {
+            "schema": "handlfd.template_set/1",
+            "seed": seed,
+            "noise": noise.value,
+            "per_skill": per_skill,
+            "recordings": [str(p.relative_to(stage)) for p in paths],
+        }
+        (stage / "index.json").write_text(json.dumps(index, indent=2) + "\n")
+    err_console.print(f"wrote {len(paths)} labelled recordings to {out}")
+
+
 @app.command()
 def inspect(
-    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
+    rec: RecArg,
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
-    axis_remap: Annotated[
-        str | None, typer.Option(help="Camera axis remap while reading: 'thesis' (eq. 3.1).")
-    ] = None,
+    axis_remap: AxisRemapOption = None,
 ) -> None:
     """Summarize a recording: duration, stream rates, marker visibility and gaps, repairs, labels.
 
@@ -181,11 +224,18 @@ app.add_typer(import_app, name="import")
 
 def _write_imported(recording: Any, out: Path, force: bool) -> None:
     from handlfd.outputs import staged_output
-    from handlfd.recording import read_recording, summarize, write_recording
+    from handlfd.recording import read_recording, write_recording
 
     with staged_output(out, force=force) as stage:
         write_recording(recording, stage)
         read_recording(stage)  # what was written reads back
+    _print_written(out)
+
+
+def _print_written(out: Path) -> None:
+    """The summary of the recording folder ``out`` just written."""
+    from handlfd.recording import read_recording, summarize
+
     summary = summarize(read_recording(out))
     summary["source"] = str(out)
     _print_summary(summary)
@@ -194,9 +244,9 @@ def _write_imported(recording: Any, out: Path, force: bool) -> None:
 @import_app.command("fpha")
 def import_fpha_cmd(
     src: Annotated[Path, typer.Argument(metavar="SKELETON", help="FPHA skeleton.txt.")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Recording folder (created).")],
+    out: RecordingOut,
     fps: Annotated[float, typer.Option(help="Frame rate of the file [Hz].")] = 30.0,
-    force: Annotated[bool, typer.Option(help="Replace an existing recording folder.")] = False,
+    force: ForceRecording = False,
 ) -> None:
     """FPHA hand skeletons (mm, FPHA joint order) -> a hand-only recording (no markers)."""
     from handlfd.capture import import_fpha
@@ -211,8 +261,8 @@ def import_mocap_cmd(
         Path,
         typer.Option(help="YAML: hand keypoint -> marker, object id -> three markers, reference."),
     ],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Recording folder (created).")],
-    force: Annotated[bool, typer.Option(help="Replace an existing recording folder.")] = False,
+    out: RecordingOut,
+    force: ForceRecording = False,
 ) -> None:
     """Motion capture (Qualisys TSV) -> a recording, markers named by a YAML mapping."""
     from handlfd.capture import import_mocap
@@ -233,7 +283,7 @@ def _parse_topics(items: list[str]) -> dict[int, str]:
 @import_app.command("rosbag")
 def import_rosbag_cmd(
     src: Annotated[Path, typer.Argument(metavar="BAG", help="ROS 1 .bag file or ROS 2 folder.")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Recording folder (created).")],
+    out: RecordingOut,
     hand_topic: Annotated[
         str, typer.Option(help="geometry_msgs/PoseArray topic with the 21 keypoints [m].")
     ] = "/handlfd/hand",
@@ -241,7 +291,7 @@ def import_rosbag_cmd(
         list[str] | None,
         typer.Option(help="ID=/topic: marker ID's poses (PoseStamped) instead of /tf marker_ID."),
     ] = None,
-    force: Annotated[bool, typer.Option(help="Replace an existing recording folder.")] = False,
+    force: ForceRecording = False,
 ) -> None:
     """A ROS bag (hand keypoints, marker poses from /tf or pose topics) -> a recording."""
     from handlfd.capture.rosbag import import_rosbag
@@ -250,38 +300,37 @@ def import_rosbag_cmd(
     _write_imported(rec, out, force)
 
 
+VideoFile = Annotated[Path | None, typer.Option(help="Video file to record from (mp4, avi, ...).")]
+CameraIndex = Annotated[
+    int | None,
+    typer.Option(help="Camera index to record from live (Ctrl-C or q ends, all is kept)."),
+]
+RealSense = Annotated[
+    str | None,
+    typer.Option(help="RealSense: a recording (.db3/.bag) or 'device' (the camera, Ctrl-C ends)."),
+]
+MarkerSize = Annotated[float, typer.Option(help="Side of the printed markers (black square) [m].")]
+Calibration = Annotated[
+    Path | None, typer.Option(help="calibration.json (camera matrix, distortion, size).")
+]
+Hfov = Annotated[float, typer.Option(help="Without --calibration: horizontal field of view [deg].")]
+
+
 @app.command("record")
 def record_cmd(
-    out: Annotated[Path, typer.Option("--out", "-o", help="Recording folder (created).")],
-    video: Annotated[
-        Path | None, typer.Option(help="Video file to record from (mp4, avi, ...).")
-    ] = None,
-    camera: Annotated[
-        int | None,
-        typer.Option(help="Camera index to record from live (Ctrl-C or q ends, all is kept)."),
-    ] = None,
-    realsense: Annotated[
-        str | None,
-        typer.Option(
-            help="RealSense: a recording (.db3/.bag) or 'device' (the camera, Ctrl-C ends)."
-        ),
-    ] = None,
+    out: RecordingOut,
+    video: VideoFile = None,
+    camera: CameraIndex = None,
+    realsense: RealSense = None,
     markers: Annotated[str, typer.Option(help="ArUco dictionary of the markers.")] = "DICT_4X4_50",
-    marker_size: Annotated[
-        float, typer.Option(help="Side of the printed markers (black square) [m].")
-    ] = 0.05,
-    calibration: Annotated[
-        Path | None, typer.Option(help="calibration.json (camera matrix, distortion, size).")
-    ] = None,
-    hfov: Annotated[
-        float, typer.Option(help="Without --calibration: horizontal field of view [deg].")
-    ] = 60.0,
-    force: Annotated[bool, typer.Option(help="Replace an existing recording folder.")] = False,
+    marker_size: MarkerSize = 0.05,
+    calibration: Calibration = None,
+    hfov: Hfov = 60.0,
+    force: ForceRecording = False,
 ) -> None:
     """Hand keypoints (MediaPipe) and marker poses (ArUco) from a video or camera -> a recording."""
-    from handlfd.capture.record import Camera, record_camera, record_video
+    from handlfd.capture.record import Camera
     from handlfd.outputs import staged_output
-    from handlfd.recording import read_recording, summarize
 
     if sum(x is not None for x in (video, camera, realsense)) != 1:
         raise HandlfdError(
@@ -290,38 +339,50 @@ def record_cmd(
     intrinsics = Camera.load(calibration) if calibration is not None else None
     options = {"camera": intrinsics, "hfov_deg": hfov, "dictionary": markers}
     with staged_output(out, force=force) as stage:
-        if video is not None:
-            with _progress() as bar:
-                task = bar.add_task("recording: hand and markers", total=None)
-
-                def progress(i: int, n: int) -> None:
-                    bar.update(task, completed=i, total=n or None)
-
-                meta = record_video(
-                    video, stage, marker_size_m=marker_size, progress=progress, **options
-                )
-        elif realsense is not None:
-            from handlfd.capture.record import record_realsense
-
-            with _progress() as bar:
-                task = bar.add_task("recording: RealSense colour + depth", total=None)
-                meta = record_realsense(
-                    realsense,
-                    stage,
-                    dictionary=markers,
-                    marker_size_m=marker_size,
-                    progress=lambda i, n: bar.update(task, completed=i),
-                )
-        else:
-            err_console.print(f"recording from camera {camera}: Ctrl-C (or q) ends it")
-            meta = record_camera(camera, stage, marker_size_m=marker_size, **options)  # type: ignore[arg-type]
-    summary = summarize(read_recording(out))
-    summary["source"] = str(out)
-    _print_summary(summary)
+        meta = _record_into(stage, video, camera, realsense, marker_size, options)
+    _print_written(out)
     out_console.print(
         f"hand in {100 * meta['seen']['hand']:.0f} % of {meta['frames']} frames; camera "
         f"{meta['camera']['from']}"
     )
+
+
+def _record_into(
+    stage: Path,
+    video: Path | None,
+    camera: int | None,
+    realsense: str | None,
+    marker_size: float,
+    options: dict[str, Any],
+) -> dict[str, Any]:
+    """The recording of the one source given (a video file, a RealSense recording or
+    device, a camera) written into ``stage``; its meta."""
+    from handlfd.capture.record import record_camera, record_video
+
+    if video is not None:
+        with _progress() as bar:
+            task = bar.add_task("recording: hand and markers", total=None)
+
+            def progress(i: int, n: int) -> None:
+                bar.update(task, completed=i, total=n or None)
+
+            return record_video(
+                video, stage, marker_size_m=marker_size, progress=progress, **options
+            )
+    if realsense is not None:
+        from handlfd.capture.record import record_realsense
+
+        with _progress() as bar:
+            task = bar.add_task("recording: RealSense colour + depth", total=None)
+            return record_realsense(
+                realsense,
+                stage,
+                dictionary=options["dictionary"],
+                marker_size_m=marker_size,
+                progress=lambda i, n: bar.update(task, completed=i),
+            )
+    err_console.print(f"recording from camera {camera}: Ctrl-C (or q) ends it")
+    return record_camera(camera, stage, marker_size_m=marker_size, **options)  # type: ignore[arg-type]
 
 
 class BoardKind(StrEnum):

@@ -9,9 +9,13 @@ import typer
 from rich.table import Table
 
 from handlfd.cli.common import (
-    MOTION_HELP,
+    ForceRun,
     Mode,
     Motion,
+    MotionOption,
+    RecArg,
+    RecOrProgramArg,
+    RunOut,
     _note,
     _parse_moves,
     _print_execution,
@@ -26,43 +30,47 @@ from handlfd.cli.common import (
 )
 from handlfd.errors import HandlfdError
 
+# -- simulate's options
+
+ModeOption = Annotated[
+    Mode, typer.Option(help="segmented (skills) or replay (the raw trajectory).")
+]
+SegmentsToRun = Annotated[
+    Path | None, typer.Option(help="Segments to execute (default: segment the recording now).")
+]
+Base = Annotated[
+    str | None, typer.Option(help="Robot base X,Y[,YAW_DEG] in the reference frame [m, deg].")
+]
+Robot = Annotated[
+    Path | None,
+    typer.Option(
+        help="Another MJCF arm (site tcp, joints joint1..7, fingers); "
+        "relative paths are looked up in $MENAGERIE_ROOT."
+    ),
+]
+FlangeSite = Annotated[
+    str, typer.Option(help="Site of --robot where handlfd's gripper is attached.")
+]
+TaskModel = Annotated[
+    Path | None, typer.Option(help="TP-GMM task model (handlfd learn) for --motion tpgmm.")
+]
+
 
 @app.command()
 def simulate(
-    rec: Annotated[
-        Path, typer.Argument(metavar="REC|PROGRAM", help="Recording folder or program.json.")
-    ],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Run folder (created).")],
-    mode: Annotated[
-        Mode, typer.Option(help="segmented (skills) or replay (the raw trajectory).")
-    ] = Mode.segmented,
-    segments: Annotated[
-        Path | None, typer.Option(help="Segments to execute (default: segment the recording now).")
-    ] = None,
+    rec: RecOrProgramArg,
+    out: RunOut,
+    mode: ModeOption = Mode.segmented,
+    segments: SegmentsToRun = None,
     video: Annotated[bool, typer.Option(help="Render video.mp4 (640x480, offscreen).")] = False,
-    base: Annotated[
-        str | None, typer.Option(help="Robot base X,Y[,YAW_DEG] in the reference frame [m, deg].")
-    ] = None,
-    robot: Annotated[
-        Path | None,
-        typer.Option(
-            help="Another MJCF arm (site tcp, joints joint1..7, fingers); "
-            "relative paths are looked up in $MENAGERIE_ROOT."
-        ),
-    ] = None,
-    flange_site: Annotated[
-        str, typer.Option(help="Site of --robot where handlfd's gripper is attached.")
-    ] = "attachment_site",
-    motion: Annotated[Motion, typer.Option(help=MOTION_HELP)] = Motion.planner,
-    model: Annotated[
-        Path | None, typer.Option(help="TP-GMM task model (handlfd learn) for --motion tpgmm.")
-    ] = None,
-    force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
+    base: Base = None,
+    robot: Robot = None,
+    flange_site: FlangeSite = "attachment_site",
+    motion: MotionOption = Motion.planner,
+    model: TaskModel = None,
+    force: ForceRun = False,
 ) -> None:
     """Reproduce the demonstration on the simulated KUKA iiwa 14 (MuJoCo physics)."""
-    from handlfd import workflow
-    from handlfd.outputs import staged_output
-    from handlfd.recording import read_labels, read_recording, write_labels
     from handlfd.simulation.video import VideoRecorder, ensure_offscreen_gl
 
     ensure_offscreen_gl()
@@ -71,22 +79,54 @@ def simulate(
     if motion != Motion.planner and mode == Mode.replay:
         raise HandlfdError("--motion applies to segmented execution; replay follows the hand.")
     recorder = VideoRecorder() if video else None
+    how = {"motion": motion, "task_model": task_model, "scene": scene, "recorder": recorder}
     if rec.suffix == ".json":  # a task program
-        from handlfd.skills.program import Program
+        result = _simulate_program(rec, out, force, **how)
+    else:
+        result = _simulate_recording(rec, out, force, mode=mode, segments=segments, **how)
+    _print_execution(result, out)
+    if not result.success:
+        raise typer.Exit(3)
 
-        program = Program.load(rec)
-        with staged_output(out, force=force) as stage, _progress() as bar:
-            task = bar.add_task("simulating the program", total=1)
-            result = workflow.run(
-                program, motion=motion.value, task_model=task_model, scene=scene, video=recorder
-            )
-            program.save(stage / "program.json")
-            write_execution(stage, result, recorder)
-            bar.advance(task)
-        _print_execution(result, out)
-        if not result.success:
-            raise typer.Exit(3)
-        return
+
+def _simulate_program(  # type: ignore[no-untyped-def]
+    path: Path, out: Path, force: bool, *, motion: Motion, task_model, scene, recorder
+) -> Any:
+    """The task program ``path`` run; the program and its execution into the run folder."""
+    from handlfd import workflow
+    from handlfd.outputs import staged_output
+    from handlfd.skills.program import Program
+
+    program = Program.load(path)
+    with staged_output(out, force=force) as stage, _progress() as bar:
+        task = bar.add_task("simulating the program", total=1)
+        result = workflow.run(
+            program, motion=motion.value, task_model=task_model, scene=scene, video=recorder
+        )
+        program.save(stage / "program.json")
+        write_execution(stage, result, recorder)
+        bar.advance(task)
+    return result
+
+
+def _simulate_recording(  # type: ignore[no-untyped-def]
+    rec: Path,
+    out: Path,
+    force: bool,
+    *,
+    mode: Mode,
+    segments: Path | None,
+    motion: Motion,
+    task_model,
+    scene,
+    recorder,
+) -> Any:
+    """The recording ``rec`` taught (its ``segments``, or segmented now) and run in ``mode``;
+    the segments (segmented) and the execution into the run folder."""
+    from handlfd import workflow
+    from handlfd.outputs import staged_output
+    from handlfd.recording import read_labels, read_recording, write_labels
+
     recording = read_recording(rec)
     with staged_output(out, force=force) as stage, _progress() as bar:
         task = bar.add_task("processing and segmenting", total=3)
@@ -112,14 +152,12 @@ def simulate(
         bar.update(task, advance=1, description="writing")
         write_execution(stage, result, recorder)
         bar.advance(task)
-    _print_execution(result, out)
-    if not result.success:
-        raise typer.Exit(3)
+    return result
 
 
 @app.command("program")
 def program_cmd(
-    rec: Annotated[Path, typer.Argument(metavar="REC", help="Recording folder.")],
+    rec: RecArg,
     out: Annotated[Path, typer.Option("--out", "-o", help="program.json to write.")],
     segments: Annotated[
         Path | None, typer.Option(help="Segments to use (default: segment the recording now).")
@@ -184,9 +222,7 @@ def learn_cmd(
 
 @app.command("adapt")
 def adapt_cmd(
-    source: Annotated[
-        Path, typer.Argument(metavar="REC|PROGRAM", help="Recording folder or program.json.")
-    ],
+    source: RecOrProgramArg,
     move: Annotated[
         list[str],
         typer.Option(
@@ -194,14 +230,14 @@ def adapt_cmd(
             help="ID=DX,DY[,DYAW_DEG]: move object ID by DX, DY [m] and turn it [deg]; repeatable.",
         ),
     ],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Run folder (created).")],
+    out: RunOut,
     video: Annotated[bool, typer.Option(help="Render video.mp4.")] = False,
     model: Annotated[
         Path | None,
         typer.Option(help="TP-GMM task model (handlfd learn) to generalize with beside the DMPs."),
     ] = None,
-    motion: Annotated[Motion, typer.Option(help=MOTION_HELP)] = Motion.dmp,
-    force: Annotated[bool, typer.Option(help="Replace an existing run folder.")] = False,
+    motion: MotionOption = Motion.dmp,
+    force: ForceRun = False,
 ) -> None:
     """Move objects and run the task again: the adapted program, its execution, its video."""
     from handlfd.outputs import staged_output
