@@ -46,7 +46,6 @@ LONG_FUNCTIONS_TODAY = {
     "simulation/plan.py:plan_program": 256,
     "synth/synthesize.py:synthesize": 202,
     "processing/objects.py:process_object": 161,
-    "skills/program.py:program_from_demonstration": 138,
     "processing/pipeline.py:process": 132,
     "simulation/plan.py:plan_program.plan_step": 130,
     "processing/smoothing.py:whittaker": 125,
