@@ -31,7 +31,6 @@ MAX_FUNCTION_LINES = 80
 UPWARD_TODAY = {
     ("processing", "mapping"): "process() maps the hand to the TCP (pipeline.py, quality.py)",
     ("processing", "features"): "process() computes the features (pipeline.py, plots.py)",
-    ("segmentation", "skills"): "the grammar and skill definitions live in skills.config",
 }
 #: Files over MAX_FILE_LINES today, with their length.
 LONG_FILES_TODAY = {

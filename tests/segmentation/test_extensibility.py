@@ -20,7 +20,7 @@ logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 
 def test_user_defined_skill_from_config_and_labels(tmp_path: Path) -> None:
     # "hover" is a new skill: its name exists only in this config and in the labels.
-    text = resources.files("handlfd.skills").joinpath("default_skills.toml").read_text()
+    text = resources.files("handlfd.vocabulary").joinpath("default_skills.toml").read_text()
     text = text.replace("[skills.locate]", "[skills.hover]").replace("locate", "hover")
     config_path = tmp_path / "skills.toml"
     config_path.write_text(text)

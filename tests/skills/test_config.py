@@ -33,7 +33,7 @@ def test_default_config_is_the_spec() -> None:
 def test_user_skill_and_edges(tmp_path: Path) -> None:
     from importlib import resources
 
-    text = resources.files("handlfd.skills").joinpath("default_skills.toml").read_text()
+    text = resources.files("handlfd.vocabulary").joinpath("default_skills.toml").read_text()
     text = text.replace(
         'push = ["move_to", "pick_up", "push", "locate"]',
         'push = ["move_to", "pick_up", "push", "locate", "poke"]',

@@ -11,7 +11,7 @@ from handlfd.recording import Labels
 from handlfd.segmentation.baselines import finger_segments, proximity_segments, rule_segments
 from handlfd.segmentation.segmenter import SegmenterConfig, segment
 from handlfd.segmentation.templates import Templates, default_templates_path
-from handlfd.skills.config import SkillConfig, default_skill_config
+from handlfd.vocabulary import SkillConfig, default_skill_config
 
 Method = Literal["hmm", "rules", "finger", "proximity"]
 METHODS: tuple[str, ...] = ("hmm", "rules", "finger", "proximity")

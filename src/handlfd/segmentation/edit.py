@@ -12,7 +12,7 @@ from dataclasses import replace
 from handlfd.errors import HandlfdError
 from handlfd.recording import Labels
 from handlfd.recording.labels import Segment
-from handlfd.skills import SkillConfig, default_skill_config
+from handlfd.vocabulary import SkillConfig, default_skill_config
 
 #: The shortest segment an edit may leave [s] (a few samples at the usual 30-60 Hz).
 MIN_SEGMENT_S = 0.1

@@ -31,7 +31,7 @@ from handlfd.processing.pipeline import Demonstration
 from handlfd.recording.labels import Labels, Segment
 from handlfd.segmentation.candidates import Candidates, candidate_cuts
 from handlfd.segmentation.templates import Templates, hand_features, object_features, resample
-from handlfd.skills.config import START, Skill, SkillConfig, default_skill_config
+from handlfd.vocabulary import START, Skill, SkillConfig, default_skill_config
 
 FloatArray = NDArray[np.float64]
 

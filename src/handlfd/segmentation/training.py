@@ -13,7 +13,7 @@ from handlfd.processing import ProcessingConfig, process
 from handlfd.processing.pipeline import Demonstration
 from handlfd.recording import Labels, read_recording
 from handlfd.segmentation.templates import Templates, object_features
-from handlfd.skills.config import SkillConfig, default_skill_config
+from handlfd.vocabulary import SkillConfig, default_skill_config
 
 FloatArray = NDArray[np.float64]
 Examples = dict[str, list[tuple[FloatArray, float]]]

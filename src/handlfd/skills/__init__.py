@@ -1,5 +1,5 @@
-"""Skill definitions, the grammar and (later) the task program."""
+"""The task program; the skill definitions and grammar of :mod:`handlfd.vocabulary`."""
 
-from handlfd.skills.config import Skill, SkillConfig, default_skill_config, load_skill_config
+from handlfd.vocabulary import Skill, SkillConfig, default_skill_config, load_skill_config
 
 __all__ = ["Skill", "SkillConfig", "default_skill_config", "load_skill_config"]

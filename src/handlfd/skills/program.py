@@ -35,7 +35,7 @@ from handlfd.geometry import (
     transform_from_Rp,
     yaw_from_matrix,
 )
-from handlfd.skills.config import SkillConfig, default_skill_config
+from handlfd.vocabulary import SkillConfig, default_skill_config
 from handlfd.skills.params import (
     PARAMS_OF,
     Locate,

@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from handlfd.errors import HandlfdError
-from handlfd.skills.config import SkillConfig, default_skill_config
+from handlfd.vocabulary import SkillConfig, default_skill_config
 
 Ref = int | str | None
 

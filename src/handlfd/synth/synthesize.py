@@ -24,7 +24,6 @@ from handlfd.recording import format as fmt
 from handlfd.recording.csvtable import write_npz_atomic
 from handlfd.recording.labels import Labels, Segment
 from handlfd.recording.recording import Recording, write_recording
-from handlfd.skills.config import SkillConfig, default_skill_config
 from handlfd.synth import sensor
 from handlfd.synth.demonstrator import (
     _DOWN,
@@ -40,6 +39,7 @@ from handlfd.synth.demonstrator import (
 from handlfd.synth.hand_model import HandModel
 from handlfd.synth.noise import NoiseLevel, NoiseModel, noise_preset
 from handlfd.synth.scenarios import SCENARIOS, TEMPLATE_CONTEXTS, Step, parse_sequence
+from handlfd.vocabulary import SkillConfig, default_skill_config
 
 FloatArray = NDArray[np.float64]
 
