@@ -43,7 +43,6 @@ LONG_FILES_TODAY = {
 LONG_FUNCTIONS_TODAY = {
     "simulation/executor.py:execute": 440,
     "simulation/plan.py:plan_program": 256,
-    "synth/synthesize.py:synthesize": 202,
     "processing/objects.py:process_object": 161,
     "processing/pipeline.py:process": 132,
     "simulation/plan.py:plan_program.plan_step": 130,

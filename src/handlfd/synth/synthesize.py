@@ -206,6 +206,227 @@ def _run_steps(
         last_touched = demo.segments[-1].object
 
 
+def _check_arguments(
+    hand_rate_hz: float,
+    marker_rate_hz: float,
+    speed: float | None,
+    hand_scale: float | None,
+    camera_distance_m: float | None,
+    camera_elevation_deg: float | None,
+) -> None:
+    """Raise a :class:`HandlfdError` naming the first argument outside its range."""
+    if hand_scale is not None and not 0.5 <= hand_scale <= 1.6:
+        raise HandlfdError(f"hand scale {hand_scale} is outside 0.5..1.6.")
+    if camera_distance_m is not None and not 0.3 <= camera_distance_m <= 2.5:
+        raise HandlfdError(f"camera distance {camera_distance_m} m is outside 0.3..2.5 m.")
+    if camera_elevation_deg is not None and not 10.0 <= camera_elevation_deg <= 90.0:
+        raise HandlfdError(f"camera elevation {camera_elevation_deg} deg is outside 10..90.")
+    if not 1.0 <= hand_rate_hz <= 120.0:
+        raise HandlfdError(f"hand rate {hand_rate_hz} Hz is outside 1..120 Hz.")
+    if not 5.0 <= marker_rate_hz <= 240.0:
+        raise HandlfdError(f"marker rate {marker_rate_hz} Hz is outside 5..240 Hz.")
+    if speed is not None and not 0.2 <= speed <= 3.0:
+        raise HandlfdError(f"speed factor {speed} is outside 0.2..3.")
+
+
+def _demonstrator(
+    rng: np.random.Generator,
+    steps: Sequence[Step],
+    scene: dict[int, FloatArray],
+    speed: float | None,
+    hand_scale: float | None,
+) -> tuple[HandModel, Style, Demonstrator, float]:
+    """Draw the hand, the style and the start pose, and the demonstrator at its start.
+
+    Returns the hand model, the style, the demonstrator (its clock at the lead-in) and
+    the lead-in time [s] before the first skill.
+    """
+    scale = rng.uniform(0.85, 1.15)
+    hand = HandModel(
+        scale=scale if hand_scale is None else float(hand_scale), other_curl=rng.uniform(0.3, 0.8)
+    )
+    a_min, a_max = hand.aperture_range()
+    style = Style(
+        speed=float(speed if speed is not None else rng.uniform(0.5, 1.5)),
+        open_aperture=float(rng.uniform(0.08, min(0.12, 0.93 * a_max))),
+        hold_aperture=CUBE_SIZE_M + float(rng.uniform(0.005, 0.011)),
+        closed_aperture=float(max(rng.uniform(0.01, 0.02), a_min + 0.002)),
+        comfort_yaw=float(rng.uniform(-np.pi, np.pi)),
+    )
+    low_start = steps[0].skill == "move_to"
+    home = np.array(
+        [
+            rng.uniform(0.22, 0.38),
+            rng.uniform(-0.1, 0.1),
+            rng.uniform(0.05, 0.09) if low_start else rng.uniform(0.2, 0.3),
+        ]
+    )
+    R0 = rot_z(style.comfort_yaw) @ _DOWN
+    demo = Demonstrator(
+        rng=rng,
+        style=style,
+        objects={i: T.copy() for i, T in scene.items()},
+        start_position=home,
+        start_rotation=R0,
+        start_aperture=style.open_aperture * float(rng.uniform(0.6, 0.9)),
+    )
+    lead = float(rng.uniform(0.3, 1.0))
+    demo.now = demo.xy_free_at = lead
+    return hand, style, demo, lead
+
+
+def _sample_times(
+    rng: np.random.Generator,
+    model: NoiseModel,
+    hand_rate_hz: float,
+    marker_rate_hz: float,
+    lead: float,
+    t_end: float,
+) -> tuple[FloatArray, FloatArray]:
+    """The marker and hand sample times [s] of the recording, with the model's jitter."""
+    jitter = model.timing_jitter
+    t_marker = sensor.sample_times(
+        rng, marker_rate_hz, 0.0, t_end, model.marker_jitter_s if jitter else 0.0, 0.0
+    )
+    t_marker[0] = 0.0  # the first recorded sample defines t = 0
+    t_hand_start = float(rng.uniform(0.0, min(0.1, lead / 2)))
+    t_hand = sensor.sample_times(
+        rng,
+        hand_rate_hz,
+        t_hand_start,
+        t_end,
+        model.hand_jitter_frac / hand_rate_hz if jitter else 0.0,
+        model.hand_skip_prob if jitter else 0.0,
+    )
+    t_hand = np.unique(np.round(t_hand, 6))
+    return t_marker, t_hand
+
+
+def _truth(
+    rng: np.random.Generator,
+    demo: Demonstrator,
+    hand: HandModel,
+    ids: Sequence[int],
+    t_hand: FloatArray,
+    camera_distance_m: float | None,
+    camera_elevation_deg: float | None,
+) -> Truth:
+    """What really happened at the hand samples, and the camera pose drawn for it."""
+    T_ref_tcp = demo.hand_poses(t_hand)
+    keypoints_ref = hand.keypoints_for_tcp(T_ref_tcp, demo.aperture(t_hand))
+    aperture = np.linalg.norm(
+        keypoints_ref[:, fmt.INDEX_TIP] - keypoints_ref[:, fmt.THUMB_TIP], axis=1
+    )
+    obj_ids = np.array(ids, dtype=np.int64)
+    T_obj = demo.object_poses(t_hand, T_ref_tcp)
+    p_obj = np.stack([T_obj[i][:, :3, 3] for i in ids], axis=1)
+    q_obj = np.stack([pq_from_transform(T_obj[i])[1] for i in ids], axis=1)
+    held = _held_at(demo, t_hand)
+    T_ref_cam = sensor.camera_pose(
+        rng, np.array([0.27, 0.0, 0.05]), camera_distance_m, camera_elevation_deg
+    )
+    p_tcp, q_tcp = pq_from_transform(T_ref_tcp)
+    return Truth(
+        t=t_hand,
+        p_ref_tcp=p_tcp,
+        q_ref_tcp=q_tcp,
+        aperture=aperture,
+        keypoints_ref=keypoints_ref,
+        object_ids=obj_ids,
+        p_ref_obj=p_obj,
+        q_ref_obj=q_obj,
+        held=held,
+        T_ref_cam=T_ref_cam,
+    )
+
+
+def _camera_view(
+    rng: np.random.Generator,
+    model: NoiseModel,
+    demo: Demonstrator,
+    truth: Truth,
+    t_marker: FloatArray,
+) -> Recording:
+    """The recording the camera makes of the truth: noisy keypoints and marker poses."""
+    T_cam_ref = invert_transform(truth.T_ref_cam)
+    t_hand = truth.t
+    kp_cam = sensor.to_camera(T_cam_ref, truth.keypoints_ref)
+    kp_obs = sensor.observe_hand(rng, model, t_hand, kp_cam)
+    n_m = t_marker.size
+    marker_t = np.full((n_m, fmt.N_MARKERS), np.nan)
+    marker_p = np.full((n_m, fmt.N_MARKERS, 3), np.nan)
+    marker_q = np.full((n_m, fmt.N_MARKERS, 4), np.nan)
+    T_tcp_m = demo.hand_poses(t_marker)
+    T_obj_m = demo.object_poses(t_marker, T_tcp_m)
+    held_m = _held_at(demo, t_marker)
+    T_obj_m[fmt.REFERENCE_MARKER] = np.broadcast_to(np.eye(4), (n_m, 4, 4)).copy()
+    for m, T_ref_m in sorted(T_obj_m.items()):
+        near = sensor.near_hand_mask(T_tcp_m[:, :3, 3], T_ref_m[:, :3, 3], held_m == m)
+        p, q, visible = sensor.observe_marker(
+            rng,
+            model,
+            t_marker,
+            T_cam_ref @ T_ref_m,
+            near,
+            is_reference=m == fmt.REFERENCE_MARKER,
+        )
+        marker_t[visible, m] = t_marker[visible]
+        marker_p[visible, m] = p[visible]
+        marker_q[visible, m] = q[visible]
+
+    return Recording(
+        hand_t=t_hand,
+        keypoint_t=np.repeat(t_hand[:, None], fmt.N_KEYPOINTS, axis=1),
+        keypoints=kp_obs,
+        marker_t=marker_t,
+        marker_p=marker_p,
+        frame_t=marker_t.copy(),
+        frame_p=marker_p.copy(),
+        frame_q=marker_q,
+    )
+
+
+def _labels(demo: Demonstrator, t_hand: FloatArray, name: str, seed: int) -> Labels:
+    """The demonstrator's segments, the first and last cut to the hand samples."""
+    segs = list(demo.segments)
+    segs[0] = Segment(segs[0].skill, segs[0].object, float(t_hand[0]), segs[0].end)
+    segs[-1] = Segment(segs[-1].skill, segs[-1].object, segs[-1].start, float(t_hand[-1]))
+    return Labels(tuple(segs), recording=f"synth {name} seed {seed}")
+
+
+def _meta(
+    name: str,
+    seed: int,
+    model: NoiseModel,
+    hand_rate_hz: float,
+    marker_rate_hz: float,
+    style: Style,
+    hand: HandModel,
+    ids: list[int],
+) -> dict[str, Any]:
+    """The provenance written to ``meta.json``."""
+    return {
+        "source": "handlfd.synth",
+        "handlfd_version": handlfd.__version__,
+        "sequence": name,
+        "scenario": name if name in SCENARIOS else None,
+        "seed": int(seed),
+        "noise": next(
+            (n for n in ("clean", "realistic", "harsh") if noise_preset(n) == model), "custom"
+        ),
+        "noise_components": list(model.enabled()),
+        "hand_rate_hz": float(hand_rate_hz),
+        "marker_rate_hz": float(marker_rate_hz),
+        "speed": style.speed,
+        "hand_scale": hand.scale,
+        "aperture_open_m": style.open_aperture,
+        "aperture_hold_m": style.hold_aperture,
+        "aperture_closed_m": style.closed_aperture,
+        "objects": ids,
+        "frame": "camera (OpenCV optical); truth.npz is in the reference frame of marker 0",
+    }
+
+
 def synthesize(
     sequence: str,
     *,
@@ -246,166 +467,27 @@ def synthesize(
         [deg] (drawn from 0.55-0.95 m, 35-70 deg). Fixing any of these leaves every other
         draw of the seed as it was.
     """
-    if hand_scale is not None and not 0.5 <= hand_scale <= 1.6:
-        raise HandlfdError(f"hand scale {hand_scale} is outside 0.5..1.6.")
-    if camera_distance_m is not None and not 0.3 <= camera_distance_m <= 2.5:
-        raise HandlfdError(f"camera distance {camera_distance_m} m is outside 0.3..2.5 m.")
-    if camera_elevation_deg is not None and not 10.0 <= camera_elevation_deg <= 90.0:
-        raise HandlfdError(f"camera elevation {camera_elevation_deg} deg is outside 10..90.")
-    if not 1.0 <= hand_rate_hz <= 120.0:
-        raise HandlfdError(f"hand rate {hand_rate_hz} Hz is outside 1..120 Hz.")
-    if not 5.0 <= marker_rate_hz <= 240.0:
-        raise HandlfdError(f"marker rate {marker_rate_hz} Hz is outside 5..240 Hz.")
-    if speed is not None and not 0.2 <= speed <= 3.0:
-        raise HandlfdError(f"speed factor {speed} is outside 0.2..3.")
+    _check_arguments(
+        hand_rate_hz, marker_rate_hz, speed, hand_scale, camera_distance_m, camera_elevation_deg
+    )
     model = noise_preset(noise) if isinstance(noise, str) else noise
     config = config or default_skill_config()
     steps = parse_sequence(sequence, config)
-    # The sequence enters the seed so that scenarios of one seed differ.
+    # Every draw comes from this one generator, in a fixed order: the helpers below are
+    # called in the order of their draws. The sequence enters the seed so that scenarios
+    # of one seed differ.
     rng = np.random.default_rng([seed, zlib.crc32(sequence.strip().encode())])
     ids, roles = _resolve_objects(rng, steps, objects)
     scene = _layout(rng, ids)
-
-    scale = rng.uniform(0.85, 1.15)
-    hand = HandModel(
-        scale=scale if hand_scale is None else float(hand_scale), other_curl=rng.uniform(0.3, 0.8)
-    )
-    a_min, a_max = hand.aperture_range()
-    style = Style(
-        speed=float(speed if speed is not None else rng.uniform(0.5, 1.5)),
-        open_aperture=float(rng.uniform(0.08, min(0.12, 0.93 * a_max))),
-        hold_aperture=CUBE_SIZE_M + float(rng.uniform(0.005, 0.011)),
-        closed_aperture=float(max(rng.uniform(0.01, 0.02), a_min + 0.002)),
-        comfort_yaw=float(rng.uniform(-np.pi, np.pi)),
-    )
-    low_start = steps[0].skill == "move_to"
-    home = np.array(
-        [
-            rng.uniform(0.22, 0.38),
-            rng.uniform(-0.1, 0.1),
-            rng.uniform(0.05, 0.09) if low_start else rng.uniform(0.2, 0.3),
-        ]
-    )
-    R0 = rot_z(style.comfort_yaw) @ _DOWN
-    demo = Demonstrator(
-        rng=rng,
-        style=style,
-        objects={i: T.copy() for i, T in scene.items()},
-        start_position=home,
-        start_rotation=R0,
-        start_aperture=style.open_aperture * float(rng.uniform(0.6, 0.9)),
-    )
-    lead = float(rng.uniform(0.3, 1.0))
-    demo.now = demo.xy_free_at = lead
+    hand, style, demo, lead = _demonstrator(rng, steps, scene, speed, hand_scale)
     _run_steps(demo, rng, steps, roles)
     t_end = demo.end_time() + float(rng.uniform(0.1, 0.4))
-
-    # -- sampling ----------------------------------------------------------
-    jitter = model.timing_jitter
-    t_marker = sensor.sample_times(
-        rng, marker_rate_hz, 0.0, t_end, model.marker_jitter_s if jitter else 0.0, 0.0
-    )
-    t_marker[0] = 0.0  # the first recorded sample defines t = 0
-    t_hand_start = float(rng.uniform(0.0, min(0.1, lead / 2)))
-    t_hand = sensor.sample_times(
-        rng,
-        hand_rate_hz,
-        t_hand_start,
-        t_end,
-        model.hand_jitter_frac / hand_rate_hz if jitter else 0.0,
-        model.hand_skip_prob if jitter else 0.0,
-    )
-    t_hand = np.unique(np.round(t_hand, 6))
-
-    # -- truth at the hand samples -----------------------------------------
-    T_ref_tcp = demo.hand_poses(t_hand)
-    keypoints_ref = hand.keypoints_for_tcp(T_ref_tcp, demo.aperture(t_hand))
-    aperture = np.linalg.norm(
-        keypoints_ref[:, fmt.INDEX_TIP] - keypoints_ref[:, fmt.THUMB_TIP], axis=1
-    )
-    obj_ids = np.array(ids, dtype=np.int64)
-    T_obj = demo.object_poses(t_hand, T_ref_tcp)
-    p_obj = np.stack([T_obj[i][:, :3, 3] for i in ids], axis=1)
-    q_obj = np.stack([pq_from_transform(T_obj[i])[1] for i in ids], axis=1)
-    held = _held_at(demo, t_hand)
-    T_ref_cam = sensor.camera_pose(
-        rng, np.array([0.27, 0.0, 0.05]), camera_distance_m, camera_elevation_deg
-    )
-    T_cam_ref = invert_transform(T_ref_cam)
-    p_tcp, q_tcp = pq_from_transform(T_ref_tcp)
-    truth = Truth(
-        t=t_hand,
-        p_ref_tcp=p_tcp,
-        q_ref_tcp=q_tcp,
-        aperture=aperture,
-        keypoints_ref=keypoints_ref,
-        object_ids=obj_ids,
-        p_ref_obj=p_obj,
-        q_ref_obj=q_obj,
-        held=held,
-        T_ref_cam=T_ref_cam,
-    )
-
-    # -- the camera's view -------------------------------------------------
-    kp_cam = sensor.to_camera(T_cam_ref, keypoints_ref)
-    kp_obs = sensor.observe_hand(rng, model, t_hand, kp_cam)
-    n_m = t_marker.size
-    marker_t = np.full((n_m, fmt.N_MARKERS), np.nan)
-    marker_p = np.full((n_m, fmt.N_MARKERS, 3), np.nan)
-    marker_q = np.full((n_m, fmt.N_MARKERS, 4), np.nan)
-    T_tcp_m = demo.hand_poses(t_marker)
-    T_obj_m = demo.object_poses(t_marker, T_tcp_m)
-    held_m = _held_at(demo, t_marker)
-    T_obj_m[fmt.REFERENCE_MARKER] = np.broadcast_to(np.eye(4), (n_m, 4, 4)).copy()
-    for m, T_ref_m in sorted(T_obj_m.items()):
-        near = sensor.near_hand_mask(T_tcp_m[:, :3, 3], T_ref_m[:, :3, 3], held_m == m)
-        p, q, visible = sensor.observe_marker(
-            rng,
-            model,
-            t_marker,
-            T_cam_ref @ T_ref_m,
-            near,
-            is_reference=m == fmt.REFERENCE_MARKER,
-        )
-        marker_t[visible, m] = t_marker[visible]
-        marker_p[visible, m] = p[visible]
-        marker_q[visible, m] = q[visible]
-
-    recording = Recording(
-        hand_t=t_hand,
-        keypoint_t=np.repeat(t_hand[:, None], fmt.N_KEYPOINTS, axis=1),
-        keypoints=kp_obs,
-        marker_t=marker_t,
-        marker_p=marker_p,
-        frame_t=marker_t.copy(),
-        frame_p=marker_p.copy(),
-        frame_q=marker_q,
-    )
-    segs = list(demo.segments)
-    segs[0] = Segment(segs[0].skill, segs[0].object, float(t_hand[0]), segs[0].end)
-    segs[-1] = Segment(segs[-1].skill, segs[-1].object, segs[-1].start, float(t_hand[-1]))
+    t_marker, t_hand = _sample_times(rng, model, hand_rate_hz, marker_rate_hz, lead, t_end)
+    truth = _truth(rng, demo, hand, ids, t_hand, camera_distance_m, camera_elevation_deg)
+    recording = _camera_view(rng, model, demo, truth, t_marker)
     name = sequence.strip()
-    labels = Labels(tuple(segs), recording=f"synth {name} seed {seed}")
-    meta = {
-        "source": "handlfd.synth",
-        "handlfd_version": handlfd.__version__,
-        "sequence": name,
-        "scenario": name if name in SCENARIOS else None,
-        "seed": int(seed),
-        "noise": next(
-            (n for n in ("clean", "realistic", "harsh") if noise_preset(n) == model), "custom"
-        ),
-        "noise_components": list(model.enabled()),
-        "hand_rate_hz": float(hand_rate_hz),
-        "marker_rate_hz": float(marker_rate_hz),
-        "speed": style.speed,
-        "hand_scale": hand.scale,
-        "aperture_open_m": style.open_aperture,
-        "aperture_hold_m": style.hold_aperture,
-        "aperture_closed_m": style.closed_aperture,
-        "objects": ids,
-        "frame": "camera (OpenCV optical); truth.npz is in the reference frame of marker 0",
-    }
+    labels = _labels(demo, t_hand, name, seed)
+    meta = _meta(name, seed, model, hand_rate_hz, marker_rate_hz, style, hand, ids)
     recording = Recording(**{**recording.__dict__, "labels": labels, "meta": meta})
     return Synthesized(recording, labels, truth, meta, demo)
 
