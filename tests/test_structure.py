@@ -37,7 +37,6 @@ LONG_FILES_TODAY = {
     "ui/app.py": 848,
     "processing/objects.py": 700,
     "simulation/executor.py": 660,
-    "segmentation/segmenter.py": 619,
 }
 #: Functions over MAX_FUNCTION_LINES today, with their length.
 LONG_FUNCTIONS_TODAY = {
@@ -49,9 +48,7 @@ LONG_FUNCTIONS_TODAY = {
     "processing/smoothing.py:whittaker": 125,
     "cli/common.py:_print_execution": 102,
     "processing/objects.py:_fill_gap": 94,
-    "segmentation/segmenter.py:_score_segments": 94,
     "processing/hand_shape.py:smooth_palm_and_shape": 89,
-    "segmentation/baselines.py:rule_segments": 88,
     "report/html.py:_execution_section": 82,
 }
 

@@ -64,10 +64,9 @@ def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
     )
 
 
-def rule_segments(demo: Demonstration, t_end: float | None = None) -> Labels:
-    """The rule-based peer (see module docstring)."""
-    t = demo.t
-    dt = float(t[1] - t[0])
+def _tcp_rises(demo: Demonstration) -> list[tuple[int, int]]:
+    """The rises of the TCP as ``(start, end)`` sample indices."""
+    dt = float(demo.t[1] - demo.t[0])
     z = np.nan_to_num(demo.p_ref_tcp[:, 2])
     vz = np.nan_to_num(demo.v_ref_tcp[:, 2])
     rising = vz > 0.02
@@ -79,35 +78,46 @@ def rule_segments(demo: Demonstration, t_end: float | None = None) -> Labels:
             merged[-1][1] = b
         else:
             merged.append([a, b])
-    rises = [(a, b) for a, b in merged if z[b] - z[a] > 0.03]
+    return [(a, b) for a, b in merged if z[b] - z[a] > 0.03]
+
+
+def _lifted(demo: Demonstration, a: int, b: int) -> int | None:
+    """Index of the object that rises most from sample ``a`` to ``b``, if it rises 2 cm."""
     K = demo.object_ids.size
     heights = demo.p_ref_obj[:, :, 2]
+    gain = np.nan_to_num(heights[b] - heights[a], nan=0.0)
+    k = int(np.argmax(gain)) if K else -1
+    return k if K and gain[k] > 0.02 else None
 
-    def lifted(a: int, b: int) -> int | None:
-        gain = np.nan_to_num(heights[b] - heights[a], nan=0.0)
-        k = int(np.argmax(gain)) if K else -1
-        return k if K and gain[k] > 0.02 else None
 
-    def moved(a: int, b: int) -> int | None:
-        if not K:
-            return None
-        d = np.linalg.norm(
-            np.nan_to_num(demo.p_ref_obj[b, :, :2] - demo.p_ref_obj[a, :, :2]), axis=1
-        )
-        k = int(np.argmax(d))
-        return k if d[k] > 0.02 else None
+def _moved(demo: Demonstration, a: int, b: int) -> int | None:
+    """Index of the object that slides most from sample ``a`` to ``b``, if it slides 2 cm."""
+    if not demo.object_ids.size:
+        return None
+    d = np.linalg.norm(np.nan_to_num(demo.p_ref_obj[b, :, :2] - demo.p_ref_obj[a, :, :2]), axis=1)
+    k = int(np.argmax(d))
+    return k if d[k] > 0.02 else None
 
-    def nearest(a: int, b: int) -> int:
-        prox = np.nan_to_num(demo.proximity[a : b + 1], nan=np.inf)
-        return int(np.argmin(prox.min(axis=0))) if K else 0
 
+def _nearest(demo: Demonstration, a: int, b: int) -> int:
+    """Index of the object the TCP comes nearest to between samples ``a`` and ``b``."""
+    prox = np.nan_to_num(demo.proximity[a : b + 1], nan=np.inf)
+    return int(np.argmin(prox.min(axis=0))) if demo.object_ids.size else 0
+
+
+def _skills_by_rules(
+    demo: Demonstration, rises: list[tuple[int, int]]
+) -> list[tuple[str, int | None, int, int]]:
+    """``(skill, object index, start, end)`` of each rise and of the approach before it,
+    and of the approach after the last rise (sample indices; empty segments included)."""
+    heights = demo.p_ref_obj[:, :, 2]
     segs: list[tuple[str, int | None, int, int]] = []
     cursor = 0
     held: int | None = None
-    for i, (a, b) in enumerate(rises):
+    for a, b in rises:
         if a > cursor:
             # The approach before this rise.
-            k_lift = lifted(a, b)
+            k_lift = _lifted(demo, a, b)
             if held is not None:
                 high = np.nan_to_num(heights[a, held]) > 0.09
                 segs.append(("stack" if high else "place", held, cursor, a))
@@ -115,12 +125,12 @@ def rule_segments(demo: Demonstration, t_end: float | None = None) -> Labels:
             elif k_lift is not None:
                 segs.append(("pick_up", k_lift, cursor, a))
             else:
-                k_moved = moved(cursor, a)
+                k_moved = _moved(demo, cursor, a)
                 if k_moved is not None:
                     segs.append(("push", k_moved, cursor, a))
                 else:
-                    segs.append(("locate", nearest(cursor, a), cursor, a))
-        k_lift = lifted(a, b)
+                    segs.append(("locate", _nearest(demo, cursor, a), cursor, a))
+        k_lift = _lifted(demo, a, b)
         if k_lift is not None and (held is None or held == k_lift):
             if not segs or segs[-1][0] != "pick_up":
                 segs.append(
@@ -132,19 +142,25 @@ def rule_segments(demo: Demonstration, t_end: float | None = None) -> Labels:
             prev_obj = segs[-1][1] if segs else None
             segs.append(("move_to", prev_obj, a, b))
         cursor = b
-        _ = i
-    if cursor < t.size - 1:
-        end = t.size - 1
+    if cursor < demo.t.size - 1:
+        end = demo.t.size - 1
         if held is not None:
             high = np.nan_to_num(heights[end, held]) > 0.09
             segs.append(("stack" if high else "place", held, cursor, end))
         else:
-            k_moved = moved(cursor, end)
+            k_moved = _moved(demo, cursor, end)
             segs.append(
                 ("push", k_moved, cursor, end)
                 if k_moved is not None
-                else ("locate", nearest(cursor, end), cursor, end)
+                else ("locate", _nearest(demo, cursor, end), cursor, end)
             )
+    return segs
+
+
+def rule_segments(demo: Demonstration, t_end: float | None = None) -> Labels:
+    """The rule-based peer (see module docstring)."""
+    t = demo.t
+    segs = _skills_by_rules(demo, _tcp_rises(demo))
     out = []
     for skill, k, a, b in segs:
         if b <= a:

@@ -30,6 +30,12 @@ from handlfd.errors import HandlfdError
 from handlfd.processing.pipeline import Demonstration
 from handlfd.recording.labels import Labels, Segment
 from handlfd.segmentation.candidates import Candidates, candidate_cuts
+from handlfd.segmentation.evidence import (
+    HAND_FEATURES,
+    NEEDS_OBJECTS,
+    hand_evidence,
+    physical_evidence,
+)
 from handlfd.segmentation.templates import Templates, hand_features, object_features, resample
 from handlfd.vocabulary import START, Skill, SkillConfig, default_skill_config
 
@@ -92,26 +98,14 @@ def _states(config: SkillConfig, templates: Templates, n_objects: int) -> list[t
     return [(s, int(k)) for s in config.names for k in range(max(n_objects, 1))]
 
 
-def _score_segments(
-    demo: Demonstration,
-    cands: Candidates,
-    templates: Templates,
-    skill_config: SkillConfig,
-    states: list[tuple[str, int]],
-    config: SegmenterConfig,
-) -> _Scored:
-    idx = cands.index
-    t = demo.t
-    z = np.nan_to_num(demo.p_ref_tcp[:, 2])
-    vz = np.nan_to_num(demo.v_ref_tcp[:, 2])
-    hand_only = demo.object_ids.size == 0
-    # Without objects one "object slot" carries the hand features; the object features
-    # weigh nothing there (they are absent, not zero).
-    X = object_features(demo) if not hand_only else hand_features(demo)
-    K = X.shape[1]
-    present = np.array(
-        [not hand_only or f in HAND_FEATURES for f in skill_config.features], dtype=np.float64
-    )
+def _candidate_pairs(
+    t: FloatArray, idx: NDArray[np.int64], config: SegmenterConfig
+) -> NDArray[np.int64]:
+    """The candidate segments as ``(P, 2)`` positions ``(a, b)``, ``a < b``, into ``idx``.
+
+    A segment joins at most ``max_span`` intervals and lasts ``min_duration_s`` to
+    ``max_duration_s`` (a first or last segment may be shorter).
+    """
     pairs = []
     for a in range(idx.size - 1):
         for b in range(a + 1, min(idx.size, a + 1 + config.max_span)):
@@ -120,10 +114,30 @@ def _score_segments(
                 break
             if dur >= config.min_duration_s or (a == 0 or b == idx.size - 1):
                 pairs.append((a, b))
-    pairs_arr = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+    return np.array(pairs, dtype=np.int64).reshape(-1, 2)
+
+
+@dataclass(frozen=True)
+class _Gates:
+    """Per candidate segment: which skills it may be, its length in samples and seconds."""
+
+    rise_ok: NDArray[np.bool_]  # (P,) a rise skill may be this segment
+    approach_ok: NDArray[np.bool_]  # (P,) an approach skill may be this segment
+    n_samples: FloatArray  # (P,)
+    durations: FloatArray  # (P,) s
+
+
+def _gates(
+    demo: Demonstration,
+    idx: NDArray[np.int64],
+    pairs_arr: NDArray[np.int64],
+    config: SegmenterConfig,
+) -> _Gates:
+    """Whether each candidate segment is a rise, or could be an approach, by the TCP height."""
+    t = demo.t
+    z = np.nan_to_num(demo.p_ref_tcp[:, 2])
+    vz = np.nan_to_num(demo.v_ref_tcp[:, 2])
     P = len(pairs_arr)
-    S = len(states)
-    L = templates.length
     rise_ok = np.zeros(P, dtype=bool)
     approach_ok = np.zeros(P, dtype=bool)
     n_samples = np.zeros(P)
@@ -150,13 +164,40 @@ def _score_segments(
         # An approach neither starts nor ends in the middle of a rise (half a rise on either
         # side of a cut would hide the rise in two approaches).
         approach_ok[p] = up < config.approach_max_rise_m and not (mid_rise[i] or mid_rise[j])
+    return _Gates(rise_ok, approach_ok, n_samples, durations)
+
+
+def _score_segments(
+    demo: Demonstration,
+    cands: Candidates,
+    templates: Templates,
+    skill_config: SkillConfig,
+    states: list[tuple[str, int]],
+    config: SegmenterConfig,
+) -> _Scored:
+    """Score every candidate segment as every (skill, object) state the gates let it be."""
+    idx = cands.index
+    hand_only = demo.object_ids.size == 0
+    # Without objects one "object slot" carries the hand features; the object features
+    # weigh nothing there (they are absent, not zero).
+    X = object_features(demo) if not hand_only else hand_features(demo)
+    K = X.shape[1]
+    present = np.array(
+        [not hand_only or f in HAND_FEATURES for f in skill_config.features], dtype=np.float64
+    )
+    pairs_arr = _candidate_pairs(demo.t, idx, config)
+    P = len(pairs_arr)
+    S = len(states)
+    L = templates.length
+    gates = _gates(demo, idx, pairs_arr, config)
+    rise_ok, approach_ok = gates.rise_ok, gates.approach_ok
     # Only segments some skill may be are resampled and scored.
     batch = np.zeros((P, K, L, X.shape[2]))
     for p in np.flatnonzero(rise_ok | approach_ok):
         i, j = idx[pairs_arr[p, 0]], idx[pairs_arr[p, 1]]
         for k in range(K):
             batch[p, k] = resample(X[i : j + 1, k], L)
-    evidence = (hand_evidence if hand_only else _physical_evidence)(
+    evidence = (hand_evidence if hand_only else physical_evidence)(
         demo, idx, pairs_arr, rise_ok | approach_ok
     )
     per_sample = np.full((P, S), np.nan)
@@ -174,9 +215,9 @@ def _score_segments(
         )
         mean_ll = (ll.reshape(G, K, -1) * w).sum(axis=-1) / w.sum()  # (G, K)
         tpl = templates.skills_[skill]
-        z_d = (durations[gate] - tpl.duration_mean_s) / tpl.duration_std_s
+        z_d = (gates.durations[gate] - tpl.duration_mean_s) / tpl.duration_std_s
         seg_score = (
-            n_samples[gate, None] * mean_ll
+            gates.n_samples[gate, None] * mean_ll
             + (config.duration_weight * -0.5 * z_d**2 + config.segment_penalty)[:, None]
         )
         if skill in evidence:  # what the skill physically requires, as a strong prior
@@ -186,133 +227,6 @@ def _score_segments(
                 per_sample[gate, si] = mean_ll[:, k]
                 score[gate, si] = seg_score[:, k]
     return _Scored(pairs_arr, score, per_sample)
-
-
-#: A locate glide passes over its object: the TCP ends at least this far [m] from where the
-#: segment began (the hand hovering over a stack it just built is no locate).
-LOCATE_TRAVEL_M = 0.06
-#: A pushed object slides: its marker rises (or comes down) less than this [m] (a marker's
-#: height drifts by up to a centimetre either way with the light, thesis 3.7; a pick lifts it
-#: 5 cm or more, a set-down onto another cube brings it down as far).
-PUSH_MAX_LIFT_M = 0.025
-#: A locate may also be a touch: the TCP ends within this [m] of the object's vertical axis.
-TOUCH_RADIUS_M = 0.025
-#: ... and the fingers close on it: the aperture ends at least this much [m] below its widest.
-TOUCH_CLOSING_M = 0.005
-
-
-def _physical_evidence(
-    demo: Demonstration, idx: NDArray[np.int64], pairs: NDArray[np.int64], active: NDArray[np.bool_]
-) -> dict[str, NDArray[np.bool_]]:
-    """Per segment and object: is the skill physically possible? ``{skill: (P, K) bool}``.
-
-    pick_up: the object rests, the TCP ends at it and the fingers close; move_with: the
-    object rises;
-    place / stack: the object comes down (from its highest in the segment), onto the table
-    or onto another object;
-    move_to: nothing rises with the hand; push: the object slides without being
-    lifted or set down; locate: every object rests and the TCP passes over this one,
-    travelling 6 cm or more, or ends centred on it below its top, the fingers closing (a
-    touch: nothing lifted).
-    """
-    P, K = len(pairs), demo.object_ids.size
-    dt = float(demo.t[1] - demo.t[0])
-    obj = np.nan_to_num(demo.p_ref_obj)
-    prox = np.nan_to_num(demo.proximity, nan=np.inf)
-    rel = np.nan_to_num(demo.tcp_in_obj, nan=np.inf)
-    ev = {
-        s: np.zeros((P, K), dtype=bool)
-        for s in ("pick_up", "move_with", "place", "stack", "move_to", "push", "locate")
-    }
-    for p in np.flatnonzero(active):
-        i, j = idx[pairs[p, 0]], idx[pairs[p, 1]]
-        seg = obj[i : j + 1]  # (n, K, 3)
-        path_xy = np.max(np.linalg.norm(seg[:, :, :2] - seg[0, :, :2], axis=-1), axis=0)
-        lift = np.max(seg[:, :, 2], axis=0) - seg[0, :, 2]
-        gain = seg[-1, :, 2] - seg[0, :, 2]
-        descent = np.max(seg[:, :, 2], axis=0) - seg[-1, :, 2]  # from its highest to its end
-        rests = (path_xy < 0.03) & (lift < 0.02)
-        horizontal = np.linalg.norm(rel[i : j + 1, :, :2], axis=-1)
-        above = rel[i : j + 1, :, 2]
-        # Gliding over it: low above its top for a while (a transport passing high over
-        # a cube is no locate).
-        over = (horizontal < 0.04) & (above > 0.005) & (above < 0.07)
-        passes = (over.sum(axis=0) * dt >= 0.2) & np.any(horizontal < 0.025, axis=0)
-        end = obj[j]
-        on_other = np.zeros(K, dtype=bool)
-        for k in range(K):
-            for m in range(K):
-                if (
-                    m != k
-                    and np.linalg.norm(end[k, :2] - end[m, :2]) < 0.045
-                    and end[k, 2] - end[m, 2] > 0.03
-                ):
-                    on_other[k] = True
-        # ... and the fingers close on it (a hand that only hovers there grasps nothing).
-        aperture = demo.aperture[i : j + 1]
-        closes = j > i and bool(np.nanmax(aperture) - aperture[-1] > TOUCH_CLOSING_M)
-        ev["pick_up"][p] = rests & (prox[j] < 0.08) & closes
-        ev["move_with"][p] = gain > 0.02
-        ev["place"][p] = (descent > 0.015) & ~on_other
-        ev["stack"][p] = (descent > 0.005) & on_other
-        ev["move_to"][p] = np.all(lift < 0.02)
-        ev["push"][p] = (path_xy > 0.025) & (lift < PUSH_MAX_LIFT_M) & (descent < PUSH_MAX_LIFT_M)
-        # ... and a glide travels: it passes over the object from one side to the other.
-        tcp_xy = np.nan_to_num(demo.p_ref_tcp[i : j + 1, :2])
-        travel = float(np.linalg.norm(tcp_xy[-1] - tcp_xy[0])) if j > i else 0.0
-        # ... or it reaches the object and closes the fingers on it without lifting it (a
-        # touch, or a grasp that did not hold): it ends centred on the object below its
-        # top, and the fingers close while it is there (a push closes them on the way).
-        at = (horizontal < TOUCH_RADIUS_M) & (above < 0.01) & (above > -0.08)  # (n, K)
-        touches = _closes_while(demo.aperture[i : j + 1], at)
-        # Nothing moves while the hand glides (a cube still carried onto a stack is no locate).
-        ev["locate"][p] = (
-            rests & ((passes & (travel >= LOCATE_TRAVEL_M)) | touches) & bool(np.all(rests))
-        )
-    return ev
-
-
-#: The segmentation features a hand alone gives (the others need an object).
-HAND_FEATURES = frozenset({"hand_speed", "fingertip_distance", "tcp_rise_fall"})
-#: Skills a hand alone cannot show (stack onto what? push what?).
-NEEDS_OBJECTS = frozenset({"stack", "push"})
-
-
-def hand_evidence(
-    demo: Demonstration, idx: NDArray[np.int64], pairs: NDArray[np.int64], active: NDArray[np.bool_]
-) -> dict[str, NDArray[np.bool_]]:
-    """What a hand alone says about each segment: ``{skill: (P, 1) bool}``.
-
-    Without objects, holding can only be read from the fingers: pick_up ends with
-    fingers that closed in its second half; move_with keeps them closed; place opens
-    them and ends open; locate keeps them closed through its second half.
-    (:data:`NEEDS_OBJECTS` are not segments of a hand alone.)
-    """
-    P = len(pairs)
-    closed = demo.grip_closed
-    ev = {s: np.zeros((P, 1), dtype=bool) for s in ("pick_up", "move_with", "place", "locate")}
-    for p in np.flatnonzero(active):
-        i, j = idx[pairs[p, 0]], idx[pairs[p, 1]]
-        c = closed[i : j + 1]
-        half = c[c.size // 2 :]
-        closes_late = bool(c[-1]) and not bool(half.all())
-        ev["pick_up"][p] = closes_late
-        ev["move_with"][p] = float(np.mean(c)) >= 0.8
-        ev["place"][p] = (not bool(c[-1])) and bool(c.any())
-        ev["locate"][p] = bool(half.all())
-    return ev
-
-
-def _closes_while(aperture: FloatArray, at: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """Per object: ``at`` holds at the end and, over that last run of it, the aperture
-    falls by more than :data:`TOUCH_CLOSING_M` to the end. ``aperture`` (n,), ``at`` (n, K)."""
-    out = np.zeros(at.shape[1], dtype=bool)
-    for k in np.flatnonzero(at[-1]):
-        away = np.flatnonzero(~at[:, k])
-        first = int(away[-1]) + 1 if away.size else 0
-        run = aperture[first:]
-        out[k] = bool(np.nanmax(run) - run[-1] > TOUCH_CLOSING_M) if run.size > 1 else False
-    return out
 
 
 def _transitions(
