@@ -34,7 +34,6 @@ UPWARD_TODAY = {
 }
 #: Files over MAX_FILE_LINES today, with their length.
 LONG_FILES_TODAY = {
-    "ui/app.py": 848,
     "processing/objects.py": 700,
     "simulation/executor.py": 660,
 }
