@@ -62,3 +62,9 @@ def gap_lengths(t_grid: FloatArray, t_obs: FloatArray) -> FloatArray:
     lo = np.where(np.isinf(lo), t_grid[0], lo)
     hi = np.where(np.isinf(hi), t_grid[-1], hi)
     return hi - lo
+
+
+def true_runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """Half-open index ranges [a, b) where ``mask`` is True."""
+    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True))

@@ -324,24 +324,54 @@ def smooth_palm_and_shape(
         "order": order,
         "penalty_weights": penalty_weights,
     }
+    shape_cutoff_hz = _shape_cutoff(local, members, shape_cutoff_hz, max_cutoff_hz)
+    shape, frames = _denoised_shape(t, kp, local, frames, grid, members, shape_cutoff_hz, smoothing)
+    ok = np.all(np.isfinite(frames.o), axis=1)
+    if ok.sum() < 3:
+        return None
+    o_s = _smooth_palm_origin(t, kp, frames, ok, grid, cutoff_hz, R_ref_cam, smoothing)
+    R_s = _smooth_palm_rotation(t, frames, ok, grid, rotation_cutoff_hz, max_cutoff_hz, smoothing)
+    return o_s[:, None] + np.einsum("nij,nkj->nki", R_s, shape), removed, frames.rejected
 
-    def raw_noise() -> FloatArray | None:
-        X = local[:, members].reshape(local.shape[0], -1)
-        full = np.all(np.isfinite(X), axis=1)
-        return noise_std(X[full]) if full.sum() >= MIN_SHAPE_SAMPLES else None
 
+def _raw_noise(local: FloatArray, members: list[int]) -> FloatArray | None:
+    """The white-noise std of the shape keypoints' palm-frame coordinates (3 x len(members),),
+    from the samples that see all of them; None when too few do."""
+    X = local[:, members].reshape(local.shape[0], -1)
+    full = np.all(np.isfinite(X), axis=1)
+    return noise_std(X[full]) if full.sum() >= MIN_SHAPE_SAMPLES else None
+
+
+def _shape_cutoff(
+    local: FloatArray, members: list[int], shape_cutoff_hz: float, max_cutoff_hz: float
+) -> float:
+    """The shape's cut-off [Hz] for this recording's shape noise."""
     # The shape's cut-off is the one for SHAPE_NOISE_REF_M noise, scaled as the order-3
     # penalty's optimum with the recording's own noise: a clean tracker keeps fast fingers.
-    noise = raw_noise()
+    noise = _raw_noise(local, members)
     if noise is not None:
         shape_cutoff_hz *= (SHAPE_NOISE_REF_M / float(np.median(noise))) ** (1.0 / 3.0)
-    shape_cutoff_hz = float(np.clip(shape_cutoff_hz, 0.5, max_cutoff_hz))
+    return float(np.clip(shape_cutoff_hz, 0.5, max_cutoff_hz))
+
+
+def _denoised_shape(
+    t: FloatArray,
+    kp: FloatArray,
+    local: FloatArray,
+    frames: PalmFrames,
+    grid: FloatArray,
+    members: list[int],
+    shape_cutoff_hz: float,
+    smoothing: dict[str, Any],
+) -> tuple[FloatArray, PalmFrames]:
+    """The shape (T, 21, 3) smoothed and shrunk, the poses refitted to it :data:`POSE_REFITS`
+    times (steps 3-5), the palm keypoints at the template; and the last poses."""
     # What the smoother leaves of white noise (its variance ratio), measured on the spot.
     white = np.random.default_rng(0).normal(size=t.size)
     kept = float(np.var(whittaker(t, white, grid, shape_cutoff_hz, **smoothing).z) / np.var(white))
     for refit in range(POSE_REFITS + 1):
         shape = smooth_shape(t, local, grid, shape_cutoff_hz, smoothing)
-        noise = raw_noise()
+        noise = _raw_noise(local, members)
         if noise is not None:
             shape = shrink_shape(shape, members, noise * np.sqrt(kept))
         if refit == POSE_REFITS:
@@ -351,9 +381,20 @@ def smooth_palm_and_shape(
         frames = refit_poses(frames, kp, target)
         local = to_palm(frames, kp)
     shape[:, list(frames.palm)] = frames.template[None]
-    ok = np.all(np.isfinite(frames.o), axis=1)
-    if ok.sum() < 3:
-        return None
+    return shape, frames
+
+
+def _smooth_palm_origin(
+    t: FloatArray,
+    kp: FloatArray,
+    frames: PalmFrames,
+    ok: BoolArray,
+    grid: FloatArray,
+    cutoff_hz: float,
+    R_ref_cam: FloatArray,
+    smoothing: dict[str, Any],
+) -> FloatArray:
+    """The palm origin (T, 3) smoothed onto ``grid`` from the samples ``ok`` (step 6)."""
     # The palm origin per camera axis, each with the cut-off its noise calls for: the
     # estimator's noise along that axis, read off the palm points' residuals to their
     # rigid fit (pure noise, whatever the hand does).
@@ -367,7 +408,19 @@ def smooth_palm_and_shape(
         else np.ones(3)
     )
     cutoffs = cutoff_hz * (sigma / np.exp(np.mean(np.log(sigma)))) ** (-1.0 / 3.0)
-    o_s = whittaker(t[ok], o_cam, grid, cutoffs, **smoothing).z @ R_ref_cam.T
+    return whittaker(t[ok], o_cam, grid, cutoffs, **smoothing).z @ R_ref_cam.T
+
+
+def _smooth_palm_rotation(
+    t: FloatArray,
+    frames: PalmFrames,
+    ok: BoolArray,
+    grid: FloatArray,
+    rotation_cutoff_hz: float,
+    max_cutoff_hz: float,
+    smoothing: dict[str, Any],
+) -> FloatArray:
+    """The palm rotation (T, 3, 3) smoothed onto ``grid`` from the samples ``ok`` (step 6)."""
     q = quat_continuity(quat_from_matrix(frames.R[ok]))
     # The palm's rotation at the cut-off its noise calls for, judged by the noise it puts
     # on a fingertip (a quaternion component's noise is half the angle's, in radians).
@@ -375,5 +428,4 @@ def smooth_palm_and_shape(
     rotation_cutoff_hz *= (SHAPE_NOISE_REF_M / max(tip_noise, 1e-6)) ** (1.0 / 3.0)
     rotation_cutoff_hz = float(np.clip(rotation_cutoff_hz, 0.5, max_cutoff_hz))
     q_s = whittaker(t[ok], q, grid, rotation_cutoff_hz, **smoothing).z
-    R_s = matrix_from_quat(q_s / np.linalg.norm(q_s, axis=1, keepdims=True))
-    return o_s[:, None] + np.einsum("nij,nkj->nki", R_s, shape), removed, frames.rejected
+    return matrix_from_quat(q_s / np.linalg.norm(q_s, axis=1, keepdims=True))

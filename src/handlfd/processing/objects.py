@@ -21,18 +21,17 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation, Slerp
 
 from handlfd.geometry import (
-    invert_transform,
     pq_from_transform,
     quat_from_matrix,
     transform_from_pq,
     transform_from_Rp,
 )
-from handlfd.processing.align import nearest_observation
+from handlfd.processing.align import nearest_observation, true_runs
 from handlfd.processing.config import ProcessingConfig
-from handlfd.processing.rotations import average_quat, quat_angle, quat_continuity
+from handlfd.processing.object_gaps import MOVED_UNSEEN_M, fill_gap, moved_unseen
+from handlfd.processing.rotations import average_quat, quat_continuity
 from handlfd.processing.smoothing import whittaker
 from handlfd.recording import Recording
 
@@ -59,12 +58,6 @@ class ObjectTrack:
     raw_t: FloatArray  # observation times [s]
     raw_p: FloatArray  # (n, 3) observed positions in the reference frame
     raw_q: FloatArray  # (n, 4) observed orientations in the reference frame
-
-
-def _runs(mask: BoolArray) -> list[tuple[int, int]]:
-    """Half-open index ranges [a, b) where ``mask`` is True."""
-    d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True))
 
 
 def _dilate(mask: BoolArray, n: int) -> BoolArray:
@@ -117,130 +110,30 @@ def process_object(
     p_s = pos_fit.z
     q_s = rot_fit.z / np.linalg.norm(rot_fit.z, axis=1, keepdims=True)
 
-    # -- where the hand is near (touching, pushing, holding) -------------------
-    tcp_ok = np.all(np.isfinite(p_tcp), axis=1)
-    p_tcp_filled = p_tcp.copy()
-    if not tcp_ok.all() and tcp_ok.any():
-        for c in range(3):
-            p_tcp_filled[:, c] = np.interp(grid, grid[tcp_ok], p_tcp[tcp_ok, c])
-    tcp_at_obs = np.stack([np.interp(t_o, grid, p_tcp_filled[:, c]) for c in range(3)], axis=1)
-    near_obs = np.linalg.norm(tcp_at_obs - p_o, axis=1) < config.hand_near_m
-    near_obs &= inlier
-    idx, _ = nearest_observation(grid, t_o[inlier], np.inf)
-    prev_i = np.clip(
-        np.searchsorted(t_o[inlier], grid, side="right") - 1, 0, max(inlier.sum() - 1, 0)
-    )
-    next_i = np.clip(np.searchsorted(t_o[inlier], grid, side="left"), 0, max(inlier.sum() - 1, 0))
-    near_in = near_obs[inlier]
-    if near_in.size:
-        near = near_in[prev_i] | near_in[next_i]
-        at_obs = np.abs(t_o[inlier][idx] - grid) <= config.align_gap_s
-        near = np.where(at_obs, near_in[idx], near)
-    else:
-        near = np.zeros(n_grid, dtype=bool)
-    near = _dilate(near, int(round(0.25 / dt)))
-
+    p_tcp_filled = _filled_over_gaps(grid, p_tcp)
+    near = _near_hand(grid, t_o, p_o, inlier, p_tcp_filled, config)
     p_out = p_s.copy()
     q_out = q_s.copy()
     source = np.full(n_grid, SOURCE_SMOOTHED, dtype=np.int8)
-    t_in, p_in, q_in = t_o[inlier], p_o[inlier], q_o[inlier]
-
-    def rest_pose(a: float, b: float) -> tuple[FloatArray, FloatArray, float] | None:
-        """Robust average pose of the observations in [a, b], and their robust spread [m]."""
-        m = (t_in >= a) & (t_in <= b)
-        if not m.any():
-            return None
-        p = np.median(p_in[m], axis=0)
-        spread = (
-            1.4826 * float(np.median(np.linalg.norm(p_in[m] - p, axis=1))) if m.sum() > 3 else 0.0
-        )
-        return p, average_quat(q_in[m]), spread
-
-    # -- within each span near the hand: when did the object really move? ------
-    moving = np.zeros(n_grid, dtype=bool)
-    thr = config.static_motion_m
-    for a, b in _runs(near):
-        onset, offset = _motion_interval(t_in, p_in, grid[a], grid[b - 1], thr, rest_pose)
-        if onset is None or offset is None:
-            continue
-        moving |= (grid >= onset - 0.1) & (grid <= offset + 0.1)
-
-    # -- unseen between two different rests: it was moved while unseen ----------
-    jumps = np.zeros(n_grid, dtype=bool)
-    for j in np.flatnonzero(np.diff(t_in) > config.hand_fill_gap_s):
-        t_a, t_b = t_in[j], t_in[j + 1]
-        pa = np.median(p_in[(t_in >= t_a - 0.5) & (t_in <= t_a)], axis=0)
-        pb = np.median(p_in[(t_in >= t_b) & (t_in <= t_b + 0.5)], axis=0)
-        span = (grid > t_a) & (grid < t_b)
-        # Only where nothing else says it moved (a motion near the hand is filled below).
-        if np.linalg.norm(pa - pb) > MOVED_UNSEEN_M and not moving[span].any():
-            jumps |= span
+    obs = _Inliers(t_o[inlier], p_o[inlier], q_o[inlier])
+    moving = _moved_near_hand(obs, grid, near, config.static_motion_m)
+    jumps = _moved_while_unseen(obs, grid, moving, config.hand_fill_gap_s)
     moving |= jumps
-
-    # -- rests: the robust average of the observations of each rest ------------
-    for a, b in _runs(~moving):
-        pose = rest_pose(grid[a], grid[b - 1])
-        if pose is None:  # unseen while resting: the pose it had when last (or next) seen
-            earlier = t_in[t_in <= grid[a]]
-            later = t_in[t_in >= grid[b - 1]]
-            if earlier.size:
-                pose = rest_pose(earlier.max() - 1.0, earlier.max())
-            elif later.size:
-                pose = rest_pose(later.min(), later.min() + 1.0)
-        if pose is None:
-            continue
-        p_out[a:b] = pose[0]
-        q_out[a:b] = pose[1]
-        source[a:b] = SOURCE_RESTING
+    _hold_rests(obs, grid, moving, p_out, q_out, source)
 
     # -- moving spans: smoothed fit, lost markers filled from the hand ---------
-    # Where the hand's orientation is unknown, the nearest known one (not the identity: a
-    # hand-to-object transform taken there would turn the carried object upside down).
-    R_ok = np.flatnonzero(np.all(np.isfinite(R_tcp.reshape(n_grid, 9)), axis=1))
-    if R_ok.size:
-        nearest_R, _ = nearest_observation(grid, grid[R_ok], np.inf)
-        R_filled = R_tcp[R_ok[nearest_R]]
-    else:
-        R_filled = np.broadcast_to(np.eye(3), R_tcp.shape)
-    T_tcp = transform_from_Rp(R_filled, p_tcp_filled)
-    for a, b in _runs(moving):
-        span_t = grid[a:b]
-        near_obs_t = t_in[(t_in >= span_t[0] - 0.5) & (t_in <= span_t[-1] + 0.5)]
-        if near_obs_t.size:
-            jj, _ = nearest_observation(span_t, near_obs_t, np.inf)
-            far = np.abs(near_obs_t[jj] - span_t) > config.hand_fill_gap_s
-        else:
-            far = np.ones(span_t.size, dtype=bool)
-        for ga, gb in _runs(far):
-            g0, g1 = a + ga, a + gb  # grid indices of the gap
-            fill = None
-            if jumps[g0:g1].all() and 0 < g0 and g1 < n_grid:
-                fill = _moved_unseen(T_tcp, g0, g1, p_out, q_out)
-            if fill is None:
-                fill = _fill_gap(t_in, p_in, q_in, grid, T_tcp, g0, g1, p_out, q_out)
-            if fill is not None:
-                poses, carried = fill
-                p_out[g0:g1] = poses[:, :3, 3]
-                q_out[g0:g1] = quat_from_matrix(poses[:, :3, :3])
-                source[g0:g1] = np.where(carried, SOURCE_HAND, SOURCE_RESTING)
-            elif jumps[g0:g1].all() and 0 < g0:
-                # Moved unseen, and the hand does not say how: where it was until seen again.
-                p_out[g0:g1] = p_out[g0 - 1]
-                q_out[g0:g1] = q_out[g0 - 1]
-                source[g0:g1] = SOURCE_RESTING
-            elif (g1 - g0) * dt > config.max_gap_s:
-                p_out[g0:g1] = np.nan
-                q_out[g0:g1] = np.nan
-                source[g0:g1] = SOURCE_MISSING
+    T_tcp = transform_from_Rp(_nearest_known_rotations(grid, R_tcp), p_tcp_filled)
+    for a, b in true_runs(moving):
+        _fill_moving_span(obs, grid, T_tcp, jumps, a, b, p_out, q_out, source, config)
         _blend_edges(p_out, q_out, source, a, b, int(round(0.2 / dt)))
 
-    _, obs_ok = nearest_observation(grid, t_in, config.align_gap_s)
-    for a, b in _runs((source == SOURCE_RESTING) & ~obs_ok):
-        _pushed_unseen(p_out, source, p_tcp_filled, t_in, p_in, grid, a, b)
+    _, obs_ok = nearest_observation(grid, obs.t, config.align_gap_s)
+    for a, b in true_runs((source == SOURCE_RESTING) & ~obs_ok):
+        _pushed_unseen(p_out, source, p_tcp_filled, obs.t, obs.p, grid, a, b)
     q_out = quat_continuity(q_out)
     gaps = (
-        np.diff(np.concatenate([[grid[0]], t_in, [grid[-1]]]))
-        if t_in.size
+        np.diff(np.concatenate([[grid[0]], obs.t, [grid[-1]]]))
+        if obs.t.size
         else [grid[-1] - grid[0]]
     )
     return ObjectTrack(
@@ -257,6 +150,179 @@ def process_object(
         raw_p=p_o,
         raw_q=q_o,
     )
+
+
+@dataclass(frozen=True)
+class _Inliers:
+    """The inlier observations of one object: times [s] (n,), positions (n, 3) and
+    quaternions (n, 4) in the reference frame."""
+
+    t: FloatArray
+    p: FloatArray
+    q: FloatArray
+
+    def rest_pose(self, a: float, b: float) -> tuple[FloatArray, FloatArray, float] | None:
+        """Robust average pose of the observations in [a, b], and their robust spread [m]."""
+        m = (self.t >= a) & (self.t <= b)
+        if not m.any():
+            return None
+        p = np.median(self.p[m], axis=0)
+        spread = (
+            1.4826 * float(np.median(np.linalg.norm(self.p[m] - p, axis=1))) if m.sum() > 3 else 0.0
+        )
+        return p, average_quat(self.q[m]), spread
+
+
+def _filled_over_gaps(grid: FloatArray, p_tcp: FloatArray) -> FloatArray:
+    """The TCP positions (T, 3), linearly interpolated over the hand's unfilled gaps."""
+    tcp_ok = np.all(np.isfinite(p_tcp), axis=1)
+    p_tcp_filled = p_tcp.copy()
+    if not tcp_ok.all() and tcp_ok.any():
+        for c in range(3):
+            p_tcp_filled[:, c] = np.interp(grid, grid[tcp_ok], p_tcp[tcp_ok, c])
+    return p_tcp_filled
+
+
+def _near_hand(
+    grid: FloatArray,
+    t_o: FloatArray,
+    p_o: FloatArray,
+    inlier: BoolArray,
+    p_tcp_filled: FloatArray,
+    config: ProcessingConfig,
+) -> BoolArray:
+    """Where on ``grid`` the hand is near the object (touching, pushing, holding): at the
+    inlier observations within ``hand_near_m`` of the TCP, widened by a quarter second."""
+    dt = float(grid[1] - grid[0])
+    tcp_at_obs = np.stack([np.interp(t_o, grid, p_tcp_filled[:, c]) for c in range(3)], axis=1)
+    near_obs = np.linalg.norm(tcp_at_obs - p_o, axis=1) < config.hand_near_m
+    near_obs &= inlier
+    idx, _ = nearest_observation(grid, t_o[inlier], np.inf)
+    prev_i = np.clip(
+        np.searchsorted(t_o[inlier], grid, side="right") - 1, 0, max(inlier.sum() - 1, 0)
+    )
+    next_i = np.clip(np.searchsorted(t_o[inlier], grid, side="left"), 0, max(inlier.sum() - 1, 0))
+    near_in = near_obs[inlier]
+    if near_in.size:
+        near = near_in[prev_i] | near_in[next_i]
+        at_obs = np.abs(t_o[inlier][idx] - grid) <= config.align_gap_s
+        near = np.where(at_obs, near_in[idx], near)
+    else:
+        near = np.zeros(grid.size, dtype=bool)
+    return _dilate(near, int(round(0.25 / dt)))
+
+
+def _moved_near_hand(obs: _Inliers, grid: FloatArray, near: BoolArray, thr: float) -> BoolArray:
+    """Within each span near the hand: when did the object really move?"""
+    moving = np.zeros(grid.size, dtype=bool)
+    for a, b in true_runs(near):
+        onset, offset = _motion_interval(obs.t, obs.p, grid[a], grid[b - 1], thr, obs.rest_pose)
+        if onset is None or offset is None:
+            continue
+        moving |= (grid >= onset - 0.1) & (grid <= offset + 0.1)
+    return moving
+
+
+def _moved_while_unseen(
+    obs: _Inliers, grid: FloatArray, moving: BoolArray, hand_fill_gap_s: float
+) -> BoolArray:
+    """Unseen between two different rests: it was moved while unseen."""
+    t_in, p_in = obs.t, obs.p
+    jumps = np.zeros(grid.size, dtype=bool)
+    for j in np.flatnonzero(np.diff(t_in) > hand_fill_gap_s):
+        t_a, t_b = t_in[j], t_in[j + 1]
+        pa = np.median(p_in[(t_in >= t_a - 0.5) & (t_in <= t_a)], axis=0)
+        pb = np.median(p_in[(t_in >= t_b) & (t_in <= t_b + 0.5)], axis=0)
+        span = (grid > t_a) & (grid < t_b)
+        # Only where nothing else says it moved (a motion near the hand is filled below).
+        if np.linalg.norm(pa - pb) > MOVED_UNSEEN_M and not moving[span].any():
+            jumps |= span
+    return jumps
+
+
+def _hold_rests(
+    obs: _Inliers,
+    grid: FloatArray,
+    moving: BoolArray,
+    p_out: FloatArray,
+    q_out: FloatArray,
+    source: NDArray[np.int8],
+) -> None:
+    """Rests: the robust average of the observations of each rest (in place)."""
+    t_in = obs.t
+    for a, b in true_runs(~moving):
+        pose = obs.rest_pose(grid[a], grid[b - 1])
+        if pose is None:  # unseen while resting: the pose it had when last (or next) seen
+            earlier = t_in[t_in <= grid[a]]
+            later = t_in[t_in >= grid[b - 1]]
+            if earlier.size:
+                pose = obs.rest_pose(earlier.max() - 1.0, earlier.max())
+            elif later.size:
+                pose = obs.rest_pose(later.min(), later.min() + 1.0)
+        if pose is None:
+            continue
+        p_out[a:b] = pose[0]
+        q_out[a:b] = pose[1]
+        source[a:b] = SOURCE_RESTING
+
+
+def _nearest_known_rotations(grid: FloatArray, R_tcp: FloatArray) -> FloatArray:
+    """The TCP rotations (T, 3, 3), each unknown one replaced by the nearest known one."""
+    # Not the identity: a hand-to-object transform taken there would turn the carried
+    # object upside down.
+    n_grid = grid.size
+    R_ok = np.flatnonzero(np.all(np.isfinite(R_tcp.reshape(n_grid, 9)), axis=1))
+    if R_ok.size:
+        nearest_R, _ = nearest_observation(grid, grid[R_ok], np.inf)
+        return R_tcp[R_ok[nearest_R]]
+    return np.broadcast_to(np.eye(3), R_tcp.shape)
+
+
+def _fill_moving_span(
+    obs: _Inliers,
+    grid: FloatArray,
+    T_tcp: FloatArray,
+    jumps: BoolArray,
+    a: int,
+    b: int,
+    p_out: FloatArray,
+    q_out: FloatArray,
+    source: NDArray[np.int8],
+    config: ProcessingConfig,
+) -> None:
+    """The gaps of the moving span ``[a, b)`` filled from the hand (in place); one no fact
+    explains keeps the smoothed fit, or goes missing when longer than ``max_gap_s``."""
+    t_in = obs.t
+    n_grid = grid.size
+    dt = float(grid[1] - grid[0])
+    span_t = grid[a:b]
+    near_obs_t = t_in[(t_in >= span_t[0] - 0.5) & (t_in <= span_t[-1] + 0.5)]
+    if near_obs_t.size:
+        jj, _ = nearest_observation(span_t, near_obs_t, np.inf)
+        far = np.abs(near_obs_t[jj] - span_t) > config.hand_fill_gap_s
+    else:
+        far = np.ones(span_t.size, dtype=bool)
+    for ga, gb in true_runs(far):
+        g0, g1 = a + ga, a + gb  # grid indices of the gap
+        fill = None
+        if jumps[g0:g1].all() and 0 < g0 and g1 < n_grid:
+            fill = moved_unseen(T_tcp, g0, g1, p_out, q_out)
+        if fill is None:
+            fill = fill_gap(t_in, obs.p, obs.q, grid, T_tcp, g0, g1, p_out, q_out)
+        if fill is not None:
+            poses, carried = fill
+            p_out[g0:g1] = poses[:, :3, 3]
+            q_out[g0:g1] = quat_from_matrix(poses[:, :3, :3])
+            source[g0:g1] = np.where(carried, SOURCE_HAND, SOURCE_RESTING)
+        elif jumps[g0:g1].all() and 0 < g0:
+            # Moved unseen, and the hand does not say how: where it was until seen again.
+            p_out[g0:g1] = p_out[g0 - 1]
+            q_out[g0:g1] = q_out[g0 - 1]
+            source[g0:g1] = SOURCE_RESTING
+        elif (g1 - g0) * dt > config.max_gap_s:
+            p_out[g0:g1] = np.nan
+            q_out[g0:g1] = np.nan
+            source[g0:g1] = SOURCE_MISSING
 
 
 def _motion_interval(
@@ -311,299 +377,10 @@ def _threshold(rest: tuple[FloatArray, FloatArray, float], thr: float) -> float:
 def _sustained(away: NDArray[np.bool_], n: int = 3) -> NDArray[np.bool_]:
     """True where ``away`` starts or continues a run of at least ``n`` (or reaches the end)."""
     out = np.zeros_like(away)
-    for a, b in _runs(away):
+    for a, b in true_runs(away):
         if b - a >= n or b == away.size:
             out[a:b] = True
     return out
-
-
-def _side_transforms(
-    t_in: FloatArray,
-    p_in: FloatArray,
-    q_in: FloatArray,
-    grid: FloatArray,
-    T_tcp: FloatArray,
-    lo: float,
-    hi: float,
-) -> FloatArray | None:
-    """Median hand-to-object transform from the observations in [lo, hi]."""
-    m = (t_in >= lo) & (t_in <= hi)
-    if not m.any():
-        return None
-    T_obj = transform_from_pq(p_in[m], q_in[m])
-    idx = np.clip(np.searchsorted(grid, t_in[m]), 0, grid.size - 1)
-    T_rel = invert_transform(T_tcp[idx]) @ T_obj
-    return transform_from_pq(
-        np.median(T_rel[:, :3, 3], axis=0), average_quat(quat_from_matrix(T_rel[:, :3, :3]))
-    )
-
-
-def _carried(
-    t_in: FloatArray, p_in: FloatArray, grid: FloatArray, T_tcp: FloatArray, lo: float, hi: float
-) -> bool:
-    """Whether the observations in [lo, hi] show the object moving with the hand: it
-    travelled 1.5 cm or more and kept its place in the hand within 1 cm."""
-    m = (t_in >= lo) & (t_in <= hi)
-    if m.sum() < 2:
-        return False
-    idx = np.clip(np.searchsorted(grid, t_in[m]), 0, grid.size - 1)
-    travel, spread = _travel_in_hand(p_in[m], T_tcp[idx, :3, 3])
-    return travel >= 0.015 and spread < 0.01
-
-
-def _travel_in_hand(p: FloatArray, p_tcp: FloatArray) -> tuple[float, float]:
-    """The travel of positions ``p`` (n, 3), and how far their offset from the TCP at
-    ``p_tcp`` strays from its median [m]."""
-    rel = p - p_tcp
-    stray = np.linalg.norm(rel - np.median(rel, axis=0), axis=1)
-    return float(np.linalg.norm(p[-1] - p[0])), float(np.max(stray))
-
-
-def _carried_track(p_cur: FloatArray, T_tcp: FloatArray, a: int, b: int) -> bool:
-    """Whether the track so far over grid samples ``[a, b)`` moves with the hand: it
-    travelled 1.5 cm or more and kept its place in the hand within 1 cm, or within 15 % of
-    its travel up to 3 cm (a carry filled from a noisy hand at 4 Hz wanders 2.7 cm in 22)."""
-    ok = np.all(np.isfinite(p_cur[a:b]), axis=1)
-    if ok.sum() < 2:
-        return False
-    travel, spread = _travel_in_hand(p_cur[a:b][ok], T_tcp[a:b][ok, :3, 3])
-    return travel >= 0.015 and spread < max(0.01, min(0.03, 0.15 * travel))
-
-
-def _fill_gap(
-    t_in: FloatArray,
-    p_in: FloatArray,
-    q_in: FloatArray,
-    grid: FloatArray,
-    T_tcp: FloatArray,
-    g0: int,
-    g1: int,
-    p_cur: FloatArray,
-    q_cur: FloatArray,
-) -> tuple[FloatArray, NDArray[np.bool_]] | None:
-    """Poses (n, 4, 4) for a gap in a moving object's track, and where they are hand-carried.
-
-    Cases, from the hand-to-object transforms just before and just after the gap:
-    held throughout (they agree) -> the object follows the hand; still before and
-    after, the hand lifting it in between -> picked and set down unseen
-    (:func:`_moved_unseen`); carried, then set down (only the one before is a grasp)
-    -> it follows the hand until the hand brings it to where it is seen next, then
-    rests; picked up inside the gap -> the mirror case; never seen again after it was
-    seen moving with the hand -> carried until the hand took it lowest, resting there
-    (the mirror at the recording's start); never seen again otherwise ->
-    :func:`_edge_gap`. None when no case explains the gap.
-    """
-    t0, t1 = grid[g0], grid[g1 - 1]
-    before = _side_transforms(t_in, p_in, q_in, grid, T_tcp, t0 - 0.5, t0)
-    after = _side_transforms(t_in, p_in, q_in, grid, T_tcp, t1, t1 + 0.5)
-
-    def grasp_like(T_rel: FloatArray | None) -> bool:
-        return T_rel is not None and float(np.linalg.norm(T_rel[:3, 3])) < HAND_BESIDE_M
-
-    T_gap = T_tcp[g0:g1]
-    if grasp_like(before) and grasp_like(after):
-        assert before is not None and after is not None
-        shift = np.linalg.norm(before[:3, 3] - after[:3, 3])
-        turn = np.degrees(
-            quat_angle(quat_from_matrix(before[:3, :3]), quat_from_matrix(after[:3, :3]))
-        )
-        if shift < 0.03 and turn < 20.0:
-            return _hand_fill(T_gap, before, after), np.ones(g1 - g0, dtype=bool)
-    held_before = _carried(t_in, p_in, grid, T_tcp, t0 - 0.5, t0)
-    held_after = _carried(t_in, p_in, grid, T_tcp, t1, t1 + 0.5)
-    if not (held_before or held_after) and 0 < g0 and g1 < grid.size:
-        # Still before the gap and after it: picked up and set down unseen (if the hand lifted
-        # it in between; a push is :func:`_pushed_unseen`'s).
-        moved = _moved_unseen(T_tcp, g0, g1, p_cur, q_cur, lifted=True)
-        if moved is not None:
-            return moved
-    for T_rel, rest_index, forward in ((before, g1, True), (after, g0 - 1, False)):
-        if not grasp_like(T_rel) or not 0 <= rest_index < grid.size:
-            continue
-        assert T_rel is not None
-        rest_p = p_cur[rest_index]
-        if not np.all(np.isfinite(rest_p)):
-            continue
-        carried_poses = T_gap @ T_rel
-        d = np.linalg.norm(carried_poses[:, :3, 3] - rest_p, axis=1)
-        k = int(np.argmin(d))
-        if d[k] > 0.03:
-            continue
-        rest_T = transform_from_pq(rest_p, q_cur[rest_index])
-        carried = np.arange(g1 - g0) <= k if forward else np.arange(g1 - g0) >= k
-        poses = np.where(carried[:, None, None], carried_poses, rest_T[None])
-        return poses, carried
-    pushed = _pushed_in_gap(
-        T_gap, g0, g1, p_cur, q_cur, T_tcp, grasp_like(before) and grasp_like(after)
-    )
-    if pushed is not None:
-        return pushed
-    # Never seen again after it was last seen held (or seen first held): the hand carried
-    # it to where it set it down, the lowest it took it (or from where it picked it up).
-    # Held over the last second if not the last half (a hand slowing down as it lowers a
-    # cube onto another moves it less than 1.5 cm in 0.5 s).
-    # Or its track so far (a gap filled from the hand just before) moving with the hand.
-    second = int(round(1.0 / float(grid[1] - grid[0]))) if grid.size > 1 else 1
-    held_before = (
-        held_before
-        or _carried(t_in, p_in, grid, T_tcp, t0 - 1.0, t0)
-        or _carried_track(p_cur, T_tcp, max(0, g0 - second), g0)
-    )
-    held_after = (
-        held_after
-        or _carried(t_in, p_in, grid, T_tcp, t1, t1 + 1.0)
-        or _carried_track(p_cur, T_tcp, g1, min(grid.size, g1 + second))
-    )
-    edges = ((before, g1 == grid.size, held_before, True), (after, g0 == 0, held_after, False))
-    for T_rel, at_edge, held, forward in edges:
-        if at_edge and held and grasp_like(T_rel):
-            assert T_rel is not None
-            carried_poses = T_gap @ T_rel
-            k = int(np.argmin(carried_poses[:, 2, 3]))
-            carried = np.arange(g1 - g0) <= k if forward else np.arange(g1 - g0) >= k
-            poses = np.where(carried[:, None, None], carried_poses, carried_poses[k][None])
-            return poses, carried
-    return _edge_gap(t_in, p_in, q_in, grid, g0, g1)
-
-
-def _pushed_in_gap(
-    T_gap: FloatArray,
-    g0: int,
-    g1: int,
-    p_cur: FloatArray,
-    q_cur: FloatArray,
-    T_tcp: FloatArray,
-    hand_beside: bool,
-) -> tuple[FloatArray, NDArray[np.bool_]] | None:
-    """Pushed while unseen: the hand beside the object at both edges of the gap and below its
-    top in one stretch (it may come down into the gap and go up out of it, not go over the
-    object in between), the object elsewhere after it. Over that stretch it moved with the
-    hand's horizontal motion, its offset from the hand blended from the one where the
-    stretch starts to the one where it ends; height and orientation blended; before it
-    (after it) the object rests where it was seen last (next). None when the gap does not
-    look so."""
-    if g0 == 0 or g1 >= p_cur.shape[0]:
-        return None
-    p0, p1 = p_cur[g0 - 1], p_cur[g1]
-    if not (np.all(np.isfinite(p0)) and np.all(np.isfinite(p1))):
-        return None
-    if np.linalg.norm(p1[:2] - p0[:2]) <= MOVED_UNSEEN_M:
-        return None
-    low = _runs(T_gap[:, 2, 3] <= max(p0[2], p1[2]))
-    if len(low) != 1:  # the hand went over it: not a push
-        return None
-    la, lb = low[0]
-    near = (
-        np.linalg.norm(T_gap[la, :3, 3] - p0) < HAND_BESIDE_M
-        and np.linalg.norm(T_gap[lb - 1, :3, 3] - p1) < HAND_BESIDE_M
-    )
-    if not (hand_beside or near):  # the hand beside it where the low stretch starts and ends
-        return None
-    n = g1 - g0
-    carried = np.zeros(n, dtype=bool)
-    carried[la:lb] = True
-    w = np.ones(n)  # from the pose before the gap (0) to the one after it (1)
-    w[:la] = 0.0
-    w[la:lb] = np.linspace(0.0, 1.0, lb - la + 2)[1:-1]
-    off0 = p0[:2] - T_tcp[g0 + la - 1, :2, 3]
-    off1 = p1[:2] - T_tcp[g0 + lb, :2, 3]
-    p = (1 - w)[:, None] * p0 + w[:, None] * p1
-    wc = w[carried][:, None]
-    p[carried, :2] = T_gap[carried, :2, 3] + (1 - wc) * off0 + wc * off1
-    slerp = Slerp([0.0, 1.0], Rotation.from_quat(np.stack([q_cur[g0 - 1], q_cur[g1]])))
-    return transform_from_Rp(slerp(w).as_matrix(), p), carried
-
-
-#: The TCP this near an object [m] may be holding or pushing it.
-HAND_BESIDE_M = 0.12
-#: Seen this far apart [m] before and after a gap, an object was moved while unseen.
-MOVED_UNSEEN_M = 0.03
-#: Observations within this [s] and this far [m] from the last (first) one before (after) an
-#: edge gap give the pose the object keeps.
-EDGE_WINDOW_S = 0.6
-EDGE_STILL_M = 0.015
-
-
-def _edge_gap(
-    t_in: FloatArray,
-    p_in: FloatArray,
-    q_in: FloatArray,
-    grid: FloatArray,
-    g0: int,
-    g1: int,
-) -> tuple[FloatArray, NDArray[np.bool_]] | None:
-    """A gap that runs to the end of the recording (or from its start): the object is never
-    seen again (or before). It stays where it was last (first) seen: a cube under the one
-    stacked on it, a cube the hand hides when the recording stops."""
-    n = g1 - g0
-    for at_edge, forward in ((g1 == grid.size, True), (g0 == 0, False)):
-        if not at_edge:
-            continue
-        t_edge = grid[g0] if forward else grid[g1 - 1]
-        m = (
-            (t_in >= t_edge - EDGE_WINDOW_S) & (t_in <= t_edge)
-            if forward
-            else ((t_in >= t_edge) & (t_in <= t_edge + EDGE_WINDOW_S))
-        )
-        if not m.any():
-            continue
-        last = np.flatnonzero(m)[-1 if forward else 0]
-        near = m & (np.linalg.norm(p_in - p_in[last], axis=1) < EDGE_STILL_M)
-        rest = transform_from_pq(np.median(p_in[near], axis=0), average_quat(q_in[near]))
-        return np.repeat(rest[None], n, axis=0), np.zeros(n, dtype=bool)
-    return None
-
-
-#: A hand that carries an object lifts the TCP at least this much [m] above its top.
-PICKED_LIFT_M = 0.02
-#: The hand takes (sets down) an unseen object when the TCP comes this close [m] to where it
-#: rested (comes to rest), below the top face it was (will be) seen on.
-GRASP_NEAR_M = 0.06
-
-
-def _moved_unseen(
-    T_tcp: FloatArray,
-    g0: int,
-    g1: int,
-    p_cur: FloatArray,
-    q_cur: FloatArray,
-    *,
-    lifted: bool = False,
-) -> tuple[FloatArray, NDArray[np.bool_]] | None:
-    """Poses (n, 4, 4) over a gap after which an object is seen elsewhere: rests where it
-    was until the TCP is nearest to it (the grasp), follows the hand, and rests where it is
-    seen again from where the TCP is nearest to that (the set-down). The hand-to-object
-    transform blends from the grasp's to the set-down's. None when the hand never reaches it
-    (or, with ``lifted``, never lifts it above where it rested between the two)."""
-    T_a = transform_from_pq(p_cur[g0 - 1], q_cur[g0 - 1])
-    T_b = transform_from_pq(p_cur[g1], q_cur[g1])
-    if not (np.all(np.isfinite(T_a)) and np.all(np.isfinite(T_b))):
-        return None
-    p = T_tcp[g0:g1, :3, 3]
-    n = g1 - g0
-
-    def nearest(T: FloatArray, lo: int, hi: int) -> int | None:
-        d = np.linalg.norm(p[lo:hi] - T[:3, 3], axis=1)
-        ok = (d < GRASP_NEAR_M) & (p[lo:hi, 2] < T[2, 3])
-        return None if not ok.any() else lo + int(np.argmin(np.where(ok, d, np.inf)))
-
-    grasp = nearest(T_a, 0, n)
-    if grasp is None:
-        return None
-    release = nearest(T_b, grasp + 1, n)
-    if release is None:
-        return None
-    if lifted and float(np.max(p[grasp : release + 1, 2])) < T_a[2, 3] + PICKED_LIFT_M:
-        return None  # the hand never lifted it: slid, not carried
-    T_rel_a = invert_transform(T_tcp[g0 + grasp]) @ T_a
-    T_rel_b = invert_transform(T_tcp[g0 + release]) @ T_b
-    poses = np.empty((n, 4, 4))
-    poses[:grasp] = T_a
-    poses[grasp : release + 1] = _hand_fill(T_tcp[g0 + grasp : g0 + release + 1], T_rel_a, T_rel_b)
-    poses[release + 1 :] = T_b
-    carried = np.zeros(n, dtype=bool)
-    carried[grasp : release + 1] = True
-    return poses, carried
 
 
 #: The TCP this near [m] a resting cube's vertical axis, below its top, is inside the cube ...
@@ -665,16 +442,6 @@ def _pushed_unseen(
         return  # seen again, not where this push would have left it
     p_out[a:b, :2] = pushed
     source[a + c : a + e + 1] = SOURCE_HAND
-
-
-def _hand_fill(T_tcp: FloatArray, T_rel0: FloatArray, T_rel1: FloatArray) -> FloatArray:
-    """Object poses T_ref_tcp @ T_tcp_obj, the relative pose interpolated across the gap."""
-    n = T_tcp.shape[0]
-    s = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(1)
-    p_rel = (1 - s)[:, None] * T_rel0[:3, 3] + s[:, None] * T_rel1[:3, 3]
-    slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T_rel0[:3, :3], T_rel1[:3, :3]])))
-    R_rel = slerp(s).as_matrix()
-    return T_tcp @ transform_from_Rp(R_rel, p_rel)
 
 
 def _blend_edges(

@@ -215,20 +215,56 @@ def whittaker(
     valid = np.all(np.isfinite(y), axis=1) & np.isfinite(t_obs)
     w0 = np.where(valid, 1.0 if weights is None else np.clip(weights, 0.0, 1.0), 0.0)
     y = np.where(valid[:, None], y, 0.0)
-    j, f = _interp_weights(t_obs, float(t_grid[0]), dt, n)
-    density = max(float(np.count_nonzero(w0)), 1.0) / n
     if penalty_weights is not None and order < 3:
         raise ValueError("penalty_weights need order >= 3")
-    bands = (
-        _laplacian_squared_bands(n)
-        if order == 2
-        else _difference_penalty_bands(n, order, penalty_weights)
-    )
-    ub = max(order, 2)  # index of the diagonal in upper banded storage
+    system = _PenalisedSystem(t_obs, y, float(t_grid[0]), dt, n, w0, order, penalty_weights)
+    w = w0.copy()
+    if robust:
+        nyquist = 0.5 / dt
+        rc = robust_cutoff_hz or min(2.5 * float(cutoffs.max()), 0.45 / dt)
+        rc = min(rc, 0.9 * nyquist)
+        w = _robust_weights(system, w0, rc, robust_scale_floor, iterations)
+    z = np.zeros((n, d))
+    for cutoff in np.unique(cutoffs):
+        cols = [c for c in range(d) if cutoffs[c] == cutoff]
+        z[:, cols] = system.solve(w, float(cutoff), cols)
+    residual = np.linalg.norm(y - system.fitted(z), axis=1)
+    return SmoothResult(z[:, 0] if one_d else z, w, residual)
 
-    def solve(w: FloatArray, cutoff: float, cols: list[int]) -> FloatArray:
+
+class _PenalisedSystem:
+    """The banded normal equations of :func:`whittaker`'s fit: observations ``y`` (n_obs, d)
+    at times ``t_obs``, linked to the ``n``-point grid from ``t0`` by linear interpolation,
+    and the difference penalty of that ``order``."""
+
+    def __init__(
+        self,
+        t_obs: FloatArray,
+        y: FloatArray,
+        t0: float,
+        dt: float,
+        n: int,
+        w0: FloatArray,
+        order: int,
+        penalty_weights: FloatArray | None,
+    ) -> None:
+        self.t_obs, self.y, self.dt, self.n, self.order = t_obs, y, dt, n, order
+        self.j, self.f = _interp_weights(t_obs, t0, dt, n)
+        self.density = max(float(np.count_nonzero(w0)), 1.0) / n
+        self.bands = (
+            _laplacian_squared_bands(n)
+            if order == 2
+            else _difference_penalty_bands(n, order, penalty_weights)
+        )
+        self.ub = max(order, 2)  # index of the diagonal in upper banded storage
+
+    def solve(self, w: FloatArray, cutoff: float, cols: list[int]) -> FloatArray:
+        """The grid values (n, len(cols)) of columns ``cols`` fitted with weights ``w``."""
+        j, f, n, ub, y = self.j, self.f, self.n, self.ub, self.y
         ab = np.zeros((ub + 1, n))
-        ab[-bands.shape[0] :] = bands * (penalty_for_cutoff(cutoff, dt, order) * density)
+        ab[-self.bands.shape[0] :] = self.bands * (
+            penalty_for_cutoff(cutoff, self.dt, self.order) * self.density
+        )
         ab[ub] += np.bincount(j, w * (1 - f) ** 2, n) + np.bincount(j + 1, w * f**2, n)
         ab[ub - 1, 1:] += np.bincount(j, w * (1 - f) * f, n)[:-1]
         ab[ub] += 1e-12  # keeps the system definite where a long gap leaves only the penalty
@@ -241,39 +277,41 @@ def whittaker(
         )
         return solveh_banded(ab, rhs, lower=False, check_finite=False)
 
-    def fitted(z: FloatArray) -> FloatArray:
-        return z[j] * (1 - f)[:, None] + z[j + 1] * f[:, None]
+    def fitted(self, z: FloatArray) -> FloatArray:
+        """The grid values ``z`` (n, d) interpolated at the observation times."""
+        return z[self.j] * (1 - self.f)[:, None] + z[self.j + 1] * self.f[:, None]
 
+
+def _robust_weights(
+    system: _PenalisedSystem,
+    w0: FloatArray,
+    robust_cutoff_hz: float,
+    robust_scale_floor: float,
+    iterations: int,
+) -> FloatArray:
+    """The weights of the final fit: bisquare re-weighting of the residual norms of fits at
+    ``robust_cutoff_hz``, the inliers then back at their prior weight ``w0``."""
+    y, d = system.y, system.y.shape[1]
     w = w0.copy()
-    if robust:
-        nyquist = 0.5 / dt
-        rc = robust_cutoff_hz or min(2.5 * float(cutoffs.max()), 0.45 / dt)
-        rc = min(rc, 0.9 * nyquist)
-        for _ in range(iterations):
-            z = solve(w, rc, list(range(d)))
-            residual = np.linalg.norm(y - fitted(z), axis=1)
-            r = residual[w0 > 0]
-            if r.size == 0:
-                break
-            scale = max(float(np.median(r)) / _chi_median(d), robust_scale_floor, 1e-12)
-            u = residual / (BISQUARE_C * scale)
-            w_new = w0 * np.where(u < 1.0, (1.0 - u**2) ** 2, 0.0)
-            # Outliers come in bursts: grow each rejected run into neighbours that
-            # are off by more than half the threshold.
-            w_new = np.where(_grow_runs(w_new == 0, u > 0.5, t_obs), 0.0, w_new)
-            if np.allclose(w_new, w, atol=1e-3):
-                w = w_new
-                break
+    for _ in range(iterations):
+        z = system.solve(w, robust_cutoff_hz, list(range(d)))
+        residual = np.linalg.norm(y - system.fitted(z), axis=1)
+        r = residual[w0 > 0]
+        if r.size == 0:
+            break
+        scale = max(float(np.median(r)) / _chi_median(d), robust_scale_floor, 1e-12)
+        u = residual / (BISQUARE_C * scale)
+        w_new = w0 * np.where(u < 1.0, (1.0 - u**2) ** 2, 0.0)
+        # Outliers come in bursts: grow each rejected run into neighbours that
+        # are off by more than half the threshold.
+        w_new = np.where(_grow_runs(w_new == 0, u > 0.5, system.t_obs), 0.0, w_new)
+        if np.allclose(w_new, w, atol=1e-3):
             w = w_new
-        # The final fit keeps the inliers at full weight: down-weighting normal
-        # samples would smooth more than the cut-off says.
-        w = np.where(w > 0, w0, 0.0)
-    z = np.zeros((n, d))
-    for cutoff in np.unique(cutoffs):
-        cols = [c for c in range(d) if cutoffs[c] == cutoff]
-        z[:, cols] = solve(w, float(cutoff), cols)
-    residual = np.linalg.norm(y - fitted(z), axis=1)
-    return SmoothResult(z[:, 0] if one_d else z, w, residual)
+            break
+        w = w_new
+    # The final fit keeps the inliers at full weight: down-weighting normal
+    # samples would smooth more than the cut-off says.
+    return np.where(w > 0, w0, 0.0)
 
 
 def smoothn(

@@ -1,0 +1,369 @@
+"""Gaps in a moving object's track, filled from what the hand did around them.
+
+A moving object's marker is lost mostly while the hand holds or pushes it (thesis 4.4).
+The hand-to-object transforms (o_T_h, eq. 3.6) seen just before and just after a gap say
+which: held throughout, picked up or set down unseen, pushed, or never seen again.
+:func:`fill_gap` tries the cases in turn; :func:`moved_unseen` is also used on its own for
+an object seen elsewhere after a gap between two rests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation, Slerp
+
+from handlfd.geometry import (
+    invert_transform,
+    quat_from_matrix,
+    transform_from_pq,
+    transform_from_Rp,
+)
+from handlfd.processing.align import true_runs
+from handlfd.processing.rotations import average_quat, quat_angle
+
+FloatArray = NDArray[np.float64]
+Poses = tuple[FloatArray, NDArray[np.bool_]]
+
+#: The TCP this near an object [m] may be holding or pushing it.
+HAND_BESIDE_M = 0.12
+#: Seen this far apart [m] before and after a gap, an object was moved while unseen.
+MOVED_UNSEEN_M = 0.03
+#: Observations within this [s] and this far [m] from the last (first) one before (after) an
+#: edge gap give the pose the object keeps.
+EDGE_WINDOW_S = 0.6
+EDGE_STILL_M = 0.015
+#: A hand that carries an object lifts the TCP at least this much [m] above its top.
+PICKED_LIFT_M = 0.02
+#: The hand takes (sets down) an unseen object when the TCP comes this close [m] to where it
+#: rested (comes to rest), below the top face it was (will be) seen on.
+GRASP_NEAR_M = 0.06
+
+
+def fill_gap(
+    t_in: FloatArray,
+    p_in: FloatArray,
+    q_in: FloatArray,
+    grid: FloatArray,
+    T_tcp: FloatArray,
+    g0: int,
+    g1: int,
+    p_cur: FloatArray,
+    q_cur: FloatArray,
+) -> Poses | None:
+    """Poses (n, 4, 4) for a gap in a moving object's track, and where they are hand-carried.
+
+    Cases, from the hand-to-object transforms just before and just after the gap:
+    held throughout (they agree) -> the object follows the hand; still before and
+    after, the hand lifting it in between -> picked and set down unseen
+    (:func:`moved_unseen`); carried, then set down (only the one before is a grasp)
+    -> it follows the hand until the hand brings it to where it is seen next, then
+    rests; picked up inside the gap -> the mirror case; never seen again after it was
+    seen moving with the hand -> carried until the hand took it lowest, resting there
+    (the mirror at the recording's start); never seen again otherwise ->
+    :func:`_edge_gap`. None when no case explains the gap.
+    """
+    t0, t1 = grid[g0], grid[g1 - 1]
+    before = _side_transforms(t_in, p_in, q_in, grid, T_tcp, t0 - 0.5, t0)
+    after = _side_transforms(t_in, p_in, q_in, grid, T_tcp, t1, t1 + 0.5)
+    T_gap = T_tcp[g0:g1]
+    if _grasp_like(before) and _grasp_like(after):
+        assert before is not None and after is not None
+        shift = np.linalg.norm(before[:3, 3] - after[:3, 3])
+        turn = np.degrees(
+            quat_angle(quat_from_matrix(before[:3, :3]), quat_from_matrix(after[:3, :3]))
+        )
+        if shift < 0.03 and turn < 20.0:
+            return _hand_fill(T_gap, before, after), np.ones(g1 - g0, dtype=bool)
+    held_before = _carried(t_in, p_in, grid, T_tcp, t0 - 0.5, t0)
+    held_after = _carried(t_in, p_in, grid, T_tcp, t1, t1 + 0.5)
+    if not (held_before or held_after) and 0 < g0 and g1 < grid.size:
+        # Still before the gap and after it: picked up and set down unseen (if the hand lifted
+        # it in between; a push is :func:`_pushed_in_gap`'s).
+        moved = moved_unseen(T_tcp, g0, g1, p_cur, q_cur, lifted=True)
+        if moved is not None:
+            return moved
+    to_rest = _carried_to_rest(T_gap, before, after, g0, g1, grid.size, p_cur, q_cur)
+    if to_rest is not None:
+        return to_rest
+    pushed = _pushed_in_gap(
+        T_gap, g0, g1, p_cur, q_cur, T_tcp, _grasp_like(before) and _grasp_like(after)
+    )
+    if pushed is not None:
+        return pushed
+    to_edge = _carried_to_edge(
+        t_in, p_in, grid, T_tcp, g0, g1, p_cur, (before, held_before), (after, held_after)
+    )
+    if to_edge is not None:
+        return to_edge
+    return _edge_gap(t_in, p_in, q_in, grid, g0, g1)
+
+
+def _grasp_like(T_rel: FloatArray | None) -> bool:
+    """Whether a hand-to-object transform is one of a hand at the object (not away from it)."""
+    return T_rel is not None and float(np.linalg.norm(T_rel[:3, 3])) < HAND_BESIDE_M
+
+
+def _carried_to_rest(
+    T_gap: FloatArray,
+    before: FloatArray | None,
+    after: FloatArray | None,
+    g0: int,
+    g1: int,
+    n_grid: int,
+    p_cur: FloatArray,
+    q_cur: FloatArray,
+) -> Poses | None:
+    """Carried, then set down where it is seen next (a grasp before the gap), or the mirror:
+    picked up inside the gap from where it was seen last. None when the hand does not bring
+    it within 3 cm of that rest."""
+    for T_rel, rest_index, forward in ((before, g1, True), (after, g0 - 1, False)):
+        if not _grasp_like(T_rel) or not 0 <= rest_index < n_grid:
+            continue
+        assert T_rel is not None
+        rest_p = p_cur[rest_index]
+        if not np.all(np.isfinite(rest_p)):
+            continue
+        carried_poses = T_gap @ T_rel
+        d = np.linalg.norm(carried_poses[:, :3, 3] - rest_p, axis=1)
+        k = int(np.argmin(d))
+        if d[k] > 0.03:
+            continue
+        rest_T = transform_from_pq(rest_p, q_cur[rest_index])
+        carried = np.arange(g1 - g0) <= k if forward else np.arange(g1 - g0) >= k
+        poses = np.where(carried[:, None, None], carried_poses, rest_T[None])
+        return poses, carried
+    return None
+
+
+def _carried_to_edge(
+    t_in: FloatArray,
+    p_in: FloatArray,
+    grid: FloatArray,
+    T_tcp: FloatArray,
+    g0: int,
+    g1: int,
+    p_cur: FloatArray,
+    side_before: tuple[FloatArray | None, bool],
+    side_after: tuple[FloatArray | None, bool],
+) -> Poses | None:
+    """A gap to the recording's end after the object was seen held (or from its start, seen
+    held first): carried to where the hand took it lowest, resting there (or from there).
+
+    ``side_before`` / ``side_after``: the hand-to-object transform on that side of the gap,
+    and whether the half second there shows it carried."""
+    (before, held_before), (after, held_after) = side_before, side_after
+    t0, t1 = grid[g0], grid[g1 - 1]
+    T_gap = T_tcp[g0:g1]
+    # Never seen again after it was last seen held (or seen first held): the hand carried
+    # it to where it set it down, the lowest it took it (or from where it picked it up).
+    # Held over the last second if not the last half (a hand slowing down as it lowers a
+    # cube onto another moves it less than 1.5 cm in 0.5 s).
+    # Or its track so far (a gap filled from the hand just before) moving with the hand.
+    second = int(round(1.0 / float(grid[1] - grid[0]))) if grid.size > 1 else 1
+    held_before = (
+        held_before
+        or _carried(t_in, p_in, grid, T_tcp, t0 - 1.0, t0)
+        or _carried_track(p_cur, T_tcp, max(0, g0 - second), g0)
+    )
+    held_after = (
+        held_after
+        or _carried(t_in, p_in, grid, T_tcp, t1, t1 + 1.0)
+        or _carried_track(p_cur, T_tcp, g1, min(grid.size, g1 + second))
+    )
+    edges = ((before, g1 == grid.size, held_before, True), (after, g0 == 0, held_after, False))
+    for T_rel, at_edge, held, forward in edges:
+        if at_edge and held and _grasp_like(T_rel):
+            assert T_rel is not None
+            carried_poses = T_gap @ T_rel
+            k = int(np.argmin(carried_poses[:, 2, 3]))
+            carried = np.arange(g1 - g0) <= k if forward else np.arange(g1 - g0) >= k
+            poses = np.where(carried[:, None, None], carried_poses, carried_poses[k][None])
+            return poses, carried
+    return None
+
+
+def _side_transforms(
+    t_in: FloatArray,
+    p_in: FloatArray,
+    q_in: FloatArray,
+    grid: FloatArray,
+    T_tcp: FloatArray,
+    lo: float,
+    hi: float,
+) -> FloatArray | None:
+    """Median hand-to-object transform from the observations in [lo, hi]."""
+    m = (t_in >= lo) & (t_in <= hi)
+    if not m.any():
+        return None
+    T_obj = transform_from_pq(p_in[m], q_in[m])
+    idx = np.clip(np.searchsorted(grid, t_in[m]), 0, grid.size - 1)
+    T_rel = invert_transform(T_tcp[idx]) @ T_obj
+    return transform_from_pq(
+        np.median(T_rel[:, :3, 3], axis=0), average_quat(quat_from_matrix(T_rel[:, :3, :3]))
+    )
+
+
+def _carried(
+    t_in: FloatArray, p_in: FloatArray, grid: FloatArray, T_tcp: FloatArray, lo: float, hi: float
+) -> bool:
+    """Whether the observations in [lo, hi] show the object moving with the hand: it
+    travelled 1.5 cm or more and kept its place in the hand within 1 cm."""
+    m = (t_in >= lo) & (t_in <= hi)
+    if m.sum() < 2:
+        return False
+    idx = np.clip(np.searchsorted(grid, t_in[m]), 0, grid.size - 1)
+    travel, spread = _travel_in_hand(p_in[m], T_tcp[idx, :3, 3])
+    return travel >= 0.015 and spread < 0.01
+
+
+def _travel_in_hand(p: FloatArray, p_tcp: FloatArray) -> tuple[float, float]:
+    """The travel of positions ``p`` (n, 3), and how far their offset from the TCP at
+    ``p_tcp`` strays from its median [m]."""
+    rel = p - p_tcp
+    stray = np.linalg.norm(rel - np.median(rel, axis=0), axis=1)
+    return float(np.linalg.norm(p[-1] - p[0])), float(np.max(stray))
+
+
+def _carried_track(p_cur: FloatArray, T_tcp: FloatArray, a: int, b: int) -> bool:
+    """Whether the track so far over grid samples ``[a, b)`` moves with the hand: it
+    travelled 1.5 cm or more and kept its place in the hand within 1 cm, or within 15 % of
+    its travel up to 3 cm (a carry filled from a noisy hand at 4 Hz wanders 2.7 cm in 22)."""
+    ok = np.all(np.isfinite(p_cur[a:b]), axis=1)
+    if ok.sum() < 2:
+        return False
+    travel, spread = _travel_in_hand(p_cur[a:b][ok], T_tcp[a:b][ok, :3, 3])
+    return travel >= 0.015 and spread < max(0.01, min(0.03, 0.15 * travel))
+
+
+def _pushed_in_gap(
+    T_gap: FloatArray,
+    g0: int,
+    g1: int,
+    p_cur: FloatArray,
+    q_cur: FloatArray,
+    T_tcp: FloatArray,
+    hand_beside: bool,
+) -> Poses | None:
+    """Pushed while unseen: the hand beside the object at both edges of the gap and below its
+    top in one stretch (it may come down into the gap and go up out of it, not go over the
+    object in between), the object elsewhere after it. Over that stretch it moved with the
+    hand's horizontal motion, its offset from the hand blended from the one where the
+    stretch starts to the one where it ends; height and orientation blended; before it
+    (after it) the object rests where it was seen last (next). None when the gap does not
+    look so."""
+    if g0 == 0 or g1 >= p_cur.shape[0]:
+        return None
+    p0, p1 = p_cur[g0 - 1], p_cur[g1]
+    if not (np.all(np.isfinite(p0)) and np.all(np.isfinite(p1))):
+        return None
+    if np.linalg.norm(p1[:2] - p0[:2]) <= MOVED_UNSEEN_M:
+        return None
+    low = true_runs(T_gap[:, 2, 3] <= max(p0[2], p1[2]))
+    if len(low) != 1:  # the hand went over it: not a push
+        return None
+    la, lb = low[0]
+    near = (
+        np.linalg.norm(T_gap[la, :3, 3] - p0) < HAND_BESIDE_M
+        and np.linalg.norm(T_gap[lb - 1, :3, 3] - p1) < HAND_BESIDE_M
+    )
+    if not (hand_beside or near):  # the hand beside it where the low stretch starts and ends
+        return None
+    n = g1 - g0
+    carried = np.zeros(n, dtype=bool)
+    carried[la:lb] = True
+    w = np.ones(n)  # from the pose before the gap (0) to the one after it (1)
+    w[:la] = 0.0
+    w[la:lb] = np.linspace(0.0, 1.0, lb - la + 2)[1:-1]
+    off0 = p0[:2] - T_tcp[g0 + la - 1, :2, 3]
+    off1 = p1[:2] - T_tcp[g0 + lb, :2, 3]
+    p = (1 - w)[:, None] * p0 + w[:, None] * p1
+    wc = w[carried][:, None]
+    p[carried, :2] = T_gap[carried, :2, 3] + (1 - wc) * off0 + wc * off1
+    slerp = Slerp([0.0, 1.0], Rotation.from_quat(np.stack([q_cur[g0 - 1], q_cur[g1]])))
+    return transform_from_Rp(slerp(w).as_matrix(), p), carried
+
+
+def _edge_gap(
+    t_in: FloatArray,
+    p_in: FloatArray,
+    q_in: FloatArray,
+    grid: FloatArray,
+    g0: int,
+    g1: int,
+) -> Poses | None:
+    """A gap that runs to the end of the recording (or from its start): the object is never
+    seen again (or before). It stays where it was last (first) seen: a cube under the one
+    stacked on it, a cube the hand hides when the recording stops."""
+    n = g1 - g0
+    for at_edge, forward in ((g1 == grid.size, True), (g0 == 0, False)):
+        if not at_edge:
+            continue
+        t_edge = grid[g0] if forward else grid[g1 - 1]
+        m = (
+            (t_in >= t_edge - EDGE_WINDOW_S) & (t_in <= t_edge)
+            if forward
+            else ((t_in >= t_edge) & (t_in <= t_edge + EDGE_WINDOW_S))
+        )
+        if not m.any():
+            continue
+        last = np.flatnonzero(m)[-1 if forward else 0]
+        near = m & (np.linalg.norm(p_in - p_in[last], axis=1) < EDGE_STILL_M)
+        rest = transform_from_pq(np.median(p_in[near], axis=0), average_quat(q_in[near]))
+        return np.repeat(rest[None], n, axis=0), np.zeros(n, dtype=bool)
+    return None
+
+
+def moved_unseen(
+    T_tcp: FloatArray,
+    g0: int,
+    g1: int,
+    p_cur: FloatArray,
+    q_cur: FloatArray,
+    *,
+    lifted: bool = False,
+) -> Poses | None:
+    """Poses (n, 4, 4) over a gap after which an object is seen elsewhere: rests where it
+    was until the TCP is nearest to it (the grasp), follows the hand, and rests where it is
+    seen again from where the TCP is nearest to that (the set-down). The hand-to-object
+    transform blends from the grasp's to the set-down's. None when the hand never reaches it
+    (or, with ``lifted``, never lifts it above where it rested between the two)."""
+    T_a = transform_from_pq(p_cur[g0 - 1], q_cur[g0 - 1])
+    T_b = transform_from_pq(p_cur[g1], q_cur[g1])
+    if not (np.all(np.isfinite(T_a)) and np.all(np.isfinite(T_b))):
+        return None
+    p = T_tcp[g0:g1, :3, 3]
+    n = g1 - g0
+
+    def nearest(T: FloatArray, lo: int, hi: int) -> int | None:
+        d = np.linalg.norm(p[lo:hi] - T[:3, 3], axis=1)
+        ok = (d < GRASP_NEAR_M) & (p[lo:hi, 2] < T[2, 3])
+        return None if not ok.any() else lo + int(np.argmin(np.where(ok, d, np.inf)))
+
+    grasp = nearest(T_a, 0, n)
+    if grasp is None:
+        return None
+    release = nearest(T_b, grasp + 1, n)
+    if release is None:
+        return None
+    if lifted and float(np.max(p[grasp : release + 1, 2])) < T_a[2, 3] + PICKED_LIFT_M:
+        return None  # the hand never lifted it: slid, not carried
+    T_rel_a = invert_transform(T_tcp[g0 + grasp]) @ T_a
+    T_rel_b = invert_transform(T_tcp[g0 + release]) @ T_b
+    poses = np.empty((n, 4, 4))
+    poses[:grasp] = T_a
+    poses[grasp : release + 1] = _hand_fill(T_tcp[g0 + grasp : g0 + release + 1], T_rel_a, T_rel_b)
+    poses[release + 1 :] = T_b
+    carried = np.zeros(n, dtype=bool)
+    carried[grasp : release + 1] = True
+    return poses, carried
+
+
+def _hand_fill(T_tcp: FloatArray, T_rel0: FloatArray, T_rel1: FloatArray) -> FloatArray:
+    """Object poses T_ref_tcp @ T_tcp_obj, the relative pose interpolated across the gap."""
+    n = T_tcp.shape[0]
+    s = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(1)
+    p_rel = (1 - s)[:, None] * T_rel0[:3, 3] + s[:, None] * T_rel1[:3, 3]
+    slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T_rel0[:3, :3], T_rel1[:3, :3]])))
+    R_rel = slerp(s).as_matrix()
+    return T_tcp @ transform_from_Rp(R_rel, p_rel)
