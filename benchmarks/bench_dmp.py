@@ -20,9 +20,9 @@ import numpy as np
 import handlfd.generalization.dmp as dmp_module
 from _timing import median_time
 from handlfd.generalization.relocation import adapt_with_dmps
-from handlfd.processing import process
 from handlfd.skills.program import program_from_demonstration
 from handlfd.synth import SCENARIOS, synthesize
+from handlfd.workflow import process
 
 
 def main() -> None:

@@ -26,11 +26,12 @@ import numpy as np
 from handlfd.capture import import_fpha
 from handlfd.geometry import matrix_from_quat
 from handlfd.mapping import angular_speed, palm_frame_from_keypoints, tcp_frame_from_keypoints
-from handlfd.processing import ProcessingConfig, process
-from handlfd.processing.pipeline import _quats_where_valid
+from handlfd.mapping.tcp import quats_where_valid
+from handlfd.processing import ProcessingConfig
 from handlfd.processing.rotations import smooth_orientation
 from handlfd.recording.format import INDEX_MCP, INDEX_TIP, THUMB_TIP
 from handlfd.synth import synthesize
+from handlfd.workflow import process
 
 SYNTHETIC = [
     ("push@A,push@B,locate@C", seed, noise, rate)
@@ -51,7 +52,7 @@ def row(name: str, rec) -> tuple[str, float, float, float]:  # type: ignore[no-u
     kp = demo.keypoints_ref
     _, R_thesis, _ = tcp_frame_from_keypoints(kp[:, INDEX_MCP], kp[:, INDEX_TIP], kp[:, THUMB_TIP])
     q = smooth_orientation(
-        demo.t, _quats_where_valid(R_thesis), ProcessingConfig().orientation_cutoff_hz
+        demo.t, quats_where_valid(R_thesis), ProcessingConfig().orientation_cutoff_hz
     )
     ok = np.all(np.isfinite(q), axis=1)
     thesis = _peak(demo.t[ok], matrix_from_quat(q[ok]))

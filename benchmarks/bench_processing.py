@@ -25,11 +25,12 @@ import argparse
 import numpy as np
 
 from _timing import median_time
+from handlfd.benches.processing import baseline_process
 from handlfd.geometry import transform_from_pq
-from handlfd.processing import process
-from handlfd.processing.quality import baseline_process, errors_against_truth, estimate_of
+from handlfd.processing.quality import errors_against_truth, estimate_of
 from handlfd.processing.reference import estimate_reference
 from handlfd.synth import SCENARIOS, synthesize
+from handlfd.workflow import process
 
 RATES = (4.0, 10.0, 15.0, 30.0)
 FIGURES = (

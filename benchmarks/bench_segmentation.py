@@ -25,11 +25,11 @@ import numpy as np
 from hmmlearn.hmm import GaussianHMM
 
 from _timing import median_time
-from handlfd.processing import process
 from handlfd.segmentation.api import load_templates, segment_demonstration
 from handlfd.segmentation.templates import forward_loglik
 from handlfd.segmentation.training import segment_examples
 from handlfd.synth import synthesize, synthesize_templates
+from handlfd.workflow import process
 
 logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 

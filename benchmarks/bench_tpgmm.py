@@ -30,8 +30,8 @@ from handlfd.errors import HandlfdError
 from handlfd.generalization.dmp import SegmentDMP, learn_dmp, segment_span
 from handlfd.generalization.tpgmm import fit_best, path_rms, segment_data
 from handlfd.geometry import invert_transform, transform_from_pq
-from handlfd.processing import process
 from handlfd.synth import synthesize
+from handlfd.workflow import process
 
 
 def demonstration(seed: int):  # type: ignore[no-untyped-def]

@@ -19,11 +19,11 @@ import pytest
 from handlfd.cli import main
 from handlfd.geometry import matrix_from_quat
 from handlfd.mapping import angular_speed, palm_frame_from_keypoints
-from handlfd.processing import process
 from handlfd.recording import read_recording
 from handlfd.segmentation.api import segment_demonstration
 from handlfd.segmentation.metrics import structure_problems
 from handlfd.skills import default_skill_config
+from handlfd.workflow import process
 from tests.conftest import shared_data_dir
 
 DATA = shared_data_dir()

@@ -28,26 +28,17 @@ MAX_FILE_LINES = 600
 MAX_FUNCTION_LINES = 80
 
 #: Imports that point up the pipeline today: (stage, the later stage it imports) -> why.
-UPWARD_TODAY = {
-    ("processing", "mapping"): "process() maps the hand to the TCP (pipeline.py, quality.py)",
-    ("processing", "features"): "process() computes the features (pipeline.py, plots.py)",
-}
+UPWARD_TODAY: dict[tuple[str, str], str] = {}
 #: Files over MAX_FILE_LINES today, with their length.
 LONG_FILES_TODAY = {
-    "processing/objects.py": 700,
     "simulation/executor.py": 660,
 }
 #: Functions over MAX_FUNCTION_LINES today, with their length.
 LONG_FUNCTIONS_TODAY = {
     "simulation/executor.py:execute": 440,
     "simulation/plan.py:plan_program": 256,
-    "processing/objects.py:process_object": 161,
-    "processing/pipeline.py:process": 132,
     "simulation/plan.py:plan_program.plan_step": 130,
-    "processing/smoothing.py:whittaker": 125,
     "cli/common.py:_print_execution": 102,
-    "processing/objects.py:_fill_gap": 94,
-    "processing/hand_shape.py:smooth_palm_and_shape": 89,
     "report/html.py:_execution_section": 82,
 }
 

@@ -14,7 +14,7 @@ call these functions; the stages do the work. ::
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     from handlfd.segmentation.templates import Templates
     from handlfd.simulation.executor import ExecutionResult, MotionSource
     from handlfd.simulation.scene import SceneConfig
+    from handlfd.skills.config import SkillConfig
     from handlfd.skills.program import Program
 
 Motion = Literal["planner", "dmp", "tpgmm"]
@@ -96,14 +97,76 @@ def read(path: str | Path) -> Recording:
 def process(
     recording: Recording, config: ProcessingConfig | None = None, *, say: Say = _quiet
 ) -> Processed:
-    """The recording processed; how its reference frame was found is said once when it is
-    not marker 0's (a recording without marker 0, or without any marker)."""
-    from handlfd.processing import process as run
+    """The recording processed, its hand mapped to the TCP, its features computed: the
+    chain processing -> mapping -> features, written here once. How its reference frame was
+    found is said once when it is not marker 0's (a recording without marker 0, or without
+    any marker)."""
+    import numpy as np
 
-    processed = run(recording, config)
+    from handlfd.features import FEATURE_NAMES, FEATURE_UNITS, compute_features
+    from handlfd.mapping import hand_in_object_frames, raw_tcp, tcp_track
+    from handlfd.processing import Demonstration, Processed, ProcessingConfig
+    from handlfd.processing import pipeline as steps
+    from handlfd.processing.reference import estimate_reference
+    from handlfd.recording import validate_recording
+
+    config = config or ProcessingConfig()
+    validate_recording(recording)
+    ref = estimate_reference(recording, camera_up=config.camera_up)
+    t_hand, T_ref_cam = recording.hand_t, ref.T_ref_cam
+    grid = steps.uniform_time_base(float(t_hand[0]), float(t_hand[-1]), config.rate_hz)
+    tcp = tcp_track(t_hand, recording.keypoints, grid, config, T_ref_cam)
+    obj = steps.track_objects(recording, T_ref_cam, grid, tcp.p, tcp.R, config)
+    p_obj_tcp, q_obj_tcp = hand_in_object_frames(tcp.p, tcp.q, obj.p, obj.q)
+    feats = compute_features(
+        grid, tcp.p, tcp.v, tcp.aperture, obj.object_ids, obj.p, obj.q,
+        object_speed_threshold=config.object_speed_threshold,
+    )  # fmt: skip
+    demo = Demonstration(
+        t=grid, p_ref_tcp=tcp.p, q_ref_tcp=tcp.q, euler_ref_tcp=tcp.euler, v_ref_tcp=tcp.v,
+        a_ref_tcp=tcp.a, aperture=tcp.aperture, grip_closed=tcp.grip_closed,
+        hand_valid=tcp.hand.valid, keypoints_ref=tcp.hand.keypoints, object_ids=obj.object_ids,
+        p_ref_obj=obj.p, q_ref_obj=obj.q, obj_observed=obj.observed, obj_source=obj.source,
+        p_obj_tcp=p_obj_tcp, q_obj_tcp=q_obj_tcp, features=feats.values,
+        feature_names=np.array(FEATURE_NAMES), target_object=feats.target_object,
+        obj_speed=feats.obj_speed, proximity=feats.proximity, obj_height=feats.obj_height,
+        tcp_in_obj=feats.tcp_in_obj, T_ref_cam=T_ref_cam, t_end=float(t_hand[-1]),
+    )  # fmt: skip
+    units = {name: FEATURE_UNITS[name] for name in FEATURE_NAMES}
+    report = steps.processing_report(recording, config, grid, ref, tcp.hand, obj.tracks, units)
+    raw_cam, raw_ref, raw_euler = raw_tcp(recording.keypoints, T_ref_cam)
+    processed = Processed(demo, report, ref, obj.tracks, raw_cam, raw_ref, raw_euler, t_hand)
     if processed.reference.note:
         say(processed.reference.note)
     return processed
+
+
+def train_templates(
+    recordings: Sequence[str | Path],
+    *,
+    skill_config: SkillConfig | None = None,
+    processing: ProcessingConfig | None = None,
+    progress: Callable[[], None] | None = None,
+    seed: int = 0,
+) -> Templates:
+    """One HMM per skill and feature, fitted to the labelled segments of recordings (folders
+    with labels.json, or their parents), each read and processed; ``progress()`` after each."""
+    from handlfd.recording import read_recording
+    from handlfd.segmentation.training import find_labelled_recordings, fit_templates
+    from handlfd.skills.config import default_skill_config
+
+    skill_config = skill_config or default_skill_config()
+    folders = find_labelled_recordings(recordings)
+
+    def demonstrations() -> Iterator[tuple[Demonstration, Labels]]:
+        for folder in folders:
+            rec = read_recording(folder, known_skills=skill_config.names)
+            assert rec.labels is not None
+            yield process(rec, processing).demonstration, rec.labels
+            if progress is not None:
+                progress()
+
+    return fit_templates(demonstrations(), skill_config=skill_config, seed=seed)
 
 
 def segment(
@@ -416,8 +479,8 @@ def demo(
     import json
     import shutil
 
+    from handlfd.features.plots import write_all
     from handlfd.processing import DEMONSTRATION_FILE
-    from handlfd.processing.plots import write_all
     from handlfd.recording import summarize
     from handlfd.report import write_report
     from handlfd.simulation.executor import write_execution
@@ -506,7 +569,7 @@ def _demo_segments(
 ) -> tuple[Labels, dict[str, float] | None]:
     """The demo's segments (segments.json, segments.png), the baselines beside them
     (segmentation_methods.png) and their scores against the recording's true labels."""
-    from handlfd.processing.plots import plot_features
+    from handlfd.features.plots import plot_features
     from handlfd.recording import Labels, write_labels
     from handlfd.segmentation.metrics import evaluate
     from handlfd.segmentation.plots import plot_segmentations

@@ -9,7 +9,7 @@ pytest.importorskip("movement_primitives", reason="DMPs need the sim extra (move
 
 from handlfd.generalization.dmp import DMP_DT, learn_segment_dmps, plot_dmps
 from handlfd.geometry import transform_from_pq
-from handlfd.processing import process
+from handlfd.workflow import process
 from tests.conftest import synth_cached
 
 REPRO_TOL_M = 0.005

@@ -102,8 +102,8 @@ def test_bad_inputs_get_clear_errors() -> None:
 def test_learn_writes_a_task_model_that_reproduces_its_demonstrations(tmp_path, capsys) -> None:
     from handlfd.cli import main
     from handlfd.generalization.tpgmm import load_task_model, segment_data
-    from handlfd.processing import process
     from handlfd.synth import synthesize
+    from handlfd.workflow import process
 
     recs = []
     for seed in (31, 32, 33, 34):

@@ -5,16 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from handlfd.benches.processing import baseline_process
 from handlfd.geometry import matrix_from_quat
-from handlfd.mapping import grip_state
-from handlfd.processing import Demonstration, ProcessingConfig, process
+from handlfd.mapping import grip_state, track_hand
+from handlfd.processing import Demonstration, ProcessingConfig
 from handlfd.processing.objects import SOURCE_HAND, SOURCE_RESTING
-from handlfd.processing.pipeline import track_hand, uniform_time_base
-from handlfd.processing.quality import baseline_process, errors_against_truth, estimate_of
+from handlfd.processing.pipeline import uniform_time_base
+from handlfd.processing.quality import errors_against_truth, estimate_of
 from handlfd.processing.reference import estimate_reference
 from handlfd.processing.rotations import quat_angle
 from handlfd.recording import Recording
 from handlfd.synth import synthesize
+from handlfd.workflow import process
 from tests.conftest import synth_cached
 
 MAX_STEP_DEG = 20.0

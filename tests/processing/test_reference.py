@@ -13,12 +13,12 @@ import pytest
 
 from handlfd.cli import main
 from handlfd.errors import RecordingError
-from handlfd.processing import process
 from handlfd.recording import Recording
 from handlfd.segmentation.api import segment_demonstration
 from handlfd.segmentation.metrics import structure_problems
 from handlfd.skills.config import default_skill_config
 from handlfd.synth import Synthesized
+from handlfd.workflow import process
 from tests.conftest import synth_cached
 
 HEIGHT_ATOL_M = 0.01

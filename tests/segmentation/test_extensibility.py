@@ -8,12 +8,11 @@ import shutil
 from importlib import resources
 from pathlib import Path
 
-from handlfd.processing import process
 from handlfd.recording import read_recording
 from handlfd.segmentation.segmenter import segment
-from handlfd.segmentation.training import train_templates
 from handlfd.skills import load_skill_config
 from handlfd.synth import synthesize, synthesize_templates
+from handlfd.workflow import process, train_templates
 
 logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from handlfd.errors import HandlfdError
-from handlfd.processing import process
 from handlfd.processing.pipeline import Demonstration
 from handlfd.segmentation.api import load_templates, segment_demonstration
 from handlfd.segmentation.candidates import candidate_cuts, candidate_recall
 from handlfd.segmentation.metrics import evaluate
 from handlfd.skills import default_skill_config
 from handlfd.synth import SCENARIOS
+from handlfd.workflow import process
 from tests.conftest import synth_cached
 
 logging.getLogger("hmmlearn").setLevel(logging.ERROR)

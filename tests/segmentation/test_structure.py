@@ -10,12 +10,12 @@ import logging
 import numpy as np
 import pytest
 
-from handlfd.processing import process
 from handlfd.recording import Labels, Segment
 from handlfd.segmentation.api import segment_demonstration
 from handlfd.segmentation.metrics import height_swings, structure_problems
 from handlfd.skills import default_skill_config
 from handlfd.synth import SCENARIOS, noise_preset, synthesize
+from handlfd.workflow import process
 
 logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 

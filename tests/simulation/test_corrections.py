@@ -11,10 +11,10 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")
 pytest.importorskip("mujoco", reason="simulation tests need the sim extra (MuJoCo)")
 
-from handlfd.processing import process
 from handlfd.simulation.executor import PUSH_TOL_M, execute, plan_program
 from handlfd.skills.program import Program, program_from_demonstration
 from handlfd.synth import synthesize
+from handlfd.workflow import process
 
 
 def _program(sequence: str, seed: int) -> Program:

@@ -13,10 +13,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 pytest.importorskip("mujoco", reason="simulation tests need the sim extra (MuJoCo)")
 
 from handlfd.generalization.relocation import relocation_problems
-from handlfd.processing import process
 from handlfd.simulation.executor import simulate_program
 from handlfd.skills.program import CUBE_SIZE_M, Program, program_from_demonstration
 from handlfd.synth import SCENARIOS, synthesize
+from handlfd.workflow import process
 
 POS_ATOL_M = 1e-9
 SUCCESS_M = 0.02

@@ -38,7 +38,6 @@ def test_a_path_bent_onto_its_goal_keeps_its_start_and_ends_exactly_there() -> N
 mujoco = pytest.importorskip("mujoco", reason="simulation tests need the sim extra (MuJoCo)")
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from handlfd.processing import process  # noqa: E402
 from handlfd.simulation.executor import (  # noqa: E402
     _p2p,
     _placed,
@@ -48,6 +47,7 @@ from handlfd.simulation.executor import (  # noqa: E402
 from handlfd.simulation.scene import SceneConfig, reach_margins  # noqa: E402
 from handlfd.skills.program import Program, program_from_demonstration  # noqa: E402
 from handlfd.synth import synthesize  # noqa: E402
+from handlfd.workflow import process  # noqa: E402
 
 
 def _program(sequence: str, seed: int) -> Program:

@@ -72,11 +72,11 @@ mujoco = pytest.importorskip("mujoco", reason="simulation tests need the sim ext
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 from handlfd.cli import main  # noqa: E402
-from handlfd.processing import process  # noqa: E402
 from handlfd.simulation.executor import _placed, plan_program, simulate_program  # noqa: E402
 from handlfd.simulation.ik import UnreachableError  # noqa: E402
 from handlfd.skills.program import Program, program_from_demonstration  # noqa: E402
 from handlfd.synth import synthesize  # noqa: E402
+from handlfd.workflow import process  # noqa: E402
 
 
 def _program(sequence: str, seed: int) -> Program:

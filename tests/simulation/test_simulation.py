@@ -11,11 +11,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 mujoco = pytest.importorskip("mujoco", reason="simulation tests need the sim extra (MuJoCo)")
 
 from handlfd.geometry import rot_z  # noqa: E402
-from handlfd.processing import process  # noqa: E402
 from handlfd.simulation.ik import IKSolver, UnreachableError  # noqa: E402
 from handlfd.simulation.scene import HOME_Q, SceneConfig, build_model  # noqa: E402
 from handlfd.synth import synthesize  # noqa: E402
-from handlfd.workflow import simulate  # noqa: E402
+from handlfd.workflow import process, simulate  # noqa: E402
 
 POS_TOL_M = 1e-3
 ROT_TOL_DEG = 1.0

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from handlfd.processing import process
 from handlfd.skills.program import Program, ProgramError, program_from_demonstration, schema_text
+from handlfd.workflow import process
 from tests.conftest import synth_cached
 
 

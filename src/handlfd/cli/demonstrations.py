@@ -94,7 +94,7 @@ def _process_into(out: Path, recording: Any, config: Any, *, plots: bool, force:
         (stage / "processing.json").write_text(json.dumps(processed.report, indent=2) + "\n")
         bar.advance(task)
         if plots:
-            from handlfd.processing.plots import write_all
+            from handlfd.features.plots import write_all
 
             bar.update(task, description="plotting")
             write_all(processed, stage, recording.labels)
@@ -131,7 +131,7 @@ def segment_cmd(
 ) -> None:
     """Cut a demonstration into skills; writes the segments (labels schema) and a chart."""
     from handlfd import workflow
-    from handlfd.processing.plots import plot_features
+    from handlfd.features.plots import plot_features
     from handlfd.recording import Labels, read_recording, write_labels
     from handlfd.segmentation.api import load_templates
 
@@ -221,8 +221,9 @@ def templates_train(
     force: Annotated[bool, typer.Option(help="Replace an existing template file.")] = False,
 ) -> None:
     """Train one HMM per skill and feature from labelled recordings (JSON output, never pickle)."""
-    from handlfd.segmentation.training import find_labelled_recordings, train_templates
+    from handlfd.segmentation.training import find_labelled_recordings
     from handlfd.skills import load_skill_config
+    from handlfd.workflow import train_templates
 
     target = out if out.suffix == ".json" else out / "templates.json"
     _refuse_existing(target, force)

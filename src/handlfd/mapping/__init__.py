@@ -7,12 +7,17 @@ from handlfd.mapping.hand_frame import (
     tcp_frame_from_hand,
     tcp_frame_from_keypoints,
 )
+from handlfd.mapping.tcp import TcpTrack, raw_tcp, tcp_track, track_hand
 
 __all__ = [
+    "TcpTrack",
     "angular_speed",
     "grip_state",
     "hand_in_object_frames",
     "palm_frame_from_keypoints",
+    "raw_tcp",
     "tcp_frame_from_hand",
     "tcp_frame_from_keypoints",
+    "tcp_track",
+    "track_hand",
 ]

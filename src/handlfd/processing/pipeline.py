@@ -1,9 +1,12 @@
-"""From a raw recording to a clean :class:`Demonstration` (thesis 3.4-3.6).
+"""The processing stage's steps as functions of arrays, and the :class:`Demonstration`.
 
-Steps: robust reference frame from marker 0 -> hand keypoints cleaned of
-deformations, transformed and smoothed onto a uniform time base -> TCP pose
-and aperture (mapping) -> objects repaired (outliers, rests, lost markers)
--> hand pose in every object's frame -> features.
+Steps (thesis 3.4-3.6): robust reference frame from marker 0
+(:func:`~handlfd.processing.reference.estimate_reference`) -> hand keypoints cleaned of
+deformations, transformed and smoothed onto a uniform time base (:func:`uniform_time_base`,
+:func:`~handlfd.processing.hand.smooth_hand`) -> [TCP pose and aperture: mapping] ->
+objects repaired (outliers, rests, lost markers), given the TCP (:func:`track_objects`)
+-> [hand pose in every object's frame: mapping; features] -> :func:`processing_report`.
+:func:`handlfd.workflow.process` chains them into a :class:`Processed`.
 """
 
 from __future__ import annotations
@@ -16,16 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.errors import HandlfdError
-from handlfd.features import FEATURE_NAMES, FEATURE_UNITS, compute_features
-from handlfd.geometry import apply_transform, matrix_from_quat, quat_from_matrix
-from handlfd.mapping import (
-    grip_state,
-    hand_in_object_frames,
-    tcp_frame_from_hand,
-    tcp_frame_from_keypoints,
-)
 from handlfd.processing.config import ProcessingConfig
-from handlfd.processing.hand import HandTrack, smooth_hand
+from handlfd.processing.hand import HandTrack
 from handlfd.processing.objects import (
     SOURCE_HAND,
     SOURCE_MISSING,
@@ -33,11 +28,9 @@ from handlfd.processing.objects import (
     ObjectTrack,
     process_object,
 )
-from handlfd.processing.reference import ReferenceEstimate, estimate_reference
-from handlfd.processing.rotations import euler_xyz_continuous, quat_continuity, smooth_orientation
-from handlfd.recording import Recording, validate_recording
+from handlfd.processing.reference import ReferenceEstimate
+from handlfd.recording import Recording
 from handlfd.recording.csvtable import write_npz_atomic
-from handlfd.recording.format import INDEX_MCP, INDEX_TIP, THUMB_TIP
 
 FloatArray = NDArray[np.float64]
 
@@ -188,7 +181,8 @@ class Demonstration:
 
 @dataclass(frozen=True)
 class Processed:
-    """The result of :func:`process`: the demonstration, a report, and raw views for plots."""
+    """The result of :func:`handlfd.workflow.process`: the demonstration, a report, and raw
+    views for plots."""
 
     demonstration: Demonstration
     report: dict[str, Any]
@@ -213,72 +207,30 @@ def uniform_time_base(t_first: float, t_last: float, rate_hz: float) -> FloatArr
     return t_first + np.arange(n) / rate_hz
 
 
-def _quats_where_valid(R: FloatArray) -> FloatArray:
-    q = np.full((R.shape[0], 4), np.nan)
-    ok = np.all(np.isfinite(R.reshape(R.shape[0], -1)), axis=1)
-    if ok.any():
-        q[ok] = quat_from_matrix(R[ok])
-    return quat_continuity(q)
+@dataclass(frozen=True)
+class ObjectTracks:
+    """Every object of a recording on the output time base, stacked (K objects)."""
+
+    tracks: tuple[ObjectTrack, ...]
+    object_ids: NDArray[np.int64]  # (K,) marker ids
+    p: FloatArray  # (T, K, 3) positions [m]
+    q: FloatArray  # (T, K, 4) orientations (x, y, z, w)
+    observed: NDArray[np.bool_]  # (T, K) a real observation within align_gap_s
+    source: NDArray[np.int8]  # (T, K) SOURCE_* per sample
 
 
-def track_hand(
-    t: FloatArray,
-    keypoints_cam: FloatArray,
+def track_objects(
+    rec: Recording,
+    T_ref_cam: FloatArray,
     grid: FloatArray,
+    p_tcp: FloatArray,
+    R_tcp: FloatArray,
     config: ProcessingConfig,
-    T_ref_cam: FloatArray | None = None,
-) -> tuple[HandTrack, FloatArray, FloatArray, FloatArray, FloatArray]:
-    """The hand alone: smoothed keypoints, TCP position, orientation and aperture on ``grid``.
-
-    Usable on hand-only data (no markers), e.g. FPHA skeletons, with
-    ``T_ref_cam`` the identity.
-
-    Returns
-    -------
-    hand : HandTrack
-    p_tcp : ndarray, shape (T, 3)
-    q_tcp : ndarray, shape (T, 4)
-        Smoothed on the rotation group, sign-continuous (x, y, z, w).
-    R_tcp : ndarray, shape (T, 3, 3)
-    aperture : ndarray, shape (T,)
-    """
-    T_ref_cam = np.eye(4) if T_ref_cam is None else T_ref_cam
-    hand = smooth_hand(t, keypoints_cam, T_ref_cam, grid, config)
-    kp = hand.keypoints
-    p_tcp, R_raw, aperture = tcp_frame_from_hand(kp)
-    q_tcp = smooth_orientation(grid, _quats_where_valid(R_raw), config.orientation_cutoff_hz)
-    R_tcp = np.full((grid.size, 3, 3), np.nan)
-    q_ok = np.all(np.isfinite(q_tcp), axis=1)
-    R_tcp[q_ok] = matrix_from_quat(q_tcp[q_ok])
-    return hand, p_tcp, q_tcp, R_tcp, aperture
-
-
-def process(rec: Recording, config: ProcessingConfig | None = None) -> Processed:
-    """Process a recording into a :class:`Demonstration`.
-
-    Raises
-    ------
-    RecordingError
-        When the recording cannot be processed (too few hand samples). Without
-        marker 0 the reference frame is the table plane of the object markers, without
-        any marker the camera frame (``Processed.reference`` says which).
-    """
-    config = config or ProcessingConfig()
-    validate_recording(rec)
-    ref = estimate_reference(rec, camera_up=config.camera_up)
-    grid = uniform_time_base(float(rec.hand_t[0]), float(rec.hand_t[-1]), config.rate_hz)
-    dt = 1.0 / config.rate_hz
-
-    hand, p_tcp, q_tcp, R_tcp, aperture = track_hand(
-        rec.hand_t, rec.keypoints, grid, config, ref.T_ref_cam
-    )
-    kp = hand.keypoints
-    euler = euler_xyz_continuous(R_tcp)
-    v_tcp = np.gradient(p_tcp, dt, axis=0)
-    a_tcp = np.gradient(v_tcp, dt, axis=0)
-
+) -> ObjectTracks:
+    """Every object of ``rec`` tracked on ``grid`` (:func:`process_object`), given the TCP
+    positions (T, 3) [m] and rotations (T, 3, 3) there in the reference frame."""
     tracks = tuple(
-        process_object(rec, m, ref.T_ref_cam, grid, p_tcp, R_tcp, config) for m in rec.object_ids
+        process_object(rec, m, T_ref_cam, grid, p_tcp, R_tcp, config) for m in rec.object_ids
     )
     object_ids = np.array([tr.marker for tr in tracks], dtype=np.int64)
     K = len(tracks)
@@ -290,57 +242,22 @@ def process(rec: Recording, config: ProcessingConfig | None = None) -> Processed
     source = (
         np.stack([tr.source for tr in tracks], axis=1) if K else np.zeros((grid.size, 0), np.int8)
     )
-    p_obj_tcp, q_obj_tcp = hand_in_object_frames(p_tcp, q_tcp, p_obj, q_obj)
-    feats = compute_features(
-        grid,
-        p_tcp,
-        v_tcp,
-        aperture,
-        object_ids,
-        p_obj,
-        q_obj,
-        object_speed_threshold=config.object_speed_threshold,
-    )
-    demo = Demonstration(
-        t=grid,
-        p_ref_tcp=p_tcp,
-        q_ref_tcp=q_tcp,
-        euler_ref_tcp=euler,
-        v_ref_tcp=v_tcp,
-        a_ref_tcp=a_tcp,
-        aperture=aperture,
-        grip_closed=grip_state(aperture, config.aperture_hysteresis_m),
-        hand_valid=hand.valid,
-        keypoints_ref=kp,
-        object_ids=object_ids,
-        p_ref_obj=p_obj,
-        q_ref_obj=q_obj,
-        obj_observed=observed,
-        obj_source=source,
-        p_obj_tcp=p_obj_tcp,
-        q_obj_tcp=q_obj_tcp,
-        features=feats.values,
-        feature_names=np.array(FEATURE_NAMES),
-        target_object=feats.target_object,
-        obj_speed=feats.obj_speed,
-        proximity=feats.proximity,
-        obj_height=feats.obj_height,
-        tcp_in_obj=feats.tcp_in_obj,
-        T_ref_cam=ref.T_ref_cam,
-        t_end=float(rec.hand_t[-1]),
-    )
+    return ObjectTracks(tracks, object_ids, p_obj, q_obj, observed, source)
 
-    raw_I, raw_T, raw_B = (rec.keypoints[:, k] for k in (INDEX_TIP, THUMB_TIP, INDEX_MCP))
-    raw_p_cam, raw_R_cam, _ = tcp_frame_from_keypoints(raw_B, raw_I, raw_T)
-    raw_R_ref = np.einsum("ij,njk->nik", ref.T_ref_cam[:3, :3], raw_R_cam)
-    raw_euler = np.full((rec.n_hand_samples, 3), np.nan)
-    ok = np.all(np.isfinite(raw_R_ref.reshape(-1, 9)), axis=1)
-    if ok.any():
-        from handlfd.geometry import euler_xyz_from_matrix
 
-        raw_euler[ok] = euler_xyz_from_matrix(raw_R_ref[ok])  # not unwrapped: as the thesis saw it
-
-    report = {
+def processing_report(
+    rec: Recording,
+    config: ProcessingConfig,
+    grid: FloatArray,
+    ref: ReferenceEstimate,
+    hand: HandTrack,
+    tracks: tuple[ObjectTrack, ...],
+    feature_units: dict[str, str],
+) -> dict[str, Any]:
+    """The report of a processing run (``processing.json``): configuration, time base,
+    reference frame, hand and object repairs, and the features' units (by name)."""
+    dt = 1.0 / config.rate_hz
+    return {
         "schema": "handlfd.processing/1",
         "source": rec.source,
         "config": config.as_dict(),
@@ -372,16 +289,6 @@ def process(rec: Recording, config: ProcessingConfig | None = None) -> Processed
             }
             for tr in tracks
         },
-        "features": {name: FEATURE_UNITS[name] for name in FEATURE_NAMES},
+        "features": feature_units,
         "repairs_while_reading": rec.repairs.as_dict(),
     }
-    return Processed(
-        demonstration=demo,
-        report=report,
-        reference=ref,
-        objects=tracks,
-        raw_tcp_cam=raw_p_cam,
-        raw_tcp_ref=apply_transform(ref.T_ref_cam, raw_p_cam),
-        raw_euler=raw_euler,
-        raw_t=rec.hand_t,
-    )

@@ -1,4 +1,5 @@
-"""The pictures of ``handlfd process`` (thesis figs. 3.6, 3.8, 3.9, 3.12-3.19).
+"""The pictures of ``handlfd process`` (thesis figs. 3.6, 3.8, 3.9); the features' (3.12-3.19)
+and all of them together are :mod:`handlfd.features.plots`.
 
 Matplotlib is imported here only, with the non-interactive Agg backend.
 """
@@ -10,7 +11,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from handlfd.features import FEATURE_UNITS
 from handlfd.recording.labels import Labels
 
 if TYPE_CHECKING:
@@ -160,50 +160,3 @@ def plot_kinematics(processed: Processed, path: Path, labels: Labels | None = No
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)
-
-
-def plot_features(processed: Processed, path: Path, labels: Labels | None = None) -> None:
-    """All features over time, segments shaded by skill (thesis figs. 3.12-3.19)."""
-    plt = _plt()
-    demo = processed.demonstration
-    names = list(demo.feature_names)
-    fig, axes = plt.subplots(len(names), 1, figsize=(13, 1.45 * len(names) + 1), sharex=True)
-    for i, (ax, name) in enumerate(zip(axes, names, strict=True)):
-        shade_segments(ax, labels, text=i == 0)
-        if name in ("object_speed", "proximity", "object_height") and demo.object_ids.size:
-            per_object = {
-                "object_speed": demo.obj_speed,
-                "proximity": demo.proximity,
-                "object_height": demo.obj_height,
-            }[name]
-            for k, marker in enumerate(demo.object_ids):
-                ax.plot(demo.t, per_object[:, k], lw=0.7, alpha=0.6, label=f"object {marker}")
-        values = demo.feature(name)
-        if np.all(np.isnan(values)):  # an object feature of a hand-only recording
-            ax.text(0.5, 0.5, "absent: no object in this recording", transform=ax.transAxes,
-                    ha="center", va="center", fontsize=8, color="0.4")  # fmt: skip
-        else:
-            ax.plot(demo.t, values, color="black", lw=1.1, label="target object")
-        ax.set_ylabel(f"{name}\n[{FEATURE_UNITS[name]}]", fontsize=7)
-        ax.tick_params(labelsize=7)
-    if demo.object_ids.size:
-        axes[1].legend(fontsize=6, loc="upper right", ncol=4)
-    axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=85)
-    plt.close(fig)
-
-
-def write_all(processed: Processed, folder: Path, labels: Labels | None = None) -> list[Path]:
-    """Write every processing plot into ``folder``; returns the paths."""
-    paths = [
-        folder / "trajectories_3d.png",
-        folder / "euler_angles.png",
-        folder / "tcp_kinematics.png",
-        folder / "features.png",
-    ]
-    plot_trajectories(processed, paths[0])
-    plot_euler(processed, paths[1])
-    plot_kinematics(processed, paths[2], labels)
-    plot_features(processed, paths[3], labels)
-    return paths

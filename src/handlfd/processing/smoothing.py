@@ -220,9 +220,7 @@ def whittaker(
     system = _PenalisedSystem(t_obs, y, float(t_grid[0]), dt, n, w0, order, penalty_weights)
     w = w0.copy()
     if robust:
-        nyquist = 0.5 / dt
-        rc = robust_cutoff_hz or min(2.5 * float(cutoffs.max()), 0.45 / dt)
-        rc = min(rc, 0.9 * nyquist)
+        rc = _robust_cutoff(robust_cutoff_hz, cutoffs, dt)
         w = _robust_weights(system, w0, rc, robust_scale_floor, iterations)
     z = np.zeros((n, d))
     for cutoff in np.unique(cutoffs):
@@ -280,6 +278,14 @@ class _PenalisedSystem:
     def fitted(self, z: FloatArray) -> FloatArray:
         """The grid values ``z`` (n, d) interpolated at the observation times."""
         return z[self.j] * (1 - self.f)[:, None] + z[self.j + 1] * self.f[:, None]
+
+
+def _robust_cutoff(robust_cutoff_hz: float | None, cutoffs: FloatArray, dt: float) -> float:
+    """The outlier search's cut-off [Hz]: ``robust_cutoff_hz``, by default 2.5 x the largest
+    of ``cutoffs`` (at most 0.45 x the grid rate); below 0.9 x the Nyquist frequency."""
+    nyquist = 0.5 / dt
+    rc = robust_cutoff_hz or min(2.5 * float(cutoffs.max()), 0.45 / dt)
+    return min(rc, 0.9 * nyquist)
 
 
 def _robust_weights(

@@ -1,17 +1,18 @@
-"""Train skill templates from labelled recordings (the thesis: 9 per skill)."""
+"""Train skill templates from labelled recordings (the thesis: 9 per skill).
+
+Reading and processing the recordings is :func:`handlfd.workflow.train_templates`'s."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.errors import HandlfdError
-from handlfd.processing import ProcessingConfig, process
 from handlfd.processing.pipeline import Demonstration
-from handlfd.recording import Labels, read_recording
+from handlfd.recording import Labels
 from handlfd.segmentation.templates import Templates, object_features
 from handlfd.vocabulary import SkillConfig, default_skill_config
 
@@ -70,25 +71,20 @@ def find_labelled_recordings(paths: Iterable[str | Path]) -> list[Path]:
     return found
 
 
-def train_templates(
-    recordings: Sequence[str | Path],
+def fit_templates(
+    demonstrations: Iterable[tuple[Demonstration, Labels]],
     *,
     skill_config: SkillConfig | None = None,
-    processing: ProcessingConfig | None = None,
-    progress: Callable[[], None] | None = None,
     seed: int = 0,
 ) -> Templates:
-    """Process every labelled recording and fit one HMM per skill and feature."""
+    """Fit one HMM per skill and feature to the labelled segments of processed
+    demonstrations (:func:`handlfd.workflow.train_templates` reads and processes them)."""
     skill_config = skill_config or default_skill_config()
-    folders = find_labelled_recordings(recordings)
     examples: Examples = {}
-    for folder in folders:
-        rec = read_recording(folder, known_skills=skill_config.names)
-        assert rec.labels is not None
-        demo = process(rec, processing).demonstration
-        segment_examples(demo, rec.labels, examples)
-        if progress is not None:
-            progress()
+    n_recordings = 0
+    for demo, labels in demonstrations:
+        segment_examples(demo, labels, examples)
+        n_recordings += 1
     missing = [s for s in skill_config.names if s not in examples]
     if missing:
         raise HandlfdError(
@@ -98,7 +94,7 @@ def train_templates(
     templates = Templates(features=skill_config.features or Templates().features)
     templates.fit({s: examples[s] for s in skill_config.names}, seed=seed)
     templates.meta = {
-        "recordings": len(folders),
+        "recordings": n_recordings,
         "segments": {s: len(v) for s, v in examples.items()},
     }
     return templates
