@@ -30,8 +30,8 @@ if TYPE_CHECKING:
     from handlfd.segmentation.templates import Templates
     from handlfd.simulation.executor import ExecutionResult, MotionSource
     from handlfd.simulation.scene import SceneConfig
-    from handlfd.skills.config import SkillConfig
     from handlfd.skills.program import Program
+    from handlfd.vocabulary import SkillConfig
 
 Motion = Literal["planner", "dmp", "tpgmm"]
 MOTIONS: tuple[Motion, ...] = ("planner", "dmp", "tpgmm")
@@ -153,7 +153,7 @@ def train_templates(
     with labels.json, or their parents), each read and processed; ``progress()`` after each."""
     from handlfd.recording import read_recording
     from handlfd.segmentation.training import find_labelled_recordings, fit_templates
-    from handlfd.skills.config import default_skill_config
+    from handlfd.vocabulary import default_skill_config
 
     skill_config = skill_config or default_skill_config()
     folders = find_labelled_recordings(recordings)

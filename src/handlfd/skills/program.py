@@ -35,7 +35,6 @@ from handlfd.geometry import (
     transform_from_Rp,
     yaw_from_matrix,
 )
-from handlfd.vocabulary import SkillConfig, default_skill_config
 from handlfd.skills.params import (
     PARAMS_OF,
     Locate,
@@ -52,6 +51,7 @@ from handlfd.skills.params import (
     pose_from_json,
     pose_json,
 )
+from handlfd.vocabulary import SkillConfig, default_skill_config
 
 if TYPE_CHECKING:
     from handlfd.processing import Demonstration
