@@ -36,8 +36,6 @@ LONG_FILES_TODAY = {
 #: Functions over MAX_FUNCTION_LINES today, with their length.
 LONG_FUNCTIONS_TODAY = {
     "simulation/executor.py:execute": 440,
-    "simulation/plan.py:plan_program": 256,
-    "simulation/plan.py:plan_program.plan_step": 130,
     "cli/common.py:_print_execution": 102,
     "report/html.py:_execution_section": 82,
 }

@@ -17,7 +17,6 @@ from handlfd.geometry import (
     transform_from_pq,
 )
 from handlfd.simulation.clearance import CLEARANCE_M, END_ZONE_M, LEAVE_ZONE_M
-from handlfd.simulation.ik import UnreachableError
 from handlfd.simulation.paths import (
     CLOSED_M,
     OPEN_M,
@@ -41,14 +40,8 @@ from handlfd.simulation.paths import (
     push_path,
     up_first,
 )
-from handlfd.simulation.scene import (
-    CUBE_HALF_M,
-    SceneConfig,
-    auto_base,
-    pulled_into_reach,
-    reach_margin,
-    reach_margins,
-)
+from handlfd.simulation.reach import _glide_in_reach, _near, _placed, fit_to_reach
+from handlfd.simulation.scene import CUBE_HALF_M, SceneConfig, reach_margin
 from handlfd.skills.params import Locate, PickUp, Rise, Stack
 from handlfd.skills.program import Program, ProgramError
 
@@ -230,14 +223,47 @@ def plan_program(
     the cube is pushed along its displacement from behind it with the closed,
     vertical fingers. ``locate``: the demonstrated TCP path in the object's frame.
     """
-    phases: list[Phase] = []
-    gripper = OPEN_M
-    current = program.start_tcp.copy()
-    states = program.states()  # where every object is before each step: the forward model
-    grasps: dict[int, FloatArray] = {}
-    sizes = program.object_sizes()  # footprints that locate steps measured
+    planner = _ProgramPlanner(program, motions, clearance_m, base_xy, motion_name)
+    phases = planner.phases
+    for i, step in enumerate(program.steps):
+        first = len(phases)
+        planner.plan_step(i, step)
+        for ph in phases[first:]:
+            ph.step, ph.what = i + 1, describe_step(step)
+    if base_xy is not None:
+        steps = [describe_step(s) for s in program.steps]
+        fit_to_reach(phases, base_xy, steps, base_chosen=base_chosen)
+    return phases
+
+
+#: A planned travel: its times [s] and poses (n, 4, 4), the least clearance it keeps [m]
+#: (None: not measured), the zones [m] at its start and goal where none is required.
+_Cleared = tuple[FloatArray, FloatArray, float | None, float, float]
+
+
+class _ProgramPlanner:
+    """The phases of a task program (:func:`plan_program`), planned step by step: where
+    the TCP is (``current``), the gripper's command, the grasp of every cube picked up."""
+
+    def __init__(
+        self,
+        program: Program,
+        motions: MotionSource | None,
+        clearance_m: float | None,
+        base_xy: tuple[float, float] | None,
+        motion_name: str,
+    ) -> None:
+        self.program, self.motions, self.clearance_m = program, motions, clearance_m
+        self.base_xy, self.motion_name = base_xy, motion_name
+        self.phases: list[Phase] = []
+        self.gripper = OPEN_M
+        self.current = program.start_tcp.copy()
+        self.states = program.states()  # where every object is before each step: the forward model
+        self.grasps: dict[int, FloatArray] = {}
+        self.sizes = program.object_sizes()  # footprints that locate steps measured
 
     def travel(
+        self,
         i: int,
         name: str,
         goal: FloatArray,
@@ -246,60 +272,25 @@ def plan_program(
         start_zone: float = END_ZONE_M,
     ) -> Phase:
         """The phase that takes the TCP from ``current`` to ``goal``: generated or planned."""
-        poses, held, obj = states[i].poses, states[i].held, program.steps[i].object
+        state = self.states[i]
+        poses, held, obj = state.poses, state.held, self.program.steps[i].object
         obstacles = {k: T for k, T in poses.items() if k != held and k not in ignore}
-        generated = motions(i, current, goal) if motions is not None else None
-        zone = start_zone
-
-        def cleared(tt: FloatArray, TT: FloatArray) -> tuple[Any, ...]:
-            if not obstacles:
-                return tt, TT, None, zone, END_ZONE_M
-            from handlfd.simulation.clearance import ClearanceModel, keep_clear
-
-            inside = None if held is None else invert_transform(grasps[held])
-            c = keep_clear(
-                tt,
-                TT,
-                ClearanceModel(obstacles, inside, measured_half_m=sizes),
-                CLEARANCE_M if clearance_m is None else clearance_m,
-                start_zone=zone,
-                lift=clearance_m is not None,
-            )
-            return c.t, c.T, c.least_m, c.start_zone_m, c.end_zone_m
-
-        result = None
+        generated = self.motions(i, self.current, goal) if self.motions is not None else None
+        result: _Cleared | None = None
         motion, note, end_error = "planner", None, None
         if generated is not None:
-            tg, Tg = generated[0], generated[1]
-            # The source's own miss of the step's goal, or its end against the travel's goal.
-            end_error = (
-                float(generated[2])
-                if len(generated) > 2
-                else float(np.linalg.norm(Tg[-1, :3, 3] - goal[:3, 3]))
+            result, motion, note, end_error = self._generated(
+                name, goal, generated, obstacles, held, start_zone
             )
-            if end_error > GENERATED_MAX_FIX_M:
-                note = f"its end missed the goal by {1000 * end_error:.1f} mm"
-            else:
-                motion = (
-                    motion_name if end_error <= GENERATED_TOL_M else f"{motion_name} (corrected)"
-                )
-                bent = onto_goal(Tg, goal)
-                result = cleared(tg, up_first(bent) if name in RISES else bent)
-                if (
-                    base_xy is not None
-                    and reach_margin(result[1][:, :3, 3], result[1][:, :3, :3], base_xy) < 0
-                ):
-                    # out of the arm's reach: the planner's motion instead
-                    result, motion, note = None, "planner", "it leaves the arm's reach"
         is_generated = result is not None
         if result is None:
-            result = cleared(*fallback())
+            result = self._cleared(*fallback(), obstacles, held, start_zone)
         tt, TT, planned, start_zone, end_zone = result
         return Phase(
             name,
             tt,
             TT,
-            gripper,
+            self.gripper,
             object=obj,
             obstacles=tuple(sorted(obstacles)),
             held=held,
@@ -312,146 +303,224 @@ def plan_program(
             generated_end_error_m=end_error,
         )
 
-    def plan_step(i: int, step: Any) -> None:
-        """Append the phases of step ``i``."""
-        nonlocal current, gripper
-        skill, obj = step.skill, step.object
-        poses = states[i].poses
-        if skill in ("move_to", "move_with"):
-            tops = max((T[2, 3] for T in poses.values()), default=0.06)
-            clear = tops + (RISE_CLEAR_HELD_M if skill == "move_with" else RISE_CLEAR_M)
-            end = current.copy()
-            end[2, 3] = max(min(step.params_as(Rise).rise_to_z_m, clear), current[2, 3] + 0.03)
-            start = current
-            phases.append(
-                travel(
-                    i,
-                    skill,
-                    end,
-                    lambda a=start, b=end: _p2p(a, b, _p2p_speed(a, b)),
-                    set(),  # the cube it leaves too: its contact is the start zone
-                    LEAVE_ZONE_M,  # a rise leaves a contact
-                )
+    def _generated(
+        self,
+        name: str,
+        goal: FloatArray,
+        generated: tuple[FloatArray, ...],
+        obstacles: dict[int, FloatArray],
+        held: int | None,
+        zone: float,
+    ) -> tuple[_Cleared | None, str, str | None, float]:
+        """A generated travel bent onto ``goal`` and cleared, or None with why not: what it
+        runs (``motion``), why not the generated one, the generated end's error [m]."""
+        tg, Tg = generated[0], generated[1]
+        # The source's own miss of the step's goal, or its end against the travel's goal.
+        end_error = (
+            float(generated[2])
+            if len(generated) > 2
+            else float(np.linalg.norm(Tg[-1, :3, 3] - goal[:3, 3]))
+        )
+        if end_error > GENERATED_MAX_FIX_M:
+            return (
+                None,
+                "planner",
+                f"its end missed the goal by {1000 * end_error:.1f} mm",
+                end_error,
             )
-            current = end
-            return
-        if skill == "pick_up":
-            assert obj is not None
-            grasps[obj] = gripper_grasp(step.params_as(PickUp).grasp)
-            end = poses[obj] @ grasps[obj]
-            gripper = OPEN_M
-            above = _lifted(end, PRE_GRASP_M)
-            start = current
-            phases.append(
-                travel(
-                    i,
-                    skill,
-                    above,
-                    lambda a=start, b=above, o={obj}, p=poses: _transit(a, b, p, o, holding=False),
-                    set(),
-                )
-            )
-            tt, TT = _p2p(above, end, _p2p_speed(above, end, speed=0.08))
-            phases.append(Phase(f"{skill} descent", tt, TT, gripper, object=obj))
-            gripper = CLOSED_M
-            phases.append(Phase("grasp", tt[-1:], TT[-1:], gripper, "grasp", obj, goal=poses[obj]))
-            current = end
-            return
-        if skill in ("place", "stack"):
-            assert obj is not None
-            target = states[i + 1].poses[obj]
-            # Let go a few millimetres above the set-down pose: how the cube sits between the
-            # robot's fingers differs a little from the human grasp, and pressing it down onto
-            # another cube would shove that one.
-            end = _lifted(target @ grasps[obj], RELEASE_ABOVE_M)
-            above = _lifted(end, PRE_PLACE_M)
-            onto = {step.params.onto} if isinstance(step.params, Stack) else set()
-            start = current
-            phases.append(
-                travel(
-                    i,
-                    skill,
-                    above,
-                    lambda a=start, b=above, o={obj, *onto}, p=poses: _transit(
-                        a, b, p, o, holding=True
-                    ),
-                    set(),
-                )
-            )
-            tt, TT = _p2p(above, end, _p2p_speed(above, end, speed=0.08))
-            phases.append(Phase(f"{skill} descent", tt, TT, gripper, object=obj))
-            gripper = OPEN_M
-            phases.append(Phase("release", tt[-1:], TT[-1:], gripper, "release", obj))
-            current = end
-            return
-        if phases and phases[-1].wait_for == "release":
-            # Straight from a set-down to a closed-finger skill: leave the released cube with
-            # the fingers still open, or closing them would grasp it again.
-            up = _lifted(current, 2 * CUBE_HALF_M + 0.02)
-            tt, TT = _p2p(current, up, _p2p_speed(current, up))
-            phases.append(Phase(skill, tt, TT, OPEN_M, object=obj))
-            current = up
-        gripper = CLOSED_M
-        if skill == "push" and obj is not None:
-            T0, T1 = poses[obj], states[i + 1].poses[obj]
-            others = {k: T for k, T in poses.items() if k != obj}
-            pushed = push_path(current, T0, T1, poses, obj)
-            if pushed is not None and push_blocked(pushed[1], others) is not None:
-                # Another cube where the fingers come down behind this one: a short run-up.
-                short = push_path(current, T0, T1, poses, obj, PUSH_SHORT_RUN_UP_M)
-                if short is not None and push_blocked(short[1], others) is None:
-                    pushed = short
-            if pushed is not None:
-                tt, TT = pushed
-                phases.append(Phase(skill, tt, TT, gripper, object=obj, goal=T1))
-                current = TT[-1]
-            return
-        if skill == "locate" and obj is not None:
-            path = _clear_of_others(poses[obj] @ step.params_as(Locate).path_in_object, poses, obj)
-            t_glide = np.linspace(0.0, max(step.duration_s, 0.5), path.shape[0])
-            planned = None
-            if clearance_m is not None:
-                # The hand glided past the object with its fingertips; the gripper's palm is
-                # 15 cm long: the whole glide goes up until it keeps the clearance from every
-                # cube, the located one too (a glide near the table knocked it over).
-                from handlfd.simulation.clearance import ClearanceModel, lifted_clear
+        own = self.motion_name
+        motion = own if end_error <= GENERATED_TOL_M else f"{own} (corrected)"
+        bent = onto_goal(Tg, goal)
+        result = self._cleared(tg, up_first(bent) if name in RISES else bent, obstacles, held, zone)
+        base_xy = self.base_xy
+        if (
+            base_xy is not None
+            and reach_margin(result[1][:, :3, 3], result[1][:, :3, :3], base_xy) < 0
+        ):
+            # out of the arm's reach: the planner's motion instead
+            return None, "planner", "it leaves the arm's reach", end_error
+        return result, motion, None, end_error
 
-                path, planned = lifted_clear(
-                    path, ClearanceModel(poses, measured_half_m=sizes), clearance_m
-                )
-            shortened = 0.0
-            if base_xy is not None:
-                path, t_glide, shortened = _glide_in_reach(path, t_glide, poses[obj], base_xy)
-            tt, TT = _chain(
-                _transit(current, path[0], poses, {obj}, holding=False),
-                (t_glide, path),
-            )
-            phases.append(
-                Phase(
-                    skill,
-                    tt,
-                    TT,
-                    gripper,
-                    object=obj,
-                    obstacles=tuple(sorted(poses)) if clearance_m is not None else (),
-                    planned_clearance_m=planned,
-                    shortened_m=shortened,
-                    at_object=_near(TT, poses[obj]),
-                )
-            )
-            current = path[-1]
-            return
+    def _cleared(
+        self,
+        tt: FloatArray,
+        TT: FloatArray,
+        obstacles: dict[int, FloatArray],
+        held: int | None,
+        zone: float,
+    ) -> _Cleared:
+        """A travel lifted over ``obstacles`` where it would come closer than the clearance
+        (carrying cube ``held``), ``zone`` [m] at its start left free."""
+        if not obstacles:
+            return tt, TT, None, zone, END_ZONE_M
+        from handlfd.simulation.clearance import ClearanceModel, keep_clear
+
+        inside = None if held is None else invert_transform(self.grasps[held])
+        clearance_m = self.clearance_m
+        c = keep_clear(
+            tt,
+            TT,
+            ClearanceModel(obstacles, inside, measured_half_m=self.sizes),
+            CLEARANCE_M if clearance_m is None else clearance_m,
+            start_zone=zone,
+            lift=clearance_m is not None,
+        )
+        return c.t, c.T, c.least_m, c.start_zone_m, c.end_zone_m
+
+    def plan_step(self, i: int, step: Any) -> None:
+        """Append the phases of step ``i``."""
+        skill, obj = step.skill, step.object
+        if skill in ("move_to", "move_with"):
+            return self._rise(i, step)
+        if skill == "pick_up":
+            return self._pick_up(i, step)
+        if skill in ("place", "stack"):
+            return self._set_down(i, step)
+        if self.phases and self.phases[-1].wait_for == "release":
+            self._leave_released(skill, obj)
+        self.gripper = CLOSED_M
+        if skill == "push" and obj is not None:
+            return self._push(i, obj)
+        if skill == "locate" and obj is not None:
+            return self._locate(i, step)
         raise ProgramError(f"the executor has no motion for skill {skill!r}.")
 
-    for i, step in enumerate(program.steps):
-        first = len(phases)
-        plan_step(i, step)
-        for ph in phases[first:]:
-            ph.step, ph.what = i + 1, describe_step(step)
-    if base_xy is not None:
-        steps = [describe_step(s) for s in program.steps]
-        fit_to_reach(phases, base_xy, steps, base_chosen=base_chosen)
-    return phases
+    def _rise(self, i: int, step: Any) -> None:
+        """``move_to`` / ``move_with``: a straight rise, as high as clearing every cube needs."""
+        skill, poses, current = step.skill, self.states[i].poses, self.current
+        tops = max((T[2, 3] for T in poses.values()), default=0.06)
+        clear = tops + (RISE_CLEAR_HELD_M if skill == "move_with" else RISE_CLEAR_M)
+        end = current.copy()
+        end[2, 3] = max(min(step.params_as(Rise).rise_to_z_m, clear), current[2, 3] + 0.03)
+        start = current
+        self.phases.append(
+            self.travel(
+                i,
+                skill,
+                end,
+                lambda a=start, b=end: _p2p(a, b, _p2p_speed(a, b)),
+                set(),  # the cube it leaves too: its contact is the start zone
+                LEAVE_ZONE_M,  # a rise leaves a contact
+            )
+        )
+        self.current = end
+
+    def _pick_up(self, i: int, step: Any) -> None:
+        """``pick_up``: to above the grasp, straight down, close and wait for the grasp."""
+        skill, obj, poses = step.skill, step.object, self.states[i].poses
+        assert obj is not None
+        self.grasps[obj] = gripper_grasp(step.params_as(PickUp).grasp)
+        end = poses[obj] @ self.grasps[obj]
+        self.gripper = OPEN_M
+        above = _lifted(end, PRE_GRASP_M)
+        start = self.current
+        self.phases.append(
+            self.travel(
+                i,
+                skill,
+                above,
+                lambda a=start, b=above, o={obj}, p=poses: _transit(a, b, p, o, holding=False),
+                set(),
+            )
+        )
+        tt, TT = _p2p(above, end, _p2p_speed(above, end, speed=0.08))
+        self.phases.append(Phase(f"{skill} descent", tt, TT, self.gripper, object=obj))
+        self.gripper = CLOSED_M
+        self.phases.append(
+            Phase("grasp", tt[-1:], TT[-1:], self.gripper, "grasp", obj, goal=poses[obj])
+        )
+        self.current = end
+
+    def _set_down(self, i: int, step: Any) -> None:
+        """``place`` / ``stack``: to above the set-down pose, straight down, open and wait."""
+        skill, obj, poses = step.skill, step.object, self.states[i].poses
+        assert obj is not None
+        target = self.states[i + 1].poses[obj]
+        # Let go a few millimetres above the set-down pose: how the cube sits between the
+        # robot's fingers differs a little from the human grasp, and pressing it down onto
+        # another cube would shove that one.
+        end = _lifted(target @ self.grasps[obj], RELEASE_ABOVE_M)
+        above = _lifted(end, PRE_PLACE_M)
+        onto = {step.params.onto} if isinstance(step.params, Stack) else set()
+        start = self.current
+        self.phases.append(
+            self.travel(
+                i,
+                skill,
+                above,
+                lambda a=start, b=above, o={obj, *onto}, p=poses: _transit(
+                    a, b, p, o, holding=True
+                ),
+                set(),
+            )
+        )
+        tt, TT = _p2p(above, end, _p2p_speed(above, end, speed=0.08))
+        self.phases.append(Phase(f"{skill} descent", tt, TT, self.gripper, object=obj))
+        self.gripper = OPEN_M
+        self.phases.append(Phase("release", tt[-1:], TT[-1:], self.gripper, "release", obj))
+        self.current = end
+
+    def _leave_released(self, skill: str, obj: int | None) -> None:
+        """Straight from a set-down to a closed-finger skill: leave the released cube with
+        the fingers still open, or closing them would grasp it again."""
+        current = self.current
+        up = _lifted(current, 2 * CUBE_HALF_M + 0.02)
+        tt, TT = _p2p(current, up, _p2p_speed(current, up))
+        self.phases.append(Phase(skill, tt, TT, OPEN_M, object=obj))
+        self.current = up
+
+    def _push(self, i: int, obj: int) -> None:
+        """``push``: the cube pushed along its displacement from behind it."""
+        poses = self.states[i].poses
+        T0, T1 = poses[obj], self.states[i + 1].poses[obj]
+        others = {k: T for k, T in poses.items() if k != obj}
+        pushed = push_path(self.current, T0, T1, poses, obj)
+        if pushed is not None and push_blocked(pushed[1], others) is not None:
+            # Another cube where the fingers come down behind this one: a short run-up.
+            short = push_path(self.current, T0, T1, poses, obj, PUSH_SHORT_RUN_UP_M)
+            if short is not None and push_blocked(short[1], others) is None:
+                pushed = short
+        if pushed is not None:
+            tt, TT = pushed
+            self.phases.append(Phase("push", tt, TT, self.gripper, object=obj, goal=T1))
+            self.current = TT[-1]
+
+    def _locate(self, i: int, step: Any) -> None:
+        """``locate``: the demonstrated glide in the object's frame, clear of the cubes."""
+        obj, poses, clearance_m = step.object, self.states[i].poses, self.clearance_m
+        path = _clear_of_others(poses[obj] @ step.params_as(Locate).path_in_object, poses, obj)
+        t_glide = np.linspace(0.0, max(step.duration_s, 0.5), path.shape[0])
+        planned = None
+        if clearance_m is not None:
+            # The hand glided past the object with its fingertips; the gripper's palm is
+            # 15 cm long: the whole glide goes up until it keeps the clearance from every
+            # cube, the located one too (a glide near the table knocked it over).
+            from handlfd.simulation.clearance import ClearanceModel, lifted_clear
+
+            path, planned = lifted_clear(
+                path, ClearanceModel(poses, measured_half_m=self.sizes), clearance_m
+            )
+        shortened = 0.0
+        if self.base_xy is not None:
+            path, t_glide, shortened = _glide_in_reach(path, t_glide, poses[obj], self.base_xy)
+        tt, TT = _chain(
+            _transit(self.current, path[0], poses, {obj}, holding=False),
+            (t_glide, path),
+        )
+        self.phases.append(
+            Phase(
+                step.skill,
+                tt,
+                TT,
+                self.gripper,
+                object=obj,
+                obstacles=tuple(sorted(poses)) if clearance_m is not None else (),
+                planned_clearance_m=planned,
+                shortened_m=shortened,
+                at_object=_near(TT, poses[obj]),
+            )
+        )
+        self.current = path[-1]
 
 
 def describe_step(step: Any) -> str:
@@ -462,82 +531,6 @@ def describe_step(step: Any) -> str:
     if isinstance(step.params, Stack):
         what += f" onto cube {step.params.onto}"
     return what
-
-
-#: A locate glide's poses this near [m, horizontally] its object are the ones that locate it.
-LOCATE_NEAR_M = 0.10
-
-
-def _near(T: FloatArray, T_obj: FloatArray) -> NDArray[np.bool_]:
-    return np.asarray(np.linalg.norm(T[:, :2, 3] - T_obj[:2, 3], axis=1) <= LOCATE_NEAR_M)
-
-
-def _glide_in_reach(
-    path: FloatArray, t: FloatArray, T_obj: FloatArray, base_xy: tuple[float, float]
-) -> tuple[FloatArray, FloatArray, float]:
-    """A locate glide (n, 4, 4) cut to its stretch in reach that passes over its object the
-    longest, and how long the cut-off stretches were [m]; unchanged when it is all in reach,
-    or when no stretch in reach passes over the object (:func:`fit_to_reach` pulls it in)."""
-    ok = reach_margins(path[:, :3, 3], path[:, :3, :3], base_xy) >= 0
-    if ok.all():
-        return path, t, 0.0
-    near = _near(path, T_obj)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(int), [0]])))
-    runs = [(a, b) for a, b in zip(edges[::2], edges[1::2], strict=True) if b - a >= 2]
-    if not runs:
-        return path, t, 0.0
-    a, b = max(runs, key=lambda r: (int(near[r[0] : r[1]].sum()), r[1] - r[0]))
-    if not near[a:b].any():
-        return path, t, 0.0
-    steps = np.linalg.norm(np.diff(path[:, :3, 3], axis=0), axis=1)
-    removed = float(steps[:a].sum() + steps[b - 1 :].sum())
-    return path[a:b], t[a:b] - t[a], removed
-
-
-def fit_to_reach(
-    phases: list[Phase],
-    base_xy: tuple[float, float],
-    steps: list[str] | None = None,
-    *,
-    base_chosen: bool = False,
-) -> None:
-    """Pull every pose out of the arm's reach (with the base at ``base_xy``) into it, in
-    place (:func:`pulled_into_reach`; shared end poses move alike, so the plan stays
-    continuous), and note it on the phase (``clamped``, ``clamped_m``).
-
-    Raises
-    ------
-    UnreachableError
-        When a pose the skill needs where it is (:meth:`Phase.required`) is out of reach;
-        the message names the step (``steps``: their descriptions). ``base_chosen``: the
-        base was placed by :func:`auto_base` (no base reaches the whole task).
-    """
-    for ph in phases:
-        m = reach_margins(ph.T[:, :3, 3], ph.T[:, :3, :3], base_xy)
-        out = m < 0
-        if not out.any():
-            continue
-        need = ph.required() & out
-        if need.any():
-            what = {"grasp": "grasp", "release": "set-down", "push": "push"}.get(
-                ph.name, "approach to the object" if ph.name.endswith("descent") else ph.name
-            )
-            step = "" if ph.step is None else f"step {ph.step}"
-            if ph.step is not None and steps is not None:
-                step += f" ({steps[ph.step - 1]})"
-            where = f"the robot base at ({base_xy[0]:.2f}, {base_xy[1]:.2f}) m"
-            if base_chosen:
-                where += ", where it reaches the most of the task (none reaches all of it)"
-            raise UnreachableError(
-                f"{step or ph.name}: the {what} is out of the arm's reach, "
-                f"{1000 * float(-m[need].min()):.0f} mm beyond it from {where}; "
-                "move the object nearer the others, or place the base yourself "
-                "(--base X,Y[,YAW_DEG])."
-            )
-        pulled = pulled_into_reach(ph.T, base_xy)
-        ph.clamped = int(out.sum())
-        ph.clamped_m = float(np.max(np.linalg.norm(pulled[:, :3, 3] - ph.T[:, :3, 3], axis=1)))
-        ph.T = pulled
 
 
 def _plan_with(
@@ -566,23 +559,3 @@ def _plan_with(
         motion_name=motion_name,
     )
     return phases, scene
-
-
-def _placed(scene: SceneConfig, phases: list[Phase], objects: dict[int, FloatArray]) -> SceneConfig:
-    """The scene with its robot base placed (:func:`auto_base`) unless it has one: a task's
-    plan must reach the poses its skills need (:meth:`Phase.required`) and the most of the
-    rest; a replay every pose."""
-    if scene.base_xyz is not None:
-        return scene
-    from dataclasses import replace
-
-    planned = np.concatenate([ph.T for ph in phases])
-    required = wanted = None
-    if any(ph.step is not None for ph in phases):
-        required = np.concatenate([ph.required() for ph in phases])
-        wanted = np.concatenate(
-            [ph.at_object if ph.at_object is not None else ph.required() for ph in phases]
-        )
-    objs = np.array([T[:2, 3] for T in objects.values()]).reshape(-1, 2)
-    bx, by, yaw = auto_base(planned[:, :3, 3], planned[:, :3, :3], objs, required, wanted)
-    return replace(scene, base_xyz=(bx, by, 0.0), base_yaw=yaw)

@@ -1,0 +1,113 @@
+"""A plan fitted to the arm's reach: the robot base placed where it reaches the task, the
+poses out of reach pulled into it, a locate glide cut to its stretch in reach."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from handlfd.simulation.ik import UnreachableError
+from handlfd.simulation.scene import SceneConfig, auto_base, pulled_into_reach, reach_margins
+
+if TYPE_CHECKING:
+    from handlfd.simulation.plan import Phase
+
+FloatArray = NDArray[np.float64]
+
+
+#: A locate glide's poses this near [m, horizontally] its object are the ones that locate it.
+LOCATE_NEAR_M = 0.10
+
+
+def _near(T: FloatArray, T_obj: FloatArray) -> NDArray[np.bool_]:
+    return np.asarray(np.linalg.norm(T[:, :2, 3] - T_obj[:2, 3], axis=1) <= LOCATE_NEAR_M)
+
+
+def _glide_in_reach(
+    path: FloatArray, t: FloatArray, T_obj: FloatArray, base_xy: tuple[float, float]
+) -> tuple[FloatArray, FloatArray, float]:
+    """A locate glide (n, 4, 4) cut to its stretch in reach that passes over its object the
+    longest, and how long the cut-off stretches were [m]; unchanged when it is all in reach,
+    or when no stretch in reach passes over the object (:func:`fit_to_reach` pulls it in)."""
+    ok = reach_margins(path[:, :3, 3], path[:, :3, :3], base_xy) >= 0
+    if ok.all():
+        return path, t, 0.0
+    near = _near(path, T_obj)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(int), [0]])))
+    runs = [(a, b) for a, b in zip(edges[::2], edges[1::2], strict=True) if b - a >= 2]
+    if not runs:
+        return path, t, 0.0
+    a, b = max(runs, key=lambda r: (int(near[r[0] : r[1]].sum()), r[1] - r[0]))
+    if not near[a:b].any():
+        return path, t, 0.0
+    steps = np.linalg.norm(np.diff(path[:, :3, 3], axis=0), axis=1)
+    removed = float(steps[:a].sum() + steps[b - 1 :].sum())
+    return path[a:b], t[a:b] - t[a], removed
+
+
+def fit_to_reach(
+    phases: list[Phase],
+    base_xy: tuple[float, float],
+    steps: list[str] | None = None,
+    *,
+    base_chosen: bool = False,
+) -> None:
+    """Pull every pose out of the arm's reach (with the base at ``base_xy``) into it, in
+    place (:func:`pulled_into_reach`; shared end poses move alike, so the plan stays
+    continuous), and note it on the phase (``clamped``, ``clamped_m``).
+
+    Raises
+    ------
+    UnreachableError
+        When a pose the skill needs where it is (:meth:`Phase.required`) is out of reach;
+        the message names the step (``steps``: their descriptions). ``base_chosen``: the
+        base was placed by :func:`auto_base` (no base reaches the whole task).
+    """
+    for ph in phases:
+        m = reach_margins(ph.T[:, :3, 3], ph.T[:, :3, :3], base_xy)
+        out = m < 0
+        if not out.any():
+            continue
+        need = ph.required() & out
+        if need.any():
+            what = {"grasp": "grasp", "release": "set-down", "push": "push"}.get(
+                ph.name, "approach to the object" if ph.name.endswith("descent") else ph.name
+            )
+            step = "" if ph.step is None else f"step {ph.step}"
+            if ph.step is not None and steps is not None:
+                step += f" ({steps[ph.step - 1]})"
+            where = f"the robot base at ({base_xy[0]:.2f}, {base_xy[1]:.2f}) m"
+            if base_chosen:
+                where += ", where it reaches the most of the task (none reaches all of it)"
+            raise UnreachableError(
+                f"{step or ph.name}: the {what} is out of the arm's reach, "
+                f"{1000 * float(-m[need].min()):.0f} mm beyond it from {where}; "
+                "move the object nearer the others, or place the base yourself "
+                "(--base X,Y[,YAW_DEG])."
+            )
+        pulled = pulled_into_reach(ph.T, base_xy)
+        ph.clamped = int(out.sum())
+        ph.clamped_m = float(np.max(np.linalg.norm(pulled[:, :3, 3] - ph.T[:, :3, 3], axis=1)))
+        ph.T = pulled
+
+
+def _placed(scene: SceneConfig, phases: list[Phase], objects: dict[int, FloatArray]) -> SceneConfig:
+    """The scene with its robot base placed (:func:`auto_base`) unless it has one: a task's
+    plan must reach the poses its skills need (:meth:`Phase.required`) and the most of the
+    rest; a replay every pose."""
+    if scene.base_xyz is not None:
+        return scene
+    from dataclasses import replace
+
+    planned = np.concatenate([ph.T for ph in phases])
+    required = wanted = None
+    if any(ph.step is not None for ph in phases):
+        required = np.concatenate([ph.required() for ph in phases])
+        wanted = np.concatenate(
+            [ph.at_object if ph.at_object is not None else ph.required() for ph in phases]
+        )
+    objs = np.array([T[:2, 3] for T in objects.values()]).reshape(-1, 2)
+    bx, by, yaw = auto_base(planned[:, :3, 3], planned[:, :3, :3], objs, required, wanted)
+    return replace(scene, base_xyz=(bx, by, 0.0), base_yaw=yaw)
