@@ -30,12 +30,9 @@ MAX_FUNCTION_LINES = 80
 #: Imports that point up the pipeline today: (stage, the later stage it imports) -> why.
 UPWARD_TODAY: dict[tuple[str, str], str] = {}
 #: Files over MAX_FILE_LINES today, with their length.
-LONG_FILES_TODAY = {
-    "simulation/executor.py": 660,
-}
+LONG_FILES_TODAY: dict[str, int] = {}
 #: Functions over MAX_FUNCTION_LINES today, with their length.
 LONG_FUNCTIONS_TODAY = {
-    "simulation/executor.py:execute": 440,
     "cli/common.py:_print_execution": 102,
     "report/html.py:_execution_section": 82,
 }

@@ -365,23 +365,13 @@ def run(
         program, motions, name = task.program, task.motions, task.motion
     else:
         program, motions, name = task, motion_source(task, motion, task_model), motion
+    from handlfd.simulation.events import DmpGoalErrors, TpgmmGoalErrors
+
     result = simulate_program(program, scene=scene, video=video, motions=motions, motion_name=name)
     if isinstance(task, Adapted) and task.dmp_goal_errors is not None:
-        result.events.append(
-            {
-                "t": 0.0,
-                "event": "dmp goal errors",
-                "segments": [e.to_json() for e in task.dmp_goal_errors],
-            }
-        )
+        result.events.append(DmpGoalErrors(t=0.0, segments=tuple(task.dmp_goal_errors)))
     if isinstance(task, Adapted) and task.tpgmm_goal_errors is not None:
-        result.events.append(
-            {
-                "t": 0.0,
-                "event": "tpgmm goal errors",
-                "segments": [e.to_json() for e in task.tpgmm_goal_errors],
-            }
-        )
+        result.events.append(TpgmmGoalErrors(t=0.0, segments=tuple(task.tpgmm_goal_errors)))
     return result
 
 

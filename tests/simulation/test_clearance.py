@@ -15,6 +15,7 @@ from handlfd.simulation.clearance import (
     claim_weights,
     keep_clear,
 )
+from handlfd.simulation.events import Clearance
 
 DOWN = np.diag([1.0, -1.0, -1.0])  # TCP approach axis pointing down, fingers along y
 
@@ -76,9 +77,9 @@ def demo_program():
 
 def _clearance_of(result, phase: str, obj: int) -> float:
     return min(
-        e["least_m"]
+        e.least_m
         for e in result.events
-        if e["event"] == "clearance" and e["phase"] == phase and e["object"] == obj
+        if isinstance(e, Clearance) and e.phase == phase and e.object == obj
     )
 
 
@@ -94,7 +95,7 @@ def test_a_moved_cube_in_the_way_of_the_next_motion_is_passed_with_2_cm(demo_pro
     kept = simulate_program(adapted, motions=dmp_motions(adapted), motion_name="dmp")
     assert kept.success, kept.objects
     assert _clearance_of(kept, "move_with", 2) >= CLEARANCE_M
-    every = [e["least_m"] for e in kept.events if e["event"] == "clearance"]
+    every = [e.least_m for e in kept.events if isinstance(e, Clearance)]
     assert min(every) >= CLEARANCE_M
     bare = simulate_program(
         adapted, motions=dmp_motions(adapted), motion_name="dmp", clearance_m=None

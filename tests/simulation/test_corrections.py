@@ -11,6 +11,12 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")
 pytest.importorskip("mujoco", reason="simulation tests need the sim extra (MuJoCo)")
 
+from handlfd.simulation.events import (
+    CorrectionBlocked,
+    CorrectivePush,
+    GraspRetry,
+    PushResult,
+)
 from handlfd.simulation.executor import PUSH_TOL_M, execute, plan_program
 from handlfd.skills.program import Program, program_from_demonstration
 from handlfd.synth import synthesize
@@ -36,10 +42,10 @@ def test_a_push_that_misses_its_target_is_pushed_again() -> None:
     # The plan thinks the cube 2.5 cm beside where it is: its push ends off target.
     believed_final = program.relocated({cube: (0.0, 0.025, 0.0)}).final_poses()[cube]
     result = _run_misplanned(program, cube, (0.0, 0.025))
-    pushes = [e for e in result.events if e["event"] == "corrective push"]
-    final = [e for e in result.events if e["event"] == "push result"]
-    assert pushes and pushes[0]["error_m"] > PUSH_TOL_M
-    assert final[-1]["error_m"] <= PUSH_TOL_M and final[-1]["corrections"] == len(pushes)
+    pushes = [e for e in result.events if isinstance(e, CorrectivePush)]
+    final = [e for e in result.events if isinstance(e, PushResult)]
+    assert pushes and pushes[0].error_m > PUSH_TOL_M
+    assert final[-1].error_m <= PUSH_TOL_M and final[-1].corrections == len(pushes)
     # The corrections' path is counted apart (the task's own path is the thesis's measure).
     assert 0.05 < result.correction_path_m < result.path_length_m
     # Where the plan wanted it (what the corrections aim at), within 1 cm.
@@ -51,8 +57,8 @@ def test_a_grasp_that_does_not_hold_is_made_again_where_the_cube_is() -> None:
     program = _program("pick_up@A,place", seed=42)
     cube = int(program.steps[0].object)  # type: ignore[arg-type]
     result = _run_misplanned(program, cube, (0.035, 0.0))  # the fingers come down beside it
-    retries = [e for e in result.events if e["event"] == "grasp retry"]
-    assert retries and any(w in retries[0]["reason"] for w in ("off the fingers", "nothing"))
+    retries = [e for e in result.events if isinstance(e, GraspRetry)]
+    assert retries and any(w in retries[0].reason for w in ("off the fingers", "nothing"))
     assert result.objects[str(cube)]["error_m"] < 0.02, result.objects
     assert result.success
 
@@ -69,7 +75,7 @@ def test_after_a_correction_the_robot_goes_on_without_swinging_its_wrist() -> No
     demo = process(syn.recording).demonstration
     labels = segment_demonstration(demo)
     result = simulate(demo, labels)
-    assert any(e["event"] == "corrective push" for e in result.events)
+    assert any(isinstance(e, CorrectivePush) for e in result.events)
     assert result.success, result.objects
     q = result.joint_trajectory[:, 1:8]
     # Commands at 100 Hz within the iiwa's joint speeds (135 deg/s at most), jumps excluded.
@@ -107,8 +113,8 @@ def test_a_cube_turned_to_its_push_is_met_where_its_footprint_reaches(turn_deg: 
     )
     expected = {k: T[:3, 3] for k, T in turned.final_poses().items()}
     result = execute(turned.objects, plan_program(turned), mode="test", expected=expected)
-    final = [e for e in result.events if e["event"] == "push result"][-1]
-    assert final["error_m"] <= PUSH_TOL_M and final["corrections"] <= 1, result.events
+    final = [e for e in result.events if isinstance(e, PushResult)][-1]
+    assert final.error_m <= PUSH_TOL_M and final.corrections <= 1, result.events
 
 
 def test_a_push_again_that_would_knock_a_stack_is_not_made() -> None:
@@ -131,6 +137,6 @@ def test_a_push_again_that_would_knock_a_stack_is_not_made() -> None:
     demo = process(syn.recording).demonstration
     labels = segment_demonstration(demo)
     result = simulate(demo, labels)
-    blocked = [e for e in result.events if e["event"] == "correction blocked"]
-    assert blocked and blocked[0]["object"] == 6 and "cube 5" in blocked[0]["reason"]
+    blocked = [e for e in result.events if isinstance(e, CorrectionBlocked)]
+    assert blocked and blocked[0].object == 6 and "cube 5" in blocked[0].reason
     assert result.objects["5"]["error_m"] < 0.01 and result.success

@@ -74,17 +74,17 @@ def test_a_generated_motion_that_misses_its_goal_is_bent_onto_it_or_replaced(off
     place = next(i for i, s in enumerate(program.steps) if s.skill == "place")
     result = simulate_program(program, motions=_missing_by(offset_m, place), motion_name="tpgmm")
     assert result.success, (result.objects, result.steps)
-    by_step = {st["step"]: st for st in result.steps}
+    by_step = {st.step: st for st in result.steps}
     assert set(by_step) == set(range(1, len(program.steps) + 1))
     st = by_step[place + 1]
-    assert st["generated_end_error_m"] == pytest.approx(offset_m, abs=1e-6)
+    assert st.generated_end_error_m == pytest.approx(offset_m, abs=1e-6)
     assert GENERATED_TOL_M < offset_m
     if offset_m <= GENERATED_MAX_FIX_M:
-        assert st["motion"] == "tpgmm (corrected)" and st["motion_note"] is None, st
+        assert st.motion == "tpgmm (corrected)" and st.motion_note is None, st
     else:
-        assert st["motion"] == "planner", st
-        assert st["motion_note"] == f"its end missed the goal by {1000 * offset_m:.1f} mm", st
-    assert st["reached"] and st["end_error_m"] <= 0.01, st
+        assert st.motion == "planner", st
+        assert st.motion_note == f"its end missed the goal by {1000 * offset_m:.1f} mm", st
+    assert st.reached and st.end_error_m <= 0.01, st
     # The other travels ran as generated: they ended on their goals.
     for k, other in by_step.items():
         if k != place + 1 and other["motion"] is not None:
@@ -126,8 +126,8 @@ def test_a_step_the_robot_did_not_reach_is_not_a_success() -> None:
 
     result = simulate_program(program, clearance_m=None)
     assert max(o["error_m"] for o in result.objects.values()) < 0.02, result.objects
-    st = next(s for s in result.steps if s["step"] == k + 1)
-    assert not st["reached"] and st["end_error_m"] > 0.01, st
+    st = next(s for s in result.steps if s.step == k + 1)
+    assert not st.reached and st.end_error_m > 0.01, st
     assert not result.success
 
 

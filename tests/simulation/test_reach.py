@@ -14,6 +14,7 @@ import pytest
 
 from handlfd.errors import HandlfdError
 from handlfd.geometry import transform_from_Rp
+from handlfd.simulation.events import ClampedToReach
 from handlfd.simulation.scene import (
     REACH_PULL_MARGIN_M,
     SceneConfig,
@@ -110,12 +111,12 @@ def test_a_glide_that_goes_on_out_of_reach_is_shortened_and_the_task_runs(
 
     result = simulate_program(program, scene=scene)
     assert result.success, result.objects
-    clamped = [e for e in result.events if e["event"] == "clamped to reach"]
-    assert [e["step"] for e in clamped] == [k + 1], clamped
+    clamped = [e for e in result.events if isinstance(e, ClampedToReach)]
+    assert [e.step for e in clamped] == [k + 1], clamped
     # The reach ends at most 0.8 m from the base's axis: at least 0.5 m of the tail goes, and
     # never more than the tail and the lead-in (the glide over the object is kept).
-    assert clamped[0]["shortened_m"] > 0.5, clamped
-    assert clamped[0]["shortened_m"] < 1.3 + np.sum(
+    assert clamped[0].shortened_m > 0.5, clamped
+    assert clamped[0].shortened_m < 1.3 + np.sum(
         np.linalg.norm(np.diff(glide[:, :3, 3], axis=0), axis=1)
     )
 

@@ -11,6 +11,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 mujoco = pytest.importorskip("mujoco", reason="simulation tests need the sim extra (MuJoCo)")
 
 from handlfd.geometry import rot_z  # noqa: E402
+from handlfd.simulation.events import Waited  # noqa: E402
 from handlfd.simulation.ik import IKSolver, UnreachableError  # noqa: E402
 from handlfd.simulation.scene import HOME_Q, SceneConfig, build_model  # noqa: E402
 from handlfd.synth import synthesize  # noqa: E402
@@ -63,7 +64,7 @@ def test_a_grasped_cube_is_lifted_and_placed() -> None:
     assert z.max() - z[0] >= 0.05  # lifted at least 5 cm while grasped
     assert result.objects["3"]["error_m"] < PLACE_TOL_M
     assert result.success
-    assert any(e["event"] == "grasp secure" for e in result.events)
+    assert any(isinstance(e, Waited) and e.wait_for == "grasp" and e.secure for e in result.events)
     _check_schema(result)
 
 

@@ -35,6 +35,10 @@ class GoalError:
     def to_json(self) -> dict[str, Any]:
         return {"skill": self.skill, "object": self.object, "goal_error_m": self.goal_error_m}
 
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> GoalError:
+        return cls(data["skill"], data["object"], data["goal_error_m"])
+
 
 @dataclass(frozen=True)
 class SegmentGoal:

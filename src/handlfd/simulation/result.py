@@ -1,21 +1,62 @@
-"""What a run on the simulated arm leaves: ExecutionResult, execution.json (and its
-schema), joint_trajectory.csv, video.mp4."""
+"""What a run on the simulated arm leaves: ExecutionResult (its events, one record per
+program step), execution.json (and its schema), joint_trajectory.csv, video.mp4."""
 
 from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 from numpy.typing import NDArray
 
+from handlfd.simulation.events import Event
 from handlfd.simulation.scene import (
     CUBE_HALF_M,
 )
 
 FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """What a program step ran and how near the TCP came to where the plan ends it."""
+
+    step: int
+    #: The step as a user reads it ("stack cube 3 onto cube 1").
+    what: str | None
+    #: What moved the arm in the step's travels ("planner", "dmp", "... (corrected)"), and
+    #: why a generated motion was replaced by the planner's.
+    motion: str | None
+    motion_note: str | None
+    #: How far [m] the generated motion's own end was from its goal (the worst travel).
+    generated_end_error_m: float | None
+    #: How near [m] the TCP came to the step's planned end; whether within STEP_TOL_M.
+    end_error_m: float
+    reached: bool
+
+    def to_json(self) -> dict[str, Any]:
+        """The step as ``execution.json`` holds it."""
+        return {
+            "step": self.step,
+            "what": self.what,
+            "motion": self.motion,
+            "motion_note": self.motion_note,
+            "generated_end_error_m": self.generated_end_error_m,
+            "end_error_m": self.end_error_m,
+            "reached": self.reached,
+        }
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> Self:
+        """The step of its ``execution.json`` dict."""
+        return cls(**{k: data[k] for k in cls.__dataclass_fields__})
+
+    # Read-only access by the JSON keys, for readers that still index steps (ui/app.py,
+    # benchmarks/): to go once they read the fields.
+    def __getitem__(self, key: str) -> Any:
+        return self.to_json()[key]
 
 
 @dataclass
@@ -26,12 +67,12 @@ class ExecutionResult:
     path_length_m: float
     sim_time_s: float
     wall_time_s: float
-    events: list[dict[str, Any]] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
     joint_trajectory: FloatArray = field(default_factory=lambda: np.zeros((0, 9)))
     #: Per program step: what it is, which motion its travel ran (and why not the generated
     #: one), how far the generated motion's end was from the goal, how far the TCP ended
     #: from where the plan ends the step, and whether it reached it (within STEP_TOL_M).
-    steps: list[dict[str, Any]] = field(default_factory=list)
+    steps: list[StepRecord] = field(default_factory=list)
     #: The part of ``path_length_m`` that corrections added (pushes again, grasps made
     #: again, the ways back to the plan).
     correction_path_m: float = 0.0
@@ -41,12 +82,12 @@ class ExecutionResult:
             "mode": self.mode,
             "success": self.success,
             "objects": self.objects,
-            "steps": self.steps,
+            "steps": [st.to_json() for st in self.steps],
             "path_length_m": self.path_length_m,
             "correction_path_m": self.correction_path_m,
             "sim_time_s": self.sim_time_s,
             "wall_time_s": self.wall_time_s,
-            "events": self.events,
+            "events": [e.to_json() for e in self.events],
         }
 
 

@@ -1,0 +1,151 @@
+"""Corrections of what the simulated cubes show went wrong: a push that left its cube off
+its target is pushed again, a grasp that does not hold is made again."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from handlfd.geometry import invert_transform
+from handlfd.simulation.events import (
+    CorrectionBlocked,
+    CorrectionOutOfReach,
+    CorrectivePush,
+    GraspRetry,
+    PushResult,
+)
+from handlfd.simulation.paths import (
+    CLOSED_M,
+    OPEN_M,
+    PRE_GRASP_M,
+    PUSH_SHORT_RUN_UP_M,
+    _chain,
+    _lifted,
+    _p2p,
+    _p2p_speed,
+    _transit,
+    push_blocked,
+    push_path,
+)
+from handlfd.simulation.plan import Phase
+
+if TYPE_CHECKING:
+    from handlfd.simulation.runner import PlanRunner
+
+
+#: A push that leaves its cube farther than this [m] from where the task wants it is pushed
+#: again; a grasp whose fingers close to less than GRASP_MIN_OPENING_M apart (on nothing) or
+#: off the cube's centre by more than GRASP_MAX_OFFSET_M is made again; MAX_CORRECTIONS each.
+PUSH_TOL_M = 0.006  # 6 mm: a cube pushed on its corner falls up to 1 cm short
+
+
+GRASP_MIN_OPENING_M = 0.02
+
+
+GRASP_MAX_OFFSET_M = 0.02
+
+
+MAX_CORRECTIONS = 2
+
+
+def _blocked_reason(blocked: tuple[int, float]) -> str:
+    """Why a push path that passes ``blocked[1]`` [m] from cube ``blocked[0]`` is not run."""
+    if blocked[1] <= 0:
+        return f"it would touch cube {blocked[0]}"
+    return f"it would pass {1000 * blocked[1]:.0f} mm from cube {blocked[0]}"
+
+
+def correct_push(run: PlanRunner, ph: Phase) -> bool:
+    """A push that left its cube more than PUSH_TOL_M off is pushed again."""
+    assert ph.goal is not None and ph.object is not None
+    run.settle(0.3, ph.gripper)
+    corrections = 0
+    for attempt in range(1, MAX_CORRECTIONS + 1):
+        now = run.marker_pose(ph.object)
+        error = float(np.linalg.norm(now[:2, 3] - ph.goal[:2, 3]))
+        path = push_path(run.tcp_now(), now, ph.goal, run.others(ph.object), ph.object)
+        if error <= PUSH_TOL_M or path is None:
+            break
+        name = f"corrective push {attempt}"
+        blocked = push_blocked(path[1], run.others(ph.object))
+        why = None if blocked is not None else run.reach_problem(name, path, ph)
+        if blocked is not None or why is not None:
+            # A short run-up instead of 4 cm (a cube, or the arm's reach, behind it).
+            short = push_path(
+                run.tcp_now(), now, ph.goal, run.others(ph.object), ph.object, PUSH_SHORT_RUN_UP_M
+            )
+            if (
+                short is not None
+                and push_blocked(short[1], run.others(ph.object)) is None
+                and run.reach_problem(name, short, ph) is None
+            ):
+                path, blocked, why = short, None, None
+        if blocked is not None:
+            run.events.append(
+                CorrectionBlocked(
+                    t=run.time,
+                    object=ph.object,
+                    correction=name,
+                    reason=_blocked_reason(blocked),
+                    error_m=round(error, 5),
+                )
+            )
+            break
+        if why is not None:
+            run.events.append(
+                CorrectionOutOfReach(t=run.time, object=ph.object, correction=name, reason=why)
+            )
+            break
+        run.events.append(
+            CorrectivePush(t=run.time, object=ph.object, attempt=attempt, error_m=round(error, 5))
+        )
+        run.run_path(name, path, ph.gripper, ph.object)
+        run.settle(0.3, ph.gripper)
+        corrections += 1
+    error = float(np.linalg.norm(run.marker_pose(ph.object)[:2, 3] - ph.goal[:2, 3]))
+    run.events.append(
+        PushResult(t=run.time, object=ph.object, error_m=round(error, 5), corrections=corrections)
+    )
+    return corrections > 0
+
+
+def grasp_missed(run: PlanRunner, ph: Phase) -> str | None:
+    """Why the grasp just made does not hold its cube, or None."""
+    assert ph.object is not None
+    opening = float(np.sum(run.data.qpos[run.finger_qpos]))
+    if opening < GRASP_MIN_OPENING_M:
+        return f"the fingers closed on nothing ({1000 * opening:.0f} mm apart)"
+    off = float(np.linalg.norm(run.data.body(f"cube{ph.object}").xpos[:2] - run.tcp_now()[:2, 3]))
+    if off > GRASP_MAX_OFFSET_M:
+        return f"the cube is {1000 * off:.0f} mm off the fingers' centre"
+    return None
+
+
+def retry_grasp(run: PlanRunner, ph: Phase) -> bool:
+    """A grasp that does not hold is made again on the cube where it is now."""
+    assert ph.goal is not None and ph.object is not None
+    in_cube = invert_transform(ph.goal) @ ph.T[-1]  # the grasp in the cube's frame
+    retries = 0
+    for attempt in range(1, MAX_CORRECTIONS + 1):
+        why = grasp_missed(run, ph)
+        if why is None:
+            break
+        here = run.tcp_now()
+        up = _lifted(here, PRE_GRASP_M)
+        grasp = run.marker_pose(ph.object) @ in_cube
+        above = _lifted(grasp, PRE_GRASP_M)
+        approach = _chain(
+            _p2p(here, up, 0.6),
+            _transit(up, above, run.others(ph.object), {ph.object}, holding=False),
+            _p2p(above, grasp, _p2p_speed(above, grasp, speed=0.08)),
+        )
+        if not run.in_reach("regrasp approach", approach, ph):
+            break
+        run.events.append(GraspRetry(t=run.time, object=ph.object, attempt=attempt, reason=why))
+        open_here = (np.zeros(1), run.tcp_now()[None])
+        run.run_path("regrasp open", open_here, OPEN_M, ph.object, "release")
+        run.run_path("regrasp approach", approach, OPEN_M, ph.object)
+        run.run_path("regrasp", (np.zeros(1), grasp[None]), CLOSED_M, ph.object, "grasp")
+        retries += 1
+    return retries > 0
