@@ -32,10 +32,7 @@ UPWARD_TODAY: dict[tuple[str, str], str] = {}
 #: Files over MAX_FILE_LINES today, with their length.
 LONG_FILES_TODAY: dict[str, int] = {}
 #: Functions over MAX_FUNCTION_LINES today, with their length.
-LONG_FUNCTIONS_TODAY = {
-    "cli/common.py:_print_execution": 102,
-    "report/html.py:_execution_section": 82,
-}
+LONG_FUNCTIONS_TODAY: dict[str, int] = {}
 
 
 def _sources() -> list[tuple[str, ast.Module, int]]:

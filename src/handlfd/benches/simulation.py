@@ -22,6 +22,7 @@ def bench_simulation(
 ) -> list[dict[str, Any]]:
     """Synthesize the four scenarios, segment them, execute both modes; one row per run."""
     from handlfd import workflow
+    from handlfd.simulation.events import GraspRetry, PushResult
     from handlfd.synth import SCENARIOS, synthesize
 
     rows: list[dict[str, Any]] = []
@@ -35,16 +36,16 @@ def bench_simulation(
                 row: dict[str, Any] = {"scenario": scenario, "seed": seed, "mode": mode}
                 try:
                     r = workflow.simulate(taught, mode=mode)  # type: ignore[arg-type]
-                    pushes = [e for e in r.events if e["event"] == "push result"]
+                    pushes = [e for e in r.events if isinstance(e, PushResult)]
                     row.update(
                         success=r.success,
                         path_length_m=r.path_length_m,
                         correction_path_m=r.correction_path_m,
                         max_error_m=max(v["error_m"] for v in r.objects.values()),
                         realtime_factor=r.sim_time_s / r.wall_time_s,
-                        push_errors_m=[e["error_m"] for e in pushes],
-                        push_corrections=sum(e["corrections"] for e in pushes),
-                        grasp_retries=sum(e["event"] == "grasp retry" for e in r.events),
+                        push_errors_m=[e.error_m for e in pushes],
+                        push_corrections=sum(e.corrections for e in pushes),
+                        grasp_retries=sum(isinstance(e, GraspRetry) for e in r.events),
                     )
                 except HandlfdError as exc:
                     row.update(

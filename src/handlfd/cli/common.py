@@ -284,6 +284,10 @@ def _parse_moves(moves: list[str]) -> dict[int, tuple[float, float, float]]:
 
 
 def _print_execution(result: Any, out: Path) -> None:
+    """A run on the simulated arm: where every object ended, its path, what each step ran
+    and what happened (the events worth a line)."""
+    from handlfd.simulation.events import Clearance, PhaseStart
+
     table = Table(
         title=f"{result.mode} execution -> {out}: "
         + ("[green]success[/]" if result.success else "[red]failed[/]")
@@ -302,86 +306,104 @@ def _print_execution(result: Any, out: Path) -> None:
         f"TCP path {result.path_length_m:.3f} m, simulated {result.sim_time_s:.1f} s "
         f"in {result.wall_time_s:.1f} s"
     )
-    travels = [e["generated"] for e in result.events if "generated" in e]
+    travels = [
+        e.generated for e in result.events if isinstance(e, PhaseStart) and e.generated is not None
+    ]
     if travels:
         out_console.print(f"  generated motions: {sum(travels)} of {len(travels)} travels")
     for st in result.steps:
-        motion = st["motion"] or ""
-        if motion.endswith("(corrected)"):
-            out_console.print(
-                f"  step {st['step']} ({st['what']}): its generated motion ended "
-                f"{1000 * st['generated_end_error_m']:.1f} mm from the goal: bent onto it"
-            )
-        elif st["motion_note"]:
-            out_console.print(
-                f"  step {st['step']} ({st['what']}): the planner's motion instead of the "
-                f"generated one: {st['motion_note']}"
-            )
-        if not st["reached"]:
-            out_console.print(
-                f"  [red]step {st['step']} ({st['what']}) did not reach its goal[/]: the TCP "
-                f"came no nearer than {1000 * st['end_error_m']:.1f} mm"
-            )
-    clearances = [e for e in result.events if e["event"] == "clearance"]
+        for line in _step_lines(st):
+            out_console.print(line)
+    clearances = [e for e in result.events if isinstance(e, Clearance)]
     if clearances:
-        worst = min(clearances, key=lambda e: e["least_m"])
+        worst = min(clearances, key=lambda e: e.least_m)
         out_console.print(
-            f"  least clearance to cubes not handled: {1000 * worst['least_m']:.1f} mm "
-            f"({worst['phase']} {worst['object']}; {len(clearances)} motions measured)"
+            f"  least clearance to cubes not handled: {1000 * worst.least_m:.1f} mm "
+            f"({worst.phase} {worst.object}; {len(clearances)} motions measured)"
         )
     for e in result.events:
-        if e["event"] == "clearance":
-            continue
-        if e["event"] == "dmp goal errors":
-            worst = max(s["goal_error_m"] for s in e["segments"])
-            out_console.print(
-                f"  DMPs of {len(e['segments'])} segments reach their relocated goals "
+        line = _event_line(e)
+        if line is not None:
+            out_console.print(line)
+
+
+def _step_lines(st: Any) -> list[str]:
+    """What a program step's record (a StepRecord) is worth saying: a generated motion bent
+    or replaced, the step's goal not reached."""
+    lines = []
+    motion = st.motion or ""
+    if motion.endswith("(corrected)"):
+        lines.append(
+            f"  step {st.step} ({st.what}): its generated motion ended "
+            f"{1000 * st.generated_end_error_m:.1f} mm from the goal: bent onto it"
+        )
+    elif st.motion_note:
+        lines.append(
+            f"  step {st.step} ({st.what}): the planner's motion instead of the "
+            f"generated one: {st.motion_note}"
+        )
+    if not st.reached:
+        lines.append(
+            f"  [red]step {st.step} ({st.what}) did not reach its goal[/]: the TCP "
+            f"came no nearer than {1000 * st.end_error_m:.1f} mm"
+        )
+    return lines
+
+
+def _event_line(e: Any) -> str | None:
+    """The line an event (a handlfd.simulation.events.Event) gets, None for the ones not
+    printed one by one (phase starts, clearances)."""
+    from handlfd.simulation import events as ev
+
+    match e:
+        case ev.PhaseStart() | ev.Clearance():
+            return None
+        case ev.DmpGoalErrors():
+            worst = max(s.goal_error_m for s in e.segments)
+            return (
+                f"  DMPs of {len(e.segments)} segments reach their relocated goals "
                 f"within {1000 * worst:.2f} mm"
             )
-        elif e["event"] == "tpgmm goal errors":
-            out_console.print(
-                "  TP-GMM end points from the relocated goals: "
-                + ", ".join(
-                    f"{s['skill']} {1000 * s['goal_error_m']:.1f} mm" for s in e["segments"]
-                )
+        case ev.TpgmmGoalErrors():
+            return "  TP-GMM end points from the relocated goals: " + ", ".join(
+                f"{s.skill} {1000 * s.goal_error_m:.1f} mm" for s in e.segments
             )
-        elif e["event"] == "corrective push":
-            out_console.print(
-                f"  {e['t']:.2f} s: cube {e['object']} pushed {1000 * e['error_m']:.1f} mm off "
-                f"its target: pushed again (attempt {e['attempt']})"
+        case ev.CorrectivePush():
+            return (
+                f"  {e.t:.2f} s: cube {e.object} pushed {1000 * e.error_m:.1f} mm off "
+                f"its target: pushed again (attempt {e.attempt})"
             )
-        elif e["event"] == "push result":
-            out_console.print(
-                f"  {e['t']:.2f} s: cube {e['object']} pushed to within "
-                f"{1000 * e['error_m']:.1f} mm of its target"
-                + (f" after {e['corrections']} correction(s)" if e["corrections"] else "")
+        case ev.PushResult():
+            return (
+                f"  {e.t:.2f} s: cube {e.object} pushed to within "
+                f"{1000 * e.error_m:.1f} mm of its target"
+                + (f" after {e.corrections} correction(s)" if e.corrections else "")
             )
-        elif e["event"] == "clamped to reach":
-            what = []
-            if e["shortened_m"]:
-                what.append(f"glide shortened by {1000 * e['shortened_m']:.0f} mm")
-            if e["poses"]:
-                what.append(
-                    f"{e['poses']} poses pulled into reach by up to {1000 * e['moved_m']:.0f} mm"
-                )
-            out_console.print(
-                f"  {e['t']:.2f} s: step {e['step']} ({e['phase']}) out of the arm's reach: "
-                + ", ".join(what)
-            )
-        elif e["event"] == "correction out of reach":
-            out_console.print(
-                f"  {e['t']:.2f} s: cube {e['object']}: no {e['correction']} (out of the arm's "
+        case ev.ClampedToReach():
+            return _clamped_line(e)
+        case ev.CorrectionOutOfReach():
+            return (
+                f"  {e.t:.2f} s: cube {e.object}: no {e.correction} (out of the arm's "
                 "reach from its base)"
             )
-        elif e["event"] == "correction blocked":
-            out_console.print(
-                f"  {e['t']:.2f} s: cube {e['object']}: no {e['correction']} ({e['reason']}); "
-                f"left {1000 * e['error_m']:.0f} mm off"
+        case ev.CorrectionBlocked():
+            return (
+                f"  {e.t:.2f} s: cube {e.object}: no {e.correction} ({e.reason}); "
+                f"left {1000 * e.error_m:.0f} mm off"
             )
-        elif e["event"] == "grasp retry":
-            out_console.print(
-                f"  {e['t']:.2f} s: grasp of cube {e['object']} does not hold ({e['reason']}): "
-                f"grasping again (attempt {e['attempt']})"
+        case ev.GraspRetry():
+            return (
+                f"  {e.t:.2f} s: grasp of cube {e.object} does not hold ({e.reason}): "
+                f"grasping again (attempt {e.attempt})"
             )
-        elif not e["event"].startswith("start"):
-            out_console.print(f"  {e['t']:.2f} s: {e['event']}")
+    return f"  {e.t:.2f} s: {e.name}"
+
+
+def _clamped_line(e: Any) -> str:
+    """The line of a ClampedToReach event: how the step was fitted to the arm's reach."""
+    what = []
+    if e.shortened_m:
+        what.append(f"glide shortened by {1000 * e.shortened_m:.0f} mm")
+    if e.poses:
+        what.append(f"{e.poses} poses pulled into reach by up to {1000 * e.moved_m:.0f} mm")
+    return f"  {e.t:.2f} s: step {e.step} ({e.phase}) out of the arm's reach: " + ", ".join(what)

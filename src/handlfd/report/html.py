@@ -221,6 +221,8 @@ def _path_length(demo_file: Path) -> float | None:
 
 
 def _execution_section(folder: Path, title: str, intro: str = "") -> str:
+    """The robot's run of a folder's ``execution.json``: where the objects ended, each
+    step, the paths, clearances and goal errors, the DMP plot and the video."""
     path = folder / "execution.json"
     if not path.is_file():
         return ""
@@ -242,36 +244,7 @@ def _execution_section(folder: Path, title: str, intro: str = "") -> str:
         f"in {ex.get('wall_time_s', 0):.1f} s.</p>"
     )
     out += _table(("object", "final [m]", "expected [m]", "error [mm]", "within 2 cm"), rows)
-    steps = ex.get("steps", [])
-    if steps:
-        out += (
-            "<p>Each step: the motion its travel ran, and how near the robot came to its end:</p>"
-        )
-        out += _table(
-            (
-                "step",
-                "skill",
-                "motion",
-                "generated end off goal [mm]",
-                "TCP off end [mm]",
-                "reached",
-            ),
-            [
-                (
-                    st["step"],
-                    st["what"],
-                    (st["motion"] or "-")
-                    + (f" ({st['motion_note']})" if st["motion_note"] else ""),
-                    "-"
-                    if st["generated_end_error_m"] is None
-                    else round(1000 * st["generated_end_error_m"], 1),
-                    round(1000 * st["end_error_m"], 1),
-                    _verdict(bool(st["reached"])),
-                )
-                for st in steps
-            ],
-        )
-    events = ex.get("events", [])
+    out += _steps_table(ex.get("steps", []))
     lengths = [("robot TCP", round(ex.get("path_length_m", 0.0), 3))]
     demo_len = _path_length(folder / "demonstration.npz")
     if demo_len is not None:
@@ -279,28 +252,81 @@ def _execution_section(folder: Path, title: str, intro: str = "") -> str:
         ratio = 100 * ex.get("path_length_m", 0) / demo_len
         lengths.append(("ratio robot / hand", f"{ratio:.1f} %"))
     out += _table(("path", "length [m]"), lengths)
-    clearances = [e for e in events if e.get("event") == "clearance"]
-    if clearances:
-        out += "<p>Clearance kept from cubes a motion does not handle (on the physics):</p>"
-        out += _table(
-            ("motion", "object", "least [mm]"),
-            [(e["phase"], e["object"], round(1000 * e["least_m"], 1)) for e in clearances],
-        )
-    for e in events:
-        if e.get("event") in ("dmp goal errors", "tpgmm goal errors"):
-            name = "DMP" if e["event"].startswith("dmp") else "TP-GMM"
-            out += f"<p>{name} end points against the relocated goals:</p>" + _table(
-                ("segment", "object", "error [mm]"),
-                [
-                    (s["skill"], s["object"], round(1000 * s["goal_error_m"], 2))
-                    for s in e["segments"]
-                ],
-            )
+    out += _events_tables(_read_events(ex.get("events", [])))
     for name, cap in (("dmp.png", "DMPs: demonstrated (grey) and generated motion per segment"),):
         if (folder / name).is_file():
             out += _figure(folder / name, cap)
     if (folder / "video.mp4").is_file():
         out += _video(folder / "video.mp4", f"{title}: the simulated KUKA iiwa 14")
+    return out
+
+
+def _steps_table(steps: list[dict[str, Any]]) -> str:
+    """Each program step of ``execution.json``: the motion its travel ran, how near the
+    robot came to its end ("" without steps: a replay)."""
+    if not steps:
+        return ""
+    from handlfd.simulation.result import StepRecord
+
+    records = [StepRecord.from_json(st) for st in steps]
+    out = "<p>Each step: the motion its travel ran, and how near the robot came to its end:</p>"
+    return out + _table(
+        (
+            "step",
+            "skill",
+            "motion",
+            "generated end off goal [mm]",
+            "TCP off end [mm]",
+            "reached",
+        ),
+        [
+            (
+                st.step,
+                st.what,
+                (st.motion or "-") + (f" ({st.motion_note})" if st.motion_note else ""),
+                "-"
+                if st.generated_end_error_m is None
+                else round(1000 * st.generated_end_error_m, 1),
+                round(1000 * st.end_error_m, 1),
+                _verdict(bool(st.reached)),
+            )
+            for st in records
+        ],
+    )
+
+
+def _read_events(events: list[dict[str, Any]]) -> list[Any]:
+    """The events of ``execution.json`` this version reads (others, of older runs, left out)."""
+    from handlfd.simulation.events import event_from_json
+
+    out = []
+    for e in events:
+        try:
+            out.append(event_from_json(e))
+        except (KeyError, ValueError):
+            continue
+    return out
+
+
+def _events_tables(events: list[Any]) -> str:
+    """The clearances kept on the physics and the generated motions' goal errors."""
+    from handlfd.simulation.events import Clearance, DmpGoalErrors, GoalErrors
+
+    out = ""
+    clearances = [e for e in events if isinstance(e, Clearance)]
+    if clearances:
+        out += "<p>Clearance kept from cubes a motion does not handle (on the physics):</p>"
+        out += _table(
+            ("motion", "object", "least [mm]"),
+            [(e.phase, e.object, round(1000 * e.least_m, 1)) for e in clearances],
+        )
+    for e in events:
+        if isinstance(e, GoalErrors):
+            name = "DMP" if isinstance(e, DmpGoalErrors) else "TP-GMM"
+            out += f"<p>{name} end points against the relocated goals:</p>" + _table(
+                ("segment", "object", "error [mm]"),
+                [(s.skill, s.object, round(1000 * s.goal_error_m, 2)) for s in e.segments],
+            )
     return out
 
 
