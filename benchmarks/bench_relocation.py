@@ -25,6 +25,7 @@ import numpy as np
 from handlfd import workflow
 from handlfd.errors import HandlfdError
 from handlfd.generalization.relocation import relocation_problems
+from handlfd.simulation.events import Clearance, PhaseStart
 from handlfd.synth import SCENARIOS, synthesize
 
 
@@ -86,7 +87,7 @@ def main() -> None:
                 result = workflow.run(task)
                 ok, err = result.success, max(v["error_m"] for v in result.objects.values())
                 least = min(
-                    (e["least_m"] for e in result.events if e["event"] == "clearance"),
+                    (e.least_m for e in result.events if isinstance(e, Clearance)),
                     default=np.inf,
                 )
             except HandlfdError as exc:  # unreachable after the move
@@ -103,7 +104,11 @@ def main() -> None:
                     f"object {worst} off by {1000 * err:.0f} mm"
                 )
             if motion == "dmp" and err == err:
-                travels = [e["generated"] for e in result.events if "generated" in e]
+                travels = [
+                    e.generated
+                    for e in result.events
+                    if isinstance(e, PhaseStart) and e.generated is not None
+                ]
                 planned = len(travels) - sum(travels)
                 if planned:
                     print(f"  {scenario}: {planned} of {len(travels)} DMP travels out of reach")

@@ -79,7 +79,7 @@ def simulated_success(train, test) -> tuple[dict[str, list[tuple[bool, float]]],
                 result = workflow.run(task)
                 err = max(v["error_m"] for v in result.objects.values())
                 out[name].append((result.success, err))
-                travels[name] += [st for st in result.steps if st["motion"] is not None]
+                travels[name] += [st for st in result.steps if st.motion is not None]
                 if not result.success:
                     worst = max(result.objects, key=lambda k: result.objects[k]["error_m"])
                     print(f"  {name}: object {worst} off by {1000 * err:.0f} mm; moves {moves}")
@@ -140,9 +140,9 @@ def main() -> None:
     for name, r in success.items():
         ok = [x[0] for x in r]
         errs = np.array([x[1] for x in r], dtype=float)
-        kinds = [st["motion"] for st in travels[name]]
+        kinds = [st.motion for st in travels[name]]
         ends = 1000 * np.array(
-            [st["generated_end_error_m"] for st in travels[name] if st["generated_end_error_m"]]
+            [st.generated_end_error_m for st in travels[name] if st.generated_end_error_m]
         )
         print(
             f"| {name} | {len(r)} | {100 * np.mean(ok):.0f} % | {1000 * np.nanmedian(errs):.1f} "

@@ -65,6 +65,7 @@ CONDITIONS: dict[str, tuple[str, float, dict[str, float], dict[str, Any]]] = {
 def run(job: tuple[str, str, int]) -> dict[str, Any]:
     """One recording of a condition, processed, segmented, executed."""
     from handlfd import workflow
+    from handlfd.simulation.events import PushResult
     from handlfd.synth import synthesize
 
     condition, scenario, seed = job
@@ -81,8 +82,8 @@ def run(job: tuple[str, str, int]) -> dict[str, Any]:
         row.update(
             success=result.success,
             max_error_m=max(v["error_m"] for v in result.objects.values()),
-            pushes=[e["error_m"] for e in result.events if e["event"] == "push result"],
-            not_reached=[st["what"] for st in result.steps if not st["reached"]],
+            pushes=[e.error_m for e in result.events if isinstance(e, PushResult)],
+            not_reached=[st.what for st in result.steps if not st.reached],
         )
     except HandlfdError as exc:
         row.update(success=False, max_error_m=float("nan"), pushes=[], error=str(exc))

@@ -44,17 +44,6 @@ class Event:
         }
         return cls(**values)
 
-    # Read-only access by the JSON keys, for readers that still match events by their
-    # names (ui/app.py, benchmarks/): to go once they dispatch by type.
-    def __getitem__(self, key: str) -> Any:
-        return self.to_json()[key]
-
-    def __contains__(self, key: object) -> bool:
-        return key in self.to_json()
-
-    def get(self, key: str, default: Any = None) -> Any:
-        return self.to_json().get(key, default)
-
 
 @dataclass(frozen=True, kw_only=True)
 class RobotBase(Event):

@@ -53,11 +53,6 @@ class StepRecord:
         """The step of its ``execution.json`` dict."""
         return cls(**{k: data[k] for k in cls.__dataclass_fields__})
 
-    # Read-only access by the JSON keys, for readers that still index steps (ui/app.py,
-    # benchmarks/): to go once they read the fields.
-    def __getitem__(self, key: str) -> Any:
-        return self.to_json()[key]
-
 
 @dataclass
 class ExecutionResult:

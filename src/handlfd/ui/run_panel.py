@@ -7,9 +7,20 @@ robot where the objects are now, say how it went, and send the results to the br
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from handlfd.errors import HandlfdError
+from handlfd.simulation.events import (
+    ClampedToReach,
+    CorrectionBlocked,
+    CorrectionOutOfReach,
+    CorrectivePush,
+    Event,
+    GraspRetry,
+)
+
+if TYPE_CHECKING:
+    from handlfd.simulation.result import StepRecord
 
 EXPORTS = (
     ("program", "program.json"),
@@ -79,37 +90,37 @@ class RunPanel:
         self._info(f"{name} sent ({len(content) / 1024:.0f} KiB).")
 
 
-def _run_notes(events: list[dict[str, Any]], steps: list[dict[str, Any]]) -> list[str]:
+def _run_notes(events: list[Event], steps: list[StepRecord]) -> list[str]:
     """What the robot did differently from the plan: corrections, poses out of reach,
     generated motions bent or replaced, steps not reached."""
     notes = []
     for st in steps:
-        if (st["motion"] or "").endswith("(corrected)"):
+        if (st.motion or "").endswith("(corrected)"):
             notes.append(
-                f"step {st['step']} ({st['what']}): generated motion bent onto its goal "
-                f"({1000 * st['generated_end_error_m']:.0f} mm off)"
+                f"step {st.step} ({st.what}): generated motion bent onto its goal "
+                f"({1000 * (st.generated_end_error_m or 0.0):.0f} mm off)"
             )
-        elif st["motion_note"]:
-            notes.append(f"step {st['step']} ({st['what']}): planner instead ({st['motion_note']})")
-        if not st["reached"]:
+        elif st.motion_note:
+            notes.append(f"step {st.step} ({st.what}): planner instead ({st.motion_note})")
+        if not st.reached:
             notes.append(
-                f"step {st['step']} ({st['what']}) **did not reach its goal** "
-                f"({1000 * st['end_error_m']:.0f} mm off)"
+                f"step {st.step} ({st.what}) **did not reach its goal** "
+                f"({1000 * st.end_error_m:.0f} mm off)"
             )
     for e in events:
-        if e["event"] == "clamped to reach":
-            how = f"pulled into reach by up to {1000 * e['moved_m']:.0f} mm" if e["poses"] else ""
-            if e["shortened_m"]:
-                how = f"glide shortened by {1000 * e['shortened_m']:.0f} mm" + (
+        if isinstance(e, ClampedToReach):
+            how = f"pulled into reach by up to {1000 * e.moved_m:.0f} mm" if e.poses else ""
+            if e.shortened_m:
+                how = f"glide shortened by {1000 * e.shortened_m:.0f} mm" + (
                     f", {how}" if how else ""
                 )
-            notes.append(f"step {e['step']} ({e['phase']}) out of the arm's reach: {how}")
-        elif e["event"] == "corrective push":
-            notes.append(f"cube {e['object']} pushed again ({1000 * e['error_m']:.0f} mm off)")
-        elif e["event"] == "correction out of reach":
-            notes.append(f"cube {e['object']}: no {e['correction']} (out of the arm's reach)")
-        elif e["event"] == "correction blocked":
-            notes.append(f"cube {e['object']}: no {e['correction']} ({e['reason']})")
-        elif e["event"] == "grasp retry":
-            notes.append(f"grasp of cube {e['object']} made again ({e['reason']})")
+            notes.append(f"step {e.step} ({e.phase}) out of the arm's reach: {how}")
+        elif isinstance(e, CorrectivePush):
+            notes.append(f"cube {e.object} pushed again ({1000 * e.error_m:.0f} mm off)")
+        elif isinstance(e, CorrectionOutOfReach):
+            notes.append(f"cube {e.object}: no {e.correction} (out of the arm's reach)")
+        elif isinstance(e, CorrectionBlocked):
+            notes.append(f"cube {e.object}: no {e.correction} ({e.reason})")
+        elif isinstance(e, GraspRetry):
+            notes.append(f"grasp of cube {e.object} made again ({e.reason})")
     return notes
