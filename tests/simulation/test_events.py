@@ -100,7 +100,7 @@ CASES = [
         {"t": 8.0, "event": "dropped off the table", "object": 5},
     ),
     (
-        ev.DmpGoalErrors(t=0.0, segments=(ev.SegmentGoalError("pick_up", 3, 0.0002),)),
+        ev.DmpGoalErrors(t=0.0, segments=(ev.GoalError("pick_up", 3, 0.0002),)),
         {
             "t": 0.0,
             "event": "dmp goal errors",
@@ -108,7 +108,7 @@ CASES = [
         },
     ),
     (
-        ev.TpgmmGoalErrors(t=0.0, segments=(ev.SegmentGoalError("move_to", None, 0.01),)),
+        ev.TpgmmGoalErrors(t=0.0, segments=(ev.GoalError("move_to", None, 0.01),)),
         {
             "t": 0.0,
             "event": "tpgmm goal errors",
