@@ -126,7 +126,7 @@ def test_an_event_gives_the_json_of_execution_json_and_reads_back(
     assert json.dumps(got) == json.dumps(data)  # the same keys in the same order
     back = ev.event_from_json(json.loads(json.dumps(data)))
     assert type(back) is type(event) and back == event
-    assert event["event"] == data["event"] and ("object" in event) == ("object" in data)
+    assert event.name == data["event"]
 
 
 def test_an_event_of_no_known_kind_is_refused() -> None:

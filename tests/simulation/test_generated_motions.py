@@ -87,8 +87,9 @@ def test_a_generated_motion_that_misses_its_goal_is_bent_onto_it_or_replaced(off
     assert st.reached and st.end_error_m <= 0.01, st
     # The other travels ran as generated: they ended on their goals.
     for k, other in by_step.items():
-        if k != place + 1 and other["motion"] is not None:
-            assert other["motion"] == "tpgmm" and other["generated_end_error_m"] < 1e-6, other
+        if k != place + 1 and other.motion is not None:
+            err = other.generated_end_error_m
+            assert other.motion == "tpgmm" and err is not None and err < 1e-6, other
 
 
 def test_a_step_the_robot_did_not_reach_is_not_a_success() -> None:
