@@ -60,3 +60,18 @@ def test_a_real_hand_only_recording_processes_and_segments(skeleton: Path, tmp_p
     assert default_skill_config().sequence_problem(list(labels.skills)) is None
     assert all(s.object is None for s in labels)
     assert structure_problems(labels, demo.t, demo.p_ref_tcp[:, 2]) == []
+
+
+@pytest.mark.parametrize("method", ["rules", "finger", "proximity"])
+def test_every_baseline_cuts_a_hand_only_recording(method: str, tmp_path: Path) -> None:
+    """The rule-based baseline once took object 0 of a recording without objects."""
+    folder = tmp_path / "rec"
+    assert main(["import", "fpha", str(SEQUENCES[0]), "--out", str(folder)]) == 0
+    demo = process(read_recording(folder)).demonstration
+    labels = segment_demonstration(demo, method=method)  # type: ignore[arg-type]
+    labels.check_covers(float(demo.t[0]), demo.end)
+    # No object to come near: the proximity baseline has nothing to cut at.
+    assert len(labels.segments) >= (1 if method == "proximity" else 2)
+    assert all(s.object is None for s in labels)
+    if method == "rules":  # the others cut without naming skills (thesis 4.1's baselines)
+        assert default_skill_config().sequence_problem(list(labels.skills)) is None

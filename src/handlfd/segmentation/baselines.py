@@ -99,10 +99,13 @@ def _moved(demo: Demonstration, a: int, b: int) -> int | None:
     return k if d[k] > 0.02 else None
 
 
-def _nearest(demo: Demonstration, a: int, b: int) -> int:
-    """Index of the object the TCP comes nearest to between samples ``a`` and ``b``."""
+def _nearest(demo: Demonstration, a: int, b: int) -> int | None:
+    """Index of the object the TCP comes nearest to between samples ``a`` and ``b`` (None
+    in a hand-only recording)."""
+    if not demo.object_ids.size:
+        return None
     prox = np.nan_to_num(demo.proximity[a : b + 1], nan=np.inf)
-    return int(np.argmin(prox.min(axis=0))) if demo.object_ids.size else 0
+    return int(np.argmin(prox.min(axis=0)))
 
 
 def _skills_by_rules(
