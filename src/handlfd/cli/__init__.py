@@ -11,7 +11,7 @@ import sys
 
 import typer
 
-from handlfd.cli.common import app, bundled_demo_path, err_console, out_console
+from handlfd.cli.common import app, bundled_demo_path, err_console, out_console, styled
 from handlfd.errors import HandlfdError
 
 # The verbs, a module per group, registered in the order --help lists them.
@@ -26,7 +26,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         status = app(args=argv, standalone_mode=False)
     except HandlfdError as exc:
-        err_console.print(f"[bold red]handlfd: error:[/] {exc}", highlight=False, soft_wrap=True)
+        err_console.print(
+            styled(("handlfd: error:", "bold red"), f" {exc}"), highlight=False, soft_wrap=True
+        )
         return 2
     except typer.Exit as exc:
         return int(exc.exit_code)
@@ -42,7 +44,10 @@ def main(argv: list[str] | None = None) -> int:
             return int(exc.exit_code)
         err_console.print_exception()
         err_console.print(
-            "[bold red]handlfd: internal error[/] (please report it with the trace above)"
+            styled(
+                ("handlfd: internal error", "bold red"),
+                " (please report it with the trace above)",
+            )
         )
         return 1
     return status if isinstance(status, int) else 0

@@ -7,27 +7,72 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+import typer.core
 from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
+from rich.text import Text
 
 from handlfd.errors import HandlfdError
 from handlfd.workflow import bundled_demo_path  # noqa: F401  (handlfd.cli.bundled_demo_path)
 
+
+class LiteralGroup(typer.core.TyperGroup):
+    """The command tree whose help shows every text as written.
+
+    Typer's rich help reads help texts as console markup, so that a bracketed lowercase unit
+    ("[m]", "[deg]", "[x, y, z]") vanished; the texts of every verb, group and option are
+    escaped here, once, as the tree is built. Flags get no type column ("--help <bool>"):
+    their names say all.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        _literal_help(self)
+
+
+def _literal_help(command: Any) -> None:
+    """Escape the help texts of ``command`` and of everything under it, in place (once)."""
+    if getattr(command, "_handlfd_literal", False):
+        return
+    command._handlfd_literal = True
+    for attr in ("help", "short_help", "epilog"):
+        if getattr(command, attr, None):
+            setattr(command, attr, escape(getattr(command, attr)))
+    help_option = command.get_help_option(typer.Context(command, **command.context_settings))
+    for param in [*command.params, *([help_option] if help_option is not None else [])]:
+        if getattr(param, "help", None):
+            param.help = escape(param.help)
+        if getattr(param, "is_flag", False) and not getattr(param, "count", False):
+            param.metavar = ""
+    for sub in getattr(command, "commands", {}).values():
+        _literal_help(sub)
+
+
 app = typer.Typer(
     name="handlfd",
+    cls=LiteralGroup,
     help="Teach a robot table-top manipulation by showing it with your hand.",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode="rich",
 )
 
 
-out_console = Console()
+# Everything handlfd prints goes through these two consoles, and they read no markup: a
+# bracketed unit in a table header ("final [m]"), a note or an error sentence ("'position'
+# [x, y, z]") is shown as written. What is styled is styled with rich.text.Text.
+out_console = Console(markup=False)
 
 
-err_console = Console(stderr=True)
+err_console = Console(stderr=True, markup=False)
+
+
+def styled(*parts: str | tuple[str, str]) -> Text:
+    """A line of plain strings and (text, style) pairs, e.g. ``styled(("note:", "bold"), " x")``."""
+    return Text.assemble(*parts)
 
 
 class HandFilter(StrEnum):
@@ -43,7 +88,7 @@ class Noise(StrEnum):
 
 def _progress() -> Progress:
     return Progress(
-        TextColumn("[bold]{task.description}"),
+        TextColumn("{task.description}", style="bold", markup=False),
         BarColumn(),
         MofNCompleteColumn(),
         TimeElapsedColumn(),
@@ -54,7 +99,7 @@ def _progress() -> Progress:
 
 def _note(text: str) -> None:
     """A note on stderr (how the reference frame was found, an optional package missing)."""
-    err_console.print(f"note: {escape(text)}")
+    err_console.print(f"note: {text}")
 
 
 def _process_noted(recording: Any, config: Any = None) -> Any:
@@ -109,9 +154,9 @@ def _print_summary(summary: dict[str, Any]) -> None:
             f"labels: {labels['segments']} segments: " + " -> ".join(map(str, labels["sequence"]))
         )
     for limit in summary["limits"]:
-        err_console.print(f"[bold]note:[/] {escape(limit)}")
+        err_console.print(styled(("note:", "bold"), f" {limit}"))
     for problem in summary["problems"]:
-        err_console.print(f"[bold red]problem:[/] {escape(problem)}")
+        err_console.print(styled(("problem:", "bold red"), f" {problem}"))
 
 
 def _print_processing(report: dict[str, Any], out: Path) -> None:
@@ -289,8 +334,10 @@ def _print_execution(result: Any, out: Path) -> None:
     from handlfd.simulation.events import Clearance, PhaseStart
 
     table = Table(
-        title=f"{result.mode} execution -> {out}: "
-        + ("[green]success[/]" if result.success else "[red]failed[/]")
+        title=styled(
+            f"{result.mode} execution -> {out}: ",
+            ("success", "green") if result.success else ("failed", "red"),
+        )
     )
     for col in ("object", "final [m]", "expected [m]", "error [mm]"):
         table.add_column(col)
@@ -327,10 +374,10 @@ def _print_execution(result: Any, out: Path) -> None:
             out_console.print(line)
 
 
-def _step_lines(st: Any) -> list[str]:
+def _step_lines(st: Any) -> list[str | Text]:
     """What a program step's record (a StepRecord) is worth saying: a generated motion bent
     or replaced, the step's goal not reached."""
-    lines = []
+    lines: list[str | Text] = []
     motion = st.motion or ""
     if motion.endswith("(corrected)"):
         lines.append(
@@ -344,8 +391,11 @@ def _step_lines(st: Any) -> list[str]:
         )
     if not st.reached:
         lines.append(
-            f"  [red]step {st.step} ({st.what}) did not reach its goal[/]: the TCP "
-            f"came no nearer than {1000 * st.end_error_m:.1f} mm"
+            styled(
+                "  ",
+                (f"step {st.step} ({st.what}) did not reach its goal", "red"),
+                f": the TCP came no nearer than {1000 * st.end_error_m:.1f} mm",
+            )
         )
     return lines
 
