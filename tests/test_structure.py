@@ -1,16 +1,11 @@
 """The shape of the code (STYLE.md): stage imports point down the pipeline, files and
-functions stay short, the chain of stages is written once (handlfd.workflow).
-
-What is over a limit today is listed with its size: a listed file or function may only
-shrink (the test fails when one grows, and when one comes under its limit: take it off the
-list), and nothing new may pass a limit."""
+functions stay short, a command of the command line is thin, the chain of stages is written
+once (handlfd.workflow)."""
 
 from __future__ import annotations
 
 import ast
 from pathlib import Path
-
-import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "handlfd"
 #: The pipeline's stages in order: a stage may import itself and the stages before it.
@@ -27,12 +22,8 @@ STAGES = (
 MAX_FILE_LINES = 600
 MAX_FUNCTION_LINES = 80
 
-#: Imports that point up the pipeline today: (stage, the later stage it imports) -> why.
-UPWARD_TODAY: dict[tuple[str, str], str] = {}
-#: Files over MAX_FILE_LINES today, with their length.
-LONG_FILES_TODAY: dict[str, int] = {}
-#: Functions over MAX_FUNCTION_LINES today, with their length.
-LONG_FUNCTIONS_TODAY: dict[str, int] = {}
+#: A command of the command line parses, calls the workflow and prints.
+MAX_COMMAND_LINES = 50
 
 
 def _sources() -> list[tuple[str, ast.Module, int]]:
@@ -93,10 +84,7 @@ def test_stage_imports_point_down_the_pipeline() -> None:
         for target in _imports(tree):
             if target in STAGES and STAGES.index(target) > STAGES.index(stage):
                 upward.setdefault((stage, target), []).append(rel)
-    new = {k: v for k, v in upward.items() if k not in UPWARD_TODAY}
-    assert not new, f"imports from a stage to a later one: {new}"
-    gone = set(UPWARD_TODAY) - set(upward)
-    assert not gone, f"no longer imported upwards, take off UPWARD_TODAY: {gone}"
+    assert not upward, f"imports from a stage to a later one: {upward}"
 
 
 def test_the_simulation_takes_a_program_and_nothing_upstream() -> None:
@@ -127,18 +115,36 @@ def test_no_stage_chains_the_stages_again() -> None:
         assert len(used) <= 1, f"{rel} chains {sorted(used)}: call handlfd.workflow"
 
 
-@pytest.mark.parametrize("limit", ["files", "functions"])
-def test_files_and_functions_stay_short(limit: str) -> None:
-    if limit == "files":
-        sizes = {rel: n for rel, _, n in SOURCES}
-        today, most = LONG_FILES_TODAY, MAX_FILE_LINES
-    else:
-        sizes = {f"{rel}:{name}": n for rel, tree, _ in SOURCES for name, n in _functions(tree)}
-        today, most = LONG_FUNCTIONS_TODAY, MAX_FUNCTION_LINES
-    over = {k: n for k, n in sizes.items() if n > most}
-    new = {k: n for k, n in over.items() if k not in today}
-    assert not new, f"over {most} lines: {new}"
-    grown = {k: (n, today[k]) for k, n in over.items() if k in today and n > today[k]}
-    assert not grown, f"grew (now, listed): {grown}"
-    done = sorted(set(today) - set(over))
-    assert not done, f"now within {most} lines, take off the list: {done}"
+def test_files_and_functions_stay_short() -> None:
+    files = {rel: n for rel, _, n in SOURCES if n > MAX_FILE_LINES}
+    assert not files, f"files over {MAX_FILE_LINES} lines: {files}"
+    functions = {
+        f"{rel}:{name}": n
+        for rel, tree, _ in SOURCES
+        for name, n in _functions(tree)
+        if n > MAX_FUNCTION_LINES
+    }
+    assert not functions, f"functions over {MAX_FUNCTION_LINES} lines: {functions}"
+
+
+def _is_command(node: ast.FunctionDef) -> bool:
+    """Whether a function is registered as a command (``@app.command(...)``)."""
+    for d in node.decorator_list:
+        call = d.func if isinstance(d, ast.Call) else d
+        if isinstance(call, ast.Attribute) and call.attr == "command":
+            return True
+    return False
+
+
+def test_a_command_is_thin() -> None:
+    commands = {}
+    for rel, tree, _ in SOURCES:
+        if not rel.startswith("cli/"):
+            continue
+        for node in ast.walk(tree):
+            if isinstance(node, ast.FunctionDef) and _is_command(node):
+                start = min(d.lineno for d in node.decorator_list)
+                commands[f"{rel}:{node.name}"] = int(node.end_lineno or 0) - start + 1
+    assert len(commands) >= 20, f"found only {sorted(commands)}: is the walk right?"
+    long = {k: n for k, n in commands.items() if n > MAX_COMMAND_LINES}
+    assert not long, f"commands over {MAX_COMMAND_LINES} lines: {long}"
