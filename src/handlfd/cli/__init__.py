@@ -15,8 +15,11 @@ from handlfd.cli.common import app, bundled_demo_path, err_console, out_console,
 from handlfd.errors import HandlfdError
 
 # The verbs, a module per group, registered in the order --help lists them.
-for _group in ("recordings", "demonstrations", "robot", "benches", "apps"):
+for _group in ("recordings", "demonstrations", "robot", "benches", "apps", "info"):
     importlib.import_module(f"handlfd.cli.{_group}")
+
+# The options of ``handlfd`` itself (--version) before any verb.
+app.callback()(importlib.import_module("handlfd.cli.info").root_options)
 
 __all__ = ["app", "bundled_demo_path", "err_console", "main", "out_console"]
 

@@ -55,7 +55,7 @@ app = typer.Typer(
     cls=LiteralGroup,
     help="Teach a robot table-top manipulation by showing it with your hand.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
     rich_markup_mode="rich",
 )
