@@ -31,6 +31,13 @@ class LiteralGroup(typer.core.TyperGroup):
         super().__init__(*args, **kwargs)
         _literal_help(self)
 
+    def get_params(self, ctx: Any) -> list[Any]:
+        # Typer appends the completion options after the tree is built.
+        params = super().get_params(ctx)
+        for param in params:
+            _literal_param(param)
+        return params
+
 
 def _literal_help(command: Any) -> None:
     """Escape the help texts of ``command`` and of everything under it, in place (once)."""
@@ -42,12 +49,20 @@ def _literal_help(command: Any) -> None:
             setattr(command, attr, escape(getattr(command, attr)))
     help_option = command.get_help_option(typer.Context(command, **command.context_settings))
     for param in [*command.params, *([help_option] if help_option is not None else [])]:
-        if getattr(param, "help", None):
-            param.help = escape(param.help)
-        if getattr(param, "is_flag", False) and not getattr(param, "count", False):
-            param.metavar = ""
+        _literal_param(param)
     for sub in getattr(command, "commands", {}).values():
         _literal_help(sub)
+
+
+def _literal_param(param: Any) -> None:
+    """Escape an option's help text (once); a flag gets no type column."""
+    if getattr(param, "_handlfd_literal", False):
+        return
+    param._handlfd_literal = True
+    if getattr(param, "help", None):
+        param.help = escape(param.help)
+    if getattr(param, "is_flag", False) and not getattr(param, "count", False):
+        param.metavar = ""
 
 
 app = typer.Typer(

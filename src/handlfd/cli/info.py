@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.markup import escape
 from rich.table import Table
 
 from handlfd.cli.common import app, err_console, out_console
@@ -79,19 +78,19 @@ def skills_cmd(
         }
         out_console.print_json(json.dumps(data))
         return
-    table = Table(title=f"skills of {escape(config.source)}")
+    table = Table(title=f"skills of {config.source}")
     for col in ("skill", "held", "then", "definition"):
         table.add_column(col)
     for s in config.skills.values():
         table.add_row(
-            escape(s.name),
+            s.name,
             "yes" if s.held == "yes" else "no",
-            escape(", ".join(follow[s.name]) or "(nothing: ends a task)"),
-            escape(s.description),
+            ", ".join(follow[s.name]) or "(nothing: ends a task)",
+            s.description,
         )
     out_console.print(table)
     out_console.print(
-        "a task starts with " + escape(", ".join(sorted(config.grammar.get(START, ())))),
+        "a task starts with " + ", ".join(sorted(config.grammar.get(START, ()))),
         highlight=False,
     )
 
@@ -132,17 +131,15 @@ def scenarios_cmd(as_json: AsJson = False) -> None:
     table.add_column()
     for name, row in rows.items():
         table.add_row(
-            escape(name),
-            escape(_compact(row["sequence"])),
+            name,
+            _compact(row["sequence"]),
             f"{len(row['skills'])} segments",
-            escape(row["title"]),
+            row["title"],
         )
     out_console.print(table, highlight=False)
     err_console.print(
-        escape(
-            "sequence: skill[@OBJECT[:ONTO]],... with OBJECT a marker id (1..7) or a role "
-            "letter (A, B, C: distinct objects drawn per seed); the rises (move_with, "
-            "move_to) are inserted when none is written. handlfd skills lists the skills."
-        ),
+        "sequence: skill[@OBJECT[:ONTO]],... with OBJECT a marker id (1..7) or a role "
+        "letter (A, B, C: distinct objects drawn per seed); the rises (move_with, "
+        "move_to) are inserted when none is written. handlfd skills lists the skills.",
         highlight=False,
     )
