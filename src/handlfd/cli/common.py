@@ -266,6 +266,10 @@ AxisRemapOption = Annotated[
     str | None, typer.Option(help="Camera axis remap while reading: 'thesis' (eq. 3.1).")
 ]
 MotionOption = Annotated[Motion, typer.Option(help=MOTION_HELP)]
+TemplatesOption = Annotated[
+    Path | None,
+    typer.Option(help="Template file or folder (default: the templates shipped with handlfd)."),
+]
 
 
 def _scene_config(base: str | None, robot: Path | None, flange_site: str = "attachment_site"):  # type: ignore[no-untyped-def]
@@ -313,15 +317,33 @@ def _task_model(model: Path | None) -> Any:
     return load_task_model(model)
 
 
-def _teach(rec: Path, segments: Path | None = None) -> Any:
-    """A recording taught: processed, segmented (unless ``segments`` are given), its task
-    program with the segments' DMPs."""
+def _templates(
+    templates: Path | None, segments: Path | None = None, source: Path | None = None
+) -> Any:
+    """The templates of ``--templates`` (None without: the shipped ones); one sentence when
+    nothing is segmented with them (``--segments`` given, or a program as ``source``)."""
+    if templates is None:
+        return None
+    if segments is not None:
+        raise HandlfdError("--templates segments the recording; with --segments drop one of them.")
+    if source is not None and source.suffix == ".json":
+        raise HandlfdError("--templates segments a recording (REC); a program is already cut.")
+    from handlfd.segmentation.api import load_templates
+
+    return load_templates(templates)
+
+
+def _teach(rec: Path, segments: Path | None = None, templates: Any = None) -> Any:
+    """A recording taught: processed, segmented (unless ``segments`` are given; with
+    ``templates``, loaded ones, or the shipped ones), its task program with the segments'
+    DMPs."""
     from handlfd import workflow
     from handlfd.recording import read_labels, read_recording
 
     return workflow.teach(
         read_recording(rec),
         segments=read_labels(segments) if segments is not None else None,
+        templates=templates,
         source=str(rec),
         say=_note,
     )

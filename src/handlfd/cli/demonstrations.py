@@ -17,6 +17,7 @@ from handlfd.cli.common import (
     RecArg,
     RunOut,
     Search,
+    TemplatesOption,
     _print_processing,
     _process_noted,
     _progress,
@@ -111,10 +112,6 @@ MethodOption = Annotated[Method, typer.Option(help="hmm (templates), rules, fing
 SearchOption = Annotated[
     Search,
     typer.Option(help="hmm search: optimal (dynamic programming) or greedy (the thesis's)."),
-]
-TemplatesOption = Annotated[
-    Path | None,
-    typer.Option(help="Template file or folder (default: the templates shipped with handlfd)."),
 ]
 Dtw = Annotated[bool, typer.Option(help="DTW-align segments to the template means before scoring.")]
 

@@ -16,6 +16,7 @@ from handlfd.cli.common import (
     RecArg,
     RecOrProgramArg,
     RunOut,
+    TemplatesOption,
     _note,
     _parse_moves,
     _print_execution,
@@ -24,6 +25,7 @@ from handlfd.cli.common import (
     _scene_config,
     _task_model,
     _teach,
+    _templates,
     app,
     out_console,
     write_execution,
@@ -69,6 +71,7 @@ def simulate(
     motion: MotionOption = Motion.planner,
     model: TaskModel = None,
     force: ForceRun = False,
+    templates: TemplatesOption = None,
 ) -> None:
     """Reproduce the demonstration on the simulated KUKA iiwa 14 (MuJoCo physics)."""
     from handlfd.simulation.video import VideoRecorder, ensure_offscreen_gl
@@ -76,6 +79,7 @@ def simulate(
     ensure_offscreen_gl()
     scene = _scene_config(base, robot, flange_site)
     task_model = _task_model(model)
+    tpl = _templates(templates, segments, rec)
     if motion != Motion.planner and mode == Mode.replay:
         raise HandlfdError("--motion applies to segmented execution; replay follows the hand.")
     recorder = VideoRecorder() if video else None
@@ -83,7 +87,9 @@ def simulate(
     if rec.suffix == ".json":  # a task program
         result = _simulate_program(rec, out, force, **how)
     else:
-        result = _simulate_recording(rec, out, force, mode=mode, segments=segments, **how)
+        result = _simulate_recording(
+            rec, out, force, mode=mode, segments=segments, templates=tpl, **how
+        )
     _print_execution(result, out)
     if not result.success:
         raise typer.Exit(3)
@@ -120,6 +126,7 @@ def _simulate_recording(  # type: ignore[no-untyped-def]
     task_model,
     scene,
     recorder,
+    templates=None,
 ) -> Any:
     """The recording ``rec`` taught (its ``segments``, or segmented now) and run in ``mode``;
     the segments (segmented) and the execution into the run folder."""
@@ -133,6 +140,7 @@ def _simulate_recording(  # type: ignore[no-untyped-def]
         taught = workflow.teach(
             recording,
             segments=read_labels(segments) if segments is not None else None,
+            templates=templates,
             with_program=mode == Mode.segmented,
             motions=motion == Motion.dmp,
             source=str(rec),
@@ -163,12 +171,14 @@ def program_cmd(
         Path | None, typer.Option(help="Segments to use (default: segment the recording now).")
     ] = None,
     force: Annotated[bool, typer.Option(help="Replace an existing program file.")] = False,
+    templates: TemplatesOption = None,
 ) -> None:
     """Turn a demonstration into an editable task program (skills with reusable parameters)."""
     _refuse_existing(out, force)
+    tpl = _templates(templates, segments)
     with _progress() as bar:
         task = bar.add_task("processing and segmenting", total=1)
-        program = _teach(rec, segments).program
+        program = _teach(rec, segments, tpl).program
         bar.advance(task)
     program.save(out)
     table = Table(title=f"task program -> {out}")
@@ -186,6 +196,7 @@ def learn_cmd(
     ],
     out: Annotated[Path, typer.Option("--out", "-o", help="Model folder (created).")],
     force: Annotated[bool, typer.Option(help="Replace an existing model folder.")] = False,
+    templates: TemplatesOption = None,
 ) -> None:
     """Learn a TP-GMM per skill from several demonstrations of the same task."""
     from handlfd import workflow
@@ -195,11 +206,14 @@ def learn_cmd(
 
     if len(recordings) < 2:
         raise HandlfdError("learn needs at least two demonstrations of the task; got one.")
+    tpl = _templates(templates)
     with _progress() as bar:
         task = bar.add_task("processing and segmenting", total=len(recordings))
         runs = []
         for rec in recordings:
-            taught = workflow.teach(read_recording(rec), with_program=False, say=_note)
+            taught = workflow.teach(
+                read_recording(rec), templates=tpl, with_program=False, say=_note
+            )
             runs.append((rec, taught.demo, taught.labels))
             bar.advance(task)
     steps = learn_task_model(runs)
