@@ -252,6 +252,11 @@ def adapt_cmd(
     ] = None,
     motion: MotionOption = Motion.dmp,
     force: ForceRun = False,
+    base: Base = None,
+    robot: Robot = None,
+    flange_site: FlangeSite = "attachment_site",
+    segments: SegmentsToRun = None,
+    templates: TemplatesOption = None,
 ) -> None:
     """Move objects and run the task again: the adapted program, its execution, its video."""
     from handlfd.outputs import staged_output
@@ -263,12 +268,17 @@ def adapt_cmd(
     if model is not None and source.suffix == ".json":
         raise HandlfdError("--model needs the recording (REC), not a program: give REC.")
     task_model = _task_model(model)
+    if segments is not None and source.suffix == ".json":
+        raise HandlfdError("--segments cut a recording (REC); a program is already cut.")
+    tpl = _templates(templates, segments, source)
+    scene = _scene_config(base, robot, flange_site)
     with staged_output(out, force=force) as stage, _progress() as bar:
         task = bar.add_task("adapting", total=2)
-        taught = Program.load(source) if source.suffix == ".json" else _teach(source)
+        is_program = source.suffix == ".json"
+        taught = Program.load(source) if is_program else _teach(source, segments, tpl)
         recorder = VideoRecorder() if video else None
         result = _adapt_into(
-            stage, taught, moves, recorder, bar, task, task_model=task_model, motion=motion
+            stage, taught, moves, recorder, bar, task, task_model, motion, scene=scene
         )
     _print_execution(result, out)
     if not result.success:
@@ -276,7 +286,15 @@ def adapt_cmd(
 
 
 def _adapt_into(  # type: ignore[no-untyped-def]
-    stage: Path, taught, moves, recorder, bar, task, task_model=None, motion: Motion = Motion.dmp
+    stage: Path,
+    taught,
+    moves,
+    recorder,
+    bar,
+    task,
+    task_model=None,
+    motion: Motion = Motion.dmp,
+    scene=None,
 ) -> Any:
     """The task (a taught demonstration or a program) adapted to ``moves`` and run: the
     adapted program, the DMPs' plot (from a demonstration), the execution into ``stage``."""
@@ -284,7 +302,7 @@ def _adapt_into(  # type: ignore[no-untyped-def]
 
     adapted = workflow.adapt(taught, moves, motion=motion.value, task_model=task_model)
     bar.update(task, advance=1, description="simulating the adapted task")
-    result = workflow.run(adapted, video=recorder)
+    result = workflow.run(adapted, scene=scene, video=recorder)
     workflow.write_adapted(stage, adapted, result, recorder)
     bar.advance(task)
     return result

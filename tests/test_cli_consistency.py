@@ -1,0 +1,111 @@
+"""The verbs agree: the same options where they do the same thing, the same rules for
+replacing files, sentences instead of Python values, plots that say what they show."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from handlfd import workflow
+from handlfd.cli import main
+from handlfd.errors import HandlfdError
+from handlfd.segmentation.templates import default_templates_path
+
+
+class _Stop(HandlfdError):
+    """Raised by a stand-in for a stage: the verb got this far with these arguments."""
+
+
+@pytest.fixture()
+def rec(tmp_path: Path) -> Path:
+    out = tmp_path / "rec"
+    assert main(["synth", "push@2", "--out", str(out), "--hand-rate", "8"]) == 0
+    return out
+
+
+def _teach_seen(monkeypatch) -> list[dict]:
+    """workflow.teach replaced by a stand-in that keeps what it was given and stops."""
+    seen: list[dict] = []
+
+    def teach(recording, **kwargs):  # type: ignore[no-untyped-def]
+        seen.append(kwargs)
+        raise _Stop("stopped after teach")
+
+    monkeypatch.setattr(workflow, "teach", teach)
+    return seen
+
+
+@pytest.mark.parametrize("verb", ["program", "simulate", "learn", "adapt"])
+def test_templates_reach_the_segmenter(verb, rec: Path, tmp_path: Path, monkeypatch, capsys):
+    seen = _teach_seen(monkeypatch)
+    args = {
+        "program": ["program", str(rec)],
+        "simulate": ["simulate", str(rec)],
+        "learn": ["learn", str(rec), str(rec)],
+        "adapt": ["adapt", str(rec), "--move", "1=0.01,0"],
+    }[verb]
+    out = ["--out", str(tmp_path / "out")]
+    assert main([*args, *out, "--templates", str(default_templates_path())]) == 2
+    assert "stopped after teach" in capsys.readouterr().err
+    assert seen and seen[0]["templates"] is not None
+    assert seen[0]["templates"].skill_names  # the loaded templates, not a path
+    seen.clear()
+    assert main([*args, *out]) == 2
+    assert seen and seen[0].get("templates") is None  # the shipped ones
+    assert main([*args, *out, "--templates", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err
+    assert "template file" in err and "does not exist" in err and not seen[1:]
+
+
+def test_templates_and_segments_exclude_each_other(rec: Path, tmp_path: Path, capsys) -> None:
+    tpl = str(default_templates_path())
+    labels = str(rec / "labels.json")
+    for verb in (["program", str(rec)], ["adapt", str(rec), "--move", "1=0.01,0"]):
+        args = [*verb, "--out", str(tmp_path / "o"), "--segments", labels, "--templates", tpl]
+        assert main(args) == 2
+        assert "with --segments drop one of them" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_adapt_takes_segments(rec: Path, tmp_path: Path, monkeypatch, capsys) -> None:
+    seen = _teach_seen(monkeypatch)
+    args = ["adapt", str(rec), "--move", "1=0.01,0", "--out", str(tmp_path / "o")]
+    assert main([*args, "--segments", str(rec / "labels.json")]) == 2
+    segments = seen[0]["segments"]
+    assert segments is not None and [s.skill for s in segments] == ["push", "move_to"]
+    assert main([*args, "--segments", str(tmp_path / "none.json")]) == 2
+    assert len(seen) == 1 and "none.json" in capsys.readouterr().err
+
+
+def test_adapt_of_a_program_refuses_recording_options(rec: Path, tmp_path: Path, capsys):
+    prog = tmp_path / "program.json"
+    assert (
+        main(["program", str(rec), "--out", str(prog), "--segments", str(rec / "labels.json")]) == 0
+    )
+    capsys.readouterr()
+    args = ["adapt", str(prog), "--move", "1=0.01,0", "--out", str(tmp_path / "o")]
+    assert main([*args, "--segments", str(rec / "labels.json")]) == 2
+    assert "a program is already cut" in capsys.readouterr().err
+    assert main([*args, "--templates", str(default_templates_path())]) == 2
+    assert "a program is already cut" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_adapt_takes_base_and_robot(rec: Path, tmp_path: Path, capsys) -> None:
+    pytest.importorskip("mujoco", reason="needs the sim extra")
+    prog = tmp_path / "program.json"
+    assert (
+        main(["program", str(rec), "--out", str(prog), "--segments", str(rec / "labels.json")]) == 0
+    )
+    obj = json.loads(prog.read_text())["steps"][0]["object"]
+    capsys.readouterr()
+    args = ["adapt", str(prog), "--move", f"{obj}=0.01,0", "--motion", "planner"]
+    assert main([*args, "--out", str(tmp_path / "far"), "--base", "2,2"]) == 2
+    assert "out of the arm's reach" in capsys.readouterr().err
+    assert main([*args, "--out", str(tmp_path / "b"), "--base", "up"]) == 2
+    assert "--base 'up' must be X,Y[,YAW_DEG]" in capsys.readouterr().err
+    assert main([*args, "--out", str(tmp_path / "r"), "--robot", str(tmp_path / "arm.xml")]) == 2
+    assert "arm.xml" in capsys.readouterr().err
+    assert not any((tmp_path / n).exists() for n in ("far", "b", "r"))
