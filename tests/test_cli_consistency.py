@@ -4,6 +4,7 @@ replacing files, sentences instead of Python values, plots that say what they sh
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -109,3 +110,46 @@ def test_adapt_takes_base_and_robot(rec: Path, tmp_path: Path, capsys) -> None:
     assert main([*args, "--out", str(tmp_path / "r"), "--robot", str(tmp_path / "arm.xml")]) == 2
     assert "arm.xml" in capsys.readouterr().err
     assert not any((tmp_path / n).exists() for n in ("far", "b", "r"))
+
+
+def test_report_refuses_to_replace_any_report_without_force(rec: Path, tmp_path: Path, capsys):
+    run = tmp_path / "run"
+    assert main(["process", str(rec), "--out", str(run), "--no-plots"]) == 0
+    assert main(["report", str(run)]) == 0
+    report = run / "report.html"
+    report.write_text("kept")
+    capsys.readouterr()
+    assert main(["report", str(run)]) == 2  # RUN/report.html as --out: the same rule
+    err = capsys.readouterr().err
+    assert "report.html exists" in err and "--force" in err and report.read_text() == "kept"
+    assert main(["report", str(run), "--force"]) == 0 and "<h1>" in report.read_text()
+
+
+@pytest.mark.parametrize("kind", ["ros1.bag", "ros2"])
+def test_export_rosbag_refuses_without_force(kind: str, rec: Path, tmp_path: Path, capsys):
+    pytest.importorskip("rosbags", reason="ROS bags need the capture extra (rosbags)")
+    bag = tmp_path / kind
+    assert main(["export", "rosbag", str(rec), "--out", str(bag)]) == 0
+    size = bag.stat().st_size if bag.is_file() else len(list(bag.iterdir()))
+    capsys.readouterr()
+    assert main(["export", "rosbag", str(rec), "--out", str(bag)]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert main(["export", "rosbag", str(rec), "--out", str(bag), "--force"]) == 0
+    assert (bag.stat().st_size if bag.is_file() else len(list(bag.iterdir()))) == size
+    assert main(["import", "rosbag", str(bag), "--out", str(tmp_path / "back")]) == 0
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".partial")]
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("precious")
+    assert main(["export", "rosbag", str(rec), "--out", str(mine), "--force"]) == 2
+    assert "not a ROS bag" in capsys.readouterr().err
+    assert (mine / "thesis.tex").read_text() == "precious"
+    assert main(["export", "rosbag", str(rec), "--out", str(tmp_path / "x"), "--ros", "3"]) == 2
+    assert "--ros must be 1 or 2, not 3." in capsys.readouterr().err
+
+
+def test_export_rosbag_help_states_one_default(capsys) -> None:
+    assert main(["export", "rosbag", "--help"]) == 0
+    text = " ".join(re.sub("[│╭╮╰╯─]", " ", capsys.readouterr().out).split())
+    assert "default: 1 for FILE.bag, 2 for a folder" in text
+    assert "[default: 0]" not in text and "--force" in text

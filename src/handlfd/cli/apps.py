@@ -33,13 +33,14 @@ def report_cmd(
     out: Annotated[
         Path | None, typer.Option("--out", "-o", help="HTML file (default RUN/report.html).")
     ] = None,
-    force: Annotated[bool, typer.Option(help="Replace an existing --out file.")] = False,
+    force: Annotated[
+        bool, typer.Option(help="Replace an existing report (--out, or RUN/report.html).")
+    ] = False,
 ) -> None:
     """One self-contained HTML report of a run: plots, skills, program, runs, videos."""
     from handlfd.report import write_report
 
-    if out is not None:
-        _refuse_existing(out, force)
+    _refuse_existing(out if out is not None else run / "report.html", force)
     path = write_report(run, out)
     out_console.print(f"report: {path} ({path.stat().st_size / 1e6:.1f} MB; open it in a browser)")
 

@@ -437,12 +437,48 @@ def export_rosbag_cmd(
     out: Annotated[
         Path, typer.Option("--out", "-o", help="FILE.bag (ROS 1) or a folder (ROS 2), created.")
     ],
-    ros: Annotated[int, typer.Option(help="ROS version: 1 or 2 (default: 1 for .bag).")] = 0,
+    ros: Annotated[
+        int | None,
+        typer.Option(help="ROS version, 1 or 2 (default: 1 for FILE.bag, 2 for a folder)."),
+    ] = None,
+    force: Annotated[bool, typer.Option(help="Replace an existing bag.")] = False,
 ) -> None:
     """A recording -> a ROS bag: PoseArray /handlfd/hand, /tf marker_<id> in frame camera."""
-    from handlfd.capture.rosbag import export_rosbag
     from handlfd.recording import read_recording
 
-    version = ros or (1 if out.suffix == ".bag" else 2)
-    path = export_rosbag(read_recording(rec), out, ros=version)
-    out_console.print(f"ROS {version} bag: {path}")
+    version = ros if ros is not None else (1 if out.suffix == ".bag" else 2)
+    if version not in (1, 2):
+        raise HandlfdError(f"--ros must be 1 or 2, not {version}.")
+    recording = read_recording(rec)
+    _export_bag(recording, out, version, force)
+    out_console.print(f"ROS {version} bag: {out}")
+
+
+def _export_bag(recording: Any, out: Path, version: int, force: bool) -> None:
+    """The recording written as a ROS ``version`` bag at ``out``, staged beside it and moved
+    into place when complete; an existing bag replaced only with ``force``, and never
+    something that is not a bag."""
+    import shutil
+    import tempfile
+
+    from handlfd.capture.rosbag import export_rosbag
+    from handlfd.errors import OutputExistsError
+
+    if out.exists():
+        _refuse_existing(out, force)
+        is_bag = (out / "metadata.yaml").is_file() if out.is_dir() else out.suffix == ".bag"
+        if not is_bag:
+            raise OutputExistsError(
+                f"{out} is not a ROS bag; refusing to replace it even with --force: "
+                "choose another --out."
+            )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+    try:
+        export_rosbag(recording, staging / out.name, ros=version)
+        old = staging / ".old"
+        if out.exists():
+            out.rename(old)
+        (staging / out.name).rename(out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
