@@ -153,3 +153,25 @@ def test_export_rosbag_help_states_one_default(capsys) -> None:
     text = " ".join(re.sub("[│╭╮╰╯─]", " ", capsys.readouterr().out).split())
     assert "default: 1 for FILE.bag, 2 for a folder" in text
     assert "[default: 0]" not in text and "--force" in text
+
+
+@pytest.mark.parametrize(
+    ("what", "objects", "said"),
+    [
+        ("scenario1", "3", "scenario1 handles 2 cubes but --objects gives 1 (3); give at least 2"),
+        ("2", "2,4", "scenario2 handles 3 cubes but --objects gives 2 (2 and 4)"),
+        (
+            "pick_up@5,stack@5:a",
+            "5",
+            "the sequence handles 2 cubes (1 besides 5, which it names) but --objects gives 1",
+        ),
+    ],
+)
+def test_synth_too_few_objects_is_a_sentence(what, objects, said, tmp_path: Path, capsys):
+    out = tmp_path / "rec"
+    assert main(["synth", what, "--out", str(out), "--objects", objects]) == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert said in err and "[" not in err.partition("error:")[2] and not out.exists()
+    # The example it gives works.
+    ids = err.partition("e.g. --objects ")[2].split(", or")[0]
+    assert main(["synth", what, "--out", str(out), "--objects", ids]) == 0

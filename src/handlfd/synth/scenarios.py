@@ -19,6 +19,7 @@ object does not move: it is labelled ``locate``, and the rise after it is a
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from handlfd.errors import HandlfdError
@@ -96,6 +97,20 @@ def _parse_ref(text: str, where: str) -> Ref:
     raise HandlfdError(
         f"{where}: {text!r} is neither a marker id (1..7) nor a role letter (A, B, C)."
     )
+
+
+def scenario_name(text: str) -> str | None:
+    """The scenario ``text`` names ('scenario1', or '1'), None for a skill sequence."""
+    name = text.strip().lower()
+    if name.isdigit():
+        name = f"scenario{name}"
+    return name if name in SCENARIOS else None
+
+
+def ids_text(ids: Sequence[int]) -> str:
+    """Marker ids for a sentence: '3', '3 and 5', '1, 2 and 5'."""
+    words = [str(i) for i in ids]
+    return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " and " + words[-1]
 
 
 def parse_sequence(text: str, config: SkillConfig | None = None) -> list[Step]:

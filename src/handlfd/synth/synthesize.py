@@ -38,7 +38,14 @@ from handlfd.synth.demonstrator import (
 )
 from handlfd.synth.hand_model import HandModel
 from handlfd.synth.noise import NoiseLevel, NoiseModel, noise_preset
-from handlfd.synth.scenarios import SCENARIOS, TEMPLATE_CONTEXTS, Step, parse_sequence
+from handlfd.synth.scenarios import (
+    SCENARIOS,
+    TEMPLATE_CONTEXTS,
+    Step,
+    ids_text,
+    parse_sequence,
+    scenario_name,
+)
 from handlfd.vocabulary import SkillConfig, default_skill_config
 
 FloatArray = NDArray[np.float64]
@@ -138,8 +145,26 @@ def _layout(rng: np.random.Generator, ids: Sequence[int]) -> dict[int, FloatArra
     raise HandlfdError("too many objects for the table; use at most 7.")
 
 
+def _too_few_objects(what: str, explicit: Sequence[int], roles: int, ids: Sequence[int]) -> str:
+    """The sentence for --objects with fewer cubes than ``what`` (a scenario, or 'the
+    sequence') moves: ``roles`` cubes it does not name besides the ``explicit`` ones."""
+    need = len(explicit) + roles
+    named = f" ({roles} besides {ids_text(explicit)}, which it names)" if explicit else ""
+    return (
+        f"{what} handles {need} cubes{named} but --objects gives {len(ids)} "
+        f"({ids_text(ids)}); give at least {need} marker ids, e.g. --objects "
+        + ",".join(
+            map(str, sorted({*explicit, *[i for i in range(1, 8) if i not in explicit][:roles]}))
+        )
+        + ", or leave --objects out."
+    )
+
+
 def _resolve_objects(
-    rng: np.random.Generator, steps: Sequence[Step], objects: Sequence[int] | None
+    rng: np.random.Generator,
+    steps: Sequence[Step],
+    objects: Sequence[int] | None,
+    what: str = "the sequence",
 ) -> tuple[list[int], dict[str, int]]:
     explicit = sorted({r for s in steps for r in (s.obj, s.onto) if isinstance(r, int)})
     roles = sorted({r for s in steps for r in (s.obj, s.onto) if isinstance(r, str)})
@@ -157,9 +182,7 @@ def _resolve_objects(
         ids = sorted(explicit + [int(i) for i in extra])
     free = [i for i in ids if i not in explicit]
     if len(free) < len(roles):
-        raise HandlfdError(
-            f"the sequence needs {len(roles)} role objects but only {free} are free."
-        )
+        raise HandlfdError(_too_few_objects(what, explicit, len(roles), ids))
     chosen = rng.permutation(free)[: len(roles)]
     return ids, {r: int(i) for r, i in zip(roles, chosen, strict=True)}
 
@@ -477,7 +500,8 @@ def synthesize(
     # called in the order of their draws. The sequence enters the seed so that scenarios
     # of one seed differ.
     rng = np.random.default_rng([seed, zlib.crc32(sequence.strip().encode())])
-    ids, roles = _resolve_objects(rng, steps, objects)
+    what = scenario_name(sequence) or "the sequence"
+    ids, roles = _resolve_objects(rng, steps, objects, what)
     scene = _layout(rng, ids)
     hand, style, demo, lead = _demonstrator(rng, steps, scene, speed, hand_scale)
     _run_steps(demo, rng, steps, roles)
