@@ -175,3 +175,41 @@ def test_synth_too_few_objects_is_a_sentence(what, objects, said, tmp_path: Path
     # The example it gives works.
     ids = err.partition("e.g. --objects ")[2].split(", or")[0]
     assert main(["synth", what, "--out", str(out), "--objects", ids]) == 0
+
+
+def test_formats_prints_the_packaged_recording_format(tmp_path: Path, capsys) -> None:
+    from tests.conftest import REPO
+
+    assert main(["formats"]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("# Recording format")
+    for name in ("hand_trajectory.csv", "object_trajectory.csv", "coordinate_frame.csv"):
+        assert name in text
+    spec = REPO.parent / "shared" / "spec" / "recording-format.md"
+    if spec.is_file():  # the packaged copy is the contract's text
+        assert text == spec.read_text(encoding="utf-8")
+    pyproject = (REPO / "pyproject.toml").read_text()
+    assert '"recording/*.md"' in pyproject  # shipped in the wheel
+    rec = tmp_path / "rec"
+    rec.mkdir()
+    assert main(["inspect", str(rec)]) == 2
+    assert "`handlfd formats` prints the layout" in " ".join(capsys.readouterr().err.split())
+
+
+def test_no_message_names_a_file_an_installed_package_lacks() -> None:
+    import ast
+
+    from tests.conftest import REPO
+
+    docstrings: set[int] = set()
+    for path in sorted((REPO / "src" / "handlfd").rglob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            body = getattr(node, "body", None)
+            if isinstance(body, list) and body and isinstance(body[0], ast.Expr):
+                docstrings.add(id(body[0].value))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Constant) and isinstance(node.value, str):
+                sentence = " " in node.value  # a message, not the packaged file's name
+                if id(node) not in docstrings and sentence:
+                    assert "recording-format.md" not in node.value, f"{path}:{node.lineno}"

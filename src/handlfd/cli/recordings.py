@@ -216,8 +216,17 @@ def inspect(
         raise typer.Exit(2)
 
 
+@app.command()
+def formats() -> None:
+    """Print the recording format: the files of a recording folder, their columns, units."""
+    from handlfd.recording.format import format_text
+
+    typer.echo(format_text(), nl=False)
+
+
 import_app = typer.Typer(
-    help="Import foreign files as a recording folder (recording-format.md).", no_args_is_help=True
+    help="Import foreign files as a recording folder (the layout: handlfd formats).",
+    no_args_is_help=True,
 )
 app.add_typer(import_app, name="import")
 

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.errors import RecordingError
+from handlfd.recording.format import SEE_FORMAT
 
 FloatArray = NDArray[np.float64]
 
@@ -83,7 +84,7 @@ def read_table(path: Path, n_columns: int, describe: Callable[[int], str], *, wh
     if not path.is_file():
         raise RecordingError(
             f"{path} does not exist; a recording folder needs hand_trajectory.csv, "
-            "object_trajectory.csv and coordinate_frame.csv (see recording-format.md)."
+            f"object_trajectory.csv and coordinate_frame.csv ({SEE_FORMAT})."
         )
     data = path.read_bytes()
     if b"\x00" in data:

@@ -89,3 +89,14 @@ def describe_column(file: str, column: int) -> str:
         return f"column {column + 1} (marker {block}, field {OBJECT_FIELDS[field]})"
     block, field = divmod(column, FRAME_BLOCK)
     return f"column {column + 1} (marker {block}, field {FRAME_FIELDS[field]})"
+
+
+#: Where a message sends a reader for the layout: the description ships with handlfd.
+SEE_FORMAT = "`handlfd formats` prints the layout"
+
+
+def format_text() -> str:
+    """The recording format's description (recording-format.md, packaged with handlfd)."""
+    from importlib.resources import files
+
+    return files("handlfd.recording").joinpath("recording-format.md").read_text(encoding="utf-8")

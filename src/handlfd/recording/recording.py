@@ -192,7 +192,7 @@ def _check_ids(
         raise RecordingError(
             f"{file} line {lines[r]}: block {k} says {unit} {ids[r, k]:g} but block {k} must "
             f"hold {unit} {k}; the columns are shifted or the blocks are out of order — "
-            "export the file again in the layout of recording-format.md."
+            f"export the file again in the recording format ({fmt.SEE_FORMAT})."
         )
 
 
