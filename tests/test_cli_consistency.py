@@ -213,3 +213,35 @@ def test_no_message_names_a_file_an_installed_package_lacks() -> None:
                 sentence = " " in node.value  # a message, not the packaged file's name
                 if id(node) not in docstrings and sentence:
                     assert "recording-format.md" not in node.value, f"{path}:{node.lineno}"
+
+
+def test_process_counts_every_plot_and_reports_inspects_seen_share(rec, tmp_path, capsys):
+    from handlfd.features.plots import PLOT_FILES
+
+    assert main(["inspect", str(rec), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    run = tmp_path / "run"
+    assert main(["process", str(rec), "--out", str(run)]) == 0
+    captured = capsys.readouterr()
+    steps = 2 + len(PLOT_FILES)
+    assert len(PLOT_FILES) == 4 and f"{steps}/{steps}" in captured.err
+    assert sorted(p.name for p in run.glob("*.png")) == sorted(PLOT_FILES)
+    report = json.loads((run / "processing.json").read_text())
+    assert report["objects"]
+    for marker, info in report["objects"].items():
+        seen = summary["markers"]["per_marker"][marker]["pose_seen_share"]
+        assert info["seen_share"] == pytest.approx(seen, abs=1e-12)
+        assert f"seen {100 * seen:.1f} %" in " ".join(captured.out.split())
+
+
+def test_seen_share_is_the_share_of_pose_rows(rec) -> None:
+    import numpy as np
+
+    from handlfd.recording import read_recording
+    from handlfd.recording.summary import seen_share
+
+    recording = read_recording(rec)
+    for m in recording.object_ids:
+        rows = recording.frame_seen[:, m]
+        assert seen_share(recording, m) == pytest.approx(rows.sum() / rows.size)
+        assert 0 < seen_share(recording, m) < 1 or np.all(rows)

@@ -205,7 +205,7 @@ def _print_processing(report: dict[str, Any], out: Path) -> None:
     for marker, info in report["objects"].items():
         table.add_row(
             f"object {marker}",
-            f"seen {100 * info['seen_share']:.0f} %, {info['position_outliers']} position / "
+            f"seen {100 * info['seen_share']:.1f} %, {info['position_outliers']} position / "
             f"{info['orientation_outliers']} orientation outliers, "
             f"longest gap {info['longest_gap_s']:.2f} s, "
             f"filled from the hand {info['filled_from_hand_s']:.2f} s, "

@@ -84,22 +84,26 @@ def process(
 def _process_into(out: Path, recording: Any, config: Any, *, plots: bool, force: bool) -> Any:
     """The recording processed; demonstration.npz, processing.json (and the plots) into
     the run folder ``out``."""
+    from handlfd.features.plots import PLOT_FILES, write_all
     from handlfd.outputs import staged_output
     from handlfd.processing import DEMONSTRATION_FILE
 
+    steps = 2 + (len(PLOT_FILES) if plots else 0)  # processing, writing, each plot
     with staged_output(out, force=force) as stage, _progress() as bar:
-        task = bar.add_task("processing", total=3 if plots else 2)
+        task = bar.add_task("processing", total=steps)
         processed = _process_noted(recording, config)
-        bar.advance(task)
+        bar.update(task, advance=1, description="writing")
         processed.demonstration.save(stage / DEMONSTRATION_FILE)
         (stage / "processing.json").write_text(json.dumps(processed.report, indent=2) + "\n")
         bar.advance(task)
         if plots:
-            from handlfd.features.plots import write_all
 
-            bar.update(task, description="plotting")
-            write_all(processed, stage, recording.labels)
-            bar.advance(task)
+            def plotting(name: str) -> None:
+                done = 2 + PLOT_FILES.index(name)
+                bar.update(task, completed=done, description=f"plotting {name}")
+
+            write_all(processed, stage, recording.labels, progress=plotting)
+        bar.update(task, completed=steps, description="processed")
     return processed
 
 

@@ -5,6 +5,7 @@ Matplotlib comes from :mod:`handlfd.processing.plots` (the non-interactive Agg b
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -56,16 +57,28 @@ def plot_features(processed: Processed, path: Path, labels: Labels | None = None
     plt.close(fig)
 
 
-def write_all(processed: Processed, folder: Path, labels: Labels | None = None) -> list[Path]:
-    """Write every processing plot into ``folder``; returns the paths."""
-    paths = [
-        folder / "trajectories_3d.png",
-        folder / "euler_angles.png",
-        folder / "tcp_kinematics.png",
-        folder / "features.png",
-    ]
-    plot_trajectories(processed, paths[0])
-    plot_euler(processed, paths[1])
-    plot_kinematics(processed, paths[2], labels)
-    plot_features(processed, paths[3], labels)
+#: The pictures of ``handlfd process``, in the order they are drawn.
+PLOT_FILES = ("trajectories_3d.png", "euler_angles.png", "tcp_kinematics.png", "features.png")
+
+
+def write_all(
+    processed: Processed,
+    folder: Path,
+    labels: Labels | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> list[Path]:
+    """Write every processing plot (:data:`PLOT_FILES`) into ``folder``; returns the paths.
+    ``progress`` is called with each file's name before it is drawn."""
+    draw = {
+        "trajectories_3d.png": lambda path: plot_trajectories(processed, path),
+        "euler_angles.png": lambda path: plot_euler(processed, path),
+        "tcp_kinematics.png": lambda path: plot_kinematics(processed, path, labels),
+        "features.png": lambda path: plot_features(processed, path, labels),
+    }
+    paths = []
+    for name in PLOT_FILES:
+        if progress is not None:
+            progress(name)
+        draw[name](folder / name)
+        paths.append(folder / name)
     return paths

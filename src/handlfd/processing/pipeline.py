@@ -31,6 +31,7 @@ from handlfd.processing.objects import (
 from handlfd.processing.reference import ReferenceEstimate
 from handlfd.recording import Recording
 from handlfd.recording.csvtable import write_npz_atomic
+from handlfd.recording.summary import seen_share
 
 FloatArray = NDArray[np.float64]
 
@@ -282,7 +283,7 @@ def processing_report(
                 "position_outliers": tr.n_position_outliers,
                 "orientation_outliers": tr.n_orientation_outliers,
                 "longest_gap_s": tr.longest_gap_s,
-                "seen_share": float(tr.observed.mean()),
+                "seen_share": seen_share(rec, tr.marker),
                 "resting_share": float(np.mean(tr.source == SOURCE_RESTING)),
                 "filled_from_hand_s": float(np.sum(tr.source == SOURCE_HAND) * dt),
                 "missing_s": float(np.sum(tr.source == SOURCE_MISSING) * dt),

@@ -38,6 +38,14 @@ def _longest_gap(t_seen: NDArray[np.float64], t_start: float, t_end: float) -> f
     return float(np.max(np.diff(edges)))
 
 
+def seen_share(rec: Recording, marker: int) -> float:
+    """How often ``marker`` was seen: the share of the tracker's pose rows
+    (coordinate_frame.csv) with its pose detected (0 without rows). ``handlfd inspect``
+    and ``handlfd process`` report this one share."""
+    n_rows = rec.frame_t.shape[0]
+    return float(rec.frame_seen[:, marker].mean()) if n_rows else 0.0
+
+
 def summarize(rec: Recording) -> dict[str, Any]:
     """A JSON-ready summary: duration, stream rates, marker visibility, gaps, repairs, labels."""
     hand_rate = _rate_hz(rec.hand_t)
@@ -56,7 +64,7 @@ def summarize(rec: Recording) -> dict[str, Any]:
             continue
         markers[str(m)] = {
             "role": "reference" if m == fmt.REFERENCE_MARKER else "object",
-            "pose_seen_share": float(seen.mean()) if n_frames else 0.0,
+            "pose_seen_share": seen_share(rec, m),
             "position_seen_share": float(seen_pos.mean()) if seen_pos.size else 0.0,
             "longest_gap_s": _longest_gap(rec.frame_t[seen, m], t0, t1),
         }
