@@ -245,3 +245,22 @@ def test_seen_share_is_the_share_of_pose_rows(rec) -> None:
         rows = recording.frame_seen[:, m]
         assert seen_share(recording, m) == pytest.approx(rows.sum() / rows.size)
         assert 0 < seen_share(recording, m) < 1 or np.all(rows)
+
+
+def test_report_of_an_adapt_run_says_what_was_moved(rec: Path, tmp_path: Path, capsys) -> None:
+    pytest.importorskip("mujoco", reason="needs the sim extra")
+    prog = tmp_path / "program.json"
+    assert (
+        main(["program", str(rec), "--out", str(prog), "--segments", str(rec / "labels.json")]) == 0
+    )
+    moved = tmp_path / "moved"
+    args = ["adapt", str(prog), "--move", "2=0.02,0.01,10", "--motion", "planner"]
+    assert main([*args, "--out", str(moved)]) in (0, 3)  # ran; its success is not the point
+    assert main(["report", str(moved)]) == 0
+    text = (moved / "report.html").read_text()
+    said = "Objects moved before the run: cube 2 by +2.0 cm in x, +1.0 cm in y, turned +10 deg."
+    assert said in text
+    run = tmp_path / "run"
+    assert main(["simulate", str(prog), "--motion", "planner", "--out", str(run)]) in (0, 3)
+    assert main(["report", str(run)]) == 0
+    assert "Objects moved" not in (run / "report.html").read_text()  # nothing was

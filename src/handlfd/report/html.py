@@ -194,6 +194,25 @@ def _segments_section(run: Path, info: dict[str, Any]) -> str:
     return "<h2>Skills</h2>" + "".join(parts) if parts else ""
 
 
+def _moves_intro(folder: Path, moves: dict[str, Any] | None = None) -> str:
+    """What was moved before a run: ``moves`` (marker -> dx, dy [m], dyaw [deg]), or the
+    moves the folder's program.json records (``meta.relocated``, an adapted program)."""
+    if not moves and (folder / "program.json").is_file():
+        meta = _load_json(folder / "program.json").get("meta") or {}
+        moves = meta.get("relocated") or {}
+    if not moves:
+        return ""
+    return (
+        "<p>Objects moved before the run: "
+        + "; ".join(
+            f"cube {_e(k)} by {100 * v[0]:+.1f} cm in x, {100 * v[1]:+.1f} cm in y, "
+            f"turned {v[2]:+.0f} deg"
+            for k, v in sorted(moves.items(), key=lambda kv: int(kv[0]))
+        )
+        + ".</p>"
+    )
+
+
 def _program_section(run: Path) -> str:
     path = run / "program.json"
     if not path.is_file():
@@ -348,22 +367,13 @@ def write_report(
         _processing_section(run),
         _segments_section(run, info),
         _program_section(run),
-        _execution_section(run, "The robot's run"),
+        _execution_section(run, "The robot's run", _moves_intro(run)),
     ]
     adapted = run / "adapted"
     if adapted.is_dir():
         moves = (info.get("relocation") or {}).get("moves", {})
-        intro = ""
-        if moves:
-            intro = (
-                "<p>Objects moved before the run: "
-                + ", ".join(
-                    f"cube {_e(k)} by {100 * v[0]:+.0f} cm, {100 * v[1]:+.0f} cm, {v[2]:+.0f} deg"
-                    for k, v in moves.items()
-                )
-                + ".</p>"
-            )
         sections.append(_program_section(adapted).replace("Task program", "Adapted program"))
+        intro = _moves_intro(adapted, moves)
         sections.append(_execution_section(adapted, "The adapted run", intro))
     body = "".join(s for s in sections if s)
     if not body:
