@@ -18,11 +18,31 @@ from handlfd.processing.plots import (
     plot_kinematics,
     plot_trajectories,
     shade_segments,
+    skill_legend,
 )
 from handlfd.recording.labels import Labels
 
 if TYPE_CHECKING:
     from handlfd.processing.pipeline import Processed
+
+
+#: The features' axis labels in the charts (their units, FEATURE_UNITS, say what the
+#: values are in processing.json; a chart says what they mean).
+FEATURE_AXIS_LABELS = {
+    "hand_speed": "hand speed\n[m/s]",
+    "object_speed": "object speed\n[m/s]",
+    "moving_object": "moving object\n[marker id, 0: none]",
+    "fingertip_distance": "fingertip gap\n[0 closed .. 1 widest]",
+    "proximity": "proximity\n[m]",
+    "tcp_rise_fall": "TCP vertical\n[+1 up, 0, -1 down]",
+    "tcp_in_object": "TCP in object\n[m]",
+    "object_height": "object height\n[m]",
+}
+
+
+def feature_axis_label(name: str) -> str:
+    """The axis label of feature ``name`` in a chart: what it is, in what unit or scale."""
+    return FEATURE_AXIS_LABELS.get(name, f"{name}\n[{FEATURE_UNITS.get(name, '')}]")
 
 
 def plot_features(processed: Processed, path: Path, labels: Labels | None = None) -> None:
@@ -47,12 +67,13 @@ def plot_features(processed: Processed, path: Path, labels: Labels | None = None
                     ha="center", va="center", fontsize=8, color="0.4")  # fmt: skip
         else:
             ax.plot(demo.t, values, color="black", lw=1.1, label="target object")
-        ax.set_ylabel(f"{name}\n[{FEATURE_UNITS[name]}]", fontsize=7)
+        ax.set_ylabel(feature_axis_label(name), fontsize=7)
         ax.tick_params(labelsize=7)
     if demo.object_ids.size:
         axes[1].legend(fontsize=6, loc="upper right", ncol=4)
     axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / fig.get_figheight()) if labels else None)
+    skill_legend(fig, labels)
     fig.savefig(path, dpi=85)
     plt.close(fig)
 

@@ -288,31 +288,65 @@ def dmp_motions(program: Program, rate_hz: float = 30.0) -> Any:
     return source
 
 
-def plot_dmps(
-    items: list[tuple[SegmentDMP, tuple[FloatArray, FloatArray, FloatArray]]], path: Any
-) -> None:
-    """Original (grey) vs generated positions and Euler angles (thesis figs. 3.32-3.33)."""
+#: Columns of segments in dmp.png: up to four, each segment's position above its angles.
+DMP_PLOT_COLUMNS = 4
+#: The Euler XYZ angles' names in dmp.png, by axis.
+ANGLE_NAMES = ("roll (x)", "pitch (y)", "yaw (z)")
+
+
+def dmp_figure(items: list[tuple[SegmentDMP, tuple[FloatArray, FloatArray, FloatArray]]]) -> Any:
+    """The figure of :func:`plot_dmps`: for each segment its demonstrated (grey) and
+    generated positions [m] and Euler XYZ angles [deg] over time [s], up to
+    :data:`DMP_PLOT_COLUMNS` segments a row, one legend for all."""
     from handlfd.geometry import euler_xyz_from_matrix, matrix_from_quat
     from handlfd.processing.plots import _plt
 
     plt = _plt()
-    n = len(items)
-    fig, axes = plt.subplots(2, n, figsize=(max(3.0 * n, 6), 5.5), squeeze=False)
+    n = max(len(items), 1)
+    cols = min(n, DMP_PLOT_COLUMNS)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(
+        2 * rows, cols, figsize=(3.6 * cols + 0.6, 4.4 * rows + 0.9), squeeze=False
+    )
+    colours = ("C0", "C1", "C2")
     for i, (seg, (T, p, q)) in enumerate(items):
-        for c, name in enumerate("xyz"):
-            axes[0, i].plot(seg.t, seg.p[:, c], color="0.6", lw=2)
-            axes[0, i].plot(T, p[:, c], lw=1, label=name)
-        e0 = np.unwrap(euler_xyz_from_matrix(matrix_from_quat(seg.q)), axis=0)
-        e1 = np.unwrap(euler_xyz_from_matrix(matrix_from_quat(q)), axis=0)
-        for c, name in enumerate("abc"):
-            axes[1, i].plot(seg.t, np.degrees(e0[:, c]), color="0.6", lw=2)
-            axes[1, i].plot(T, np.degrees(e1[:, c]), lw=1, label=name)
-        axes[0, i].set_title(f"{i + 1}: {seg.skill}", fontsize=8)
-        axes[1, i].set_xlabel("t [s]", fontsize=7)
-    axes[0, 0].set_ylabel("position [m]")
-    axes[1, 0].set_ylabel("Euler XYZ [deg]")
-    axes[0, 0].legend(fontsize=6)
-    axes[1, 0].legend(fontsize=6)
-    fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+        top, bottom = axes[2 * (i // cols), i % cols], axes[2 * (i // cols) + 1, i % cols]
+        e0 = np.degrees(np.unwrap(euler_xyz_from_matrix(matrix_from_quat(seg.q)), axis=0))
+        e1 = np.degrees(np.unwrap(euler_xyz_from_matrix(matrix_from_quat(q)), axis=0))
+        for c in range(3):
+            top.plot(seg.t, seg.p[:, c], color="0.65", lw=2.2)
+            top.plot(T, p[:, c], color=colours[c], lw=1.1)
+            bottom.plot(seg.t, e0[:, c], color="0.65", lw=2.2)
+            bottom.plot(T, e1[:, c], color=colours[c], lw=1.1)
+        where = "" if seg.object is None else f" (object {seg.object})"
+        top.set_title(f"segment {i + 1}: {seg.skill}{where}", fontsize=9)
+        top.set_ylabel("position [m]", fontsize=8)
+        bottom.set_ylabel("Euler XYZ [deg]", fontsize=8)
+        bottom.set_xlabel("time [s]", fontsize=8)
+        for ax in (top, bottom):
+            ax.tick_params(labelsize=7)
+            ax.grid(alpha=0.3)
+    for j in range(len(items), rows * cols):  # the empty places of the last row
+        axes[2 * (j // cols), j % cols].set_visible(False)
+        axes[2 * (j // cols) + 1, j % cols].set_visible(False)
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color="0.65", lw=2.2, label="demonstrated")] + [
+        Line2D([], [], color=colours[c], lw=1.1, label=f"generated {'xyz'[c]} / {ANGLE_NAMES[c]}")
+        for c in range(3)
+    ]
+    fig.legend(handles=handles, loc="upper center", ncol=4, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.5 / fig.get_figheight()))
+    return fig
+
+
+def plot_dmps(
+    items: list[tuple[SegmentDMP, tuple[FloatArray, FloatArray, FloatArray]]], path: Any
+) -> None:
+    """Demonstrated (grey) vs generated positions and Euler angles of every segment's DMP
+    (thesis figs. 3.32-3.33), into the PNG ``path``."""
+    from handlfd.processing.plots import _plt
+
+    fig = dmp_figure(items)
+    fig.savefig(path, dpi=90)
+    _plt().close(fig)

@@ -10,8 +10,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from handlfd.recording.labels import Labels
+
+FloatArray = NDArray[np.float64]
 
 if TYPE_CHECKING:
     from handlfd.processing.pipeline import Processed
@@ -56,6 +59,33 @@ def shade_segments(ax, labels: Labels | None, *, text: bool = False) -> None:  #
                 fontsize=7,
                 color=color,
             )
+
+
+def skill_legend(fig, labels: Labels | None) -> None:  # type: ignore[no-untyped-def]
+    """A figure legend of the skill colours the shaded segments use (none without labels)."""
+    if labels is None or not len(labels):
+        return
+    from matplotlib.patches import Patch
+
+    skills = list(dict.fromkeys(str(seg.skill) for seg in labels))
+    handles = [
+        Patch(color=SKILL_COLORS.get(name, _OTHER), alpha=0.3, label=name) for name in skills
+    ]
+    fig.legend(
+        handles=handles, title="skills (shaded)", loc="upper right", fontsize=7,
+        title_fontsize=7, ncol=min(len(handles), 7), frameon=False,
+    )  # fmt: skip
+
+
+def on_branch_of(angles_deg: FloatArray, t: FloatArray, ref_t: FloatArray, ref_deg: FloatArray):  # type: ignore[no-untyped-def]
+    """``angles_deg`` (at times ``t``) shifted by whole turns onto the branch of the curve
+    ``ref_deg`` (at ``ref_t``): within 180 deg of it, so that the raw and the filtered
+    angles are wrapped alike (a raw +179 deg beside a filtered -181 deg reads -181)."""
+    ok = np.isfinite(ref_deg)
+    if not np.any(ok):
+        return angles_deg
+    ref = np.interp(t, ref_t[ok], ref_deg[ok])
+    return ref + (angles_deg - ref + 180.0) % 360.0 - 180.0
 
 
 def plot_trajectories(processed: Processed, path: Path) -> None:
@@ -111,9 +141,11 @@ def plot_euler(processed: Processed, path: Path) -> None:
     fig, axes = plt.subplots(3, 1, figsize=(11, 7), sharex=True)
     names = ("a (about x)", "b (about y)", "c (about z)")
     for c, ax in enumerate(axes):
+        filtered = np.degrees(demo.euler_ref_tcp[:, c])
+        raw = np.degrees(processed.raw_euler[:, c])
         ax.plot(
             processed.raw_t,
-            np.degrees(processed.raw_euler[:, c]),
+            on_branch_of(raw, processed.raw_t, demo.t, filtered),
             ".",
             ms=2,
             color="0.6",
@@ -121,10 +153,10 @@ def plot_euler(processed: Processed, path: Path) -> None:
         )
         ax.plot(
             demo.t,
-            np.degrees(demo.euler_ref_tcp[:, c]),
+            filtered,
             color="C3",
             lw=1.2,
-            label="filtered on the rotation group, unwrapped",
+            label="filtered on the rotation group, unwrapped (raw wrapped alike)",
         )
         ax.set_ylabel(f"{names[c]} [deg]")
     axes[0].legend(fontsize=8, loc="upper right")
@@ -157,6 +189,7 @@ def plot_kinematics(processed: Processed, path: Path, labels: Labels | None = No
                 ax.set_ylabel(name)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / fig.get_figheight()) if labels else None)
+    skill_legend(fig, labels)
     fig.savefig(path, dpi=90)
     plt.close(fig)
