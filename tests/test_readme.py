@@ -111,12 +111,8 @@ def test_block_is_found_and_every_table_entry_matches_a_line() -> None:
 
 @pytest.mark.slow
 def test_readme_commands_run_in_order(tmp_path: Path) -> None:
-    env = {
-        **os.environ,
-        "PYTHONPATH": str(REPO / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""),
-        "MUJOCO_GL": "egl",
-        "COLUMNS": "120",
-    }
+    path = [str(REPO / "src"), *filter(None, [os.environ.get("PYTHONPATH")])]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(path), "MUJOCO_GL": "egl"}
     shared = shared_data_dir()
     ran = 0
     for line in commands_block():
