@@ -116,8 +116,9 @@ def test_readme_commands_run_in_order(tmp_path: Path) -> None:
     shared = shared_data_dir()
     ran = 0
     for line in commands_block():
-        args, _ = planned(line, shared)
+        args, why = planned(line, shared)
         if args is None:
+            print(f"README.md line {line.number} skipped: {why}")
             continue
         proc = subprocess.run(
             [sys.executable, "-m", "handlfd", *args[1:]],
