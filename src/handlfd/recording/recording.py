@@ -9,6 +9,7 @@ in :class:`Repairs`; malformed files raise :class:`RecordingError`.
 from __future__ import annotations
 
 import json
+import warnings
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -213,7 +214,8 @@ def _parse_hand(table: Table, repairs: dict[str, int]) -> tuple[FloatArray, Floa
     origin = observed & np.all(xyz == 0.0, axis=-1)
     repairs["origin_keypoints"] += int(origin.sum())
     xyz[~observed | inf_kp | origin] = np.nan
-    with np.errstate(all="ignore"):
+    with warnings.catch_warnings():  # a row no keypoint was seen in has no time: dropped below
+        warnings.simplefilter("ignore", RuntimeWarning)
         row_t = np.nanmedian(np.where(observed, t, np.nan), axis=1) if t.size else t[:, 0]
     keep = np.isfinite(row_t)
     repairs["hand_rows_without_time"] += int((~keep).sum())
