@@ -2,8 +2,50 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import math
+import numbers
+from dataclasses import asdict, dataclass, fields
 from typing import Any, Literal
+
+from handlfd.errors import ConfigError
+
+#: The highest output rate [Hz]: above it the smoothers' banded equations are numerically
+#: singular at the usual cut-offs (the penalty grows with (rate / cut-off)^(2 order)).
+MAX_RATE_HZ = 1000.0
+
+# What each numeric setting is called in a refusal (the options of ``handlfd process``
+# where it has one) and the values it may take: (lowest, highest, lowest allowed itself);
+# finite, but for ``max_gap_s`` (inf: every gap is filled).
+_LIMITS: dict[str, tuple[str, float, float, bool]] = {
+    "rate_hz": ("the output rate (process --rate)", 0.0, MAX_RATE_HZ, False),
+    "tcp_cutoff_hz": ("the fingertips' cut-off (process --tcp-cutoff)", 0.0, math.inf, False),
+    "hand_cutoff_hz": ("the keypoints' cut-off (hand_cutoff_hz)", 0.0, math.inf, False),
+    "orientation_cutoff_hz": (
+        "the orientation cut-off (process --orientation-cutoff)",
+        0.0,
+        math.inf,
+        False,
+    ),
+    "adaptive_speed_m_s": ("adaptive_speed_m_s", 0.0, math.inf, False),
+    "adaptive_range": ("adaptive_range", 1.0, math.inf, True),
+    "shape_cutoff_hz": ("shape_cutoff_hz", 0.0, math.inf, False),
+    "hand_outlier_m": ("hand_outlier_m", 0.0, math.inf, False),
+    "smoother_order": ("smoother_order", 2, 6, True),
+    "object_cutoff_hz": ("the objects' cut-off (process --object-cutoff)", 0.0, math.inf, False),
+    "align_gap_s": ("align_gap_s", 0.0, math.inf, False),
+    "max_gap_s": ("the longest gap filled (process --max-gap)", 0.0, math.inf, True),
+    "bone_tolerance_m": ("bone_tolerance_m", 0.0, math.inf, False),
+    "hand_near_m": ("hand_near_m", 0.0, math.inf, False),
+    "static_motion_m": ("static_motion_m", 0.0, math.inf, True),
+    "hand_fill_gap_s": ("hand_fill_gap_s", 0.0, math.inf, True),
+    "aperture_hysteresis_m": ("aperture_hysteresis_m", 0.0, math.inf, True),
+    "object_speed_threshold": ("object_speed_threshold", 0.0, math.inf, True),
+}
+_UNITS = {"hz": "Hz", "m_s": "m/s", "m": "m", "s": "s"}
+_CHOICES = {
+    "hand_filter": ("adaptive", "butterworth"),
+    "hand_model": ("palm", "keypoints"),
+}
 
 
 @dataclass(frozen=True)
@@ -73,5 +115,45 @@ class ProcessingConfig:
     axis_remap: str | None = None
     """Camera axis remap applied while reading ('thesis' for eq. 3.1)."""
 
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name in _LIMITS:
+                _check_range(f.name, value)
+            elif f.name in _CHOICES and value not in _CHOICES[f.name]:
+                raise ConfigError(
+                    f"{f.name} must be one of {', '.join(_CHOICES[f.name])}, got {value!r}."
+                )
+        up = self.camera_up
+        if up is not None and not (
+            len(up) == 3 and all(math.isfinite(v) for v in up) and any(v != 0 for v in up)
+        ):
+            raise ConfigError(f"camera_up must be three finite numbers, not all 0; got {up}.")
+
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+
+def _check_range(name: str, value: Any) -> None:
+    """``value`` of setting ``name`` within its :data:`_LIMITS` (one sentence otherwise)."""
+    label, low, high, closed = _LIMITS[name]
+    unit = next((u for suffix, u in _UNITS.items() if name.endswith("_" + suffix)), "")
+    unit = " " + unit if unit else ""
+    is_int = name == "smoother_order"
+    ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and not math.isnan(value)
+    if ok and is_int:
+        ok = float(value).is_integer()
+    if ok:
+        ok = (low <= value if closed else low < value) and value <= high
+        ok = ok and (math.isfinite(value) or name == "max_gap_s")  # inf: fill every gap
+    if ok:
+        return
+    if is_int:
+        need = f"a whole number from {low:g} to {high:g}"
+    elif math.isinf(high):
+        finite = "" if name == "max_gap_s" else "finite "
+        need = f"a {finite}number {'of at least' if closed else 'above'} {low:g}{unit}"
+    else:
+        between = "from {:g} to {:g}" if closed else "above {:g} and at most {:g}"
+        need = "a number " + between.format(low, high) + unit
+    raise ConfigError(f"{label} must be {need}, got {value}{unit}.")

@@ -273,7 +273,14 @@ class _PenalisedSystem:
             ],
             axis=1,
         )
-        return solveh_banded(ab, rhs, lower=False, check_finite=False)
+        try:
+            return solveh_banded(ab, rhs, lower=False, check_finite=False)
+        except np.linalg.LinAlgError:
+            raise HandlfdError(
+                f"the smoother cannot fit a {1.0 / self.dt:.4g} Hz time base at a {cutoff:g} Hz "
+                "cut-off (its equations are numerically singular); lower the output rate "
+                "(process --rate) or raise the cut-off."
+            ) from None
 
     def fitted(self, z: FloatArray) -> FloatArray:
         """The grid values ``z`` (n, d) interpolated at the observation times."""
