@@ -78,6 +78,7 @@ def simulate(
 
     ensure_offscreen_gl()
     scene = _scene_config(base, robot, flange_site)
+    _check_base(base, scene)
     task_model = _task_model(model)
     tpl = _templates(templates, segments, rec)
     if motion != Motion.planner and mode == Mode.replay:
@@ -93,6 +94,17 @@ def simulate(
     _print_execution(result, out)
     if not result.success:
         raise typer.Exit(3)
+
+
+def _check_base(base: str | None, scene: Any) -> None:
+    """``--base`` of finite numbers (a NaN base leaves the physics diverging for ever)."""
+    import math
+
+    values = [*(scene.base_xyz or ()), scene.base_yaw]
+    if not all(math.isfinite(v) for v in values):
+        raise HandlfdError(
+            f"--base {base!r} must be finite numbers X,Y[,YAW_DEG] in metres and degrees."
+        )
 
 
 def _simulate_program(  # type: ignore[no-untyped-def]
@@ -259,12 +271,15 @@ def adapt_cmd(
     templates: TemplatesOption = None,
 ) -> None:
     """Move objects and run the task again: the adapted program, its execution, its video."""
+    from handlfd.generalization.relocation import move_value_problems
     from handlfd.outputs import staged_output
     from handlfd.simulation.video import VideoRecorder, ensure_offscreen_gl
     from handlfd.skills.program import Program
 
     ensure_offscreen_gl()
     moves = _parse_moves(move)
+    for problem in move_value_problems(moves):  # before the demonstration is taught
+        raise HandlfdError(problem)
     if model is not None and source.suffix == ".json":
         raise HandlfdError("--model needs the recording (REC), not a program: give REC.")
     task_model = _task_model(model)

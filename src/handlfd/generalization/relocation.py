@@ -116,6 +116,16 @@ def _segment_distance(a: FloatArray, b: FloatArray, c: FloatArray) -> float:
     return float(np.linalg.norm(a + s * ab - c))
 
 
+def move_value_problems(moves: dict[int, tuple[float, float, float]]) -> list[str]:
+    """Moves that are not finite numbers (checked before anything is taught or run)."""
+    return [
+        f"the move of object {marker} must be numbers (DX and DY in metres, DYAW in degrees), "
+        f"not {', '.join(f'{float(v):g}' for v in move)}; give finite values."
+        for marker, move in moves.items()
+        if not np.all(np.isfinite(np.asarray(move, dtype=np.float64)))
+    ]
+
+
 def relocation_problems(
     program: Program, moves: dict[int, tuple[float, float, float]]
 ) -> list[str]:
@@ -131,10 +141,7 @@ def relocation_problems(
     """
     from handlfd.skills.program import ProgramError
 
-    problems: list[str] = []
-    for marker, move in moves.items():
-        if not np.all(np.isfinite(np.asarray(move, dtype=np.float64))):
-            problems.append(f"the move of object {marker} must be numbers, not {move}.")
+    problems = move_value_problems(moves)
     if problems:
         return problems
     try:
