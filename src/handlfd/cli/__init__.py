@@ -1,6 +1,7 @@
 """The ``handlfd`` command: a thin layer over the stages.
 
-Exit status: 0 success, 2 bad input (one sentence on stderr), 1 internal error.
+Exit status: 0 success, 2 bad input (one sentence on stderr, also for an unknown or
+missing option), 3 the simulated task ran and failed, 1 internal error.
 Progress bars and messages go to stderr; results (tables, JSON) to stdout.
 """
 
@@ -10,6 +11,7 @@ import importlib
 import sys
 
 import typer
+from rich.markup import escape
 
 from handlfd.cli.common import app, bundled_demo_path, err_console, out_console, styled
 from handlfd.errors import HandlfdError
@@ -39,12 +41,19 @@ def main(argv: list[str] | None = None) -> int:
         err_console.print("aborted")
         return 130
     except Exception as exc:
-        # Usage errors of typer's (vendored) click carry their own message and exit code.
-        if callable(getattr(exc, "show", None)) and isinstance(
+        # Usage errors of typer's (vendored) click: an unknown, missing or malformed option.
+        if callable(getattr(exc, "format_message", None)) and isinstance(
             getattr(exc, "exit_code", None), int
         ):
-            exc.show(file=sys.stderr)
-            return int(exc.exit_code)
+            if type(exc).__name__ == "NoArgsIsHelpError":  # a group without a verb: its help
+                exc.show(file=sys.stderr)  # type: ignore[attr-defined]
+                return int(exc.exit_code)  # type: ignore[attr-defined]
+            err_console.print(
+                f"[bold red]handlfd: error:[/] {escape(_usage_sentence(exc))}",
+                highlight=False,
+                soft_wrap=True,
+            )
+            return 2
         err_console.print_exception()
         err_console.print(
             styled(
@@ -54,6 +63,19 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 1
     return status if isinstance(status, int) else 0
+
+
+def _usage_sentence(exc: Exception) -> str:
+    """Click's usage message as one sentence that points to the verb's ``--help``."""
+    message = " ".join(str(exc.format_message()).split()).rstrip(".")  # type: ignore[attr-defined]
+    message = message[:1].lower() + message[1:]
+    names = []
+    ctx = getattr(exc, "ctx", None)
+    while ctx is not None:
+        names.append(ctx.info_name if ctx.parent is not None else "handlfd")
+        ctx = ctx.parent
+    verb = " ".join(reversed(names)) or "handlfd"
+    return f"{message}; see `{verb} --help`."
 
 
 if __name__ == "__main__":  # pragma: no cover

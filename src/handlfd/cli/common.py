@@ -68,7 +68,9 @@ def _literal_param(param: Any) -> None:
 app = typer.Typer(
     name="handlfd",
     cls=LiteralGroup,
-    help="Teach a robot table-top manipulation by showing it with your hand.",
+    help="Teach a robot table-top manipulation by showing it with your hand.\n\n"
+    "Exit status: 0 success, 2 bad input (one sentence on stderr), 3 the simulated task "
+    "ran and failed, 1 internal error.",
     no_args_is_help=True,
     add_completion=True,
     pretty_exceptions_enable=False,
