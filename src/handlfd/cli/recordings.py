@@ -89,7 +89,7 @@ ForceOutput = Annotated[bool, typer.Option(help="Replace an existing output fold
 def synth(
     what: SynthWhat,
     out: SynthOut,
-    seed: Annotated[int, typer.Option(help="Seed of every random draw.")] = 0,
+    seed: Annotated[int, typer.Option(min=0, help="Seed of every random draw.")] = 0,
     noise: SynthNoise = Noise.realistic,
     hand_rate: HandRate = None,
     marker_rate: MarkerRate = 30.0,
@@ -254,7 +254,9 @@ def _print_written(out: Path) -> None:
 def import_fpha_cmd(
     src: Annotated[Path, typer.Argument(metavar="SKELETON", help="FPHA skeleton.txt.")],
     out: RecordingOut,
-    fps: Annotated[float, typer.Option(help="Frame rate of the file [Hz].")] = 30.0,
+    fps: Annotated[
+        float, typer.Option(min=1.0, max=1000.0, help="Frame rate of the file [Hz].")
+    ] = 30.0,
     force: ForceRecording = False,
 ) -> None:
     """FPHA hand skeletons (mm, FPHA joint order) -> a hand-only recording (no markers)."""
@@ -405,9 +407,14 @@ def calibrate_cmd(
     out: Annotated[Path, typer.Option("--out", "-o", help="calibration.json to write.")],
     board: Annotated[BoardKind, typer.Option(help="The printed board.")] = BoardKind.chessboard,
     cols: Annotated[
-        int, typer.Option(help="Chessboard: inner corners across; ChArUco: squares across.")
+        int,
+        typer.Option(
+            min=2, max=100, help="Chessboard: inner corners across; ChArUco: squares across."
+        ),
     ] = 9,
-    rows: Annotated[int, typer.Option(help="Inner corners (chessboard) or squares down.")] = 6,
+    rows: Annotated[
+        int, typer.Option(min=2, max=100, help="Inner corners (chessboard) or squares down.")
+    ] = 6,
     square: Annotated[float, typer.Option(help="Side of a square [m].")] = 0.025,
     marker: Annotated[
         float | None, typer.Option(help="ChArUco: side of a marker [m] (default 0.75 square).")

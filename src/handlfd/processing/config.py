@@ -12,26 +12,39 @@ from handlfd.errors import ConfigError
 #: The highest output rate [Hz]: above it the smoothers' banded equations are numerically
 #: singular at the usual cut-offs (the penalty grows with (rate / cut-off)^(2 order)).
 MAX_RATE_HZ = 1000.0
+#: The lowest smoother cut-off [Hz]: a slower one fits one straight line through the whole
+#: demonstration (and its penalty overflows).
+MIN_CUTOFF_HZ = 0.01
 
 # What each numeric setting is called in a refusal (the options of ``handlfd process``
 # where it has one) and the values it may take: (lowest, highest, lowest allowed itself);
 # finite, but for ``max_gap_s`` (inf: every gap is filled).
 _LIMITS: dict[str, tuple[str, float, float, bool]] = {
     "rate_hz": ("the output rate (process --rate)", 0.0, MAX_RATE_HZ, False),
-    "tcp_cutoff_hz": ("the fingertips' cut-off (process --tcp-cutoff)", 0.0, math.inf, False),
-    "hand_cutoff_hz": ("the keypoints' cut-off (hand_cutoff_hz)", 0.0, math.inf, False),
+    "tcp_cutoff_hz": (
+        "the fingertips' cut-off (process --tcp-cutoff)",
+        MIN_CUTOFF_HZ,
+        math.inf,
+        True,
+    ),
+    "hand_cutoff_hz": ("the keypoints' cut-off (hand_cutoff_hz)", MIN_CUTOFF_HZ, math.inf, True),
     "orientation_cutoff_hz": (
         "the orientation cut-off (process --orientation-cutoff)",
-        0.0,
+        MIN_CUTOFF_HZ,
         math.inf,
-        False,
+        True,
     ),
     "adaptive_speed_m_s": ("adaptive_speed_m_s", 0.0, math.inf, False),
     "adaptive_range": ("adaptive_range", 1.0, math.inf, True),
-    "shape_cutoff_hz": ("shape_cutoff_hz", 0.0, math.inf, False),
+    "shape_cutoff_hz": ("shape_cutoff_hz", MIN_CUTOFF_HZ, math.inf, True),
     "hand_outlier_m": ("hand_outlier_m", 0.0, math.inf, False),
     "smoother_order": ("smoother_order", 2, 6, True),
-    "object_cutoff_hz": ("the objects' cut-off (process --object-cutoff)", 0.0, math.inf, False),
+    "object_cutoff_hz": (
+        "the objects' cut-off (process --object-cutoff)",
+        MIN_CUTOFF_HZ,
+        math.inf,
+        True,
+    ),
     "align_gap_s": ("align_gap_s", 0.0, math.inf, False),
     "max_gap_s": ("the longest gap filled (process --max-gap)", 0.0, math.inf, True),
     "bone_tolerance_m": ("bone_tolerance_m", 0.0, math.inf, False),
