@@ -9,6 +9,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import re
 import shutil
 import types
 import typing
@@ -155,8 +156,8 @@ def test_adapt_refuses_off_the_table_and_onto_a_cube_with_the_ui_sentence(
 
 
 def test_adapt_out_of_reach_says_what_adapt_can_do(made, tmp_path, capsys) -> None:
-    """Objects moved to far corners of the table: no base reaches them all; adapt (which
-    places the base itself) must not tell the user to pass --base."""
+    """Objects moved to far corners of the table: no base reaches them all; the sentence
+    names only options adapt has (it takes --base, like simulate)."""
     objects = _objects(made["program"])
     first, second = _task_objects(made["program"])[:2]
     corners = {first: (-0.47, -0.4), second: (0.75, 0.43)}
@@ -165,7 +166,11 @@ def test_adapt_out_of_reach_says_what_adapt_can_do(made, tmp_path, capsys) -> No
         argv += ["--move", f"{k}={x - objects[k][0]:.4f},{y - objects[k][1]:.4f}"]
     sentence = _refused(argv, capsys)
     assert "out of the arm's reach" in sentence
-    assert "--base" not in sentence and "--move" in sentence
+    named = set(re.findall(r"--[a-z][a-z-]*", sentence))
+    assert named, sentence
+    assert main(["adapt", "--help"]) == 0
+    help_text = capsys.readouterr().out
+    assert all(option in help_text for option in named), (named, sentence)
     assert not (tmp_path / "run").exists()
 
 
@@ -308,14 +313,7 @@ def test_numeric_options_exit_0_2_or_3_with_one_sentence(made, capsys, verb, opt
 
     shared = shared_data_dir()
 
-    @settings(
-        max_examples=5,
-        deadline=None,
-        database=None,
-        suppress_health_check=[HealthCheck.function_scoped_fixture],
-    )
-    @given(value=_values(kind))
-    def check(value: str) -> None:
+    def run_one(value: str) -> None:
         out = made["root"] / f"fuzz-{next(_COUNTER)}"
         argv = [*_base_args(verb, made, out, shared), f"{option}={value}"]
         capsys.readouterr()
@@ -327,4 +325,14 @@ def test_numeric_options_exit_0_2_or_3_with_one_sentence(made, capsys, verb, opt
             assert err.count("handlfd: error:") == 1, f"{argv}\n{err}"
             assert "Usage:" not in err, f"{argv}\n{err}"
 
-    check()
+    # Every special value every time; then a few drawn ones, the same in every run (a fuzz
+    # that finds something finds it again, in CI too).
+    for special in SPECIAL:
+        run_one(special)
+    settings(
+        max_examples=3,
+        deadline=None,
+        database=None,
+        derandomize=True,
+        suppress_health_check=[HealthCheck.function_scoped_fixture],
+    )(given(value=_values(kind))(run_one))()
