@@ -50,6 +50,7 @@ def _refused(argv: list[str], capsys) -> str:
     assert "Traceback" not in err and "Usage:" not in err and "╭" not in err, err
     lines = [line for line in err.splitlines() if "handlfd: error:" in line]
     assert len(lines) == 1, err
+    assert "[/]" not in err and "[bold" not in err, err  # no markup shown as text
     return " ".join(err[err.index("handlfd: error:") :].split())
 
 
@@ -323,6 +324,7 @@ def test_numeric_options_exit_0_2_or_3_with_one_sentence(made, capsys, verb, opt
         assert "Traceback" not in err, f"{argv}\n{err}"
         if status == 2:
             assert err.count("handlfd: error:") == 1, f"{argv}\n{err}"
+            assert "[/]" not in err and "[bold" not in err, f"{argv}\n{err}"
             assert "Usage:" not in err, f"{argv}\n{err}"
 
     # Every special value every time; then a few drawn ones, the same in every run (a fuzz

@@ -11,7 +11,6 @@ import importlib
 import sys
 
 import typer
-from rich.markup import escape
 
 from handlfd.cli.common import app, bundled_demo_path, err_console, out_console, styled
 from handlfd.errors import HandlfdError
@@ -29,7 +28,7 @@ __all__ = ["app", "bundled_demo_path", "err_console", "main", "out_console"]
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     try:
-        status = app(args=argv, standalone_mode=False)
+        status = app(args=argv, prog_name="handlfd", standalone_mode=False)
     except HandlfdError as exc:
         err_console.print(
             styled(("handlfd: error:", "bold red"), f" {exc}"), highlight=False, soft_wrap=True
@@ -49,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
                 exc.show(file=sys.stderr)  # type: ignore[attr-defined]
                 return int(exc.exit_code)  # type: ignore[attr-defined]
             err_console.print(
-                f"[bold red]handlfd: error:[/] {escape(_usage_sentence(exc))}",
+                styled(("handlfd: error:", "bold red"), f" {_usage_sentence(exc)}"),
                 highlight=False,
                 soft_wrap=True,
             )
