@@ -29,6 +29,20 @@ def charuco_board(cols: int, rows: int, square_m: float, marker_m: float, dictio
     return cv2.aruco.CharucoBoard((cols, rows), square_m, marker_m, aruco_dictionary(dictionary))
 
 
+def _check_sides(square_m: float, marker_m: float | None) -> None:
+    """One sentence for a board side [m] that is no size, or a marker not inside its square."""
+    for name, value in (("--square", square_m), ("--marker", marker_m)):
+        if value is not None and not (np.isfinite(value) and 0.0 < value <= 1.0):
+            raise HandlfdError(
+                f"{name} must be the printed side in metres, above 0 and at most 1, not {value}."
+            )
+    if marker_m is not None and marker_m >= square_m:
+        raise HandlfdError(
+            f"--marker ({marker_m} m) must be smaller than --square ({square_m} m): a ChArUco "
+            "marker sits inside its square."
+        )
+
+
 def calibrate(
     images: list[Path],
     *,
@@ -43,16 +57,7 @@ def calibrate(
 
     ``cols`` x ``rows``: inner corners of a chessboard, squares of a ChArUco board.
     """
-    for name, value in (("--square", square_m), ("--marker", marker_m)):
-        if value is not None and not (np.isfinite(value) and 0.0 < value <= 1.0):
-            raise HandlfdError(
-                f"{name} must be the printed side in metres, above 0 and at most 1, not {value}."
-            )
-    if marker_m is not None and marker_m >= square_m:
-        raise HandlfdError(
-            f"--marker ({marker_m} m) must be smaller than --square ({square_m} m): a ChArUco "
-            "marker sits inside its square."
-        )
+    _check_sides(square_m, marker_m)
     cv2 = _cv2()
     obj_points, img_points, used, size = [], [], [], None
     if board == "chessboard":

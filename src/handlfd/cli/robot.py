@@ -271,20 +271,13 @@ def adapt_cmd(
     templates: TemplatesOption = None,
 ) -> None:
     """Move objects and run the task again: the adapted program, its execution, its video."""
-    from handlfd.generalization.relocation import move_value_problems
     from handlfd.outputs import staged_output
     from handlfd.simulation.video import VideoRecorder, ensure_offscreen_gl
     from handlfd.skills.program import Program
 
     ensure_offscreen_gl()
-    moves = _parse_moves(move)
-    for problem in move_value_problems(moves):  # before the demonstration is taught
-        raise HandlfdError(problem)
-    if model is not None and source.suffix == ".json":
-        raise HandlfdError("--model needs the recording (REC), not a program: give REC.")
+    moves = _adapt_moves(move, source, model, segments)
     task_model = _task_model(model)
-    if segments is not None and source.suffix == ".json":
-        raise HandlfdError("--segments cut a recording (REC); a program is already cut.")
     tpl = _templates(templates, segments, source)
     scene = _scene_config(base, robot, flange_site)
     with staged_output(out, force=force) as stage, _progress() as bar:
@@ -298,6 +291,23 @@ def adapt_cmd(
     _print_execution(result, out)
     if not result.success:
         raise typer.Exit(3)
+
+
+def _adapt_moves(
+    move: list[str], source: Path, model: Path | None, segments: Path | None
+) -> dict[int, tuple[float, float, float]]:
+    """The parsed ``--move`` values, refused before anything is taught when they are no
+    numbers, or when an option asks for a recording and a program is given."""
+    from handlfd.generalization.relocation import move_value_problems
+
+    moves = _parse_moves(move)
+    for problem in move_value_problems(moves):  # before the demonstration is taught
+        raise HandlfdError(problem)
+    if model is not None and source.suffix == ".json":
+        raise HandlfdError("--model needs the recording (REC), not a program: give REC.")
+    if segments is not None and source.suffix == ".json":
+        raise HandlfdError("--segments cut a recording (REC); a program is already cut.")
+    return moves
 
 
 def _adapt_into(  # type: ignore[no-untyped-def]
