@@ -60,7 +60,10 @@ def pose_from_json(data: Any, where: str) -> FloatArray:
 
 
 def _frozen(x: Any, shape: tuple[int | None, ...], what: str) -> FloatArray:
-    a = np.array(x, dtype=np.float64)  # a copy: the caller's array stays theirs
+    try:
+        a = np.array(x, dtype=np.float64)  # a copy: the caller's array stays theirs
+    except (TypeError, ValueError):
+        raise ProgramError(f"{what} must be numbers, not {x!r}.") from None
     if a.ndim != len(shape) or any(
         n is not None and n != m for n, m in zip(shape, a.shape, strict=True)
     ):
@@ -98,7 +101,8 @@ class Params:
                     raise ProgramError(f"{what} must be a finite number, not {value!r}.")
                 object.__setattr__(self, f.name, float(value))
             elif kind == "id":
-                if isinstance(value, bool) or _number(value, what) != int(value):
+                number = _number(value, what)
+                if isinstance(value, bool) or not np.isfinite(number) or number != int(number):
                     raise ProgramError(f"{what} must be a marker id, not {value!r}.")
                 object.__setattr__(self, f.name, int(value))
 

@@ -521,7 +521,18 @@ class _Demonstrated:
         return Locate(path, None if length is None else round(length, 4))
 
     def step(self, n_seg: int, seg: Segment) -> Step:
-        """The step of segment ``n_seg``, its parameters read from the demonstration."""
+        """The step of segment ``n_seg``, its parameters read from the demonstration (one
+        sentence naming the segment when they cannot be: the hand or its object lost)."""
+        try:
+            return self._step(n_seg, seg)
+        except ProgramError as exc:
+            raise ProgramError(
+                f"segment {n_seg + 1} ({seg.skill}, {seg.start:.2f}-{seg.end:.2f} s): {exc} "
+                "The hand or its object is not tracked where the segment ends; move the cut "
+                "(edit segments.json) or record that part again."
+            ) from None
+
+    def _step(self, n_seg: int, seg: Segment) -> Step:
         a = self.index(seg.start)
         b = self.index(seg.end, lo=a + 1)
         skill = str(seg.skill)
