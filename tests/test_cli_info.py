@@ -23,10 +23,11 @@ CONSOLE_SCRIPT = (
 )
 
 
-def _console(*args: str) -> subprocess.CompletedProcess[str]:
+def _console(*args: str, **extra_env: str) -> subprocess.CompletedProcess[str]:
     env = {
         **os.environ,
         "PYTHONPATH": os.pathsep.join([str(SRC), os.environ.get("PYTHONPATH", "")]),
+        **extra_env,
     }
     env.pop("_HANDLFD_COMPLETE", None)
     return subprocess.run(
@@ -144,7 +145,8 @@ def test_scenarios_json_can_be_synthesized(capsys) -> None:
 
 
 def test_show_completion_prints_a_bash_script() -> None:
-    done = _console("--show-completion", "bash")
+    # The shell named, not detected from the process tree (a CI runner's is sh).
+    done = _console("--show-completion", "bash", _TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION="1")
     assert done.returncode == 0, done.stderr
     script = done.stdout
     assert "_HANDLFD_COMPLETE=complete_bash" in script
