@@ -128,11 +128,13 @@ def segment_cmd(
     search: SearchOption = Search.optimal,
     templates: TemplatesOption = None,
     dtw: Dtw = False,
+    chart: Annotated[
+        bool, typer.Option(help="Draw the chart: the features and the segments, OUT.png.")
+    ] = True,
     force: Annotated[bool, typer.Option(help="Replace an existing segments file.")] = False,
 ) -> None:
     """Cut a demonstration into skills; writes the segments (labels schema) and a chart."""
     from handlfd import workflow
-    from handlfd.features.plots import plot_features
     from handlfd.recording import Labels, read_recording, write_labels
     from handlfd.segmentation.api import load_templates
 
@@ -154,11 +156,14 @@ def segment_cmd(
         labels = Labels(labels.segments, recording=rec.name, extra=labels.extra)
         bar.update(task, advance=1, description="writing")
         write_labels(labels, out)
-        chart = out.with_suffix(".png")
-        plot_features(processed, chart, labels)
+        if chart:
+            from handlfd.features.plots import plot_features
+
+            plot_features(processed, out.with_suffix(".png"), labels)
         bar.advance(task)
     _print_segments(labels, f"{method.value} segments -> {out}")
-    err_console.print(f"chart: {chart}")
+    if chart:
+        err_console.print(f"chart: {out.with_suffix('.png')}")
 
 
 def _print_segments(labels: Any, title: str) -> None:

@@ -1,0 +1,116 @@
+"""Whole-command speed: each ``handlfd`` verb as a user runs it, imports and all.
+
+Goals (issue 16), a 60 s recording at 30 Hz: ``segment`` under 1 s without its
+chart and under 2 s with it; ``process --no-plots`` under 0.7 s; ``--help``
+under 0.3 s; ``inspect`` under 0.5 s. Each command runs as a subprocess
+(``python -m handlfd ...``), several times; the median is printed beside two
+baselines timed in the same run: the import-only floor (``python -c "import
+handlfd.cli"``) and the rule-based segmenter as a whole command (``segment
+--method rules --no-chart``), the competitor of the issue.
+
+    python benchmarks/bench_commands.py [--repeats 5] [--keep DIR]
+
+Run it with another tree first on ``PYTHONPATH`` to time that tree the same way.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+#: About 60 s at 30 Hz: both halves of scenarios 1 and 4 (16 segments), as in
+#: bench_segmentation.py.
+SEQUENCE = "pick_up,place,pick_up,stack,push,pick_up,place,push"
+
+#: (name, arguments after ``python``, goal [s] or None); REC, RUN and S are
+#: replaced by paths in the temporary folder.
+COMMANDS: tuple[tuple[str, tuple[str, ...], float | None], ...] = (
+    ("import handlfd.cli (floor)", ("-c", "import handlfd.cli"), None),
+    ("handlfd --help", ("-m", "handlfd", "--help"), 0.3),
+    ("inspect REC", ("-m", "handlfd", "inspect", "REC"), 0.5),
+    (
+        "process REC --out RUN --no-plots",
+        ("-m", "handlfd", "process", "REC", "--out", "RUN", "--no-plots", "--force"),
+        0.7,
+    ),
+    ("process REC --out RUN", ("-m", "handlfd", "process", "REC", "--out", "RUN", "--force"), None),
+    (
+        "segment REC --out S.json --no-chart",
+        ("-m", "handlfd", "segment", "REC", "--out", "S", "--no-chart", "--force"),
+        1.0,
+    ),
+    ("segment REC --out S.json", ("-m", "handlfd", "segment", "REC", "--out", "S", "--force"), 2.0),
+    (
+        "segment --method rules --no-chart (competitor)",
+        (
+            "-m",
+            "handlfd",
+            "segment",
+            "REC",
+            "--out",
+            "S",
+            "--method",
+            "rules",
+            "--no-chart",
+            "--force",
+        ),
+        None,
+    ),
+)
+FLOOR, COMPETITOR = COMMANDS[0][0], COMMANDS[-1][0]
+
+
+def run_once(args: list[str], env: dict[str, str]) -> float | None:
+    """Wall time [s] of one run of ``python ARGS``; None when it fails."""
+    t0 = time.perf_counter()
+    done = subprocess.run([sys.executable, *args], env=env, capture_output=True, check=False)
+    elapsed = time.perf_counter() - t0
+    return elapsed if done.returncode == 0 else None
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5, help="runs of each command")
+    parser.add_argument("--keep", type=Path, help="synthesize into this folder and keep it")
+    args = parser.parse_args()
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+    env.setdefault("MUJOCO_GL", "egl")
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = args.keep or Path(tmp)
+        folder.mkdir(parents=True, exist_ok=True)
+        rec, run, seg = folder / "rec", folder / "run", folder / "segments.json"
+        if not rec.exists():
+            synth = ["-m", "handlfd", "synth", SEQUENCE, "--out", str(rec), "--seed", "5"]
+            synth += ["--hand-rate", "30", "--speed", "0.55"]
+            subprocess.run([sys.executable, *synth], env=env, capture_output=True, check=True)
+        paths = {"REC": str(rec), "RUN": str(run), "S": str(seg)}
+        medians: dict[str, float | None] = {}
+        for name, argv, _ in COMMANDS:
+            cmd = [paths.get(a, a) for a in argv]
+            times = [run_once(cmd, env) for _ in range(max(1, args.repeats))]
+            ok = [t for t in times if t is not None]
+            medians[name] = statistics.median(ok) if len(ok) == len(times) else None
+    floor, rival = medians[FLOOR], medians[COMPETITOR]
+    print("## Whole-command speed (subprocesses, one thread each)\n")
+    print(f"recording: ~60 s, 30 Hz hand and markers ({SEQUENCE}); medians of {args.repeats}\n")
+    print("| command | median [s] | goal [s] | met | / import floor | / rules segmenter |")
+    print("|---|---|---|---|---|---|")
+    for name, _, goal in COMMANDS:
+        t = medians[name]
+        if t is None:
+            print(f"| {name} | fails | {goal or ''} | | | |")
+            continue
+        met = "" if goal is None else ("yes" if t < goal else "NO")
+        ratio_floor = f"{t / floor:.1f}x" if floor else ""
+        ratio_rival = f"{t / rival:.2f}x" if rival else ""
+        print(f"| {name} | {t:.3f} | {goal or ''} | {met} | {ratio_floor} | {ratio_rival} |")
+
+
+if __name__ == "__main__":
+    main()
