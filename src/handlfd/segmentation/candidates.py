@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import find_peaks
 
 from handlfd.processing.pipeline import Demonstration
+from handlfd.segmentation.peaks import find_peaks
 
 FloatArray = NDArray[np.float64]
 
@@ -82,7 +82,7 @@ def candidate_cuts(
     add(_runs_edges(da > 0.02, min_len), "opening")
     add(list(np.flatnonzero(np.diff(demo.grip_closed.astype(np.int8))) + 1), "grip")
     speed = np.nan_to_num(np.linalg.norm(demo.v_ref_tcp, axis=1))
-    minima, _ = find_peaks(-speed, prominence=0.03, distance=max(1, int(0.2 / dt)))
+    minima = find_peaks(-speed, prominence=0.03, distance=max(1, int(0.2 / dt)))
     add(list(minima), "speed_minimum")
     moving = np.nan_to_num(demo.feature("moving_object")).astype(np.int64)
     add(list(np.flatnonzero(np.diff(moving)) + 1), "moving_object")
