@@ -13,14 +13,14 @@ Notation
   ``R = Rx(a) @ Ry(b) @ Rz(c)`` (intrinsic X-Y-Z), derived only for output.
 
 All functions are vectorised over leading axes: a ``(..., 4, 4)`` stack of
-transforms, a ``(..., 4)`` stack of quaternions.
+transforms, a ``(..., 4)`` stack of quaternions. scipy's Rotation is imported by the
+functions that use it: reading a recording (``handlfd inspect``) needs none of it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation
 
 FloatArray = NDArray[np.float64]
 
@@ -42,6 +42,8 @@ def matrix_from_quat(q: FloatArray) -> FloatArray:
     """
     q = np.asarray(q, dtype=np.float64)
     lead = q.shape[:-1]
+    from scipy.spatial.transform import Rotation
+
     return Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(*lead, 3, 3)
 
 
@@ -49,6 +51,8 @@ def quat_from_matrix(R: FloatArray) -> FloatArray:
     """Unit quaternions (x, y, z, w), canonical sign (w >= 0), from rotations ``(..., 3, 3)``."""
     R = np.asarray(R, dtype=np.float64)
     lead = R.shape[:-2]
+    from scipy.spatial.transform import Rotation
+
     q = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat().reshape(*lead, 4)
     return canonical_quat(q)
 
@@ -132,6 +136,8 @@ def euler_xyz_from_matrix(R: FloatArray) -> FloatArray:
     """
     R = np.asarray(R, dtype=np.float64)
     lead = R.shape[:-2]
+    from scipy.spatial.transform import Rotation
+
     return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_euler("XYZ").reshape(*lead, 3)
 
 
@@ -139,6 +145,8 @@ def matrix_from_euler_xyz(e: FloatArray) -> FloatArray:
     """Rotation matrices ``Rx(a) @ Ry(b) @ Rz(c)`` from Euler angles ``(..., 3)`` [rad]."""
     e = np.asarray(e, dtype=np.float64)
     lead = e.shape[:-1]
+    from scipy.spatial.transform import Rotation
+
     return Rotation.from_euler("XYZ", e.reshape(-1, 3)).as_matrix().reshape(*lead, 3, 3)
 
 
