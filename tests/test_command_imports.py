@@ -1,0 +1,56 @@
+"""What the quick commands load: no heavy module they do not use; segment --no-chart."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from handlfd.cli import main
+
+HEAVY = ("scipy.signal", "scipy.spatial", "matplotlib", "mujoco", "hmmlearn")
+
+
+def _loaded(code: str) -> list[str]:
+    """The HEAVY modules in sys.modules after running ``code`` in a fresh interpreter."""
+    probe = f"{code}\nimport sys\nprint(' '.join(m for m in {HEAVY!r} if m in sys.modules))"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    return done.stdout.split()
+
+
+def test_help_and_reading_a_recording_load_no_heavy_module(tmp_path: Path) -> None:
+    assert _loaded("import handlfd.cli") == []
+    code = (
+        "from handlfd.cli import main\nfrom handlfd.recording import read_recording, summarize\n"
+        "from handlfd.workflow import bundled_demo_path\n"
+        "summarize(read_recording(bundled_demo_path()))"
+    )
+    assert _loaded(code) == []
+
+
+def test_segmenting_loads_no_signal_toolbox_or_plotting() -> None:
+    code = (
+        "from handlfd import workflow\n"
+        "from handlfd.segmentation.api import load_templates\n"
+        "d = workflow.process(workflow.read(workflow.bundled_demo_path())).demonstration\n"
+        "workflow.segment(d, templates=load_templates(None))"
+    )
+    loaded = _loaded(code)
+    assert "scipy.signal" not in loaded
+    assert "matplotlib" not in loaded
+
+
+def test_segment_without_chart_writes_the_same_segments(tmp_path: Path, capsys) -> None:
+    rec = tmp_path / "rec"
+    assert main(["synth", "scenario4", "--out", str(rec), "--seed", "16", "--hand-rate", "30"]) == 0
+    with_chart, without = tmp_path / "a.json", tmp_path / "b.json"
+    assert main(["segment", str(rec), "--out", str(with_chart)]) == 0
+    assert with_chart.with_suffix(".png").is_file()
+    capsys.readouterr()
+    assert main(["segment", str(rec), "--out", str(without), "--no-chart"]) == 0
+    assert "chart:" not in capsys.readouterr().err
+    assert not without.with_suffix(".png").exists()
+    a, b = json.loads(with_chart.read_text()), json.loads(without.read_text())
+    a.pop("recording", None), b.pop("recording", None)
+    assert a == b
