@@ -189,6 +189,17 @@ def segment(
     )
 
 
+def segment_online(
+    recording: Recording, *, templates: Templates | None = None, **settings: Any
+) -> Labels:
+    """The recording replayed at its own time stamps through an OnlineSegmenter (its
+    ``settings``: update_s, settle_s, ...): its final segments, each with ``final_at``."""
+    from handlfd.segmentation.online import OnlineSegmenter, replay
+
+    online = OnlineSegmenter(lambda rec: process(rec).demonstration, templates, **settings)
+    return replay(recording, online)
+
+
 def program(
     demo: Demonstration,
     labels: Labels,
