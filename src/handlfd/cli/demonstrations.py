@@ -132,26 +132,37 @@ def segment_cmd(
         bool, typer.Option(help="Draw the chart: the features and the segments, OUT.png.")
     ] = True,
     force: Annotated[bool, typer.Option(help="Replace an existing segments file.")] = False,
+    online: Annotated[
+        bool,
+        typer.Option(
+            help="Replay the recording through the online segmenter (hmm): each "
+            'segment with "final_at" [s], when it was final.'
+        ),
+    ] = False,
 ) -> None:
     """Cut a demonstration into skills; writes the segments (labels schema) and a chart."""
     from handlfd import workflow
+    from handlfd.errors import HandlfdError
     from handlfd.recording import Labels, read_recording, write_labels
     from handlfd.segmentation.api import load_templates
 
     _refuse_existing(out, force)
+    if online and (method != Method.hmm or dtw):
+        raise HandlfdError("--online segments with the hmm method without --dtw; drop the other.")
     recording = read_recording(rec)
     tpl = load_templates(templates) if method == Method.hmm else None
     with _progress() as bar:
         task = bar.add_task("processing", total=3)
         processed = _process_noted(recording)
         bar.update(task, advance=1, description="segmenting")
-        labels = workflow.segment(
-            processed.demonstration,
-            method=method.value,
-            search=search.value,  # type: ignore[arg-type]
-            templates=tpl,
-            dtw=dtw,
-        )
+        labels = (
+            workflow.segment_online(recording, templates=tpl, search=search.value)
+            if online
+            else workflow.segment(
+                processed.demonstration, method=method.value, search=search.value,  # type: ignore[arg-type]
+                templates=tpl, dtw=dtw,
+            )
+        )  # fmt: skip
 
         labels = Labels(labels.segments, recording=rec.name, extra=labels.extra)
         bar.update(task, advance=1, description="writing")
