@@ -1,0 +1,108 @@
+"""The online segmenter on short synthesized recordings: what it emits never changes, covers
+the recording, follows the grammar and agrees with the offline segmentation.
+
+The agreement level was measured on seeds 3 and 4 of ``pick_up@A,place`` (frame agreement
+0.997 and 0.996, edit 100); these tests replay other seeds."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+
+from handlfd import workflow
+from handlfd.errors import HandlfdError
+from handlfd.recording import Segment
+from handlfd.segmentation import OnlineSegmenter
+from handlfd.segmentation.metrics import edit_score, frame_accuracy
+from handlfd.segmentation.online import replay
+from handlfd.skills import default_skill_config
+from tests.conftest import synth_cached
+
+logging.getLogger("hmmlearn").setLevel(logging.ERROR)
+
+#: Recordings not used to choose the settings or the level below: (sequence, seed).
+HELD_OUT = [("pick_up@A,place", 21), ("push@A", 22)]
+#: Frame agreement with the offline segmentation: 0.996 on the tuning seeds.
+MIN_AGREEMENT = 0.97
+
+
+def _demo(rec):  # type: ignore[no-untyped-def]
+    return workflow.process(rec).demonstration
+
+
+@pytest.fixture(scope="module")
+def replays() -> list:
+    out = []
+    for sequence, seed in HELD_OUT:
+        rec = synth_cached(sequence, seed, "realistic", 8.0).recording
+        emissions: list[tuple[Segment, ...]] = []
+        online = OnlineSegmenter(_demo, update_s=0.5)
+        labels = replay(rec, online, lambda _, e=emissions, o=online: e.append(o.segments))
+        offline = workflow.segment(_demo(rec))
+        out.append((rec, labels, emissions, offline))
+    return out
+
+
+def test_emitted_segments_never_change(replays) -> None:
+    for _, labels, emissions, _ in replays:
+        assert len(emissions) >= 2  # something was emitted before the end
+        for earlier in emissions:
+            assert labels.segments[: len(earlier)] == earlier
+
+
+def test_segments_cover_the_recording_and_follow_the_grammar(replays) -> None:
+    config = default_skill_config()
+    for rec, labels, _, _ in replays:
+        labels.check_covers(float(rec.hand_t[0]), float(rec.hand_t[-1]))
+        assert labels.segments[0].start == rec.hand_t[0]
+        assert labels.segments[-1].end == rec.hand_t[-1]
+        for a, b in zip(labels.segments, labels.segments[1:], strict=False):
+            assert a.end == b.start and b.end > b.start
+        assert config.sequence_problem([str(s.skill) for s in labels]) is None
+
+
+def test_each_segment_is_emitted_after_it_ends(replays) -> None:
+    for rec, labels, _, _ in replays:
+        final_at = [s.extra["final_at"] for s in labels]
+        assert all(s.extra["final_at"] >= s.end for s in labels)
+        assert final_at == sorted(final_at)
+        assert final_at[0] < rec.hand_t[-1]  # the first one before the recording ended
+
+
+def test_online_agrees_with_offline(replays) -> None:
+    for rec, labels, _, offline in replays:
+        agreement = frame_accuracy(offline, labels)
+        edit = edit_score(offline, labels)
+        print(f"{rec.meta['sequence']} seed {rec.meta['seed']}: frame agreement "
+              f"{agreement:.3f}, edit {edit:.0f}")  # fmt: skip
+        assert agreement >= MIN_AGREEMENT
+        assert edit >= 95
+
+
+def test_late_markers_land_where_they_belong() -> None:
+    rec = synth_cached("pick_up@A,place", 21, "realistic", 8.0).recording
+    online = OnlineSegmenter(_demo, update_s=1e9)  # no updates: only the rows are compared
+    for i in range(rec.n_hand_samples):
+        online.add_hand(rec.hand_t[i], rec.keypoints[i], rec.keypoint_t[i])
+    for i in reversed(range(rec.frame_t.shape[0])):  # every pose arrives late, newest first
+        online.add_frame_row(rec.frame_t[i], rec.frame_p[i], rec.frame_q[i])
+    got = online.recording()
+    assert np.array_equal(got.frame_t, rec.frame_t, equal_nan=True)
+    assert np.array_equal(got.keypoints, rec.keypoints, equal_nan=True)
+
+
+def test_bad_settings_and_use_after_finish_are_refused() -> None:
+    with pytest.raises(HandlfdError, match="update_s must be a positive"):
+        OnlineSegmenter(_demo, update_s=0.0)
+    with pytest.raises(HandlfdError, match="settle_s must be a positive"):
+        OnlineSegmenter(_demo, settle_s=float("nan"))
+    online = OnlineSegmenter(_demo)
+    with pytest.raises(HandlfdError, match="marker must be 0 to 7"):
+        online.add_marker(0.0, 9, np.zeros(3))
+    rec = synth_cached("pick_up@A,place", 21, "realistic", 8.0).recording
+    online = OnlineSegmenter(_demo, update_s=1e9)
+    replay(rec, online)
+    with pytest.raises(HandlfdError, match="has finished"):
+        online.add_hand(rec.hand_t[-1] + 1.0, rec.keypoints[-1])
