@@ -106,3 +106,18 @@ def test_bad_settings_and_use_after_finish_are_refused() -> None:
     replay(rec, online)
     with pytest.raises(HandlfdError, match="has finished"):
         online.add_hand(rec.hand_t[-1] + 1.0, rec.keypoints[-1])
+
+
+def test_segment_online_writes_final_at(tmp_path, capsys) -> None:
+    import json
+
+    from handlfd.cli import main
+
+    folder = synth_cached("pick_up@A,place", 21, "realistic", 8.0).write(tmp_path / "rec")
+    out = tmp_path / "s.json"
+    assert main(["segment", str(folder), "--online", "--method", "rules", "--out", str(out)]) == 2
+    assert "--online" in capsys.readouterr().err and not out.exists()
+    assert main(["segment", str(folder), "--online", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["online"] is True
+    assert all(s["final_at"] >= s["end"] for s in data["segments"])
