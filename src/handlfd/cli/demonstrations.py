@@ -120,6 +120,18 @@ SearchOption = Annotated[
 Dtw = Annotated[bool, typer.Option(help="DTW-align segments to the template means before scoring.")]
 
 
+Chart = Annotated[
+    bool, typer.Option(help="Draw the chart: the features and the segments, OUT.png.")
+]
+Online = Annotated[
+    bool,
+    typer.Option(
+        help="Replay the recording through the online segmenter (hmm): each "
+        'segment with "final_at" [s], when it was final.'
+    ),
+]
+
+
 @app.command("segment")
 def segment_cmd(
     rec: RecArg,
@@ -128,20 +140,11 @@ def segment_cmd(
     search: SearchOption = Search.optimal,
     templates: TemplatesOption = None,
     dtw: Dtw = False,
-    chart: Annotated[
-        bool, typer.Option(help="Draw the chart: the features and the segments, OUT.png.")
-    ] = True,
+    chart: Chart = True,
     force: Annotated[bool, typer.Option(help="Replace an existing segments file.")] = False,
-    online: Annotated[
-        bool,
-        typer.Option(
-            help="Replay the recording through the online segmenter (hmm): each "
-            'segment with "final_at" [s], when it was final.'
-        ),
-    ] = False,
+    online: Online = False,
 ) -> None:
     """Cut a demonstration into skills; writes the segments (labels schema) and a chart."""
-    from handlfd import workflow
     from handlfd.errors import HandlfdError
     from handlfd.recording import Labels, read_recording, write_labels
     from handlfd.segmentation.api import load_templates
@@ -155,15 +158,7 @@ def segment_cmd(
         task = bar.add_task("processing", total=3)
         processed = _process_noted(recording)
         bar.update(task, advance=1, description="segmenting")
-        labels = (
-            workflow.segment_online(recording, templates=tpl, search=search.value)
-            if online
-            else workflow.segment(
-                processed.demonstration, method=method.value, search=search.value,  # type: ignore[arg-type]
-                templates=tpl, dtw=dtw,
-            )
-        )  # fmt: skip
-
+        labels = _segments(recording, processed, method, search, tpl, dtw, online)
         labels = Labels(labels.segments, recording=rec.name, extra=labels.extra)
         bar.update(task, advance=1, description="writing")
         write_labels(labels, out)
@@ -175,6 +170,21 @@ def segment_cmd(
     _print_segments(labels, f"{method.value} segments -> {out}")
     if chart:
         err_console.print(f"chart: {out.with_suffix('.png')}")
+
+
+def _segments(  # type: ignore[no-untyped-def]
+    recording, processed, method: Method, search: Search, tpl, dtw: bool, online: bool
+) -> Any:
+    """The recording's segments: the chosen method on its processed demonstration, or the
+    recording replayed through the online segmenter."""
+    from handlfd import workflow
+
+    if online:
+        return workflow.segment_online(recording, templates=tpl, search=search.value)
+    return workflow.segment(
+        processed.demonstration, method=method.value, search=search.value,  # type: ignore[arg-type]
+        templates=tpl, dtw=dtw,
+    )  # fmt: skip
 
 
 def _print_segments(labels: Any, title: str) -> None:
