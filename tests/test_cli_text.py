@@ -126,3 +126,36 @@ def test_error_sentence_keeps_its_brackets(taught, tmp_path: Path, capsys) -> No
     assert err.startswith("handlfd: error: ")
     assert "needs 'position' [x, y, z] and 'quaternion' [x, y, z, w]." in err
     assert not (tmp_path / "run").exists()
+
+
+def test_every_printed_text_goes_through_the_two_markup_free_consoles() -> None:
+    """One path for all output: no cli module makes a console of its own or prints past
+    them, and a table header with a unit keeps it through that path."""
+    import ast
+    import io
+
+    from rich.console import Console
+    from rich.table import Table
+
+    from handlfd.cli import common
+
+    cli_dir = Path(common.__file__).parent
+    for path in sorted(cli_dir.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name | ast.Attribute):
+                name = node.func.id if isinstance(node.func, ast.Name) else node.func.attr
+                made_here = name == "Console" and path.name == "common.py"
+                assert name != "Console" or made_here, f"{path.name}:{node.lineno} a console"
+                assert name != "print" or isinstance(node.func, ast.Attribute), (
+                    f"{path.name}:{node.lineno} print() past the consoles"
+                )
+    for console in (common.out_console, common.err_console):
+        assert console._markup is False
+    buffer = io.StringIO()
+    probe = Console(file=buffer, markup=common.out_console._markup, width=80)
+    table = Table()
+    for header in ("final [m]", "error [mm]", "turn [deg]", "start [s]"):
+        table.add_column(header)
+    probe.print(table)
+    for header in ("final [m]", "error [mm]", "turn [deg]", "start [s]"):
+        assert header in buffer.getvalue()
