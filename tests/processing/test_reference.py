@@ -16,8 +16,8 @@ from handlfd.errors import RecordingError
 from handlfd.recording import Recording
 from handlfd.segmentation.api import segment_demonstration
 from handlfd.segmentation.metrics import structure_problems
-from handlfd.skills.config import default_skill_config
 from handlfd.synth import Synthesized
+from handlfd.vocabulary import default_skill_config
 from handlfd.workflow import process
 from tests.conftest import synth_cached
 
