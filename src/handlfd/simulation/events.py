@@ -31,8 +31,13 @@ class Event:
         return self.EVENT
 
     def to_json(self) -> dict[str, Any]:
-        """The event as ``execution.json`` holds it."""
-        return {"t": self.t, "event": self.name, "object": self.object}
+        """The event as ``execution.json`` holds it: time, name, object, then the kind's
+        own fields in the order they are declared (a kind laid out otherwise says so)."""
+        out: dict[str, Any] = {"t": self.t, "event": self.name, "object": self.object}
+        for f in dataclasses.fields(self):
+            if f.name not in ("t", "object"):
+                out[f.name] = getattr(self, f.name)
+        return out
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> Self:
@@ -186,11 +191,6 @@ class CorrectionOutOfReach(Event):
     reason: str
     EVENT: ClassVar[str] = "correction out of reach"
 
-    def to_json(self) -> dict[str, Any]:
-        out = super().to_json()
-        out.update(correction=self.correction, reason=self.reason)
-        return out
-
 
 @dataclass(frozen=True, kw_only=True)
 class CorrectionBlocked(Event):
@@ -202,11 +202,6 @@ class CorrectionBlocked(Event):
     error_m: float
     EVENT: ClassVar[str] = "correction blocked"
 
-    def to_json(self) -> dict[str, Any]:
-        out = super().to_json()
-        out.update(correction=self.correction, reason=self.reason, error_m=self.error_m)
-        return out
-
 
 @dataclass(frozen=True, kw_only=True)
 class CorrectivePush(Event):
@@ -215,11 +210,6 @@ class CorrectivePush(Event):
     attempt: int
     error_m: float
     EVENT: ClassVar[str] = "corrective push"
-
-    def to_json(self) -> dict[str, Any]:
-        out = super().to_json()
-        out.update(attempt=self.attempt, error_m=self.error_m)
-        return out
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -231,11 +221,6 @@ class PushResult(Event):
     corrections: int
     EVENT: ClassVar[str] = "push result"
 
-    def to_json(self) -> dict[str, Any]:
-        out = super().to_json()
-        out.update(error_m=self.error_m, corrections=self.corrections)
-        return out
-
 
 @dataclass(frozen=True, kw_only=True)
 class GraspRetry(Event):
@@ -244,11 +229,6 @@ class GraspRetry(Event):
     attempt: int
     reason: str
     EVENT: ClassVar[str] = "grasp retry"
-
-    def to_json(self) -> dict[str, Any]:
-        out = super().to_json()
-        out.update(attempt=self.attempt, reason=self.reason)
-        return out
 
 
 @dataclass(frozen=True, kw_only=True)
