@@ -98,7 +98,7 @@ def test_no_stage_chains_the_stages_again() -> None:
     """process -> segment -> program is the workflow's; a stage calls at most its own."""
     chain = {"process", "segment_demonstration", "program_from_demonstration", "attach_motions"}
     for rel, tree, _ in SOURCES:
-        if rel == "workflow.py":
+        if _stage(rel) == "workflow":
             continue
         called = {
             node.func.id if isinstance(node.func, ast.Name) else node.func.attr
