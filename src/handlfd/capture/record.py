@@ -22,6 +22,10 @@ from numpy.typing import NDArray
 from handlfd.errors import HandlfdError
 
 FloatArray = NDArray[np.float64]
+#: ``on_sample(t [s], keypoints (21, 3) [m] in the camera frame (NaN: no hand), marker
+#: poses c_T_o (4, 4) by id)``: called with every frame as soon as it is tracked (the live
+#: segmentation of :mod:`handlfd.capture.live` is fed so).
+OnSample = Callable[[float, FloatArray, dict[int, FloatArray]], None]
 
 
 @dataclass
@@ -69,8 +73,10 @@ def record_video(
     dictionary: str = "DICT_4X4_50",
     marker_size_m: float = 0.05,
     progress: Callable[[int, int], None] | None = None,
+    on_sample: OnSample | None = None,
 ) -> dict[str, Any]:
-    """Write the recording of ``video`` into folder ``out`` (created by the caller); its meta."""
+    """Write the recording of ``video`` into folder ``out`` (created by the caller); its meta.
+    ``progress(i, n)`` after frame ``i`` of ``n``; ``on_sample``: every frame once tracked."""
     import cv2
 
     video = Path(video)
@@ -106,6 +112,7 @@ def record_video(
         dictionary=dictionary,
         marker_size_m=marker_size_m,
         source={"source": "handlfd record --video", "video": video.name, "fps": fps},
+        on_sample=on_sample,
     )
     shutil.copyfile(video, out / f"video{video.suffix.lower()}")
     return meta
@@ -121,11 +128,12 @@ def record_camera(
     marker_size_m: float = 0.05,
     preview: bool | None = None,
     seconds: float | None = None,
+    on_sample: OnSample | None = None,
 ) -> dict[str, Any]:
     """Record from camera ``index`` until Ctrl-C (or q in the preview, or ``seconds`` of
     recording); everything so far is written. The preview (when a display exists) shows
     what is and is not seen: watch the markers and the hand while demonstrating (thesis
-    3.3)."""
+    3.3). ``on_sample``: every frame once tracked."""
     import os
 
     import cv2
@@ -169,6 +177,7 @@ def record_camera(
         source={"source": "handlfd record --camera", "camera_index": index},
         on_frame=on_frame,
         video_fps=float(cap.get(cv2.CAP_PROP_FPS)) or 30.0,
+        on_sample=on_sample,
     )
 
 
@@ -198,6 +207,7 @@ def record_realsense(
     dictionary: str = "DICT_4X4_50",
     marker_size_m: float = 0.05,
     progress: Callable[[int, int], None] | None = None,
+    on_sample: OnSample | None = None,
 ) -> dict[str, Any]:
     """Record from a RealSense recording (``.db3`` / ``.bag``, played back as fast as it
     decodes) or, with ``path`` "device", from the connected camera until Ctrl-C: colour for
@@ -245,6 +255,7 @@ def record_realsense(
         source={"source": "handlfd record --realsense", "file": "device" if live else path.name},
         video_fps=float(color.fps()),
         on_frame=on_frame,
+        on_sample=on_sample,
     )
 
 
@@ -356,12 +367,14 @@ def record_frames(
     source: dict[str, Any] | None = None,
     on_frame: Callable[[NDArray[np.uint8], dict[int, Any], Any], bool] | None = None,
     video_fps: float | None = None,
+    on_sample: OnSample | None = None,
 ) -> dict[str, Any]:
     """The recording of ``(t [s], BGR frame[, depth [m] aligned to it])`` into ``out``; Ctrl-C
     (KeyboardInterrupt) or ``on_frame`` returning False ends it with everything so far
     written. With depth, keypoints are the image landmarks back-projected at their depth.
     ``video_fps``: also write the frames as ``out/video.mp4`` (live sources keep their raw
-    video this way; a video file is copied instead)."""
+    video this way; a video file is copied instead). ``on_sample`` gets every frame's
+    keypoints and marker poses as soon as they are tracked."""
     from handlfd.capture.markers import MarkerDetector
     from handlfd.recording import Recording, write_recording
 
@@ -374,7 +387,7 @@ def record_frames(
         )
     detector = MarkerDetector(camera.matrix, camera.dist, marker_size_m, dictionary)
     writer = _video_writer(out, video_fps, (width, height))
-    seen = _track_frames(frames, detector, camera, on_frame, writer)
+    seen = _track_frames(frames, detector, camera, on_frame, writer, on_sample)
     if not seen.times:
         raise HandlfdError("no frames were recorded (the source gave none).")
     t = np.asarray(seen.times)
@@ -446,9 +459,11 @@ def _track_frames(
     camera: Camera,
     on_frame: Callable[[NDArray[np.uint8], dict[int, Any], Any], bool] | None,
     writer: Any,
+    on_sample: OnSample | None = None,
 ) -> _Tracked:
     """Markers and hand of every frame until the frames end, ``on_frame`` says stop or
-    Ctrl-C; each frame also into ``writer`` (released at the end) when there is one."""
+    Ctrl-C; each frame also into ``writer`` (released at the end) when there is one, and
+    its samples to ``on_sample``."""
     from handlfd.capture.hands import HandTracker, camera_keypoints
 
     seen = _Tracked()
@@ -469,6 +484,8 @@ def _track_frames(
                 seen.times.append(float(t))
                 seen.keypoints.append(kp)
                 seen.poses.append({m: T for m, (T, _) in markers.items()})
+                if on_sample is not None:
+                    on_sample(float(t), kp, seen.poses[-1])
                 if on_frame is not None and not on_frame(frame, markers, hand):
                     break
         except KeyboardInterrupt:

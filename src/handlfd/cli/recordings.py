@@ -15,6 +15,7 @@ from handlfd.cli.common import (
     Noise,
     RecArg,
     RecordingOut,
+    _note,
     _print_summary,
     _progress,
     _refuse_existing,
@@ -327,6 +328,16 @@ Calibration = Annotated[
 Hfov = Annotated[float, typer.Option(help="Without --calibration: horizontal field of view [deg].")]
 
 
+LiveOption = Annotated[
+    bool,
+    typer.Option(
+        help="Segment while recording: each skill is printed as soon as it is final, the rest "
+        "at the end (the columns of handlfd segment), and the segments are written to "
+        'OUT/segments.json (labels schema, each with "final_at" [s]: when it was final).'
+    ),
+]
+
+
 @app.command("record")
 def record_cmd(
     out: RecordingOut,
@@ -337,6 +348,7 @@ def record_cmd(
     marker_size: MarkerSize = 0.05,
     calibration: Calibration = None,
     hfov: Hfov = 60.0,
+    live: LiveOption = False,
     force: ForceRecording = False,
 ) -> None:
     """Hand keypoints (MediaPipe) and marker poses (ArUco) from a video or camera -> a recording."""
@@ -349,13 +361,19 @@ def record_cmd(
         )
     intrinsics = Camera.load(calibration) if calibration is not None else None
     options = {"camera": intrinsics, "hfov_deg": hfov, "dictionary": markers}
+    segmenter = _live_segmentation(threaded=video is None) if live else None
+    if segmenter is not None:
+        options["on_sample"] = segmenter.add
     with staged_output(out, force=force) as stage:
         meta = _record_into(stage, video, camera, realsense, marker_size, options)
+        written = _finish_live(segmenter, stage, out)
     _print_written(out)
     out_console.print(
         f"hand in {100 * meta['seen']['hand']:.0f} % of {meta['frames']} frames; camera "
         f"{meta['camera']['from']}"
     )
+    if written is not None:
+        err_console.print(f"segments found while recording: {written}")
 
 
 def _record_into(
@@ -391,9 +409,65 @@ def _record_into(
                 dictionary=options["dictionary"],
                 marker_size_m=marker_size,
                 progress=lambda i, n: bar.update(task, completed=i),
+                on_sample=options.get("on_sample"),
             )
     err_console.print(f"recording from camera {camera}: Ctrl-C (or q) ends it")
     return record_camera(camera, stage, marker_size_m=marker_size, **options)  # type: ignore[arg-type]
+
+
+#: The columns of a segment's line while recording: those of ``segment``'s table, and when
+#: the segment was final.
+LIVE_COLUMNS = ("#", "skill", "object", "start [s]", "end [s]", "score", "final at [s]")
+
+
+def _live_line(*cells: object) -> str:
+    """One line of the segments printed while recording (the header with LIVE_COLUMNS)."""
+    widths = (3, -10, 6, 9, 7, 8, 12)  # negative: left-aligned
+    text = [f"{c!s:<{-w}}" if w < 0 else f"{c!s:>{w}}" for c, w in zip(cells, widths, strict=True)]
+    return "  ".join(text).rstrip()
+
+
+def _live_cells(n: int, seg: Any, now: float) -> tuple[object, ...]:
+    """Segment ``n``'s cells under LIVE_COLUMNS (as ``segment``'s table shows them)."""
+    skill = str(seg.skill) if seg.skill is not None else str(seg.extra.get("state"))
+    final_at = float(seg.extra.get("final_at", now))
+    score = seg.extra.get("score", "")
+    return n, skill, seg.object, f"{seg.start:.2f}", f"{seg.end:.2f}", score, f"{final_at:.2f}"
+
+
+def _live_segmentation(*, threaded: bool) -> Any:
+    """The segmentation while recording: a line per segment once it is final (on stdout,
+    under a header); ``threaded`` for a camera (its frames never wait)."""
+    from handlfd.capture.live import LiveSegmentation
+
+    printed: list[Any] = []
+
+    def print_segments(segments: list[Any], now: float) -> None:
+        for seg in segments:
+            printed.append(seg)
+            out_console.print(_live_line(*_live_cells(len(printed), seg, now)))
+
+    err_console.print("segmenting while recording: each skill is printed once it is final")
+    out_console.print(_live_line(*LIVE_COLUMNS))
+    return LiveSegmentation(print_segments, threaded=threaded)
+
+
+def _finish_live(segmenter: Any, stage: Path, out: Path) -> Path | None:
+    """The end of the segmentation while recording (None: there was none): the rest printed,
+    the segments written to ``stage/segments.json``; the file they will be in, or None and a
+    note why the segmentation stopped (the recording is kept all the same)."""
+    from handlfd.capture.live import LIVE_SEGMENTS
+
+    if segmenter is None:
+        return None
+    if segmenter.write(stage, recording=out.name) is not None:
+        return out / LIVE_SEGMENTS
+    at = "" if segmenter.failed_at is None else f" at {segmenter.failed_at:.2f} s"
+    _note(
+        f"the segmentation while recording stopped{at} ({segmenter.failure}); the recording "
+        f"is kept: segment it with handlfd segment {out} --online --out SEGMENTS.json"
+    )
+    return None
 
 
 class BoardKind(StrEnum):
