@@ -10,13 +10,16 @@ exports the report and opens it. Screenshots are kept in
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
 import shutil
 import subprocess
 import sys
+import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -50,20 +53,19 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[str]
     return rec, truth
 
 
-@pytest.fixture(scope="module")
-def server(recording: tuple[Path, list[str]], tmp_path_factory: pytest.TempPathFactory):
-    rec, _ = recording
+@contextlib.contextmanager
+def serving(args: list[str], home: Path) -> Iterator[tuple[str, subprocess.Popen[str]]]:
+    """``handlfd ui ARGS --port P --home HOME`` running (the real command): its address
+    once it says it is open, and the process; terminated at the end."""
     port = free_port()
-    home = tmp_path_factory.mktemp("home")
     env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     proc = subprocess.Popen(
-        [sys.executable, "-m", "handlfd", "ui", str(rec), "--port", str(port), "--home",
-         str(home)],
+        [sys.executable, "-m", "handlfd", "ui", *args, "--port", str(port), "--home", str(home)],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
         text=True,
         env=env,
-    )  # fmt: skip
+    )
     url = f"http://localhost:{port}"
     deadline = time.monotonic() + 90
     log: list[str] = []
@@ -78,14 +80,27 @@ def server(recording: tuple[Path, list[str]], tmp_path_factory: pytest.TempPathF
     else:
         proc.kill()
         pytest.fail("handlfd ui did not come up in 90 s:\n" + "".join(log))
-    yield url, rec, proc
-    proc.terminate()
+    # Its output is read on (and dropped), so that the server never blocks on a full pipe.
+    reader = threading.Thread(target=proc.stdout.read, daemon=True)
+    reader.start()
     try:
-        proc.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
-    proc.stdout.close()
+        yield url, proc
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        reader.join(timeout=10)
+        proc.stdout.close()
+
+
+@pytest.fixture(scope="module")
+def server(recording: tuple[Path, list[str]], tmp_path_factory: pytest.TempPathFactory):
+    rec, _ = recording
+    with serving([str(rec)], tmp_path_factory.mktemp("home")) as (url, proc):
+        yield url, rec, proc
 
 
 @pytest.fixture(scope="module")
@@ -94,6 +109,16 @@ def browser():
         b = p.chromium.launch(executable_path=CHROMIUM, args=CHROME_ARGS)
         yield b
         b.close()
+
+
+@pytest.fixture(autouse=True)
+def _pages_closed(request: pytest.FixtureRequest) -> Iterator[None]:
+    """The pages a test opened are closed after it: a 3D page left open keeps rendering
+    (in software) and slows the tests after it."""
+    yield
+    if "browser" in request.fixturenames:
+        for context in request.getfixturevalue("browser").contexts:
+            context.close()
 
 
 def _panel_text(page) -> str:  # type: ignore[no-untyped-def]
@@ -223,3 +248,73 @@ def test_a_run_that_fails_says_why_in_the_robot_panel(server, browser) -> None: 
     assert "Not run:" in text and "running…" not in text, text
     assert "reach" in text, text
     page.screenshot(path=artifacts_dir() / "ui-failed-run.png")
+
+
+@pytest.fixture(scope="module")
+def pushes_video(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int]:
+    """The rendered video of two pushes (tests/capture/scenes.py) and its frame count."""
+    for module in ("cv2", "mediapipe", "imageio_ffmpeg"):
+        pytest.importorskip(module, reason="recording needs the capture extra")
+    from tests.capture.scenes import PHOTO, render_demonstration
+
+    if not PHOTO.is_file():
+        pytest.skip("needs ../shared/data (hand photo)")
+    video = tmp_path_factory.mktemp("video") / "pushes.mp4"
+    demo = render_demonstration(video)
+    return video, demo.recording.n_hand_samples
+
+
+def test_recording_a_video_shows_each_skill_while_it_is_recorded(  # type: ignore[no-untyped-def]
+    browser, pushes_video, tmp_path
+) -> None:
+    """Record a video file in the application: the skills show one by one (a line each and
+    a block each on the timeline) while its frames are still tracked; then the recording
+    opens with them."""
+    video, n_frames = pushes_video
+    with serving([], tmp_path / "home") as (url, _):
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        errors: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(url)
+        page.wait_for_selector(".hl-seg", timeout=60_000)  # the demonstration it opened
+        source = (  # the text box beside the label (the label names no input)
+            page.locator("label", has_text="camera index or video file")
+            .locator("xpath=ancestor::div[contains(@class, 'mantine-Flex-root')][1]")
+            .locator("input")
+        )
+        source.fill(str(video))
+        source.press("Enter")
+        time.sleep(0.5)
+        page.get_by_role("button", name="Record", exact=True).click()
+        seen = []  # (skills shown, timeline blocks, frame being tracked), as it was then
+        for count in (1, 2):
+            state = page.wait_for_function(
+                """(count) => {
+                    const text = document.body.innerText;
+                    const shown = text.match(/Skills while recording: (\\d+) at/);
+                    const frame = text.match(/finding the hand and markers: frame (\\d+)/);
+                    const blocks = document.querySelectorAll('.hl-seg').length;
+                    return shown && frame && +shown[1] >= count
+                        ? [+shown[1], blocks, +frame[1]] : null;
+                }""",
+                arg=count,
+                timeout=120_000,
+                polling=100,
+            ).json_value()
+            seen.append(state)
+        page.screenshot(path=artifacts_dir() / "ui-recording.png")
+        # The count grew while the video was tracked, the timeline with it, well before
+        # its last frame.
+        assert seen[0][0] == 1 and seen[1][0] >= 2, seen
+        assert [blocks for _, blocks, _ in seen] == [shown for shown, _, _ in seen], seen
+        assert seen[1][2] < n_frames - 10, (seen, n_frames)
+
+        page.get_by_text("segments from the segmentation while recording").wait_for(timeout=120_000)
+        lines = re.findall(r"^\d+: (\w+)\(\d\) ", _panel_text(page), flags=re.M)
+        skills = [s.get_attribute("data-skill") for s in page.query_selector_all(".hl-seg")]
+        assert skills == lines[: len(skills)] and len(skills) >= 3, (skills, lines)
+        rec = tmp_path / "home" / "recordings" / "rec-001"
+        saved = json.loads((rec / "segments.json").read_text())
+        assert [s["skill"] for s in saved["segments"]] == skills
+        page.screenshot(path=artifacts_dir() / "ui-recorded.png")
+        assert errors == [], errors

@@ -188,6 +188,38 @@ def test_record_into_makes_a_recording_the_application_opens(tmp_path: Path) -> 
     assert not (tmp_path / "other").exists()
 
 
+@needs_photo
+def test_record_into_shows_each_skill_while_recording_and_the_session_opens_with_them(
+    tmp_path: Path,
+) -> None:
+    for module in ("cv2", "mediapipe", "imageio_ffmpeg"):
+        pytest.importorskip(module, reason="the capture extra is not installed")
+    from handlfd.ui.recorder import record_into
+    from tests.capture.scenes import render_demonstration
+
+    video = tmp_path / "pushes.mp4"
+    n_frames = render_demonstration(video).recording.n_hand_samples
+    events: list[tuple[str, object]] = []  # in the order they happened
+    meta = record_into(
+        str(video),
+        tmp_path / "rec",
+        0,
+        lambda f, what: events.append(("progress", what)),
+        lambda segments, now: events.append(("segments", segments)),
+    )
+    assert meta["live_segmentation"] is None
+    first = next(i for i, (kind, _) in enumerate(events) if kind == "segments")
+    tracked = sum(1 for kind, what in events[:first] if "frame" in str(what))
+    assert tracked < n_frames - 10, (tracked, n_frames)  # long before the last frame
+    shown = [seg for kind, batch in events if kind == "segments" for seg in batch]  # type: ignore[union-attr]
+    session = Session(tmp_path / "rec")
+    assert session.labels_source == "the segmentation while recording"
+    assert [(s.skill, s.object, s.start, s.end) for s in session.labels] == [
+        (s.skill, s.object, s.start, s.end) for s in shown
+    ]
+    assert len(shown) >= 3
+
+
 def test_ui_command_refuses_what_it_cannot_open(tmp_path: Path, capsys) -> None:
     pytest.importorskip("viser", reason="the ui extra (viser) is not installed")
     from handlfd.cli import main

@@ -142,6 +142,7 @@ class App(SceneView, ProgramEditor, RunPanel):
                 self.record_seconds = gui.add_number("seconds (camera)", 20.0, min=1.0, step=1.0)
                 self.record_button = gui.add_button("Record")
                 self.record_button.on_click(self._action(self._on_record))
+                self.live_text = gui.add_markdown("")
 
         with gui.add_folder("Playback"):
             self.view_dropdown = gui.add_dropdown(
@@ -255,14 +256,49 @@ class App(SceneView, ProgramEditor, RunPanel):
 
     def _on_record(self, _: Any) -> None:
         from handlfd.ui.recorder import record_into
+        from handlfd.ui.timeline import timeline_html
 
         source = str(self.record_source.value).strip()
         n = 1
         while (self.home / "recordings" / f"rec-{n:03d}").exists():
             n += 1
         out = self.home / "recordings" / f"rec-{n:03d}"
-        record_into(source, out, float(self.record_seconds.value), self._progress)
+        self._info(f"Recording into {out}; each skill shows below once it is final.")
+        self.live_text.content = "**Skills while recording:** none final yet."
+        self.timeline.content = timeline_html([], 0.0, 1.0)
+        try:
+            meta = record_into(
+                source, out, float(self.record_seconds.value), self._progress, self._live_segments()
+            )
+        except BaseException:
+            self.live_text.content = ""
+            if self.session is not None:  # the segments of the recording still open
+                self._refresh_segments()
+            raise
         self.open(out)
+        if meta.get("live_segmentation"):
+            self._info(
+                f"Opened {out}; the segmentation while recording stopped "
+                f"({meta['live_segmentation']}): segmented now instead."
+            )
+
+    def _live_segments(self) -> Callable[[list[Any], float], None]:
+        """What shows the skills while recording: a line each in the Recording panel and
+        a block each on the timeline, which grows with the recording."""
+        from handlfd.ui.timeline import segment_label, timeline_html
+
+        found: list[Any] = []
+
+        def show(segments: list[Any], now: float) -> None:
+            found.extend(segments)
+            lines = [segment_label(i, seg) for i, seg in enumerate(found, 1)]
+            self.live_text.content = (
+                f"**Skills while recording:** {len(found)} at {now:.1f} s\n\n"
+                + "\n".join(f"- {line}" for line in lines)
+            )
+            self.timeline.content = timeline_html(found, 0.0, max(now, found[-1].end))
+
+        return show
 
 
 def _capture_available() -> bool:

@@ -1,11 +1,12 @@
 """What the web application does, without the web: open, correct, relocate, run, export.
 
 A :class:`Session` holds one recording, its processed demonstration, its
-segments and the task program derived from them. Corrections of the segments
-are checked (grammar, lengths, a program must follow from them), saved to the
-recording's ``labels.json`` (an existing one is kept once as
-``labels.orig.json``) and the program is re-derived into the session's work
-folder. Relocations are kept as moves; :meth:`Session.run` adapts the program
+segments (its ``labels.json``, else the ``segments.json`` found while it was
+recorded, else handlfd's segmentation) and the task program derived from them.
+Corrections of the segments are checked (grammar, lengths, a program must
+follow from them), saved to the recording's ``labels.json`` (an existing one is
+kept once as ``labels.orig.json``) and the program is re-derived into the
+session's work folder. Relocations are kept as moves; :meth:`Session.run` adapts the program
 and simulates it into a fresh run folder of the work folder.
 """
 
@@ -21,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from handlfd.capture.live import LIVE_SEGMENTS
 from handlfd.errors import HandlfdError
 from handlfd.recording import Labels, read_labels, read_recording, write_labels
 from handlfd.segmentation import edit
@@ -123,6 +125,10 @@ class Session:
             labels is not None and labels.extra.get("source") == UI_SOURCE
         ):
             labels, self.labels_source = read_labels(run_segments), "segments.json of the run"
+        live = self.recording_dir / LIVE_SEGMENTS
+        if labels is None and live.is_file():
+            labels = read_labels(live, allow_null_skill=True)
+            self.labels_source = "the segmentation while recording"
         if labels is None or resegment:
             labels = workflow.segment(self.demo)
             self.labels_source = "handlfd's segmentation (hmm)"
