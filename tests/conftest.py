@@ -61,3 +61,17 @@ def scenario1_realistic() -> Synthesized:
 def written_recording(tmp_path: Path, scenario1_realistic: Synthesized) -> Path:
     """A realistic scenario-1 recording folder on disk (fresh copy per test)."""
     return scenario1_realistic.write(tmp_path / "rec")
+
+
+@pytest.fixture(scope="session")
+def pushes_video(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Synthesized]:
+    """The rendered video of two pushes (tests/capture/scenes.py: PUSHES, 8.5 s at 10
+    frames/s) and the synthesized demonstration it shows; rendered once per session."""
+    for module in ("cv2", "mediapipe", "imageio_ffmpeg"):
+        pytest.importorskip(module, reason="rendering and tracking need the capture extra")
+    from tests.capture.scenes import PHOTO, render_demonstration
+
+    if not PHOTO.is_file():
+        pytest.skip("needs ../shared/data (hand photo)")
+    video = tmp_path_factory.mktemp("pushes") / "pushes.mp4"
+    return video, render_demonstration(video)

@@ -19,7 +19,7 @@ pytest.importorskip("imageio_ffmpeg", reason="writing the test video needs image
 
 from handlfd.cli import main
 from handlfd.recording import read_labels, read_recording
-from tests.capture.scenes import needs_photo, render_demonstration, table_scene
+from tests.capture.scenes import needs_photo, table_scene
 
 pytestmark = needs_photo
 
@@ -28,20 +28,18 @@ ROW = re.compile(r"^\s*(\d+)\s+(\S+)\s+(\S+)\s+(-?[\d.]+)\s+(-?[\d.]+)\s+(-?[\d.
 
 
 @pytest.fixture(scope="module")
-def pushes(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
-    """The rendered video of two pushes (8.5 s) and the demonstration it shows."""
-    video = tmp_path_factory.mktemp("live") / "pushes.mp4"
-    return video, render_demonstration(video)
-
-
-def test_record_live_prints_each_skill_while_the_video_is_tracked(pushes, tmp_path) -> None:  # type: ignore[no-untyped-def]
-    video, demo = pushes
-    out = tmp_path / "rec"
+def recorded(pushes_video, tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+    """``handlfd record --video --live`` (the real command) on the rendered video of two
+    pushes (8.5 s): the recording folder, the segment lines as they were printed, whether
+    the recording's files were written by the time each was, and the demonstration shown."""
+    video, demo = pushes_video
+    folder = tmp_path_factory.mktemp("live")
+    out = folder / "rec"
     command = [sys.executable, "-m", "handlfd", "record", "--video", str(video), "--live",
                "--out", str(out)]  # fmt: skip
     rows, written_by_then = [], []
     with (
-        (tmp_path / "stderr.txt").open("w") as err,
+        (folder / "stderr.txt").open("w") as err,
         subprocess.Popen(command, stdout=subprocess.PIPE, stderr=err, text=True) as proc,
     ):
         assert proc.stdout is not None
@@ -50,8 +48,13 @@ def test_record_live_prints_each_skill_while_the_video_is_tracked(pushes, tmp_pa
             if match:
                 rows.append(match.groups())
                 # The recording's files are written once the last frame is tracked.
-                written_by_then.append(any(tmp_path.glob(".rec.*/hand_trajectory.csv")))
-    assert proc.returncode == 0, (tmp_path / "stderr.txt").read_text()[-2000:]
+                written_by_then.append(any(folder.glob(".rec.*/hand_trajectory.csv")))
+    assert proc.returncode == 0, (folder / "stderr.txt").read_text()[-2000:]
+    return out, rows, written_by_then, demo
+
+
+def test_record_live_prints_each_skill_while_the_video_is_tracked(recorded, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    out, rows, written_by_then, demo = recorded
     assert len(rows) >= 3 and not written_by_then[0], (rows, written_by_then)
     duration = read_recording(out).duration
     assert float(rows[0][6]) < duration - 2.0  # final 2 s of recording before its end
@@ -101,3 +104,41 @@ def test_a_failed_live_segmentation_keeps_the_recording(tmp_path: Path, capsys) 
     assert read_recording(out).n_hand_samples == 15
     assert not (out / "segments.json").exists()
     assert json.loads((out / "meta.json").read_text())["frames"] == 15
+
+
+def test_a_camera_s_frames_are_segmented_in_a_worker_thread_alike(recorded) -> None:  # type: ignore[no-untyped-def]
+    """A camera's frames are segmented in a worker thread (they never wait for it): the
+    same segments, emitted there."""
+    import threading
+    import time
+
+    from handlfd.capture.live import LiveSegmentation
+    from handlfd.geometry import matrix_from_quat, transform_from_Rp
+
+    out = recorded[0]
+    rec = read_recording(out)
+    threads, adding = [], 0.0  # the thread each batch of segments was emitted in
+    live = LiveSegmentation(
+        lambda segments, now: threads.append(threading.current_thread().name), threaded=True
+    )
+    for i, t in enumerate(rec.hand_t):  # the frames as the tracker gave them
+        seen = np.flatnonzero(np.isfinite(rec.frame_t[i]))
+        poses = {
+            int(m): transform_from_Rp(matrix_from_quat(rec.frame_q[i, m]), rec.frame_p[i, m])
+            for m in seen
+        }
+        start = time.perf_counter()
+        live.add(float(t), rec.keypoints[i], poses)
+        adding += time.perf_counter() - start
+    start = time.perf_counter()
+    labels = live.finish()
+    waited = time.perf_counter() - start
+    # All but the rest (emitted by finish) came from the worker.
+    assert live.failure is None and len(threads) >= 2, threads
+    assert set(threads[:-1]) == {"handlfd-live-segmentation"}, threads
+    # The frames were handed over at once, the segmenting went on after the last one.
+    assert adding < 0.5 and adding < waited, (adding, waited)
+    written = read_labels(out / "segments.json")
+    assert [(s.skill, s.object, s.start, s.end, s.extra["final_at"]) for s in labels] == [
+        (s.skill, s.object, s.start, s.end, s.extra["final_at"]) for s in written
+    ]

@@ -250,27 +250,14 @@ def test_a_run_that_fails_says_why_in_the_robot_panel(server, browser) -> None: 
     page.screenshot(path=artifacts_dir() / "ui-failed-run.png")
 
 
-@pytest.fixture(scope="module")
-def pushes_video(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int]:
-    """The rendered video of two pushes (tests/capture/scenes.py) and its frame count."""
-    for module in ("cv2", "mediapipe", "imageio_ffmpeg"):
-        pytest.importorskip(module, reason="recording needs the capture extra")
-    from tests.capture.scenes import PHOTO, render_demonstration
-
-    if not PHOTO.is_file():
-        pytest.skip("needs ../shared/data (hand photo)")
-    video = tmp_path_factory.mktemp("video") / "pushes.mp4"
-    demo = render_demonstration(video)
-    return video, demo.recording.n_hand_samples
-
-
 def test_recording_a_video_shows_each_skill_while_it_is_recorded(  # type: ignore[no-untyped-def]
     browser, pushes_video, tmp_path
 ) -> None:
     """Record a video file in the application: the skills show one by one (a line each and
     a block each on the timeline) while its frames are still tracked; then the recording
     opens with them."""
-    video, n_frames = pushes_video
+    video, demo = pushes_video
+    n_frames = demo.recording.n_hand_samples
     with serving([], tmp_path / "home") as (url, _):
         page = browser.new_page(viewport={"width": 1400, "height": 900})
         errors: list[str] = []

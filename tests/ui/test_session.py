@@ -188,17 +188,13 @@ def test_record_into_makes_a_recording_the_application_opens(tmp_path: Path) -> 
     assert not (tmp_path / "other").exists()
 
 
-@needs_photo
 def test_record_into_shows_each_skill_while_recording_and_the_session_opens_with_them(
-    tmp_path: Path,
+    tmp_path: Path, pushes_video
 ) -> None:
-    for module in ("cv2", "mediapipe", "imageio_ffmpeg"):
-        pytest.importorskip(module, reason="the capture extra is not installed")
     from handlfd.ui.recorder import record_into
-    from tests.capture.scenes import render_demonstration
 
-    video = tmp_path / "pushes.mp4"
-    n_frames = render_demonstration(video).recording.n_hand_samples
+    video, demo = pushes_video
+    n_frames = demo.recording.n_hand_samples
     events: list[tuple[str, object]] = []  # in the order they happened
     meta = record_into(
         str(video),

@@ -104,9 +104,6 @@ class Noise(StrEnum):
 
 
 def _progress() -> Progress:
-    # While the bar is drawn, what is printed to stdout shows above it; rich does so by
-    # sending stdout through the bar's console (stderr): only when stdout is the terminal
-    # too, so that a piped stdout (record --live > segments.txt) keeps its lines.
     return Progress(
         TextColumn("{task.description}", style="bold", markup=False),
         BarColumn(),
@@ -114,7 +111,6 @@ def _progress() -> Progress:
         TimeElapsedColumn(),
         console=err_console,
         transient=False,
-        redirect_stdout=out_console.is_terminal,
     )
 
 

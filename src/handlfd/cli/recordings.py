@@ -440,15 +440,18 @@ def _live_segmentation(*, threaded: bool) -> Any:
     under a header); ``threaded`` for a camera (its frames never wait)."""
     from handlfd.capture.live import LiveSegmentation
 
+    # On a terminal the lines go where the progress bar is drawn, so that they show above
+    # it (stdout's console would write into the bar's line); else to stdout.
+    lines = err_console if out_console.is_terminal and err_console.is_terminal else out_console
     printed: list[Any] = []
 
     def print_segments(segments: list[Any], now: float) -> None:
         for seg in segments:
             printed.append(seg)
-            out_console.print(_live_line(*_live_cells(len(printed), seg, now)))
+            lines.print(_live_line(*_live_cells(len(printed), seg, now)))
 
     err_console.print("segmenting while recording: each skill is printed once it is final")
-    out_console.print(_live_line(*LIVE_COLUMNS))
+    lines.print(_live_line(*LIVE_COLUMNS))
     return LiveSegmentation(print_segments, threaded=threaded)
 
 
