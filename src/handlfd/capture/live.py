@@ -133,7 +133,7 @@ class LiveSegmentation:
             self._feed(*item)
 
     def _feed(self, t: float, keypoints: FloatArray, poses: dict[int, FloatArray]) -> None:
-        if self.failure is not None:
+        if self.failure is not None or self._stop.is_set():
             return
         seg = self.segmenter
         try:
