@@ -112,6 +112,7 @@ def test_a_camera_s_frames_are_segmented_in_a_worker_thread_alike(recorded) -> N
     import threading
     import time
 
+    from handlfd import workflow
     from handlfd.capture.live import LiveSegmentation
     from handlfd.geometry import matrix_from_quat, transform_from_Rp
 
@@ -119,7 +120,9 @@ def test_a_camera_s_frames_are_segmented_in_a_worker_thread_alike(recorded) -> N
     rec = read_recording(out)
     threads, adding = [], 0.0  # the thread each batch of segments was emitted in
     live = LiveSegmentation(
-        lambda segments, now: threads.append(threading.current_thread().name), threaded=True
+        workflow.online_segmenter(),
+        lambda segments, now: threads.append(threading.current_thread().name),
+        threaded=True,
     )
     for i, t in enumerate(rec.hand_t):  # the frames as the tracker gave them
         seen = np.flatnonzero(np.isfinite(rec.frame_t[i]))

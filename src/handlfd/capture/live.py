@@ -41,15 +41,6 @@ OnSegments = Callable[[list[Any], float], None]
 log = logging.getLogger("handlfd.capture")
 
 
-def online_segmenter(templates: Any = None, **settings: Any) -> Any:
-    """The online segmenter of a recording: the workflow's processing chain, the shipped
-    (or given) templates."""
-    from handlfd import workflow
-    from handlfd.segmentation.online import OnlineSegmenter
-
-    return OnlineSegmenter(lambda rec: workflow.process(rec).demonstration, templates, **settings)
-
-
 def _as_written(values: FloatArray, digits: int) -> FloatArray:
     """``values`` as the CSV files hold them (``%.{digits}f``), NaN kept."""
     flat = [float(f"{v:.{digits}f}") for v in np.asarray(values, dtype=np.float64).ravel()]
@@ -85,18 +76,18 @@ class LiveSegmentation:
     threaded : bool
         Segment in a worker thread (a camera: the frames never wait); otherwise each
         frame is segmented as it is added.
-    segmenter : OnlineSegmenter, optional
-        Default: :func:`online_segmenter`.
+    segmenter : OnlineSegmenter
+        What segments the samples (the workflow's: ``handlfd.workflow.online_segmenter()``).
     """
 
     def __init__(
         self,
+        segmenter: Any,
         on_segments: OnSegments | None = None,
         *,
         threaded: bool = False,
-        segmenter: Any = None,
     ) -> None:
-        self.segmenter = segmenter if segmenter is not None else online_segmenter()
+        self.segmenter = segmenter
         self.on_segments = on_segments
         #: Why the segmentation stopped (one sentence), None while it works.
         self.failure: str | None = None
@@ -194,4 +185,4 @@ class LiveSegmentation:
         return labels
 
 
-__all__ = ["LIVE_SEGMENTS", "LiveSegmentation", "frame_rows", "online_segmenter"]
+__all__ = ["LIVE_SEGMENTS", "LiveSegmentation", "frame_rows"]

@@ -438,6 +438,7 @@ def _live_cells(n: int, seg: Any, now: float) -> tuple[object, ...]:
 def _live_segmentation(*, threaded: bool) -> Any:
     """The segmentation while recording: a line per segment once it is final (on stdout,
     under a header); ``threaded`` for a camera (its frames never wait)."""
+    from handlfd import workflow
     from handlfd.capture.live import LiveSegmentation
 
     # On a terminal the lines go where the progress bar is drawn, so that they show above
@@ -452,7 +453,7 @@ def _live_segmentation(*, threaded: bool) -> Any:
 
     err_console.print("segmenting while recording: each skill is printed once it is final")
     lines.print(_live_line(*LIVE_COLUMNS))
-    return LiveSegmentation(print_segments, threaded=threaded)
+    return LiveSegmentation(workflow.online_segmenter(), print_segments, threaded=threaded)
 
 
 def _finish_live(segmenter: Any, stage: Path, out: Path) -> Path | None:

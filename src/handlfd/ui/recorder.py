@@ -38,7 +38,11 @@ def record_into(
     camera = source.isdigit()
     if camera and not seconds > 0:
         raise HandlfdError("the recording needs a duration of more than 0 seconds.")
-    live = None if on_segments is None else LiveSegmentation(on_segments, threaded=camera)
+    live = None
+    if on_segments is not None:
+        from handlfd import workflow
+
+        live = LiveSegmentation(workflow.online_segmenter(), on_segments, threaded=camera)
     on_sample = None if live is None else live.add
     out.parent.mkdir(parents=True, exist_ok=True)
     with staged_output(out) as stage:

@@ -27,6 +27,7 @@ from handlfd.workflow.robot import (
 )
 from handlfd.workflow.taught import MOTIONS, Adapted, Motion, Moves, Say, Taught
 from handlfd.workflow.teach import (
+    online_segmenter,
     process,
     program,
     read,
@@ -50,6 +51,7 @@ __all__ = [
     "check_same_task",
     "demo",
     "motion_source",
+    "online_segmenter",
     "process",
     "program",
     "read",

@@ -13,6 +13,7 @@ if TYPE_CHECKING:
     from handlfd.generalization.dmp import SegmentDMP
     from handlfd.processing import Demonstration, Processed, ProcessingConfig
     from handlfd.recording import Labels, Recording
+    from handlfd.segmentation.online import OnlineSegmenter
     from handlfd.segmentation.templates import Templates
     from handlfd.skills.program import Program
     from handlfd.vocabulary import SkillConfig
@@ -120,15 +121,22 @@ def segment(
     )
 
 
+def online_segmenter(templates: Templates | None = None, **settings: Any) -> OnlineSegmenter:
+    """An OnlineSegmenter (its ``settings``: update_s, settle_s, ...) whose processing is
+    this chain's (:func:`process`): fed samples as they arrive, each segment once final."""
+    from handlfd.segmentation.online import OnlineSegmenter
+
+    return OnlineSegmenter(lambda rec: process(rec).demonstration, templates, **settings)
+
+
 def segment_online(
     recording: Recording, *, templates: Templates | None = None, **settings: Any
 ) -> Labels:
-    """The recording replayed at its own time stamps through an OnlineSegmenter (its
-    ``settings``: update_s, settle_s, ...): its final segments, each with ``final_at``."""
-    from handlfd.segmentation.online import OnlineSegmenter, replay
+    """The recording replayed at its own time stamps through an :func:`online_segmenter`:
+    its final segments, each with ``final_at``."""
+    from handlfd.segmentation.online import replay
 
-    online = OnlineSegmenter(lambda rec: process(rec).demonstration, templates, **settings)
-    return replay(recording, online)
+    return replay(recording, online_segmenter(templates, **settings))
 
 
 def program(
