@@ -68,6 +68,28 @@ def test_output_obeys_grammar_and_covers_the_hand_stream(unseen, method, search)
                 assert s.object in held
 
 
+def test_scoring_every_skill_in_one_pass_changes_no_score(unseen) -> None:
+    """The segmenter scores all skills together and the hand's features once per segment
+    (they are the same for every object); each value is that of the plain forward pass on
+    the one segment, object and skill."""
+    from handlfd.segmentation.segmenter import SegmenterConfig, _template_loglik
+    from handlfd.segmentation.templates import forward_loglik_reference, object_features, resample
+
+    tpl = load_templates(None)
+    _, demo = unseen[1]
+    X = object_features(demo)  # (T, K, F)
+    cuts = candidate_cuts(demo).index
+    bounds = np.stack([cuts[:-3], cuts[3:]], axis=1)[::3]
+    got = _template_loglik(X, bounds, tpl, list(tpl.skill_names), SegmenterConfig())
+    assert got.shape == (len(tpl.skill_names), len(bounds), *X.shape[1:])
+    for g, (i, j) in enumerate(bounds):
+        seg = np.stack([resample(X[i : j + 1, k], tpl.length) for k in range(X.shape[1])])
+        for s, skill in enumerate(tpl.skill_names):
+            want = forward_loglik_reference(tpl.skills_[skill].hmms, seg) / tpl.length
+            want -= tpl.skills_[skill].typical_loglik
+            np.testing.assert_allclose(got[s, g], want, rtol=1e-12, atol=0)
+
+
 def test_thesis_baselines_give_states(unseen) -> None:
     syn, demo = unseen[0]
     for method, states in (("finger", {"open", "closed"}), ("proximity", {"near", "far"})):

@@ -1,4 +1,5 @@
-"""HMM templates: the batched scorer equals hmmlearn, Baum-Welch recovers a known model."""
+"""HMM templates: the batched scorer equals hmmlearn and its plain reference, Baum-Welch
+recovers a known model."""
 
 from __future__ import annotations
 
@@ -10,7 +11,15 @@ from hmmlearn.hmm import GaussianHMM
 
 from handlfd.errors import HandlfdError
 from handlfd.segmentation.api import load_templates
-from handlfd.segmentation.templates import GaussianHMM1D, Templates, fit_hmm, forward_loglik
+from handlfd.segmentation.templates import (
+    GaussianHMM1D,
+    Templates,
+    fit_hmm,
+    forward_loglik,
+    forward_loglik_reference,
+    resample,
+    resample_segments,
+)
 
 SCORE_ATOL = 1e-8
 
@@ -32,6 +41,73 @@ def test_batched_forward_equals_hmmlearn() -> None:
         for f, h in enumerate(hmms):
             ref = np.array([_hmmlearn(h).score(X[b, :, f : f + 1]) for b in range(X.shape[0])])
             np.testing.assert_allclose(ll[:, f], ref, atol=SCORE_ATOL, rtol=0)
+
+
+def _segments_like_the_segmenters(rng: np.random.Generator, n: int, length: int) -> np.ndarray:
+    """Segments in [0, 1] as the segmenter scores them, some far from every state (a
+    feature stuck at 0 or 1)."""
+    X = rng.uniform(0, 1, (n, length, 8))
+    X[: n // 4] = np.clip(rng.normal(0.5, 2.0, (n // 4, length, 8)), 0.0, 1.0)
+    return X
+
+
+def test_vectorised_forward_equals_the_reference_and_hmmlearn() -> None:
+    """The fast pass (states first, zero transitions skipped, in chunks) agrees with the
+    plain one (``forward_loglik_reference``), also for a fully connected HMM and across
+    chunk edges, and both with hmmlearn."""
+    tpl = load_templates(None)
+    rng = np.random.default_rng(3)
+    X = _segments_like_the_segmenters(rng, 60, tpl.length)
+    full = rng.uniform(0.1, 1.0, (5, 5))
+    dense = GaussianHMM1D(
+        startprob=np.full(5, 0.2),
+        transmat=full / full.sum(axis=1, keepdims=True),
+        means=rng.uniform(0, 1, 5),
+        vars=rng.uniform(2e-3, 0.05, 5),
+    )
+    for hmms in [tpl.skills_[s].hmms for s in tpl.skill_names] + [[dense] * 8]:
+        fast = forward_loglik(hmms, X)
+        np.testing.assert_allclose(fast, forward_loglik_reference(hmms, X), rtol=1e-13, atol=0)
+        for f in (0, 5):
+            ref = np.array([_hmmlearn(hmms[f]).score(X[b, :, f : f + 1]) for b in range(20)])
+            np.testing.assert_allclose(fast[:20, f], ref, atol=SCORE_ATOL, rtol=0)
+    chunked = _all_skills_in_small_chunks(tpl, X)
+    one = np.stack([forward_loglik(tpl.skills_[s].hmms, X) for s in tpl.skill_names])
+    np.testing.assert_allclose(chunked, one, rtol=1e-13, atol=0)
+
+
+def _all_skills_in_small_chunks(tpl: Templates, X: np.ndarray) -> np.ndarray:
+    """All skills at once, in chunks of a few sequences: (S, B, F)."""
+    from handlfd.segmentation.templates import forward_loglik_many
+
+    hmm_sets = [tpl.skills_[s].hmms for s in tpl.skill_names]
+    x = np.ascontiguousarray(X.transpose(1, 2, 0))
+    return forward_loglik_many(hmm_sets, x, chunk=7 * 8 * 5 * 7).transpose(0, 2, 1)
+
+
+def test_scoring_all_skills_at_once_equals_scoring_each() -> None:
+    tpl = load_templates(None)
+    X = _segments_like_the_segmenters(np.random.default_rng(4), 33, tpl.length)
+    skills = ["place", "pick_up", "locate"]
+    for columns in (None, [0, 3, 5], [7, 1]):
+        part = X if columns is None else X[:, :, columns]
+        got = tpl.score_skills(skills, part, columns=columns, relative=True)
+        for s, skill in enumerate(skills):
+            want = tpl.score(skill, X, relative=True)
+            want = want if columns is None else want[:, columns]
+            np.testing.assert_allclose(got[s], want, rtol=1e-13, atol=0)
+
+
+def test_resampling_many_segments_at_once_equals_one_by_one() -> None:
+    rng = np.random.default_rng(5)
+    X = rng.normal(0, 1, (400, 3, 2))
+    first = rng.integers(0, 300, 200)
+    last = first + rng.integers(0, 99, 200)  # lengths 1 to 99 samples, some repeated
+    got = resample_segments(X, first, last, 24)
+    assert got.shape == (200, 24, 3, 2)
+    for p, (i, j) in enumerate(zip(first, last, strict=True)):
+        for k in range(3):
+            np.testing.assert_allclose(got[p, :, k], resample(X[i : j + 1, k], 24), rtol=1e-14)
 
 
 def test_baum_welch_recovers_a_known_left_to_right_model() -> None:

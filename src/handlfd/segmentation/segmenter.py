@@ -36,7 +36,12 @@ from handlfd.segmentation.evidence import (
     hand_evidence,
     physical_evidence,
 )
-from handlfd.segmentation.templates import Templates, hand_features, object_features, resample
+from handlfd.segmentation.templates import (
+    Templates,
+    hand_features,
+    object_features,
+    resample_segments,
+)
 from handlfd.vocabulary import START, Skill, SkillConfig, default_skill_config
 
 FloatArray = NDArray[np.float64]
@@ -181,52 +186,85 @@ def _score_segments(
     # Without objects one "object slot" carries the hand features; the object features
     # weigh nothing there (they are absent, not zero).
     X = object_features(demo) if not hand_only else hand_features(demo)
-    K = X.shape[1]
     present = np.array(
         [not hand_only or f in HAND_FEATURES for f in skill_config.features], dtype=np.float64
     )
     pairs_arr = _candidate_pairs(demo.t, idx, config)
     P = len(pairs_arr)
     S = len(states)
-    L = templates.length
     gates = _gates(demo, idx, pairs_arr, config)
     rise_ok, approach_ok = gates.rise_ok, gates.approach_ok
-    # Only segments some skill may be are resampled and scored.
-    batch = np.zeros((P, K, L, X.shape[2]))
-    for p in np.flatnonzero(rise_ok | approach_ok):
-        i, j = idx[pairs_arr[p, 0]], idx[pairs_arr[p, 1]]
-        for k in range(K):
-            batch[p, k] = resample(X[i : j + 1, k], L)
     evidence = (hand_evidence if hand_only else physical_evidence)(
         demo, idx, pairs_arr, rise_ok | approach_ok
     )
     per_sample = np.full((P, S), np.nan)
     score = np.full((P, S), np.nan)
-    for skill in skill_config.names:
-        gate = rise_ok if skill_config.skills[skill].rises else approach_ok
-        if hand_only and skill in NEEDS_OBJECTS:
+    for rises, gate in ((True, rise_ok), (False, approach_ok)):
+        skills = [
+            s
+            for s in skill_config.names
+            if skill_config.skills[s].rises == rises and not (hand_only and s in NEEDS_OBJECTS)
+        ]
+        if not gate.any() or not skills:
             continue
-        if not gate.any():
-            continue
-        w = np.asarray(skill_config.feature_weights(skill)) * present
-        G = int(gate.sum())
-        ll = templates.score(
-            skill, batch[gate].reshape(G * K, L, -1), dtw=config.dtw, relative=config.relative
-        )
-        mean_ll = (ll.reshape(G, K, -1) * w).sum(axis=-1) / w.sum()  # (G, K)
-        tpl = templates.skills_[skill]
-        z_d = (gates.durations[gate] - tpl.duration_mean_s) / tpl.duration_std_s
-        seg_score = (
-            gates.n_samples[gate, None] * mean_ll
-            + (config.duration_weight * -0.5 * z_d**2 + config.segment_penalty)[:, None]
-        )
-        if skill in evidence:  # what the skill physically requires, as a strong prior
-            seg_score = seg_score + np.where(evidence[skill][gate], 0.0, config.evidence_penalty)
-        for si, (s, k) in enumerate(states):
-            if s == skill:
-                per_sample[gate, si] = mean_ll[:, k]
-                score[gate, si] = seg_score[:, k]
+        bounds = idx[pairs_arr[gate]]  # (G, 2) first and last sample of each segment
+        lls = _template_loglik(X, bounds, templates, skills, config)  # (S', G, K, F)
+        for skill, ll in zip(skills, lls, strict=True):
+            w = np.asarray(skill_config.feature_weights(skill)) * present
+            mean_ll = (ll * w).sum(axis=-1) / w.sum()  # (G, K)
+            tpl = templates.skills_[skill]
+            z_d = (gates.durations[gate] - tpl.duration_mean_s) / tpl.duration_std_s
+            seg_score = (
+                gates.n_samples[gate, None] * mean_ll
+                + (config.duration_weight * -0.5 * z_d**2 + config.segment_penalty)[:, None]
+            )
+            if skill in evidence:  # what the skill physically requires, as a strong prior
+                seg_score = seg_score + np.where(
+                    evidence[skill][gate], 0.0, config.evidence_penalty
+                )
+            for si, (s, k) in enumerate(states):
+                if s == skill:
+                    per_sample[gate, si] = mean_ll[:, k]
+                    score[gate, si] = seg_score[:, k]
     return _Scored(pairs_arr, score, per_sample)
+
+
+def _template_loglik(
+    X: FloatArray,
+    bounds: NDArray[np.int64],
+    templates: Templates,
+    skills: list[str],
+    config: SegmenterConfig,
+) -> FloatArray:
+    """Per-sample log-likelihood of each segment under each skill's template, per object and
+    feature: (S, G, K, F) for X (T, K, F) and segments ``bounds`` (G, 2).
+
+    All skills in one forward pass; a feature that is the same for every object (the hand's)
+    is scored once per segment, not once per object.
+    """
+    G, (K, F), L = len(bounds), X.shape[1:], templates.length
+    first, last = bounds[:, 0], bounds[:, 1]
+    if config.dtw:  # each segment is aligned to each skill's mean first
+        batch = np.swapaxes(resample_segments(X, first, last, L), 1, 2).reshape(G * K, L, F)
+        return np.stack(
+            [
+                templates.score(s, batch, dtw=True, relative=config.relative).reshape(G, K, F)
+                for s in skills
+            ]
+        )
+    shared = [f for f in range(F) if np.all(X[:, 1:, f] == X[:, :1, f])]
+    own = [f for f in range(F) if f not in shared]
+    out = np.empty((len(skills), G, K, F))
+    if shared:
+        seg = resample_segments(X[:, 0, shared], first, last, L)  # (G, L, F')
+        ll = templates.score_skills(skills, seg, columns=shared, relative=config.relative)
+        out[:, :, :, shared] = ll[:, :, None, :]
+    if own:
+        seg = resample_segments(X[:, :, own], first, last, L)  # (G, L, K, F')
+        seg = np.swapaxes(seg, 1, 2).reshape(G * K, L, len(own))
+        ll = templates.score_skills(skills, seg, columns=own, relative=config.relative)
+        out[:, :, :, own] = ll.reshape(len(skills), G, K, len(own))
+    return out
 
 
 def _transitions(

@@ -4,8 +4,9 @@ Pre-processing as the thesis: the features of the segment's *target object*
 only, time normalised to the template length, values rescaled to [0, 1]
 (fixed physical ranges, so that "fast" means the same in every recording),
 optionally DTW-aligned to the template's mean. Training is Baum-Welch
-(hmmlearn); scoring is a vectorised log-space forward pass over many
-candidate segments at once (tested to agree with hmmlearn's ``score``).
+(hmmlearn); scoring is a vectorised scaled forward pass over many candidate
+segments and several templates at once (tested to agree with its plain reference,
+``forward_loglik_reference``, and with hmmlearn's ``score``).
 
 Templates are written as JSON (readable, and a template file from someone
 else cannot run code, unlike a pickle).
@@ -87,6 +88,55 @@ def resample(X: FloatArray, length: int = TEMPLATE_LENGTH) -> FloatArray:
     return np.stack([np.interp(dst, src, X[:, f]) for f in range(X.shape[1])], axis=1)
 
 
+def resample_segments(
+    X: FloatArray,
+    starts: NDArray[np.int64],
+    ends: NDArray[np.int64],
+    length: int = TEMPLATE_LENGTH,
+) -> FloatArray:
+    """Many segments of X at once, each as :func:`resample` gives it.
+
+    Parameters
+    ----------
+    X : ndarray, shape (T, ...)
+        Samples, time first.
+    starts, ends : ndarray of int, shape (P,)
+        First and last row (inclusive) of each segment.
+
+    Returns
+    -------
+    ndarray, shape (P, length, ...)
+        ``resample(X[starts[p] : ends[p] + 1], length)`` for every p: the same linear
+        interpolation as ``np.interp``, value for value (the segments of one length
+        share their sample positions).
+    """
+    starts = np.asarray(starts, dtype=np.int64)
+    n = np.asarray(ends, dtype=np.int64) - starts + 1
+    dst = np.linspace(0.0, 1.0, length)
+    sizes, which = np.unique(n, return_inverse=True)
+    before = np.zeros((sizes.size, length), dtype=np.int64)  # the sample at or before dst
+    x0, x1 = np.zeros((sizes.size, length)), np.ones((sizes.size, length))
+    on_sample = np.ones((sizes.size, length), dtype=bool)  # dst falls on a sample
+    for u, size in enumerate(sizes.tolist()):
+        if size == 1:
+            continue
+        src = np.linspace(0.0, 1.0, size)
+        j = np.searchsorted(src, dst, side="right") - 1
+        on_sample[u] = (j == size - 1) | (src[j] == dst)
+        j_next = np.minimum(j + 1, size - 1)
+        before[u], x0[u] = j, src[j]
+        x1[u] = np.where(on_sample[u], src[j] + 1.0, src[j_next])  # no 0/0 where unused
+    rows = starts[:, None] + before[which]  # (P, length)
+    # Columns first, so that every operation runs along all segments at once.
+    cols = X.reshape(X.shape[0], -1).T  # (C, T)
+    y0 = cols[:, rows]  # (C, P, length)
+    y1 = cols[:, np.minimum(rows + 1, (starts + n - 1)[:, None])]
+    x0p, x1p = x0[which], x1[which]
+    slope = (y1 - y0) / (x1p - x0p)
+    out = np.where(on_sample[which], y0, slope * (dst - x0p) + y0)
+    return np.moveaxis(out, 0, -1).reshape(*rows.shape, *X.shape[1:])
+
+
 def dtw_align(X: FloatArray, reference: FloatArray) -> FloatArray:
     """Warp X (L, F) onto the time axis of ``reference`` (L, F) by DTW (dtaidistance, C).
 
@@ -146,6 +196,102 @@ def forward_loglik(hmms: Sequence[GaussianHMM1D], X: FloatArray) -> FloatArray:
     ndarray, shape (B, F)
         log P(x_f | hmm_f) for every sequence and feature.
     """
+    x = np.ascontiguousarray(np.transpose(X, (1, 2, 0)), dtype=np.float64)  # (L, F, B)
+    return forward_loglik_many([hmms], x)[0].T
+
+
+def forward_loglik_many(
+    hmm_sets: Sequence[Sequence[GaussianHMM1D]], x: FloatArray, chunk: int = 1 << 17
+) -> FloatArray:
+    """Log-likelihoods of sequences under the HMMs of several templates at once.
+
+    Parameters
+    ----------
+    hmm_sets : S sequences of F GaussianHMM1D
+        One HMM per feature of each template (all with the same number of states).
+    x : ndarray, shape (L, F, B)
+        B sequences of length L per feature, time first.
+    chunk : int
+        Work on about this many (template, feature, state, sequence) values at once (the
+        arrays of one step stay in the cache).
+
+    Returns
+    -------
+    ndarray, shape (S, F, B)
+        log P(x[:, f, b] | hmm_sets[s][f]).
+
+    Notes
+    -----
+    The scaled forward recursion in probability space (Rabiner 1989) of
+    :func:`forward_loglik_reference`, with the states as the first axis and the sequences
+    as the last, so that every step is a few long array operations, and without the
+    transitions that are zero in every HMM (a left-to-right chain has two per state).
+    The values are those of the reference, operation for operation.
+    """
+    means, var, start, trans = (
+        np.stack([np.stack([getattr(h, k) for h in hmms]) for hmms in hmm_sets])
+        for k in ("means", "vars", "startprob", "transmat")
+    )  # (S, F, N), (S, F, N, N)
+    N = means.shape[-1]
+    params = (
+        np.moveaxis(means, -1, 0)[..., None],  # (N, S, F, 1)
+        np.moveaxis(var, -1, 0)[..., None],
+        np.moveaxis(start, -1, 0)[..., None],
+        np.moveaxis(trans, (-2, -1), (0, 1))[..., None],  # (N, N, S, F, 1)
+        [[i for i in range(N) if np.any(trans[..., i, j] != 0)] for j in range(N)],
+    )
+    B = x.shape[-1]
+    out = np.empty((*means.shape[:-1], B))
+    step = max(1, chunk // means.size)
+    for b0 in range(0, B, step):
+        out[..., b0 : b0 + step] = _forward_block(x[..., b0 : b0 + step], *params)
+    return out
+
+
+def _forward_block(x, m, v, p0, T, sources):  # type: ignore[no-untyped-def]
+    """:func:`forward_loglik_many` on one block of sequences: x (L, F, b) -> (S, F, b).
+
+    ``m``, ``v``, ``p0``: (N, S, F, 1); ``T``: (N, N, S, F, 1); ``sources[j]``: the states
+    that may lead to state j."""
+    lc = np.log(2 * np.pi * v)
+    b = np.empty(np.broadcast_shapes(m.shape, x.shape[1:]))  # (N, S, F, b)
+    alpha, new, term = np.empty_like(b), np.empty_like(b), np.empty_like(b[0])
+
+    def emission(t: int) -> FloatArray:
+        """The emission probabilities of step t into b, each shifted by the largest."""
+        np.subtract(x[t], m, out=b)
+        np.square(b, out=b)
+        np.divide(b, v, out=b)
+        np.add(b, lc, out=b)
+        np.multiply(b, -0.5, out=b)
+        shift = b.max(axis=0)
+        np.subtract(b, shift, out=b)
+        np.exp(b, out=b)
+        return shift
+
+    shift = emission(0)
+    np.multiply(p0, b, out=alpha)
+    norm = alpha.sum(axis=0)
+    loglik = shift + np.log(norm)
+    alpha /= norm
+    for t in range(1, x.shape[0]):
+        shift = emission(t)
+        for j, src in enumerate(sources):
+            if not src:
+                new[j] = 0.0
+                continue
+            np.multiply(alpha[src[0]], T[src[0], j], out=new[j])
+            for i in src[1:]:
+                new[j] += np.multiply(alpha[i], T[i, j], out=term)
+        np.multiply(new, b, out=alpha)
+        norm = np.maximum(alpha.sum(axis=0), 1e-300)
+        loglik += shift + np.log(norm)
+        alpha /= norm
+    return loglik
+
+
+def forward_loglik_reference(hmms: Sequence[GaussianHMM1D], X: FloatArray) -> FloatArray:
+    """:func:`forward_loglik` written plainly (the check of the fast one): X (B, L, F) -> (B, F)."""
     B, L, F = X.shape
     means = np.stack([h.means for h in hmms])  # (F, N)
     var = np.stack([h.vars for h in hmms])
@@ -294,6 +440,39 @@ class Templates:
         ll = forward_loglik(tpl.hmms, X) / self.length
         if relative and tpl.typical_loglik is not None:
             ll = ll - tpl.typical_loglik
+        return ll
+
+    def score_skills(
+        self,
+        skills: Sequence[str],
+        X: FloatArray,
+        *,
+        columns: Sequence[int] | None = None,
+        relative: bool = False,
+    ) -> FloatArray:
+        """:meth:`score` of segments under several skills' templates in one pass.
+
+        Parameters
+        ----------
+        skills : sequence of str, length S
+        X : ndarray, shape (B, L, C)
+            Segments; their C columns are the template features ``columns`` (default
+            all, in order).
+
+        Returns
+        -------
+        ndarray, shape (S, B, C)
+            ``score(skill, X)`` (its columns) for each skill, without DTW.
+        """
+        columns = list(range(len(self.features))) if columns is None else list(columns)
+        tpls = [self.skills_[s] for s in skills]
+        x = np.ascontiguousarray(np.transpose(X, (1, 2, 0)), dtype=np.float64)  # (L, C, B)
+        ll = forward_loglik_many([[t.hmms[c] for c in columns] for t in tpls], x) / self.length
+        ll = ll.transpose(0, 2, 1)
+        if relative:
+            for s, t in enumerate(tpls):
+                if t.typical_loglik is not None:
+                    ll[s] = ll[s] - t.typical_loglik[columns]
         return ll
 
     # -- files ---------------------------------------------------------------
