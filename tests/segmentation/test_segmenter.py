@@ -12,6 +12,7 @@ from handlfd.processing.pipeline import Demonstration
 from handlfd.segmentation.api import load_templates, segment_demonstration
 from handlfd.segmentation.candidates import candidate_cuts, candidate_recall
 from handlfd.segmentation.metrics import evaluate
+from handlfd.segmentation.segmenter import SegmenterConfig
 from handlfd.skills import default_skill_config
 from handlfd.synth import SCENARIOS
 from handlfd.workflow import process
@@ -72,7 +73,7 @@ def test_scoring_every_skill_in_one_pass_changes_no_score(unseen) -> None:
     """The segmenter scores all skills together and the hand's features once per segment
     (they are the same for every object); each value is that of the plain forward pass on
     the one segment, object and skill."""
-    from handlfd.segmentation.segmenter import SegmenterConfig, _template_loglik
+    from handlfd.segmentation.segmenter import _template_loglik
     from handlfd.segmentation.templates import forward_loglik_reference, object_features, resample
 
     tpl = load_templates(None)
@@ -166,3 +167,57 @@ def test_a_cube_set_down_onto_another_is_no_push() -> None:
     demo = process(syn.recording).demonstration
     labels = segment_demonstration(demo)
     assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
+
+
+def _optimal_one_segment_at_a_time(scored, n_cands: int, allowed, start):  # type: ignore[no-untyped-def]
+    """The dynamic programme written plainly: one candidate segment after the other."""
+    S = allowed.shape[0]
+    best = np.full((n_cands, S), -np.inf)
+    back: dict[tuple[int, int], tuple[int, int, int]] = {}
+    for b in range(1, n_cands):
+        for p in np.flatnonzero(scored.pairs[:, 1] == b):
+            a = int(scored.pairs[p, 0])
+            seg = np.where(np.isfinite(scored.score[p]), scored.score[p], -np.inf)
+            if a == 0:
+                cand, prev_state = np.where(start, seg, -np.inf), np.full(S, -1)
+            else:
+                trans = best[a][:, None] + allowed
+                prev_state = np.argmax(trans, axis=0)
+                cand = trans[prev_state, np.arange(S)] + seg
+            for s in np.flatnonzero(cand > best[b]):
+                best[b, s] = cand[s]
+                back[(b, int(s))] = (a, int(prev_state[s]), int(p))
+    if not np.isfinite(best[-1]).any():
+        return None
+    path, b, s = [], n_cands - 1, int(np.argmax(best[-1]))
+    while b > 0:
+        a, s_prev, p = back[(b, s)]
+        path.append((a, b, s, p))
+        b, s = a, s_prev
+    return path[::-1]
+
+
+def test_the_dynamic_programme_weighs_segments_together_as_one_at_a_time(unseen) -> None:
+    """Also on ties (scores of a few values only) and on segments no skill may be."""
+    from handlfd.segmentation.segmenter import (
+        _optimal,
+        _score_segments,
+        _Scored,
+        _states,
+        _transitions,
+    )
+
+    tpl, config = load_templates(None), default_skill_config()
+    _, demo = unseen[2]
+    cands = candidate_cuts(demo)
+    states = _states(config, tpl, demo.object_ids.size)
+    scored = _score_segments(demo, cands, tpl, config, states, SegmenterConfig())
+    allowed, start = _transitions(states, config, -30.0)
+    rng = np.random.default_rng(6)
+    tied = rng.integers(-2, 1, scored.score.shape).astype(np.float64)
+    tied[rng.uniform(size=tied.shape) < 0.3] = np.nan
+    n = cands.index.size
+    for s in (scored, _Scored(scored.pairs, tied, tied)):
+        want = _optimal_one_segment_at_a_time(s, n, allowed, start)
+        assert want is not None
+        assert _optimal(s, n, allowed, start) == want

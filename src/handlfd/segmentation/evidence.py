@@ -42,62 +42,104 @@ def physical_evidence(
     lifted or set down; locate: every object rests and the TCP passes over this one,
     travelling 6 cm or more, or ends centred on it below its top, the fingers closing (a
     touch: nothing lifted).
+
+    The segments that start at one candidate cut are judged together: what depends on the
+    start (how far an object went from where it was) is accumulated once from there, what
+    does not (how long the TCP glided over an object) is counted once for the recording.
     """
     P, K = len(pairs), demo.object_ids.size
     dt = float(demo.t[1] - demo.t[0])
     obj = np.nan_to_num(demo.p_ref_obj)
     prox = np.nan_to_num(demo.proximity, nan=np.inf)
     rel = np.nan_to_num(demo.tcp_in_obj, nan=np.inf)
+    tcp_xy = np.nan_to_num(demo.p_ref_tcp[:, :2])
+    aperture = demo.aperture
     ev = {
         s: np.zeros((P, K), dtype=bool)
         for s in ("pick_up", "move_with", "place", "stack", "move_to", "push", "locate")
     }
-    for p in np.flatnonzero(active):
-        i, j = idx[pairs[p, 0]], idx[pairs[p, 1]]
-        seg = obj[i : j + 1]  # (n, K, 3)
-        path_xy = np.max(np.linalg.norm(seg[:, :, :2] - seg[0, :, :2], axis=-1), axis=0)
-        lift = np.max(seg[:, :, 2], axis=0) - seg[0, :, 2]
-        gain = seg[-1, :, 2] - seg[0, :, 2]
-        descent = np.max(seg[:, :, 2], axis=0) - seg[-1, :, 2]  # from its highest to its end
+    horizontal = np.linalg.norm(rel[:, :, :2], axis=-1)  # (T, K)
+    above = rel[:, :, 2]
+    # Gliding over it: low above its top for a while (a transport passing high over
+    # a cube is no locate). Counts of samples before each one:
+    over = _counts_before((horizontal < 0.04) & (above > 0.005) & (above < 0.07))
+    centred = _counts_before(horizontal < 0.025)
+    on_other = _on_another_object(obj)  # (T, K)
+    # Ending centred on the object below its top, the fingers closing while it is there (a
+    # touch, or a grasp that did not hold; a push closes them on the way).
+    at = (horizontal < TOUCH_RADIUS_M) & (above < 0.01) & (above > -0.08)
+    at_since, widest_since = _runs_with_widest(at, aperture)
+    first, last = idx[pairs[:, 0]], idx[pairs[:, 1]]
+    for i in np.unique(first[active]).tolist():
+        rows = np.flatnonzero(active & (first == i))
+        j = last[rows]  # (m,) the segments' last samples
+        seg = obj[i : int(j.max()) + 1]  # (n, K, 3)
+        path_xy = np.maximum.accumulate(
+            np.linalg.norm(seg[:, :, :2] - seg[0, :, :2], axis=-1), axis=0
+        )[j - i]  # (m, K)
+        highest = np.maximum.accumulate(seg[:, :, 2], axis=0)[j - i]
+        lift = highest - seg[0, :, 2]
+        gain = obj[j, :, 2] - seg[0, :, 2]
+        descent = highest - obj[j, :, 2]  # from its highest to its end
         rests = (path_xy < 0.03) & (lift < 0.02)
-        horizontal = np.linalg.norm(rel[i : j + 1, :, :2], axis=-1)
-        above = rel[i : j + 1, :, 2]
-        # Gliding over it: low above its top for a while (a transport passing high over
-        # a cube is no locate).
-        over = (horizontal < 0.04) & (above > 0.005) & (above < 0.07)
-        passes = (over.sum(axis=0) * dt >= 0.2) & np.any(horizontal < 0.025, axis=0)
-        end = obj[j]
-        on_other = np.zeros(K, dtype=bool)
-        for k in range(K):
-            for m in range(K):
-                if (
-                    m != k
-                    and np.linalg.norm(end[k, :2] - end[m, :2]) < 0.045
-                    and end[k, 2] - end[m, 2] > 0.03
-                ):
-                    on_other[k] = True
+        passes = ((over[j + 1] - over[i]) * dt >= 0.2) & (centred[j + 1] - centred[i] > 0)
         # ... and the fingers close on it (a hand that only hovers there grasps nothing).
-        aperture = demo.aperture[i : j + 1]
-        closes = j > i and bool(np.nanmax(aperture) - aperture[-1] > TOUCH_CLOSING_M)
-        ev["pick_up"][p] = rests & (prox[j] < 0.08) & closes
-        ev["move_with"][p] = gain > 0.02
-        ev["place"][p] = (descent > 0.015) & ~on_other
-        ev["stack"][p] = (descent > 0.005) & on_other
-        ev["move_to"][p] = np.all(lift < 0.02)
-        ev["push"][p] = (path_xy > 0.025) & (lift < PUSH_MAX_LIFT_M) & (descent < PUSH_MAX_LIFT_M)
+        widest = np.fmax.accumulate(aperture[i : int(j.max()) + 1])[j - i]  # (m,)
+        closes = (j > i) & (widest - aperture[j] > TOUCH_CLOSING_M)
+        ev["pick_up"][rows] = rests & (prox[j] < 0.08) & closes[:, None]
+        ev["move_with"][rows] = gain > 0.02
+        ev["place"][rows] = (descent > 0.015) & ~on_other[j]
+        ev["stack"][rows] = (descent > 0.005) & on_other[j]
+        ev["move_to"][rows] = np.all(lift < 0.02, axis=1, keepdims=True)
+        ev["push"][rows] = (
+            (path_xy > 0.025) & (lift < PUSH_MAX_LIFT_M) & (descent < PUSH_MAX_LIFT_M)
+        )
         # ... and a glide travels: it passes over the object from one side to the other.
-        tcp_xy = np.nan_to_num(demo.p_ref_tcp[i : j + 1, :2])
-        travel = float(np.linalg.norm(tcp_xy[-1] - tcp_xy[0])) if j > i else 0.0
-        # ... or it reaches the object and closes the fingers on it without lifting it (a
-        # touch, or a grasp that did not hold): it ends centred on the object below its
-        # top, and the fingers close while it is there (a push closes them on the way).
-        at = (horizontal < TOUCH_RADIUS_M) & (above < 0.01) & (above > -0.08)  # (n, K)
-        touches = _closes_while(demo.aperture[i : j + 1], at)
+        travel = np.where(j > i, np.linalg.norm(tcp_xy[j] - tcp_xy[i], axis=-1), 0.0)
+        # The touch: the last run of `at` up to the end, from the segment's start at most.
+        since = np.maximum(at_since[j], i)  # (m, K)
+        run_widest = np.where(at_since[j] >= i, widest_since[j], widest[:, None])
+        touches = at[j] & (since < j[:, None]) & (run_widest - aperture[j, None] > TOUCH_CLOSING_M)
         # Nothing moves while the hand glides (a cube still carried onto a stack is no locate).
-        ev["locate"][p] = (
-            rests & ((passes & (travel >= LOCATE_TRAVEL_M)) | touches) & bool(np.all(rests))
+        ev["locate"][rows] = (
+            rests
+            & ((passes & (travel[:, None] >= LOCATE_TRAVEL_M)) | touches)
+            & np.all(rests, axis=1, keepdims=True)
         )
     return ev
+
+
+def _counts_before(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """``out[t]``: how many samples before t hold ``mask`` (T, K): (T + 1, K)."""
+    return np.concatenate([np.zeros((1, *mask.shape[1:]), dtype=np.int64), np.cumsum(mask, 0)])
+
+
+def _on_another_object(obj: FloatArray) -> NDArray[np.bool_]:
+    """Per sample and object: it sits on another one (within 4.5 cm horizontally, more than
+    3 cm above it). ``obj`` (T, K, 3) -> (T, K)."""
+    K = obj.shape[1]
+    out = np.zeros(obj.shape[:2], dtype=bool)
+    for k in range(K):
+        for m in range(K):
+            if m != k:
+                near = np.linalg.norm(obj[:, k, :2] - obj[:, m, :2], axis=-1) < 0.045
+                out[:, k] |= near & (obj[:, k, 2] - obj[:, m, 2] > 0.03)
+    return out
+
+
+def _runs_with_widest(
+    at: NDArray[np.bool_], aperture: FloatArray
+) -> tuple[NDArray[np.int64], FloatArray]:
+    """Per sample and object where ``at`` holds: the first sample of its run of ``at``, and
+    the widest aperture (NaN ignored) from there to this sample. ``at`` (T, K)."""
+    since = np.zeros(at.shape, dtype=np.int64)
+    widest = np.full(at.shape, np.nan)
+    for k in range(at.shape[1]):
+        d = np.diff(np.concatenate([[0], at[:, k].astype(np.int8), [0]]))
+        for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True):
+            since[a:b, k] = a
+            widest[a:b, k] = np.fmax.accumulate(aperture[a:b])
+    return since, widest
 
 
 #: The segmentation features a hand alone gives (the others need an object).
@@ -129,15 +171,3 @@ def hand_evidence(
         ev["place"][p] = (not bool(c[-1])) and bool(c.any())
         ev["locate"][p] = bool(half.all())
     return ev
-
-
-def _closes_while(aperture: FloatArray, at: NDArray[np.bool_]) -> NDArray[np.bool_]:
-    """Per object: ``at`` holds at the end and, over that last run of it, the aperture
-    falls by more than :data:`TOUCH_CLOSING_M` to the end. ``aperture`` (n,), ``at`` (n, K)."""
-    out = np.zeros(at.shape[1], dtype=bool)
-    for k in np.flatnonzero(at[-1]):
-        away = np.flatnonzero(~at[:, k])
-        first = int(away[-1]) + 1 if away.size else 0
-        run = aperture[first:]
-        out[k] = bool(np.nanmax(run) - run[-1] > TOUCH_CLOSING_M) if run.size > 1 else False
-    return out

@@ -138,38 +138,47 @@ def _gates(
     pairs_arr: NDArray[np.int64],
     config: SegmenterConfig,
 ) -> _Gates:
-    """Whether each candidate segment is a rise, or could be an approach, by the TCP height."""
+    """Whether each candidate segment is a rise, or could be an approach, by the TCP height.
+
+    A rise lifts the TCP by ``rise_min_m`` and climbs for ``rise_share`` of its samples; an
+    approach never lifts it by ``approach_max_rise_m`` (from its lowest so far) and neither
+    starts nor ends in the middle of a rise.
+    """
     t = demo.t
     z = np.nan_to_num(demo.p_ref_tcp[:, 2])
-    vz = np.nan_to_num(demo.v_ref_tcp[:, 2])
-    P = len(pairs_arr)
-    rise_ok = np.zeros(P, dtype=bool)
-    approach_ok = np.zeros(P, dtype=bool)
-    n_samples = np.zeros(P)
-    durations = np.zeros(P)
-    rising = vz > 0.01
+    rising = np.nan_to_num(demo.v_ref_tcp[:, 2]) > 0.01
     mid_rise = np.zeros(t.size, dtype=bool)  # inside the middle half of a rise's climb
     for r0, r1 in rise_runs(demo, config):
         z0, z1 = z[r0], z[min(r1, z.size - 1)]
         part = z[r0 : r1 + 1]
         mid_rise[r0 : r1 + 1] = (part > z0 + 0.25 * (z1 - z0)) & (part < z0 + 0.75 * (z1 - z0))
-    for p, (a, b) in enumerate(pairs_arr):
-        i, j = idx[a], idx[b]
-        seg = slice(i, j + 1)
-        n_samples[p] = j - i
-        durations[p] = t[j] - t[i]
-        zs = z[seg]
-        up = float(np.max(zs - np.minimum.accumulate(zs)))
-        climb = rising[seg]
-        if b == idx.size - 1:  # the recording may end with the hand held still up there
-            top = int(np.argmax(zs >= zs.max() - 0.005))  # where it got (nearly) to the top
-            if zs[top:].min() > zs.max() - 0.01:  # and stayed there
-                climb, zs = climb[: top + 1], zs[: top + 1]
-        rise_ok[p] = (zs[-1] - zs[0] > config.rise_min_m) and np.mean(climb) > config.rise_share
-        # An approach neither starts nor ends in the middle of a rise (half a rise on either
-        # side of a cut would hide the rise in two approaches).
-        approach_ok[p] = up < config.approach_max_rise_m and not (mid_rise[i] or mid_rise[j])
-    return _Gates(rise_ok, approach_ok, n_samples, durations)
+    first, last = idx[pairs_arr[:, 0]], idx[pairs_arr[:, 1]]
+    climbing = np.concatenate([[0], np.cumsum(rising)])  # rising samples before each one
+    share = (climbing[last + 1] - climbing[first]) / (last - first + 1)
+    rise_ok = (z[last] - z[first] > config.rise_min_m) & (share > config.rise_share)
+    for p in np.flatnonzero(pairs_arr[:, 1] == idx.size - 1):
+        # The recording may end with the hand held still up there.
+        rise_ok[p] = _rise_to_the_end(
+            z[first[p] : last[p] + 1], rising[first[p] : last[p] + 1], config
+        )
+    up = np.zeros(len(pairs_arr))  # the most the TCP rises above its lowest so far
+    for i in np.unique(first).tolist():
+        rows = np.flatnonzero(first == i)
+        zs = z[i : int(last[rows].max()) + 1]
+        up[rows] = np.maximum.accumulate(zs - np.minimum.accumulate(zs))[last[rows] - i]
+    # An approach neither starts nor ends in the middle of a rise (half a rise on either
+    # side of a cut would hide the rise in two approaches).
+    approach_ok = (up < config.approach_max_rise_m) & ~(mid_rise[first] | mid_rise[last])
+    return _Gates(rise_ok, approach_ok, (last - first).astype(np.float64), t[last] - t[first])
+
+
+def _rise_to_the_end(zs: FloatArray, climb: NDArray[np.bool_], config: SegmenterConfig) -> bool:
+    """Whether a last segment (TCP heights ``zs``, climbing samples ``climb``) is a rise, up
+    to where it got (nearly) to the top, if it stayed there."""
+    top = int(np.argmax(zs >= zs.max() - 0.005))
+    if zs[top:].min() > zs.max() - 0.01:
+        climb, zs = climb[: top + 1], zs[: top + 1]
+    return bool((zs[-1] - zs[0] > config.rise_min_m) and np.mean(climb) > config.rise_share)
 
 
 def _score_segments(
@@ -293,37 +302,41 @@ def _transitions(
 
 
 def _optimal(scored: _Scored, n_cands: int, allowed: NDArray[np.bool_], start: NDArray[np.bool_]):  # type: ignore[no-untyped-def]
+    """The best path over the candidates (dynamic programming, semi-Markov): the segments
+    that end at one candidate are weighed together, the first best one kept on a tie."""
     S = allowed.shape[0]
     best = np.full((n_cands, S), -np.inf)
-    back: dict[tuple[int, int], tuple[int, int, int]] = {}
-    by_end: dict[int, list[int]] = {}
-    for p, (_a, b) in enumerate(scored.pairs):
-        by_end.setdefault(int(b), []).append(p)
+    back = np.zeros((n_cands, S, 3), dtype=np.int64)  # (a, previous state, pair) per (b, s)
+    seg_all = np.where(np.isfinite(scored.score), scored.score, -np.inf)
+    order = np.argsort(scored.pairs[:, 1], kind="stable")
+    ends = scored.pairs[order, 1]
     for b in range(1, n_cands):
-        for p in by_end.get(b, []):
-            a = int(scored.pairs[p, 0])
-            seg = scored.score[p]
-            if a == 0:
-                cand = np.where(start & np.isfinite(seg), seg, -np.inf)
-                prev_state = np.full(S, -1)
-            else:
-                prev = best[a]  # (S,)
-                trans = prev[:, None] + allowed  # allowed: transition costs (S_prev, S)
-                prev_state = np.argmax(trans, axis=0)
-                cand = trans[prev_state, np.arange(S)] + np.where(np.isfinite(seg), seg, -np.inf)
-            better = cand > best[b]
-            for s in np.flatnonzero(better):
-                best[b, s] = cand[s]
-                back[(b, int(s))] = (a, int(prev_state[s]), p)
+        rows = order[np.searchsorted(ends, b) : np.searchsorted(ends, b, side="right")]
+        if rows.size == 0:
+            continue
+        a = scored.pairs[rows, 0]
+        trans = best[a][:, :, None] + allowed  # allowed: transition costs (S_prev, S)
+        prev_state = np.argmax(trans, axis=1)  # (m, S)
+        cand = np.take_along_axis(trans, prev_state[:, None, :], axis=1)[:, 0] + seg_all[rows]
+        first = a == 0
+        cand[first] = np.where(start, seg_all[rows[first]], -np.inf)
+        prev_state[first] = -1
+        win = np.argmax(cand, axis=0)  # (S,) the first of the best
+        value = cand[win, np.arange(S)]
+        better = value > best[b]
+        best[b, better] = value[better]
+        back[b, better] = np.stack([a[win], prev_state[win, np.arange(S)], rows[win]], axis=1)[
+            better
+        ]
     last = n_cands - 1
     if not np.isfinite(best[last]).any():
         return None
     path = []
     b, s = last, int(np.argmax(best[last]))
     while b > 0:
-        a, s_prev, p = back[(b, s)]
-        path.append((a, b, s, p))
-        b, s = a, s_prev
+        a_, s_prev, p = (int(v) for v in back[b, s])
+        path.append((a_, b, s, p))
+        b, s = a_, s_prev
     return path[::-1]
 
 

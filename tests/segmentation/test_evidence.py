@@ -1,0 +1,115 @@
+"""The physical evidence per candidate segment, judged for all segments of one start at
+once, equals its definition applied to each segment on its own (written out here)."""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from handlfd.processing.pipeline import Demonstration
+from handlfd.segmentation.candidates import candidate_cuts
+from handlfd.segmentation.evidence import (
+    LOCATE_TRAVEL_M,
+    PUSH_MAX_LIFT_M,
+    TOUCH_CLOSING_M,
+    TOUCH_RADIUS_M,
+    physical_evidence,
+)
+from handlfd.segmentation.segmenter import SegmenterConfig, _candidate_pairs
+from handlfd.workflow import process
+from tests.conftest import synth_cached
+
+
+def _closes_while(aperture: np.ndarray, at: np.ndarray) -> np.ndarray:
+    out = np.zeros(at.shape[1], dtype=bool)
+    for k in np.flatnonzero(at[-1]):
+        away = np.flatnonzero(~at[:, k])
+        first = int(away[-1]) + 1 if away.size else 0
+        run = aperture[first:]
+        out[k] = bool(np.nanmax(run) - run[-1] > TOUCH_CLOSING_M) if run.size > 1 else False
+    return out
+
+
+def _one_segment(demo: Demonstration, i: int, j: int) -> dict[str, np.ndarray]:
+    """The evidence of the segment from sample i to j (inclusive), per object."""
+    dt = float(demo.t[1] - demo.t[0])
+    obj = np.nan_to_num(demo.p_ref_obj)
+    rel = np.nan_to_num(demo.tcp_in_obj, nan=np.inf)
+    K = demo.object_ids.size
+    seg = obj[i : j + 1]
+    path_xy = np.max(np.linalg.norm(seg[:, :, :2] - seg[0, :, :2], axis=-1), axis=0)
+    lift = np.max(seg[:, :, 2], axis=0) - seg[0, :, 2]
+    gain = seg[-1, :, 2] - seg[0, :, 2]
+    descent = np.max(seg[:, :, 2], axis=0) - seg[-1, :, 2]
+    rests = (path_xy < 0.03) & (lift < 0.02)
+    horizontal = np.linalg.norm(rel[i : j + 1, :, :2], axis=-1)
+    above = rel[i : j + 1, :, 2]
+    over = (horizontal < 0.04) & (above > 0.005) & (above < 0.07)
+    passes = (over.sum(axis=0) * dt >= 0.2) & np.any(horizontal < 0.025, axis=0)
+    end = obj[j]
+    on_other = np.array(
+        [
+            any(
+                m != k
+                and np.linalg.norm(end[k, :2] - end[m, :2]) < 0.045
+                and end[k, 2] - end[m, 2] > 0.03
+                for m in range(K)
+            )
+            for k in range(K)
+        ]
+    )
+    aperture = demo.aperture[i : j + 1]
+    closes = j > i and bool(np.nanmax(aperture) - aperture[-1] > TOUCH_CLOSING_M)
+    tcp_xy = np.nan_to_num(demo.p_ref_tcp[i : j + 1, :2])
+    travel = float(np.linalg.norm(tcp_xy[-1] - tcp_xy[0])) if j > i else 0.0
+    at = (horizontal < TOUCH_RADIUS_M) & (above < 0.01) & (above > -0.08)
+    touches = _closes_while(aperture, at)
+    prox = np.nan_to_num(demo.proximity, nan=np.inf)
+    return {
+        "pick_up": rests & (prox[j] < 0.08) & closes,
+        "move_with": gain > 0.02,
+        "place": (descent > 0.015) & ~on_other,
+        "stack": (descent > 0.005) & on_other,
+        "move_to": np.full(K, np.all(lift < 0.02)),
+        "push": (path_xy > 0.025) & (lift < PUSH_MAX_LIFT_M) & (descent < PUSH_MAX_LIFT_M),
+        "locate": rests & ((passes & (travel >= LOCATE_TRAVEL_M)) | touches) & bool(np.all(rests)),
+    }
+
+
+#: Every skill once at least, so that every kind of evidence is seen.
+EVERY_SKILL = "pick_up,place,pick_up,stack,locate,push"
+
+
+def _often_touching(demo: Demonstration) -> Demonstration:
+    """The demonstration with the TCP three times nearer every object and fingers that open
+    and close at random, with gaps: touches, and touches that began before a segment."""
+    rng = np.random.default_rng(0)
+    aperture = 0.05 + np.cumsum(rng.normal(0, 0.004, demo.t.size))
+    aperture[rng.uniform(size=demo.t.size) < 0.03] = np.nan
+    return replace(demo, aperture=aperture, tcp_in_obj=demo.tcp_in_obj / 3)
+
+
+@pytest.mark.parametrize(("seed", "rate", "touching"), [(8, 30.0, False), (9, 8.0, True)])
+def test_evidence_of_all_segments_at_once_equals_each_on_its_own(seed, rate, touching) -> None:
+    demo = process(synth_cached(EVERY_SKILL, seed, "realistic", rate).recording).demonstration
+    demo = _often_touching(demo) if touching else demo
+    idx = candidate_cuts(demo).index
+    pairs = _candidate_pairs(demo.t, idx, SegmenterConfig())
+    active = np.arange(len(pairs)) % 5 != 0  # some segments left out, as the gates do
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the plain nanmax of a gap
+        got = physical_evidence(demo, idx, pairs, active)
+        wants = [
+            _one_segment(demo, int(idx[a]), int(idx[b])) if on else None
+            for (a, b), on in zip(pairs, active, strict=True)
+        ]
+    found = dict.fromkeys(got, 0)
+    for p, want in enumerate(wants):
+        for skill, values in got.items():
+            expected = np.zeros(values.shape[1], dtype=bool) if want is None else want[skill]
+            np.testing.assert_array_equal(values[p], expected, err_msg=f"{skill}, segment {p}")
+            found[skill] += int(values[p].sum())
+    assert all(n > 0 for n in found.values()), found  # every skill's evidence was seen
