@@ -19,11 +19,19 @@ matplotlib.use("Agg")
 
 @pytest.fixture()
 def figures(monkeypatch) -> list:
-    """The figures the plot functions close, kept open for the test to read."""
+    """The figures the plot functions save, kept for the test to read."""
     import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     kept: list = []
-    monkeypatch.setattr(plt, "close", lambda fig=None: kept.append(fig))
+    save = Figure.savefig
+
+    def keep(fig, *args, **kwargs):  # type: ignore[no-untyped-def]
+        kept.append(fig)
+        return save(fig, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", keep)
+    monkeypatch.setattr(plt, "close", lambda fig=None: None)  # pyplot's (the DMP plot) too
     yield kept
     monkeypatch.undo()
     plt.close("all")

@@ -1,6 +1,6 @@
 """The features over time (thesis figs. 3.12-3.19), and every picture of ``handlfd process``.
 
-Matplotlib comes from :mod:`handlfd.processing.plots` (the non-interactive Agg backend).
+Matplotlib comes from :mod:`handlfd.processing.plots` (figures drawn by Agg, no pyplot).
 """
 
 from __future__ import annotations
@@ -13,10 +13,11 @@ import numpy as np
 
 from handlfd.features.features import FEATURE_UNITS
 from handlfd.processing.plots import (
-    _plt,
+    new_figure,
     plot_euler,
     plot_kinematics,
     plot_trajectories,
+    set_margins,
     shade_segments,
     skill_legend,
 )
@@ -47,10 +48,19 @@ def feature_axis_label(name: str) -> str:
 
 def plot_features(processed: Processed, path: Path, labels: Labels | None = None) -> None:
     """All features over time, segments shaded by skill (thesis figs. 3.12-3.19)."""
-    plt = _plt()
     demo = processed.demonstration
     names = list(demo.feature_names)
-    fig, axes = plt.subplots(len(names), 1, figsize=(13, 1.45 * len(names) + 1), sharex=True)
+    fig = new_figure((13, 1.45 * len(names) + 1))
+    axes = fig.subplots(len(names), 1, sharex=True)
+    # Room for the two-line axis labels, and above for the skill names and their legend.
+    set_margins(
+        fig,
+        left=0.9,
+        right=0.25,
+        top=0.72 if labels is not None and len(labels) else 0.15,
+        bottom=0.55,
+        hspace=0.2,
+    )
     for i, (ax, name) in enumerate(zip(axes, names, strict=True)):
         shade_segments(ax, labels, text=i == 0)
         if name in ("object_speed", "proximity", "object_height") and demo.object_ids.size:
@@ -72,10 +82,8 @@ def plot_features(processed: Processed, path: Path, labels: Labels | None = None
     if demo.object_ids.size:
         axes[1].legend(fontsize=6, loc="upper right", ncol=4)
     axes[-1].set_xlabel("time [s]")
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / fig.get_figheight()) if labels else None)
     skill_legend(fig, labels)
     fig.savefig(path, dpi=85)
-    plt.close(fig)
 
 
 #: The pictures of ``handlfd process``, in the order they are drawn.

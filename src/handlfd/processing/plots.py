@@ -1,7 +1,8 @@
 """The pictures of ``handlfd process`` (thesis figs. 3.6, 3.8, 3.9); the features' (3.12-3.19)
 and all of them together are :mod:`handlfd.features.plots`.
 
-Matplotlib is imported here only, with the non-interactive Agg backend.
+Matplotlib is imported here only: figures drawn by Agg (:func:`new_figure`), without pyplot,
+their margins fixed (:func:`set_margins`).
 """
 
 from __future__ import annotations
@@ -41,14 +42,48 @@ def _plt():  # type: ignore[no-untyped-def]
     return plt
 
 
+def new_figure(figsize: tuple[float, float]):  # type: ignore[no-untyped-def]
+    """A figure drawn by Agg without pyplot (which imports more and keeps every figure
+    until it is closed): nothing to close, it goes when it is no longer used."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def set_margins(  # type: ignore[no-untyped-def]
+    fig, *, left: float, right: float, top: float, bottom: float, **space: float
+) -> None:
+    """Margins [inch] around the axes, fixed where their labels need them (a layout
+    engine measures every text of the figure first, which took as long as drawing it)."""
+    w, h = fig.get_size_inches()
+    fig.subplots_adjust(
+        left=left / w, right=1 - right / w, top=1 - top / h, bottom=bottom / h, **space
+    )
+
+
 def shade_segments(ax, labels: Labels | None, *, text: bool = False) -> None:  # type: ignore[no-untyped-def]
-    """Shade each segment in its skill's colour."""
-    if labels is None:
+    """Shade each segment in its skill's colour (one collection for all of them)."""
+    if labels is None or not len(labels):
         return
-    for seg in labels:
-        color = SKILL_COLORS.get(str(seg.skill), _OTHER)
-        ax.axvspan(seg.start, seg.end, color=color, alpha=0.15, lw=0)
-        if text:
+    from matplotlib.collections import PolyCollection
+
+    segs = list(labels)
+    colors = [SKILL_COLORS.get(str(seg.skill), _OTHER) for seg in segs]
+    spans = PolyCollection(
+        [[(s.start, 0.0), (s.start, 1.0), (s.end, 1.0), (s.end, 0.0)] for s in segs],
+        facecolors=colors,
+        alpha=0.15,
+        linewidths=0,
+        transform=ax.get_xaxis_transform(),
+    )
+    ax.add_collection(spans, autolim=False)
+    ax.update_datalim([(segs[0].start, 0.0), (segs[-1].end, 0.0)], updatey=False)
+    ax.autoscale_view(scaley=False)
+    if text:
+        for seg, color in zip(segs, colors, strict=True):
             ax.text(
                 (seg.start + seg.end) / 2,
                 1.02,
@@ -90,9 +125,8 @@ def on_branch_of(angles_deg: FloatArray, t: FloatArray, ref_t: FloatArray, ref_d
 
 def plot_trajectories(processed: Processed, path: Path) -> None:
     """Raw (camera frame) -> reference frame -> filtered 3D trajectories (thesis fig. 3.9)."""
-    plt = _plt()
     demo = processed.demonstration
-    fig = plt.figure(figsize=(15, 5))
+    fig = new_figure((15, 5))
     from handlfd.geometry import apply_transform
 
     T_cam_ref = processed.reference.T_cam_ref
@@ -129,16 +163,15 @@ def plot_trajectories(processed: Processed, path: Path) -> None:
         ax.set_zlabel("z [m]")
         if i == 2:
             ax.legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
+    set_margins(fig, left=0.15, right=0.41, top=0.15, bottom=0.15, wspace=0.09)
     fig.savefig(path, dpi=90)
-    plt.close(fig)
 
 
 def plot_euler(processed: Processed, path: Path) -> None:
     """TCP Euler angles before and after filtering (thesis fig. 3.6)."""
-    plt = _plt()
     demo = processed.demonstration
-    fig, axes = plt.subplots(3, 1, figsize=(11, 7), sharex=True)
+    fig = new_figure((11, 7))
+    axes = fig.subplots(3, 1, sharex=True)
     names = ("a (about x)", "b (about y)", "c (about z)")
     for c, ax in enumerate(axes):
         filtered = np.degrees(demo.euler_ref_tcp[:, c])
@@ -162,16 +195,18 @@ def plot_euler(processed: Processed, path: Path) -> None:
     axes[0].legend(fontsize=8, loc="upper right")
     axes[0].set_title("TCP orientation, R = Rx(a) Ry(b) Rz(c) (thesis eq. 3.12)")
     axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
+    set_margins(fig, left=0.95, right=0.3, top=0.37, bottom=0.6, hspace=0.11)
     fig.savefig(path, dpi=90)
-    plt.close(fig)
 
 
 def plot_kinematics(processed: Processed, path: Path, labels: Labels | None = None) -> None:
     """TCP position, velocity and acceleration per axis (thesis fig. 3.8)."""
-    plt = _plt()
     demo = processed.demonstration
-    fig, axes = plt.subplots(3, 3, figsize=(14, 8), sharex=True)
+    fig = new_figure((14, 8))
+    axes = fig.subplots(3, 3, sharex=True)
+    # Room for the axis labels, and above for the titles (and the skill legend).
+    top = 0.81 if labels is not None and len(labels) else 0.36
+    set_margins(fig, left=0.95, right=0.25, top=top, bottom=0.6, hspace=0.12, wspace=0.2)
     series = (
         ("position [m]", demo.p_ref_tcp),
         ("velocity [m/s]", demo.v_ref_tcp),
@@ -189,7 +224,5 @@ def plot_kinematics(processed: Processed, path: Path, labels: Labels | None = No
                 ax.set_ylabel(name)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / fig.get_figheight()) if labels else None)
     skill_legend(fig, labels)
     fig.savefig(path, dpi=90)
-    plt.close(fig)

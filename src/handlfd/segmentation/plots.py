@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from handlfd.processing.plots import SKILL_COLORS, _plt
+from handlfd.processing.plots import SKILL_COLORS, new_figure
 from handlfd.recording.labels import Labels
 
 STATE_COLORS = {"closed": "#f2b600", "near": "#f2b600", "open": "#4a90d9", "far": "#4a90d9"}
@@ -13,8 +13,8 @@ STATE_COLORS = {"closed": "#f2b600", "near": "#f2b600", "open": "#4a90d9", "far"
 
 def plot_segmentations(rows: Sequence[tuple[str, Labels]], path: Path, title: str = "") -> None:
     """Horizontal bars: ground truth and each method's segments over time."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(13, 0.55 * len(rows) + 1.3))
+    fig = new_figure((13, 0.55 * len(rows) + 1.3))
+    ax = fig.subplots()
     for r, (_name, labels) in enumerate(rows):
         y = len(rows) - 1 - r
         for seg in labels:
@@ -49,6 +49,5 @@ def plot_segmentations(rows: Sequence[tuple[str, Labels]], path: Path, title: st
     ax.set_xlabel("time [s]")
     if title:
         ax.set_title(title, fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout()  # the methods' names differ in length
     fig.savefig(path, dpi=90)
-    plt.close(fig)
