@@ -6,9 +6,10 @@ under 0.3 s; ``inspect`` under 0.5 s. Each command runs as a subprocess
 (``python -m handlfd ...``), several times; the median is printed beside two
 baselines timed in the same run: the import-only floor (``python -c "import
 handlfd.cli"``) and the rule-based segmenter as a whole command (``segment
---method rules --no-chart``), the competitor of the issue.
+--method rules --no-chart``), the competitor of the issue. Beside the wall time,
+the CPU time (user + system) of the command: on a busy machine it moves less.
 
-    python benchmarks/bench_commands.py [--repeats 5] [--keep DIR]
+    python benchmarks/bench_commands.py [--repeats 5] [--keep DIR] [--only WORD]
 
 Run it with another tree first on ``PYTHONPATH`` to time that tree the same way.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -66,19 +68,30 @@ COMMANDS: tuple[tuple[str, tuple[str, ...], float | None], ...] = (
 FLOOR, COMPETITOR = COMMANDS[0][0], COMMANDS[-1][0]
 
 
-def run_once(args: list[str], env: dict[str, str]) -> float | None:
-    """Wall time [s] of one run of ``python ARGS``; None when it fails."""
-    t0 = time.perf_counter()
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def run_once(args: list[str], env: dict[str, str]) -> tuple[float, float] | None:
+    """Wall and CPU time [s] of one run of ``python ARGS``; None when it fails."""
+    cpu0, t0 = _children_cpu(), time.perf_counter()
     done = subprocess.run([sys.executable, *args], env=env, capture_output=True, check=False)
-    elapsed = time.perf_counter() - t0
-    return elapsed if done.returncode == 0 else None
+    elapsed, cpu = time.perf_counter() - t0, _children_cpu() - cpu0
+    return (elapsed, cpu) if done.returncode == 0 else None
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="runs of each command")
     parser.add_argument("--keep", type=Path, help="synthesize into this folder and keep it")
+    parser.add_argument(
+        "--only", help="time only the commands whose name holds this word (and the baselines)"
+    )
     args = parser.parse_args()
+    commands = [
+        c for c in COMMANDS if not args.only or args.only in c[0] or c[0] in (FLOOR, COMPETITOR)
+    ]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     env.setdefault("MUJOCO_GL", "egl")
     with tempfile.TemporaryDirectory() as tmp:
@@ -91,25 +104,31 @@ def main() -> None:
             subprocess.run([sys.executable, *synth], env=env, capture_output=True, check=True)
         paths = {"REC": str(rec), "RUN": str(run), "S": str(seg)}
         medians: dict[str, float | None] = {}
-        for name, argv, _ in COMMANDS:
+        cpus: dict[str, float] = {}
+        for name, argv, _ in commands:
             cmd = [paths.get(a, a) for a in argv]
             times = [run_once(cmd, env) for _ in range(max(1, args.repeats))]
             ok = [t for t in times if t is not None]
-            medians[name] = statistics.median(ok) if len(ok) == len(times) else None
+            medians[name] = statistics.median(t[0] for t in ok) if len(ok) == len(times) else None
+            if ok:
+                cpus[name] = statistics.median(t[1] for t in ok)
     floor, rival = medians[FLOOR], medians[COMPETITOR]
     print("## Whole-command speed (subprocesses, one thread each)\n")
     print(f"recording: ~60 s, 30 Hz hand and markers ({SEQUENCE}); medians of {args.repeats}\n")
-    print("| command | median [s] | goal [s] | met | / import floor | / rules segmenter |")
-    print("|---|---|---|---|---|---|")
-    for name, _, goal in COMMANDS:
+    print(
+        "| command | median [s] | goal [s] | met | / import floor | / rules segmenter | CPU [s] |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for name, _, goal in commands:
         t = medians[name]
         if t is None:
-            print(f"| {name} | fails | {goal or ''} | | | |")
+            print(f"| {name} | fails | {goal or ''} | | | | |")
             continue
         met = "" if goal is None else ("yes" if t < goal else "NO")
         ratio_floor = f"{t / floor:.1f}x" if floor else ""
         ratio_rival = f"{t / rival:.2f}x" if rival else ""
-        print(f"| {name} | {t:.3f} | {goal or ''} | {met} | {ratio_floor} | {ratio_rival} |")
+        row = f"| {name} | {t:.3f} | {goal or ''} | {met} | {ratio_floor} | {ratio_rival} |"
+        print(f"{row} {cpus[name]:.3f} |")
 
 
 if __name__ == "__main__":
