@@ -1,17 +1,21 @@
 """Parse and write the plain numeric CSV tables of a recording.
 
-The fast path hands the text to pandas' C parser after a vectorised check
-of the column count of every line; anything it refuses goes to a slow,
-line-by-line parser whose only job is to name the first bad row and column
-in a sentence (or, if it finds nothing wrong, to parse the file itself).
-So no input reaches the caller as anything but an array or a
-:class:`~handlfd.errors.RecordingError`.
+The fast path hands the text to numpy's C reader (``np.loadtxt``), which
+refuses any row of another length and any field that is not a number; what
+it refuses goes to a slow, line-by-line parser whose job is to name the
+first bad row and column in a sentence (or, if it finds nothing wrong, to
+parse the file itself: it also reads empty fields, the words other tools
+write for a missing value, and quoted numbers). Both turn text into numbers
+the way Python's ``float`` does (correctly rounded), so they agree to the
+bit; a test checks it. No input reaches the caller as anything but an array
+or a :class:`~handlfd.errors.RecordingError`.
 """
 
 from __future__ import annotations
 
 import io
 import os
+import re
 import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -43,6 +47,20 @@ class Table:
     values: FloatArray
     line_numbers: NDArray[np.int64]
     header_skipped: bool
+
+
+#: Besides an empty field and ``nan``: what other tools write for a missing value (the
+#: words pandas' reader takes), read as NaN.
+MISSING_WORDS = frozenset(
+    {
+        "#N/A", "#N/A N/A", "#NA", "-1.#IND", "-1.#QNAN", "-NaN", "-nan", "1.#IND", "1.#QNAN",
+        "<NA>", "N/A", "NA", "NULL", "NaN", "None", "n/a", "nan", "null",
+    }
+)  # fmt: skip
+
+#: An empty (or blank) field: after a comma up to the next one or the line's end, or at a
+#: line's start before a comma.
+_EMPTY_FIELD = re.compile(r"(?m)(?<=,)[ \t]*(?=,|\r?$)|^[ \t]*(?=,)")
 
 
 def _parses(field: str) -> bool:
@@ -98,6 +116,8 @@ def read_table(path: Path, n_columns: int, describe: Callable[[int], str], *, wh
         ) from None
     if data.startswith(b"\xef\xbb\xbf"):
         data = data[3:]
+    if b"\r" in data and b"\n" not in data:  # classic Mac line ends
+        data = data.replace(b"\r", b"\n")
     if not data.strip():
         raise RecordingError(f"{path} is empty; record again or copy the complete file.")
 
@@ -122,52 +142,69 @@ def read_table(path: Path, n_columns: int, describe: Callable[[int], str], *, wh
     body = data[body_offset:]
     if not body.strip():
         raise RecordingError(f"{path} has a header row but no data rows; record again.")
-    values = _fast_parse(body, n_columns)
+    text = body.decode("utf-8")
+    values = _fast_parse(text, n_columns)
     if values is not None:
         # Line numbers: only blank lines can shift them.
-        lines_total = body.count(b"\n") + (0 if body.endswith(b"\n") else 1)
+        lines_total = text.count("\n") + (0 if text.endswith("\n") else 1)
         if lines_total == values.shape[0]:
             line_numbers = np.arange(first_line_no, first_line_no + values.shape[0])
         else:
-            line_numbers = _line_numbers(body.decode("utf-8"), first_line_no)
+            line_numbers = _line_numbers(text, first_line_no)
         return Table(values, line_numbers, header_skipped)
-    text = body.decode("utf-8")
     values, line_numbers = _slow_parse(text, n_columns, first_line_no, name, describe, what)
     return Table(values, line_numbers, header_skipped)
 
 
-def _fast_parse(body: bytes, n_columns: int) -> FloatArray | None:
-    """pandas' C parser, or None when the slow parser must look (and explain).
+def _fast_parse(body: str, n_columns: int) -> FloatArray | None:
+    """numpy's C reader, or None when the slow parser must look (and explain).
 
-    pandas infers the column count from the first row, raises on a longer row
-    and fills a shorter one with NaN; so a first row of ``n_columns`` fields,
-    no error and exactly ``rows * (n_columns - 1)`` commas in all prove that
-    every row had ``n_columns`` fields.
+    ``np.loadtxt`` skips blank lines, raises on a row of another length and on any
+    field ``float`` would not read (it reads a subset of what ``float`` reads, to the
+    same bits); empty fields, which it refuses, are written ``nan`` for a second try.
     """
-    import pandas as pd
+    values = _loadtxt(body)
+    if values is None and _EMPTY_FIELD.search(body):
+        values = _loadtxt(_EMPTY_FIELD.sub("nan", body))
+    if values is None or values.ndim != 2 or values.shape[1] != n_columns:
+        return None
+    missing = np.isnan(values)
+    if missing.any():  # "-nan" reads as a NaN with the sign bit set: one NaN for missing
+        values[missing] = np.nan
+    return values
 
+
+def _loadtxt(body: str) -> FloatArray | None:
     try:
-        frame = pd.read_csv(
-            io.BytesIO(body),
-            header=None,
+        return np.loadtxt(
+            io.StringIO(body),
+            delimiter=",",
+            comments=None,
+            quotechar=None,
             dtype=np.float64,
-            engine="c",
-            skip_blank_lines=True,
-            na_filter=True,
+            ndmin=2,
         )
     except Exception:  # any refusal of the fast parser: let the slow one explain
         return None
-    values = frame.to_numpy(dtype=np.float64)
-    if values.ndim != 2 or values.shape[1] != n_columns:
-        return None
-    if body.count(b",") != values.shape[0] * (n_columns - 1):
-        return None
-    return values
 
 
 def _line_numbers(body: str, first_line_no: int) -> NDArray[np.int64]:
     numbers = [first_line_no + i for i, line in enumerate(body.split("\n")) if line.strip()]
     return np.asarray(numbers, dtype=np.int64)
+
+
+def _number(field: str) -> float:
+    """One field as a number: empty or a missing-value word is NaN, a quoted one its
+    inside; ValueError when it is none."""
+    if len(field) >= 2 and field[0] == field[-1] == '"' and '"' not in field[1:-1]:
+        field = field[1:-1]
+    if field in MISSING_WORDS:
+        return np.nan
+    field = field.strip()
+    if not field:
+        return np.nan
+    value = float(field)
+    return np.nan if value != value else value
 
 
 def _slow_parse(
@@ -199,13 +236,10 @@ def _slow_parse(
             )
         row = []
         for c, field in enumerate(fields):
-            field = field.strip()
-            if not field:
-                row.append(np.nan)
-                continue
             try:
-                row.append(float(field))
+                row.append(_number(field))
             except ValueError:
+                field = field.strip()
                 shown = field if len(field) <= 20 else field[:20] + "..."
                 raise RecordingError(
                     f"{name} line {line_no}, {describe(c)}: {shown!r} is not a number; "

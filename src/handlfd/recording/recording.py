@@ -9,7 +9,6 @@ in :class:`Repairs`; malformed files raise :class:`RecordingError`.
 from __future__ import annotations
 
 import json
-import warnings
 from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -161,6 +160,24 @@ class Recording:
 # reading
 
 
+def nanmedian_rows(x: FloatArray) -> FloatArray:
+    """The median of each row's non-NaN values (n, k) -> (n,), NaN for a row without one.
+
+    ``np.nanmedian(x, axis=1)`` to the bit (the mean of the two middle values of an even
+    count, as it takes them), without the masked arrays numpy's own takes for short rows
+    (an import of ``numpy.ma``) and without its warning for an all-NaN row.
+    """
+    s = np.sort(x, axis=1)  # NaN last
+    n = np.count_nonzero(~np.isnan(x), axis=1)
+    half = n // 2
+    rows = np.arange(x.shape[0])
+    low = s[rows, np.maximum(np.where(n % 2 == 1, half, half - 1), 0)]
+    high = s[rows, np.minimum(half, max(x.shape[1] - 1, 0))]
+    out = (low + high) / 2.0
+    out[n == 0] = np.nan
+    return out
+
+
 def _hand_what() -> str:
     return "21 blocks x 5: t, k, x, y, z"
 
@@ -214,9 +231,8 @@ def _parse_hand(table: Table, repairs: dict[str, int]) -> tuple[FloatArray, Floa
     origin = observed & np.all(xyz == 0.0, axis=-1)
     repairs["origin_keypoints"] += int(origin.sum())
     xyz[~observed | inf_kp | origin] = np.nan
-    with warnings.catch_warnings():  # a row no keypoint was seen in has no time: dropped below
-        warnings.simplefilter("ignore", RuntimeWarning)
-        row_t = np.nanmedian(np.where(observed, t, np.nan), axis=1) if t.size else t[:, 0]
+    # A row no keypoint was seen in has no time: dropped below.
+    row_t = nanmedian_rows(np.where(observed, t, np.nan)) if t.size else t[:, 0]
     keep = np.isfinite(row_t)
     repairs["hand_rows_without_time"] += int((~keep).sum())
     lines = table.line_numbers[keep]

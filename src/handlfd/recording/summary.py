@@ -9,7 +9,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.recording import format as fmt
-from handlfd.recording.recording import Recording, recording_limits, recording_problems
+from handlfd.recording.recording import (
+    Recording,
+    nanmedian_rows,
+    recording_limits,
+    recording_problems,
+)
 
 
 def _rate_hz(t: NDArray[np.float64]) -> float | None:
@@ -23,11 +28,7 @@ def _rate_hz(t: NDArray[np.float64]) -> float | None:
 
 def _row_times(t_blocks: NDArray[np.float64]) -> NDArray[np.float64]:
     """One time per row: the median of its observed blocks (NaN when none)."""
-    out = np.full(t_blocks.shape[0], np.nan)
-    any_seen = np.isfinite(t_blocks).any(axis=1)
-    if np.any(any_seen):
-        out[any_seen] = np.nanmedian(t_blocks[any_seen], axis=1)
-    return out
+    return nanmedian_rows(t_blocks)
 
 
 def _longest_gap(t_seen: NDArray[np.float64], t_start: float, t_end: float) -> float:
