@@ -9,14 +9,24 @@ from pathlib import Path
 
 from handlfd.cli import main
 
-HEAVY = ("scipy.signal", "scipy.spatial", "matplotlib", "mujoco", "hmmlearn")
+HEAVY = (
+    "scipy.signal",
+    "scipy.spatial",
+    "scipy.ndimage",
+    "scipy.fft",
+    "matplotlib",
+    "mujoco",
+    "hmmlearn",
+    "pandas",
+)
 
 
 def _loaded(code: str) -> list[str]:
     """The HEAVY modules in sys.modules after running ``code`` in a fresh interpreter."""
     probe = f"{code}\nimport sys\nprint(' '.join(m for m in {HEAVY!r} if m in sys.modules))"
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
-    return done.stdout.split()
+    lines = done.stdout.splitlines()  # the probe's line comes last, after what ``code`` says
+    return lines[-1].split() if lines else []
 
 
 def test_help_and_reading_a_recording_load_no_heavy_module(tmp_path: Path) -> None:
@@ -27,6 +37,20 @@ def test_help_and_reading_a_recording_load_no_heavy_module(tmp_path: Path) -> No
         "summarize(read_recording(bundled_demo_path()))"
     )
     assert _loaded(code) == []
+
+
+def test_processing_without_plots_loads_no_filter_fft_table_or_plotting_module(
+    tmp_path: Path,
+) -> None:
+    code = (
+        "from handlfd.cli import main\nfrom handlfd.workflow import bundled_demo_path\n"
+        f"main(['process', str(bundled_demo_path()), '--out', {str(tmp_path / 'run')!r}, "
+        "'--no-plots'])"
+    )
+    loaded = _loaded(code)
+    assert (tmp_path / "run" / "demonstration.npz").is_file()
+    for module in ("scipy.signal", "scipy.ndimage", "scipy.fft", "pandas", "matplotlib"):
+        assert module not in loaded, module
 
 
 def test_segmenting_loads_no_signal_toolbox_or_plotting() -> None:

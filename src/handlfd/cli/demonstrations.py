@@ -84,10 +84,11 @@ def process(
 def _process_into(out: Path, recording: Any, config: Any, *, plots: bool, force: bool) -> Any:
     """The recording processed; demonstration.npz, processing.json (and the plots) into
     the run folder ``out``."""
-    from handlfd.features.plots import PLOT_FILES, write_all
     from handlfd.outputs import staged_output
     from handlfd.processing import DEMONSTRATION_FILE
 
+    if plots:
+        from handlfd.features.plots import PLOT_FILES, write_all
     steps = 2 + (len(PLOT_FILES) if plots else 0)  # processing, writing, each plot
     with staged_output(out, force=force) as stage, _progress() as bar:
         task = bar.add_task("processing", total=steps)

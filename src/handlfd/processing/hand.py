@@ -18,6 +18,7 @@ from handlfd.geometry import apply_transform
 from handlfd.processing.align import gap_lengths
 from handlfd.processing.config import ProcessingConfig
 from handlfd.processing.hand_shape import smooth_palm_and_shape
+from handlfd.processing.running import running_max, running_mean
 from handlfd.processing.smoothing import butter_lowpass, whittaker
 from handlfd.recording.format import HAND_BONES, INDEX_MCP, INDEX_TIP, N_KEYPOINTS, THUMB_TIP
 
@@ -95,8 +96,6 @@ def _adaptive_weights(
     lowers both the noise and the lag. The speed is the local maximum over
     0.5 s, so that a motion's start and end count as fast.
     """
-    from scipy.ndimage import maximum_filter1d, uniform_filter1d
-
     if config.adaptive_range <= 1.0 or config.smoother_order < 3:
         return None
     tcp = 0.5 * (kp_ref[:, INDEX_TIP] + kp_ref[:, THUMB_TIP])
@@ -106,7 +105,7 @@ def _adaptive_weights(
     dt = float(grid[1] - grid[0])
     speed = np.linalg.norm(np.gradient(z, dt, axis=0), axis=1)
     window = max(1, int(round(0.5 / dt)))
-    speed = uniform_filter1d(maximum_filter1d(speed, window), window)
+    speed = running_mean(running_max(speed, window), window)
     g = config.adaptive_range
     return np.clip((config.adaptive_speed_m_s / np.maximum(speed, 1e-4)) ** 2, 1.0 / g, g)
 

@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 
 from handlfd.geometry import matrix_from_quat, quat_from_matrix
 from handlfd.processing.rotations import quat_continuity
+from handlfd.processing.running import running_median
 from handlfd.processing.smoothing import whittaker
 from handlfd.recording.format import MIDDLE_MCP, N_KEYPOINTS, PINKY_MCP, RING_MCP, WRIST
 
@@ -193,8 +194,6 @@ def to_palm(frames: PalmFrames, kp: FloatArray) -> FloatArray:
 
 def temporal_outliers(t: FloatArray, local: FloatArray, floor_m: float) -> BoolArray:
     """Keypoints far from their running median in the palm frame: (N, 21) bool."""
-    from scipy.ndimage import median_filter
-
     n = local.shape[0]
     dt = float(np.median(np.diff(t))) if n > 1 else 1.0
     half = max(2, int(round(TEMPORAL_WINDOW_S / dt)))
@@ -204,7 +203,7 @@ def temporal_outliers(t: FloatArray, local: FloatArray, floor_m: float) -> BoolA
         ok = np.isfinite(flat[:, c])
         if ok.any() and not ok.all():
             flat[~ok, c] = np.interp(rows[~ok], rows[ok], flat[ok, c])
-    median = median_filter(flat, size=(2 * half + 1, 1), mode="nearest").reshape(local.shape)
+    median = running_median(flat, half).reshape(local.shape)
     dev = np.linalg.norm(local - median, axis=2)
     out = np.zeros(dev.shape, dtype=bool)
     for k in range(N_KEYPOINTS):

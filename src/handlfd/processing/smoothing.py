@@ -28,7 +28,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.fft import dct, idct
 from scipy.linalg import solveh_banded
 
 from handlfd.errors import HandlfdError
@@ -352,6 +351,8 @@ def smoothn(
     iterations : int
         Iterations of the weighted fixed point ``z <- IDCT(G * DCT(W (y - z) + z))``.
     """
+    from scipy.fft import dct, idct  # the reference only: the pipeline needs no FFT
+
     y = np.asarray(y, dtype=np.float64)
     n = y.size
     valid = np.isfinite(y)
