@@ -23,21 +23,21 @@ def grip_state(aperture: FloatArray, hysteresis_m: float = 0.005) -> NDArray[np.
         |index tip - thumb tip| [m]; NaN samples keep the previous state.
     """
     a = np.asarray(aperture, dtype=np.float64)
+    if hysteresis_m < 0:
+        raise ValueError(f"the hysteresis must not be negative, got {hysteresis_m}")
     ok = np.isfinite(a)
     if not ok.any():
         return np.zeros(a.shape, dtype=bool)
     mean = float(np.mean(a[ok]))
     lo, hi = mean - hysteresis_m, mean + hysteresis_m
-    state = np.zeros(a.shape, dtype=bool)
-    closed = bool(a[ok][0] < mean)
-    for i, v in enumerate(a):
-        if np.isfinite(v):
-            if closed and v > hi:
-                closed = False
-            elif not closed and v < lo:
-                closed = True
-        state[i] = closed
-    return state
+    # The state is the last crossing's: below the band closes, above it opens (the band
+    # has no width below zero, so a sample never does both); before any, the first's side.
+    i = np.arange(a.size)
+    with np.errstate(invalid="ignore"):
+        last_close = np.maximum.accumulate(np.where(a < lo, i, -1))
+        last_open = np.maximum.accumulate(np.where(a > hi, i, -1))
+    first_closed = bool(a[ok][0] < mean)
+    return np.where(last_close == last_open, first_closed, last_close > last_open)
 
 
 def hand_in_object_frames(

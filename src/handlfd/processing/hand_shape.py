@@ -149,6 +149,7 @@ def palm_frames(kp: FloatArray) -> PalmFrames | None:
         template -= template.mean(axis=0)
     w = ok.astype(np.float64)
     rejected = 0
+    last = None  # the last fit, while its weights are still the final ones
     for _ in range(len(palm) - 3):  # drop the worst point of a sample while it is off
         fit = w.sum(axis=1) >= 3
         R, o = kabsch(template, pts[fit], w[fit])
@@ -157,6 +158,7 @@ def palm_frames(kp: FloatArray) -> PalmFrames | None:
         worst = np.argmax(res, axis=1)
         off = res[np.arange(worst.size), worst] > PALM_OUTLIER_M
         if not off.any():
+            last = fit, R, o
             break
         rows = np.flatnonzero(fit)[off]
         w[rows, worst[off]] = 0.0
@@ -166,7 +168,11 @@ def palm_frames(kp: FloatArray) -> PalmFrames | None:
     fit = (w.sum(axis=1) >= 3) & (_spread(template, w) > PALM_MIN_SPREAD_M)
     R_all = np.full((kp.shape[0], 3, 3), np.nan)
     o_all = np.full((kp.shape[0], 3), np.nan)
-    R_all[fit], o_all[fit] = kabsch(template, pts[fit], w[fit])
+    if last is not None:  # each sample's fit is its own: those of the last fit stand
+        keep = fit[last[0]]
+        R_all[fit], o_all[fit] = last[1][keep], last[2][keep]
+    else:
+        R_all[fit], o_all[fit] = kabsch(template, pts[fit], w[fit])
     # Two points, or points in a row: the turn the seen points leave open is borrowed from
     # the nearest sample with a full pose (its missing points, placed on the seen ones'
     # centroid, join the fit with a small weight).
@@ -247,12 +253,22 @@ def smooth_shape(
     cutoff_hz: float,
     smoothing: dict[str, Any],
 ) -> FloatArray:
-    """Every keypoint's palm-frame coordinates (N, 21, 3) smoothed onto ``grid``."""
+    """Every keypoint's palm-frame coordinates (N, 21, 3) smoothed onto ``grid``.
+
+    Keypoints seen at the same samples share one system of equations: they are fitted
+    together (one factorisation, the same numbers as one by one).
+    """
     out = np.full((grid.size, N_KEYPOINTS, 3), np.nan)
+    seen = np.all(np.isfinite(local), axis=2)
+    together: dict[bytes, list[int]] = {}
     for k in range(N_KEYPOINTS):
-        obs = np.all(np.isfinite(local[:, k]), axis=1)
-        if obs.sum() >= 3:
-            out[:, k] = whittaker(t[obs], local[obs, k], grid, cutoff_hz, **smoothing).z
+        if seen[:, k].sum() >= 3:
+            together.setdefault(seen[:, k].tobytes(), []).append(k)
+    for ks in together.values():
+        obs = seen[:, ks[0]]
+        y = local[obs][:, ks].reshape(int(obs.sum()), 3 * len(ks))
+        z = whittaker(t[obs], y, grid, cutoff_hz, **smoothing).z
+        out[:, ks] = z.reshape(grid.size, len(ks), 3)
     return out
 
 

@@ -24,7 +24,7 @@ cut-off.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -65,9 +65,8 @@ def _difference_penalty_bands(
     for a in range(order + 1):
         for b in range(a, order + 1):
             # rows r of D touch columns r + a and r + b with coef[a] * coef[b]
-            cols = np.arange(m) + b
             contrib = coef[a] * coef[b] * (1.0 if row_weights is None else row_weights[:m])
-            np.add.at(bands[order - (b - a)], cols, contrib)
+            bands[order - (b - a), b : b + m] += contrib
     return bands
 
 
@@ -108,14 +107,21 @@ def _grow_runs(
 ) -> NDArray[np.bool_]:
     """Extend ``seed`` into time-adjacent ``candidate`` samples (in time order)."""
     order = np.argsort(t, kind="stable")
-    s, c = seed[order].copy(), candidate[order]
-    for i in range(1, s.size):  # forward
-        s[i] |= s[i - 1] and c[i]
-    for i in range(s.size - 2, -1, -1):  # backward
-        s[i] |= s[i + 1] and c[i]
+    s, c = seed[order], candidate[order]
+    s = _carried_forward(s, c)
+    s = _carried_forward(s[::-1], c[::-1])[::-1]
     out = np.empty_like(s)
     out[order] = s
     return out
+
+
+def _carried_forward(s: NDArray[np.bool_], c: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """``s[i] |= s[i - 1] and c[i]`` for i = 1, 2, ... at once: True from each True of ``s``
+    on through the candidates ``c`` that follow it without a break."""
+    i = np.arange(s.size)
+    last_seed = np.maximum.accumulate(np.where(s, i, -1))
+    last_break = np.maximum.accumulate(np.where(c, -1, i))
+    return s | ((last_seed >= 0) & (last_break <= last_seed))
 
 
 def _interp_weights(
@@ -140,12 +146,17 @@ class SmoothResult:
         Final robust weight of each observation (0: rejected as an outlier
         or missing).
     residual : ndarray, shape (n_obs,)
-        Norm of the residual of each observation to the fit.
+        Norm of the residual of each observation to the fit (computed when asked for).
     """
 
     z: FloatArray
     weights: FloatArray
-    residual: FloatArray
+    _system: _PenalisedSystem = field(repr=False, compare=False)
+    _z_grid: FloatArray = field(repr=False, compare=False)
+
+    @property
+    def residual(self) -> FloatArray:
+        return np.linalg.norm(self._system.y - self._system.fitted(self._z_grid), axis=1)
 
 
 def whittaker(
@@ -225,8 +236,7 @@ def whittaker(
     for cutoff in np.unique(cutoffs):
         cols = [c for c in range(d) if cutoffs[c] == cutoff]
         z[:, cols] = system.solve(w, float(cutoff), cols)
-    residual = np.linalg.norm(y - system.fitted(z), axis=1)
-    return SmoothResult(z[:, 0] if one_d else z, w, residual)
+    return SmoothResult(z[:, 0] if one_d else z, w, system, z)
 
 
 class _PenalisedSystem:
@@ -247,6 +257,9 @@ class _PenalisedSystem:
     ) -> None:
         self.t_obs, self.y, self.dt, self.n, self.order = t_obs, y, dt, n, order
         self.j, self.f = _interp_weights(t_obs, t0, dt, n)
+        self.j1 = self.j + 1
+        self.g = 1 - self.f  # the left grid point's weight
+        self.g2, self.f2 = self.g**2, self.f**2
         self.density = max(float(np.count_nonzero(w0)), 1.0) / n
         self.bands = (
             _laplacian_squared_bands(n)
@@ -257,19 +270,17 @@ class _PenalisedSystem:
 
     def solve(self, w: FloatArray, cutoff: float, cols: list[int]) -> FloatArray:
         """The grid values (n, len(cols)) of columns ``cols`` fitted with weights ``w``."""
-        j, f, n, ub, y = self.j, self.f, self.n, self.ub, self.y
+        j, j1, f, g, n, ub, y = self.j, self.j1, self.f, self.g, self.n, self.ub, self.y
         ab = np.zeros((ub + 1, n))
         ab[-self.bands.shape[0] :] = self.bands * (
             penalty_for_cutoff(cutoff, self.dt, self.order) * self.density
         )
-        ab[ub] += np.bincount(j, w * (1 - f) ** 2, n) + np.bincount(j + 1, w * f**2, n)
-        ab[ub - 1, 1:] += np.bincount(j, w * (1 - f) * f, n)[:-1]
+        ab[ub] += np.bincount(j, w * self.g2, n) + np.bincount(j1, w * self.f2, n)
+        wg, wf = w * g, w * f
+        ab[ub - 1, 1:] += np.bincount(j, wg * f, n)[:-1]
         ab[ub] += 1e-12  # keeps the system definite where a long gap leaves only the penalty
         rhs = np.stack(
-            [
-                np.bincount(j, w * (1 - f) * y[:, c], n) + np.bincount(j + 1, w * f * y[:, c], n)
-                for c in cols
-            ],
+            [np.bincount(j, wg * y[:, c], n) + np.bincount(j1, wf * y[:, c], n) for c in cols],
             axis=1,
         )
         try:
@@ -283,7 +294,7 @@ class _PenalisedSystem:
 
     def fitted(self, z: FloatArray) -> FloatArray:
         """The grid values ``z`` (n, d) interpolated at the observation times."""
-        return z[self.j] * (1 - self.f)[:, None] + z[self.j + 1] * self.f[:, None]
+        return z[self.j] * self.g[:, None] + z[self.j1] * self.f[:, None]
 
 
 def _robust_cutoff(robust_cutoff_hz: float | None, cutoffs: FloatArray, dt: float) -> float:
