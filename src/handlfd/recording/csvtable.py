@@ -293,14 +293,16 @@ def write_text_atomic(path: Path, text: str) -> None:
         raise
 
 
-def write_npz_atomic(path: Path, arrays: dict[str, object]) -> None:
-    """Write arrays as a compressed ``.npz`` (plain arrays, no pickles) atomically."""
+def write_npz_atomic(path: Path, arrays: dict[str, object], *, compress: bool = True) -> None:
+    """Write arrays as an ``.npz`` (plain arrays, no pickles) atomically, compressed unless
+    ``compress`` is False (floats barely compress: deflating them costs more than it saves)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".npz", dir=path.parent)
     os.fchmod(fd, default_mode())
     os.close(fd)
     try:
-        np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
+        save = np.savez_compressed if compress else np.savez
+        save(tmp, **arrays)  # type: ignore[arg-type]
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
