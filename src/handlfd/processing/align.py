@@ -67,4 +67,5 @@ def gap_lengths(t_grid: FloatArray, t_obs: FloatArray) -> FloatArray:
 def true_runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
     """Half-open index ranges [a, b) where ``mask`` is True."""
     d = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True))
+    starts, ends = np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()
+    return list(zip(starts, ends, strict=True))

@@ -339,8 +339,11 @@ def smooth_palm_and_shape(
         "order": order,
         "penalty_weights": penalty_weights,
     }
-    shape_cutoff_hz = _shape_cutoff(local, members, shape_cutoff_hz, max_cutoff_hz)
-    shape, frames = _denoised_shape(t, kp, local, frames, grid, members, shape_cutoff_hz, smoothing)
+    noise = _raw_noise(local, members)
+    shape_cutoff_hz = _shape_cutoff(noise, shape_cutoff_hz, max_cutoff_hz)
+    shape, frames = _denoised_shape(
+        t, kp, local, frames, grid, members, noise, shape_cutoff_hz, smoothing
+    )
     ok = np.all(np.isfinite(frames.o), axis=1)
     if ok.sum() < 3:
         return None
@@ -357,13 +360,10 @@ def _raw_noise(local: FloatArray, members: list[int]) -> FloatArray | None:
     return noise_std(X[full]) if full.sum() >= MIN_SHAPE_SAMPLES else None
 
 
-def _shape_cutoff(
-    local: FloatArray, members: list[int], shape_cutoff_hz: float, max_cutoff_hz: float
-) -> float:
-    """The shape's cut-off [Hz] for this recording's shape noise."""
+def _shape_cutoff(noise: FloatArray | None, shape_cutoff_hz: float, max_cutoff_hz: float) -> float:
+    """The shape's cut-off [Hz] for this recording's shape noise (:func:`_raw_noise`)."""
     # The shape's cut-off is the one for SHAPE_NOISE_REF_M noise, scaled as the order-3
     # penalty's optimum with the recording's own noise: a clean tracker keeps fast fingers.
-    noise = _raw_noise(local, members)
     if noise is not None:
         shape_cutoff_hz *= (SHAPE_NOISE_REF_M / float(np.median(noise))) ** (1.0 / 3.0)
     return float(np.clip(shape_cutoff_hz, 0.5, max_cutoff_hz))
@@ -376,17 +376,20 @@ def _denoised_shape(
     frames: PalmFrames,
     grid: FloatArray,
     members: list[int],
+    noise: FloatArray | None,
     shape_cutoff_hz: float,
     smoothing: dict[str, Any],
 ) -> tuple[FloatArray, PalmFrames]:
     """The shape (T, 21, 3) smoothed and shrunk, the poses refitted to it :data:`POSE_REFITS`
-    times (steps 3-5), the palm keypoints at the template; and the last poses."""
+    times (steps 3-5), the palm keypoints at the template; and the last poses. ``noise``:
+    :func:`_raw_noise` of ``local``."""
     # What the smoother leaves of white noise (its variance ratio), measured on the spot.
     white = np.random.default_rng(0).normal(size=t.size)
     kept = float(np.var(whittaker(t, white, grid, shape_cutoff_hz, **smoothing).z) / np.var(white))
     for refit in range(POSE_REFITS + 1):
         shape = smooth_shape(t, local, grid, shape_cutoff_hz, smoothing)
-        noise = _raw_noise(local, members)
+        if refit:  # the poses, so the palm-frame coordinates, have changed
+            noise = _raw_noise(local, members)
         if noise is not None:
             shape = shrink_shape(shape, members, noise * np.sqrt(kept))
         if refit == POSE_REFITS:
