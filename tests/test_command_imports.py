@@ -18,6 +18,7 @@ HEAVY = (
     "mujoco",
     "hmmlearn",
     "pandas",
+    "numpy.ma",  # np.median and np.nanmedian import it; reading and inspect do without
 )
 
 

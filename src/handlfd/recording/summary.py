@@ -23,7 +23,8 @@ def _rate_hz(t: NDArray[np.float64]) -> float | None:
         return None
     d = np.diff(t)
     d = d[d > 0]
-    return float(1.0 / np.median(d)) if d.size else None
+    # np.median's value; it would import numpy.ma (its NaN check), which inspect needs not.
+    return float(1.0 / nanmedian_rows(d[None])[0]) if d.size else None
 
 
 def _row_times(t_blocks: NDArray[np.float64]) -> NDArray[np.float64]:
