@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from handlfd.mapping import grip_state
-from handlfd.processing.smoothing import _grow_runs
+from handlfd.processing.hand_shape import kabsch, smooth_shape
+from handlfd.processing.smoothing import _grow_runs, whittaker
 
 
 def _grow_runs_loop(seed: np.ndarray, candidate: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -61,3 +62,42 @@ def test_grip_state_is_the_loop(seed: int) -> None:
         a[rng.random(n) < rng.uniform(0.0, 0.5)] = np.nan
         h = float(rng.choice([0.0, 0.002, 0.005, 0.02]))
         np.testing.assert_array_equal(grip_state(a, h), _grip_state_loop(a, h))
+
+
+def _smooth_shape_one_by_one(t, local, grid, cutoff_hz, smoothing):  # type: ignore[no-untyped-def]
+    out = np.full((grid.size, 21, 3), np.nan)
+    for k in range(21):
+        obs = np.all(np.isfinite(local[:, k]), axis=1)
+        if obs.sum() >= 3:
+            out[:, k] = whittaker(t[obs], local[obs, k], grid, cutoff_hz, **smoothing).z
+    return out
+
+
+def test_keypoints_seen_alike_fitted_together_give_the_same_bits() -> None:
+    rng = np.random.default_rng(4)
+    t = np.sort(rng.uniform(0.0, 20.0, 400))
+    grid = np.arange(0.0, 20.0, 1 / 30)
+    local = np.cumsum(rng.normal(0.0, 0.002, (t.size, 21, 3)), axis=0)
+    local[rng.random(t.size) < 0.1, :8] = np.nan  # keypoints 0-7 unseen together
+    local[rng.random((t.size, 21)) < 0.05] = np.nan  # and each on its own
+    local[:, 9] = local[:, 10] = local[:, 11]  # three seen alike throughout
+    local[:, 12] = np.nan  # one never seen
+    weights = rng.uniform(0.3, 3.0, grid.size)
+    smoothing = {"robust": False, "order": 3, "penalty_weights": weights}
+    grouped = smooth_shape(t, local, grid, 2.0, smoothing)
+    expected = _smooth_shape_one_by_one(t, local, grid, 2.0, smoothing)
+    np.testing.assert_array_equal(grouped.view(np.uint64), expected.view(np.uint64))
+
+
+def test_a_samples_kabsch_fit_does_not_depend_on_the_others() -> None:
+    # palm_frames keeps the rows of its last fit instead of fitting a subset again.
+    rng = np.random.default_rng(5)
+    template = rng.normal(0.0, 0.03, (6, 3))
+    points = template[None] + rng.normal(0.0, 0.003, (500, 6, 3))
+    w = (rng.random((500, 6)) > 0.2).astype(float)
+    w[:, :3] = 1.0
+    R, o = kabsch(template, points, w)
+    rows = np.flatnonzero(rng.random(500) < 0.6)
+    R_sub, o_sub = kabsch(template, points[rows], w[rows])
+    np.testing.assert_array_equal(R_sub.view(np.uint64), R[rows].view(np.uint64))
+    np.testing.assert_array_equal(o_sub.view(np.uint64), o[rows].view(np.uint64))
