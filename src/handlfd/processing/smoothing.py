@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import solveh_banded
+from scipy.linalg.lapack import dpbsv
 
 from handlfd.errors import HandlfdError
 
@@ -283,14 +283,18 @@ class _PenalisedSystem:
             [np.bincount(j, wg * y[:, c], n) + np.bincount(j1, wf * y[:, c], n) for c in cols],
             axis=1,
         )
-        try:
-            return solveh_banded(ab, rhs, lower=False, check_finite=False)
-        except np.linalg.LinAlgError:
+        # LAPACK's banded Cholesky solver, as scipy.linalg.solveh_banded calls it (without
+        # its checks and copies: ab and rhs are this call's own).
+        _, z, info = dpbsv(ab, rhs, lower=0, overwrite_ab=1, overwrite_b=1)
+        if info > 0:
             raise HandlfdError(
                 f"the smoother cannot fit a {1.0 / self.dt:.4g} Hz time base at a {cutoff:g} Hz "
                 "cut-off (its equations are numerically singular); lower the output rate "
                 "(process --rate) or raise the cut-off."
-            ) from None
+            )
+        if info < 0:
+            raise ValueError(f"illegal value in argument {-info} of LAPACK's dpbsv")
+        return z
 
     def fitted(self, z: FloatArray) -> FloatArray:
         """The grid values ``z`` (n, d) interpolated at the observation times."""
