@@ -10,8 +10,11 @@ handlfd.cli"``) and the rule-based segmenter as a whole command (``segment
 the CPU time (user + system) of the command: on a busy machine it moves less.
 
     python benchmarks/bench_commands.py [--repeats 5] [--keep DIR] [--only WORD]
+                                        [--against CHECKOUT]
 
-Run it with another tree first on ``PYTHONPATH`` to time that tree the same way.
+``--against CHECKOUT`` (another checkout of handlfd, e.g. ``git worktree add /tmp/old
+v0``) times its commands in the same run, each run of ours followed by one of its, and
+prints the ratio: today's path beside the one it replaces.
 """
 
 from __future__ import annotations
@@ -81,6 +84,16 @@ def run_once(args: list[str], env: dict[str, str]) -> tuple[float, float] | None
     return (elapsed, cpu) if done.returncode == 0 else None
 
 
+def _medians(
+    runs: list[tuple[float, float] | None],
+) -> tuple[float | None, float | None]:
+    """Median wall and CPU time [s] of the runs (None when one of them failed)."""
+    ok = [r for r in runs if r is not None]
+    if not ok or len(ok) < len(runs):
+        return None, None
+    return statistics.median(r[0] for r in ok), statistics.median(r[1] for r in ok)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="runs of each command")
@@ -88,12 +101,21 @@ def main() -> None:
     parser.add_argument(
         "--only", help="time only the commands whose name holds this word (and the baselines)"
     )
+    parser.add_argument(
+        "--against", type=Path, help="another checkout of handlfd, timed in the same run"
+    )
     args = parser.parse_args()
     commands = [
         c for c in COMMANDS if not args.only or args.only in c[0] or c[0] in (FLOOR, COMPETITOR)
     ]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     env.setdefault("MUJOCO_GL", "egl")
+    other = None
+    if args.against is not None:
+        src = args.against / "src"
+        if not (src / "handlfd").is_dir():
+            parser.error(f"--against: {args.against} is not a checkout of handlfd (no src/handlfd)")
+        other = {**env, "PYTHONPATH": str(src.resolve())}
     with tempfile.TemporaryDirectory() as tmp:
         folder = args.keep or Path(tmp)
         folder.mkdir(parents=True, exist_ok=True)
@@ -104,31 +126,42 @@ def main() -> None:
             subprocess.run([sys.executable, *synth], env=env, capture_output=True, check=True)
         paths = {"REC": str(rec), "RUN": str(run), "S": str(seg)}
         medians: dict[str, float | None] = {}
-        cpus: dict[str, float] = {}
+        cpus: dict[str, float | None] = {}
+        theirs: dict[str, float | None] = {}
         for name, argv, _ in commands:
             cmd = [paths.get(a, a) for a in argv]
-            times = [run_once(cmd, env) for _ in range(max(1, args.repeats))]
-            ok = [t for t in times if t is not None]
-            medians[name] = statistics.median(t[0] for t in ok) if len(ok) == len(times) else None
-            if ok:
-                cpus[name] = statistics.median(t[1] for t in ok)
+            ours: list[tuple[float, float] | None] = []
+            old: list[tuple[float, float] | None] = []
+            for _ in range(max(1, args.repeats)):
+                ours.append(run_once(cmd, env))
+                if other is not None:
+                    old.append(run_once(cmd, other))
+            medians[name], cpus[name] = _medians(ours)
+            theirs[name] = _medians(old)[0] if other is not None else None
     floor, rival = medians[FLOOR], medians[COMPETITOR]
     print("## Whole-command speed (subprocesses, one thread each)\n")
     print(f"recording: ~60 s, 30 Hz hand and markers ({SEQUENCE}); medians of {args.repeats}\n")
+    against = f" {args.against} [s] | / it |" if other is not None else ""
     print(
         "| command | median [s] | goal [s] | met | / import floor | / rules segmenter | CPU [s] |"
+        + against
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|" + ("---|---|" if other is not None else ""))
     for name, _, goal in commands:
-        t = medians[name]
-        if t is None:
-            print(f"| {name} | fails | {goal or ''} | | | | |")
+        t, cpu = medians[name], cpus[name]
+        old_t = theirs[name]
+        tail = ""
+        if other is not None:
+            ratio = f"{t / old_t:.2f}x" if t and old_t else ""
+            tail = f" {'fails' if old_t is None else f'{old_t:.3f}'} | {ratio} |"
+        if t is None or cpu is None:
+            print(f"| {name} | fails | {goal or ''} | | | | |{tail}")
             continue
         met = "" if goal is None else ("yes" if t < goal else "NO")
         ratio_floor = f"{t / floor:.1f}x" if floor else ""
         ratio_rival = f"{t / rival:.2f}x" if rival else ""
         row = f"| {name} | {t:.3f} | {goal or ''} | {met} | {ratio_floor} | {ratio_rival} |"
-        print(f"{row} {cpus[name]:.3f} |")
+        print(f"{row} {cpu:.3f} |{tail}")
 
 
 if __name__ == "__main__":
