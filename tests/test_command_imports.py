@@ -79,3 +79,19 @@ def test_segment_without_chart_writes_the_same_segments(tmp_path: Path, capsys) 
     a, b = json.loads(with_chart.read_text()), json.loads(without.read_text())
     a.pop("recording", None), b.pop("recording", None)
     assert a == b
+
+
+def test_lapack_loaded_alone_solves_as_scipy_linalg() -> None:
+    code = (
+        "import numpy as np\nfrom handlfd.processing.lapack import banded_cholesky_solver\n"
+        "dpbsv = banded_cholesky_solver()\n"
+        "rng = np.random.default_rng(2)\nab = np.zeros((3, 50))\n"
+        "ab[0, 2:], ab[1, 1:], ab[2] = rng.normal(size=48), rng.normal(size=49), 9.0\n"
+        "b = rng.normal(size=(50, 3))\n"
+        "_, z, info = dpbsv(ab.copy(), b.copy(), lower=0)\n"
+        "import sys\nalone = 'scipy.linalg' not in sys.modules\n"
+        "from scipy.linalg import solveh_banded\n"
+        "print(alone, info == 0, np.array_equal(z, solveh_banded(ab, b)))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.split() == ["True", "True", "True"]

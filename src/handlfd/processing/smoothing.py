@@ -28,9 +28,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg.lapack import dpbsv
 
 from handlfd.errors import HandlfdError
+from handlfd.processing.lapack import banded_cholesky_solver
 
 FloatArray = NDArray[np.float64]
 
@@ -285,7 +285,7 @@ class _PenalisedSystem:
         )
         # LAPACK's banded Cholesky solver, as scipy.linalg.solveh_banded calls it (without
         # its checks and copies: ab and rhs are this call's own).
-        _, z, info = dpbsv(ab, rhs, lower=0, overwrite_ab=1, overwrite_b=1)
+        _, z, info = banded_cholesky_solver()(ab, rhs, lower=0, overwrite_ab=1, overwrite_b=1)
         if info > 0:
             raise HandlfdError(
                 f"the smoother cannot fit a {1.0 / self.dt:.4g} Hz time base at a {cutoff:g} Hz "
