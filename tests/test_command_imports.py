@@ -12,6 +12,9 @@ from handlfd.cli import main
 HEAVY = (
     "scipy.signal",
     "scipy.spatial",
+    "scipy.linalg",  # all of it for one LAPACK routine (processing/lapack.py loads that alone)
+    "scipy._lib._util",  # any scipy subpackage: it imports numpy's whole namespace (f2py, ...)
+    "numpy.f2py",
     "scipy.ndimage",
     "scipy.fft",
     "matplotlib",
@@ -40,7 +43,7 @@ def test_help_and_reading_a_recording_load_no_heavy_module(tmp_path: Path) -> No
     assert _loaded(code) == []
 
 
-def test_processing_without_plots_loads_no_filter_fft_table_or_plotting_module(
+def test_processing_without_plots_loads_no_scipy_package_filter_or_plotting_module(
     tmp_path: Path,
 ) -> None:
     code = (
@@ -50,8 +53,7 @@ def test_processing_without_plots_loads_no_filter_fft_table_or_plotting_module(
     )
     loaded = _loaded(code)
     assert (tmp_path / "run" / "demonstration.npz").is_file()
-    for module in ("scipy.signal", "scipy.ndimage", "scipy.fft", "pandas", "matplotlib"):
-        assert module not in loaded, module
+    assert loaded in ([], ["numpy.ma"])  # numpy.ma: np.median
 
 
 def test_segmenting_loads_no_signal_toolbox_or_plotting() -> None:

@@ -16,6 +16,8 @@ from handlfd.geometry import (
     matrix_from_quat,
     pq_from_transform,
     quat_from_matrix,
+    slerp_matrices,
+    slerp_quat_matrices,
     transform_from_pq,
 )
 
@@ -96,3 +98,56 @@ def test_vectorised_shapes() -> None:
     assert T.shape == (5, 7, 4, 4)
     assert invert_transform(T).shape == (5, 7, 4, 4)
     assert euler_xyz_from_matrix(T[..., :3, :3]).shape == (5, 7, 3)
+
+
+def _scipy_cases(seed: int, n: int = 4000) -> tuple[np.ndarray, np.ndarray]:
+    """Random quaternions (any norm) with the special ones, and their matrices, some perturbed."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(n, 4))
+    s = np.sqrt(0.5)
+    q[:9] = [[0, 0, 0, 1], [1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, -2],
+             [0.5, 0.5, 0.5, 0.5], [0, s, 0, s], [0, -s, 0, s], [1e-9, 0, 0, 1]]  # fmt: skip
+    R = Rotation.from_quat(q).as_matrix()
+    bent = rng.random(n) < 0.3  # not orthogonal: from_matrix's SVD branch
+    R[bent] += rng.normal(scale=1e-6, size=(int(bent.sum()), 3, 3))
+    return q, R
+
+
+def test_conversions_give_scipys_rotation_bits() -> None:
+    import warnings
+
+    from scipy.spatial.transform import Rotation
+
+    q, R = _scipy_cases(16)
+    assert np.array_equal(matrix_from_quat(q), Rotation.from_quat(q).as_matrix())
+    assert np.array_equal(quat_from_matrix(R), canonical_quat(Rotation.from_matrix(R).as_quat()))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the half turns about y are gimbal locks
+        expected = Rotation.from_matrix(R).as_euler("XYZ")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert np.array_equal(euler_xyz_from_matrix(R), expected)
+    assert caught, "the gimbal-lock warning of scipy is kept"
+    e = np.random.default_rng(1).uniform(-4.0, 4.0, size=(4000, 3))
+    e[:2] = [[0.3, np.pi / 2, -1.0], [0.0, 0.0, 0.0]]
+    assert np.array_equal(matrix_from_euler_xyz(e), Rotation.from_euler("XYZ", e).as_matrix())
+
+
+def test_slerp_follows_scipys_slerp() -> None:
+    from scipy.spatial.transform import Rotation, Slerp
+
+    q, R = _scipy_cases(5, n=400)
+    s = np.linspace(0.0, 1.0, 23)
+    for k in range(0, 400, 2):
+        ends = Rotation.from_quat(q[k : k + 2])
+        expected = Slerp([0.0, 1.0], ends)(s).as_matrix()
+        # scipy's compiled as_rotvec rounds otherwise: a few units of the last place
+        np.testing.assert_allclose(slerp_quat_matrices(q[k], q[k + 1], s), expected, atol=4e-15)
+        ends_m = Rotation.from_matrix(R[k : k + 2])
+        expected = Slerp([0.0, 1.0], ends_m)(s).as_matrix()
+        np.testing.assert_allclose(slerp_matrices(R[k], R[k + 1], s), expected, atol=4e-15)
+    R0, R1 = matrix_from_quat(q[10]), matrix_from_quat(q[11])
+    ends = slerp_matrices(R0, R1, np.array([0.0, 1.0]))
+    np.testing.assert_allclose(ends, np.stack([R0, R1]), atol=1e-14)

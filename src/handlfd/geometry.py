@@ -13,11 +13,19 @@ Notation
   ``R = Rx(a) @ Ry(b) @ Rz(c)`` (intrinsic X-Y-Z), derived only for output.
 
 All functions are vectorised over leading axes: a ``(..., 4, 4)`` stack of
-transforms, a ``(..., 4)`` stack of quaternions. scipy's Rotation is imported by the
-functions that use it: reading a recording (``handlfd inspect``) needs none of it.
+transforms, a ``(..., 4)`` stack of quaternions. The conversions follow the
+algorithms of scipy's ``Rotation`` (quaternion normalised before ``as_matrix``; the
+largest of four candidates in ``from_matrix``, after an SVD for matrices that are not
+orthogonal; Bernardes & Viollet's ``as_euler``) in numpy: importing
+``scipy.spatial.transform`` costs about 0.1-0.25 s, a third of ``handlfd process``. The
+conversions give ``Rotation``'s very bits; the slerp agrees with scipy's ``Slerp`` to a
+few units of the last place (tests/test_geometry.py checks both).
 """
 
 from __future__ import annotations
+
+import math
+import warnings
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,21 +48,12 @@ def matrix_from_quat(q: FloatArray) -> FloatArray:
     -------
     ndarray, shape (..., 3, 3)
     """
-    q = np.asarray(q, dtype=np.float64)
-    lead = q.shape[:-1]
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(*lead, 3, 3)
+    return _matrix_of_unit_quat(_unit_quat(np.asarray(q, dtype=np.float64)))
 
 
 def quat_from_matrix(R: FloatArray) -> FloatArray:
     """Unit quaternions (x, y, z, w), canonical sign (w >= 0), from rotations ``(..., 3, 3)``."""
-    R = np.asarray(R, dtype=np.float64)
-    lead = R.shape[:-2]
-    from scipy.spatial.transform import Rotation
-
-    q = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat().reshape(*lead, 4)
-    return canonical_quat(q)
+    return canonical_quat(_quat_of_matrix(np.asarray(R, dtype=np.float64)))
 
 
 def canonical_quat(q: FloatArray) -> FloatArray:
@@ -134,20 +133,15 @@ def euler_xyz_from_matrix(R: FloatArray) -> FloatArray:
     ndarray, shape (..., 3)
         a, c in (-pi, pi], b in [-pi/2, pi/2].
     """
-    R = np.asarray(R, dtype=np.float64)
-    lead = R.shape[:-2]
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_matrix(R.reshape(-1, 3, 3)).as_euler("XYZ").reshape(*lead, 3)
+    return _euler_xyz_of_quat(_quat_of_matrix(np.asarray(R, dtype=np.float64)))
 
 
 def matrix_from_euler_xyz(e: FloatArray) -> FloatArray:
     """Rotation matrices ``Rx(a) @ Ry(b) @ Rz(c)`` from Euler angles ``(..., 3)`` [rad]."""
     e = np.asarray(e, dtype=np.float64)
-    lead = e.shape[:-1]
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_euler("XYZ", e.reshape(-1, 3)).as_matrix().reshape(*lead, 3, 3)
+    q = _axis_quat(0, e[..., 0])
+    q = compose_quat(q, _axis_quat(1, e[..., 1]))
+    return _matrix_of_unit_quat(compose_quat(q, _axis_quat(2, e[..., 2])))
 
 
 def rot_z(angle: FloatArray | float) -> FloatArray:
@@ -205,3 +199,178 @@ def angle_between_vectors(a: FloatArray, b: FloatArray) -> FloatArray:
     b = np.asarray(b, dtype=np.float64)
     c = np.sum(a * b, axis=-1) / (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1))
     return np.arccos(np.clip(c, -1.0, 1.0))
+
+
+def compose_quat(p: FloatArray, q: FloatArray) -> FloatArray:
+    """Hamilton products ``p * q`` of quaternions (x, y, z, w), ``(..., 4)`` (``q`` acts first)."""
+    p = np.asarray(p, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
+    cross = np.cross(p[..., :3], q[..., :3])
+    pw, qw = p[..., 3], q[..., 3]
+    xyz = [pw * q[..., i] + qw * p[..., i] + cross[..., i] for i in range(3)]
+    w = pw * qw - p[..., 0] * q[..., 0] - p[..., 1] * q[..., 1] - p[..., 2] * q[..., 2]
+    return np.stack([*xyz, w], axis=-1)
+
+
+def slerp_matrices(R0: FloatArray, R1: FloatArray, s: FloatArray) -> FloatArray:
+    """Rotations ``(n, 3, 3)`` at fractions ``s`` (n,) of the geodesic from ``R0`` to ``R1``.
+
+    scipy's ``Slerp([0, 1], Rotation.from_matrix([R0, R1]))(s).as_matrix()``.
+    """
+    q0 = _quat_of_matrix(np.asarray(R0, dtype=np.float64))
+    return _slerp(q0, _quat_of_matrix(np.asarray(R1, dtype=np.float64)), s)
+
+
+def slerp_quat_matrices(q0: FloatArray, q1: FloatArray, s: FloatArray) -> FloatArray:
+    """As :func:`slerp_matrices`, the ends given as quaternions (x, y, z, w), any norm."""
+    q0 = _unit_quat(np.asarray(q0, dtype=np.float64))
+    return _slerp(q0, _unit_quat(np.asarray(q1, dtype=np.float64)), s)
+
+
+def _slerp(q0: FloatArray, q1: FloatArray, s: FloatArray) -> FloatArray:
+    """``q0`` composed with the fraction ``s`` of the rotation vector of ``q0^-1 q1``.
+
+    Each product is normalised, as scipy's ``Rotation.__mul__`` does.
+    """
+    inv0 = q0 * np.array([-1.0, -1.0, -1.0, 1.0])
+    rotvec = _rotvec_of_quat(_unit_quat(compose_quat(inv0, q1)))
+    part = _quat_of_rotvec(np.asarray(s, dtype=np.float64)[:, None] * rotvec)
+    return _matrix_of_unit_quat(_unit_quat(compose_quat(q0, part)))
+
+
+def _unit_quat(q: FloatArray) -> FloatArray:
+    norm = np.sqrt(np.sum(q * q, axis=-1, keepdims=True))
+    if np.any(norm == 0.0):
+        raise ValueError("Found zero norm quaternions in `quat`.")
+    return q / norm
+
+
+def _matrix_of_unit_quat(q: FloatArray) -> FloatArray:
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    x2, y2, z2, w2 = x * x, y * y, z * z, w * w
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    rows = [
+        x2 - y2 - z2 + w2,
+        2 * (xy - zw),
+        2 * (xz + yw),
+        2 * (xy + zw),
+        -x2 + y2 - z2 + w2,
+        2 * (yz - xw),
+        2 * (xz - yw),
+        2 * (yz + xw),
+        -x2 - y2 + z2 + w2,
+    ]
+    return np.stack(rows, axis=-1).reshape(*q.shape[:-1], 3, 3)
+
+
+def _quat_of_matrix(R: FloatArray) -> FloatArray:
+    """Unit quaternions of rotations ``(..., 3, 3)``: Shepperd's largest-of-four candidates."""
+    if np.any(np.linalg.det(R) <= 0):
+        raise ValueError("Non-positive determinant (left-handed or null coordinate frame).")
+    gram = R @ np.swapaxes(R, -1, -2)
+    orthogonal = np.all(np.isclose(gram, np.eye(3), atol=1e-12), axis=(-2, -1))
+    if not np.all(orthogonal):
+        R = R.copy()
+        U, _, Vt = np.linalg.svd(R[~orthogonal], full_matrices=False)
+        R[~orthogonal] = U @ Vt
+    trace = R[..., 0, 0] + R[..., 1, 1] + R[..., 2, 2]
+    choice = np.argmax(np.stack([R[..., 0, 0], R[..., 1, 1], R[..., 2, 2], trace], -1), -1)
+    cases = [
+        [
+            1 - trace + 2 * R[..., 0, 0],
+            R[..., 1, 0] + R[..., 0, 1],
+            R[..., 2, 0] + R[..., 0, 2],
+            R[..., 2, 1] - R[..., 1, 2],
+        ],
+        [
+            R[..., 1, 0] + R[..., 0, 1],
+            1 - trace + 2 * R[..., 1, 1],
+            R[..., 2, 1] + R[..., 1, 2],
+            R[..., 0, 2] - R[..., 2, 0],
+        ],
+        [
+            R[..., 2, 0] + R[..., 0, 2],
+            R[..., 2, 1] + R[..., 1, 2],
+            1 - trace + 2 * R[..., 2, 2],
+            R[..., 1, 0] - R[..., 0, 1],
+        ],
+        [
+            R[..., 2, 1] - R[..., 1, 2],
+            R[..., 0, 2] - R[..., 2, 0],
+            R[..., 1, 0] - R[..., 0, 1],
+            1 + trace,
+        ],
+    ]
+    q = np.empty((*R.shape[:-2], 4))
+    for k, case in enumerate(cases):
+        q = np.where((choice == k)[..., None], np.stack(case, axis=-1), q)
+    return _unit_quat(q)
+
+
+def _euler_xyz_of_quat(q: FloatArray) -> FloatArray:
+    """Intrinsic X-Y-Z angles of unit quaternions (Bernardes & Viollet 2022), as scipy.
+
+    The arc tangents are the C library's (``math.atan2``), as in scipy's compiled
+    ``as_euler``, and angles are brought into [-pi, pi] the same way: the same bits.
+    """
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    a, b, c, d = w - y, z - x, y + w, -x - z  # the sequence's axes k=x, j=y, i=z, sign -1
+    half_sum, half_diff = _atan2(b, a), _atan2(d, c)
+    middle = 2 * _atan2(np.hypot(c, d), np.hypot(a, b))
+    near_0, near_pi = np.abs(middle) <= 1e-7, np.abs(middle - np.pi) <= 1e-7
+    regular = ~(near_0 | near_pi)
+    if not np.all(regular):
+        warnings.warn(
+            "Gimbal lock detected. Setting third angle to zero since it is not possible "
+            "to uniquely determine all angles.",
+            stacklevel=3,
+        )
+    first = np.where(near_0, 2 * half_sum, 2 * half_diff)
+    third = np.where(regular, half_sum - half_diff, 0.0)
+    first = np.where(regular, half_sum + half_diff, first) * -1.0
+    angles = np.stack([first, middle - np.pi / 2, third], axis=-1)
+    angles = np.where(angles < -np.pi, angles + 2 * np.pi, angles)
+    return np.where(angles > np.pi, angles - 2 * np.pi, angles)
+
+
+def _atan2(y: FloatArray, x: FloatArray) -> FloatArray:
+    """The C library's atan2, elementwise (numpy's own may differ in the last bit)."""
+    return np.asarray(np.frompyfunc(math.atan2, 2, 1)(y, x), dtype=np.float64)
+
+
+def _axis_quat(axis: int, angle: FloatArray) -> FloatArray:
+    q = np.zeros((*np.shape(angle), 4))
+    q[..., 3] = np.cos(angle / 2.0)
+    q[..., axis] = np.sin(angle / 2.0)
+    return q
+
+
+def _rotvec_of_quat(q: FloatArray) -> FloatArray:
+    q = _canonical_quat_scipy(q)
+    angle = 2 * np.arctan2(np.linalg.norm(q[..., :3], axis=-1), q[..., 3])
+    small = angle <= 1e-3
+    angle2 = angle**2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        large = angle / np.sin(angle / 2.0)
+    scale = np.where(small, 2 + angle2 / 12 + 7 * angle2**2 / 2880, large)
+    return scale[..., None] * q[..., :3]
+
+
+def _quat_of_rotvec(rotvec: FloatArray) -> FloatArray:
+    angle = np.linalg.norm(rotvec, axis=-1, keepdims=True)
+    small = angle <= 1e-3
+    angle2 = angle**2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        large = np.sin(angle / 2) / angle
+    scale = np.where(small, 0.5 - angle2 / 48 + angle2**2 / 3840, large)
+    return np.concatenate([rotvec * scale, np.cos(angle / 2)], axis=-1)
+
+
+def _canonical_quat_scipy(q: FloatArray) -> FloatArray:
+    """scipy's canonical sign: w > 0, or the first non-zero of x, y, z positive when w is 0."""
+    w0 = q[..., 3] == 0
+    flip = (q[..., 3] < 0) | (w0 & (q[..., 0] < 0))
+    wx0 = w0 & (q[..., 0] == 0)
+    flip |= wx0 & (q[..., 1] < 0)
+    flip |= wx0 & (q[..., 1] == 0) & (q[..., 2] < 0)
+    return np.where(flip[..., None], -q, q)

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial.transform import Rotation, Slerp
 
 from handlfd.geometry import (
     invert_transform,
     quat_from_matrix,
+    slerp_matrices,
+    slerp_quat_matrices,
     transform_from_pq,
     transform_from_Rp,
 )
@@ -280,8 +281,7 @@ def _pushed_in_gap(
     p = (1 - w)[:, None] * p0 + w[:, None] * p1
     wc = w[carried][:, None]
     p[carried, :2] = T_gap[carried, :2, 3] + (1 - wc) * off0 + wc * off1
-    slerp = Slerp([0.0, 1.0], Rotation.from_quat(np.stack([q_cur[g0 - 1], q_cur[g1]])))
-    return transform_from_Rp(slerp(w).as_matrix(), p), carried
+    return transform_from_Rp(slerp_quat_matrices(q_cur[g0 - 1], q_cur[g1], w), p), carried
 
 
 def _edge_gap(
@@ -364,6 +364,5 @@ def _hand_fill(T_tcp: FloatArray, T_rel0: FloatArray, T_rel1: FloatArray) -> Flo
     n = T_tcp.shape[0]
     s = np.linspace(0.0, 1.0, n) if n > 1 else np.zeros(1)
     p_rel = (1 - s)[:, None] * T_rel0[:3, 3] + s[:, None] * T_rel1[:3, 3]
-    slerp = Slerp([0.0, 1.0], Rotation.from_matrix(np.stack([T_rel0[:3, :3], T_rel1[:3, :3]])))
-    R_rel = slerp(s).as_matrix()
+    R_rel = slerp_matrices(T_rel0[:3, :3], T_rel1[:3, :3], s)
     return T_tcp @ transform_from_Rp(R_rel, p_rel)
