@@ -301,6 +301,31 @@ def _transitions(
     return cost, start
 
 
+def _enter_after(
+    before: tuple[str, int | None],
+    states: list[tuple[str, int]],
+    object_ids: NDArray[np.int64],
+    allowed: FloatArray,
+    scored: _Scored,
+) -> NDArray[np.bool_]:
+    """The states a first segment may be after ``before`` (skill, object marker; any
+    object's state of that skill when the marker is None or not in the demonstration); the
+    transition's cost (the repeat penalty) is added to the first segments' scores."""
+    skill, marker = before
+    ids = [int(i) for i in object_ids]
+    prev = [
+        i
+        for i, (s, k) in enumerate(states)
+        if s == skill and (marker not in ids or ids[k] == marker)
+    ]
+    if not prev:
+        raise HandlfdError(f"no skill {skill!r} in the skill config to continue from.")
+    entry = allowed[prev].max(axis=0)  # (S,) the best transition into each state
+    first = scored.pairs[:, 0] == 0
+    scored.score[first] += entry[None, :]
+    return np.isfinite(entry)
+
+
 def _optimal(scored: _Scored, n_cands: int, allowed: NDArray[np.bool_], start: NDArray[np.bool_]):  # type: ignore[no-untyped-def]
     """The best path over the candidates (dynamic programming, semi-Markov): the segments
     that end at one candidate are weighed together, the first best one kept on a tie."""
@@ -371,11 +396,15 @@ def segment(
     skill_config: SkillConfig | None = None,
     candidates: Candidates | None = None,
     t_end: float | None = None,
+    before: tuple[str, int | None] | None = None,
 ) -> Labels:
     """Segment a processed demonstration into skills.
 
     ``t_end``: the last hand sample [s], where the last segment ends (the
     uniform time base may stop a fraction of a sample before it; default ``demo.t_end``).
+    ``before``: the (skill, object) of a segment that ends where the demonstration starts
+    (the part already segmented): the first segment follows it by the grammar, at its
+    transition's cost; default None, the demonstration starts the sequence.
 
     A demonstration without objects (a hand-only recording) is cut by the hand
     features and the fingers alone (:func:`hand_evidence`); its segments name no object.
@@ -391,6 +420,8 @@ def segment(
     states = _states(skill_config, templates, demo.object_ids.size)
     scored = _score_segments(demo, cands, templates, skill_config, states, config)
     allowed, start = _transitions(states, skill_config, config.repeat_penalty)
+    if before is not None:
+        start = _enter_after(before, states, demo.object_ids, allowed, scored)
     search = _optimal if config.search == "optimal" else _greedy
     path = search(scored, cands.index.size, allowed, start)
     if path is None and config.search == "greedy":
