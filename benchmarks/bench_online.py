@@ -1,12 +1,23 @@
-"""Online segmentation against the offline one: lag, agreement, accuracy, cost per sample.
+"""Online segmentation against the offline one: lag, agreement, accuracy, cost.
 
-Goals (issue 16), on recordings not used for tuning (the settings and the test levels were
-chosen on seeds 3, 4 of ``pick_up@A,place`` and seed 101 of scenario 1), every noise level:
-lag from a segment's end to its emission median <= 0.5 s, p95 <= 1.0 s; agreement with the
-offline segmentation (edit >= 0.95, frame agreement >= 0.95); frame accuracy against the
-truth within 0.02 of the offline one; <= 2 ms of wall time per sample (hand and marker rows).
+Goals (issue 16), on recordings not used for tuning, every noise level: lag from a
+segment's end to its emission median <= 0.5 s, p95 <= 1.0 s; agreement with the offline
+segmentation (edit >= 0.95, frame agreement >= 0.95); frame accuracy against the truth
+within 0.02 of the offline one; <= 2 ms per sample (here: per row fed, hand and marker
+rows; CPU time of the replay) and under 6 % of one core (CPU time per second recorded).
 
-    python benchmarks/bench_online.py [--update-s 0.5]
+The settings were chosen on ``TUNING`` (``--tune`` replays them): scenario 1 seed 301 at
+10 Hz and scenario 4 seed 302 at 15 Hz (the cases of the first online benchmark),
+scenario 2 seed 101 at 8 Hz, scenario 3 seed 102 at 30 Hz, scenario 1 seed 103 at 4 Hz and
+scenario 4 seed 104 at 20 Hz; the default run replays ``HELD_OUT`` (seeds 401-410, never
+looked at while tuning): every scenario, hand rates from 4 to 30 Hz.
+
+Lags are those of every segment but the last (emitted when the recording ends). The lag
+"after the first window" leaves out the segments that end before the hand stream holds
+the 30 usable samples processing needs (7.5 s at 4 Hz): nothing can be emitted before.
+
+    python benchmarks/bench_online.py [--tune] [--update-s 0.5] [--settle-s 0.5]
+    python benchmarks/bench_online.py --window-cost   # processing a window vs the whole
 """
 
 from __future__ import annotations
@@ -23,58 +34,176 @@ import time
 import numpy as np
 
 from handlfd import workflow
+from handlfd.recording import Recording
+from handlfd.recording import format as fmt
 from handlfd.segmentation.metrics import edit_score, evaluate, frame_accuracy
+from handlfd.segmentation.online import OnlineSegmenter, replay
 from handlfd.synth import synthesize
 
 logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 
-#: (sequence, seed, hand rate [Hz]) per noise level: seeds never used for tuning.
-CASES = [("scenario1", 301, 10.0), ("scenario4", 302, 15.0)]
 NOISE = ("clean", "realistic", "harsh")
+#: (sequence, seed, hand rate [Hz]): the settings were chosen on these.
+TUNING = [
+    ("scenario1", 301, 10.0),
+    ("scenario4", 302, 15.0),
+    ("scenario2", 101, 8.0),
+    ("scenario3", 102, 30.0),
+    ("scenario1", 103, 4.0),
+    ("scenario4", 104, 20.0),
+]
+#: Never looked at while tuning.
+HELD_OUT = [
+    ("scenario1", 401, 4.0),
+    ("scenario2", 402, 6.0),
+    ("scenario3", 403, 10.0),
+    ("scenario4", 404, 15.0),
+    ("pick_up@A,place", 405, 24.0),
+    ("scenario1", 406, 30.0),
+    ("scenario2", 407, 12.0),
+    ("scenario3", 408, 20.0),
+    ("scenario4", 409, 8.0),
+    ("scenario1", 410, 15.0),
+]
 
 
-def _row(name: str, value: float, goal: str, ok: bool) -> str:
-    return f"| {name} | {value:.3f} | {goal} | {'yes' if ok else 'NO'} |"
+def _row(name: str, value: float, goal: str, ok: bool | None) -> str:
+    met = "" if ok is None else ("yes" if ok else "NO")
+    return f"| {name} | {value:.3f} | {goal} | {met} |"
+
+
+def _first_window_end(rec: Recording) -> float:
+    """When the hand stream first holds the usable samples processing needs [s]."""
+    keys = [fmt.INDEX_MCP, fmt.INDEX_TIP, fmt.THUMB_TIP]
+    usable = np.flatnonzero(np.all(rec.keypoint_observed[:, keys], axis=1))
+    return float(rec.hand_t[usable[min(fmt.MIN_HAND_SAMPLES, usable.size) - 1]])
+
+
+def _replay(args: argparse.Namespace, sequence: str, seed: int, rate: float, noise: str):  # type: ignore[no-untyped-def]
+    syn = synthesize(sequence, seed=seed, noise=noise, hand_rate_hz=rate)  # type: ignore[arg-type]
+    rec = syn.recording
+    offline = workflow.segment(workflow.process(rec).demonstration)
+    online = OnlineSegmenter(
+        lambda r: workflow.process(r).demonstration,
+        update_s=args.update_s,
+        settle_s=args.settle_s,
+    )
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    labels = replay(rec, online)
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    rows = rec.n_hand_samples + rec.marker_t.shape[0] + rec.frame_t.shape[0]
+    first = _first_window_end(rec)
+    lags = [(s.extra["final_at"] - s.end, s.end >= first) for s in labels.segments[:-1]]
+    acc_on = evaluate(syn.labels, labels)["frame_accuracy"]
+    acc_off = evaluate(syn.labels, offline)["frame_accuracy"]
+    return {
+        "name": f"{sequence} {noise} seed {seed} {rate:g} Hz",
+        "segments": len(labels),
+        "agree": frame_accuracy(offline, labels),
+        "edit": edit_score(offline, labels) / 100,
+        "acc_on": acc_on,
+        "acc_off": acc_off,
+        "lags": lags,
+        "ms_row": 1000 * cpu / rows,
+        "ms_row_wall": 1000 * wall / rows,
+        "core": cpu / float(rec.hand_t[-1] - rec.hand_t[0]),
+        "updates": online.updates,
+        "window": max(online.window_samples, default=0),
+        "rows": rows,
+    }
+
+
+def quality(args: argparse.Namespace) -> None:
+    cases = TUNING if args.tune else HELD_OUT
+    print(f"{'tuning' if args.tune else 'held-out'} recordings, update every <= "
+          f"{args.update_s} s, settle {args.settle_s} s\n")  # fmt: skip
+    print(
+        "| recording | segments | frame agr. | edit | acc. online | acc. offline | lag median "
+        "| updates | rows per update (max) / all | ms/row | core |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    results = []
+    for noise in NOISE:
+        for sequence, seed, rate in cases:
+            r = _replay(args, sequence, seed, rate, noise)
+            results.append(r)
+            lag = np.median([x for x, _ in r["lags"]]) if r["lags"] else float("nan")
+            print(
+                f"| {r['name']} | {r['segments']} | {r['agree']:.3f} | {r['edit']:.3f} "
+                f"| {r['acc_on']:.3f} | {r['acc_off']:.3f} | {lag:.2f} | {r['updates']} "
+                f"| {r['window']} / {r['rows']} | {r['ms_row']:.2f} | {100 * r['core']:.1f} % |",
+                flush=True,
+            )
+    lags = np.array([x for r in results for x, _ in r["lags"]])
+    later = np.array([x for r in results for x, ok in r["lags"] if ok])
+    agree = min(r["agree"] for r in results)
+    edits = min(r["edit"] for r in results)
+    gap = max(r["acc_off"] - r["acc_on"] for r in results)
+    ms_row = float(np.median([r["ms_row"] for r in results]))
+    core = float(np.median([r["core"] for r in results]))
+    print("\n| figure | value | goal | met |\n|---|---|---|---|")
+    med, p95 = float(np.median(lags)), float(np.percentile(lags, 95))
+    print(_row("lag median [s]", med, "<= 0.5", med <= 0.5))
+    print(_row("lag p95 [s]", p95, "<= 1.0", p95 <= 1.0))
+    print(_row("lag median after the first window [s]", float(np.median(later)), "", None))
+    print(_row("lag p95 after the first window [s]", float(np.percentile(later, 95)), "", None))
+    print(_row("frame agreement (min)", agree, ">= 0.95", agree >= 0.95))
+    print(_row("edit agreement (min)", edits, ">= 0.95", edits >= 0.95))
+    print(_row("offline - online accuracy (max)", gap, "<= 0.02", gap <= 0.02))
+    print(_row("CPU per row [ms] (median)", ms_row, "<= 2", ms_row <= 2))
+    wall = float(np.median([r["ms_row_wall"] for r in results]))
+    print(_row("wall time per row [ms] (median)", wall, "", None))
+    print(_row("share of one core (median)", core, "<= 0.06", core <= 0.06))
+
+
+def _window(rec: Recording, t0: float, t1: float) -> Recording:
+    """The rows of ``rec`` from ``t0`` to ``t1`` [s] (marker rows by their first block)."""
+    h = (rec.hand_t >= t0) & (rec.hand_t <= t1)
+
+    def rows(t: np.ndarray) -> np.ndarray:
+        first = np.min(np.where(np.isfinite(t), t, np.inf), axis=1)
+        return (first >= t0) & (first <= t1)
+
+    m, f = rows(rec.marker_t), rows(rec.frame_t)
+    return Recording(
+        rec.hand_t[h], rec.keypoint_t[h], rec.keypoints[h], rec.marker_t[m], rec.marker_p[m],
+        rec.frame_t[f], rec.frame_p[f], rec.frame_q[f],
+    )  # fmt: skip
+
+
+def window_cost() -> None:
+    """CPU time of processing and segmenting a window of the recording vs all of it."""
+    from handlfd.segmentation.api import segment_demonstration
+
+    print("| recording | window [s] | process [ms] | segment [ms] |\n|---|---|---|---|")
+    for sequence, seed, rate in [("scenario4", 302, 15.0), ("scenario1", 301, 30.0)]:
+        rec = synthesize(sequence, seed=seed, noise="realistic", hand_rate_hz=rate).recording
+        end = float(rec.hand_t[-1])
+        for span in (3.0, 5.0, 8.0, end):
+            sub = _window(rec, max(0.0, 9.0 - span / 2), 9.0 + span / 2) if span < end else rec
+            times = []
+            for _ in range(5):
+                t0 = time.process_time()
+                demo = workflow.process(sub).demonstration
+                t1 = time.process_time()
+                segment_demonstration(demo)
+                times.append((t1 - t0, time.process_time() - t1))
+            p, s = np.median(times, axis=0)
+            print(f"| {sequence} {rate:g} Hz | {span:.1f} | {1000 * p:.0f} | {1000 * s:.0f} |")
+        print("| | | | |")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--update-s", type=float, default=0.25)
+    parser.add_argument("--tune", action="store_true", help="replay the tuning recordings")
+    parser.add_argument("--window-cost", action="store_true")
+    parser.add_argument("--update-s", type=float, default=0.5)
     parser.add_argument("--settle-s", type=float, default=0.5)
     args = parser.parse_args()
-    lags, agree, edits, gaps, costs = [], [], [], [], []
-    print("| recording | segments | frame agr. | edit | acc. online | acc. offline | ms/sample |")
-    print("|---|---|---|---|---|---|---|")
-    for noise in NOISE:
-        for sequence, seed, rate in CASES:
-            syn = synthesize(sequence, seed=seed, noise=noise, hand_rate_hz=rate)  # type: ignore[arg-type]
-            rec = syn.recording
-            offline = workflow.segment(workflow.process(rec).demonstration)
-            t0 = time.perf_counter()
-            online = workflow.segment_online(rec, update_s=args.update_s, settle_s=args.settle_s)
-            wall = time.perf_counter() - t0
-            rows = rec.n_hand_samples + rec.marker_t.shape[0] + rec.frame_t.shape[0]
-            lags += [s.extra["final_at"] - s.end for s in online.segments[:-1]]
-            agree.append(frame_accuracy(offline, online))
-            edits.append(edit_score(offline, online) / 100)
-            acc_on = evaluate(syn.labels, online)["frame_accuracy"]
-            acc_off = evaluate(syn.labels, offline)["frame_accuracy"]
-            gaps.append(acc_off - acc_on)
-            costs.append(1000 * wall / rows)
-            print(
-                f"| {sequence} {noise} seed {seed} {rate:g} Hz | {len(online)} | {agree[-1]:.3f} "
-                f"| {edits[-1]:.3f} | {acc_on:.3f} | {acc_off:.3f} | {costs[-1]:.1f} |"
-            )
-    print(f"\nupdate every {args.update_s} s, settle {args.settle_s} s "
-          "(lags: every segment but the last, emitted at the end)\n")  # fmt: skip
-    print("| figure | value | goal | met |\n|---|---|---|---|")
-    med, p95 = float(np.median(lags)), float(np.percentile(lags, 95))
-    print(_row("lag median [s]", med, "<= 0.5", med <= 0.5))
-    print(_row("lag p95 [s]", p95, "<= 1.0", p95 <= 1.0))
-    print(_row("frame agreement (min)", min(agree), ">= 0.95", min(agree) >= 0.95))
-    print(_row("edit agreement (min)", min(edits), ">= 0.95", min(edits) >= 0.95))
-    print(_row("offline - online accuracy (max)", max(gaps), "<= 0.02", max(gaps) <= 0.02))
-    print(_row("cost [ms/sample] (median)", float(np.median(costs)), "<= 2", np.median(costs) <= 2))
+    if args.window_cost:
+        window_cost()
+    else:
+        quality(args)
 
 
 if __name__ == "__main__":

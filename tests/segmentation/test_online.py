@@ -81,6 +81,76 @@ def test_online_agrees_with_offline(replays) -> None:
         assert edit >= 95
 
 
+def test_the_segmenter_continues_from_the_segment_before() -> None:
+    # Cut the demonstration where a carry ends (the end of a rise: the segmenter leaves
+    # that cut where it is) and segment the rest after it: the same skills follow, the
+    # first on the held object, as the grammar wants after move_with.
+    from dataclasses import fields, replace
+
+    from handlfd.segmentation.api import load_templates
+    from handlfd.segmentation.segmenter import segment
+
+    demo = _demo(synth_cached("scenario1", 23, "realistic", 15.0).recording)
+    tpl = load_templates(None)
+    offline = workflow.segment(demo)
+    n = next(i for i, s in enumerate(offline.segments) if s.skill == "move_with")
+    carry = offline.segments[n]
+    start = int(np.searchsorted(demo.t, carry.end - 1e-9))
+    fixed = {"object_ids", "feature_names", "T_ref_cam", "t_end"}
+    rest = replace(
+        demo, **{f.name: getattr(demo, f.name)[start:] for f in fields(demo) if f.name not in fixed}
+    )
+    after = segment(rest, tpl, before=("move_with", carry.object))
+    config = default_skill_config()
+    assert config.may_follow("move_with", str(after.segments[0].skill))
+    assert after.segments[0].object == carry.object
+    assert [s.skill for s in after] == [s.skill for s in offline.segments[n + 1 :]]
+    with pytest.raises(HandlfdError, match="no skill 'juggle'"):
+        segment(rest, tpl, before=("juggle", None))
+
+
+def test_work_per_update_does_not_grow_with_the_recording() -> None:
+    # 33 s of four pick-and-places: an update processes the rows of a window of about
+    # window_s seconds (or from margin_s before the last cut), never the recording so far.
+    rec = synth_cached(
+        "pick_up@A,place,pick_up@B,place,pick_up@A,place,pick_up@B,place", 25, "realistic", 8.0
+    ).recording
+    online = OnlineSegmenter(_demo, update_s=2.0)
+    labels = replay(rec, online)
+    rows = rec.n_hand_samples + rec.marker_t.shape[0] + rec.frame_t.shape[0]
+    sizes = np.array(online.window_rows)
+    third = sizes.size // 3
+    assert len(labels) >= 12 and sizes.size >= 20
+    assert sizes.max() < 0.4 * rows
+    assert np.median(sizes[-third:]) <= 1.25 * np.median(sizes[third:-third])
+
+
+def test_a_marker_lost_near_the_hand_holds_the_cuts_back() -> None:
+    # The carried cube's marker is lost from just before the lift to the end of the place:
+    # how the processing fills the gap depends on where the cube is seen again, so no
+    # segment ending after the marker was lost is final before it is seen again.
+    from dataclasses import replace
+
+    syn = synth_cached("pick_up@A,place", 24, "realistic", 15.0)
+    marker = int(syn.labels.segments[0].object)
+    lost = syn.labels.segments[0].end - 0.5
+    back = syn.labels.segments[2].end
+    rec = syn.recording
+    gap_m = (rec.marker_t[:, marker] >= lost) & (rec.marker_t[:, marker] <= back)
+    gap_f = (rec.frame_t[:, marker] >= lost) & (rec.frame_t[:, marker] <= back)
+    marker_t, marker_p = rec.marker_t.copy(), rec.marker_p.copy()
+    frame_t, frame_p, frame_q = rec.frame_t.copy(), rec.frame_p.copy(), rec.frame_q.copy()
+    marker_t[gap_m, marker], marker_p[gap_m, marker] = np.nan, np.nan
+    frame_t[gap_f, marker], frame_p[gap_f, marker], frame_q[gap_f, marker] = np.nan, np.nan, np.nan
+    rec = replace(
+        rec, marker_t=marker_t, marker_p=marker_p, frame_t=frame_t, frame_p=frame_p, frame_q=frame_q
+    )
+    labels = replay(rec, OnlineSegmenter(_demo))
+    early = [s for s in labels.segments if s.extra["final_at"] < back]
+    assert all(s.end <= lost + 0.15 for s in early)
+    assert [s.skill for s in labels] == [s.skill for s in syn.labels]
+
+
 def test_late_markers_land_where_they_belong() -> None:
     rec = synth_cached("pick_up@A,place", 21, "realistic", 8.0).recording
     online = OnlineSegmenter(_demo, update_s=1e9)  # no updates: only the rows are compared
@@ -98,6 +168,10 @@ def test_bad_settings_and_use_after_finish_are_refused() -> None:
         OnlineSegmenter(_demo, update_s=0.0)
     with pytest.raises(HandlfdError, match="settle_s must be a positive"):
         OnlineSegmenter(_demo, settle_s=float("nan"))
+    with pytest.raises(HandlfdError, match="margin_s must be 0 s or more"):
+        OnlineSegmenter(_demo, margin_s=-1.0)
+    with pytest.raises(HandlfdError, match="max_pending_s must be a positive"):
+        OnlineSegmenter(_demo, max_pending_s=0.0)
     online = OnlineSegmenter(_demo)
     with pytest.raises(HandlfdError, match="marker must be 0 to 7"):
         online.add_marker(0.0, 9, np.zeros(3))

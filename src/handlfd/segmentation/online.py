@@ -1,19 +1,34 @@
 """Segmentation while the demonstration is recorded: each segment once it is final.
 
 :class:`OnlineSegmenter` is fed the hand and marker samples as they arrive (any rate,
-gaps, markers that arrive late). At most every ``update_s`` seconds of recording time it
-processes the samples so far and segments them with the offline segmenter (the same
-templates and grammar). A segment is final, and emitted, when the cut that ends it
+gaps, markers that arrive late). An update processes a window of the samples: the last
+``window_s`` seconds, or from ``margin_s`` before the end of the last emitted segment (the
+cut) if that is earlier. It segments the window from the cut on with the offline
+segmenter (the same templates and grammar), told which skill and object end at the cut.
+The work of an update so depends on how long ago the last cut was (at most
+``max_pending_s``), not on how long the recording is.
 
-- lies at least ``settle_s`` before the newest sample (the look-ahead the filters and
-  the templates need to see what follows it), and
-- has stayed put (within ``tolerance_s``, between the same skills) since the update
-  before.
+A segment of an update is final, and emitted, when the cut that ends it
 
-An emitted segment never changes: the next one starts where it ends, and a later update
-that would have cut the past elsewhere only decides what comes after. ``finish()`` emits
-the rest, the last segment ending with the recording. Each emitted segment carries
-``final_at``: the recording time [s] of the newest sample when it was emitted.
+- lies at least ``settle_s`` and :data:`LOOKAHEAD_SAMPLES` hand samples before the newest
+  sample (the look-ahead the filters, the candidate cuts and the templates need to see
+  what follows it),
+- lies, with the segment after it (whose skill the grammar ties to its own), before every
+  stretch the processing may still rewrite: an object's marker lost near the hand (the
+  gap is filled from what follows it: carried, pushed or left there), or the hand lost,
+  and
+- was put there, between the same skills, by the update before (``tolerance_s``).
+
+A cut pending longer than ``max_pending_s`` is emitted once it is old enough, whatever
+else holds it back (the window stays bounded).
+
+Updates come ``update_s`` apart, sooner (``confirm_s`` after) when a cut was found and
+needs its second look, and never while nothing can change: no new hand sample, or the
+marker or the hand that holds the cuts back not seen again yet. An emitted segment never
+changes: the next one starts where it ends. ``finish()`` emits the rest, the last segment
+ending with the recording, the first one following the emitted ones by the grammar.
+Each emitted segment carries ``final_at``: the recording time [s] of the newest sample when
+it was emitted.
 
 The stage does not process a recording itself (processing -> mapping -> features is the
 workflow's): it takes that chain as a callable, ``process(recording) -> Demonstration``.
@@ -21,8 +36,9 @@ workflow's): it takes that chain as a callable, ``process(recording) -> Demonstr
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from typing import Literal
 
 import numpy as np
@@ -38,30 +54,56 @@ from handlfd.vocabulary import SkillConfig, default_skill_config
 FloatArray = NDArray[np.float64]
 Process = Callable[[Recording], Demonstration]
 
+#: Hand samples a window holds at least (processing needs fmt.MIN_HAND_SAMPLES usable ones).
+MIN_WINDOW_SAMPLES = fmt.MIN_HAND_SAMPLES + 2
+#: The TCP this close [m] to where an unseen object was last seen may move it.
+NEAR_UNSEEN_M = 0.12
+#: An object's marker unseen this long [s] is a gap the processing fills from what follows.
+GAP_S = 0.2
+#: After a gap the processing reads this long [s] of the object seen again to fill it.
+RESEEN_S = 0.5
+#: A cut is final only once this many hand samples came after it (the smoother's look-ahead
+#: at a low rate).
+LOOKAHEAD_SAMPLES = 3
+#: The keypoints the TCP is made of (a hand sample without them is no hand).
+_TCP_KEYPOINTS = [fmt.INDEX_MCP, fmt.INDEX_TIP, fmt.THUMB_TIP]
+_DEMO_FIXED = {"object_ids", "feature_names", "T_ref_cam", "t_end"}
+
 
 @dataclass
 class _Rows:
-    """The rows of one stream as they arrived: a time key per row and its arrays."""
+    """The rows of one stream in time order (a late row where it belongs), by a key each."""
 
     key: list[float] = field(default_factory=list)
     cols: list[list[FloatArray]] = field(default_factory=list)
 
     def add(self, key: float, *arrays: FloatArray) -> None:
-        self.key.append(key)
-        self.cols.append(list(arrays))
+        i = bisect.bisect_right(self.key, key)  # after the rows of the same key
+        self.key.insert(i, key)
+        self.cols.insert(i, list(arrays))
 
-    def stacked(self, shapes: Sequence[tuple[int, ...]]) -> list[FloatArray]:
-        """Each column stacked, the rows in time order (late rows where they belong)."""
-        if not self.key:
+    def first_at(self, t: float) -> int:
+        """The first row whose key is ``t`` or later."""
+        return bisect.bisect_left(self.key, t)
+
+    def stacked(self, shapes: Sequence[tuple[int, ...]], start: int = 0) -> list[FloatArray]:
+        """Each column of the rows from ``start`` on, stacked."""
+        rows = self.cols[start:]
+        if not rows:
             return [np.zeros((0, *s)) for s in shapes]
-        order = np.argsort(np.asarray(self.key), kind="stable")
-        return [np.stack([self.cols[i][c] for i in order]) for c in range(len(shapes))]
+        return [np.stack([r[c] for r in rows]) for c in range(len(shapes))]
 
 
 def _row_key(t: FloatArray, default: float) -> float:
     """Where a marker row belongs in time: its earliest observed block."""
     seen = t[np.isfinite(t)]
     return float(seen.min()) if seen.size else default
+
+
+def _crop(demo: Demonstration, start: int) -> Demonstration:
+    """The demonstration from sample ``start`` on."""
+    names = [f.name for f in fields(demo) if f.name not in _DEMO_FIXED]
+    return replace(demo, **{name: getattr(demo, name)[start:] for name in names})
 
 
 class OnlineSegmenter:
@@ -75,11 +117,28 @@ class OnlineSegmenter:
     templates : Templates, optional
         The skill templates (default: the ones shipped with handlfd).
     update_s : float
-        Recording time [s] between two updates (processing + segmentation so far).
+        Longest recording time [s] between two updates (a window processed and segmented).
     settle_s : float
         A cut is final only this long [s] before the newest sample (the look-ahead).
+    confirm_s : float
+        An update that finds a new cut is followed by one this long [s] after it (or once
+        the cut is ``settle_s`` old): the second look.
     tolerance_s : float
         A cut has stayed put when two updates put it within this [s].
+    margin_s : float
+        The window starts at least this long [s] before the last emitted cut (the filters
+        settle there).
+    window_s : float
+        The window spans at least this long [s] (the processing's statistics: noise,
+        aperture range).
+    max_pending_s : float
+        A cut this long [s] after the last emitted one is emitted once it is old enough,
+        whatever else holds it back.
+
+    Attributes
+    ----------
+    window_rows : list of int
+        The hand and marker rows each update processed.
     """
 
     def __init__(
@@ -87,30 +146,47 @@ class OnlineSegmenter:
         process: Process,
         templates: Templates | None = None,
         *,
-        update_s: float = 0.25,
+        update_s: float = 0.5,
         settle_s: float = 0.5,
+        confirm_s: float = 0.15,
         tolerance_s: float = 0.15,
+        margin_s: float = 2.0,
+        window_s: float = 8.0,
+        max_pending_s: float = 12.0,
         search: Literal["greedy", "optimal"] = "optimal",
         skill_config: SkillConfig | None = None,
     ) -> None:
-        for name, value in (("update_s", update_s), ("settle_s", settle_s)):
+        positive = {"update_s": update_s, "settle_s": settle_s, "confirm_s": confirm_s}
+        positive["max_pending_s"] = max_pending_s
+        for name, value in positive.items():
             if not (np.isfinite(value) and value > 0):
                 raise HandlfdError(f"{name} must be a positive number of seconds, got {value}.")
-        if not (np.isfinite(tolerance_s) and tolerance_s >= 0):
-            raise HandlfdError(f"tolerance_s must be 0 s or more, got {tolerance_s}.")
+        for name, value in {"tolerance_s": tolerance_s, "margin_s": margin_s}.items():
+            if not (np.isfinite(value) and value >= 0):
+                raise HandlfdError(f"{name} must be 0 s or more, got {value}.")
+        if not (np.isfinite(window_s) and window_s >= 0):
+            raise HandlfdError(f"window_s must be 0 s or more, got {window_s}.")
         from handlfd.segmentation.api import load_templates
 
         self._process = process
         self.templates = templates or load_templates(None)
-        self.update_s, self.settle_s, self.tolerance_s = update_s, settle_s, tolerance_s
+        self.update_s, self.settle_s, self.confirm_s = update_s, settle_s, confirm_s
+        self.tolerance_s, self.margin_s, self.window_s = tolerance_s, margin_s, window_s
+        self.max_pending_s = max_pending_s
         self.search = search
         self.skill_config = skill_config or default_skill_config()
         self._hand, self._markers, self._frames = _Rows(), _Rows(), _Rows()
         self._emitted: list[Segment] = []
-        self._previous: Labels | None = None  # the last update's segmentation
-        self._last_update = -np.inf
+        self._previous: tuple[Segment, ...] = ()  # the last update's segments after the cut
+        self._due = -np.inf  # the recording time of the next update
+        self._hand_rows_then = 0  # hand rows at the last update
+        self._horizon = -np.inf  # the processing may still rewrite the window from here [s]
+        self._blocked_by: int | None = None  # because of this marker (-1: the hand)
+        self._holdup: _Holdup | None = None  # what the cuts wait for
+        self._rise_next = False  # the last emitted segment is an approach cut from a rise
         self.now = -np.inf  # the newest sample's time [s]
         self.updates = 0
+        self.window_rows: list[int] = []
         self._finished = False
 
     # -- feeding -------------------------------------------------------------------------
@@ -125,6 +201,8 @@ class OnlineSegmenter:
         kt = np.full(fmt.N_KEYPOINTS, float(t)) if keypoint_t is None else keypoint_t
         kt = np.where(np.all(np.isfinite(kp), axis=-1), np.asarray(kt, dtype=np.float64), np.nan)
         self._hand.add(float(t), np.array([float(t)]), kt, kp)
+        if self._holdup is not None and np.isfinite(kp[_TCP_KEYPOINTS]).all():
+            self._holdup.seen(-1, float(t))
         return self._advance(float(t))
 
     def add_marker(
@@ -152,7 +230,7 @@ class OnlineSegmenter:
         centres, NaN where a marker was not seen."""
         mt = np.asarray(marker_t, dtype=np.float64)
         self._markers.add(_row_key(mt, self.now), mt, np.asarray(marker_p, dtype=np.float64))
-        return self._advance(float(np.nanmax(mt)) if np.isfinite(mt).any() else self.now)
+        return self._marker_row(mt)
 
     def add_frame_row(
         self, frame_t: FloatArray, frame_p: FloatArray, frame_q: FloatArray
@@ -162,7 +240,14 @@ class OnlineSegmenter:
         ft = np.asarray(frame_t, dtype=np.float64)
         arrays = (np.asarray(frame_p, dtype=np.float64), np.asarray(frame_q, dtype=np.float64))
         self._frames.add(_row_key(ft, self.now), ft, *arrays)
-        return self._advance(float(np.nanmax(ft)) if np.isfinite(ft).any() else self.now)
+        return self._marker_row(ft)
+
+    def _marker_row(self, t: FloatArray) -> list[Segment]:
+        seen = np.isfinite(t)
+        if self._holdup is not None:
+            for m in np.flatnonzero(seen):
+                self._holdup.seen(int(m), float(t[m]))
+        return self._advance(float(np.max(t[seen])) if seen.any() else self.now)
 
     # -- what is final ---------------------------------------------------------------------
 
@@ -180,101 +265,259 @@ class OnlineSegmenter:
 
     def finish(self) -> list[Segment]:
         """The recording has ended: the segments not emitted yet, the last one ending with
-        it (one sentence when the samples cannot be segmented)."""
+        it and the first following the emitted ones by the grammar (one sentence when the
+        samples cannot be segmented)."""
         if self._finished:
             return []
         self._finished = True
-        labels = self._segment_so_far(strict=True)
-        assert labels is not None
-        return self._emit(list(labels.segments), final=True)
+        if not self._hand.key:
+            raise HandlfdError("no hand sample was fed: there is nothing to segment.")
+        if self._emitted and self._emitted[-1].end >= self._hand.key[-1]:
+            return []
+        found = self._update(strict=True)
+        assert found is not None
+        return self._emit(list(found), None)
 
-    def recording(self) -> Recording:
-        """The samples so far as a recording (rows in time order)."""
-        hand_t, kt, kp = self._hand.stacked([(1,), (fmt.N_KEYPOINTS,), (fmt.N_KEYPOINTS, 3)])
-        mt, mp = self._markers.stacked([(fmt.N_MARKERS,), (fmt.N_MARKERS, 3)])
+    def recording(self, start: float = -np.inf) -> Recording:
+        """The samples so far as a recording (rows in time order), from ``start`` [s] on (a
+        marker row by its earliest observation)."""
+        hand_t, kt, kp = self._hand.stacked(
+            [(1,), (fmt.N_KEYPOINTS,), (fmt.N_KEYPOINTS, 3)], self._hand.first_at(start)
+        )
+        mt, mp = self._markers.stacked(
+            [(fmt.N_MARKERS,), (fmt.N_MARKERS, 3)], self._markers.first_at(start)
+        )
         ft, fp, fq = self._frames.stacked(
-            [(fmt.N_MARKERS,), (fmt.N_MARKERS, 3), (fmt.N_MARKERS, 4)]
+            [(fmt.N_MARKERS,), (fmt.N_MARKERS, 3), (fmt.N_MARKERS, 4)],
+            self._frames.first_at(start),
         )
         return Recording(hand_t[:, 0], kt, kp, mt, mp, ft, fp, fq)
 
     # -- the updates -------------------------------------------------------------------------
+
+    @property
+    def _cut(self) -> float | None:
+        """The end of the last emitted segment [s] (None before the first)."""
+        return self._emitted[-1].end if self._emitted else None
+
+    def _pending_since(self) -> float:
+        """Since when [s] the segments wait: the cut, or the first sample."""
+        cut = self._cut
+        return cut if cut is not None else self._hand.key[0]
 
     def _advance(self, t: float) -> list[Segment]:
         if self._finished:
             raise HandlfdError("the recording has finished: start a new OnlineSegmenter.")
         if np.isfinite(t):
             self.now = max(self.now, t)
-        if self.now - self._last_update < self.update_s or len(self._hand.key) < 3:
+        if not self._update_due():
             return []
-        self._last_update = self.now
-        labels = self._segment_so_far(strict=False)
-        if labels is None:
+        found = self._update(strict=False)
+        self._due = self.now + self.update_s
+        if found is None:
             return []
-        previous, self._previous = self._previous, labels
-        if previous is None:
-            return []
-        return self._emit(self._settled(labels, previous), final=False)
+        previous, self._previous = self._previous, found
+        settled, waits_for = self._settled(found, previous)
+        new = self._emit(settled, found[len(settled)] if settled else None)
+        if waits_for == "processing":  # no update before the marker or the hand is back
+            blocked_by = self._blocked_by
+            self._holdup = _Holdup(blocked_by, self.now) if blocked_by is not None else None
+        elif waits_for is not None:  # look again when the next cut may be final
+            self._due = min(self._due, max(waits_for, self.now + 1e-6))
+        return new
 
-    def _segment_so_far(self, *, strict: bool) -> Labels | None:
-        """The samples so far processed and segmented (None while they cannot be, unless
-        ``strict``: then the sentence why)."""
-        from handlfd.segmentation.api import segment_demonstration
+    def _update_due(self) -> bool:
+        """Whether an update may find something new: it is time, there is a new hand sample
+        (and enough of them), and what the cuts wait for has come (or they waited long)."""
+        n = len(self._hand.key)
+        if self.now < self._due or n < MIN_WINDOW_SAMPLES or n == self._hand_rows_then:
+            return False
+        if self._holdup is None or self._holdup.over(self.now):
+            return True
+        return self.now - self._pending_since() > self.max_pending_s
 
+    def _window_start(self) -> float:
+        """Where the next update's window starts [s]: ``window_s`` before the newest
+        sample, or ``margin_s`` before the cut if that is earlier, and at least
+        :data:`MIN_WINDOW_SAMPLES` hand samples before the newest (from the first sample
+        before the first cut)."""
+        keys = self._hand.key
+        cut = self._cut
+        if cut is None:
+            return keys[0]
+        enough = keys[max(0, len(keys) - MIN_WINDOW_SAMPLES)]
+        return min(enough, cut - self.margin_s, self.now - self.window_s)
+
+    def _update(self, *, strict: bool) -> tuple[Segment, ...] | None:
+        """The window processed and segmented from the cut on (None while it cannot be,
+        unless ``strict``: then the sentence why)."""
+        window = self.recording(self._window_start())
+        self.window_rows.append(
+            window.n_hand_samples + window.marker_t.shape[0] + window.frame_t.shape[0]
+        )
+        self._hand_rows_then = len(self._hand.key)
         try:
-            demo = self._process(self.recording())
-            labels = segment_demonstration(
-                demo, templates=self.templates, search=self.search, skill_config=self.skill_config
-            )
+            demo = self._process(window)
+            labels, demo = self._segment_from_cut(demo, float(window.hand_t[-1]))
         except HandlfdError:
             if strict:
                 raise
             return None
         self.updates += 1
-        return labels
+        self._horizon, self._blocked_by = _unsettled_from(demo, window)
+        self._holdup = None
+        return labels.segments
 
-    def _settled(self, labels: Labels, previous: Labels) -> list[Segment]:
-        """The segments of this update whose end cut is settled: far enough before the
-        newest sample, and put there (between the same skills) by the update before."""
-        before = list(previous.segments[:-1])  # the last segment's end is no cut
-        out = []
-        for n, seg in enumerate(labels.segments[:-1]):
-            if seg.end > self.now - self.settle_s:
-                break
-            nxt = labels.segments[n + 1]
+    def _segment_from_cut(self, demo: Demonstration, t_end: float) -> tuple[Labels, Demonstration]:
+        """The window's segments from the cut on, the first one following the last emitted
+        one by the grammar, and the demonstration from there. It starts where the rise
+        after the cut climbs (:meth:`_first_sample`), else at the cut itself."""
+        from handlfd.segmentation.segmenter import SegmenterConfig, segment
+
+        def from_sample(start: int) -> tuple[Labels, Demonstration]:
+            part = _crop(demo, start) if start else demo
+            labels = segment(
+                part,
+                self.templates,
+                config=SegmenterConfig(search=self.search),
+                skill_config=self.skill_config,
+                t_end=t_end,
+                before=before,
+            )
+            return labels, part
+
+        cut = self._cut
+        if cut is None:
+            before = None
+            return from_sample(0)
+        last = self._emitted[-1]
+        before = (str(last.skill), last.object)
+        at_cut = int(np.searchsorted(demo.t, cut - 1e-9))
+        first = self._first_sample(demo, at_cut)
+        if first != at_cut:
+            try:
+                return from_sample(first)
+            except HandlfdError:
+                pass
+        return from_sample(at_cut)
+
+    def _first_sample(self, demo: Demonstration, at_cut: int) -> int:
+        """The sample the window's segmentation starts at: the cut's (``at_cut``), or, when
+        the last emitted segment is an approach cut from the rise after it, where that rise
+        climbs faster than ``snap_rise_speed``: the segmenter cut there, then moved the cut
+        to where the climb starts (``snap_s``) and back to where the approach's work ended
+        (``APPROACH_END_S``); the rise's tests (it climbs most of the time) start there."""
+        from handlfd.segmentation.segmenter import APPROACH_END_S, SegmenterConfig
+
+        if not self._rise_next:
+            return at_cut
+        config = SegmenterConfig()
+        reach = int(np.searchsorted(demo.t, demo.t[at_cut] + APPROACH_END_S + config.snap_s))
+        vz = np.nan_to_num(demo.v_ref_tcp[at_cut:reach, 2])
+        climbs = np.flatnonzero(vz > config.snap_rise_speed)
+        return at_cut + int(climbs[0]) if climbs.size else at_cut
+
+    def _settled(
+        self, found: tuple[Segment, ...], previous: tuple[Segment, ...]
+    ) -> tuple[list[Segment], float | Literal["processing"] | None]:
+        """The segments of this update whose end cut is final (see the module's
+        docstring), and when the next cut may be: a time [s], "processing" once the
+        processing has settled there, None when there is no cut yet."""
+        out: list[Segment] = []
+        forced = self.now - self._pending_since() > self.max_pending_s
+        for n, seg in enumerate(found[:-1]):  # the last segment's end is no cut
+            old_at = max(seg.end + self.settle_s, self._hand_time_after(seg.end))
+            if old_at > self.now:
+                return out, old_at
+            if forced and not out:
+                out.append(seg)
+                continue
+            nxt = found[n + 1]
+            # The segment's skill depends on the next one's (the grammar): that one, too,
+            # must lie before what the processing may still rewrite.
+            if nxt.end > self._horizon:
+                return out, "processing"
             stayed = any(
                 abs(b.end - seg.end) <= self.tolerance_s
                 and (b.skill, b.object) == (seg.skill, seg.object)
-                and (previous.segments[i + 1].skill, previous.segments[i + 1].object)
-                == (nxt.skill, nxt.object)
-                for i, b in enumerate(before)
+                and (previous[i + 1].skill, previous[i + 1].object) == (nxt.skill, nxt.object)
+                for i, b in enumerate(previous[:-1])
             )
-            if not stayed:
-                break
+            if not stayed:  # seen once: look again soon
+                return out, self.now + self.confirm_s
             out.append(seg)
-        return out
+        return out, None
 
-    def _emit(self, found: list[Segment], *, final: bool) -> list[Segment]:
-        """Emit the segments of ``found`` that end after the emitted ones, each starting
-        where the one before it ends; stop at one the grammar does not allow there."""
+    def _hand_time_after(self, t: float) -> float:
+        """When the :data:`LOOKAHEAD_SAMPLES`-th hand sample after ``t`` came (inf: not
+        yet)."""
+        keys = self._hand.key
+        i = bisect.bisect_right(keys, t) + LOOKAHEAD_SAMPLES - 1
+        return keys[i] if i < len(keys) else np.inf
+
+    def _emit(self, found: list[Segment], following: Segment | None) -> list[Segment]:
+        """Emit ``found`` (segments of one update, after the cut), the first starting at
+        the cut; ``following``: the segment after them there."""
+        if found and following is not None:
+            skills = self.skill_config.skills
+            self._rise_next = (
+                skills[str(following.skill)].rises and not skills[str(found[-1].skill)].rises
+            )
         new = []
-        for n, seg in enumerate(found):
-            last = self._emitted[-1] if self._emitted else None
-            # The rest of the recording is emitted at the end, whatever it is.
-            tail = final and n == len(found) - 1 and (last is None or seg.end > last.end)
-            if last is not None and not tail:
-                if seg.end <= last.end + self.tolerance_s:
-                    continue  # the emitted past (or its cut, moved a little)
-                if (last.skill, last.object) == (seg.skill, seg.object):
-                    continue  # the rest of an emitted segment, cut later this time
-            allowed = self.skill_config.may_follow(last.skill if last else None, str(seg.skill))
-            if not (allowed or final):
-                break
-            start = seg.start if last is None else last.end
+        for seg in found:
+            start = self._cut if self._cut is not None else seg.start
             extra = {**seg.extra, "final_at": round(float(self.now), 6)}
             emitted = Segment(seg.skill, seg.object, start, seg.end, extra)
             self._emitted.append(emitted)
             new.append(emitted)
         return new
+
+
+@dataclass
+class _Holdup:
+    """What the cuts wait for: marker ``marker`` (-1: the hand) seen again, and for a
+    marker :data:`RESEEN_S` of it (what the processing fills a gap from)."""
+
+    marker: int
+    since: float
+    again: float | None = None  # when it was seen again [s]
+
+    def seen(self, marker: int, t: float) -> None:
+        if marker == self.marker and t > self.since and self.again is None:
+            self.again = t
+
+    def over(self, now: float) -> bool:
+        wait = 0.0 if self.marker < 0 else RESEEN_S
+        return self.again is not None and now >= self.again + wait
+
+
+def _unsettled_from(demo: Demonstration, window: Recording) -> tuple[float, int | None]:
+    """The earliest time [s] from which the processing may still rewrite the window (inf:
+    none), and what it waits for (a marker, -1: the hand; None: nothing): the start of an object's
+    last marker gap, still open or closed less than :data:`RESEEN_S` ago, if the hand came
+    near it (a gap is filled from what follows it: carried, pushed or left), or the last
+    sample of a hand lost since."""
+    from handlfd.processing.align import true_runs
+
+    t = demo.t
+    horizon, cause = np.inf, None
+    usable = np.all(window.keypoint_observed[:, _TCP_KEYPOINTS], axis=1)
+    if usable.any():
+        last_hand = float(window.hand_t[np.flatnonzero(usable)[-1]])
+        if window.hand_t[-1] - last_hand > GAP_S:
+            horizon, cause = last_hand, -1
+    for k in range(demo.object_ids.size):
+        gaps = true_runs(~demo.obj_observed[:, k])
+        if not gaps:
+            continue
+        g0, g1 = (int(g) for g in gaps[-1])
+        closed = g1 < t.size
+        if closed and (t[g1] < t[-1] - RESEEN_S or t[g1] - t[g0] < GAP_S):
+            continue
+        near = np.nan_to_num(demo.proximity[g0:g1, k], nan=np.inf).min() < NEAR_UNSEEN_M
+        if near and t[g0] < horizon:
+            horizon, cause = float(t[g0]), int(demo.object_ids[k]) if not closed else None
+    return horizon, cause
 
 
 def replay(
