@@ -16,7 +16,7 @@ Lags are those of every segment but the last (emitted when the recording ends). 
 "after the first window" leaves out the segments that end before the hand stream holds
 the 30 usable samples processing needs (7.5 s at 4 Hz): nothing can be emitted before.
 
-    python benchmarks/bench_online.py [--tune] [--update-s 0.5] [--settle-s 0.5]
+    python benchmarks/bench_online.py [--tune] [--update-s 0.5] [--settle-s 0.5] [--confirm-s 0.15]
     python benchmarks/bench_online.py --window-cost   # processing a window vs the whole
 """
 
@@ -87,6 +87,7 @@ def _replay(args: argparse.Namespace, sequence: str, seed: int, rate: float, noi
         lambda r: workflow.process(r).demonstration,
         update_s=args.update_s,
         settle_s=args.settle_s,
+        confirm_s=args.confirm_s,
     )
     wall0, cpu0 = time.perf_counter(), time.process_time()
     labels = replay(rec, online)
@@ -108,7 +109,7 @@ def _replay(args: argparse.Namespace, sequence: str, seed: int, rate: float, noi
         "ms_row_wall": 1000 * wall / rows,
         "core": cpu / float(rec.hand_t[-1] - rec.hand_t[0]),
         "updates": online.updates,
-        "window": max(online.window_samples, default=0),
+        "window": max(online.window_rows, default=0),
         "rows": rows,
     }
 
@@ -116,7 +117,7 @@ def _replay(args: argparse.Namespace, sequence: str, seed: int, rate: float, noi
 def quality(args: argparse.Namespace) -> None:
     cases = TUNING if args.tune else HELD_OUT
     print(f"{'tuning' if args.tune else 'held-out'} recordings, update every <= "
-          f"{args.update_s} s, settle {args.settle_s} s\n")  # fmt: skip
+          f"{args.update_s} s, settle {args.settle_s} s, confirm {args.confirm_s} s\n")  # fmt: skip
     print(
         "| recording | segments | frame agr. | edit | acc. online | acc. offline | lag median "
         "| updates | rows per update (max) / all | ms/row | core |"
@@ -199,6 +200,7 @@ def main() -> None:
     parser.add_argument("--window-cost", action="store_true")
     parser.add_argument("--update-s", type=float, default=0.5)
     parser.add_argument("--settle-s", type=float, default=0.5)
+    parser.add_argument("--confirm-s", type=float, default=0.15)
     args = parser.parse_args()
     if args.window_cost:
         window_cost()

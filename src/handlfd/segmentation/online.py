@@ -17,7 +17,10 @@ A segment of an update is final, and emitted, when the cut that ends it
   stretch the processing may still rewrite: an object's marker lost near the hand (the
   gap is filled from what follows it: carried, pushed or left there), or the hand lost,
   and
-- was put there, between the same skills, by the update before (``tolerance_s``).
+- was put there by the update before (``tolerance_s``), after the same skill and object
+  and before a rise again (or an approach again: which approach follows a carry, or
+  which object the hand reaches for next, may still change; the skills the grammar ties
+  together, pick_up then move_with or locate then move_to, are both rises).
 
 A cut pending longer than ``max_pending_s`` is emitted once it is old enough, whatever
 else holds it back (the window stays bounded).
@@ -56,8 +59,11 @@ Process = Callable[[Recording], Demonstration]
 
 #: Hand samples a window holds at least (processing needs fmt.MIN_HAND_SAMPLES usable ones).
 MIN_WINDOW_SAMPLES = fmt.MIN_HAND_SAMPLES + 2
-#: The TCP this close [m] to where an unseen object was last seen may move it.
+#: The TCP this close [m] to where an unseen object was last seen, and lower than
+#: BELOW_TOP_M above its marker (the top face), may move it (grasp or push it: the hand
+#: holding a cube on top of it may not).
 NEAR_UNSEEN_M = 0.12
+BELOW_TOP_M = 0.01
 #: An object's marker unseen this long [s] is a gap the processing fills from what follows.
 GAP_S = 0.2
 #: After a gap the processing reads this long [s] of the object seen again to fill it.
@@ -374,7 +380,9 @@ class OnlineSegmenter:
         after the cut climbs (:meth:`_first_sample`), else at the cut itself."""
         from handlfd.segmentation.segmenter import SegmenterConfig, segment
 
-        def from_sample(start: int) -> tuple[Labels, Demonstration]:
+        def from_sample(
+            start: int, before: tuple[str, int | None] | None
+        ) -> tuple[Labels, Demonstration]:
             part = _crop(demo, start) if start else demo
             labels = segment(
                 part,
@@ -386,20 +394,18 @@ class OnlineSegmenter:
             )
             return labels, part
 
-        cut = self._cut
-        if cut is None:
-            before = None
-            return from_sample(0)
+        if not self._emitted:
+            return from_sample(0, None)
         last = self._emitted[-1]
         before = (str(last.skill), last.object)
-        at_cut = int(np.searchsorted(demo.t, cut - 1e-9))
+        at_cut = int(np.searchsorted(demo.t, last.end - 1e-9))
         first = self._first_sample(demo, at_cut)
         if first != at_cut:
             try:
-                return from_sample(first)
-            except HandlfdError:
+                return from_sample(first, before)
+            except HandlfdError:  # no rise the grammar allows from there: from the cut
                 pass
-        return from_sample(at_cut)
+        return from_sample(at_cut, before)
 
     def _first_sample(self, demo: Demonstration, at_cut: int) -> int:
         """The sample the window's segmentation starts at: the cut's (``at_cut``), or, when
@@ -437,16 +443,20 @@ class OnlineSegmenter:
             # must lie before what the processing may still rewrite.
             if nxt.end > self._horizon:
                 return out, "processing"
+            rises = self._rises(nxt)
             stayed = any(
                 abs(b.end - seg.end) <= self.tolerance_s
                 and (b.skill, b.object) == (seg.skill, seg.object)
-                and (previous[i + 1].skill, previous[i + 1].object) == (nxt.skill, nxt.object)
+                and self._rises(previous[i + 1]) == rises
                 for i, b in enumerate(previous[:-1])
             )
             if not stayed:  # seen once: look again soon
                 return out, self.now + self.confirm_s
             out.append(seg)
         return out, None
+
+    def _rises(self, seg: Segment) -> bool:
+        return self.skill_config.skills[str(seg.skill)].rises
 
     def _hand_time_after(self, t: float) -> float:
         """When the :data:`LOOKAHEAD_SAMPLES`-th hand sample after ``t`` came (inf: not
@@ -495,8 +505,8 @@ def _unsettled_from(demo: Demonstration, window: Recording) -> tuple[float, int 
     """The earliest time [s] from which the processing may still rewrite the window (inf:
     none), and what it waits for (a marker, -1: the hand; None: nothing): the start of an object's
     last marker gap, still open or closed less than :data:`RESEEN_S` ago, if the hand came
-    near it (a gap is filled from what follows it: carried, pushed or left), or the last
-    sample of a hand lost since."""
+    near it, below its top (a gap is filled from what follows it: carried, pushed or left),
+    or the last sample of a hand lost since."""
     from handlfd.processing.align import true_runs
 
     t = demo.t
@@ -514,8 +524,9 @@ def _unsettled_from(demo: Demonstration, window: Recording) -> tuple[float, int 
         closed = g1 < t.size
         if closed and (t[g1] < t[-1] - RESEEN_S or t[g1] - t[g0] < GAP_S):
             continue
-        near = np.nan_to_num(demo.proximity[g0:g1, k], nan=np.inf).min() < NEAR_UNSEEN_M
-        if near and t[g0] < horizon:
+        near = np.nan_to_num(demo.proximity[g0:g1, k], nan=np.inf) < NEAR_UNSEEN_M
+        low = np.nan_to_num(demo.tcp_in_obj[g0:g1, k, 2], nan=np.inf) < BELOW_TOP_M
+        if np.any(near & low) and t[g0] < horizon:
             horizon, cause = float(t[g0]), int(demo.object_ids[k]) if not closed else None
     return horizon, cause
 
