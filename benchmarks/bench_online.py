@@ -6,17 +6,20 @@ segmentation (edit >= 0.95, frame agreement >= 0.95); frame accuracy against the
 within 0.02 of the offline one; <= 2 ms per sample (here: per row fed, hand and marker
 rows; CPU time of the replay) and under 6 % of one core (CPU time per second recorded).
 
-The settings were chosen on ``TUNING`` (``--tune`` replays them): scenario 1 seed 301 at
-10 Hz and scenario 4 seed 302 at 15 Hz (the cases of the first online benchmark),
+The settings were chosen on ``TUNING`` (``--tune`` replays them): first scenario 1 seed
+301 at 10 Hz and scenario 4 seed 302 at 15 Hz (the cases of the first online benchmark),
 scenario 2 seed 101 at 8 Hz, scenario 3 seed 102 at 30 Hz, scenario 1 seed 103 at 4 Hz and
-scenario 4 seed 104 at 20 Hz; the default run replays ``HELD_OUT`` (seeds 401-410, never
-looked at while tuning): every scenario, hand rates from 4 to 30 Hz.
+scenario 4 seed 104 at 20 Hz; then seeds 401-410 (every scenario, 4 to 30 Hz), whose
+figures set the window's length and the rule for a locate's hop. The default run replays
+``HELD_OUT`` (seeds 601-610, never looked at while tuning): every scenario, hand rates
+from 4 to 30 Hz.
 
 Lags are those of every segment but the last (emitted when the recording ends). The lag
 "after the first window" leaves out the segments that end before the hand stream holds
 the 30 usable samples processing needs (7.5 s at 4 Hz): nothing can be emitted before.
 
-    python benchmarks/bench_online.py [--tune] [--update-s 0.5] [--settle-s 0.5] [--confirm-s 0.15]
+    python benchmarks/bench_online.py [--tune] [--update-s 0.5] [--settle-s 0.5]
+                                      [--confirm-s 0.15]
     python benchmarks/bench_online.py --window-cost   # processing a window vs the whole
 """
 
@@ -51,9 +54,6 @@ TUNING = [
     ("scenario3", 102, 30.0),
     ("scenario1", 103, 4.0),
     ("scenario4", 104, 20.0),
-]
-#: Never looked at while tuning.
-HELD_OUT = [
     ("scenario1", 401, 4.0),
     ("scenario2", 402, 6.0),
     ("scenario3", 403, 10.0),
@@ -64,6 +64,19 @@ HELD_OUT = [
     ("scenario3", 408, 20.0),
     ("scenario4", 409, 8.0),
     ("scenario1", 410, 15.0),
+]
+#: Never looked at while tuning.
+HELD_OUT = [
+    ("scenario1", 601, 5.0),
+    ("scenario2", 602, 4.0),
+    ("scenario3", 603, 15.0),
+    ("scenario4", 604, 10.0),
+    ("pick_up@A,place", 605, 30.0),
+    ("scenario1", 606, 20.0),
+    ("scenario2", 607, 30.0),
+    ("scenario3", 608, 8.0),
+    ("scenario4", 609, 24.0),
+    ("push@A,pick_up@B,stack@B:A", 610, 12.0),
 ]
 
 

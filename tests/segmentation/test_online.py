@@ -111,11 +111,12 @@ def test_the_segmenter_continues_from_the_segment_before() -> None:
 
 def test_work_per_update_does_not_grow_with_the_recording() -> None:
     # 33 s of four pick-and-places: an update processes the rows of a window of about
-    # window_s seconds (or from margin_s before the last cut), never the recording so far.
+    # window_s seconds (here 6 s; or from margin_s before the last cut if that is earlier),
+    # never the recording so far.
     rec = synth_cached(
         "pick_up@A,place,pick_up@B,place,pick_up@A,place,pick_up@B,place", 25, "realistic", 8.0
     ).recording
-    online = OnlineSegmenter(_demo, update_s=2.0)
+    online = OnlineSegmenter(_demo, update_s=2.0, window_s=6.0)
     labels = replay(rec, online)
     rows = rec.n_hand_samples + rec.marker_t.shape[0] + rec.frame_t.shape[0]
     sizes = np.array(online.window_rows)

@@ -16,7 +16,8 @@ A segment of an update is final, and emitted, when the cut that ends it
 - lies, with the segment after it (whose skill the grammar ties to its own), before every
   stretch the processing may still rewrite: an object's marker lost near the hand (the
   gap is filled from what follows it: carried, pushed or left there), or the hand lost,
-  and
+- does not end a locate followed by a short move_to that the segmenter may still merge
+  with a locate after it (a hop over the object in the middle of one glide), and
 - was put there by the update before (``tolerance_s``), after the same skill and object
   and before a rise again (or an approach again: which approach follows a carry, or
   which object the hand reaches for next, may still change; the skills the grammar ties
@@ -135,8 +136,9 @@ class OnlineSegmenter:
         The window starts at least this long [s] before the last emitted cut (the filters
         settle there).
     window_s : float
-        The window spans at least this long [s] (the processing's statistics: noise,
-        aperture range).
+        The window spans at least this long [s]: the processing's statistics (noise, the
+        aperture's range and mean) are the window's, and in a noisy recording they need
+        this much of it to come close to the whole recording's.
     max_pending_s : float
         A cut this long [s] after the last emitted one is emitted once it is old enough,
         whatever else holds it back.
@@ -157,7 +159,7 @@ class OnlineSegmenter:
         confirm_s: float = 0.15,
         tolerance_s: float = 0.15,
         margin_s: float = 2.0,
-        window_s: float = 8.0,
+        window_s: float = 16.0,
         max_pending_s: float = 12.0,
         search: Literal["greedy", "optimal"] = "optimal",
         skill_config: SkillConfig | None = None,
@@ -443,6 +445,8 @@ class OnlineSegmenter:
             # must lie before what the processing may still rewrite.
             if nxt.end > self._horizon:
                 return out, "processing"
+            if _may_be_a_hop(found, n):
+                return out, None
             rises = self._rises(nxt)
             stayed = any(
                 abs(b.end - seg.end) <= self.tolerance_s
@@ -481,6 +485,18 @@ class OnlineSegmenter:
             self._emitted.append(emitted)
             new.append(emitted)
         return new
+
+
+def _may_be_a_hop(found: tuple[Segment, ...], n: int) -> bool:
+    """Whether ``found[n]``, a locate, and the short move_to after it may still become one
+    locate with the locate after that: the segmenter's hop over the object in the middle
+    of one glide (``LOCATE_HOP_S``), which it merges once the second locate ends."""
+    from handlfd.segmentation.segmenter import LOCATE_HOP_S
+
+    hop = found[n + 1]
+    if found[n].skill != "locate" or hop.skill != "move_to" or hop.duration >= LOCATE_HOP_S:
+        return False
+    return n + 2 >= len(found) - 1 and (n + 2 == len(found) or found[n + 2].skill == "locate")
 
 
 @dataclass
