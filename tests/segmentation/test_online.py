@@ -1,5 +1,7 @@
 """The online segmenter on short synthesized recordings: what it emits never changes, covers
-the recording, follows the grammar and agrees with the offline segmentation.
+the recording, follows the grammar (also where finish() joins the emitted part) and agrees
+with the offline segmentation; an update's work does not grow with the recording; a marker
+lost near the hand holds the cuts after it back.
 
 The agreement level was measured on seeds 3 and 4 of ``pick_up@A,place`` (frame agreement
 0.997 and 0.996, edit 100); these tests replay other seeds."""
