@@ -199,25 +199,20 @@ def _optimal_one_segment_at_a_time(scored, n_cands: int, allowed, start):  # typ
 
 def test_the_dynamic_programme_weighs_segments_together_as_one_at_a_time(unseen) -> None:
     """Also on ties (scores of a few values only) and on segments no skill may be."""
-    from handlfd.segmentation.segmenter import (
-        _optimal,
-        _score_segments,
-        _Scored,
-        _states,
-        _transitions,
-    )
+    from handlfd.segmentation.search import Scored, optimal, transitions
+    from handlfd.segmentation.segmenter import _score_segments, _states
 
     tpl, config = load_templates(None), default_skill_config()
     _, demo = unseen[2]
     cands = candidate_cuts(demo)
     states = _states(config, tpl, demo.object_ids.size)
     scored = _score_segments(demo, cands, tpl, config, states, SegmenterConfig())
-    allowed, start = _transitions(states, config, -30.0)
+    allowed, start = transitions(states, config, -30.0)
     rng = np.random.default_rng(6)
     tied = rng.integers(-2, 1, scored.score.shape).astype(np.float64)
     tied[rng.uniform(size=tied.shape) < 0.3] = np.nan
     n = cands.index.size
-    for s in (scored, _Scored(scored.pairs, tied, tied)):
+    for s in (scored, Scored(scored.pairs, tied, tied)):
         want = _optimal_one_segment_at_a_time(s, n, allowed, start)
         assert want is not None
-        assert _optimal(s, n, allowed, start) == want
+        assert optimal(s, n, allowed, start) == want

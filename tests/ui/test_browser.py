@@ -253,9 +253,9 @@ def test_a_run_that_fails_says_why_in_the_robot_panel(server, browser) -> None: 
 def test_recording_a_video_shows_each_skill_while_it_is_recorded(  # type: ignore[no-untyped-def]
     browser, pushes_video, tmp_path
 ) -> None:
-    """Record a video file in the application: the skills show one by one (a line each and
-    a block each on the timeline) while its frames are still tracked; then the recording
-    opens with them."""
+    """Record a video file in the application: each skill shows once it is final (a line
+    and a block on the timeline), the first while the frames are still tracked; then the
+    recording opens with them."""
     video, demo = pushes_video
     n_frames = demo.recording.n_hand_samples
     with serving([], tmp_path / "home") as (url, _):
@@ -273,28 +273,25 @@ def test_recording_a_video_shows_each_skill_while_it_is_recorded(  # type: ignor
         source.press("Enter")
         time.sleep(0.5)
         page.get_by_role("button", name="Record", exact=True).click()
-        seen = []  # (skills shown, timeline blocks, frame being tracked), as it was then
-        for count in (1, 2):
-            state = page.wait_for_function(
-                """(count) => {
-                    const text = document.body.innerText;
-                    const shown = text.match(/Skills while recording: (\\d+) at/);
-                    const frame = text.match(/finding the hand and markers: frame (\\d+)/);
-                    const blocks = document.querySelectorAll('.hl-seg').length;
-                    return shown && frame && +shown[1] >= count
-                        ? [+shown[1], blocks, +frame[1]] : null;
-                }""",
-                arg=count,
-                timeout=120_000,
-                polling=100,
-            ).json_value()
-            seen.append(state)
+        # (skills shown, timeline blocks, frame being tracked) when the first skill shows.
+        # How many more are final before the end is the online segmenter's to decide (here
+        # the pushed cube hides under the hand, which holds the next cut back).
+        seen = page.wait_for_function(
+            """() => {
+                const text = document.body.innerText;
+                const shown = text.match(/Skills while recording: (\\d+) at/);
+                const frame = text.match(/finding the hand and markers: frame (\\d+)/);
+                const blocks = document.querySelectorAll('.hl-seg').length;
+                return shown && frame && +shown[1] >= 1 ? [+shown[1], blocks, +frame[1]] : null;
+            }""",
+            timeout=120_000,
+            polling=100,
+        ).json_value()
         page.screenshot(path=artifacts_dir() / "ui-recording.png")
-        # The count grew while the video was tracked, the timeline with it, well before
-        # its last frame.
-        assert seen[0][0] == 1 and seen[1][0] >= 2, seen
-        assert [blocks for _, blocks, _ in seen] == [shown for shown, _, _ in seen], seen
-        assert seen[1][2] < n_frames - 10, (seen, n_frames)
+        # The skill showed while the video was tracked, its block on the timeline with it,
+        # well before the last frame.
+        assert seen[0] >= 1 and seen[1] == seen[0], seen
+        assert seen[2] < n_frames - 10, (seen, n_frames)
 
         page.get_by_text("segments from the segmentation while recording").wait_for(timeout=120_000)
         lines = re.findall(r"^\d+: (\w+)\(\d\) ", _panel_text(page), flags=re.M)
