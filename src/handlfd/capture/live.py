@@ -41,9 +41,9 @@ OnSegments = Callable[[list[Any], float], None]
 log = logging.getLogger("handlfd.capture")
 
 
-def _as_written(values: FloatArray, digits: int) -> FloatArray:
-    """``values`` as the CSV files hold them (``%.{digits}f``), NaN kept."""
-    flat = [float(f"{v:.{digits}f}") for v in np.asarray(values, dtype=np.float64).ravel()]
+def _as_written(values: FloatArray, form: str) -> FloatArray:
+    """``values`` as the CSV files hold them (written with ``form``), NaN kept."""
+    flat = [float(form % v) for v in np.asarray(values, dtype=np.float64).ravel()]
     return np.array(flat).reshape(np.shape(values))
 
 
@@ -54,14 +54,15 @@ def frame_rows(
     sample's time [s] and keypoints (21, 3) [m], and the marker row: times (8,) [s] (NaN:
     not seen), positions (8, 3) [m] and quaternions (8, 4) (x, y, z, w)."""
     from handlfd.capture.record import _marker_blocks
+    from handlfd.recording import format as fmt
 
     frame_t, frame_p, frame_q = _marker_blocks(np.array([float(t)]), [poses])
     return (
-        float(_as_written(np.array(t), 6)),
-        _as_written(keypoints, 6),
-        _as_written(frame_t[0], 6),
-        _as_written(frame_p[0], 6),
-        _as_written(frame_q[0], 8),
+        float(_as_written(np.array(t), fmt.TIME_FORMAT)),
+        _as_written(keypoints, fmt.POSITION_FORMAT),
+        _as_written(frame_t[0], fmt.TIME_FORMAT),
+        _as_written(frame_p[0], fmt.POSITION_FORMAT),
+        _as_written(frame_q[0], fmt.QUATERNION_FORMAT),
     )
 
 

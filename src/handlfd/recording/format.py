@@ -70,6 +70,11 @@ HAND_BONES = (
     (13, 17), (0, 17), (17, 18), (18, 19), (19, 20),
 )  # fmt: skip
 
+#: How the CSV files write a time [s], a position [m] and a quaternion component.
+TIME_FORMAT = "%.6f"
+POSITION_FORMAT = "%.6f"
+QUATERNION_FORMAT = "%.8f"
+
 HAND_FIELDS = ("t", "k", "x", "y", "z")
 OBJECT_FIELDS = ("t", "m", "x", "y", "z")
 FRAME_FIELDS = ("t", "tx", "ty", "tz", "qx", "qy", "qz", "qw")

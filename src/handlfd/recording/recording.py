@@ -531,9 +531,9 @@ def validate_recording(
 # ----------------------------------------------------------------------------
 # writing
 
-_T_FMT = "%.6f"
-_P_FMT = "%.6f"
-_Q_FMT = "%.8f"
+_T_FMT = fmt.TIME_FORMAT
+_P_FMT = fmt.POSITION_FORMAT
+_Q_FMT = fmt.QUATERNION_FORMAT
 
 
 def _hand_table(rec: Recording) -> tuple[FloatArray, list[str]]:
