@@ -176,6 +176,19 @@ def _print_summary(summary: dict[str, Any]) -> None:
         err_console.print(styled(("problem:", "bold red"), f" {problem}"))
 
 
+#: The columns of a segment in what ``segment`` (its table) and ``record --live`` (a line
+#: each) print.
+SEGMENT_COLUMNS = ("#", "skill", "object", "start [s]", "end [s]", "score")
+
+
+def segment_cells(n: int, seg: Any) -> tuple[str, ...]:
+    """Segment ``n``'s cells under SEGMENT_COLUMNS: its skill (or state), object, start and
+    end [s], score."""
+    label = str(seg.skill) if seg.skill is not None else str(seg.extra.get("state"))
+    score = str(seg.extra.get("score", ""))
+    return str(n), label, str(seg.object), f"{seg.start:.2f}", f"{seg.end:.2f}", score
+
+
 def _print_processing(report: dict[str, Any], out: Path) -> None:
     hand = report["hand"]
     ref = report["reference"]

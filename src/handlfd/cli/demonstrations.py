@@ -10,6 +10,7 @@ import typer
 from rich.table import Table
 
 from handlfd.cli.common import (
+    SEGMENT_COLUMNS,
     AxisRemapOption,
     ForceRun,
     HandFilter,
@@ -25,6 +26,7 @@ from handlfd.cli.common import (
     app,
     err_console,
     out_console,
+    segment_cells,
 )
 
 # -- process's options
@@ -191,18 +193,10 @@ def _segments(  # type: ignore[no-untyped-def]
 def _print_segments(labels: Any, title: str) -> None:
     """The segments as a table: skill (or state), object, start and end [s], score."""
     table = Table(title=title)
-    for col in ("#", "skill", "object", "start [s]", "end [s]", "score"):
+    for col in SEGMENT_COLUMNS:
         table.add_column(col)
     for i, seg in enumerate(labels, 1):
-        label = str(seg.skill) if seg.skill is not None else str(seg.extra.get("state"))
-        table.add_row(
-            str(i),
-            label,
-            str(seg.object),
-            f"{seg.start:.2f}",
-            f"{seg.end:.2f}",
-            str(seg.extra.get("score", "")),
-        )
+        table.add_row(*segment_cells(i, seg))
     out_console.print(table)
 
 

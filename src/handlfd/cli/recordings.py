@@ -10,6 +10,7 @@ from typing import Annotated, Any
 import typer
 
 from handlfd.cli.common import (
+    SEGMENT_COLUMNS,
     AxisRemapOption,
     ForceRecording,
     Noise,
@@ -22,6 +23,7 @@ from handlfd.cli.common import (
     app,
     err_console,
     out_console,
+    segment_cells,
 )
 from handlfd.errors import HandlfdError
 
@@ -417,7 +419,7 @@ def _record_into(
 
 #: The columns of a segment's line while recording: those of ``segment``'s table, and when
 #: the segment was final.
-LIVE_COLUMNS = ("#", "skill", "object", "start [s]", "end [s]", "score", "final at [s]")
+LIVE_COLUMNS = (*SEGMENT_COLUMNS, "final at [s]")
 
 
 def _live_line(*cells: object) -> str:
@@ -429,10 +431,8 @@ def _live_line(*cells: object) -> str:
 
 def _live_cells(n: int, seg: Any, now: float) -> tuple[object, ...]:
     """Segment ``n``'s cells under LIVE_COLUMNS (as ``segment``'s table shows them)."""
-    skill = str(seg.skill) if seg.skill is not None else str(seg.extra.get("state"))
     final_at = float(seg.extra.get("final_at", now))
-    score = seg.extra.get("score", "")
-    return n, skill, seg.object, f"{seg.start:.2f}", f"{seg.end:.2f}", score, f"{final_at:.2f}"
+    return (*segment_cells(n, seg), f"{final_at:.2f}")
 
 
 def _live_segmentation(*, threaded: bool) -> Any:
