@@ -169,11 +169,10 @@ class OnlineSegmenter:
         for name, value in positive.items():
             if not (np.isfinite(value) and value > 0):
                 raise HandlfdError(f"{name} must be a positive number of seconds, got {value}.")
-        for name, value in {"tolerance_s": tolerance_s, "margin_s": margin_s}.items():
+        at_least_0 = {"tolerance_s": tolerance_s, "margin_s": margin_s, "window_s": window_s}
+        for name, value in at_least_0.items():
             if not (np.isfinite(value) and value >= 0):
                 raise HandlfdError(f"{name} must be 0 s or more, got {value}.")
-        if not (np.isfinite(window_s) and window_s >= 0):
-            raise HandlfdError(f"window_s must be 0 s or more, got {window_s}.")
         from handlfd.segmentation.api import load_templates
 
         self._process = process
@@ -473,10 +472,7 @@ class OnlineSegmenter:
         """Emit ``found`` (segments of one update, after the cut), the first starting at
         the cut; ``following``: the segment after them there."""
         if found and following is not None:
-            skills = self.skill_config.skills
-            self._rise_next = (
-                skills[str(following.skill)].rises and not skills[str(found[-1].skill)].rises
-            )
+            self._rise_next = self._rises(following) and not self._rises(found[-1])
         new = []
         for seg in found:
             start = self._cut if self._cut is not None else seg.start
