@@ -12,6 +12,8 @@ import pytest
 from handlfd.processing.pipeline import Demonstration
 from handlfd.segmentation.candidates import candidate_cuts
 from handlfd.segmentation.evidence import (
+    CLOSED_END_S,
+    CLOSED_M,
     LOCATE_TRAVEL_M,
     PUSH_MAX_LIFT_M,
     TOUCH_CLOSING_M,
@@ -65,6 +67,9 @@ def _one_segment(demo: Demonstration, i: int, j: int) -> dict[str, np.ndarray]:
     closes = j > i and bool(np.nanmax(aperture) - aperture[-1] > TOUCH_CLOSING_M)
     tcp_xy = np.nan_to_num(demo.p_ref_tcp[i : j + 1, :2])
     travel = float(np.linalg.norm(tcp_xy[-1] - tcp_xy[0])) if j > i else 0.0
+    # The fingers closed (or not seen) at some moment of the last CLOSED_END_S up to j.
+    w = max(1, round(CLOSED_END_S / float(demo.t[1] - demo.t[0])))
+    closed = bool(np.any(~(demo.aperture[max(j + 1 - w, 0) : j + 1] >= CLOSED_M)))
     at = (horizontal < TOUCH_RADIUS_M) & (above < 0.01) & (above > -0.08)
     touches = _closes_while(aperture, at)
     prox = np.nan_to_num(demo.proximity, nan=np.inf)
@@ -75,7 +80,9 @@ def _one_segment(demo: Demonstration, i: int, j: int) -> dict[str, np.ndarray]:
         "stack": (descent > 0.005) & on_other,
         "move_to": np.full(K, np.all(lift < 0.02)),
         "push": (path_xy > 0.025) & (lift < PUSH_MAX_LIFT_M) & (descent < PUSH_MAX_LIFT_M),
-        "locate": rests & ((passes & (travel >= LOCATE_TRAVEL_M)) | touches) & bool(np.all(rests)),
+        "locate": rests
+        & ((passes & (travel >= LOCATE_TRAVEL_M) & closed) | touches)
+        & bool(np.all(rests)),
     }
 
 
@@ -113,3 +120,20 @@ def test_evidence_of_all_segments_at_once_equals_each_on_its_own(seed, rate, tou
             np.testing.assert_array_equal(values[p], expected, err_msg=f"{skill}, segment {p}")
             found[skill] += int(values[p].sum())
     assert all(n > 0 for n in found.values()), found  # every skill's evidence was seen
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_a_glide_with_open_fingers_is_no_locate(seed) -> None:
+    """A locate glides with the fingers closed (skills.md); the same path with the fingers
+    open is an approach that hovers over its cube (a pick up's), not a locate."""
+    syn = synth_cached("locate,move_to,locate", seed, "realistic", 15.0)
+    demo = process(syn.recording).demonstration
+    for seg in (s for s in syn.labels if s.skill == "locate"):
+        i, j = (int(np.searchsorted(demo.t, x)) for x in (seg.start, seg.end))
+        j = min(j, demo.t.size - 1)
+        idx, pairs, active = np.array([i, j]), np.array([[0, 1]]), np.array([True])
+        k = demo.object_index(int(seg.object))
+        shown = physical_evidence(demo, idx, pairs, active)["locate"][0, k]
+        open_fingers = replace(demo, aperture=np.full(demo.t.size, 0.08))
+        assert shown, f"the demonstrated locate at {seg.start:.1f} s lacks its evidence"
+        assert not physical_evidence(open_fingers, idx, pairs, active)["locate"][0, k]

@@ -27,6 +27,12 @@ PUSH_MAX_LIFT_M = 0.025
 TOUCH_RADIUS_M = 0.025
 #: ... and the fingers close on it: the aperture ends at least this much [m] below its widest.
 TOUCH_CLOSING_M = 0.005
+#: A locate glides with the fingers closed (skills.md): thumb and index tips closer than this
+#: [m] as it ends (closed on nothing they are 1-3 cm apart; on a cube or open, wider: an
+#: approach that pauses over its cube with open fingers is the pick up's, no glide) ...
+CLOSED_M = 0.045
+#: ... at some moment of its last this many seconds (noise on the fingertips).
+CLOSED_END_S = 0.3
 
 
 def physical_evidence(
@@ -40,8 +46,8 @@ def physical_evidence(
     or onto another object;
     move_to: nothing rises with the hand; push: the object slides without being
     lifted or set down; locate: every object rests and the TCP passes over this one,
-    travelling 6 cm or more, or ends centred on it below its top, the fingers closing (a
-    touch: nothing lifted).
+    travelling 6 cm or more with the fingers closed, or ends centred on it below its top,
+    the fingers closing (a touch: nothing lifted).
 
     The segments that start at one candidate cut are judged together: what depends on the
     start (how far an object went from where it was) is accumulated once from there, what
@@ -65,6 +71,12 @@ def physical_evidence(
     over = _counts_before((horizontal < 0.04) & (above > 0.005) & (above < 0.07))
     centred = _counts_before(horizontal < 0.025)
     on_other = _on_another_object(obj)  # (T, K)
+    # The fingers closed at some moment of the last CLOSED_END_S before each sample (unknown,
+    # fingertips not seen, counts as closed: nothing says otherwise).
+    w = max(1, int(round(CLOSED_END_S / dt)))
+    shut = ~(np.nan_to_num(aperture, nan=0.0) >= CLOSED_M)
+    closed_ago = _counts_before(shut)
+    closed_end = closed_ago[1:] - closed_ago[np.maximum(np.arange(1, shut.size + 1) - w, 0)] > 0
     # Ending centred on the object below its top, the fingers closing while it is there (a
     # touch, or a grasp that did not hold; a push closes them on the way).
     at = (horizontal < TOUCH_RADIUS_M) & (above < 0.01) & (above > -0.08)
@@ -103,7 +115,7 @@ def physical_evidence(
         # Nothing moves while the hand glides (a cube still carried onto a stack is no locate).
         ev["locate"][rows] = (
             rests
-            & ((passes & (travel[:, None] >= LOCATE_TRAVEL_M)) | touches)
+            & ((passes & (travel[:, None] >= LOCATE_TRAVEL_M) & closed_end[j, None]) | touches)
             & np.all(rests, axis=1, keepdims=True)
         )
     return ev
