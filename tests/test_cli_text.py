@@ -66,8 +66,10 @@ def test_help_shows_every_declared_unit(path, command, capsys, monkeypatch) -> N
     assert not missing, f"{' '.join(path)} --help lost {missing}"
     # The help texts are not shown escaped either.
     assert "\\[" not in text
-    # Flags show their names, not a type: no "--help <bool>".
+    # Flags show their names, not a type: no "--help <bool>"; a repeatable value its
+    # element's type, not "<list[Path]>".
     assert "<bool>" not in text
+    assert "list[" not in text
     assert re.search(r"--help Show this message and exit\.", text)
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, get_args
 
 import typer
 import typer.core
@@ -63,6 +63,16 @@ def _literal_param(param: Any) -> None:
         param.help = escape(param.help)
     if getattr(param, "is_flag", False) and not getattr(param, "count", False):
         param.metavar = ""
+    desc = getattr(param, "type_descriptor", None)
+    if getattr(desc, "is_list", False) and not getattr(desc, "is_choice", False):
+        # A repeatable value reads as its element's type and "...", not as list[Path].
+        shown = param.metavar if param.param_type_name == "option" and param.metavar else None
+        if shown is None:
+            args = get_args(desc.annotation)
+            element = args[0] if args else str
+            name = "path" if element is Path else getattr(element, "__name__", "str")
+            shown = f"<{name}>..."
+        param.display_type_rich = lambda ctx, shown=shown: shown
 
 
 app = typer.Typer(

@@ -253,6 +253,7 @@ def adapt_cmd(
         list[str],
         typer.Option(
             "--move",
+            metavar="<ID=DX,DY[,DYAW]>",
             help="ID=DX,DY[,DYAW_DEG]: move object ID by DX, DY [m] and turn it [deg]; repeatable.",
         ),
     ],
