@@ -71,12 +71,7 @@ def physical_evidence(
     over = _counts_before((horizontal < 0.04) & (above > 0.005) & (above < 0.07))
     centred = _counts_before(horizontal < 0.025)
     on_other = _on_another_object(obj)  # (T, K)
-    # The fingers closed at some moment of the last CLOSED_END_S before each sample (unknown,
-    # fingertips not seen, counts as closed: nothing says otherwise).
-    w = max(1, int(round(CLOSED_END_S / dt)))
-    shut = ~(np.nan_to_num(aperture, nan=0.0) >= CLOSED_M)
-    closed_ago = _counts_before(shut)
-    closed_end = closed_ago[1:] - closed_ago[np.maximum(np.arange(1, shut.size + 1) - w, 0)] > 0
+    closed_end = _closed_lately(aperture, dt)
     # Ending centred on the object below its top, the fingers closing while it is there (a
     # touch, or a grasp that did not hold; a push closes them on the way).
     at = (horizontal < TOUCH_RADIUS_M) & (above < 0.01) & (above > -0.08)
@@ -124,6 +119,16 @@ def physical_evidence(
 def _counts_before(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
     """``out[t]``: how many samples before t hold ``mask`` (T, K): (T + 1, K)."""
     return np.concatenate([np.zeros((1, *mask.shape[1:]), dtype=np.int64), np.cumsum(mask, 0)])
+
+
+def _closed_lately(aperture: FloatArray, dt: float) -> NDArray[np.bool_]:
+    """Per sample: the fingers closed (under :data:`CLOSED_M`) at some moment of the last
+    :data:`CLOSED_END_S` up to it. Unknown (fingertips not seen) counts as closed: nothing
+    says otherwise."""
+    w = max(1, int(round(CLOSED_END_S / dt)))
+    shut = ~(np.nan_to_num(aperture, nan=0.0) >= CLOSED_M)
+    before = _counts_before(shut)
+    return before[1:] - before[np.maximum(np.arange(1, shut.size + 1) - w, 0)] > 0
 
 
 def _on_another_object(obj: FloatArray) -> NDArray[np.bool_]:
