@@ -39,6 +39,7 @@ HANDLFD_FILES = frozenset(
         "simulation.json",
         "simulation.md",
         "joint_trajectory.csv",
+        "robot_state.npz",
         "video.mp4",
         "segmentation.md",
         "model.json",
@@ -51,6 +52,8 @@ def _looks_like_ours(path: Path) -> bool:
     names = {p.name for p in path.iterdir()}
     if names & HANDLFD_FILES:
         return True
+    if (path / "meta" / "info.json").is_file() and names <= {"meta", "data", "videos"}:
+        return True  # a LeRobot dataset (handlfd export lerobot)
     # A folder of handlfd outputs (e.g. template sets): every entry is ours.
     subdirs = [p for p in path.iterdir() if p.is_dir()]
     return (

@@ -167,6 +167,7 @@ def _checked(run: PlanRunner, expected: dict[int, FloatArray], wall0: float) -> 
         events=events,
         joint_trajectory=np.array(run.traj),
         steps=run.steps,
+        state=run.state.arrays(),
     )
 
 

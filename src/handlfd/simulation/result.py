@@ -1,5 +1,6 @@
 """What a run on the simulated arm leaves: ExecutionResult (its events, one record per
-program step), execution.json (and its schema), joint_trajectory.csv, video.mp4."""
+program step), execution.json (and its schema), joint_trajectory.csv (the commands),
+robot_state.npz (what the arm and the cubes measured, :class:`RunState`), video.mp4."""
 
 from __future__ import annotations
 
@@ -54,6 +55,74 @@ class StepRecord:
         return cls(**{k: data[k] for k in cls.__dataclass_fields__})
 
 
+#: The run folder's file of what was measured per control step (:class:`RunState`).
+ROBOT_STATE_FILE = "robot_state.npz"
+
+
+class RunState:
+    """What the simulated arm and cubes measured at each control step (the commands are
+    ``joint_trajectory``): :meth:`arrays` gives them as ``robot_state.npz`` holds them.
+
+    ``t`` (T,) [s]; ``q_arm`` (T, 7) joint positions [rad]; ``gripper_m`` (T,) the
+    fingers' opening [m]; ``p_tcp`` (T, 3) [m] and ``q_tcp`` (T, 4) (x, y, z, w) the TCP
+    pose; ``object_ids`` (K,) the cubes' marker ids; ``p_obj`` (T, K, 3) [m] and ``q_obj``
+    (T, K, 4) (x, y, z, w) each cube's centre pose. Frame: the world (the table's, which
+    is the demonstration's reference frame); quaternions sign-continuous in time.
+    """
+
+    def __init__(self, object_ids: list[int], model: Any) -> None:
+        self.object_ids = np.array(object_ids, dtype=np.int64)
+        self._bodies = np.array([model.body(f"cube{m}").id for m in object_ids], dtype=np.int64)
+        self._tcp = model.site("tcp").id
+        self._rows: list[FloatArray] = []
+
+    def record(self, data: Any, arm_qpos: FloatArray, finger_qpos: list[int]) -> None:
+        """The state of ``data`` now (its arm joints at ``arm_qpos``, fingers at
+        ``finger_qpos`` in ``data.qpos``)."""
+        self._rows.append(
+            np.concatenate(
+                [
+                    [data.time],
+                    data.qpos[arm_qpos],
+                    [data.qpos[finger_qpos].sum()],
+                    data.site_xpos[self._tcp],
+                    data.site_xmat[self._tcp],
+                    data.xpos[self._bodies].ravel(),
+                    data.xquat[self._bodies].ravel(),
+                ]
+            )
+        )
+
+    def arrays(self) -> dict[str, FloatArray]:
+        """The recorded states as arrays (the names of ``robot_state.npz``)."""
+        from handlfd.geometry import quat_from_matrix
+
+        k = self.object_ids.size
+        rows = np.array(self._rows).reshape(len(self._rows), 1 + 7 + 1 + 3 + 9 + 7 * k)
+        n = rows.shape[0]
+        q_obj = rows[:, 21 + 3 * k :].reshape(n, k, 4)[..., [1, 2, 3, 0]]  # MuJoCo's w first
+        return {
+            "t": rows[:, 0],
+            "q_arm": rows[:, 1:8],
+            "gripper_m": rows[:, 8],
+            "p_tcp": rows[:, 9:12],
+            "q_tcp": _continuous(quat_from_matrix(rows[:, 12:21].reshape(n, 3, 3))),
+            "object_ids": self.object_ids,
+            "p_obj": rows[:, 21 : 21 + 3 * k].reshape(n, k, 3),
+            "q_obj": np.stack([_continuous(q_obj[:, j]) for j in range(k)], axis=1) if k else q_obj,
+        }
+
+
+def _continuous(q: FloatArray) -> FloatArray:
+    """Quaternions (n, 4) with their signs flipped so that each is in the hemisphere of the
+    one before (q and -q are one rotation; a trajectory should not jump between them)."""
+    if q.shape[0] < 2:
+        return q
+    dots = np.sum(q[1:] * q[:-1], axis=1)
+    signs = np.cumprod(np.concatenate([[1.0], np.where(dots < 0, -1.0, 1.0)]))
+    return q * signs[:, None]
+
+
 @dataclass
 class ExecutionResult:
     mode: str
@@ -71,6 +140,9 @@ class ExecutionResult:
     #: The part of ``path_length_m`` that corrections added (pushes again, grasps made
     #: again, the ways back to the plan).
     correction_path_m: float = 0.0
+    #: What the arm and the cubes measured per control step (``robot_state.npz``), the
+    #: names of :meth:`RunState.arrays`; None when the run did not record it.
+    state: dict[str, FloatArray] | None = None
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -104,8 +176,8 @@ def execution_schema() -> dict[str, Any]:
 
 
 def write_execution(stage: Path, result: ExecutionResult, video: Any = None) -> list[str]:
-    """execution.json, joint_trajectory.csv (and, given its recorder, video.mp4) of a run
-    into folder ``stage``; the names written."""
+    """execution.json, joint_trajectory.csv, robot_state.npz (when the run recorded it)
+    and, given its recorder, video.mp4 of a run into folder ``stage``; the names written."""
     (stage / "execution.json").write_text(json.dumps(result.to_json(), indent=2) + "\n")
     header = "t_s," + ",".join(f"joint{i}_rad" for i in range(1, 8)) + ",gripper_opening_m"
     np.savetxt(
@@ -117,6 +189,11 @@ def write_execution(stage: Path, result: ExecutionResult, video: Any = None) -> 
         comments="",
     )
     written = ["execution.json", "joint_trajectory.csv"]
+    if result.state is not None:
+        from handlfd.recording.csvtable import write_npz_atomic
+
+        write_npz_atomic(stage / ROBOT_STATE_FILE, dict(result.state), compress=False)
+        written.append(ROBOT_STATE_FILE)
     if video is not None:
         video.write(stage / "video.mp4")
         written.append("video.mp4")

@@ -26,7 +26,7 @@ from handlfd.simulation.ik import IKSolver, UnreachableError
 from handlfd.simulation.paths import _symmetric_choice
 from handlfd.simulation.plan import Phase
 from handlfd.simulation.reach import fit_to_reach
-from handlfd.simulation.result import StepRecord
+from handlfd.simulation.result import RunState, StepRecord
 from handlfd.simulation.scene import (
     ACCELERATION_LIMITS,
     ARM_JOINTS,
@@ -90,7 +90,8 @@ class PlanRunner:
 
     ``initial``: each object's marker pose (4, 4) at the start; ``video``: a callable
     ``(model, data) -> None`` called at 30 Hz of simulated time. What the run records:
-    ``traj`` (time, joint commands, gripper opening per control step), ``tcp_path`` (the
+    ``traj`` (time, joint commands, gripper opening per control step), ``state`` (what the
+    arm and the cubes measured then: joints, fingers, TCP, cubes), ``tcp_path`` (the
     TCP's positions [m]), ``tcp_correcting`` (whether a correction ran then), ``events``,
     ``steps``, and ``collided`` (an arm link or the palm touched the table).
     """
@@ -131,6 +132,7 @@ class PlanRunner:
         self._find_geoms()
         self.steps_per_ctrl = max(1, int(round(CONTROL_DT / model.opt.timestep)))
         self.traj: list[FloatArray] = []
+        self.state = RunState(sorted(self.cubes), self.model)
         self.tcp_path: list[FloatArray] = []
         self.next_frame = 0.0
         self.collided = False
@@ -211,6 +213,7 @@ class PlanRunner:
         for _ in range(self.steps_per_ctrl):
             self.mj.mj_step(model, data)
         self.traj.append(np.concatenate([[data.time], q_cmd, [2 * g_cmd]]))
+        self.state.record(data, self.arm_qpos, self.finger_qpos)
         self.tcp_path.append(data.site("tcp").xpos.copy())
         self.tcp_correcting.append(self.correcting)
         if not self.collided:
