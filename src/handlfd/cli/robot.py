@@ -141,9 +141,10 @@ def _simulate_recording(  # type: ignore[no-untyped-def]
     templates=None,
 ) -> Any:
     """The recording ``rec`` taught (its ``segments``, or segmented now) and run in ``mode``;
-    the segments (segmented) and the execution into the run folder."""
+    the demonstration, the segments (segmented) and the execution into the run folder."""
     from handlfd import workflow
     from handlfd.outputs import staged_output
+    from handlfd.processing import DEMONSTRATION_FILE
     from handlfd.recording import read_labels, read_recording, write_labels
 
     recording = read_recording(rec)
@@ -158,6 +159,7 @@ def _simulate_recording(  # type: ignore[no-untyped-def]
             source=str(rec),
             say=_note,
         )
+        taught.processed.demonstration.save(stage / DEMONSTRATION_FILE)
         if mode == Mode.segmented:
             write_labels(taught.labels, stage / "segments.json")
         bar.update(task, advance=1, description="simulating")
