@@ -20,6 +20,7 @@ FFmpeg the video (H.264, yuv420p, the ``sim`` extra).
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -301,7 +302,7 @@ def _write_video(episodes: list[Episode], path: Path) -> dict[str, Any]:
         for ep in episodes:
             hist = np.zeros((3, 256), dtype=np.int64)
             n = 0
-            for frame in imageio.get_reader(ep.video):
+            for frame in video_frames(ep.video):
                 size = frame.shape
                 writer.append_data(frame)
                 for c in range(3):
@@ -331,6 +332,29 @@ def _write_video(episodes: list[Episode], path: Path) -> dict[str, Any]:
         },
     }
     return {"feature": feature, "histograms": np.array(histograms), "frames": frames}
+
+
+def video_frames(path: Path) -> Iterator[NDArray[np.uint8]]:
+    """The frames (H, W, 3) of the video ``path``, in turn, decoded by FFmpeg (its pipes
+    closed at the end, or when the caller stops)."""
+    import subprocess
+
+    import imageio_ffmpeg
+
+    header = imageio_ffmpeg.read_frames(str(path))
+    width, height = next(header)["size"]
+    header.close()  # FFmpeg still runs: closing stops it
+    command = [imageio_ffmpeg.get_ffmpeg_exe(), "-loglevel", "error", "-i", str(path)]
+    command += ["-f", "rawvideo", "-pix_fmt", "rgb24", "-"]
+    size = width * height * 3
+    with subprocess.Popen(command, stdout=subprocess.PIPE) as ffmpeg:
+        assert ffmpeg.stdout is not None
+        try:
+            while len(raw := ffmpeg.stdout.read(size)) == size:
+                yield np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 3)
+        finally:
+            ffmpeg.stdout.close()
+            ffmpeg.kill()
 
 
 def _write_episodes(
