@@ -32,19 +32,18 @@ def export_lerobot_cmd(
     its subtask."""
     from handlfd.errors import HandlfdError
     from handlfd.export.episodes import read_episode
-    from handlfd.export.lerobot import _pyarrow, write_dataset
+    from handlfd.export.lerobot import require_pyarrow, write_dataset
     from handlfd.outputs import staged_output
 
     if source not in ("robot", "demonstration"):
         raise HandlfdError(f"--source must be robot or demonstration, not {source!r}.")
-    _pyarrow()  # the extra asked for before any run is read
+    require_pyarrow()  # the extra asked for before any run is read
     episodes = [read_episode(run, source) for run in runs]  # type: ignore[arg-type]
     with staged_output(out, force=force) as stage:
-        info = write_dataset(
-            episodes, stage, robot_type="kuka_iiwa14" if source == "robot" else None
-        )
+        info = write_dataset(episodes, stage)
     video = "with video" if info["video_path"] else "no video"
+    n = info["total_episodes"]
     out_console.print(
-        f"LeRobot dataset -> {out}: {info['total_episodes']} episodes, "
+        f"LeRobot dataset -> {out}: {n} episode{'s' if n != 1 else ''}, "
         f"{info['total_frames']} frames at {info['fps']} fps ({source}, {video})"
     )

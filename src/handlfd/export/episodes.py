@@ -109,6 +109,8 @@ def robot_episode(run: Path) -> Episode:
             steps.size, 7 * len(ids)
         ),
     }
+    if not ids:  # no cube: no environment
+        del vectors["observation.environment_state"]
     video = run / "video.mp4" if (run / "video.mp4").is_file() else None
     return Episode(
         run=run,
@@ -184,10 +186,9 @@ def demonstration_episode(run: Path) -> Episode:
         "observation.state": state,
         "action": state[np.minimum(np.arange(1, t.size + 1), t.size - 1)],
         "observation.tcp_pose": state[:, :7],
-        "observation.environment_state": np.column_stack(objects)
-        if objects
-        else np.zeros((t.size, 0)),
     }
+    if objects:  # a hand alone has no environment
+        vectors["observation.environment_state"] = np.column_stack(objects)
     segments = [s for s in labels if s.skill is not None]
     if not segments:
         raise HandlfdError(f"{run / 'segments.json'} names no skill; segment it again.")

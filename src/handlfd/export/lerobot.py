@@ -42,7 +42,8 @@ QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
 INDEX_COLUMNS = ("frame_index", "episode_index", "index", "task_index", "subtask_index")
 
 
-def _pyarrow() -> Any:
+def require_pyarrow() -> tuple[Any, Any]:
+    """pyarrow and pyarrow.parquet; one sentence naming the ``dataset`` extra without."""
     from handlfd.extras import require
 
     require("pyarrow", "dataset", "Exporting a LeRobot dataset")
@@ -75,7 +76,7 @@ def write_dataset(
 ) -> dict[str, Any]:
     """``episodes`` as a LeRobotDataset v3.0 in folder ``root`` (created, empty); its
     ``info.json`` returned."""
-    pa, pq = _pyarrow()
+    pa, pq = require_pyarrow()
     check_episodes(episodes)
     tasks = list(dict.fromkeys(ep.task for ep in episodes))
     skills = list(dict.fromkeys(s for ep in episodes for s in ep.skills))
