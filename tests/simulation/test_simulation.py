@@ -66,6 +66,22 @@ def test_a_grasped_cube_is_lifted_and_placed() -> None:
     assert result.success
     assert any(isinstance(e, Waited) and e.wait_for == "grasp" and e.secure for e in result.events)
     _check_schema(result)
+    _check_state(result, log)
+
+
+def _check_state(result, log: CubeLog) -> None:  # type: ignore[no-untyped-def]
+    """robot_state.npz's arrays: a row per control step, at the commands' times; the cubes
+    where the video callback saw them at its frames; the arm near its commands."""
+    state = result.state
+    assert np.array_equal(state["t"], result.joint_trajectory[:, 0])
+    frames = np.searchsorted(state["t"], log.t)
+    assert np.array_equal(state["t"][frames], log.t)
+    for k, m in enumerate(state["object_ids"]):
+        assert np.allclose(state["p_obj"][frames, k], log.p[f"cube{m}"], atol=1e-9)
+    assert np.allclose(np.linalg.norm(state["q_tcp"], axis=1), 1.0)
+    assert np.all(np.sum(state["q_tcp"][1:] * state["q_tcp"][:-1], axis=1) > 0)  # continuous
+    assert np.median(np.abs(state["q_arm"] - result.joint_trajectory[:, 1:8])) < 0.01
+    assert str(state["robot_xml"]) == ""
 
 
 def test_a_stack_stands() -> None:
@@ -139,6 +155,7 @@ def test_another_arm_from_an_mjcf_file_gets_the_gripper(tmp_path) -> None:
         demo, mode="segmented", labels=syn.labels, scene=SceneConfig(robot_xml=str(arm))
     )
     assert result.success, result.objects
+    assert str(result.state["robot_xml"]) == str(arm)  # the export cannot render it again
     with pytest.raises(Exception, match="no flange site"):
         simulate(
             demo,

@@ -66,11 +66,13 @@ class RunState:
     ``t`` (T,) [s]; ``q_arm`` (T, 7) joint positions [rad]; ``gripper_m`` (T,) the
     fingers' opening [m]; ``p_tcp`` (T, 3) [m] and ``q_tcp`` (T, 4) (x, y, z, w) the TCP
     pose; ``object_ids`` (K,) the cubes' marker ids; ``p_obj`` (T, K, 3) [m] and ``q_obj``
-    (T, K, 4) (x, y, z, w) each cube's centre pose. Frame: the world (the table's, which
-    is the demonstration's reference frame); quaternions sign-continuous in time.
+    (T, K, 4) (x, y, z, w) each cube's centre pose; ``robot_xml`` the arm's MJCF file
+    ("": the bundled iiwa 14). Frame: the world (the table's, which is the
+    demonstration's reference frame); quaternions sign-continuous in time.
     """
 
-    def __init__(self, object_ids: list[int], model: Any) -> None:
+    def __init__(self, object_ids: list[int], model: Any, robot_xml: str | None = None) -> None:
+        self.robot_xml = robot_xml or ""
         self.object_ids = np.array(object_ids, dtype=np.int64)
         self._bodies = np.array([model.body(f"cube{m}").id for m in object_ids], dtype=np.int64)
         self._tcp = model.site("tcp").id
@@ -93,7 +95,7 @@ class RunState:
             )
         )
 
-    def arrays(self) -> dict[str, FloatArray]:
+    def arrays(self) -> dict[str, Any]:
         """The recorded states as arrays (the names of ``robot_state.npz``)."""
         from handlfd.geometry import quat_from_matrix
 
@@ -108,6 +110,7 @@ class RunState:
             "p_tcp": rows[:, 9:12],
             "q_tcp": _continuous(quat_from_matrix(rows[:, 12:21].reshape(n, 3, 3))),
             "object_ids": self.object_ids,
+            "robot_xml": np.array(self.robot_xml),
             "p_obj": rows[:, 21 : 21 + 3 * k].reshape(n, k, 3),
             "q_obj": np.stack([_continuous(q_obj[:, j]) for j in range(k)], axis=1) if k else q_obj,
         }
@@ -142,7 +145,7 @@ class ExecutionResult:
     correction_path_m: float = 0.0
     #: What the arm and the cubes measured per control step (``robot_state.npz``), the
     #: names of :meth:`RunState.arrays`; None when the run did not record it.
-    state: dict[str, FloatArray] | None = None
+    state: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
         return {

@@ -132,7 +132,7 @@ class PlanRunner:
         self._find_geoms()
         self.steps_per_ctrl = max(1, int(round(CONTROL_DT / model.opt.timestep)))
         self.traj: list[FloatArray] = []
-        self.state = RunState(sorted(self.cubes), self.model)
+        self.state = RunState(sorted(self.cubes), self.model, scene.robot_xml)
         self.tcp_path: list[FloatArray] = []
         self.next_frame = 0.0
         self.collided = False

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 #: Width and height [px] of the videos.
 VIDEO_SIZE = (640, 480)
@@ -49,3 +52,37 @@ class VideoRecorder:
             self._renderer.close()
             self._renderer = None
         return path
+
+
+def render_states(
+    state: dict[str, Any], steps: Any, base_xyz: tuple[float, ...], base_yaw_deg: float
+) -> Iterator[Any]:
+    """The frames (H, W, 3) the run's video would have shown at control ``steps``, rendered
+    again from what the run measured then (``robot_state.npz``: the arm's joints, the
+    fingers, the cubes' poses) in the scene of its robot base (the ``robot base`` event)."""
+    import mujoco
+
+    from handlfd.simulation.scene import FINGER_JOINTS, SceneConfig, arm_joints, build_model
+
+    ensure_offscreen_gl()
+    ids = [int(m) for m in state["object_ids"]]
+    scene = SceneConfig(base_xyz=tuple(base_xyz), base_yaw=float(np.radians(base_yaw_deg)))  # type: ignore[arg-type]
+    model = build_model(scene, {m: (state["p_obj"][0, k], 0.0) for k, m in enumerate(ids)})
+    model.vis.quality.offsamples = 0
+    data = mujoco.MjData(model)
+    arm = [model.joint(j).qposadr[0] for j in arm_joints(model)]
+    fingers = [model.joint(f).qposadr[0] for f in FINGER_JOINTS]
+    cubes = [model.joint(f"cube{m}").qposadr[0] for m in ids]
+    renderer = mujoco.Renderer(model, height=VIDEO_SIZE[1], width=VIDEO_SIZE[0])
+    try:
+        for k in steps:
+            data.qpos[arm] = state["q_arm"][k]
+            data.qpos[fingers] = state["gripper_m"][k] / 2
+            for j, adr in enumerate(cubes):
+                q = state["q_obj"][k, j]
+                data.qpos[adr : adr + 7] = [*state["p_obj"][k, j], q[3], q[0], q[1], q[2]]
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera="front")
+            yield renderer.render().copy()
+    finally:
+        renderer.close()
