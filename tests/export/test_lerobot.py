@@ -182,7 +182,7 @@ def test_the_video_holds_every_episode_at_the_frame_rate(runs: dict[str, Path]) 
     video (re-encoded: its last frame nearer the run's own than the other run's)."""
     import imageio_ffmpeg
 
-    from handlfd.export.lerobot import video_frames
+    from handlfd.export.episodes import video_frames
 
     ds = runs["robot"]
     _, data, episodes = _read(ds)
@@ -211,6 +211,25 @@ def test_the_video_holds_every_episode_at_the_frame_rate(runs: dict[str, Path]) 
         last = kept[ep["dataset_to_index"] - 1]
         other = runs["adapted" if run == runs["sim"] else "sim"]
         assert np.abs(last - last_of[run][1]).mean() < np.abs(last - last_of[other][1]).mean()
+
+
+def test_a_run_without_video_is_rendered_again(runs: dict[str, Path], tmp_path: Path) -> None:
+    """The frames rendered from what the run measured are the frames its video took (the
+    same within the video's compression, nearer than the frames 5 later)."""
+    from handlfd.export.episodes import video_frames
+
+    bare = tmp_path / "bare"
+    shutil.copytree(runs["sim"], bare)
+    (bare / "video.mp4").unlink()
+    assert main(["export", "lerobot", str(bare), "--out", str(tmp_path / "ds")]) == 0
+    rendered = list(video_frames(tmp_path / "ds" / VIDEO))
+    recorded = list(video_frames(runs["sim"] / "video.mp4"))
+    assert len(rendered) == len(recorded)
+    near, later = [], []
+    for i in range(0, len(rendered) - 5, 10):
+        near.append(np.abs(rendered[i].astype(float) - recorded[i]).mean())
+        later.append(np.abs(rendered[i].astype(float) - recorded[i + 5]).mean())
+    assert max(near) < 1.0 and np.mean(near) < np.mean(later) / 2
 
 
 def test_the_demonstration_dataset(runs: dict[str, Path]) -> None:
@@ -262,12 +281,15 @@ def test_bad_input_is_one_sentence(runs: dict[str, Path], tmp_path: Path, capsys
     assert main([*cmd, "--out", str(out)]) == 2
     assert "has no demonstration.npz" in capsys.readouterr().err
     assert main(["export", "lerobot", str(runs["sim"]), "--source", "hand", "--out", str(out)]) == 2
-    # a run without a video beside runs with one
-    bare = tmp_path / "bare"
-    shutil.copytree(runs["sim"], bare)
-    (bare / "video.mp4").unlink()
-    assert main(["export", "lerobot", str(runs["sim"]), str(bare), "--out", str(out)]) == 2
-    assert "has no video.mp4" in capsys.readouterr().err and not out.exists()
+    # a run of another arm without its video: handlfd cannot render that arm again
+    other = tmp_path / "other-arm"
+    shutil.copytree(runs["sim"], other)
+    (other / "video.mp4").unlink()
+    with np.load(other / "robot_state.npz") as state:
+        arrays = {k: state[k] for k in state.files}
+    np.savez(other / "robot_state.npz", **{**arrays, "robot_xml": np.array("panda.xml")})
+    assert main(["export", "lerobot", str(runs["sim"]), str(other), "--out", str(out)]) == 2
+    assert "another arm" in capsys.readouterr().err and not out.exists()
 
 
 def test_an_existing_dataset_is_replaced_only_with_force(

@@ -4,7 +4,8 @@ demonstration it reproduced, sampled at one frame rate with the skill of every f
 A run folder is what ``handlfd simulate`` (or ``demo``, ``adapt``) wrote:
 ``execution.json`` (events, steps), ``joint_trajectory.csv`` (the commands per control
 step), ``robot_state.npz`` (what the arm and the cubes measured then), ``video.mp4``
-(with ``--video``), ``segments.json`` and ``demonstration.npz`` (from a recording).
+(with ``--video``; without, the frames are rendered again from ``robot_state.npz``),
+``segments.json`` and ``demonstration.npz`` (from a recording).
 
 Frames of the robot are the control steps at which the video takes its frames (the first
 step at or after each 1/30 s of simulated time), so frame ``i`` of the data and of the
@@ -15,6 +16,7 @@ table's frame (the demonstration's reference frame).
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -42,9 +44,10 @@ class Episode:
 
     ``vectors``: feature name -> (T, n) values (``observation.state``, ``action``, ...),
     named by ``names``; ``skills`` (T,) the skill of every frame; ``task`` what the whole
-    episode does ("pick up cube 3, place cube 3"); ``video`` the run's video whose frame
-    ``i`` shows frame ``i`` (None: the run has none); ``object_ids`` the cubes in
-    ``observation.environment_state``, in order.
+    episode does ("pick up cube 3, place cube 3"); ``video`` yields the camera's frames
+    (H, W, 3), frame ``i`` showing frame ``i`` (the run's video.mp4, or rendered again from
+    what it measured; None: no camera, or another arm than the bundled one without a
+    video); ``object_ids`` the cubes in ``observation.environment_state``, in order.
     """
 
     run: Path
@@ -53,7 +56,7 @@ class Episode:
     vectors: dict[str, FloatArray]
     names: dict[str, list[str]]
     object_ids: tuple[int, ...]
-    video: Path | None
+    video: Callable[[], Iterator[NDArray[np.uint8]]] | None
 
     @property
     def length(self) -> int:
@@ -111,7 +114,7 @@ def robot_episode(run: Path) -> Episode:
     }
     if not ids:  # no cube: no environment
         del vectors["observation.environment_state"]
-    video = run / "video.mp4" if (run / "video.mp4").is_file() else None
+    video = _camera(run, state, steps, execution["events"])
     return Episode(
         run=run,
         task=", ".join(s["what"] for s in execution.get("steps", []) if s.get("what")),
@@ -121,6 +124,49 @@ def robot_episode(run: Path) -> Episode:
         object_ids=ids,
         video=video,
     )
+
+
+def _camera(
+    run: Path, state: dict, steps: NDArray[np.int64], events: list[dict]
+) -> Callable[[], Iterator[NDArray[np.uint8]]] | None:
+    """The frames of the run's camera: its video.mp4, or rendered again from its states in
+    the scene of its robot base (None for another arm than the bundled one: only a video
+    shows it)."""
+    if (run / "video.mp4").is_file():
+        return lambda: video_frames(run / "video.mp4")
+    if str(state.get("robot_xml", "")):
+        return None
+    base = next(e for e in events if e["event"] == "robot base")
+
+    def render() -> Iterator[NDArray[np.uint8]]:
+        from handlfd.simulation.video import render_states
+
+        return render_states(state, steps, base["base_xyz"], base["base_yaw_deg"])
+
+    return render
+
+
+def video_frames(path: Path) -> Iterator[NDArray[np.uint8]]:
+    """The frames (H, W, 3) of the video ``path``, in turn, decoded by FFmpeg (its pipes
+    closed at the end, or when the caller stops)."""
+    import subprocess
+
+    import imageio_ffmpeg
+
+    header = imageio_ffmpeg.read_frames(str(path))
+    width, height = next(header)["size"]
+    header.close()  # FFmpeg still runs: closing stops it
+    command = [imageio_ffmpeg.get_ffmpeg_exe(), "-loglevel", "error", "-i", str(path)]
+    command += ["-f", "rawvideo", "-pix_fmt", "rgb24", "-"]
+    size = width * height * 3
+    with subprocess.Popen(command, stdout=subprocess.PIPE) as ffmpeg:
+        assert ffmpeg.stdout is not None
+        try:
+            while len(raw := ffmpeg.stdout.read(size)) == size:
+                yield np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 3)
+        finally:
+            ffmpeg.stdout.close()
+            ffmpeg.kill()
 
 
 def _names(ids: tuple[int, ...], state: list[str]) -> dict[str, list[str]]:

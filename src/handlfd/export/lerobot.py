@@ -14,13 +14,13 @@ The layout (what ``lerobot.datasets.LeRobotDataset(repo_id, root=...)`` reads)::
 
 The skill of every frame is its subtask (``subtask_index``; LeRobot gives it as
 ``item["subtask"]``). pyarrow writes the parquet files (the ``dataset`` extra), imageio's
-FFmpeg the video (H.264, yuv420p, the ``sim`` extra).
+FFmpeg the video (H.264, yuv420p, the ``sim`` extra: the runs' videos, or frames rendered
+again from what a run without one measured).
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -66,8 +66,8 @@ def check_episodes(episodes: list[Episode]) -> None:
     if any(with_video) and not all(with_video):
         missing = episodes[with_video.index(False)].run
         raise HandlfdError(
-            f"{missing} has no video.mp4 while other runs have one: simulate it with --video, "
-            "or export runs that all have (or all lack) a video."
+            f"{missing} has no video.mp4 and ran another arm than the bundled one (which "
+            "handlfd cannot render again): simulate it with --video."
         )
 
 
@@ -285,8 +285,9 @@ def _image_stats(hist: NDArray[np.int64], frames: int) -> dict[str, Any]:
 
 
 def _write_video(episodes: list[Episode], path: Path) -> dict[str, Any]:
-    """Every episode's video, one after the other, as one H.264 (yuv420p) MP4 at FPS; each
-    episode's frame count checked against its frames, and each channel's histogram."""
+    """Every episode's camera frames, one episode after the other, as one H.264 (yuv420p)
+    MP4 at FPS; each episode's frame count checked against its frames, and each channel's
+    histogram."""
     import imageio.v2 as imageio
 
     path.parent.mkdir(parents=True)
@@ -303,7 +304,7 @@ def _write_video(episodes: list[Episode], path: Path) -> dict[str, Any]:
         for ep in episodes:
             hist = np.zeros((3, 256), dtype=np.int64)
             n = 0
-            for frame in video_frames(ep.video):
+            for frame in ep.video():
                 size = frame.shape
                 writer.append_data(frame)
                 for c in range(3):
@@ -311,8 +312,8 @@ def _write_video(episodes: list[Episode], path: Path) -> dict[str, Any]:
                 n += 1
             if n != ep.length:
                 raise HandlfdError(
-                    f"{ep.video} has {n} frames, its run {ep.length} at {FPS} fps: "
-                    "simulate the run again with --video."
+                    f"{ep.run / 'video.mp4'} has {n} frames, its run {ep.length} at {FPS} "
+                    "fps: simulate the run again with --video."
                 )
             histograms.append(hist)
             frames.append(n)
@@ -333,29 +334,6 @@ def _write_video(episodes: list[Episode], path: Path) -> dict[str, Any]:
         },
     }
     return {"feature": feature, "histograms": np.array(histograms), "frames": frames}
-
-
-def video_frames(path: Path) -> Iterator[NDArray[np.uint8]]:
-    """The frames (H, W, 3) of the video ``path``, in turn, decoded by FFmpeg (its pipes
-    closed at the end, or when the caller stops)."""
-    import subprocess
-
-    import imageio_ffmpeg
-
-    header = imageio_ffmpeg.read_frames(str(path))
-    width, height = next(header)["size"]
-    header.close()  # FFmpeg still runs: closing stops it
-    command = [imageio_ffmpeg.get_ffmpeg_exe(), "-loglevel", "error", "-i", str(path)]
-    command += ["-f", "rawvideo", "-pix_fmt", "rgb24", "-"]
-    size = width * height * 3
-    with subprocess.Popen(command, stdout=subprocess.PIPE) as ffmpeg:
-        assert ffmpeg.stdout is not None
-        try:
-            while len(raw := ffmpeg.stdout.read(size)) == size:
-                yield np.frombuffer(raw, dtype=np.uint8).reshape(height, width, 3)
-        finally:
-            ffmpeg.stdout.close()
-            ffmpeg.kill()
 
 
 def _write_episodes(
