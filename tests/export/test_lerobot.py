@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -290,6 +291,15 @@ def test_bad_input_is_one_sentence(runs: dict[str, Path], tmp_path: Path, capsys
     np.savez(other / "robot_state.npz", **{**arrays, "robot_xml": np.array("panda.xml")})
     assert main(["export", "lerobot", str(runs["sim"]), str(other), "--out", str(out)]) == 2
     assert "another arm" in capsys.readouterr().err and not out.exists()
+
+
+def test_without_pyarrow_the_extra_is_named(
+    runs: dict[str, Path], tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # import fails
+    assert main(["export", "lerobot", str(runs["sim"]), "--out", str(tmp_path / "ds")]) == 2
+    err = capsys.readouterr().err
+    assert "needs pyarrow: pip install 'handlfd[dataset]'" in " ".join(err.split())
 
 
 def test_an_existing_dataset_is_replaced_only_with_force(
