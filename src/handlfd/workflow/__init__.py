@@ -13,9 +13,12 @@ call these functions; the stages do the work. ::
 
 The chain is written here once, a module per part: :mod:`~handlfd.workflow.teach` (the
 demonstration), :mod:`~handlfd.workflow.robot` (adapting and running the task),
-:mod:`~handlfd.workflow.demo` (the bundled demonstration, end to end).
+:mod:`~handlfd.workflow.demo` (the bundled demonstration, end to end),
+:mod:`~handlfd.workflow.batch` (many recordings, a run folder each and a summary; where they
+run: :mod:`~handlfd.workflow.parallel`).
 """
 
+from handlfd.workflow.batch import BatchResult, batch, find_recordings
 from handlfd.workflow.demo import DEMO_MOVE, DemoRun, bundled_demo_path, demo
 from handlfd.workflow.robot import (
     adapt,
@@ -41,15 +44,18 @@ __all__ = [
     "DEMO_MOVE",
     "MOTIONS",
     "Adapted",
+    "BatchResult",
     "DemoRun",
     "Motion",
     "Moves",
     "Say",
     "Taught",
     "adapt",
+    "batch",
     "bundled_demo_path",
     "check_same_task",
     "demo",
+    "find_recordings",
     "motion_source",
     "online_segmenter",
     "process",

@@ -1,0 +1,213 @@
+"""Where the recordings of a batch run: this process, local processes, or a Ray cluster.
+
+A recording runs in one process with one thread (the recordings are what runs in
+parallel): every worker gets :data:`WORKER_ENV`. Ray is an optional extra (``pip install
+'handlfd[cluster]'``), imported here only when it runs; without it, several workers are
+local processes (started fresh, "spawn": nothing of this process's state is shared).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any, Literal, TypeVar
+
+from handlfd.errors import HandlfdError
+from handlfd.workflow.taught import Say, _quiet
+
+Engine = Literal["auto", "inline", "processes", "ray"]
+#: auto: Ray when installed (local processes without), this process for one worker;
+#: inline: this process; processes: local processes; ray: a local Ray, or the cluster at
+#: ``address``.
+ENGINES: tuple[Engine, ...] = ("auto", "inline", "processes", "ray")
+#: The environment of every worker: one thread each, MuJoCo rendering offscreen.
+WORKER_ENV = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "MUJOCO_GL": "egl",
+}
+RAY_WHAT = "handlfd batch on Ray"
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+@dataclass(frozen=True)
+class Pool:
+    """The engine chosen, its workers, and the results ``(index of the item, result)`` as
+    they come (in the order they are done)."""
+
+    engine: str
+    workers: int
+    results: Iterator[tuple[int, Any]]
+
+
+def run_all(
+    fn: Callable[[T], R],
+    items: Sequence[T],
+    *,
+    workers: int | None = None,
+    address: str | None = None,
+    engine: Engine = "auto",
+    crashed: Callable[[T, BaseException], R] | None = None,
+    say: Say = _quiet,
+) -> Pool:
+    """``fn`` of every item, ``workers`` at a time (default: this machine's CPUs, or the
+    cluster's with ``address``), on ``engine``. ``fn`` is a module-level function (it is
+    sent to the workers by name); ``crashed(item, exc)`` is the result of an item whose
+    worker died (without it, the exception is raised)."""
+    chosen = _engine(engine, workers, address, say)
+    if chosen == "ray":
+        return _ray(fn, items, workers, address, crashed)
+    n = max(1, min(workers or os.cpu_count() or 1, len(items) or 1))
+    if chosen == "inline":
+        return Pool("inline", 1, ((i, fn(item)) for i, item in enumerate(items)))
+    return Pool("processes", n, _processes(fn, items, n, crashed))
+
+
+def _engine(engine: Engine, workers: int | None, address: str | None, say: Say) -> str:
+    """The engine ``engine`` means with these ``workers`` and ``address`` (one sentence
+    when they do not go together, or Ray is asked for and missing); without Ray, several
+    workers on ``auto`` say once how to get it."""
+    from handlfd.extras import missing, require
+
+    if engine not in ENGINES:
+        raise HandlfdError(f"unknown engine {engine!r}; use one of {', '.join(ENGINES)}.")
+    if workers is not None and workers < 1:
+        raise HandlfdError(f"--workers must be 1 or more; got {workers}.")
+    if address is not None:
+        if engine in ("inline", "processes"):
+            raise HandlfdError(
+                f"--address joins a Ray cluster; it does not go with --engine {engine}."
+            )
+        if missing("ray", "cluster", RAY_WHAT) is not None:
+            raise HandlfdError(
+                f"--address {address} joins a Ray cluster, and Ray is not installed: "
+                "pip install 'handlfd[cluster]'."
+            )
+        return "ray"
+    if engine == "ray":
+        require("ray", "cluster", RAY_WHAT)
+    if engine != "auto":
+        return engine
+    n = workers or os.cpu_count() or 1
+    if n == 1:
+        return "inline"
+    absent = missing("ray", "cluster", RAY_WHAT)
+    if absent is None:
+        return "ray"
+    say(f"{absent}; running on {n} local processes.")
+    return "processes"
+
+
+def _set_worker_env() -> None:
+    """A worker's environment (:data:`WORKER_ENV`), as it starts."""
+    os.environ.update(WORKER_ENV)
+
+
+@contextmanager
+def _worker_env() -> Iterator[None]:
+    """This process's environment with :data:`WORKER_ENV` while workers are started (they
+    read it before any library does: a thread count is fixed as the library loads)."""
+    old = {k: os.environ.get(k) for k in WORKER_ENV}
+    os.environ.update(WORKER_ENV)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _processes(
+    fn: Callable[[T], R],
+    items: Sequence[T],
+    n: int,
+    crashed: Callable[[T, BaseException], R] | None,
+) -> Iterator[tuple[int, R]]:
+    """The items on ``n`` local processes, started fresh ("spawn")."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(n, mp_context=context, initializer=_set_worker_env) as pool:
+        with _worker_env():  # the workers start as the items are submitted
+            futures = {pool.submit(fn, item): i for i, item in enumerate(items)}
+        for future in as_completed(futures):
+            i = futures[future]
+            try:
+                yield i, future.result()
+            except Exception as exc:  # the worker died (the pool is broken)
+                if crashed is None:
+                    raise
+                yield i, crashed(items[i], exc)
+
+
+def _ray(
+    fn: Callable[[T], R],
+    items: Sequence[T],
+    workers: int | None,
+    address: str | None,
+    crashed: Callable[[T, BaseException], R] | None,
+) -> Pool:
+    """The items as Ray tasks of one CPU each, at most ``workers`` at a time: on a local
+    Ray of ``workers`` CPUs, or on the cluster at ``address`` (its CPUs without
+    ``workers``). Ray is started here unless it runs in this process already."""
+    import logging
+
+    from handlfd.extras import require
+
+    ray = require("ray", "cluster", RAY_WHAT)
+    started = not ray.is_initialized()
+    n_local = workers or os.cpu_count() or 1
+    if started:
+        try:
+            ray.init(
+                address=address,
+                num_cpus=None if address is not None else n_local,
+                runtime_env={"env_vars": dict(WORKER_ENV)},
+                include_dashboard=False,
+                log_to_driver=False,
+                logging_level=logging.WARNING,
+            )
+        except Exception as exc:
+            where = f"the Ray cluster at {address}" if address else "a local Ray"
+            raise HandlfdError(f"could not start or join {where}: {exc}.") from None
+    n = workers or (int(ray.cluster_resources().get("CPU", 1)) if address else n_local)
+    return Pool("ray", n, _ray_results(ray, fn, items, n, crashed, started))
+
+
+def _ray_results(  # type: ignore[no-untyped-def]
+    ray,
+    fn: Callable[[T], R],
+    items: Sequence[T],
+    n: int,
+    crashed: Callable[[T, BaseException], R] | None,
+    started: bool,
+) -> Iterator[tuple[int, R]]:
+    """The results of the items' tasks as they are done, ``n`` in flight; Ray shut down at
+    the end when it was started for them."""
+    remote = ray.remote(num_cpus=1)(fn)
+    waiting = list(enumerate(items))[::-1]
+    running: dict[Any, int] = {}
+    try:
+        while waiting or running:
+            while waiting and len(running) < n:
+                i, item = waiting.pop()
+                running[remote.remote(item)] = i
+            (done,), _ = ray.wait(list(running), num_returns=1)
+            i = running.pop(done)
+            try:
+                yield i, ray.get(done)
+            except Exception as exc:  # the task's worker died
+                if crashed is None:
+                    raise
+                yield i, crashed(items[i], exc)
+    finally:
+        if started:
+            ray.shutdown()
