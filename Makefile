@@ -17,7 +17,7 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
-	$(BIN)/pip install --quiet -e '.[sim,capture,ui,dataset,test]'
+	$(BIN)/pip install --quiet -e '.[sim,capture,ui,dataset,cluster,test]'
 	touch $@ $(VENV)/.installed
 
 demo: $(VENV)/.installed

@@ -232,8 +232,9 @@ def test_help_documents_exit_status_3(capsys) -> None:
 # -- every numeric option fuzzed ------------------------------------------------------------
 
 #: Verbs the fuzz leaves out: they need a camera, run a server, or synthesize dozens of
-#: recordings per call (their numeric options are counts and seeds).
-SKIPPED = {"record", "ui", "bench segmentation", "bench simulation"}
+#: recordings per call (their numeric options are counts and seeds), or run the whole chain
+#: on every recording of a folder (batch: its count, --workers, is tried in test_batch.py).
+SKIPPED = {"record", "ui", "bench segmentation", "bench simulation", "batch"}
 
 
 def _numeric_options() -> list[tuple[str, str, type]]:

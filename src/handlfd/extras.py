@@ -18,6 +18,7 @@ NAMES = {
     "mediapipe": "MediaPipe",
     "movement_primitives": "movement-primitives",
     "mujoco": "MuJoCo",
+    "ray": "Ray",
     "yaml": "PyYAML",
 }
 OUTSIDE = {"yaml": "pyyaml"}

@@ -60,9 +60,11 @@ def run_all(
     sent to the workers by name); ``crashed(item, exc)`` is the result of an item whose
     worker died (without it, the exception is raised)."""
     chosen = _engine(engine, workers, address, say)
+    if not items:  # nothing to run: no engine started
+        return Pool(chosen, 0, iter(()))
+    n = max(1, min(workers or os.cpu_count() or 1, len(items)))
     if chosen == "ray":
-        return _ray(fn, items, workers, address, crashed)
-    n = max(1, min(workers or os.cpu_count() or 1, len(items) or 1))
+        return _ray(fn, items, workers if address is not None else n, address, crashed)
     if chosen == "inline":
         return Pool("inline", 1, ((i, fn(item)) for i, item in enumerate(items)))
     return Pool("processes", n, _processes(fn, items, n, crashed))
@@ -156,8 +158,8 @@ def _ray(
     crashed: Callable[[T, BaseException], R] | None,
 ) -> Pool:
     """The items as Ray tasks of one CPU each, at most ``workers`` at a time: on a local
-    Ray of ``workers`` CPUs, or on the cluster at ``address`` (its CPUs without
-    ``workers``). Ray is started here unless it runs in this process already."""
+    Ray of ``workers`` CPUs (no more than the items), or on the cluster at ``address`` (its
+    CPUs without ``workers``). Ray is started here unless it runs in this process already."""
     import logging
 
     from handlfd.extras import require
