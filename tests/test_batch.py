@@ -132,6 +132,19 @@ def test_a_second_call_skips_complete_folders_and_redoes_an_incomplete_one(
     assert skipped == next(r for r in _rows(first) if r["run"] == "a")  # its timings too
 
 
+def test_a_folder_run_with_other_moves_runs_again(recs: Path, first: Path, tmp_path: Path):
+    out = tmp_path / "out"
+    shutil.copytree(first / "a", out / "a")
+    done = workflow.batch([recs / "a"], out, workers=1)  # no moves this time
+    assert (done.ran, done.skipped) == (1, 0)
+    (row,) = done.rows
+    assert row["error"] == "" and row["moved_success"] is None
+    assert not (out / "a" / "adapted").exists()
+    info = json.loads((out / "a" / "run.json").read_text())
+    assert info["moves"] == {} and "segments.json" in info["outputs"]
+    assert all((out / "a" / name).is_file() for name in info["outputs"])
+
+
 def test_two_local_processes_give_the_summary_of_one(recs: Path, first: Path, tmp_path: Path):
     out = tmp_path / "out"
     done = workflow.batch([recs], out, moves={3: (0.03, 0.01, 0.0)}, workers=2, engine="processes")
@@ -212,11 +225,11 @@ def test_address_without_ray_is_a_sentence(recs: Path, tmp_path: Path) -> None:
 def test_without_ray_several_workers_say_once_how_to_get_it(
     recs: Path, first: Path, tmp_path: Path
 ) -> None:
-    shutil.copytree(first / "a", tmp_path / "o" / "a")  # complete: nothing to run
+    shutil.copytree(first / "a", tmp_path / "o" / "a")  # complete (same moves): none to run
     code = (
         "from handlfd import workflow\n"
         f"r = workflow.batch([{str(recs / 'a')!r}], {str(tmp_path / 'o')!r}, workers=2, "
-        "say=print)\n"
+        "moves={3: (0.03, 0.01, 0.0)}, say=print)\n"
         "print(r.engine, r.skipped)"
     )
     done = _without_ray(code)

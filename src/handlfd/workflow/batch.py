@@ -136,6 +136,12 @@ def run_names(recordings: Sequence[Path], dirs: Sequence[str | Path]) -> list[st
             f"two recordings would share the run folder {clash[0]!r}; give folders with "
             "different names."
         )
+    inside = [(a, b) for a in names for b in names if b.startswith(a + "/")]
+    if inside:
+        raise HandlfdError(
+            f"recording {inside[0][1]!r} is inside recording {inside[0][0]!r}; move it out, "
+            "or give the folders to run one by one."
+        )
     return names
 
 
@@ -182,8 +188,9 @@ def batch(
             progress(len(rows), len(jobs), row)
 
     for i, job in enumerate(jobs):
-        if is_complete(Path(job.run)):
-            done(i, _stored_row(job))
+        stored = _stored_row(job) if is_complete(Path(job.run)) else None
+        if stored is not None:
+            done(i, stored)
     todo = [i for i in range(len(jobs)) if i not in rows]
     start = time.perf_counter()
     pool = run_all(
@@ -212,11 +219,22 @@ def _check_moves(moves: Moves) -> None:
         raise HandlfdError(problem)
 
 
-def _stored_row(job: BatchJob) -> dict[str, Any]:
+def _stored_row(job: BatchJob) -> dict[str, Any] | None:
     """The summary row a complete run folder keeps in its run.json (the run folder named
-    as this batch names it)."""
-    info = json.loads((Path(job.run) / COMPLETE_FILE).read_text())
-    return {**info["batch"], "recording": job.source, "run": job.name}
+    as this batch names it); None when it ran other moves, or its run.json is not a
+    batch's (the recording runs again)."""
+    try:
+        info = json.loads((Path(job.run) / COMPLETE_FILE).read_text())
+        if info.get("command") != "batch" or info.get("moves") != _moves_json(job.moves):
+            return None
+        return {**info["batch"], "recording": job.source, "run": job.name}
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return None
+
+
+def _moves_json(moves: Moves) -> dict[str, list[float]]:
+    """Moves as run.json and summary.json keep them."""
+    return {str(k): [float(x) for x in v] for k, v in moves.items()}
 
 
 def run_recording(job: BatchJob) -> dict[str, Any]:
@@ -234,7 +252,14 @@ def run_recording(job: BatchJob) -> dict[str, Any]:
         with staged_output(job.run, force=True) as stage:
             _chain(job, stage, row, times, notes.append)
             _timings(row, times, start)
-            info = {"command": "batch", "recording": job.source, "notes": notes, "batch": row}
+            info = {
+                "command": "batch",
+                "recording": job.source,
+                "moves": _moves_json(job.moves),
+                "notes": notes,
+                "outputs": [*_written(stage), COMPLETE_FILE],
+                "batch": row,
+            }
             _write_atomic(stage / COMPLETE_FILE, json.dumps(info, indent=2) + "\n")
     except HandlfdError as exc:
         row["error"] = str(exc)
@@ -325,6 +350,11 @@ def _results(result: ExecutionResult, prefix: str) -> dict[str, Any]:
     return {f"{prefix}success": bool(result.success), f"{prefix}object_errors_mm": errors}
 
 
+def _written(stage: Path) -> list[str]:
+    """The files in ``stage`` (paths under it, sorted)."""
+    return sorted(p.relative_to(stage).as_posix() for p in stage.rglob("*") if p.is_file())
+
+
 def _clear_stale_stages(run_folder: Path) -> None:
     """The staging folders a run killed before its end left beside ``run_folder``."""
     import shutil
@@ -371,7 +401,7 @@ def write_summary(out: Path, result: BatchResult, moves: Moves) -> None:
     _write_atomic(out / SUMMARY_CSV, buf.getvalue())
     info = {
         "command": "batch",
-        "moves": {str(k): list(v) for k, v in moves.items()},
+        "moves": _moves_json(moves),
         "engine": result.engine,
         "workers": result.workers,
         "ran": result.ran,
