@@ -82,6 +82,7 @@ def main() -> int:
     walls: dict[tuple[str, int], list[float]] = {r: [] for r in runs}
     cpus: dict[tuple[str, int], list[float]] = {r: [] for r in runs}
     summaries: dict[tuple[str, int], list[dict]] = {}
+    load0 = os.getloadavg()[0]
     for _ in range(max(1, args.repeats)):
         for engine, workers in runs:
             c0 = _cpu()
@@ -91,7 +92,9 @@ def main() -> int:
             summaries[engine, workers] = _without_timings(rows)
     base = statistics.median(walls["inline", 1])
     print(f"\n{n} recordings ({args.per_scenario} per scenario, 15 Hz, speed 1.5), "
-          f"{os.cpu_count()} CPUs, median of {max(1, args.repeats)}")  # fmt: skip
+          f"{os.cpu_count()} CPUs, median of {max(1, args.repeats)}; load average "
+          f"{load0:.1f} before, {os.getloadavg()[0]:.1f} after (other work on the machine "
+          "takes its share of the CPUs from every engine)")  # fmt: skip
     print("| engine | workers | wall [s] | CPU [s] | speed-up vs 1 worker | goal |")
     print("|---|---|---|---|---|---|")
     for engine, workers in runs:

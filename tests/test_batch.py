@@ -22,6 +22,7 @@ from handlfd.extras import missing
 from handlfd.recording import read_labels, read_recording
 from handlfd.synth import synthesize
 from handlfd.workflow.batch import SUMMARY_COLUMNS, TIMING_COLUMNS, summary_cells
+from handlfd.workflow.parallel import run_all
 
 MOVE = "3=0.03,0.01"
 RUN_FILES = {
@@ -150,6 +151,16 @@ def test_two_local_processes_give_the_summary_of_one(recs: Path, first: Path, tm
     done = workflow.batch([recs], out, moves={3: (0.03, 0.01, 0.0)}, workers=2, engine="processes")
     assert (done.engine, done.workers) == ("processes", 2)
     assert _without_timings(done.rows) == _without_timings(_rows(first))
+
+
+def test_local_workers_run_one_thread_each_and_leave_this_process_as_it_was(monkeypatch):
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")  # chosen by the user: kept
+    names = ["OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MUJOCO_GL"]
+    pool = run_all(os.getenv, names, workers=2, engine="processes")
+    assert (pool.engine, pool.workers) == ("processes", 2)
+    assert sorted(pool.results) == [(0, "1"), (1, "1"), (2, "osmesa")]
+    assert os.environ["OMP_NUM_THREADS"] == "2"
 
 
 @pytest.mark.skipif(not HAS_RAY, reason="Ray is not installed (pip install 'handlfd[cluster]')")

@@ -1,7 +1,7 @@
 """Where the recordings of a batch run: this process, local processes, or a Ray cluster.
 
 A recording runs in one process with one thread (the recordings are what runs in
-parallel): every worker gets :data:`WORKER_ENV`. Ray is an optional extra (``pip install
+parallel): every worker gets :func:`worker_env`. Ray is an optional extra (``pip install
 'handlfd[cluster]'``), imported here only when it runs; without it, several workers are
 local processes (started fresh, "spawn": nothing of this process's state is shared).
 """
@@ -22,13 +22,8 @@ Engine = Literal["auto", "inline", "processes", "ray"]
 #: inline: this process; processes: local processes; ray: a local Ray, or the cluster at
 #: ``address``.
 ENGINES: tuple[Engine, ...] = ("auto", "inline", "processes", "ray")
-#: The environment of every worker: one thread each, MuJoCo rendering offscreen.
-WORKER_ENV = {
-    "OMP_NUM_THREADS": "1",
-    "OPENBLAS_NUM_THREADS": "1",
-    "MKL_NUM_THREADS": "1",
-    "MUJOCO_GL": "egl",
-}
+#: What every worker's environment sets: one thread each.
+ONE_THREAD = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 RAY_WHAT = "handlfd batch on Ray"
 
 T = TypeVar("T")
@@ -105,17 +100,23 @@ def _engine(engine: Engine, workers: int | None, address: str | None, say: Say) 
     return "processes"
 
 
-def _set_worker_env() -> None:
-    """A worker's environment (:data:`WORKER_ENV`), as it starts."""
-    os.environ.update(WORKER_ENV)
+def worker_env() -> dict[str, str]:
+    """What a worker's environment sets: one thread (:data:`ONE_THREAD`), and MuJoCo
+    rendering offscreen (EGL, unless this process's environment chose otherwise)."""
+    return {**ONE_THREAD, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+
+
+def _set_worker_env(env: dict[str, str]) -> None:
+    """A worker's environment, as it starts."""
+    os.environ.update(env)
 
 
 @contextmanager
-def _worker_env() -> Iterator[None]:
-    """This process's environment with :data:`WORKER_ENV` while workers are started (they
-    read it before any library does: a thread count is fixed as the library loads)."""
-    old = {k: os.environ.get(k) for k in WORKER_ENV}
-    os.environ.update(WORKER_ENV)
+def _worker_env(env: dict[str, str]) -> Iterator[None]:
+    """This process's environment with ``env`` while workers are started (they read it
+    before any library does: a thread count is fixed as the library loads)."""
+    old = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
     try:
         yield
     finally:
@@ -136,9 +137,12 @@ def _processes(
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
+    env = worker_env()
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(n, mp_context=context, initializer=_set_worker_env) as pool:
-        with _worker_env():  # the workers start as the items are submitted
+    with ProcessPoolExecutor(
+        n, mp_context=context, initializer=_set_worker_env, initargs=(env,)
+    ) as pool:
+        with _worker_env(env):  # the workers start as the items are submitted
             futures = {pool.submit(fn, item): i for i, item in enumerate(items)}
         for future in as_completed(futures):
             i = futures[future]
@@ -172,7 +176,7 @@ def _ray(
             ray.init(
                 address=address,
                 num_cpus=None if address is not None else n_local,
-                runtime_env={"env_vars": dict(WORKER_ENV)},
+                runtime_env={"env_vars": worker_env()},
                 include_dashboard=False,
                 log_to_driver=False,
                 logging_level=logging.WARNING,
