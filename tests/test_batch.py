@@ -133,12 +133,16 @@ def test_a_second_call_skips_complete_folders_and_redoes_an_incomplete_one(
     assert skipped == next(r for r in _rows(first) if r["run"] == "a")  # its timings too
 
 
-def test_a_folder_run_with_other_moves_runs_again(recs: Path, first: Path, tmp_path: Path):
+def test_a_folder_run_with_other_moves_runs_again(
+    recs: Path, first: Path, tmp_path: Path, capsys
+) -> None:
     out = tmp_path / "out"
     shutil.copytree(first / "a", out / "a")
-    done = workflow.batch([recs / "a"], out, workers=1)  # no moves this time
-    assert (done.ran, done.skipped) == (1, 0)
-    (row,) = done.rows
+    capsys.readouterr()
+    assert main(["batch", str(recs / "a"), "--out", str(out), "--workers", "1"]) == 0  # no moves
+    said = " ".join(capsys.readouterr().out.split())
+    assert "1 recording, 1 run, 0 skipped (complete), none failed; inline, 1 worker(s)" in said
+    (row,) = _rows(out)
     assert row["error"] == "" and row["moved_success"] is None
     assert not (out / "a" / "adapted").exists()
     info = json.loads((out / "a" / "run.json").read_text())

@@ -68,7 +68,7 @@ def batch_cmd(
     engine: EngineOption = EngineChoice.auto,
 ) -> None:
     """Process, segment, program and simulate every recording of folders: a run folder each
-    and a summary (summary.csv, summary.json); exit 3 when any failed."""
+    and a summary (summary.csv, summary.json); exit 3 when a recording or its task failed."""
     from handlfd import workflow
 
     moves = _parse_moves(move or [])
@@ -90,7 +90,7 @@ def batch_cmd(
         )
         bar.update(task, description="batch")
     _print_batch(result, out, bool(moves))
-    if result.failed or not all(r["success"] is not False for r in result.rows):
+    if any(r["error"] or False in (r["success"], r["moved_success"]) for r in result.rows):
         raise typer.Exit(3)
 
 
@@ -113,12 +113,16 @@ def _print_batch(result: Any, out: Path, moved: bool) -> None:
     out_console.print(
         styled(
             f"summary -> {out / 'summary.csv'}, {out / 'summary.json'}: "
-            f"{len(result.rows)} recordings, {result.ran} run, {result.skipped} skipped "
-            f"(complete), ",
+            f"{_count(len(result.rows), 'recording')}, {result.ran} run, {result.skipped} "
+            "skipped (complete), ",
             (f"{failed} failed", "red") if failed else ("none failed", "green"),
             f"; {result.engine}, {result.workers} worker(s), {result.wall_s:.1f} s",
         )
     )
+
+
+def _count(n: int, what: str) -> str:
+    return f"{n} {what}" + ("" if n == 1 else "s")
 
 
 def _cell(value: float | None) -> str:
