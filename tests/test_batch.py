@@ -23,6 +23,7 @@ from handlfd.recording import read_labels, read_recording
 from handlfd.synth import synthesize
 from handlfd.workflow.batch import SUMMARY_COLUMNS, TIMING_COLUMNS, summary_cells
 from handlfd.workflow.parallel import run_all
+from tests.conftest import free_port
 
 MOVE = "3=0.03,0.01"
 RUN_FILES = {
@@ -212,6 +213,16 @@ def test_bad_moves_and_engines_are_sentences(recs: Path, tmp_path: Path, capsys)
         ["batch", str(recs), "--out", out, "--address", "h:1", "--engine", "processes"], capsys
     )
     assert "--address joins a Ray cluster" in said
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.skipif(not HAS_RAY, reason="Ray is not installed (pip install 'handlfd[cluster]')")
+def test_an_address_where_no_cluster_answers_is_a_sentence(recs, tmp_path, capsys) -> None:
+    address = f"127.0.0.1:{free_port()}"  # nothing listens there
+    said = _refused(
+        ["batch", str(recs), "--out", str(tmp_path / "o"), "--address", address], capsys
+    )
+    assert f"no Ray cluster answers at --address {address}" in said
     assert not (tmp_path / "o").exists()
 
 

@@ -170,6 +170,8 @@ def _ray(
 
     ray = require("ray", "cluster", RAY_WHAT)
     started = not ray.is_initialized()
+    if started and address is not None:
+        _check_reachable(address)
     n_local = workers or os.cpu_count() or 1
     if started:
         try:
@@ -186,6 +188,23 @@ def _ray(
             raise HandlfdError(f"could not start or join {where}: {exc}.") from None
     n = workers or (int(ray.cluster_resources().get("CPU", 1)) if address else n_local)
     return Pool("ray", n, _ray_results(ray, fn, items, n, crashed, started))
+
+
+def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """One sentence when nothing answers at a cluster's ``HOST:PORT`` (``ray://`` too;
+    "auto" is Ray's to find): Ray itself would try for minutes."""
+    import socket
+
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if address == "auto" or not host or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise HandlfdError(
+            f"no Ray cluster answers at --address {address} ({exc.strerror or exc}); start "
+            "one there (ray start --head) or give its HOST:PORT."
+        ) from None
 
 
 def _ray_results(  # type: ignore[no-untyped-def]
