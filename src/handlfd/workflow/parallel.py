@@ -176,7 +176,7 @@ def _ray(
     if started:
         try:
             ray.init(
-                address=address,
+                address=address or "local",  # a new local Ray, not one found running
                 num_cpus=None if address is not None else n_local,
                 runtime_env={"env_vars": worker_env()},
                 include_dashboard=False,
