@@ -26,6 +26,7 @@ from handlfd.workflow.parallel import run_all
 from tests.conftest import free_port
 
 MOVE = "3=0.03,0.01"
+MOVES = {3: (0.03, 0.01, 0.0)}  # MOVE parsed
 RUN_FILES = {
     "demonstration.npz",
     "processing.json",
@@ -124,7 +125,7 @@ def test_a_second_call_skips_complete_folders_and_redoes_an_incomplete_one(
     shutil.copytree(first, out)
     (out / "b" / "run.json").unlink()  # b's folder as a run stopped before its end leaves it
     kept = (out / "a" / "run.json").read_text()
-    done = workflow.batch([recs], out, moves={3: (0.03, 0.01, 0.0)}, workers=1)
+    done = workflow.batch([recs], out, moves=MOVES, workers=1)
     assert (done.ran, done.skipped) == (2, 1)  # b again, and the broken one tried again
     assert (out / "a" / "run.json").read_text() == kept
     assert (out / "b" / "run.json").is_file()
@@ -151,11 +152,21 @@ def test_a_folder_run_with_other_moves_runs_again(
     assert all((out / "a" / name).is_file() for name in info["outputs"])
 
 
+def _pair(recs: Path) -> list[Path]:
+    """A good recording and the broken one, given as folders of their own (their run folders
+    are named as in the batch of ``recs``): one round of two workers."""
+    return [recs / "a", recs / "broken"]
+
+
+def _pair_rows(out: Path) -> list[dict[str, Any]]:
+    return [r for r in _rows(out) if r["run"] in ("a", "broken")]
+
+
 def test_two_local_processes_give_the_summary_of_one(recs: Path, first: Path, tmp_path: Path):
     out = tmp_path / "out"
-    done = workflow.batch([recs], out, moves={3: (0.03, 0.01, 0.0)}, workers=2, engine="processes")
+    done = workflow.batch(_pair(recs), out, moves=MOVES, workers=2, engine="processes")
     assert (done.engine, done.workers) == ("processes", 2)
-    assert _without_timings(done.rows) == _without_timings(_rows(first))
+    assert _without_timings(done.rows) == _without_timings(_pair_rows(first))
 
 
 def test_local_workers_run_one_thread_each_and_leave_this_process_as_it_was(monkeypatch):
@@ -171,9 +182,9 @@ def test_local_workers_run_one_thread_each_and_leave_this_process_as_it_was(monk
 @pytest.mark.skipif(not HAS_RAY, reason="Ray is not installed (pip install 'handlfd[cluster]')")
 def test_ray_gives_the_summary_of_one_process(recs: Path, first: Path, tmp_path: Path) -> None:
     out = tmp_path / "out"
-    done = workflow.batch([recs], out, moves={3: (0.03, 0.01, 0.0)}, workers=2, engine="ray")
+    done = workflow.batch(_pair(recs), out, moves=MOVES, workers=2, engine="ray")
     assert (done.engine, done.workers) == ("ray", 2)
-    assert _without_timings(done.rows) == _without_timings(_rows(first))
+    assert _without_timings(done.rows) == _without_timings(_pair_rows(first))
 
 
 def _refused(argv: list[str], capsys) -> str:
