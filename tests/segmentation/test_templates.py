@@ -130,8 +130,26 @@ def test_templates_round_trip_through_json(tmp_path) -> None:
     for skill in tpl.skill_names:
         np.testing.assert_allclose(back.score(skill, X), tpl.score(skill, X), atol=1e-6)
     data = json.loads(path.read_text())
-    assert data["schema"] == "handlfd.templates/1" and len(data["skills"]) == 7
+    assert data["schema"] == "handlfd.templates/2" and len(data["skills"]) == 7
     assert all(len(s["hmms"]) == 8 for s in data["skills"].values())  # 7 x 8 = 56 HMMs
+    # The rule for segments no skill explains is stored with them and read back.
+    assert tpl.unknown is not None and back.unknown == tpl.unknown
+    assert set(data["unknown"]["score_below"]) == set(tpl.skill_names)
+
+
+def test_templates_of_version_1_read_without_the_unknown_rule(tmp_path, caplog) -> None:
+    data = load_templates(None).to_json()
+    data["schema"] = "handlfd.templates/1"
+    del data["unknown"]
+    path = tmp_path / "old.json"
+    path.write_text(json.dumps(data))
+    with caplog.at_level("WARNING", logger="handlfd"):
+        first, second = Templates.load(path), Templates.load(path)
+    assert first.unknown is None and second.unknown is None
+    said = [
+        r.getMessage() for r in caplog.records if "no segment is marked unknown" in r.getMessage()
+    ]
+    assert len(said) == 1  # said once
 
 
 def test_bad_template_files(tmp_path) -> None:

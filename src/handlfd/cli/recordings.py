@@ -85,6 +85,13 @@ CameraElevation = Annotated[
     typer.Option(help="Camera elevation above the table [deg], 90: overhead (drawn 35-70)."),
 ]
 PerSkill = Annotated[int, typer.Option(help="Recordings per skill for 'templates'.")]
+Foreign = Annotated[
+    str | None,
+    typer.Option(
+        help="Motions that are no skill to insert after move_to steps, comma-separated: "
+        "wave, shake, circle, pause (a pause with the hand away); labelled skill 'unknown'."
+    ),
+]
 ForceOutput = Annotated[bool, typer.Option(help="Replace an existing output folder.")]
 
 
@@ -104,6 +111,7 @@ def synth(
     camera_distance: CameraDistance = None,
     camera_elevation: CameraElevation = None,
     per_skill: PerSkill = 9,
+    foreign: Foreign = None,
     force: ForceOutput = False,
 ) -> None:
     """Synthesize a demonstration (recording, labels.json, truth.npz) with ground truth."""
@@ -125,6 +133,7 @@ def synth(
         hand_scale=hand_scale,
         camera_distance_m=camera_distance,
         camera_elevation_deg=camera_elevation,
+        foreign=[k.strip() for k in foreign.split(",") if k.strip()] if foreign else (),
     )
     with staged_output(out, force=force) as stage:
         demo.write(stage)

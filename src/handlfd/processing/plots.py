@@ -80,6 +80,19 @@ def shade_segments(ax, labels: Labels | None, *, text: bool = False) -> None:  #
         transform=ax.get_xaxis_transform(),
     )
     ax.add_collection(spans, autolim=False)
+    unknown = [s for s in segs if s.extra.get("unknown") is True]  # no skill explains them
+    if unknown:
+        ax.add_collection(
+            PolyCollection(
+                [[(s.start, 0.0), (s.start, 1.0), (s.end, 1.0), (s.end, 0.0)] for s in unknown],
+                facecolors="none",
+                edgecolors="#444444",
+                hatch="///",
+                linewidths=0,
+                transform=ax.get_xaxis_transform(),
+            ),
+            autolim=False,
+        )
     ax.update_datalim([(segs[0].start, 0.0), (segs[-1].end, 0.0)], updatey=False)
     ax.autoscale_view(scaley=False)
     if text:
@@ -87,7 +100,7 @@ def shade_segments(ax, labels: Labels | None, *, text: bool = False) -> None:  #
             ax.text(
                 (seg.start + seg.end) / 2,
                 1.02,
-                str(seg.skill),
+                ("unknown? " if seg.extra.get("unknown") is True else "") + str(seg.skill),
                 transform=ax.get_xaxis_transform(),
                 ha="center",
                 va="bottom",

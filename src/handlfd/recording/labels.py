@@ -28,6 +28,11 @@ SCHEMA = "handlfd.segments/1"
 #: The seven skills of the thesis (3.7); user-defined skills add names.
 DEFAULT_SKILLS = ("pick_up", "place", "move_to", "move_with", "stack", "push", "locate")
 
+#: The reserved skill name of a motion that is no skill (thesis 5.2): truth labels name a
+#: foreign motion so (the synthesizer's, with ``"foreign"`` saying what it is). A predicted
+#: segment no template explains keeps its best skill and carries ``"unknown": true``.
+UNKNOWN_SKILL = "unknown"
+
 #: Neighbouring segments may differ by this much [s] (rounding in hand-written files).
 JOIN_TOL_S = 1e-3
 
@@ -165,7 +170,7 @@ def labels_from_json(
         if skill is None:
             if not allow_null_skill:
                 raise LabelsError(f"{where} has skill null; ground-truth labels need a skill name.")
-        elif not isinstance(skill, str) or skill not in known:
+        elif not isinstance(skill, str) or (skill not in known and skill != UNKNOWN_SKILL):
             raise LabelsError(
                 f"{where} names unknown skill {skill!r}; known skills are "
                 f"{', '.join(known)} (add new skills to the skill config)."

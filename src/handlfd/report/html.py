@@ -169,6 +169,13 @@ def _processing_section(run: Path) -> str:
     return "<h2>Processing</h2>" + "".join(parts) if parts else ""
 
 
+def _skill_cell(seg: dict[str, Any]) -> Any:
+    """A segment's skill, marked when no skill explains it."""
+    if seg.get("unknown") is True:
+        return f"unknown (nearest: {seg['skill']})"
+    return seg["skill"]
+
+
 def _segments_section(run: Path, info: dict[str, Any]) -> str:
     parts = []
     seg_file = run / "segments.json"
@@ -178,11 +185,21 @@ def _segments_section(run: Path, info: dict[str, Any]) -> str:
             _table(
                 ("#", "skill", "object", "start [s]", "end [s]"),
                 [
-                    (i + 1, s["skill"], s["object"], round(s["start"], 2), round(s["end"], 2))
+                    (i + 1, _skill_cell(s), s["object"], round(s["start"], 2), round(s["end"], 2))
                     for i, s in enumerate(segs)
                 ],
             )
         )
+        unknown = [s for s in segs if s.get("unknown") is True]
+        if unknown:
+            spans = "; ".join(
+                f"from {s['start']:.2f} s to {s['end']:.2f} s ({s.get('unknown_why', '')})"
+                for s in unknown
+            )
+            parts.append(
+                f"<p><b>Unknown motion:</b> no skill explains the motion {_e(spans)}; "
+                "relabel it before a program is made from these segments.</p>"
+            )
     metrics = info.get("segmentation")
     if metrics:
         parts.append(

@@ -12,6 +12,7 @@ from dataclasses import replace
 from handlfd.errors import HandlfdError
 from handlfd.recording import Labels
 from handlfd.recording.labels import Segment
+from handlfd.segmentation.unknown import UNKNOWN_KEYS
 from handlfd.vocabulary import SkillConfig, default_skill_config
 
 #: The shortest segment an edit may leave [s] (a few samples at the usual 30-60 Hz).
@@ -78,11 +79,13 @@ def change_segment(
     obj: int | None,
     config: SkillConfig | None = None,
 ) -> Labels:
-    """Segment ``i`` (0-based) with another skill and object."""
+    """Segment ``i`` (0-based) with another skill and object: relabelled, so no longer
+    marked unknown (the user said which skill it is)."""
     _check_index(labels, i)
     config = _known_skill(skill, config)
     segments = list(labels.segments)
-    segments[i] = replace(segments[i], skill=skill, object=obj)
+    extra = {k: v for k, v in segments[i].extra.items() if k not in UNKNOWN_KEYS}
+    segments[i] = replace(segments[i], skill=skill, object=obj, extra=extra)
     return _with(labels, segments, config)
 
 

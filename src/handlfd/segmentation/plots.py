@@ -18,6 +18,7 @@ def plot_segmentations(rows: Sequence[tuple[str, Labels]], path: Path, title: st
     for r, (_name, labels) in enumerate(rows):
         y = len(rows) - 1 - r
         for seg in labels:
+            unknown = seg.extra.get("unknown") is True
             if seg.skill is not None:
                 color = SKILL_COLORS.get(str(seg.skill), "#7f7f7f")
                 text = str(seg.skill)
@@ -33,12 +34,13 @@ def plot_segmentations(rows: Sequence[tuple[str, Labels]], path: Path, title: st
                 color=color,
                 edgecolor="white",
                 linewidth=0.8,
+                hatch="///" if unknown else None,  # no skill explains it
             )
             if seg.end - seg.start > 0.9:
                 ax.text(
                     (seg.start + seg.end) / 2,
                     y,
-                    text,
+                    f"unknown? {text}" if unknown else text,
                     ha="center",
                     va="center",
                     fontsize=6.5,

@@ -43,6 +43,7 @@ from handlfd.segmentation.templates import (
     object_features,
     resample_segments,
 )
+from handlfd.segmentation.unknown import mark_unknown
 from handlfd.vocabulary import START, Skill, SkillConfig, default_skill_config
 
 FloatArray = NDArray[np.float64]
@@ -328,11 +329,12 @@ def segment(
                 {"score": round(float(scored.per_sample[p, s]), 4)},
             )
         )
-    return finish_labels(
+    labels = finish_labels(
         _merge_split_locates(demo, segs),
         demo.end if t_end is None else t_end,
         {"method": "hmm", "search": config.search},
     )
+    return mark_unknown(demo, labels, templates.unknown)  # segments no skill explains
 
 
 #: A move_to between two locates of one object shorter than this [s] may be the hand rising

@@ -26,10 +26,13 @@ from numpy.typing import NDArray
 
 from handlfd.errors import HandlfdError
 from handlfd.processing.pipeline import Demonstration
+from handlfd.segmentation.unknown import UnknownRule
 
 FloatArray = NDArray[np.float64]
 
-SCHEMA = "handlfd.templates/1"
+SCHEMA = "handlfd.templates/2"
+#: Files of version 1 read as well: they have no rule for segments no skill explains.
+SCHEMAS = ("handlfd.templates/1", SCHEMA)
 TEMPLATE_LENGTH = 24
 N_STATES = 5
 MIN_VAR = 2e-3
@@ -396,6 +399,8 @@ class Templates:
     features: tuple[str, ...] = SEGMENT_FEATURES
     skills_: dict[str, SkillTemplate] = field(default_factory=dict)
     meta: dict[str, Any] = field(default_factory=dict)
+    unknown: UnknownRule | None = None
+    """When a segment is no skill (:mod:`handlfd.segmentation.unknown`); None: never."""
 
     def fit(
         self, examples: Mapping[str, Sequence[tuple[FloatArray, float]]], seed: int = 0
@@ -483,6 +488,7 @@ class Templates:
             "n_states": self.n_states,
             "features": list(self.features),
             "meta": self.meta,
+            "unknown": None if self.unknown is None else self.unknown.to_json(),
             "skills": {
                 name: {
                     "n_examples": t.n_examples,
@@ -519,7 +525,7 @@ class Templates:
             data = json.loads(path.read_text(encoding="utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise HandlfdError(f"{path} is not a valid template JSON file ({exc}).") from None
-        if not isinstance(data, dict) or data.get("schema") != SCHEMA:
+        if not isinstance(data, dict) or data.get("schema") not in SCHEMAS:
             raise HandlfdError(f"{path} is not a handlfd template file (schema {SCHEMA}).")
         try:
             out = cls(
@@ -527,6 +533,9 @@ class Templates:
                 n_states=int(data["n_states"]),
                 features=tuple(data["features"]),
                 meta=dict(data.get("meta", {})),
+                unknown=None
+                if data.get("unknown") is None
+                else UnknownRule.from_json(data["unknown"]),
             )
             for name, item in data["skills"].items():
                 out.skills_[name] = SkillTemplate(
@@ -543,7 +552,17 @@ class Templates:
             raise HandlfdError(
                 f"{path} is malformed ({exc!r}); train the templates again."
             ) from None
+        if out.unknown is None and str(path) not in _WARNED:
+            _WARNED.add(str(path))
+            logging.getLogger("handlfd").warning(
+                "%s has no threshold for motions no skill explains (trained before it was "
+                "stored): no segment is marked unknown; train the templates again to have it.",
+                path,
+            )
         return out
+
+
+_WARNED: set[str] = set()
 
 
 def default_templates_path() -> Path:

@@ -4,7 +4,7 @@ Reading and processing the recordings is :func:`handlfd.workflow.train_templates
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +13,9 @@ from numpy.typing import NDArray
 from handlfd.errors import HandlfdError
 from handlfd.processing.pipeline import Demonstration
 from handlfd.recording import Labels
+from handlfd.segmentation.segmenter import segment
 from handlfd.segmentation.templates import Templates, object_features
+from handlfd.segmentation.unknown import calibrate
 from handlfd.vocabulary import SkillConfig, default_skill_config
 
 FloatArray = NDArray[np.float64]
@@ -81,10 +83,10 @@ def fit_templates(
     demonstrations (:func:`handlfd.workflow.train_templates` reads and processes them)."""
     skill_config = skill_config or default_skill_config()
     examples: Examples = {}
-    n_recordings = 0
+    demos: list[Demonstration] = []
     for demo, labels in demonstrations:
         segment_examples(demo, labels, examples)
-        n_recordings += 1
+        demos.append(demo)
     missing = [s for s in skill_config.names if s not in examples]
     if missing:
         raise HandlfdError(
@@ -94,7 +96,31 @@ def fit_templates(
     templates = Templates(features=skill_config.features or Templates().features)
     templates.fit({s: examples[s] for s in skill_config.names}, seed=seed)
     templates.meta = {
-        "recordings": n_recordings,
+        "recordings": len(demos),
         "segments": {s: len(v) for s, v in examples.items()},
     }
+    return calibrate_templates(templates, demos, skill_config=skill_config)
+
+
+def calibrate_templates(
+    templates: Templates,
+    demos: Iterable[Demonstration],
+    *,
+    skill_config: SkillConfig | None = None,
+) -> Templates:
+    """Set ``templates.unknown`` (when a segment is no skill) from what the segmenter makes
+    of the training demonstrations with these templates; the HMMs stay as they are."""
+    skill_config = skill_config or default_skill_config()
+    templates.unknown = calibrate(_segmented(list(demos), templates, skill_config))
     return templates
+
+
+def _segmented(
+    demos: list[Demonstration], templates: Templates, skill_config: SkillConfig
+) -> Iterator[tuple[Demonstration, Labels]]:
+    """Each demonstration with the segmenter's labels (those it finds no path for left out)."""
+    for demo in demos:
+        try:
+            yield demo, segment(demo, templates, skill_config=skill_config)
+        except HandlfdError:
+            continue

@@ -35,6 +35,7 @@ from handlfd.geometry import (
     transform_from_Rp,
     yaw_from_matrix,
 )
+from handlfd.segmentation.unknown import unknown_sentence, unknown_spans
 from handlfd.skills.params import (
     PARAMS_OF,
     Locate,
@@ -556,7 +557,16 @@ class _Demonstrated:
 
 
 def program_from_demonstration(demo: Demonstration, labels: Labels, *, source: str = "") -> Program:
-    """The task program of a processed demonstration and its segments."""
+    """The task program of a processed demonstration and its segments (none marked unknown:
+    a motion no skill explains is no step until the user says which skill it is)."""
+    unknown = unknown_spans(labels)
+    if unknown:
+        raise HandlfdError(
+            f"{'; '.join(unknown_sentence(s) for s in unknown)}: no skill explains "
+            f"{'it' if len(unknown) == 1 else 'them'} (marked unknown in the segments); "
+            'relabel: give the segment its skill and delete its "unknown" in segments.json '
+            "(or relabel it in handlfd ui), then make the program from those segments."
+        )
     if not len(demo.object_ids):
         raise HandlfdError(
             "the demonstration has no objects (a hand-only recording): a robot program needs "

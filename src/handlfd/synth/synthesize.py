@@ -36,6 +36,7 @@ from handlfd.synth.demonstrator import (
     Style,
     flat_pose,
 )
+from handlfd.synth.foreign import check_kinds, insertion_points, perform
 from handlfd.synth.hand_model import HandModel
 from handlfd.synth.noise import NoiseLevel, NoiseModel, noise_preset
 from handlfd.synth.scenarios import (
@@ -188,13 +189,19 @@ def _resolve_objects(
 
 
 def _run_steps(
-    demo: Demonstrator, rng: np.random.Generator, steps: Sequence[Step], roles: dict[str, int]
+    demo: Demonstrator,
+    rng: np.random.Generator,
+    steps: Sequence[Step],
+    roles: dict[str, int],
+    foreign: Sequence[str] = (),
 ) -> None:
+    after = insertion_points([s.skill for s in steps], len(foreign), rng) if foreign else []
+
     def ref(r: int | str | None) -> int | None:
         return roles[r] if isinstance(r, str) else r
 
     last_touched: int | None = None
-    for step in steps:
+    for i, step in enumerate(steps):
         obj = ref(step.obj)
         if step.skill in ("pick_up", "push", "locate") and obj is None:
             candidates = [i for i in demo.objects if i != last_touched] or list(demo.objects)
@@ -227,6 +234,8 @@ def _run_steps(
                 "pick_up, move_with, place, stack, move_to, push and locate."
             )
         last_touched = demo.segments[-1].object
+        for kind in (k for k, at in zip(foreign, after, strict=True) if at == i):
+            perform(demo, kind)  # a motion that is no skill (handlfd.synth.foreign)
 
 
 def _check_arguments(
@@ -412,8 +421,9 @@ def _camera_view(
 def _labels(demo: Demonstrator, t_hand: FloatArray, name: str, seed: int) -> Labels:
     """The demonstrator's segments, the first and last cut to the hand samples."""
     segs = list(demo.segments)
-    segs[0] = Segment(segs[0].skill, segs[0].object, float(t_hand[0]), segs[0].end)
-    segs[-1] = Segment(segs[-1].skill, segs[-1].object, segs[-1].start, float(t_hand[-1]))
+    segs[0] = Segment(segs[0].skill, segs[0].object, float(t_hand[0]), segs[0].end, segs[0].extra)
+    last = segs[-1]
+    segs[-1] = Segment(last.skill, last.object, last.start, float(t_hand[-1]), last.extra)
     return Labels(tuple(segs), recording=f"synth {name} seed {seed}")
 
 
@@ -463,6 +473,7 @@ def synthesize(
     hand_scale: float | None = None,
     camera_distance_m: float | None = None,
     camera_elevation_deg: float | None = None,
+    foreign: Sequence[str] = (),
 ) -> Synthesized:
     """Synthesize one demonstration.
 
@@ -489,10 +500,14 @@ def synthesize(
         The camera's distance from the table centre [m] and its elevation above the table
         [deg] (drawn from 0.55-0.95 m, 35-70 deg). Fixing any of these leaves every other
         draw of the seed as it was.
+    foreign : sequence of str
+        Motions that are no skill (:data:`~handlfd.synth.foreign.FOREIGN_KINDS`) inserted
+        after ``move_to`` steps; none by default (the recording of the seed unchanged).
     """
     _check_arguments(
         hand_rate_hz, marker_rate_hz, speed, hand_scale, camera_distance_m, camera_elevation_deg
     )
+    check_kinds(tuple(foreign))
     model = noise_preset(noise) if isinstance(noise, str) else noise
     config = config or default_skill_config()
     steps = parse_sequence(sequence, config)
@@ -504,7 +519,7 @@ def synthesize(
     ids, roles = _resolve_objects(rng, steps, objects, what)
     scene = _layout(rng, ids)
     hand, style, demo, lead = _demonstrator(rng, steps, scene, speed, hand_scale)
-    _run_steps(demo, rng, steps, roles)
+    _run_steps(demo, rng, steps, roles, tuple(foreign))
     t_end = demo.end_time() + float(rng.uniform(0.1, 0.4))
     t_marker, t_hand = _sample_times(rng, model, hand_rate_hz, marker_rate_hz, lead, t_end)
     truth = _truth(rng, demo, hand, ids, t_hand, camera_distance_m, camera_elevation_deg)
@@ -512,6 +527,8 @@ def synthesize(
     name = sequence.strip()
     labels = _labels(demo, t_hand, name, seed)
     meta = _meta(name, seed, model, hand_rate_hz, marker_rate_hz, style, hand, ids)
+    if foreign:
+        meta["foreign"] = list(foreign)
     recording = Recording(**{**recording.__dict__, "labels": labels, "meta": meta})
     return Synthesized(recording, labels, truth, meta, demo)
 

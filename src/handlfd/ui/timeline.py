@@ -15,7 +15,8 @@ OTHER_COLOR = "#7f7f7f"
 def segment_label(n: int, seg: Any) -> str:
     """``n: skill(object) start-end s``, the segment's entry in the segment list."""
     obj = "" if seg.object is None else f"({seg.object})"
-    return f"{n}: {seg.skill}{obj} {seg.start:.2f}-{seg.end:.2f} s"
+    unknown = " UNKNOWN (no skill explains it)" if seg.extra.get("unknown") is True else ""
+    return f"{n}: {seg.skill}{obj} {seg.start:.2f}-{seg.end:.2f} s{unknown}"
 
 
 def timeline_html(labels: Any, t0: float, t1: float, t: float | None = None) -> str:
@@ -25,15 +26,19 @@ def timeline_html(labels: Any, t0: float, t1: float, t: float | None = None) -> 
     for n, seg in enumerate(labels, 1):
         width = 100 * (seg.end - seg.start) / span
         color = SKILL_COLORS.get(str(seg.skill), OTHER_COLOR)
+        unknown = seg.extra.get("unknown") is True  # no skill explains it: hatched, named
+        if unknown:
+            color = f"repeating-linear-gradient(45deg,{color} 0 4px,#222 4px 8px)"
         obj = "" if seg.object is None else str(seg.object)
         title = html.escape(segment_label(n, seg))
         blocks.append(
             f'<div class="hl-seg" data-skill="{html.escape(str(seg.skill))}" '
-            f'data-object="{obj}" title="{title}" style="flex:0 0 {width:.3f}%;'
+            f'data-object="{obj}" data-unknown="{str(unknown).lower()}" title="{title}" '
+            f'style="flex:0 0 {width:.3f}%;'
             f"background:{color};color:#fff;font-size:10px;overflow:hidden;white-space:nowrap;"
             "text-overflow:clip;padding:2px 1px;border-right:1px solid #fff;"
             'box-sizing:border-box">'
-            f"{html.escape(str(seg.skill))}</div>"
+            f"{'? ' if unknown else ''}{html.escape(str(seg.skill))}</div>"
         )
     cursor = ""
     if t is not None:

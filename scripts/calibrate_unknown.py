@@ -1,0 +1,37 @@
+"""Store the rule for segments no skill explains in a template file, its HMMs unchanged.
+
+    python scripts/calibrate_unknown.py build/template-recordings \
+        src/handlfd/segmentation/default_templates.json
+
+Calibrated on what the segmenter makes of the labelled recordings (those the templates were
+trained on: ``handlfd synth templates --seed 0``). ``make templates`` (training anew) stores
+the rule itself; this adds it to templates trained before it existed.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from handlfd.recording import read_recording
+from handlfd.segmentation.templates import Templates
+from handlfd.segmentation.training import calibrate_templates, find_labelled_recordings
+from handlfd.workflow import process
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) != 2:
+        print(__doc__)
+        return 2
+    recordings, path = argv
+    templates = Templates.load(path)
+    demos = [
+        process(read_recording(f)).demonstration for f in find_labelled_recordings([recordings])
+    ]
+    calibrate_templates(templates, demos)
+    templates.save(path)
+    print(f"{path}: {templates.unknown.to_json() if templates.unknown else None}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))

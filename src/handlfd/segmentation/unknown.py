@@ -1,0 +1,176 @@
+"""Segments no skill explains (thesis 5.2): marked unknown instead of named a skill.
+
+The thesis's segmenter, shown a movement no template was made for, "will try to find an
+existing skill to represent the observed movement and thus deliver meaningless
+segmentation". Here every segment the segmenter cuts keeps its best skill, and is marked
+``"unknown": true`` when
+
+- its template score (``score``: the weighted per-sample log-likelihood under its skill's
+  template, relative to how well the skill's own examples fit it) is below the skill's
+  threshold, or
+- its path turns more than its skill's does (``turning``: the total change of direction
+  [rad] of the TCP's velocity while it moves faster than :data:`TURN_SPEED`): a skill is
+  a reach, a descent, a rise or a push, made of a few straight strokes, while a wave,
+  a shake or a circle in the air turns again and again. (The templates see a segment
+  time-normalised to a few samples per feature: an oscillation falls between them.)
+
+Both thresholds are calibrated on the training recordings (:func:`calibrate`: the segments
+the segmenter cuts in them, a low quantile of their scores and a high one of their
+turning, each per skill, plus a margin) and stored with the templates. Cuts are never
+changed: the marks are added to the segments as they are.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from handlfd.processing.pipeline import Demonstration
+from handlfd.recording.labels import Labels, Segment
+
+FloatArray = NDArray[np.float64]
+
+#: The TCP's direction counts where it moves faster than this [m/s] (slower, the direction
+#: of the estimated velocity is mostly noise).
+TURN_SPEED = 0.05
+#: The TCP's velocity is taken over this time [s] (a wave or a circle turns within it).
+TURN_STEP_S = 0.1
+#: Quantiles of the training segments' scores (low) and turning (high) the thresholds start
+#: from, and the margins beyond them.
+SCORE_QUANTILE = 0.01
+SCORE_MARGIN = 0.5
+TURN_QUANTILE = 0.99
+TURN_MARGIN = 1.5
+"""A skill's turning threshold is this factor times the quantile of its segments' turning
+(at least :data:`TURN_FLOOR`; the margins were set on seeds 200-205)."""
+TURN_FLOOR = 4.0
+
+#: The keys :func:`mark_unknown` adds to a segment (a relabelled segment drops them).
+UNKNOWN_KEYS = ("unknown", "turning", "unknown_why")
+
+
+@dataclass(frozen=True)
+class UnknownRule:
+    """When a segment is unknown: its score below ``score_below[skill]`` (skills without a
+    threshold: ``score_floor``), or its turning above ``turning_above[skill]`` [rad] (skills
+    without one: ``turning_default``)."""
+
+    score_below: Mapping[str, float]
+    score_floor: float
+    turning_above: Mapping[str, float]
+    turning_default: float
+    n_segments: int = 0
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "score_below": {k: round(float(v), 4) for k, v in self.score_below.items()},
+            "score_floor": round(float(self.score_floor), 4),
+            "turning_above": {k: round(float(v), 4) for k, v in self.turning_above.items()},
+            "turning_default": round(float(self.turning_default), 4),
+            "turn_speed": TURN_SPEED,
+            "calibrated_on_segments": int(self.n_segments),
+        }
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> UnknownRule:
+        return cls(
+            {str(k): float(v) for k, v in dict(data["score_below"]).items()},
+            float(data["score_floor"]),
+            {str(k): float(v) for k, v in dict(data["turning_above"]).items()},
+            float(data["turning_default"]),
+            int(data.get("calibrated_on_segments", 0)),
+        )
+
+    def why(self, seg: Segment, turn: float) -> str | None:
+        """Why ``seg`` (its turning ``turn``) is unknown, None when a skill explains it."""
+        score = seg.extra.get("score")
+        below = self.score_below.get(str(seg.skill), self.score_floor)
+        if isinstance(score, (int, float)) and score < below:
+            return f"template score {score:.2f} below {below:.2f}"
+        most = self.turning_above.get(str(seg.skill), self.turning_default)
+        if turn > most:
+            return f"path turns {turn:.1f} rad, more than {most:.1f}"
+        return None
+
+
+def turning(demo: Demonstration, t0: float, t1: float) -> float:
+    """The total change of direction [rad] of the TCP's velocity over ``[t0, t1]`` s.
+
+    The velocity is the TCP's displacement per :data:`TURN_STEP_S` (the noise of the
+    position estimate moves it less than a hand's motion in that time), counted where it
+    is faster than :data:`TURN_SPEED`."""
+    i0, i1 = (int(i) for i in np.searchsorted(demo.t, [t0, t1]))
+    dt = float(demo.t[1] - demo.t[0]) if demo.t.size > 1 else 1.0
+    step = max(1, int(round(TURN_STEP_S / dt)))
+    p = demo.p_ref_tcp[i0 : i1 + 1 : step]
+    v = np.diff(p, axis=0) / (step * dt)
+    speed = np.linalg.norm(v, axis=1)
+    moving = np.isfinite(speed) & (speed > TURN_SPEED)
+    if moving.sum() < 2:
+        return 0.0
+    u = v[moving] / speed[moving, None]
+    return float(np.arccos(np.clip((u[1:] * u[:-1]).sum(axis=1), -1.0, 1.0)).sum())
+
+
+def mark_unknown(demo: Demonstration, labels: Labels, rule: UnknownRule | None) -> Labels:
+    """``labels`` with every segment no skill explains marked ``"unknown": true``, with its
+    ``turning`` and why; the others as they are (no rule: all as they are)."""
+    if rule is None:
+        return labels
+    out = []
+    for seg in labels:
+        turn = turning(demo, seg.start, seg.end)
+        why = rule.why(seg, turn)
+        if why is None:
+            out.append(seg)
+            continue
+        extra = {**seg.extra, "unknown": True, "turning": round(turn, 2), "unknown_why": why}
+        out.append(Segment(seg.skill, seg.object, seg.start, seg.end, extra))
+    return Labels(tuple(out), labels.recording, labels.extra)
+
+
+def calibrate(segmented: Iterable[tuple[Demonstration, Labels]]) -> UnknownRule:
+    """The rule from the segments the segmenter cut in the training recordings (each
+    demonstration with its predicted labels, which carry their ``score``)."""
+    scores: dict[str, list[float]] = {}
+    turns: dict[str, list[float]] = {}
+    for demo, labels in segmented:
+        for seg in labels:
+            score = seg.extra.get("score")
+            if isinstance(score, (int, float)):
+                scores.setdefault(str(seg.skill), []).append(float(score))
+            turns.setdefault(str(seg.skill), []).append(turning(demo, seg.start, seg.end))
+    every = np.concatenate([np.asarray(v) for v in scores.values()]) if scores else np.zeros(1)
+    floor = float(np.quantile(every, SCORE_QUANTILE)) - SCORE_MARGIN
+    below = {
+        s: float(np.quantile(v, SCORE_QUANTILE)) - SCORE_MARGIN
+        for s, v in scores.items()
+        if len(v) >= 5
+    }
+    every_turn = np.concatenate([np.asarray(v) for v in turns.values()]) if turns else None
+    default = (
+        np.inf
+        if every_turn is None
+        else TURN_MARGIN * float(np.quantile(every_turn, TURN_QUANTILE))
+    )
+    most = {
+        s: max(TURN_MARGIN * float(np.quantile(v, TURN_QUANTILE)), TURN_FLOOR)
+        for s, v in turns.items()
+        if len(v) >= 5
+    }
+    return UnknownRule(below, floor, most, default, 0 if every_turn is None else every_turn.size)
+
+
+def unknown_spans(labels: Labels) -> list[Segment]:
+    """The segments marked unknown."""
+    return [s for s in labels if s.extra.get("unknown") is True]
+
+
+def unknown_sentence(seg: Segment) -> str:
+    """A segment marked unknown in words: 'the motion from 21.10 s to 23.93 s (...)'."""
+    why = seg.extra.get("unknown_why")
+    return f"the motion from {seg.start:.2f} s to {seg.end:.2f} s" + (f" ({why})" if why else "")

@@ -1,0 +1,149 @@
+"""Motions no skill explains (thesis 5.2): marked unknown by the shipped templates' rule,
+written to segments.json, shown in the chart, the report and the application's timeline,
+and refused by ``handlfd program`` until relabelled."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from handlfd.cli import main
+from handlfd.errors import HandlfdError
+from handlfd.recording import read_recording
+from handlfd.recording.labels import UNKNOWN_SKILL, read_labels
+from handlfd.segmentation.api import load_templates, segment_demonstration
+from handlfd.segmentation.edit import change_segment
+from handlfd.segmentation.unknown import unknown_spans
+from handlfd.synth import synthesize
+from handlfd.workflow import process
+
+#: A recording of scenario 1 (realistic noise) with a wave inserted after its first move_to.
+SEED = 11
+
+
+def _segments(foreign: tuple[str, ...]):  # type: ignore[no-untyped-def]
+    syn = synthesize("scenario1", seed=SEED, noise="realistic", foreign=foreign)
+    return syn, segment_demonstration(process(syn.recording).demonstration)
+
+
+@pytest.fixture(scope="module")
+def waved():  # type: ignore[no-untyped-def]
+    return _segments(("wave",))
+
+
+def test_the_shipped_templates_carry_the_rule() -> None:
+    rule = load_templates(None).unknown
+    assert rule is not None and rule.n_segments > 100  # calibrated on the template recordings
+    assert set(rule.score_below) == set(load_templates(None).skill_names)
+
+
+def test_a_wave_is_marked_unknown(waved) -> None:  # type: ignore[no-untyped-def]
+    syn, labels = waved
+    (truth,) = [s for s in syn.labels if s.skill == UNKNOWN_SKILL]
+    assert truth.extra["foreign"] == "wave"
+    flagged = unknown_spans(labels)
+    cover = sum(max(0.0, min(s.end, truth.end) - max(s.start, truth.start)) for s in flagged)
+    assert cover >= 0.5 * (truth.end - truth.start)
+    for seg in flagged:  # its best skill kept, with why
+        assert seg.skill in load_templates(None).skill_names
+        assert isinstance(seg.extra["score"], float) and seg.extra["unknown_why"]
+
+
+def test_the_same_recording_without_the_wave_has_no_mark() -> None:
+    syn, labels = _segments(())
+    assert not any(s.skill == UNKNOWN_SKILL for s in syn.labels)
+    assert unknown_spans(labels) == []
+    assert all("unknown" not in s.extra for s in labels)
+
+
+def test_segments_json_chart_and_program(waved, tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    syn, labels = waved
+    rec = syn.write(tmp_path / "rec")
+    # labels.json with the reserved skill "unknown" reads back.
+    assert UNKNOWN_SKILL in read_recording(rec).labels.skills
+    seg_file = tmp_path / "segments.json"
+    assert main(["segment", str(rec), "--out", str(seg_file)]) == 0
+    assert "unknown (nearest:" in capsys.readouterr().out
+    assert seg_file.with_suffix(".png").stat().st_size > 10_000
+    data = json.loads(seg_file.read_text())
+    marked = [s for s in data["segments"] if s.get("unknown") is True]
+    assert marked and all(isinstance(s["score"], float) for s in marked)
+    # program refuses, naming the time span
+    code = main(
+        ["program", str(rec), "--segments", str(seg_file), "--out", str(tmp_path / "p.json")]
+    )
+    err = capsys.readouterr().err
+    assert code == 2 and not (tmp_path / "p.json").exists()
+    first = marked[0]
+    assert f"from {first['start']:.2f} s to {first['end']:.2f} s" in " ".join(err.split())
+    # The user relabels: the segment keeps its skill, the mark is deleted.
+    for s in marked:
+        for key in ("unknown", "turning", "unknown_why"):
+            s.pop(key)
+    seg_file.write_text(json.dumps(data))
+    code = main(
+        ["program", str(rec), "--segments", str(seg_file), "--out", str(tmp_path / "p.json")]
+    )
+    assert code == 0 and (tmp_path / "p.json").is_file()
+
+
+def test_relabelling_in_the_editor_drops_the_mark(waved) -> None:  # type: ignore[no-untyped-def]
+    _, labels = waved
+    i = next(n for n, s in enumerate(labels) if s.extra.get("unknown") is True)
+    edited = change_segment(labels, i, str(labels.segments[i].skill), labels.segments[i].object)
+    assert "unknown" not in edited.segments[i].extra
+    assert edited.segments[i].extra["score"] == labels.segments[i].extra["score"]
+
+
+def test_the_report_and_the_timeline_name_it(waved, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    from handlfd.recording.labels import write_labels
+    from handlfd.report.html import write_report
+    from handlfd.ui.timeline import timeline_html
+
+    _, labels = waved
+    run = tmp_path / "run"
+    run.mkdir()
+    write_labels(labels, run / "segments.json")
+    text = write_report(run).read_text(encoding="utf-8")
+    first = unknown_spans(labels)[0]
+    assert "Unknown motion" in text and f"from {first.start:.2f} s to {first.end:.2f} s" in text
+    assert "unknown (nearest: " in text
+    bar = timeline_html(labels, labels.segments[0].start, labels.segments[-1].end)
+    assert bar.count('data-unknown="true"') == len(unknown_spans(labels))
+
+
+def test_foreign_motions_of_the_synthesizer() -> None:
+    with pytest.raises(HandlfdError, match="unknown foreign motion 'dance'"):
+        synthesize("scenario1", seed=1, foreign=("dance",))
+    with pytest.raises(HandlfdError, match="after a move_to"):
+        synthesize("pick_up@A,move_with,place", seed=1, foreign=("wave",))
+    syn = synthesize("scenario2", seed=3, noise="clean", foreign=("shake", "circle", "pause"))
+    kinds = [s.extra.get("foreign") for s in syn.labels if s.skill == UNKNOWN_SKILL]
+    assert sorted(kinds) == ["circle", "pause", "shake"]
+    assert syn.meta["foreign"] == ["shake", "circle", "pause"]
+    # Without foreign motions the seed's recording is the one it always was.
+    a = synthesize("scenario2", seed=3, noise="clean")
+    assert a.labels.skills == tuple(s for s in syn.labels.skills if s != UNKNOWN_SKILL)
+
+
+def test_labels_with_unknown_segments_read(tmp_path: Path) -> None:
+    path = tmp_path / "labels.json"
+    path.write_text(
+        json.dumps(
+            {
+                "segments": [
+                    {"skill": "move_to", "object": None, "start": 0.0, "end": 1.0},
+                    {
+                        "skill": "unknown",
+                        "object": None,
+                        "start": 1.0,
+                        "end": 2.0,
+                        "foreign": "wave",
+                    },
+                ]
+            }
+        )
+    )
+    assert read_labels(path).skills == ("move_to", "unknown")
