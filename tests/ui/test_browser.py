@@ -302,3 +302,31 @@ def test_recording_a_video_shows_each_skill_while_it_is_recorded(  # type: ignor
         assert [s["skill"] for s in saved["segments"]] == skills
         page.screenshot(path=artifacts_dir() / "ui-recorded.png")
         assert errors == [], errors
+
+
+def test_a_motion_no_skill_explains_shows_in_the_timeline(browser, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """The recording of scenario 1 (seed 11) with a wave after its first move_to: the
+    application marks the segment holding it unknown on the timeline and says why it makes
+    no program (the time span)."""
+    from handlfd.synth import synthesize
+
+    rec = synthesize("scenario1", seed=11, noise="realistic", foreign=("wave",)).write(
+        tmp_path / "rec"
+    )
+    (rec / "labels.json").unlink()
+    with serving([str(rec)], tmp_path / "home") as (url, _):
+        page = browser.new_page(viewport={"width": 1400, "height": 900})
+        page.goto(url)
+        page.wait_for_selector(".hl-seg", timeout=60_000)
+        marked = page.query_selector_all('.hl-seg[data-unknown="true"]')
+        assert len(marked) == 1
+        title = marked[0].get_attribute("title") or ""
+        assert "UNKNOWN" in title, title
+        span = re.search(r"(\d+\.\d\d)-(\d+\.\d\d) s", title)
+        assert span is not None, title
+        page.wait_for_function(
+            "() => /No task program:/.test(document.body.innerText)", timeout=60_000
+        )
+        text = " ".join(_panel_text(page).split())
+        assert f"from {span[1]} s to {span[2]} s" in text, text
+        page.screenshot(path=artifacts_dir() / "ui-unknown-motion.png")
