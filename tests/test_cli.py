@@ -282,7 +282,11 @@ def test_segment_evaluate_and_templates_train(tmp_path: Path, capsys) -> None:
     assert main(["synth", "templates", "--out", str(train), "--per-skill", "2", "--seed", "5"]) == 0
     assert main(["templates", "train", str(train), "--out", str(tmp_path / "tpl")]) == 0
     tpl = tmp_path / "tpl" / "templates.json"
-    assert json.loads(tpl.read_text())["schema"] == "handlfd.templates/1"
+    trained = json.loads(tpl.read_text())
+    assert trained["schema"] == "handlfd.templates/2"
+    # Training calibrates when a segment is no skill on what it makes of these recordings.
+    assert set(trained["unknown"]["score_below"]) <= set(trained["skills"])
+    assert trained["unknown"]["calibrated_on_segments"] > 14
     seg2 = tmp_path / "seg2.json"
     assert (
         main(

@@ -15,7 +15,7 @@ from handlfd.recording import read_recording
 from handlfd.recording.labels import UNKNOWN_SKILL, read_labels
 from handlfd.segmentation.api import load_templates, segment_demonstration
 from handlfd.segmentation.edit import change_segment
-from handlfd.segmentation.unknown import unknown_spans
+from handlfd.segmentation.unknown import still_away, unknown_spans
 from handlfd.synth import synthesize
 from handlfd.workflow import process
 
@@ -49,6 +49,21 @@ def test_a_wave_is_marked_unknown(waved) -> None:  # type: ignore[no-untyped-def
     for seg in flagged:  # its best skill kept, with why
         assert seg.skill in load_templates(None).skill_names
         assert isinstance(seg.extra["score"], float) and seg.extra["unknown_why"]
+
+
+@pytest.mark.parametrize("kind", ["circle", "pause"])
+def test_a_circle_and_a_pause_away_are_marked_unknown(kind: str) -> None:
+    syn, labels = _segments((kind,))
+    (truth,) = [s for s in syn.labels if s.skill == UNKNOWN_SKILL]
+    flagged = [s for s in unknown_spans(labels) if s.end > truth.start and s.start < truth.end]
+    cover = sum(min(s.end, truth.end) - max(s.start, truth.start) for s in flagged)
+    assert cover >= 0.5 * (truth.end - truth.start)
+    if kind == "pause":  # the hand rests away from the objects longer than any skill's does
+        demo = process(syn.recording).demonstration
+        rest = max(still_away(demo, s.start, s.end) for s in flagged)
+        assert rest > load_templates(None).unknown.still_away_above
+    else:
+        assert any("path turns" in s.extra["unknown_why"] for s in flagged)
 
 
 def test_the_same_recording_without_the_wave_has_no_mark() -> None:

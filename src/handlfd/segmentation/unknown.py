@@ -12,9 +12,13 @@ segmentation". Here every segment the segmenter cuts keeps its best skill, and i
   [rad] of the TCP's velocity while it moves faster than :data:`TURN_SPEED`): a skill is
   a reach, a descent, a rise or a push, made of a few straight strokes, while a wave,
   a shake or a circle in the air turns again and again. (The templates see a segment
-  time-normalised to a few samples per feature: an oscillation falls between them.)
+  time-normalised to a few samples per feature: an oscillation falls between them.), or
+- its hand rests away from every object longer than a skill's does (``still_away``: the
+  longest time [s] the TCP moves slower than :data:`STILL_SPEED` farther than
+  :data:`AWAY_M` from every object): a skill rests only at an object (a grasp, a release)
+  or at the end of a rise, while a demonstrator who takes the hand away waits there.
 
-Both thresholds are calibrated on the training recordings (:func:`calibrate`: the segments
+The thresholds are calibrated on the training recordings (:func:`calibrate`: the segments
 the segmenter cuts in them, a low quantile of their scores and a high one of their
 turning, each per skill, plus a margin) and stored with the templates. Cuts are never
 changed: the marks are added to the segments as they are.
@@ -48,6 +52,13 @@ TURN_MARGIN = 1.5
 """A skill's turning threshold is this factor times the quantile of its segments' turning
 (at least :data:`TURN_FLOOR`; the margins were set on seeds 200-205)."""
 TURN_FLOOR = 4.0
+#: The hand rests below this speed [m/s], away from the objects beyond this distance [m].
+STILL_SPEED = 0.03
+AWAY_M = 0.10
+#: The threshold of ``still_away``: this factor times the training segments' quantile
+#: :data:`TURN_QUANTILE`, at least :data:`STILL_FLOOR_S`.
+STILL_MARGIN = 1.5
+STILL_FLOOR_S = 1.5
 
 #: The keys :func:`mark_unknown` adds to a segment (a relabelled segment drops them).
 UNKNOWN_KEYS = ("unknown", "turning", "unknown_why")
@@ -63,6 +74,7 @@ class UnknownRule:
     score_floor: float
     turning_above: Mapping[str, float]
     turning_default: float
+    still_away_above: float = np.inf
     n_segments: int = 0
 
     def to_json(self) -> dict[str, Any]:
@@ -71,6 +83,7 @@ class UnknownRule:
             "score_floor": round(float(self.score_floor), 4),
             "turning_above": {k: round(float(v), 4) for k, v in self.turning_above.items()},
             "turning_default": round(float(self.turning_default), 4),
+            "still_away_above_s": round(float(self.still_away_above), 4),
             "turn_speed": TURN_SPEED,
             "calibrated_on_segments": int(self.n_segments),
         }
@@ -82,11 +95,13 @@ class UnknownRule:
             float(data["score_floor"]),
             {str(k): float(v) for k, v in dict(data["turning_above"]).items()},
             float(data["turning_default"]),
+            float(data["still_away_above_s"]),
             int(data.get("calibrated_on_segments", 0)),
         )
 
-    def why(self, seg: Segment, turn: float) -> str | None:
-        """Why ``seg`` (its turning ``turn``) is unknown, None when a skill explains it."""
+    def why(self, seg: Segment, turn: float, still: float) -> str | None:
+        """Why ``seg`` (its turning ``turn``, its ``still_away``) is unknown, None when a
+        skill explains it."""
         score = seg.extra.get("score")
         below = self.score_below.get(str(seg.skill), self.score_floor)
         if isinstance(score, (int, float)) and score < below:
@@ -94,6 +109,9 @@ class UnknownRule:
         most = self.turning_above.get(str(seg.skill), self.turning_default)
         if turn > most:
             return f"path turns {turn:.1f} rad, more than {most:.1f}"
+        if still > self.still_away_above:
+            most = self.still_away_above
+            return f"hand rests away from the objects {still:.1f} s, more than {most:.1f}"
         return None
 
 
@@ -116,6 +134,20 @@ def turning(demo: Demonstration, t0: float, t1: float) -> float:
     return float(np.arccos(np.clip((u[1:] * u[:-1]).sum(axis=1), -1.0, 1.0)).sum())
 
 
+def still_away(demo: Demonstration, t0: float, t1: float) -> float:
+    """The longest time [s] in ``[t0, t1]`` the TCP rests (slower than :data:`STILL_SPEED`)
+    farther than :data:`AWAY_M` from every object; 0 without objects."""
+    if demo.object_ids.size == 0 or demo.t.size < 2:
+        return 0.0
+    i0, i1 = (int(i) for i in np.searchsorted(demo.t, [t0, t1]))
+    speed = np.linalg.norm(np.nan_to_num(demo.v_ref_tcp[i0 : i1 + 1]), axis=1)
+    near = np.nan_to_num(demo.proximity[i0 : i1 + 1], nan=np.inf).min(axis=1)
+    rests = np.concatenate([[0], ((speed < STILL_SPEED) & (near > AWAY_M)).astype(np.int8), [0]])
+    edges = np.flatnonzero(np.diff(rests))
+    longest = int((edges[1::2] - edges[::2]).max()) if edges.size else 0
+    return longest * float(demo.t[1] - demo.t[0])
+
+
 def mark_unknown(demo: Demonstration, labels: Labels, rule: UnknownRule | None) -> Labels:
     """``labels`` with every segment no skill explains marked ``"unknown": true``, with its
     ``turning`` and why; the others as they are (no rule: all as they are)."""
@@ -124,7 +156,7 @@ def mark_unknown(demo: Demonstration, labels: Labels, rule: UnknownRule | None) 
     out = []
     for seg in labels:
         turn = turning(demo, seg.start, seg.end)
-        why = rule.why(seg, turn)
+        why = rule.why(seg, turn, still_away(demo, seg.start, seg.end))
         if why is None:
             out.append(seg)
             continue
@@ -138,12 +170,14 @@ def calibrate(segmented: Iterable[tuple[Demonstration, Labels]]) -> UnknownRule:
     demonstration with its predicted labels, which carry their ``score``)."""
     scores: dict[str, list[float]] = {}
     turns: dict[str, list[float]] = {}
+    still: list[float] = []
     for demo, labels in segmented:
         for seg in labels:
             score = seg.extra.get("score")
             if isinstance(score, (int, float)):
                 scores.setdefault(str(seg.skill), []).append(float(score))
             turns.setdefault(str(seg.skill), []).append(turning(demo, seg.start, seg.end))
+            still.append(still_away(demo, seg.start, seg.end))
     every = np.concatenate([np.asarray(v) for v in scores.values()]) if scores else np.zeros(1)
     floor = float(np.quantile(every, SCORE_QUANTILE)) - SCORE_MARGIN
     below = {
@@ -162,7 +196,13 @@ def calibrate(segmented: Iterable[tuple[Demonstration, Labels]]) -> UnknownRule:
         for s, v in turns.items()
         if len(v) >= 5
     }
-    return UnknownRule(below, floor, most, default, 0 if every_turn is None else every_turn.size)
+    rest = (
+        max(STILL_MARGIN * float(np.quantile(still, TURN_QUANTILE)), STILL_FLOOR_S)
+        if still
+        else np.inf
+    )
+    n = 0 if every_turn is None else every_turn.size
+    return UnknownRule(below, floor, most, default, rest, n)
 
 
 def unknown_spans(labels: Labels) -> list[Segment]:
