@@ -41,6 +41,8 @@ bundle: $(VENV)/.installed
 
 # Regenerate the default skill templates shipped in the package (9 labelled
 # synthesized recordings per skill, seed 0; benchmarks use other seeds).
+# Training also stores the rule for segments no skill explains (calibrated on these
+# recordings); scripts/calibrate_unknown.py adds that rule to a file, its HMMs unchanged.
 templates: $(VENV)/.installed
 	$(BIN)/handlfd synth templates --out build/template-recordings --seed 0 --force
 	$(BIN)/handlfd templates train build/template-recordings \
