@@ -119,7 +119,7 @@ def main() -> None:
             print(f"  push off by {mm} mm: {r['condition']}, {r['scenario']} seed {r['seed']}")
     print(
         "\n| recordings | runs | skill sequence right | segmented success "
-        "| median max error [mm] | pushes within 1 cm | push error median / max [mm] |"
+        "| median max error [mm] | pushes within 1 cm | push error median / p95 / max [mm] |"
     )
     print("|---|---|---|---|---|---|---|")
     for name in [*CONDITIONS, None]:
@@ -133,7 +133,8 @@ def main() -> None:
             f"{1000 * np.nanmedian(errs):.1f} | "
             f"{np.sum(pushes <= 0.01)} of {pushes.size} | "
             + (
-                f"{1000 * np.median(pushes):.1f} / {1000 * pushes.max():.1f} |"
+                f"{1000 * np.median(pushes):.1f} / {1000 * np.percentile(pushes, 95):.1f} / "
+                f"{1000 * pushes.max():.1f} |"
                 if pushes.size
                 else "|"
             )
