@@ -40,13 +40,18 @@ bundle: $(VENV)/.installed
 		--out src/handlfd/data/demo --force
 
 # Regenerate the default skill templates shipped in the package (9 labelled
-# synthesized recordings per skill, seed 0; benchmarks use other seeds).
-# Training also stores the rule for segments no skill explains (calibrated on these
-# recordings); scripts/calibrate_unknown.py adds that rule to a file, its HMMs unchanged.
+# synthesized recordings per skill, seed 0; benchmarks use other seeds). The rule for
+# segments no skill explains is calibrated on these recordings and on the same ones with
+# harsh noise (a noisy recording's skills must not read as unknown);
+# scripts/calibrate_unknown.py stores it, the HMMs unchanged.
 templates: $(VENV)/.installed
-	$(BIN)/handlfd synth templates --out build/template-recordings --seed 0 --force
-	$(BIN)/handlfd templates train build/template-recordings \
+	$(BIN)/handlfd synth templates --out build/template-recordings/realistic --seed 0 --force
+	$(BIN)/handlfd synth templates --out build/template-recordings/harsh --seed 0 \
+		--noise harsh --force
+	$(BIN)/handlfd templates train build/template-recordings/realistic \
 		--out src/handlfd/segmentation/default_templates.json --force
+	$(BIN)/python scripts/calibrate_unknown.py build/template-recordings \
+		src/handlfd/segmentation/default_templates.json
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache .ruff_cache

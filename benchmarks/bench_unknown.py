@@ -35,9 +35,11 @@ def _covered(labels, start: float, end: float) -> bool:  # type: ignore[no-untyp
 
 
 def run(noise: str, seeds: list[int]) -> dict[str, tuple[int, int]]:
-    """Per kind (and "normal"): (flagged, total)."""
+    """Per kind (and "normal"): (flagged, total); "refused": the normal recordings with a
+    segment marked (``program`` refuses them until relabelled)."""
     templates = load_templates(None)
     out: dict[str, tuple[int, int]] = {}
+    refused = recordings = 0
     for kind in ("normal", *FOREIGN_KINDS):
         hit = total = 0
         for scenario in SCENARIOS:
@@ -49,11 +51,15 @@ def run(noise: str, seeds: list[int]) -> dict[str, tuple[int, int]]:
                 if kind == "normal":
                     hit += len(unknown_spans(labels))
                     total += len(labels)
+                    refused += bool(unknown_spans(labels))
+                    recordings += 1
                     continue
                 for truth in (s for s in synth.labels if s.extra.get("foreign") == kind):
                     hit += _covered(labels, truth.start, truth.end)
                     total += 1
         out[kind] = (hit, total)
+        if kind == "normal":
+            out["refused"] = (refused, recordings)
     return out
 
 
@@ -75,7 +81,9 @@ def main() -> None:
         print(f"{'':8s} {'flagged':>9s} {'share':>7s}  goal")
         for kind, (hit, total) in result.items():
             share = hit / max(total, 1)
-            if kind == "normal":
+            if kind == "refused":
+                goal = "normal recordings with a segment marked: program refuses them"
+            elif kind == "normal":
                 met = "met" if share <= GOAL_FALSE else "missed"
                 goal = f"<= {GOAL_FALSE:.0%} {met}"
             else:

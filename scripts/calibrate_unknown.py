@@ -3,9 +3,11 @@
     python scripts/calibrate_unknown.py build/template-recordings \
         src/handlfd/segmentation/default_templates.json
 
-Calibrated on what the segmenter makes of the labelled recordings (those the templates were
-trained on: ``handlfd synth templates --seed 0``). ``make templates`` (training anew) stores
-the rule itself; this adds it to templates trained before it existed.
+Calibrated on what the segmenter makes of the labelled recordings under the folder: for the
+shipped templates, those they were trained on (``handlfd synth templates --seed 0``) and the
+same with harsh noise (``--noise harsh``), so that the skills of a noisy recording do not read
+as unknown (calibrated on the realistic ones alone, 5 to 10 of 24 harsh recordings had a
+normal segment marked). ``make templates`` runs it after training.
 """
 
 from __future__ import annotations

@@ -18,6 +18,7 @@ STAGES = (
     "skills",
     "generalization",
     "simulation",
+    "export",
 )
 MAX_FILE_LINES = 600
 MAX_FUNCTION_LINES = 80

@@ -39,8 +39,9 @@ from handlfd.recording.labels import Labels, Segment
 FloatArray = NDArray[np.float64]
 
 #: The TCP's direction counts where it moves faster than this [m/s] (slower, the direction
-#: of the estimated velocity is mostly noise).
-TURN_SPEED = 0.05
+#: of the estimated velocity is mostly noise: at 5 cm/s harsh noise alone turned normal
+#: segments past a threshold calibrated on realistic recordings).
+TURN_SPEED = 0.1
 #: The TCP's velocity is taken over this time [s] (a wave or a circle turns within it).
 TURN_STEP_S = 0.1
 #: Quantiles of the training segments' scores (low) and turning (high) the thresholds start
