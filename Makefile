@@ -41,16 +41,21 @@ bundle: $(VENV)/.installed
 
 # Regenerate the default skill templates shipped in the package (9 labelled
 # synthesized recordings per skill, seed 0; benchmarks use other seeds). The rule for
-# segments no skill explains is calibrated on these recordings and on the same ones with
-# harsh noise (a noisy recording's skills must not read as unknown);
-# scripts/calibrate_unknown.py stores it, the HMMs unchanged.
+# segments no skill explains is calibrated on these recordings, on the same with harsh
+# noise and on both at 4 Hz (a noisy or sparse recording's skills must not read as
+# unknown); scripts/calibrate_unknown.py stores it, the HMMs unchanged.
+TEMPLATE_RECORDINGS := build/template-recordings
 templates: $(VENV)/.installed
-	$(BIN)/handlfd synth templates --out build/template-recordings/realistic --seed 0 --force
-	$(BIN)/handlfd synth templates --out build/template-recordings/harsh --seed 0 \
+	$(BIN)/handlfd synth templates --out $(TEMPLATE_RECORDINGS)/realistic --seed 0 --force
+	$(BIN)/handlfd synth templates --out $(TEMPLATE_RECORDINGS)/harsh --seed 0 \
 		--noise harsh --force
-	$(BIN)/handlfd templates train build/template-recordings/realistic \
+	$(BIN)/handlfd synth templates --out $(TEMPLATE_RECORDINGS)/realistic4 --seed 0 \
+		--hand-rate 4 --force
+	$(BIN)/handlfd synth templates --out $(TEMPLATE_RECORDINGS)/harsh4 --seed 0 \
+		--noise harsh --hand-rate 4 --force
+	$(BIN)/handlfd templates train $(TEMPLATE_RECORDINGS)/realistic \
 		--out src/handlfd/segmentation/default_templates.json --force
-	$(BIN)/python scripts/calibrate_unknown.py build/template-recordings \
+	$(BIN)/python scripts/calibrate_unknown.py $(TEMPLATE_RECORDINGS) \
 		src/handlfd/segmentation/default_templates.json
 
 clean:

@@ -4,10 +4,12 @@
         src/handlfd/segmentation/default_templates.json
 
 Calibrated on what the segmenter makes of the labelled recordings under the folder: for the
-shipped templates, those they were trained on (``handlfd synth templates --seed 0``) and the
-same with harsh noise (``--noise harsh``), so that the skills of a noisy recording do not read
-as unknown (calibrated on the realistic ones alone, 5 to 10 of 24 harsh recordings had a
-normal segment marked). ``make templates`` runs it after training.
+shipped templates, those they were trained on (``handlfd synth templates --seed 0``), the same
+with harsh noise (``--noise harsh``) and both at 4 Hz (``--hand-rate 4``), so that the skills
+of a noisy or sparse recording do not read as unknown (calibrated on the realistic ones alone,
+5 to 10 of 24 harsh recordings of the segmentation benchmark had a normal segment marked; with
+the harsh ones but not at 4 Hz, 6 of 144 runs of ``benchmarks/bench_unseen.py --seed 580000``
+were still refused, harsh noise at 4-15 Hz). ``make templates`` runs it after training.
 """
 
 from __future__ import annotations

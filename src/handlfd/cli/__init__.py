@@ -16,9 +16,8 @@ from handlfd.cli.common import app, bundled_demo_path, err_console, out_console,
 from handlfd.errors import HandlfdError
 
 # The verbs, a module per group, registered in the order --help lists them.
-for _group in (
-    "recordings", "demonstrations", "robot", "batch", "datasets", "benches", "apps", "info"
-):
+_GROUPS = ("recordings", "demonstrations", "robot", "batch", "datasets", "benches", "apps", "info")
+for _group in _GROUPS:
     importlib.import_module(f"handlfd.cli.{_group}")
 
 # The options of ``handlfd`` itself (--version) before any verb.

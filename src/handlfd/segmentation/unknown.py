@@ -47,7 +47,11 @@ TURN_STEP_S = 0.1
 #: Quantiles of the training segments' scores (low) and turning (high) the thresholds start
 #: from, and the margins beyond them.
 SCORE_QUANTILE = 0.01
-SCORE_MARGIN = 0.5
+SCORE_MARGIN = 1.5
+"""A marked segment stops ``program``: a low score alone marks few foreign motions (0-12 % of
+waves, shakes and circles at 1 % of normal segments), and with a margin of 0.5 it refused
+harsh-noise recordings at 4-15 Hz whose skills were right (3 of 144 runs of
+``benchmarks/bench_unseen.py --seed 580000``); so only a score far below its skill's counts."""
 TURN_QUANTILE = 0.99
 TURN_MARGIN = 1.5
 """A skill's turning threshold is this factor times the quantile of its segments' turning
