@@ -285,7 +285,7 @@ def test_segment_evaluate_and_templates_train(tmp_path: Path, capsys) -> None:
     trained = json.loads(tpl.read_text())
     assert trained["schema"] == "handlfd.templates/2"
     # Training calibrates when a segment is no skill on what it makes of these recordings.
-    assert set(trained["unknown"]["score_below"]) <= set(trained["skills"])
+    assert set(trained["unknown"]["turning_above"]) <= set(trained["skills"])
     assert trained["unknown"]["calibrated_on_segments"] > 14
     seg2 = tmp_path / "seg2.json"
     assert (

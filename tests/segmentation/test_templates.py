@@ -134,7 +134,7 @@ def test_templates_round_trip_through_json(tmp_path) -> None:
     assert all(len(s["hmms"]) == 8 for s in data["skills"].values())  # 7 x 8 = 56 HMMs
     # The rule for segments no skill explains is stored with them and read back.
     assert tpl.unknown is not None and back.unknown == tpl.unknown
-    assert set(data["unknown"]["score_below"]) == set(tpl.skill_names)
+    assert set(data["unknown"]["turning_above"]) == set(tpl.skill_names)
 
 
 def test_templates_of_version_1_read_without_the_unknown_rule(tmp_path, caplog) -> None:

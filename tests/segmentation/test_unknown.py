@@ -36,7 +36,7 @@ def waved():  # type: ignore[no-untyped-def]
 def test_the_shipped_templates_carry_the_rule() -> None:
     rule = load_templates(None).unknown
     assert rule is not None and rule.n_segments > 100  # calibrated on the template recordings
-    assert set(rule.score_below) == set(load_templates(None).skill_names)
+    assert set(rule.turning_above) == set(load_templates(None).skill_names)
 
 
 def test_a_wave_is_marked_unknown(waved) -> None:  # type: ignore[no-untyped-def]

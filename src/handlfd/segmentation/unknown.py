@@ -5,9 +5,6 @@ existing skill to represent the observed movement and thus deliver meaningless
 segmentation". Here every segment the segmenter cuts keeps its best skill, and is marked
 ``"unknown": true`` when
 
-- its template score (``score``: the weighted per-sample log-likelihood under its skill's
-  template, relative to how well the skill's own examples fit it) is below the skill's
-  threshold, or
 - its path turns more than its skill's does (``turning``: the total change of direction
   [rad] of the TCP's velocity while it moves faster than :data:`TURN_SPEED`): a skill is
   a reach, a descent, a rise or a push, made of a few straight strokes, while a wave,
@@ -19,9 +16,17 @@ segmentation". Here every segment the segmenter cuts keeps its best skill, and i
   or at the end of a rise, while a demonstrator who takes the hand away waits there.
 
 The thresholds are calibrated on the training recordings (:func:`calibrate`: the segments
-the segmenter cuts in them, a low quantile of their scores and a high one of their
-turning, each per skill, plus a margin) and stored with the templates. Cuts are never
-changed: the marks are added to the segments as they are.
+the segmenter cuts in them, a high quantile of their turning per skill and of their rests
+away, plus a margin) and stored with the templates. Cuts are never changed: the marks are
+added to the segments as they are.
+
+The template score (``score``) decides nothing here: a marked segment stops ``program``,
+and a low score marks few foreign motions (0-12 % of waves, shakes and circles at 1 % of
+normal segments) while it marked the right skills of harsh-noise recordings at 4-15 Hz
+(3 of 144 runs of ``benchmarks/bench_unseen.py --seed 580000`` refused at a margin of 0.5
+below the training segments' 1 % quantile, 1 at 1.5) and of a demonstrator moving 1.5
+times as fast (a pick up at -3.14, ``benchmarks/bench_batch.py``); with or without it the
+foreign motions marked were the same.
 """
 
 from __future__ import annotations
@@ -44,14 +49,7 @@ FloatArray = NDArray[np.float64]
 TURN_SPEED = 0.1
 #: The TCP's velocity is taken over this time [s] (a wave or a circle turns within it).
 TURN_STEP_S = 0.1
-#: Quantiles of the training segments' scores (low) and turning (high) the thresholds start
-#: from, and the margins beyond them.
-SCORE_QUANTILE = 0.01
-SCORE_MARGIN = 1.5
-"""A marked segment stops ``program``: a low score alone marks few foreign motions (0-12 % of
-waves, shakes and circles at 1 % of normal segments), and with a margin of 0.5 it refused
-harsh-noise recordings at 4-15 Hz whose skills were right (3 of 144 runs of
-``benchmarks/bench_unseen.py --seed 580000``); so only a score far below its skill's counts."""
+#: The quantile of the training segments' turning the thresholds start from, and the margin.
 TURN_QUANTILE = 0.99
 TURN_MARGIN = 1.5
 """A skill's turning threshold is this factor times the quantile of its segments' turning
@@ -71,12 +69,10 @@ UNKNOWN_KEYS = ("unknown", "turning", "unknown_why")
 
 @dataclass(frozen=True)
 class UnknownRule:
-    """When a segment is unknown: its score below ``score_below[skill]`` (skills without a
-    threshold: ``score_floor``), or its turning above ``turning_above[skill]`` [rad] (skills
-    without one: ``turning_default``)."""
+    """When a segment is unknown: its turning above ``turning_above[skill]`` [rad] (skills
+    without one: ``turning_default``), or its hand resting away from the objects longer than
+    ``still_away_above`` [s]."""
 
-    score_below: Mapping[str, float]
-    score_floor: float
     turning_above: Mapping[str, float]
     turning_default: float
     still_away_above: float = np.inf
@@ -84,8 +80,6 @@ class UnknownRule:
 
     def to_json(self) -> dict[str, Any]:
         return {
-            "score_below": {k: round(float(v), 4) for k, v in self.score_below.items()},
-            "score_floor": round(float(self.score_floor), 4),
             "turning_above": {k: round(float(v), 4) for k, v in self.turning_above.items()},
             "turning_default": round(float(self.turning_default), 4),
             "still_away_above_s": round(float(self.still_away_above), 4),
@@ -96,8 +90,6 @@ class UnknownRule:
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> UnknownRule:
         return cls(
-            {str(k): float(v) for k, v in dict(data["score_below"]).items()},
-            float(data["score_floor"]),
             {str(k): float(v) for k, v in dict(data["turning_above"]).items()},
             float(data["turning_default"]),
             float(data["still_away_above_s"]),
@@ -107,10 +99,6 @@ class UnknownRule:
     def why(self, seg: Segment, turn: float, still: float) -> str | None:
         """Why ``seg`` (its turning ``turn``, its ``still_away``) is unknown, None when a
         skill explains it."""
-        score = seg.extra.get("score")
-        below = self.score_below.get(str(seg.skill), self.score_floor)
-        if isinstance(score, (int, float)) and score < below:
-            return f"template score {score:.2f} below {below:.2f}"
         most = self.turning_above.get(str(seg.skill), self.turning_default)
         if turn > most:
             return f"path turns {turn:.1f} rad, more than {most:.1f}"
@@ -172,24 +160,13 @@ def mark_unknown(demo: Demonstration, labels: Labels, rule: UnknownRule | None) 
 
 def calibrate(segmented: Iterable[tuple[Demonstration, Labels]]) -> UnknownRule:
     """The rule from the segments the segmenter cut in the training recordings (each
-    demonstration with its predicted labels, which carry their ``score``)."""
-    scores: dict[str, list[float]] = {}
+    demonstration with its predicted labels)."""
     turns: dict[str, list[float]] = {}
     still: list[float] = []
     for demo, labels in segmented:
         for seg in labels:
-            score = seg.extra.get("score")
-            if isinstance(score, (int, float)):
-                scores.setdefault(str(seg.skill), []).append(float(score))
             turns.setdefault(str(seg.skill), []).append(turning(demo, seg.start, seg.end))
             still.append(still_away(demo, seg.start, seg.end))
-    every = np.concatenate([np.asarray(v) for v in scores.values()]) if scores else np.zeros(1)
-    floor = float(np.quantile(every, SCORE_QUANTILE)) - SCORE_MARGIN
-    below = {
-        s: float(np.quantile(v, SCORE_QUANTILE)) - SCORE_MARGIN
-        for s, v in scores.items()
-        if len(v) >= 5
-    }
     every_turn = np.concatenate([np.asarray(v) for v in turns.values()]) if turns else None
     default = (
         np.inf
@@ -207,7 +184,7 @@ def calibrate(segmented: Iterable[tuple[Demonstration, Labels]]) -> UnknownRule:
         else np.inf
     )
     n = 0 if every_turn is None else every_turn.size
-    return UnknownRule(below, floor, most, default, rest, n)
+    return UnknownRule(most, default, rest, n)
 
 
 def unknown_spans(labels: Labels) -> list[Segment]:
