@@ -195,7 +195,7 @@ def segment_cells(n: int, seg: Any) -> tuple[str, ...]:
     """Segment ``n``'s cells under SEGMENT_COLUMNS: its skill (or state), object, start and
     end [s], score."""
     label = str(seg.skill) if seg.skill is not None else str(seg.extra.get("state"))
-    if seg.extra.get("unknown") is True:  # no skill explains it
+    if seg.unknown:  # no skill explains it
         label = f"unknown (nearest: {label})"
     score = str(seg.extra.get("score", ""))
     return str(n), label, str(seg.object), f"{seg.start:.2f}", f"{seg.end:.2f}", score

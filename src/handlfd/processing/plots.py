@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from handlfd.recording.labels import Labels
+from handlfd.recording.labels import Labels, Segment
 
 FloatArray = NDArray[np.float64]
 
@@ -70,21 +70,25 @@ def shade_segments(ax, labels: Labels | None, *, text: bool = False) -> None:  #
         return
     from matplotlib.collections import PolyCollection
 
+    def bands(segs: list[Segment]) -> list[list[tuple[float, float]]]:
+        """Each segment's span, the axes' full height."""
+        return [[(s.start, 0.0), (s.start, 1.0), (s.end, 1.0), (s.end, 0.0)] for s in segs]
+
     segs = list(labels)
     colors = [SKILL_COLORS.get(str(seg.skill), _OTHER) for seg in segs]
     spans = PolyCollection(
-        [[(s.start, 0.0), (s.start, 1.0), (s.end, 1.0), (s.end, 0.0)] for s in segs],
+        bands(segs),
         facecolors=colors,
         alpha=0.15,
         linewidths=0,
         transform=ax.get_xaxis_transform(),
     )
     ax.add_collection(spans, autolim=False)
-    unknown = [s for s in segs if s.extra.get("unknown") is True]  # no skill explains them
+    unknown = [s for s in segs if s.unknown]  # no skill explains them
     if unknown:
         ax.add_collection(
             PolyCollection(
-                [[(s.start, 0.0), (s.start, 1.0), (s.end, 1.0), (s.end, 0.0)] for s in unknown],
+                bands(unknown),
                 facecolors="none",
                 edgecolors="#444444",
                 hatch="///",
@@ -100,7 +104,7 @@ def shade_segments(ax, labels: Labels | None, *, text: bool = False) -> None:  #
             ax.text(
                 (seg.start + seg.end) / 2,
                 1.02,
-                ("unknown? " if seg.extra.get("unknown") is True else "") + str(seg.skill),
+                ("unknown? " if seg.unknown else "") + str(seg.skill),
                 transform=ax.get_xaxis_transform(),
                 ha="center",
                 va="bottom",

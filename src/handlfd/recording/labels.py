@@ -51,6 +51,12 @@ class Segment:
     def duration(self) -> float:
         return self.end - self.start
 
+    @property
+    def unknown(self) -> bool:
+        """Whether no skill explains it: a predicted segment marked ``"unknown": true``
+        (it keeps its nearest skill)."""
+        return self.extra.get("unknown") is True
+
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {
             "skill": self.skill,

@@ -18,7 +18,7 @@ def plot_segmentations(rows: Sequence[tuple[str, Labels]], path: Path, title: st
     for r, (_name, labels) in enumerate(rows):
         y = len(rows) - 1 - r
         for seg in labels:
-            unknown = seg.extra.get("unknown") is True
+            unknown = seg.unknown
             if seg.skill is not None:
                 color = SKILL_COLORS.get(str(seg.skill), "#7f7f7f")
                 text = str(seg.skill)

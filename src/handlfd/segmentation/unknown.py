@@ -189,7 +189,7 @@ def calibrate(segmented: Iterable[tuple[Demonstration, Labels]]) -> UnknownRule:
 
 def unknown_spans(labels: Labels) -> list[Segment]:
     """The segments marked unknown."""
-    return [s for s in labels if s.extra.get("unknown") is True]
+    return [s for s in labels if s.unknown]
 
 
 def unknown_sentence(seg: Segment) -> str:

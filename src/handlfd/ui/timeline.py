@@ -15,7 +15,7 @@ OTHER_COLOR = "#7f7f7f"
 def segment_label(n: int, seg: Any) -> str:
     """``n: skill(object) start-end s``, the segment's entry in the segment list."""
     obj = "" if seg.object is None else f"({seg.object})"
-    unknown = " UNKNOWN (no skill explains it)" if seg.extra.get("unknown") is True else ""
+    unknown = " UNKNOWN (no skill explains it)" if seg.unknown else ""
     return f"{n}: {seg.skill}{obj} {seg.start:.2f}-{seg.end:.2f} s{unknown}"
 
 
@@ -26,7 +26,7 @@ def timeline_html(labels: Any, t0: float, t1: float, t: float | None = None) -> 
     for n, seg in enumerate(labels, 1):
         width = 100 * (seg.end - seg.start) / span
         color = SKILL_COLORS.get(str(seg.skill), OTHER_COLOR)
-        unknown = seg.extra.get("unknown") is True  # no skill explains it: hatched, named
+        unknown = seg.unknown  # no skill explains it: hatched, named
         if unknown:
             color = f"repeating-linear-gradient(45deg,{color} 0 4px,#222 4px 8px)"
         obj = "" if seg.object is None else str(seg.object)
