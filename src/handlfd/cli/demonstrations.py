@@ -87,7 +87,6 @@ def _process_into(out: Path, recording: Any, config: Any, *, plots: bool, force:
     """The recording processed; demonstration.npz, processing.json (and the plots) into
     the run folder ``out``."""
     from handlfd.outputs import staged_output
-    from handlfd.processing import DEMONSTRATION_FILE
 
     if plots:
         from handlfd.features.plots import PLOT_FILES, write_all
@@ -96,8 +95,7 @@ def _process_into(out: Path, recording: Any, config: Any, *, plots: bool, force:
         task = bar.add_task("processing", total=steps)
         processed = _process_noted(recording, config)
         bar.update(task, advance=1, description="writing")
-        processed.demonstration.save(stage / DEMONSTRATION_FILE)
-        (stage / "processing.json").write_text(json.dumps(processed.report, indent=2) + "\n")
+        processed.save(stage)
         bar.advance(task)
         if plots:
 

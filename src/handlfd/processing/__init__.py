@@ -4,6 +4,17 @@ The chain of this stage with the mapping and the features is
 :func:`handlfd.workflow.process`."""
 
 from handlfd.processing.config import ProcessingConfig
-from handlfd.processing.pipeline import DEMONSTRATION_FILE, Demonstration, Processed
+from handlfd.processing.pipeline import (
+    DEMONSTRATION_FILE,
+    PROCESSING_FILE,
+    Demonstration,
+    Processed,
+)
 
-__all__ = ["DEMONSTRATION_FILE", "Demonstration", "Processed", "ProcessingConfig"]
+__all__ = [
+    "DEMONSTRATION_FILE",
+    "PROCESSING_FILE",
+    "Demonstration",
+    "Processed",
+    "ProcessingConfig",
+]

@@ -36,6 +36,8 @@ from handlfd.recording.summary import seen_share
 FloatArray = NDArray[np.float64]
 
 DEMONSTRATION_FILE = "demonstration.npz"
+#: The processing report beside it in a run folder.
+PROCESSING_FILE = "processing.json"
 
 
 @dataclass(frozen=True)
@@ -195,6 +197,14 @@ class Processed:
     raw_tcp_ref: FloatArray  # (N, 3) the same in the reference frame
     raw_euler: FloatArray  # (N, 3) Euler angles of the raw hand frame (before filtering)
     raw_t: FloatArray  # (N,) hand stamps
+
+    def save(self, folder: Path) -> None:
+        """The demonstration (:data:`DEMONSTRATION_FILE`) and the report
+        (:data:`PROCESSING_FILE`) into the run folder ``folder``."""
+        import json
+
+        self.demonstration.save(folder / DEMONSTRATION_FILE)
+        (folder / PROCESSING_FILE).write_text(json.dumps(self.report, indent=2) + "\n")
 
 
 def uniform_time_base(t_first: float, t_last: float, rate_hz: float) -> FloatArray:

@@ -19,7 +19,6 @@ Where the recordings run (this process, local processes, a Ray cluster) is
 from __future__ import annotations
 
 import json
-import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -27,6 +26,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from handlfd.errors import HandlfdError
+from handlfd.recording.csvtable import write_text_atomic
 from handlfd.workflow.parallel import Engine, run_all
 from handlfd.workflow.robot import adapt, run, simulate, write_adapted
 from handlfd.workflow.taught import Moves, Say, Taught, _quiet
@@ -260,7 +260,7 @@ def run_recording(job: BatchJob) -> dict[str, Any]:
                 "outputs": [*_written(stage), COMPLETE_FILE],
                 "batch": row,
             }
-            _write_atomic(stage / COMPLETE_FILE, json.dumps(info, indent=2) + "\n")
+            write_text_atomic(stage / COMPLETE_FILE, json.dumps(info, indent=2) + "\n")
     except HandlfdError as exc:
         row["error"] = str(exc)
     except Exception as exc:  # the rest of the batch goes on; the row says what happened
@@ -302,7 +302,6 @@ def _chain(
     """read -> process -> segment -> program -> simulate (-> adapt) of one recording into
     ``stage``; what each finds into ``row`` as it is found (a later stage's error leaves
     it), the time of each into ``times``."""
-    from handlfd.processing import DEMONSTRATION_FILE
     from handlfd.recording import Labels, write_labels
     from handlfd.simulation.executor import write_execution
 
@@ -318,8 +317,7 @@ def _chain(
     since = lap("read", since)
     row["duration_s"] = round(float(recording.duration), 3)
     processed = process(recording, say=say)
-    processed.demonstration.save(stage / DEMONSTRATION_FILE)
-    (stage / "processing.json").write_text(json.dumps(processed.report, indent=2) + "\n")
+    processed.save(stage)
     since = lap("process", since)
     found = segment(processed.demonstration)
     labels = Labels(found.segments, recording=job.source, extra=found.extra)
@@ -365,13 +363,6 @@ def _clear_stale_stages(run_folder: Path) -> None:
             shutil.rmtree(p, ignore_errors=True)
 
 
-def _write_atomic(path: Path, text: str) -> None:
-    """``text`` into ``path``, whole or not at all (a temporary name, then renamed)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def summary_cells(row: dict[str, Any]) -> dict[str, str]:
     """A row's cells as summary.csv writes them (errors ``marker=mm`` by spaces, ``None``
     empty)."""
@@ -398,7 +389,7 @@ def write_summary(out: Path, result: BatchResult, moves: Moves) -> None:
     writer.writeheader()
     for row in result.rows:
         writer.writerow(summary_cells(row))
-    _write_atomic(out / SUMMARY_CSV, buf.getvalue())
+    write_text_atomic(out / SUMMARY_CSV, buf.getvalue())
     info = {
         "command": "batch",
         "moves": _moves_json(moves),
@@ -409,4 +400,4 @@ def write_summary(out: Path, result: BatchResult, moves: Moves) -> None:
         "wall_s": round(result.wall_s, 3),
         "recordings": result.rows,
     }
-    _write_atomic(out / SUMMARY_JSON, json.dumps(info, indent=2) + "\n")
+    write_text_atomic(out / SUMMARY_JSON, json.dumps(info, indent=2) + "\n")

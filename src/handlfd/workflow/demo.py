@@ -50,7 +50,6 @@ def demo(
     import shutil
 
     from handlfd.features.plots import write_all
-    from handlfd.processing import DEMONSTRATION_FILE
     from handlfd.recording import summarize
     from handlfd.report import write_report
     from handlfd.simulation.executor import write_execution
@@ -63,8 +62,7 @@ def demo(
     step("process")
     processed = process(recording, say=say)
     processed.report["source"] = str(out / "recording")  # not the staging folder's name
-    processed.demonstration.save(stage / DEMONSTRATION_FILE)
-    (stage / "processing.json").write_text(json.dumps(processed.report, indent=2) + "\n")
+    processed.save(stage)
     step("plots")
     plots = write_all(processed, stage, recording.labels)
     step("segment")
