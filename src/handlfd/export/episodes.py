@@ -25,13 +25,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.errors import HandlfdError
+from handlfd.simulation.video import VIDEO_FPS
 
 FloatArray = NDArray[np.float64]
 
 Source = Literal["robot", "demonstration"]
 
 #: Frames per second of an exported episode: the simulation's video rate.
-FPS = 30
+FPS = VIDEO_FPS
 
 POSE_NAMES = ["x", "y", "z", "qx", "qy", "qz", "qw"]
 JOINT_NAMES = [*(f"joint{i}" for i in range(1, 8)), "gripper_opening"]

@@ -288,19 +288,11 @@ def _write_video(episodes: list[Episode], path: Path) -> dict[str, Any]:
     """Every episode's camera frames, one episode after the other, as one H.264 (yuv420p)
     MP4 at FPS; each episode's frame count checked against its frames, and each channel's
     histogram."""
-    import imageio.v2 as imageio
+    from handlfd.simulation.video import video_writer
 
     path.parent.mkdir(parents=True)
     histograms, frames, size = [], [], None
-    with imageio.get_writer(
-        path,
-        fps=FPS,
-        codec="libx264",
-        quality=7,
-        macro_block_size=16,
-        pixelformat="yuv420p",
-        ffmpeg_log_level="error",
-    ) as writer:
+    with video_writer(path, FPS) as writer:
         for ep in episodes:
             hist = np.zeros((3, 256), dtype=np.int64)
             n = 0

@@ -38,6 +38,7 @@ from handlfd.simulation.scene import (
     cube_pose_from_marker,
     velocity_limits,
 )
+from handlfd.simulation.video import VIDEO_FPS
 
 FloatArray = NDArray[np.float64]
 JointPath = tuple[FloatArray, FloatArray]  # (n,) retimed times [s], (n, 7) joint angles
@@ -225,7 +226,7 @@ class PlanRunner:
                     break
         if self.video is not None and data.time >= self.next_frame:
             self.video(model, data)
-            self.next_frame += 1 / 30
+            self.next_frame += 1 / VIDEO_FPS
 
     def settle_at_start(self) -> None:
         """The cubes settle with the arm at the first configuration."""

@@ -11,11 +11,37 @@ import numpy as np
 
 #: Width and height [px] of the videos.
 VIDEO_SIZE = (640, 480)
+#: Frames per second of simulated time: a run takes a frame at the first control step at or
+#: after each 1/VIDEO_FPS s.
+VIDEO_FPS = 30
 
 
 def ensure_offscreen_gl() -> None:
     """Render without a display: EGL (CPU Mesa works), unless the user chose otherwise."""
     os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def video_writer(path: str | Path, fps: int = VIDEO_FPS) -> Any:
+    """An imageio writer of an H.264 (yuv420p) MP4 at ``path``: append frames, close."""
+    import imageio.v2 as imageio
+
+    return imageio.get_writer(
+        path,
+        fps=fps,
+        codec="libx264",
+        quality=7,
+        macro_block_size=16,
+        pixelformat="yuv420p",
+        ffmpeg_log_level="error",
+    )
+
+
+def _renderer(model: Any) -> Any:
+    """An offscreen renderer of the videos' size for ``model``."""
+    import mujoco
+
+    model.vis.quality.offsamples = 0
+    return mujoco.Renderer(model, height=VIDEO_SIZE[1], width=VIDEO_SIZE[0])
 
 
 class VideoRecorder:
@@ -31,21 +57,14 @@ class VideoRecorder:
         self._renderer: Any = None
 
     def __call__(self, model: Any, data: Any) -> None:
-        import mujoco
-
         if self._renderer is None:
-            model.vis.quality.offsamples = 0
-            self._renderer = mujoco.Renderer(model, height=VIDEO_SIZE[1], width=VIDEO_SIZE[0])
+            self._renderer = _renderer(model)
         self._renderer.update_scene(data, camera=self.camera)
         self.frames.append(self._renderer.render().copy())
 
-    def write(self, path: str | Path, fps: int = 30) -> Path:
-        import imageio.v2 as imageio
-
+    def write(self, path: str | Path, fps: int = VIDEO_FPS) -> Path:
         path = Path(path)
-        with imageio.get_writer(
-            path, fps=fps, codec="libx264", quality=7, macro_block_size=16, ffmpeg_log_level="error"
-        ) as writer:
+        with video_writer(path, fps) as writer:
             for frame in self.frames:
                 writer.append_data(frame)
         if self._renderer is not None:
@@ -68,12 +87,11 @@ def render_states(
     ids = [int(m) for m in state["object_ids"]]
     scene = SceneConfig(base_xyz=tuple(base_xyz), base_yaw=float(np.radians(base_yaw_deg)))  # type: ignore[arg-type]
     model = build_model(scene, {m: (state["p_obj"][0, k], 0.0) for k, m in enumerate(ids)})
-    model.vis.quality.offsamples = 0
     data = mujoco.MjData(model)
     arm = [model.joint(j).qposadr[0] for j in arm_joints(model)]
     fingers = [model.joint(f).qposadr[0] for f in FINGER_JOINTS]
     cubes = [model.joint(f"cube{m}").qposadr[0] for m in ids]
-    renderer = mujoco.Renderer(model, height=VIDEO_SIZE[1], width=VIDEO_SIZE[0])
+    renderer = _renderer(model)
     try:
         for k in steps:
             data.qpos[arm] = state["q_arm"][k]
