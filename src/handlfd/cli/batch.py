@@ -9,7 +9,15 @@ from typing import Annotated, Any
 import typer
 from rich.table import Table
 
-from handlfd.cli.common import _note, _parse_moves, _progress, app, out_console, styled
+from handlfd.cli.common import (
+    MOVE_METAVAR,
+    _note,
+    _parse_moves,
+    _progress,
+    app,
+    out_console,
+    styled,
+)
 
 
 class EngineChoice(StrEnum):
@@ -38,6 +46,7 @@ BatchMove = Annotated[
     list[str] | None,
     typer.Option(
         "--move",
+        metavar=MOVE_METAVAR,
         help="ID=DX,DY[,DYAW_DEG]: also run every task with object ID moved by DX, DY [m] and "
         "turned [deg], as handlfd adapt does; repeatable.",
     ),

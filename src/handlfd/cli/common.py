@@ -376,6 +376,10 @@ def _teach(rec: Path, segments: Path | None = None, templates: Any = None) -> An
     )
 
 
+#: How a relocation is typed (``--move`` of adapt and batch, read by :func:`_parse_moves`).
+MOVE_METAVAR = "<ID=DX,DY[,DYAW]>"
+
+
 def _parse_moves(moves: list[str]) -> dict[int, tuple[float, float, float]]:
     out: dict[int, tuple[float, float, float]] = {}
     for m in moves:

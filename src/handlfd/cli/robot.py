@@ -9,6 +9,7 @@ import typer
 from rich.table import Table
 
 from handlfd.cli.common import (
+    MOVE_METAVAR,
     ForceRun,
     Mode,
     Motion,
@@ -255,7 +256,7 @@ def adapt_cmd(
         list[str],
         typer.Option(
             "--move",
-            metavar="<ID=DX,DY[,DYAW]>",
+            metavar=MOVE_METAVAR,
             help="ID=DX,DY[,DYAW_DEG]: move object ID by DX, DY [m] and turn it [deg]; repeatable.",
         ),
     ],
