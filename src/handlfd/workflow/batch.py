@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 from handlfd.errors import HandlfdError
 from handlfd.recording.csvtable import write_text_atomic
-from handlfd.workflow.parallel import Engine, run_all
+from handlfd.workflow.parallel import Engine, check_workers, run_all
 from handlfd.workflow.robot import adapt, run, simulate, write_adapted
 from handlfd.workflow.taught import Moves, Say, Taught, _quiet
 from handlfd.workflow.teach import process, program, read, segment
@@ -168,8 +168,7 @@ def batch(
     back; ``progress(done, total, row)`` is called as each recording is done (skipped ones
     first)."""
     out = Path(out)
-    if workers is not None and workers < 1:
-        raise HandlfdError(f"--workers must be 1 or more; got {workers}.")
+    check_workers(workers)  # before any recording is looked for
     if out.exists() and not out.is_dir():
         raise HandlfdError(f"{out} is a file; --out must be a folder (created).")
     if moves:

@@ -73,8 +73,7 @@ def _engine(engine: Engine, workers: int | None, address: str | None, say: Say) 
 
     if engine not in ENGINES:
         raise HandlfdError(f"unknown engine {engine!r}; use one of {', '.join(ENGINES)}.")
-    if workers is not None and workers < 1:
-        raise HandlfdError(f"--workers must be 1 or more; got {workers}.")
+    check_workers(workers)
     if address is not None:
         if engine in ("inline", "processes"):
             raise HandlfdError(
@@ -98,6 +97,12 @@ def _engine(engine: Engine, workers: int | None, address: str | None, say: Say) 
         return "ray"
     say(f"{absent}; running on {n} local processes.")
     return "processes"
+
+
+def check_workers(workers: int | None) -> None:
+    """One sentence for a number of workers under 1 (None: the default)."""
+    if workers is not None and workers < 1:
+        raise HandlfdError(f"--workers must be 1 or more; got {workers}.")
 
 
 def worker_env() -> dict[str, str]:
