@@ -11,6 +11,10 @@ it. A normal segment is one of the recordings without a foreign motion; its shar
 is the false alarm rate.
 
     python benchmarks/bench_unknown.py [--seeds 10] [--first 1000] [--noise clean,realistic,harsh]
+        [--hand-rate 15]
+
+A hand stream sampled under about 5.5 Hz cannot show a hand shaken 2.5-3.3 times a second
+(its fast motion is not known there, and a shake is marked only when it also turns).
 """
 
 from __future__ import annotations
@@ -21,10 +25,14 @@ from handlfd.segmentation.api import load_templates
 from handlfd.segmentation.unknown import unknown_spans
 from handlfd.synth import synthesize
 from handlfd.synth.foreign import FOREIGN_KINDS
+from handlfd.synth.synthesize import DEFAULT_HAND_RATE_HZ
 from handlfd.workflow import process, segment
 
 SCENARIOS = ("scenario1", "scenario2", "scenario3", "scenario4")
-TUNING_SEEDS = "template recordings (seed 0) for the thresholds; 200-205 to shape the motions"
+TUNING_SEEDS = (
+    "template recordings (seed 0) for the thresholds; 200-205 to shape the motions and the "
+    "measures, 206-215 (harsh pauses) for the rest measure"
+)
 GOAL_FLAGGED, GOAL_FALSE = 0.90, 0.05
 
 
@@ -34,7 +42,7 @@ def _covered(labels, start: float, end: float) -> bool:  # type: ignore[no-untyp
     return cover >= 0.5 * (end - start)
 
 
-def run(noise: str, seeds: list[int]) -> dict[str, tuple[int, int]]:
+def run(noise: str, seeds: list[int], rate: float) -> dict[str, tuple[int, int]]:
     """Per kind (and "normal"): (flagged, total); "refused": the normal recordings with a
     segment marked (``program`` refuses them until relabelled)."""
     templates = load_templates(None)
@@ -44,8 +52,9 @@ def run(noise: str, seeds: list[int]) -> dict[str, tuple[int, int]]:
         hit = total = 0
         for scenario in SCENARIOS:
             for seed in seeds:
+                foreign = () if kind == "normal" else (kind,)
                 synth = synthesize(
-                    scenario, seed=seed, noise=noise, foreign=() if kind == "normal" else (kind,)
+                    scenario, seed=seed, noise=noise, foreign=foreign, hand_rate_hz=rate
                 )
                 labels = segment(process(synth.recording).demonstration, templates=templates)
                 if kind == "normal":
@@ -68,15 +77,16 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=10, help="recordings per scenario and kind")
     parser.add_argument("--first", type=int, default=1000, help="the first held-out seed")
     parser.add_argument("--noise", default="clean,realistic,harsh")
+    parser.add_argument("--hand-rate", type=float, default=DEFAULT_HAND_RATE_HZ, help="[Hz]")
     args = parser.parse_args()
     seeds = list(range(args.first, args.first + args.seeds))
     print(f"tuning: {TUNING_SEEDS}")
-    print(f"held out: seeds {seeds[0]}-{seeds[-1]}, 4 scenarios each")
+    print(f"held out: seeds {seeds[0]}-{seeds[-1]}, 4 scenarios each, hand {args.hand_rate:g} Hz")
     print(
         f"goals: foreign motions flagged >= {GOAL_FLAGGED:.0%}, normal segments <= {GOAL_FALSE:.0%}"
     )
     for noise in args.noise.split(","):
-        result = run(noise, seeds)
+        result = run(noise, seeds, args.hand_rate)
         print(f"\nnoise {noise}")
         print(f"{'':8s} {'flagged':>9s} {'share':>7s}  goal")
         for kind, (hit, total) in result.items():

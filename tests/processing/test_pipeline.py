@@ -148,7 +148,15 @@ def test_demonstration_arrays_and_round_trip(tmp_path) -> None:
             "obj_observed",
             "features",
             "feature_names",
+            "hand_fast",
         } <= set(data.files)
+        older = {k: data[k] for k in data.files if k != "hand_fast"}
+    # A demonstration.npz written before the hand's fast motion was kept reads; it is not
+    # known there (NaN), not zeros that look like a still hand.
+    np.savez(tmp_path / "older.npz", **older)
+    old = Demonstration.load(tmp_path / "older.npz")
+    assert old.hand_fast.shape == (T, 3) and np.isnan(old.hand_fast).all()
+    np.testing.assert_array_equal(old.p_ref_tcp, demo.p_ref_tcp)
 
 
 def test_grip_state_has_hysteresis() -> None:

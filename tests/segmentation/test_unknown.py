@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from handlfd.cli import main
@@ -15,7 +16,13 @@ from handlfd.recording import read_recording
 from handlfd.recording.labels import UNKNOWN_SKILL, read_labels
 from handlfd.segmentation.api import load_templates, segment_demonstration
 from handlfd.segmentation.edit import change_segment
-from handlfd.segmentation.unknown import still_away, unknown_spans
+from handlfd.segmentation.unknown import (
+    UnknownRule,
+    shaking,
+    still_away,
+    unknown_spans,
+    winding,
+)
 from handlfd.synth import synthesize
 from handlfd.workflow import process
 
@@ -51,19 +58,73 @@ def test_a_wave_is_marked_unknown(waved) -> None:  # type: ignore[no-untyped-def
         assert isinstance(seg.extra["score"], float) and seg.extra["unknown_why"]
 
 
-@pytest.mark.parametrize("kind", ["circle", "pause"])
-def test_a_circle_and_a_pause_away_are_marked_unknown(kind: str) -> None:
+@pytest.mark.parametrize("kind", ["circle", "pause", "shake"])
+def test_a_circle_a_pause_away_and_a_shake_are_marked_unknown(kind: str) -> None:
     syn, labels = _segments((kind,))
     (truth,) = [s for s in syn.labels if s.skill == UNKNOWN_SKILL]
     flagged = [s for s in unknown_spans(labels) if s.end > truth.start and s.start < truth.end]
     cover = sum(min(s.end, truth.end) - max(s.start, truth.start) for s in flagged)
     assert cover >= 0.5 * (truth.end - truth.start)
+    demo = process(syn.recording).demonstration
+    rule = load_templates(None).unknown
     if kind == "pause":  # the hand rests away from the objects longer than any skill's does
-        demo = process(syn.recording).demonstration
         rest = max(still_away(demo, s.start, s.end) for s in flagged)
-        assert rest > load_templates(None).unknown.still_away_above
-    else:
-        assert any("path turns" in s.extra["unknown_why"] for s in flagged)
+        assert rest > rule.still_away_above
+    elif kind == "circle":  # the path winds one way, more than any skill's
+        assert max(winding(demo, s.start, s.end) for s in flagged) > rule.winding_above
+        assert winding(demo, truth.start, truth.end) > 0.8 * 2 * np.pi  # about a whole turn
+    else:  # back and forth faster than the smoothing keeps, more than any skill's
+        assert max(shaking(demo, s.start, s.end) for s in flagged) > rule.shaking_above
+        assert any("shakes" in s.extra["unknown_why"] for s in flagged)
+
+
+def test_a_shake_is_in_the_fast_motion_not_in_the_smoothed_tcp() -> None:
+    """A hand shaken 3 times a second: the TCP (smoothed at 1.7 Hz) keeps almost nothing
+    of it, the hand's fast motion keeps it; elsewhere the fast motion is noise."""
+    syn = synthesize("scenario1", seed=SEED, noise="realistic", foreign=("shake",))
+    (truth,) = [s for s in syn.labels if s.skill == UNKNOWN_SKILL]
+    demo = process(syn.recording).demonstration
+    inside = (demo.t >= truth.start) & (demo.t <= truth.end)
+    size = np.linalg.norm(demo.hand_fast, axis=1)
+    assert np.nanmax(size[inside]) > 0.02 and np.nanquantile(size[~inside], 0.99) < 0.01
+    assert shaking(demo, truth.start, truth.end) > 0.015
+    others = [s for s in syn.labels if s.skill != UNKNOWN_SKILL]
+    assert max(shaking(demo, s.start, s.end) for s in others) < 0.006
+
+
+def test_a_hand_stream_too_sparse_to_show_a_shake_shows_none() -> None:
+    """At 4 Hz a hand shaken 3 times a second cannot be seen: the fast motion is not known
+    (NaN), not read as still, and no segment is marked for shaking."""
+    syn = synthesize("scenario1", seed=SEED, noise="realistic", foreign=("shake",), hand_rate_hz=4)
+    demo = process(syn.recording).demonstration
+    assert np.isnan(demo.hand_fast).all()
+    assert all(shaking(demo, s.start, s.end) == 0.0 for s in syn.labels)
+
+
+def test_a_rest_away_is_measured_whole_and_not_on_the_table() -> None:
+    """A pause cut in two by the segmenter is one rest for both halves; the same rest with
+    the hand on the table (where a locate or a touch rests) is no rest away."""
+    from dataclasses import replace
+
+    syn = synthesize("scenario1", seed=SEED, noise="realistic", foreign=("pause",))
+    (truth,) = [s for s in syn.labels if s.skill == UNKNOWN_SKILL]
+    demo = process(syn.recording).demonstration
+    whole = still_away(demo, truth.start, truth.end)
+    assert whole > load_templates(None).unknown.still_away_above
+    mid = 0.5 * (truth.start + truth.end)
+    assert still_away(demo, truth.start, mid) == still_away(demo, mid, truth.end) == whole
+    low = demo.p_ref_tcp.copy()
+    low[:, 2] = 0.03
+    assert still_away(replace(demo, p_ref_tcp=low), truth.start, truth.end) == 0.0
+
+
+def test_a_rule_written_before_shakes_and_circles_reads() -> None:
+    rule = load_templates(None).unknown
+    assert 0.005 <= rule.shaking_above < 0.03 and np.pi <= rule.winding_above < 2 * np.pi
+    old = {k: v for k, v in rule.to_json().items() if k not in ("shaking_above_m", "winding_above")}
+    again = UnknownRule.from_json(old)
+    assert again.shaking_above == np.inf and again.winding_above == np.inf
+    assert again.turning_above == UnknownRule.from_json(rule.to_json()).turning_above
 
 
 def test_the_same_recording_without_the_wave_has_no_mark() -> None:

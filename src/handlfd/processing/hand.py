@@ -27,6 +27,15 @@ BoolArray = NDArray[np.bool_]
 
 #: The hand smoother's cut-off stays below this fraction of the hand stream's rate.
 MAX_CUTOFF_FRACTION_OF_RATE = 0.3
+#: :attr:`HandTrack.fast` keeps the hand's motion below this frequency [Hz] (a shaken hand,
+#: 2-4 times a second), and below :data:`FAST_FRACTION_OF_RATE` of the hand stream's rate.
+FAST_CUTOFF_HZ = 5.0
+FAST_FRACTION_OF_RATE = 0.45
+#: Below this cut-off [Hz] (a hand stream slower than about 5.5 Hz) :attr:`HandTrack.fast`
+#: is unknown (NaN): such a stream cannot show a hand shaken 2.5 times a second.
+FAST_MIN_CUTOFF_HZ = 2.5
+#: The fewest keypoints a hand sample needs to count in :attr:`HandTrack.fast`.
+FAST_MIN_KEYPOINTS = 5
 
 _PARENT = {child: parent for parent, child in HAND_BONES if child != 17}
 _PARENT[17] = 13
@@ -130,6 +139,9 @@ class HandTrack:
         Longest stretch without B, I and T all observed.
     unfilled_s : float
         Time [s] of the output left missing because a gap was too long.
+    fast : ndarray, shape (T, 3)
+        The hand's motion faster than the smoothing keeps [m] (:func:`fast_motion`): what a
+        shaken hand does, and the noise; NaN where not known (a sparse hand stream).
     """
 
     keypoints: FloatArray
@@ -139,6 +151,49 @@ class HandTrack:
     missing: int
     longest_gap_s: float
     unfilled_s: float
+    fast: FloatArray
+
+
+def fast_motion(
+    t: FloatArray, kp_ref: FloatArray, smoothed: FloatArray, grid: FloatArray
+) -> FloatArray:
+    """The whole hand's motion that the smoothing took out, on ``grid`` (T, 3) [m].
+
+    At each hand sample the cleaned keypoints ``kp_ref`` (N, 21, 3) minus the smoothed ones
+    (``smoothed`` (T, 21, 3) on ``grid``) at its time; the median over the keypoints (the
+    hand moves as a whole, one keypoint's noise or a finger's own motion does not), taken to
+    the grid and low-passed at :data:`FAST_CUTOFF_HZ`. What is left is a hand shaken
+    faster than the smoothing follows, and the estimate's noise. NaN where a hand sample had
+    fewer than :data:`FAST_MIN_KEYPOINTS` keypoints, and everywhere when the stream is too
+    sparse to show a shake (:data:`FAST_MIN_CUTOFF_HZ`)."""
+    out = np.full((grid.size, 3), np.nan)
+    if t.size < 8 or grid.size < 16:
+        return out
+    rate = 1.0 / float(np.median(np.diff(t)))
+    grid_rate = (grid.size - 1) / float(grid[-1] - grid[0])
+    cutoff = min(FAST_CUTOFF_HZ, FAST_FRACTION_OF_RATE * rate, FAST_FRACTION_OF_RATE * grid_rate)
+    if cutoff < FAST_MIN_CUTOFF_HZ:
+        return out
+    at = np.empty((t.size, N_KEYPOINTS, 3))
+    flat = smoothed.reshape(grid.size, -1)
+    for c in range(flat.shape[1]):
+        at.reshape(t.size, -1)[:, c] = np.interp(t, grid, flat[:, c])
+    residual = kp_ref - at
+    enough = np.isfinite(residual[..., 0]).sum(axis=1) >= FAST_MIN_KEYPOINTS
+    if enough.sum() < 8:
+        return out
+    with np.errstate(all="ignore"):
+        common = np.nanmedian(residual[enough], axis=1)
+    ts = t[enough]
+    ok = np.all(np.isfinite(common), axis=1)
+    ts, common = ts[ok], common[ok]
+    if ts.size < 8:
+        return out
+    on_grid = np.stack([np.interp(grid, ts, common[:, j]) for j in range(3)], axis=1)
+    fast = butter_lowpass(on_grid, cutoff, grid_rate, order=2)
+    inside = gap_lengths(grid, ts) <= max(3.0 / rate, 0.2)
+    out[inside] = fast[inside]
+    return out
 
 
 def _smooth_keypoint(
@@ -239,6 +294,8 @@ def smooth_hand(
     )
     valid = np.all(np.isfinite(out[:, [INDEX_MCP, INDEX_TIP, THUMB_TIP]]), axis=(1, 2))
     dt = (grid[-1] - grid[0]) / max(grid.size - 1, 1)
+    with np.errstate(all="ignore"):
+        fast = fast_motion(t, kp_ref, out, grid)
     return HandTrack(
         keypoints=out,
         valid=valid,
@@ -247,4 +304,5 @@ def smooth_hand(
         missing=int((~np.all(np.isfinite(keypoints_cam), axis=2)).sum()),
         longest_gap_s=float(gaps.max()),
         unfilled_s=float((~valid).sum() * dt),
+        fast=fast,
     )

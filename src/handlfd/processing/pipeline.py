@@ -64,6 +64,9 @@ class Demonstration:
         False inside hand gaps too long to fill (then the TCP is NaN).
     keypoints_ref : ndarray, shape (T, 21, 3)
         Smoothed hand keypoints [m].
+    hand_fast : ndarray, shape (T, 3)
+        The whole hand's motion faster than the smoothing keeps [m] (a shaken hand, and
+        noise; :func:`~handlfd.processing.hand.fast_motion`); NaN where not known.
     object_ids : ndarray, shape (K,)
         Marker ids of the objects.
     p_ref_obj : ndarray, shape (T, K, 3)
@@ -103,6 +106,7 @@ class Demonstration:
     grip_closed: NDArray[np.bool_]
     hand_valid: NDArray[np.bool_]
     keypoints_ref: FloatArray
+    hand_fast: FloatArray
     object_ids: NDArray[np.int64]
     p_ref_obj: FloatArray
     q_ref_obj: FloatArray
@@ -127,10 +131,10 @@ class Demonstration:
         shapes = {
             "p_ref_tcp": (T, 3), "q_ref_tcp": (T, 4), "euler_ref_tcp": (T, 3),
             "v_ref_tcp": (T, 3), "a_ref_tcp": (T, 3), "aperture": (T,), "grip_closed": (T,),
-            "hand_valid": (T,), "keypoints_ref": (T, 21, 3), "p_ref_obj": (T, K, 3),
-            "q_ref_obj": (T, K, 4), "obj_observed": (T, K), "obj_source": (T, K),
-            "p_obj_tcp": (T, K, 3), "q_obj_tcp": (T, K, 4), "features": (T, F),
-            "target_object": (T,), "obj_speed": (T, K), "proximity": (T, K),
+            "hand_valid": (T,), "keypoints_ref": (T, 21, 3), "hand_fast": (T, 3),
+            "p_ref_obj": (T, K, 3), "q_ref_obj": (T, K, 4), "obj_observed": (T, K),
+            "obj_source": (T, K), "p_obj_tcp": (T, K, 3), "q_obj_tcp": (T, K, 4),
+            "features": (T, F), "target_object": (T,), "obj_speed": (T, K), "proximity": (T, K),
             "obj_height": (T, K), "tcp_in_obj": (T, K, 3), "T_ref_cam": (4, 4),
         }  # fmt: skip
         for name, shape in shapes.items():
@@ -173,7 +177,7 @@ class Demonstration:
         if not path.is_file():
             raise HandlfdError(f"{path} does not exist; run `handlfd process` first.")
         with np.load(path, allow_pickle=False) as data:
-            missing = [f.name for f in fields(cls) if f.name not in data and f.name != "t_end"]
+            missing = [f.name for f in fields(cls) if f.name not in data and f.name not in _LATER]
             if missing:
                 raise HandlfdError(
                     f"{path} lacks {', '.join(missing)}; process the recording again."
@@ -181,7 +185,13 @@ class Demonstration:
             values = {f.name: data[f.name] for f in fields(cls) if f.name in data}
             if "t_end" in values:
                 values["t_end"] = float(values["t_end"])
+            if "hand_fast" not in values:  # processed before it was kept: not known
+                values["hand_fast"] = np.full((values["t"].shape[0], 3), np.nan)
             return cls(**values)
+
+
+#: Fields a demonstration.npz written by an older handlfd may lack (read as not known).
+_LATER = ("t_end", "hand_fast")
 
 
 @dataclass(frozen=True)

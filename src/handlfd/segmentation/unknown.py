@@ -10,15 +10,24 @@ segmentation". Here every segment the segmenter cuts keeps its best skill, and i
   a reach, a descent, a rise or a push, made of a few straight strokes, while a wave,
   a shake or a circle in the air turns again and again. (The templates see a segment
   time-normalised to a few samples per feature: an oscillation falls between them.), or
+- its path circles more than a skill's does (``winding``: within any
+  :data:`WIND_WINDOW_S`, how far the TCP's direction keeps turning the same way in one of
+  the reference frame's three planes, :func:`winding`; a circle in the air winds a whole
+  turn, while a skill's turns go back and forth, and a small circle drawn slowly turns
+  too little in total for ``turning``), or
+- its hand shakes more than a skill's does (``shaking``: back and forth again and again
+  faster than the smoothing keeps, :func:`shaking`; the processed TCP is smoothed at
+  under 2 Hz and shows almost nothing of a hand shaken 3 times a second), or
 - its hand rests away from every object longer than a skill's does (``still_away``: the
-  longest time [s] the TCP moves slower than :data:`STILL_SPEED` farther than
-  :data:`AWAY_M` from every object): a skill rests only at an object (a grasp, a release)
-  or at the end of a rise, while a demonstrator who takes the hand away waits there.
+  longest rest of the TCP farther than :data:`AWAY_M` from every object and above the
+  table, :func:`still_away`): a skill rests only at an object (a grasp, a release), on
+  the table (a locate) or briefly at the end of a rise, while a demonstrator who takes
+  the hand away waits there.
 
 The thresholds are calibrated on the training recordings (:func:`calibrate`: the segments
-the segmenter cuts in them, a high quantile of their turning per skill and of their rests
-away, plus a margin) and stored with the templates. Cuts are never changed: the marks are
-added to the segments as they are.
+the segmenter cuts in them, a high quantile of their turning per skill, of their winding,
+shaking and rests away, plus a margin) and stored with the templates. Cuts are never
+changed: the marks are added to the segments as they are.
 
 The template score (``score``) decides nothing here: a marked segment stops ``program``,
 and a low score marks few foreign motions (0-12 % of waves, shakes and circles at 1 % of
@@ -55,13 +64,41 @@ TURN_MARGIN = 1.5
 """A skill's turning threshold is this factor times the quantile of its segments' turning
 (at least :data:`TURN_FLOOR`; the margins were set on seeds 200-205)."""
 TURN_FLOOR = 4.0
-#: The hand rests below this speed [m/s], away from the objects beyond this distance [m].
+#: The hand rests where it moves slower than :data:`STILL_SPEED` [m/s] (through moments
+#: faster than that shorter than :data:`STILL_BRIDGE_S` [s]: the estimated speed of a held
+#: hand in harsh noise reaches 4 cm/s), away from the objects beyond :data:`AWAY_M` [m]
+#: and above the table by more than :data:`AWAY_HEIGHT_M` [m] (a hand resting on the
+#: table locates or touches something).
 STILL_SPEED = 0.03
+STILL_BRIDGE_S = 0.3
 AWAY_M = 0.10
+AWAY_HEIGHT_M = 0.05
 #: The threshold of ``still_away``: this factor times the training segments' quantile
-#: :data:`TURN_QUANTILE`, at least :data:`STILL_FLOOR_S`.
+#: :data:`TURN_QUANTILE`, at least :data:`STILL_FLOOR_S` (on seeds 200-215 the training
+#: segments' rests reach 1.4 s, the pauses' (held 2-3.5 s) start at 1.7 s).
 STILL_MARGIN = 1.5
 STILL_FLOOR_S = 1.5
+
+#: :func:`winding` looks at windows this long [s], this far apart [s], and counts a step's
+#: turn (over :data:`TURN_STEP_S`) up to :data:`WIND_STEP_RAD` (a direction flipped where
+#: the hand stops, or noise, is not a circle; a circle of a round a second turns 0.6 rad).
+WIND_WINDOW_S = 2.5
+WIND_STEP_S = 0.25
+WIND_STEP_RAD = 0.6
+#: The threshold of ``winding``: this factor times the training segments' quantile
+#: :data:`TURN_QUANTILE`, at least :data:`WIND_FLOOR` [rad] (half a turn).
+WIND_MARGIN = 1.5
+WIND_FLOOR = np.pi
+#: :func:`shaking` looks at windows this long [s], this far apart [s], for this many lobes
+#: (a shake goes back and forth at least this often in a window; a fast reach that the
+#: smoothing cannot follow leaves two or three).
+SHAKE_WINDOW_S = 1.5
+SHAKE_STEP_S = 0.25
+SHAKE_LOBES = 5
+#: The threshold of ``shaking``: this factor times the training segments' quantile
+#: :data:`TURN_QUANTILE`, at least :data:`SHAKE_FLOOR_M`.
+SHAKE_MARGIN = 1.5
+SHAKE_FLOOR_M = 0.005
 
 #: The keys :func:`mark_unknown` adds to a segment (a relabelled segment drops them).
 UNKNOWN_KEYS = ("unknown", "turning", "unknown_why")
@@ -77,12 +114,16 @@ class UnknownRule:
     turning_default: float
     still_away_above: float = np.inf
     n_segments: int = 0
+    shaking_above: float = np.inf
+    winding_above: float = np.inf
 
     def to_json(self) -> dict[str, Any]:
         return {
             "turning_above": {k: round(float(v), 4) for k, v in self.turning_above.items()},
             "turning_default": round(float(self.turning_default), 4),
             "still_away_above_s": round(float(self.still_away_above), 4),
+            "shaking_above_m": round(float(self.shaking_above), 5),
+            "winding_above": round(float(self.winding_above), 4),
             "turn_speed": TURN_SPEED,
             "calibrated_on_segments": int(self.n_segments),
         }
@@ -94,14 +135,25 @@ class UnknownRule:
             float(data["turning_default"]),
             float(data["still_away_above_s"]),
             int(data.get("calibrated_on_segments", 0)),
+            float(data.get("shaking_above_m", np.inf)),
+            float(data.get("winding_above", np.inf)),
         )
 
-    def why(self, seg: Segment, turn: float, still: float) -> str | None:
-        """Why ``seg`` (its turning ``turn``, its ``still_away``) is unknown, None when a
-        skill explains it."""
+    def why(
+        self, seg: Segment, turn: float, still: float, shake: float = 0.0, wind: float = 0.0
+    ) -> str | None:
+        """Why ``seg`` (its ``turning``, ``still_away``, ``shaking`` and ``winding``) is
+        unknown, None when a skill explains it."""
         most = self.turning_above.get(str(seg.skill), self.turning_default)
         if turn > most:
             return f"path turns {turn:.1f} rad, more than {most:.1f}"
+        if wind > self.winding_above:
+            return f"path circles {wind:.1f} rad one way, more than {self.winding_above:.1f}"
+        if shake > self.shaking_above:
+            return (
+                f"hand shakes back and forth by {1000 * shake:.0f} mm, more than "
+                f"{1000 * self.shaking_above:.0f}"
+            )
         if still > self.still_away_above:
             most = self.still_away_above
             return f"hand rests away from the objects {still:.1f} s, more than {most:.1f}"
@@ -127,18 +179,100 @@ def turning(demo: Demonstration, t0: float, t1: float) -> float:
     return float(np.arccos(np.clip((u[1:] * u[:-1]).sum(axis=1), -1.0, 1.0)).sum())
 
 
+def winding(demo: Demonstration, t0: float, t1: float) -> float:
+    """How far [rad] the TCP's path circles one way in ``[t0, t1]`` s: in the window of
+    :data:`WIND_WINDOW_S` and the plane of the reference frame (xy, xz, yz) where it is
+    largest, the range of the summed signed turns of the TCP's direction (its displacement
+    per :data:`TURN_STEP_S`, where faster than :data:`TURN_SPEED`), each step's turn
+    counted up to :data:`WIND_STEP_RAD`."""
+    i0, i1 = (int(i) for i in np.searchsorted(demo.t, [t0, t1]))
+    if demo.t.size < 2 or i1 - i0 < 2:
+        return 0.0
+    dt = float(demo.t[1] - demo.t[0])
+    step = max(1, int(round(TURN_STEP_S / dt)))
+    p = demo.p_ref_tcp[i0 : i1 + 1 : step]
+    v = np.diff(p, axis=0) / (step * dt)
+    n = max(2, int(round(WIND_WINDOW_S / (step * dt))))
+    hop = max(1, int(round(WIND_STEP_S / (step * dt))))
+    best = 0.0
+    for a, b in ((0, 1), (0, 2), (1, 2)):
+        plane = v[:, [a, b]]
+        moving = np.isfinite(plane).all(axis=1) & (np.linalg.norm(plane, axis=1) > TURN_SPEED)
+        angle = np.arctan2(plane[:, 1], plane[:, 0])
+        for w in range(0, max(1, v.shape[0] - n + 1), hop):
+            keep = moving[w : w + n]
+            if keep.sum() < 3:
+                continue
+            turns = np.angle(np.exp(1j * np.diff(angle[w : w + n][keep])))
+            wound = np.concatenate(
+                [[0.0], np.cumsum(np.clip(turns, -WIND_STEP_RAD, WIND_STEP_RAD))]
+            )
+            best = max(best, float(wound.max() - wound.min()))
+    return best
+
+
+def shaking(demo: Demonstration, t0: float, t1: float) -> float:
+    """How far [m] the hand shakes back and forth in ``[t0, t1]`` s: in the window of
+    :data:`SHAKE_WINDOW_S` where it is largest, the hand's fast motion
+    (``demo.hand_fast``) along its main direction, split into lobes where it changes sign,
+    and the :data:`SHAKE_LOBES`-th largest lobe's peak. 0 where the fast motion is not
+    known (a sparse hand stream, or a demonstration processed before it was kept)."""
+    i0, i1 = (int(i) for i in np.searchsorted(demo.t, [t0, t1]))
+    fast = demo.hand_fast[i0 : i1 + 1]
+    if fast.shape[0] < 4:
+        return 0.0
+    dt = float(demo.t[1] - demo.t[0])
+    n = max(4, int(round(SHAKE_WINDOW_S / dt)))
+    step = max(1, int(round(SHAKE_STEP_S / dt)))
+    best = 0.0
+    for a in range(0, max(1, fast.shape[0] - n + 1), step):
+        x = fast[a : a + n]
+        x = x[np.all(np.isfinite(x), axis=1)]
+        if x.shape[0] < 4:
+            continue
+        x = x - x.mean(axis=0)
+        axis = np.linalg.eigh(x.T @ x)[1][:, -1]
+        along = x @ axis
+        starts = np.flatnonzero(np.diff(np.signbit(along))) + 1
+        lobes = np.maximum.reduceat(np.abs(along), np.concatenate([[0], starts]))
+        if lobes.size >= SHAKE_LOBES:
+            best = max(best, float(np.sort(lobes)[-SHAKE_LOBES]))
+    return best
+
+
+def _resting(v: FloatArray, dt: float) -> NDArray[np.bool_]:
+    """Where the TCP (its velocity ``v`` (T, 3)) rests: slower than :data:`STILL_SPEED`,
+    and through moments faster than that shorter than :data:`STILL_BRIDGE_S` (harsh noise
+    lifts a held hand's estimated speed above it now and then)."""
+    slow = np.linalg.norm(np.nan_to_num(v, nan=np.inf), axis=1) < STILL_SPEED
+    edges = np.flatnonzero(np.diff(np.concatenate([[1], slow.astype(np.int8), [1]])))
+    starts, ends = edges[::2], edges[1::2]  # fast stretch k: samples starts[k] .. ends[k] - 1
+    short = (ends - starts) * dt < STILL_BRIDGE_S
+    inner = (starts > 0) & (ends < slow.size)  # between two slow stretches
+    out = slow.copy()
+    for a, b in zip(starts[short & inner], ends[short & inner], strict=True):
+        out[a:b] = True
+    return out
+
+
 def still_away(demo: Demonstration, t0: float, t1: float) -> float:
-    """The longest time [s] in ``[t0, t1]`` the TCP rests (slower than :data:`STILL_SPEED`)
-    farther than :data:`AWAY_M` from every object; 0 without objects."""
+    """The longest time [s] the TCP rests (:func:`_resting`) farther than :data:`AWAY_M`
+    from every object and above the table, in a rest that reaches into ``[t0, t1]``: a rest is
+    measured whole, also where a cut falls inside it (the hand waits away, then the next
+    skill starts: the segmenter may cut anywhere in the wait); 0 without objects."""
     if demo.object_ids.size == 0 or demo.t.size < 2:
         return 0.0
     i0, i1 = (int(i) for i in np.searchsorted(demo.t, [t0, t1]))
-    speed = np.linalg.norm(np.nan_to_num(demo.v_ref_tcp[i0 : i1 + 1]), axis=1)
-    near = np.nan_to_num(demo.proximity[i0 : i1 + 1], nan=np.inf).min(axis=1)
-    rests = np.concatenate([[0], ((speed < STILL_SPEED) & (near > AWAY_M)).astype(np.int8), [0]])
+    dt = float(demo.t[1] - demo.t[0])
+    rests = np.concatenate([[0], _resting(demo.v_ref_tcp, dt).astype(np.int8), [0]])
+    near = np.nan_to_num(demo.proximity, nan=np.inf).min(axis=1)
+    high = np.nan_to_num(demo.p_ref_tcp[:, 2], nan=-np.inf) > AWAY_HEIGHT_M
+    rests[1:-1] &= ((near > AWAY_M) & high).astype(np.int8)
     edges = np.flatnonzero(np.diff(rests))
-    longest = int((edges[1::2] - edges[::2]).max()) if edges.size else 0
-    return longest * float(demo.t[1] - demo.t[0])
+    starts, ends = edges[::2], edges[1::2]  # rest k: samples starts[k] .. ends[k] - 1
+    inside = (ends > i0) & (starts <= i1)
+    longest = int((ends - starts)[inside].max()) if inside.any() else 0
+    return longest * dt
 
 
 def mark_unknown(demo: Demonstration, labels: Labels, rule: UnknownRule | None) -> Labels:
@@ -149,7 +283,9 @@ def mark_unknown(demo: Demonstration, labels: Labels, rule: UnknownRule | None) 
     out = []
     for seg in labels:
         turn = turning(demo, seg.start, seg.end)
-        why = rule.why(seg, turn, still_away(demo, seg.start, seg.end))
+        still = still_away(demo, seg.start, seg.end)
+        shake, wind = shaking(demo, seg.start, seg.end), winding(demo, seg.start, seg.end)
+        why = rule.why(seg, turn, still, shake, wind)
         if why is None:
             out.append(seg)
             continue
@@ -163,10 +299,14 @@ def calibrate(segmented: Iterable[tuple[Demonstration, Labels]]) -> UnknownRule:
     demonstration with its predicted labels)."""
     turns: dict[str, list[float]] = {}
     still: list[float] = []
+    shakes: list[float] = []
+    winds: list[float] = []
     for demo, labels in segmented:
         for seg in labels:
             turns.setdefault(str(seg.skill), []).append(turning(demo, seg.start, seg.end))
             still.append(still_away(demo, seg.start, seg.end))
+            shakes.append(shaking(demo, seg.start, seg.end))
+            winds.append(winding(demo, seg.start, seg.end))
     every_turn = np.concatenate([np.asarray(v) for v in turns.values()]) if turns else None
     default = (
         np.inf
@@ -183,8 +323,16 @@ def calibrate(segmented: Iterable[tuple[Demonstration, Labels]]) -> UnknownRule:
         if still
         else np.inf
     )
+    shake = (
+        max(SHAKE_MARGIN * float(np.quantile(shakes, TURN_QUANTILE)), SHAKE_FLOOR_M)
+        if shakes
+        else np.inf
+    )
+    wind = (
+        max(WIND_MARGIN * float(np.quantile(winds, TURN_QUANTILE)), WIND_FLOOR) if winds else np.inf
+    )
     n = 0 if every_turn is None else every_turn.size
-    return UnknownRule(most, default, rest, n)
+    return UnknownRule(most, default, rest, n, shake, wind)
 
 
 def unknown_spans(labels: Labels) -> list[Segment]:

@@ -57,9 +57,9 @@ def process(
     demo = Demonstration(
         t=grid, p_ref_tcp=tcp.p, q_ref_tcp=tcp.q, euler_ref_tcp=tcp.euler, v_ref_tcp=tcp.v,
         a_ref_tcp=tcp.a, aperture=tcp.aperture, grip_closed=tcp.grip_closed,
-        hand_valid=tcp.hand.valid, keypoints_ref=tcp.hand.keypoints, object_ids=obj.object_ids,
-        p_ref_obj=obj.p, q_ref_obj=obj.q, obj_observed=obj.observed, obj_source=obj.source,
-        p_obj_tcp=p_obj_tcp, q_obj_tcp=q_obj_tcp, features=feats.values,
+        hand_valid=tcp.hand.valid, keypoints_ref=tcp.hand.keypoints, hand_fast=tcp.hand.fast,
+        object_ids=obj.object_ids, p_ref_obj=obj.p, q_ref_obj=obj.q, obj_observed=obj.observed,
+        obj_source=obj.source, p_obj_tcp=p_obj_tcp, q_obj_tcp=q_obj_tcp, features=feats.values,
         feature_names=np.array(FEATURE_NAMES), target_object=feats.target_object,
         obj_speed=feats.obj_speed, proximity=feats.proximity, obj_height=feats.obj_height,
         tcp_in_obj=feats.tcp_in_obj, T_ref_cam=T_ref_cam, t_end=float(t_hand[-1]),
