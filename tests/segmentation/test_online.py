@@ -198,3 +198,22 @@ def test_segment_online_writes_final_at(tmp_path, capsys) -> None:
     data = json.loads(out.read_text())
     assert data["online"] is True
     assert all(s["final_at"] >= s["end"] for s in data["segments"])
+
+
+def test_a_motion_no_skill_explains_is_emitted_marked() -> None:
+    """The online segmenter marks what the offline one marks (thesis 5.2): a wave between
+    two pick ups is emitted as a segment marked unknown, with why; the others are not."""
+    from handlfd.segmentation.unknown import unknown_spans
+    from handlfd.synth import synthesize
+
+    syn = synthesize("pick_up@A,place,pick_up@B", seed=23, foreign=("wave",), hand_rate_hz=15)
+    (truth,) = [s for s in syn.labels if s.extra.get("foreign") == "wave"]
+    online = OnlineSegmenter(_demo, update_s=0.5)
+    labels = replay(syn.recording, online)
+    marked = unknown_spans(labels)
+    assert marked and all(s.extra["unknown_why"] for s in marked)
+    cover = sum(max(0.0, min(s.end, truth.end) - max(s.start, truth.start)) for s in marked)
+    assert cover >= 0.5 * (truth.end - truth.start)
+    assert all(s.end > truth.start and s.start < truth.end for s in marked)
+    offline = workflow.segment(_demo(syn.recording))
+    assert [s.skill for s in unknown_spans(offline)] == [s.skill for s in marked]
