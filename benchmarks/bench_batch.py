@@ -1,7 +1,8 @@
 """Batch speed: 16 recordings through the chain on 2 workers against 1.
 
 Goal (issue 17): 2 workers at least 1.7x faster than 1 on 2 cores. The recordings are
-synthesized (the four scenarios, 15 Hz hand, speed 1.5, four seeds each, realistic noise);
+synthesized (the four scenarios, 15 Hz hand, four seeds each, realistic noise, demonstrated
+at the synthesizer's speed, or ``--speed`` times it);
 each batch (process, segment, program with the DMPs, segmented simulation: a run folder
 per recording) is timed whole, imports, worker start-up and all, into a fresh folder:
 1 worker (this process) beside 2 local processes and, when Ray is installed, a local Ray of
@@ -9,7 +10,7 @@ per recording) is timed whole, imports, worker start-up and all, into a fresh fo
 exits 1 when they do not). The machine is shared: medians over ``--repeats``, each
 repeat running every engine once, one after the other.
 
-    python benchmarks/bench_batch.py [--repeats 1] [--per-scenario 4] [--keep DIR]
+    python benchmarks/bench_batch.py [--repeats 1] [--per-scenario 4] [--speed 1] [--keep DIR]
 """
 
 from __future__ import annotations
@@ -33,13 +34,16 @@ GOAL = 1.7
 SEEDS_FROM = 1700
 
 
-def recordings(root: Path, per_scenario: int) -> Path:
-    """``per_scenario`` short recordings of each scenario in ``root/recs``."""
+def recordings(root: Path, per_scenario: int, speed: float) -> Path:
+    """``per_scenario`` recordings of each scenario in ``root/recs``, demonstrated at
+    ``speed`` (1: the synthesizer's demonstrator, 1.5: half as fast again)."""
     recs = root / "recs"
     for name in SCENARIOS:
         for k in range(per_scenario):
             seed = SEEDS_FROM + k
-            synthesize(name, seed=seed, hand_rate_hz=15.0, speed=1.5).write(recs / f"{name}-{seed}")
+            synthesize(name, seed=seed, hand_rate_hz=15.0, speed=speed).write(
+                recs / f"{name}-{seed}"
+            )
     return recs
 
 
@@ -67,12 +71,15 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--per-scenario", type=int, default=4)
     parser.add_argument(
+        "--speed", type=float, default=1.0, help="The demonstrator's speed (1.5: shorter)."
+    )
+    parser.add_argument(
         "--keep", type=Path, default=None, help="Keep the recordings and runs here."
     )
     args = parser.parse_args()
     os.environ.setdefault("MUJOCO_GL", "egl")
     root = args.keep or Path(tempfile.mkdtemp(prefix="bench-batch-"))
-    recs = recordings(root, args.per_scenario)
+    recs = recordings(root, args.per_scenario, args.speed)
     n = len(list(recs.iterdir()))
     runs = [("inline", 1), ("processes", 2)]
     if missing("ray", "cluster", "batch") is None:
@@ -91,7 +98,7 @@ def main() -> int:
             cpus[engine, workers].append(_cpu() - c0)
             summaries[engine, workers] = _without_timings(rows)
     base = statistics.median(walls["inline", 1])
-    print(f"\n{n} recordings ({args.per_scenario} per scenario, 15 Hz, speed 1.5), "
+    print(f"\n{n} recordings ({args.per_scenario} per scenario, 15 Hz, speed {args.speed:g}), "
           f"{os.cpu_count()} CPUs, median of {max(1, args.repeats)}; load average "
           f"{load0:.1f} before, {os.getloadavg()[0]:.1f} after (other work on the machine "
           "takes its share of the CPUs from every engine)")  # fmt: skip

@@ -180,11 +180,45 @@ def test_local_workers_run_one_thread_each_and_leave_this_process_as_it_was(monk
 
 
 @pytest.mark.skipif(not HAS_RAY, reason="Ray is not installed (pip install 'handlfd[cluster]')")
-def test_ray_gives_the_summary_of_one_process(recs: Path, first: Path, tmp_path: Path) -> None:
+def test_ray_gives_the_summary_of_one_process(
+    recs: Path, first: Path, tmp_path: Path, monkeypatch
+) -> None:
     out = tmp_path / "out"
     done = workflow.batch(_pair(recs), out, moves=MOVES, workers=2, engine="ray")
     assert (done.engine, done.workers) == ("ray", 2)
     assert _without_timings(done.rows) == _without_timings(_pair_rows(first))
+    monkeypatch.setenv("OMP_NUM_THREADS", "2")
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")  # chosen by the user: kept
+    names = ["OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MUJOCO_GL"]
+    pool = run_all(os.getenv, names, workers=2, engine="ray")  # one thread per worker
+    assert sorted(pool.results) == [(0, "1"), (1, "1"), (2, "osmesa")]
+    assert os.environ["OMP_NUM_THREADS"] == "2"  # this process's own is as it was
+
+
+@pytest.mark.skipif(not HAS_RAY, reason="Ray is not installed (pip install 'handlfd[cluster]')")
+def test_joining_a_running_cluster_gives_the_summary_of_one_process(
+    recs: Path, first: Path, tmp_path: Path, capsys
+) -> None:
+    """A Ray cluster started apart (``ray start --head``, as on a cluster's head node) is
+    joined with --address: the recordings run on its workers, the summary is the same."""
+    ray_cli = Path(sys.executable).with_name("ray")
+    port = free_port()
+    env = {**os.environ, "PYTHONPATH": str(SRC), "RAY_USAGE_STATS_ENABLED": "0"}
+    start = [str(ray_cli), "start", "--head", f"--port={port}", "--num-cpus=2"]
+    started = subprocess.run(
+        [*start, "--include-dashboard=false", "--disable-usage-stats"],
+        env=env, capture_output=True, text=True, timeout=180,
+    )  # fmt: skip
+    try:
+        assert started.returncode == 0, started.stderr
+        out = tmp_path / "out"
+        argv = ["batch", *map(str, _pair(recs)), "--out", str(out), "--move", MOVE]
+        capsys.readouterr()
+        assert main([*argv, "--address", f"127.0.0.1:{port}"]) == 3  # "broken" fails
+        assert "; ray, 2 worker(s)" in " ".join(capsys.readouterr().out.split())  # its CPUs
+        assert _without_timings(_rows(out)) == _without_timings(_pair_rows(first))
+    finally:
+        subprocess.run([str(ray_cli), "stop", "--force"], env=env, capture_output=True, timeout=120)
 
 
 def _refused(argv: list[str], capsys) -> str:
@@ -272,7 +306,7 @@ def test_without_ray_several_workers_say_once_how_to_get_it(
     done = _without_ray(code)
     assert done.returncode == 0, done.stderr
     assert done.stdout.splitlines() == [
-        "handlfd batch on Ray needs Ray: pip install 'handlfd[cluster]'; running on 2 local "
-        "processes.",
+        "running on 2 local processes; handlfd batch on Ray needs Ray: pip install "
+        "'handlfd[cluster]' (to join a cluster with --address).",
         "processes 1",
     ]

@@ -61,8 +61,8 @@ Address = Annotated[
 EngineOption = Annotated[
     EngineChoice,
     typer.Option(
-        help="auto (a local Ray when installed, else local processes; one worker: this "
-        "process), inline (this process), processes (local processes) or ray."
+        help="auto (local processes; one worker: this process; with --address: the Ray "
+        "cluster), inline (this process), processes (local processes) or ray (a local Ray)."
     ),
 ]
 

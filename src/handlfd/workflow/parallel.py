@@ -1,9 +1,10 @@
 """Where the recordings of a batch run: this process, local processes, or a Ray cluster.
 
 A recording runs in one process with one thread (the recordings are what runs in
-parallel): every worker gets :func:`worker_env`. Ray is an optional extra (``pip install
-'handlfd[cluster]'``), imported here only when it runs; without it, several workers are
-local processes (started fresh, "spawn": nothing of this process's state is shared).
+parallel): every worker gets :func:`worker_env`. On one machine several workers are local
+processes (started fresh, "spawn": nothing of this process's state is shared); Ray, an
+optional extra (``pip install 'handlfd[cluster]'``) imported here only when it runs,
+joins a cluster (``address``) or, asked for, starts a local one.
 """
 
 from __future__ import annotations
@@ -18,9 +19,9 @@ from handlfd.errors import HandlfdError
 from handlfd.workflow.taught import Say, _quiet
 
 Engine = Literal["auto", "inline", "processes", "ray"]
-#: auto: Ray when installed (local processes without), this process for one worker;
-#: inline: this process; processes: local processes; ray: a local Ray, or the cluster at
-#: ``address``.
+#: auto: local processes (this process for one worker; the cluster at ``address`` when
+#: given); inline: this process; processes: local processes; ray: a local Ray, or the
+#: cluster at ``address``.
 ENGINES: tuple[Engine, ...] = ("auto", "inline", "processes", "ray")
 #: What every worker's environment sets: one thread each.
 ONE_THREAD = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -68,7 +69,7 @@ def run_all(
 def _engine(engine: Engine, workers: int | None, address: str | None, say: Say) -> str:
     """The engine ``engine`` means with these ``workers`` and ``address`` (one sentence
     when they do not go together, or Ray is asked for and missing); without Ray, several
-    workers on ``auto`` say once how to get it."""
+    workers on ``auto`` say once how to get it (for a cluster)."""
     from handlfd.extras import missing, require
 
     if engine not in ENGINES:
@@ -92,10 +93,12 @@ def _engine(engine: Engine, workers: int | None, address: str | None, say: Say) 
     n = workers or os.cpu_count() or 1
     if n == 1:
         return "inline"
+    # On one machine local processes, not a local Ray: starting and stopping one costs
+    # 4-5 s of every batch and its daemons a share of the CPUs (benchmarks/bench_batch.py:
+    # 16 recordings, 2 workers, 1.68x with processes, 1.12x on a fresh local Ray).
     absent = missing("ray", "cluster", RAY_WHAT)
-    if absent is None:
-        return "ray"
-    say(f"{absent}; running on {n} local processes.")
+    if absent is not None:
+        say(f"running on {n} local processes; {absent} (to join a cluster with --address).")
     return "processes"
 
 
@@ -179,15 +182,21 @@ def _ray(
         _check_reachable(address)
     n_local = workers or os.cpu_count() or 1
     if started:
+        # A local Ray's workers inherit the environment its raylet starts with; a cluster's
+        # get it as their runtime environment (which costs a local Ray 1-1.5 s more: its
+        # workers are started for that environment, not taken from the ones it starts).
+        env = worker_env()
+        local = address is None
         try:
-            ray.init(
-                address=address or "local",  # a new local Ray, not one found running
-                num_cpus=None if address is not None else n_local,
-                runtime_env={"env_vars": worker_env()},
-                include_dashboard=False,
-                log_to_driver=False,
-                logging_level=logging.WARNING,
-            )
+            with _worker_env(env if local else {}):
+                ray.init(
+                    address=address or "local",  # a new local Ray, not one found running
+                    num_cpus=n_local if local else None,
+                    runtime_env=None if local else {"env_vars": env},
+                    include_dashboard=False,
+                    log_to_driver=False,
+                    logging_level=logging.WARNING,
+                )
         except Exception as exc:
             where = f"the Ray cluster at {address}" if address else "a local Ray"
             raise HandlfdError(f"could not start or join {where}: {exc}.") from None
