@@ -161,11 +161,11 @@ def fast_motion(
 
     At each hand sample the cleaned keypoints ``kp_ref`` (N, 21, 3) minus the smoothed ones
     (``smoothed`` (T, 21, 3) on ``grid``) at its time; the median over the keypoints (the
-    hand moves as a whole, one keypoint's noise or a finger's own motion does not), taken to
-    the grid and low-passed at :data:`FAST_CUTOFF_HZ`. What is left is a hand shaken
-    faster than the smoothing follows, and the estimate's noise. NaN where a hand sample had
-    fewer than :data:`FAST_MIN_KEYPOINTS` keypoints, and everywhere when the stream is too
-    sparse to show a shake (:data:`FAST_MIN_CUTOFF_HZ`)."""
+    hand moves as a whole, one keypoint's noise or a finger's own motion does not), smoothed
+    onto the grid at :data:`FAST_CUTOFF_HZ` (the Whittaker smoother of the keypoints). What
+    is left is a hand shaken faster than the smoothing follows, and the estimate's noise.
+    NaN where a hand sample had fewer than :data:`FAST_MIN_KEYPOINTS` keypoints, and
+    everywhere when the stream is too sparse to show a shake (:data:`FAST_MIN_CUTOFF_HZ`)."""
     out = np.full((grid.size, 3), np.nan)
     if t.size < 8 or grid.size < 16:
         return out
@@ -189,8 +189,7 @@ def fast_motion(
     ts, common = ts[ok], common[ok]
     if ts.size < 8:
         return out
-    on_grid = np.stack([np.interp(grid, ts, common[:, j]) for j in range(3)], axis=1)
-    fast = butter_lowpass(on_grid, cutoff, grid_rate, order=2)
+    fast = whittaker(ts, common, grid, cutoff, robust=False).z
     inside = gap_lengths(grid, ts) <= max(3.0 / rate, 0.2)
     out[inside] = fast[inside]
     return out
