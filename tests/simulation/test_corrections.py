@@ -11,10 +11,12 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")
 pytest.importorskip("mujoco", reason="simulation tests need the sim extra (MuJoCo)")
 
+from handlfd.simulation import corrections
 from handlfd.simulation.events import (
     CorrectionBlocked,
     CorrectivePush,
     GraspRetry,
+    PushReplanned,
     PushResult,
 )
 from handlfd.simulation.executor import PUSH_TOL_M, execute, plan_program
@@ -36,10 +38,28 @@ def _run_misplanned(program: Program, marker: int, offset: tuple[float, float]):
     return execute(program.objects, phases, mode="test", expected=expected)
 
 
-def test_a_push_that_misses_its_target_is_pushed_again() -> None:
+def test_a_cube_not_where_the_plan_left_it_is_pushed_from_where_it_is() -> None:
+    """The plan thinks the cube 2.5 cm beside where it is (as a push before it, or one of
+    a neighbour, may leave it): the push is planned again from where it is seen."""
     program = _program("push@A", seed=41)
     cube = int(program.steps[0].object)  # type: ignore[arg-type]
-    # The plan thinks the cube 2.5 cm beside where it is: its push ends off target.
+    believed_final = program.relocated({cube: (0.0, 0.025, 0.0)}).final_poses()[cube]
+    result = _run_misplanned(program, cube, (0.0, 0.025))
+    (replanned,) = [e for e in result.events if isinstance(e, PushReplanned)]
+    assert replanned.object == replanned.cube == cube and abs(replanned.moved_m - 0.025) < 0.002
+    final = [e for e in result.events if isinstance(e, PushResult)]
+    assert final[-1].error_m <= PUSH_TOL_M
+    got = np.array(result.objects[str(cube)]["final_position"])
+    assert np.linalg.norm(got[:2] - believed_final[:2, 3]) <= PUSH_TOL_M + 0.002
+
+
+def test_a_push_that_misses_its_target_is_pushed_again(monkeypatch) -> None:
+    program = _program("push@A", seed=41)
+    cube = int(program.steps[0].object)  # type: ignore[arg-type]
+    # The plan thinks the cube 2.5 cm beside where it is, and its push is not planned again
+    # from where the cube is seen: it ends off target.
+    monkeypatch.setattr(corrections, "REPLAN_PUSH_M", np.inf)
+    monkeypatch.setattr(corrections, "REPLAN_PUSH_DEG", np.inf)
     believed_final = program.relocated({cube: (0.0, 0.025, 0.0)}).final_poses()[cube]
     result = _run_misplanned(program, cube, (0.0, 0.025))
     pushes = [e for e in result.events if isinstance(e, CorrectivePush)]

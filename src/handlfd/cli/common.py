@@ -491,6 +491,11 @@ def _event_line(e: Any) -> str | None:
                 f"  {e.t:.2f} s: cube {e.object} pushed {1000 * e.error_m:.1f} mm off "
                 f"its target: pushed again (attempt {e.attempt})"
             )
+        case ev.PushReplanned():
+            return (
+                f"  {e.t:.2f} s: cube {e.cube} is {1000 * e.moved_m:.1f} mm from where the "
+                f"plan expects it: the push of cube {e.object} planned again"
+            )
         case ev.PushResult():
             return (
                 f"  {e.t:.2f} s: cube {e.object} pushed to within "

@@ -3,9 +3,11 @@ its target is pushed again, a grasp that does not hold is made again."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
 from handlfd.geometry import invert_transform
 from handlfd.simulation.events import (
@@ -13,6 +15,7 @@ from handlfd.simulation.events import (
     CorrectionOutOfReach,
     CorrectivePush,
     GraspRetry,
+    PushReplanned,
     PushResult,
 )
 from handlfd.simulation.paths import (
@@ -33,6 +36,8 @@ from handlfd.simulation.plan import Phase
 if TYPE_CHECKING:
     from handlfd.simulation.runner import PlanRunner
 
+FloatArray = NDArray[np.float64]
+
 
 #: A push that leaves its cube farther than this [m] from where the task wants it is pushed
 #: again; a grasp whose fingers close to less than GRASP_MIN_OPENING_M apart (on nothing) or
@@ -48,12 +53,64 @@ GRASP_MAX_OFFSET_M = 0.02
 
 MAX_CORRECTIONS = 2
 
+#: A push is planned again on the cubes as they are seen before it starts when its cube is
+#: farther than this [m], or turned more than REPLAN_PUSH_DEG, from where the plan left it,
+#: or a cube within REPLAN_NEAR_M [m] of the push's way is farther than this from it (a
+#: push before it, or a neighbour's, left it off within PUSH_TOL_M: the fingers came down
+#: onto a cube 6 mm nearer than the plan had it, behind the cube they pushed).
+REPLAN_PUSH_M = 0.002
+REPLAN_PUSH_DEG = 3.0
+REPLAN_NEAR_M = 0.10
+
 
 def _blocked_reason(blocked: tuple[int, float]) -> str:
     """Why a push path that passes ``blocked[1]`` [m] from cube ``blocked[0]`` is not run."""
     if blocked[1] <= 0:
         return f"it would touch cube {blocked[0]}"
     return f"it would pass {1000 * blocked[1]:.0f} mm from cube {blocked[0]}"
+
+
+def replan_push(run: PlanRunner, i: int) -> bool:
+    """Push phase ``i`` planned again on the cubes as they are seen now, when they are not
+    where the plan left them (:data:`REPLAN_PUSH_M`; the rest of the plan solved again from
+    it); True when it was. The plan as it was when the new path has nothing to push, is
+    blocked or out of reach."""
+    ph = run.phases[i]
+    assert ph.goal is not None and ph.object is not None and ph.found is not None
+    cubes = {m: run.marker_pose(m) for m in run.cubes}
+    way = ph.T[:, :2, 3]
+    near = [
+        m
+        for m, T in ph.found.items()
+        if m == ph.object or float(np.min(np.linalg.norm(way - T[:2, 3], axis=1))) < REPLAN_NEAR_M
+    ]
+    offset = {m: float(np.linalg.norm(cubes[m][:2, 3] - ph.found[m][:2, 3])) for m in near}
+    most = max(offset, key=offset.__getitem__)
+    turn = np.degrees(abs(_yaw_offset(cubes[ph.object], ph.found[ph.object])))
+    if offset[most] <= REPLAN_PUSH_M and turn <= REPLAN_PUSH_DEG:
+        return False
+    others = {m: T for m, T in cubes.items() if m != ph.object}
+    now = cubes[ph.object]
+    path = push_path(ph.T[0], now, ph.goal, cubes, ph.object)
+    if path is not None and push_blocked(path[1], others) is not None:
+        short = push_path(ph.T[0], now, ph.goal, cubes, ph.object, PUSH_SHORT_RUN_UP_M)
+        path = short if short is not None and push_blocked(short[1], others) is None else None
+    if path is None or run.reach_problem("push", path, ph) is not None:
+        return False
+    event = PushReplanned(t=run.time, object=ph.object, cube=most, moved_m=round(offset[most], 5))
+    run.events.append(event)
+    tt, TT = path
+    run.phases[i] = replace(ph, t=tt, T=TT, found=cubes)
+    run.from_here(TT[0])
+    run.solve_from(i)
+    return True
+
+
+def _yaw_offset(A: FloatArray, B: FloatArray) -> float:
+    """The turn [rad] about z between two upright marker poses, modulo the cube's quarter
+    turns (a cube turned 90 degrees is the same cube)."""
+    yaw = np.arctan2(A[1, 0], A[0, 0]) - np.arctan2(B[1, 0], B[0, 0])
+    return float((yaw + np.pi / 4) % (np.pi / 2) - np.pi / 4)
 
 
 def correct_push(run: PlanRunner, ph: Phase) -> bool:

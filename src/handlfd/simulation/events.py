@@ -213,6 +213,17 @@ class CorrectivePush(Event):
 
 
 @dataclass(frozen=True, kw_only=True)
+class PushReplanned(Event):
+    """A push of ``object`` planned again on the cubes as they are seen before it starts:
+    ``cube`` (the pushed one or a neighbour) was ``moved_m`` (rounded to 0.01 mm) from where
+    the plan expected it (a push before it left it off)."""
+
+    cube: int
+    moved_m: float
+    EVENT: ClassVar[str] = "push replanned"
+
+
+@dataclass(frozen=True, kw_only=True)
 class PushResult(Event):
     """Where a push left its cube: ``error_m`` (rounded to 0.01 mm) from its target, after
     ``corrections`` corrective pushes."""
@@ -277,6 +288,7 @@ _BY_NAME: dict[str, type[Event]] = {
         CorrectionOutOfReach,
         CorrectionBlocked,
         CorrectivePush,
+        PushReplanned,
         PushResult,
         GraspRetry,
         DroppedOffTable,

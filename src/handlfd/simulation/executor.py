@@ -38,6 +38,7 @@ from handlfd.simulation.corrections import (
     MAX_CORRECTIONS,
     PUSH_TOL_M,
     correct_push,
+    replan_push,
     retry_grasp,
 )
 from handlfd.simulation.events import DroppedOffTable, RobotBase
@@ -97,11 +98,12 @@ def _run_phases(run: PlanRunner) -> None:
     step_ends: list[tuple[int, int]] = []  # (last phase of a step, tcp_path index at its end)
     i = 0
     while i < len(phases):
+        replanned = phases[i].found is not None and replan_push(run, i)
         ph, (tt, q) = phases[i], run.joint_paths[i]
         run.run_phase(ph, tt, q)
         corrected = False
         if ph.goal is not None and ph.name == "push":
-            corrected = correct_push(run, ph)
+            corrected = correct_push(run, ph) or replanned
         elif ph.goal is not None and ph.wait_for == "grasp":
             corrected = retry_grasp(run, ph)
         if corrected and i + 1 < len(phases):

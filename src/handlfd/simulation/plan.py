@@ -102,6 +102,9 @@ class Phase:
     #: The object's marker pose (4, 4) this phase must leave it at (a push) or finds it at (a
     #: grasp): what execution checks on the simulated objects and corrects.
     goal: FloatArray | None = None
+    #: The cubes' marker poses (4, 4) a push expects to find them at (where the plan left
+    #: them), by marker id.
+    found: dict[int, FloatArray] | None = None
     #: The program step (1-based) the phase belongs to.
     step: int | None = None
     #: Poses of this phase that were out of the arm's reach and were pulled into it
@@ -482,7 +485,9 @@ class _ProgramPlanner:
                 pushed = short
         if pushed is not None:
             tt, TT = pushed
-            self.phases.append(Phase("push", tt, TT, self.gripper, object=obj, goal=T1))
+            self.phases.append(
+                Phase("push", tt, TT, self.gripper, object=obj, goal=T1, found=dict(poses))
+            )
             self.current = TT[-1]
 
     def _locate(self, i: int, step: Any) -> None:

@@ -17,6 +17,7 @@ from handlfd.simulation.events import (
     CorrectivePush,
     Event,
     GraspRetry,
+    PushReplanned,
 )
 
 if TYPE_CHECKING:
@@ -117,6 +118,11 @@ def _run_notes(events: list[Event], steps: list[StepRecord]) -> list[str]:
             notes.append(f"step {e.step} ({e.phase}) out of the arm's reach: {how}")
         elif isinstance(e, CorrectivePush):
             notes.append(f"cube {e.object} pushed again ({1000 * e.error_m:.0f} mm off)")
+        elif isinstance(e, PushReplanned):
+            notes.append(
+                f"push of cube {e.object} planned again (cube {e.cube} seen "
+                f"{1000 * e.moved_m:.0f} mm from where the plan left it)"
+            )
         elif isinstance(e, CorrectionOutOfReach):
             notes.append(f"cube {e.object}: no {e.correction} (out of the arm's reach)")
         elif isinstance(e, CorrectionBlocked):
