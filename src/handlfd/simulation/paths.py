@@ -155,6 +155,21 @@ def _push_contact_m(T: FloatArray, d: FloatArray) -> float:
     )
 
 
+#: How long [s] a push holds its end before backing off: against the cube the arm lagged
+#: its commands by 2 mm at the end (and the cube was as much short); held, by 1 mm.
+PUSH_HOLD_S = 0.3
+
+
+def _push_aim_m(T: FloatArray, d: FloatArray) -> float:
+    """How far behind the goal the TCP ends a push along ``d`` of the cube at marker pose
+    ``T``: halfway between where it met the cube (:func:`_push_contact_m`) and where a face
+    square to the push is met. Met at its corner, a turned cube turns towards the fingers as
+    it goes, so its footprint along the push shrinks: ended at the contact distance, cubes
+    turned 10-40 degrees fell 4-9 mm short; at the face one, a cube that does not turn (45
+    degrees, balanced on its corner) would go on up to 12 mm past."""
+    return 0.5 * (_push_contact_m(T, d) + PUSH_CONTACT_M)
+
+
 def push_path(
     current: FloatArray,
     T0: FloatArray,
@@ -164,17 +179,18 @@ def push_path(
     run_up_m: float = 0.04,
 ) -> tuple[FloatArray, FloatArray] | None:
     """The TCP path (t, T) that pushes cube ``obj`` from its marker pose ``T0`` to ``T1``:
-    over to ``run_up_m`` behind it, down, onto its face, along the displacement, and back
-    off it (three quarters of the run-up).
+    over to ``run_up_m`` behind it, down, onto its face, along the displacement, held there
+    (:data:`PUSH_HOLD_S`), and back off it (three quarters of the run-up).
 
     Closed vertical fingers with their flat side facing the push, in contact with the cube
     where its footprint in the pose ``T0`` reaches along the push (a face square to it, up
     to a corner for a cube turned 45 degrees: 12 mm farther back). Pushed as if square, a
     cube turned 45 degrees went on 1 cm past its goal, and back 1 cm past it on each
-    correction; met at its corner, a turned cube turns towards the fingers and falls short
-    by up to 1 cm, which a correction (:data:`PUSH_TOL_M`) makes up. The palm turned along
-    the push when across it would clip a tall neighbour. None when there is nothing to
-    push (under 5 mm).
+    correction; met at its corner, a turned cube turns towards the fingers and fell short
+    by up to 1 cm: the push ends halfway between the corner's and a face's contact distance
+    (:func:`_push_aim_m`), and a correction (:data:`PUSH_TOL_M`) makes up the rest. The
+    palm turned along the push when across it would clip a tall neighbour. None when there
+    is nothing to push (under 5 mm).
     """
     p0, p1 = T0[:3, 3], T1[:3, 3]
     if np.linalg.norm(p1[:2] - p0[:2]) <= 0.005:
@@ -184,7 +200,7 @@ def push_path(
     R = rotation_from_zy(np.array([0.0, 0.0, -1.0]), np.cross([0.0, 0.0, 1.0], d))
     # The closed fingers are square; the palm is long. Turn the palm along the push
     # when across it would clip a tall neighbour (a stack beside the path).
-    track = [p0[:2] - d[:2] * (contact_m + run_up_m), p1[:2] - d[:2] * contact_m]
+    track = [p0[:2] - d[:2] * (contact_m + run_up_m), p1[:2] - d[:2] * _push_aim_m(T0, d)]
     tall = [T[:2, 3] for k, T in poses.items() if k != obj and T[2, 3] > PALM_LOW_M]
     R90 = R @ rot_z(np.pi / 2)
     if _palm_clearance(R90, track, tall) > _palm_clearance(R, track, tall) and (
@@ -197,8 +213,9 @@ def push_path(
 
     start = pose_at(p0[:2] - d[:2] * (contact_m + run_up_m))
     contact = pose_at(p0[:2] - d[:2] * contact_m)
-    finish = pose_at(p1[:2] - d[:2] * contact_m)
-    leave = pose_at(p1[:2] - d[:2] * (contact_m + 0.75 * run_up_m))
+    aim_m = _push_aim_m(T0, d)
+    finish = pose_at(p1[:2] - d[:2] * aim_m)
+    leave = pose_at(p1[:2] - d[:2] * (aim_m + 0.75 * run_up_m))
     above = _lifted(start, 0.05)
     # From beside the cube (a push again after a push): up over it before going round.
     up = current.copy()
@@ -210,6 +227,7 @@ def push_path(
         _p2p(above, start, _p2p_speed(above, start, speed=0.1)),
         _p2p(start, contact, 0.6),
         _p2p(contact, finish, _p2p_speed(contact, finish, speed=0.08)),
+        _p2p(finish, finish, PUSH_HOLD_S),  # against the cube the arm lags: it catches up
         _p2p(finish, leave, 0.5),
     )
 
