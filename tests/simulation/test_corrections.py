@@ -46,7 +46,7 @@ def test_a_cube_not_where_the_plan_left_it_is_pushed_from_where_it_is() -> None:
     believed_final = program.relocated({cube: (0.0, 0.025, 0.0)}).final_poses()[cube]
     result = _run_misplanned(program, cube, (0.0, 0.025))
     (replanned,) = [e for e in result.events if isinstance(e, PushReplanned)]
-    assert replanned.object == replanned.cube == cube and abs(replanned.moved_m - 0.025) < 0.002
+    assert replanned.object == cube and abs(replanned.moved_m - 0.025) < 0.002
     final = [e for e in result.events if isinstance(e, PushResult)]
     assert final[-1].error_m <= PUSH_TOL_M
     got = np.array(result.objects[str(cube)]["final_position"])

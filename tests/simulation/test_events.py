@@ -88,8 +88,8 @@ CASES = [
         {"t": 5.0, "event": "corrective push", "object": 2, "attempt": 1, "error_m": 0.02},
     ),
     (
-        ev.PushReplanned(t=5.5, object=2, cube=4, moved_m=0.0123),
-        {"t": 5.5, "event": "push replanned", "object": 2, "cube": 4, "moved_m": 0.0123},
+        ev.PushReplanned(t=5.5, object=2, moved_m=0.0123),
+        {"t": 5.5, "event": "push replanned", "object": 2, "moved_m": 0.0123},
     ),
     (
         ev.PushResult(t=6.0, object=2, error_m=0.004, corrections=1),

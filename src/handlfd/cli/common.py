@@ -493,8 +493,8 @@ def _event_line(e: Any) -> str | None:
             )
         case ev.PushReplanned():
             return (
-                f"  {e.t:.2f} s: cube {e.cube} is {1000 * e.moved_m:.1f} mm from where the "
-                f"plan expects it: the push of cube {e.object} planned again"
+                f"  {e.t:.2f} s: cube {e.object} is {1000 * e.moved_m:.1f} mm from where the "
+                "plan expects it: its push planned again from there"
             )
         case ev.PushResult():
             return (

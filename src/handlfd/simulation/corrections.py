@@ -54,13 +54,13 @@ GRASP_MAX_OFFSET_M = 0.02
 MAX_CORRECTIONS = 2
 
 #: A push is planned again on the cubes as they are seen before it starts when its cube is
-#: farther than this [m], or turned more than REPLAN_PUSH_DEG, from where the plan left it,
-#: or a cube within REPLAN_NEAR_M [m] of the push's way is farther than this from it (a
-#: push before it, or a neighbour's, left it off within PUSH_TOL_M: the fingers came down
-#: onto a cube 6 mm nearer than the plan had it, behind the cube they pushed).
+#: farther than this [m], or turned more than REPLAN_PUSH_DEG, from where the plan left it
+#: (a push before it, or a neighbour's, left it off within PUSH_TOL_M). Planned again also
+#: for a neighbour within 10 cm of the push's way more than 2 mm off, pushes within 1 cm
+#: fell from 142 to 141 of 143 (benchmarks/bench_unseen.py --seed 780000: one re-planned
+#: push 12 mm off) and none was better.
 REPLAN_PUSH_M = 0.002
 REPLAN_PUSH_DEG = 3.0
-REPLAN_NEAR_M = 0.10
 
 
 def _blocked_reason(blocked: tuple[int, float]) -> str:
@@ -71,34 +71,24 @@ def _blocked_reason(blocked: tuple[int, float]) -> str:
 
 
 def replan_push(run: PlanRunner, i: int) -> bool:
-    """Push phase ``i`` planned again on the cubes as they are seen now, when they are not
-    where the plan left them (:data:`REPLAN_PUSH_M`; the rest of the plan solved again from
-    it); True when it was. The plan as it was when the new path has nothing to push, is
-    blocked or out of reach."""
+    """Push phase ``i`` planned again on the cubes as they are seen now, when its cube is
+    not where the plan left it (the rest of the plan solved again from it); True when it was.
+    The plan as it was when the new path has nothing to push, is blocked or out of reach."""
     ph = run.phases[i]
     assert ph.goal is not None and ph.object is not None and ph.found is not None
     cubes = {m: run.marker_pose(m) for m in run.cubes}
-    way = ph.T[:, :2, 3]
-    near = [
-        m
-        for m, T in ph.found.items()
-        if m == ph.object or float(np.min(np.linalg.norm(way - T[:2, 3], axis=1))) < REPLAN_NEAR_M
-    ]
-    offset = {m: float(np.linalg.norm(cubes[m][:2, 3] - ph.found[m][:2, 3])) for m in near}
-    most = max(offset, key=offset.__getitem__)
-    turn = np.degrees(abs(_yaw_offset(cubes[ph.object], ph.found[ph.object])))
-    if offset[most] <= REPLAN_PUSH_M and turn <= REPLAN_PUSH_DEG:
+    now, planned = cubes[ph.object], ph.found[ph.object]
+    moved = float(np.linalg.norm(now[:2, 3] - planned[:2, 3]))
+    if moved <= REPLAN_PUSH_M and np.degrees(abs(_yaw_offset(now, planned))) <= REPLAN_PUSH_DEG:
         return False
     others = {m: T for m, T in cubes.items() if m != ph.object}
-    now = cubes[ph.object]
     path = push_path(ph.T[0], now, ph.goal, cubes, ph.object)
     if path is not None and push_blocked(path[1], others) is not None:
         short = push_path(ph.T[0], now, ph.goal, cubes, ph.object, PUSH_SHORT_RUN_UP_M)
         path = short if short is not None and push_blocked(short[1], others) is None else None
     if path is None or run.reach_problem("push", path, ph) is not None:
         return False
-    event = PushReplanned(t=run.time, object=ph.object, cube=most, moved_m=round(offset[most], 5))
-    run.events.append(event)
+    run.events.append(PushReplanned(t=run.time, object=ph.object, moved_m=round(moved, 5)))
     tt, TT = path
     run.phases[i] = replace(ph, t=tt, T=TT, found=cubes)
     run.from_here(TT[0])

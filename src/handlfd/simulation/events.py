@@ -214,11 +214,10 @@ class CorrectivePush(Event):
 
 @dataclass(frozen=True, kw_only=True)
 class PushReplanned(Event):
-    """A push of ``object`` planned again on the cubes as they are seen before it starts:
-    ``cube`` (the pushed one or a neighbour) was ``moved_m`` (rounded to 0.01 mm) from where
-    the plan expected it (a push before it left it off)."""
+    """A push planned again on the cubes as they are seen before it starts: its cube was
+    ``moved_m`` (rounded to 0.01 mm) from where the plan expected it (a push before it left
+    it off)."""
 
-    cube: int
     moved_m: float
     EVENT: ClassVar[str] = "push replanned"
 

@@ -120,8 +120,8 @@ def _run_notes(events: list[Event], steps: list[StepRecord]) -> list[str]:
             notes.append(f"cube {e.object} pushed again ({1000 * e.error_m:.0f} mm off)")
         elif isinstance(e, PushReplanned):
             notes.append(
-                f"push of cube {e.object} planned again (cube {e.cube} seen "
-                f"{1000 * e.moved_m:.0f} mm from where the plan left it)"
+                f"cube {e.object} pushed from where it was seen "
+                f"({1000 * e.moved_m:.0f} mm from where the plan left it)"
             )
         elif isinstance(e, CorrectionOutOfReach):
             notes.append(f"cube {e.object}: no {e.correction} (out of the arm's reach)")
