@@ -40,13 +40,14 @@ foreign motions marked were the same.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from handlfd.processing.align import true_runs
 from handlfd.processing.pipeline import Demonstration
 from handlfd.recording.labels import Labels, Segment
 
@@ -245,14 +246,29 @@ def _resting(v: FloatArray, dt: float) -> NDArray[np.bool_]:
     and through moments faster than that shorter than :data:`STILL_BRIDGE_S` (harsh noise
     lifts a held hand's estimated speed above it now and then)."""
     slow = np.linalg.norm(np.nan_to_num(v, nan=np.inf), axis=1) < STILL_SPEED
-    edges = np.flatnonzero(np.diff(np.concatenate([[1], slow.astype(np.int8), [1]])))
-    starts, ends = edges[::2], edges[1::2]  # fast stretch k: samples starts[k] .. ends[k] - 1
-    short = (ends - starts) * dt < STILL_BRIDGE_S
-    inner = (starts > 0) & (ends < slow.size)  # between two slow stretches
     out = slow.copy()
-    for a, b in zip(starts[short & inner], ends[short & inner], strict=True):
-        out[a:b] = True
+    for a, b in true_runs(~slow):
+        if a > 0 and b < slow.size and (b - a) * dt < STILL_BRIDGE_S:  # between two rests
+            out[a:b] = True
     return out
+
+
+def _rests_away(demo: Demonstration) -> list[tuple[int, int]]:
+    """The TCP's rests (:func:`_resting`) farther than :data:`AWAY_M` from every object and
+    above the table, as half-open ranges of samples; none without objects."""
+    if demo.object_ids.size == 0 or demo.t.size < 2:
+        return []
+    near = np.nan_to_num(demo.proximity, nan=np.inf).min(axis=1)
+    high = np.nan_to_num(demo.p_ref_tcp[:, 2], nan=-np.inf) > AWAY_HEIGHT_M
+    resting = _resting(demo.v_ref_tcp, float(demo.t[1] - demo.t[0]))
+    return true_runs(resting & (near > AWAY_M) & high)
+
+
+def _longest_rest(demo: Demonstration, rests: list[tuple[int, int]], t0: float, t1: float) -> float:
+    """The longest of ``rests`` [s] that reaches into ``[t0, t1]``."""
+    i0, i1 = (int(i) for i in np.searchsorted(demo.t, [t0, t1]))
+    longest = max((b - a for a, b in rests if b > i0 and a <= i1), default=0)
+    return longest * float(demo.t[1] - demo.t[0]) if longest else 0.0
 
 
 def still_away(demo: Demonstration, t0: float, t1: float) -> float:
@@ -260,19 +276,19 @@ def still_away(demo: Demonstration, t0: float, t1: float) -> float:
     from every object and above the table, in a rest that reaches into ``[t0, t1]``: a rest is
     measured whole, also where a cut falls inside it (the hand waits away, then the next
     skill starts: the segmenter may cut anywhere in the wait); 0 without objects."""
-    if demo.object_ids.size == 0 or demo.t.size < 2:
-        return 0.0
-    i0, i1 = (int(i) for i in np.searchsorted(demo.t, [t0, t1]))
-    dt = float(demo.t[1] - demo.t[0])
-    rests = np.concatenate([[0], _resting(demo.v_ref_tcp, dt).astype(np.int8), [0]])
-    near = np.nan_to_num(demo.proximity, nan=np.inf).min(axis=1)
-    high = np.nan_to_num(demo.p_ref_tcp[:, 2], nan=-np.inf) > AWAY_HEIGHT_M
-    rests[1:-1] &= ((near > AWAY_M) & high).astype(np.int8)
-    edges = np.flatnonzero(np.diff(rests))
-    starts, ends = edges[::2], edges[1::2]  # rest k: samples starts[k] .. ends[k] - 1
-    inside = (ends > i0) & (starts <= i1)
-    longest = int((ends - starts)[inside].max()) if inside.any() else 0
-    return longest * dt
+    return _longest_rest(demo, _rests_away(demo), t0, t1)
+
+
+def _measured(
+    demo: Demonstration, labels: Labels
+) -> Iterator[tuple[Segment, float, float, float, float]]:
+    """Each segment with its ``turning``, ``still_away``, ``shaking`` and ``winding`` (the
+    rests away found once for the demonstration)."""
+    rests = _rests_away(demo)
+    for seg in labels:
+        t0, t1 = seg.start, seg.end
+        still = _longest_rest(demo, rests, t0, t1)
+        yield seg, turning(demo, t0, t1), still, shaking(demo, t0, t1), winding(demo, t0, t1)
 
 
 def mark_unknown(demo: Demonstration, labels: Labels, rule: UnknownRule | None) -> Labels:
@@ -281,10 +297,7 @@ def mark_unknown(demo: Demonstration, labels: Labels, rule: UnknownRule | None) 
     if rule is None:
         return labels
     out = []
-    for seg in labels:
-        turn = turning(demo, seg.start, seg.end)
-        still = still_away(demo, seg.start, seg.end)
-        shake, wind = shaking(demo, seg.start, seg.end), winding(demo, seg.start, seg.end)
+    for seg, turn, still, shake, wind in _measured(demo, labels):
         why = rule.why(seg, turn, still, shake, wind)
         if why is None:
             out.append(seg)
@@ -292,6 +305,14 @@ def mark_unknown(demo: Demonstration, labels: Labels, rule: UnknownRule | None) 
         extra = {**seg.extra, "unknown": True, "turning": round(turn, 2), "unknown_why": why}
         out.append(Segment(seg.skill, seg.object, seg.start, seg.end, extra))
     return Labels(tuple(out), labels.recording, labels.extra)
+
+
+def _threshold(values: Sequence[float] | FloatArray, margin: float, floor: float) -> float:
+    """``margin`` times the :data:`TURN_QUANTILE` quantile of ``values``, at least ``floor``;
+    infinite (nothing marked) without values."""
+    if len(values) == 0:
+        return np.inf
+    return max(margin * float(np.quantile(values, TURN_QUANTILE)), floor)
 
 
 def calibrate(segmented: Iterable[tuple[Demonstration, Labels]]) -> UnknownRule:
@@ -302,37 +323,21 @@ def calibrate(segmented: Iterable[tuple[Demonstration, Labels]]) -> UnknownRule:
     shakes: list[float] = []
     winds: list[float] = []
     for demo, labels in segmented:
-        for seg in labels:
-            turns.setdefault(str(seg.skill), []).append(turning(demo, seg.start, seg.end))
-            still.append(still_away(demo, seg.start, seg.end))
-            shakes.append(shaking(demo, seg.start, seg.end))
-            winds.append(winding(demo, seg.start, seg.end))
-    every_turn = np.concatenate([np.asarray(v) for v in turns.values()]) if turns else None
-    default = (
-        np.inf
-        if every_turn is None
-        else TURN_MARGIN * float(np.quantile(every_turn, TURN_QUANTILE))
+        for seg, turn, rest, shake, wind in _measured(demo, labels):
+            turns.setdefault(str(seg.skill), []).append(turn)
+            still.append(rest)
+            shakes.append(shake)
+            winds.append(wind)
+    every_turn = np.concatenate([np.asarray(v) for v in turns.values()]) if turns else []
+    most = {s: _threshold(v, TURN_MARGIN, TURN_FLOOR) for s, v in turns.items() if len(v) >= 5}
+    return UnknownRule(
+        most,
+        _threshold(every_turn, TURN_MARGIN, -np.inf),
+        _threshold(still, STILL_MARGIN, STILL_FLOOR_S),
+        len(every_turn),
+        _threshold(shakes, SHAKE_MARGIN, SHAKE_FLOOR_M),
+        _threshold(winds, WIND_MARGIN, WIND_FLOOR),
     )
-    most = {
-        s: max(TURN_MARGIN * float(np.quantile(v, TURN_QUANTILE)), TURN_FLOOR)
-        for s, v in turns.items()
-        if len(v) >= 5
-    }
-    rest = (
-        max(STILL_MARGIN * float(np.quantile(still, TURN_QUANTILE)), STILL_FLOOR_S)
-        if still
-        else np.inf
-    )
-    shake = (
-        max(SHAKE_MARGIN * float(np.quantile(shakes, TURN_QUANTILE)), SHAKE_FLOOR_M)
-        if shakes
-        else np.inf
-    )
-    wind = (
-        max(WIND_MARGIN * float(np.quantile(winds, TURN_QUANTILE)), WIND_FLOOR) if winds else np.inf
-    )
-    n = 0 if every_turn is None else every_turn.size
-    return UnknownRule(most, default, rest, n, shake, wind)
 
 
 def unknown_spans(labels: Labels) -> list[Segment]:
