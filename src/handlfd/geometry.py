@@ -163,6 +163,11 @@ def yaw_from_matrix(R: FloatArray) -> FloatArray:
     return np.arctan2(R[..., 1, 0], R[..., 0, 0])
 
 
+def wrap_quarter_turn(angle: float) -> float:
+    """``angle`` [rad] wrapped to [-45, 45) degrees: a cube looks the same every 90 degrees."""
+    return float((angle + np.pi / 4) % (np.pi / 2) - np.pi / 4)
+
+
 def rotation_from_zy(z: FloatArray, y_hint: FloatArray) -> FloatArray:
     """Right-handed rotation whose z axis is ``z`` and whose y axis is ``y_hint`` made orthogonal.
 

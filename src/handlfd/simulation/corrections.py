@@ -7,9 +7,8 @@ from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
 
-from handlfd.geometry import invert_transform
+from handlfd.geometry import invert_transform, wrap_quarter_turn, yaw_from_matrix
 from handlfd.simulation.events import (
     CorrectionBlocked,
     CorrectionOutOfReach,
@@ -35,8 +34,6 @@ from handlfd.simulation.plan import Phase
 
 if TYPE_CHECKING:
     from handlfd.simulation.runner import PlanRunner
-
-FloatArray = NDArray[np.float64]
 
 
 #: A push that leaves its cube farther than this [m] from where the task wants it is pushed
@@ -79,7 +76,8 @@ def replan_push(run: PlanRunner, i: int) -> bool:
     cubes = {m: run.marker_pose(m) for m in run.cubes}
     now, planned = cubes[ph.object], ph.found[ph.object]
     moved = float(np.linalg.norm(now[:2, 3] - planned[:2, 3]))
-    if moved <= REPLAN_PUSH_M and np.degrees(abs(_yaw_offset(now, planned))) <= REPLAN_PUSH_DEG:
+    turned = wrap_quarter_turn(float(yaw_from_matrix(now) - yaw_from_matrix(planned)))
+    if moved <= REPLAN_PUSH_M and np.degrees(abs(turned)) <= REPLAN_PUSH_DEG:
         return False
     others = {m: T for m, T in cubes.items() if m != ph.object}
     path = push_path(ph.T[0], now, ph.goal, cubes, ph.object)
@@ -94,13 +92,6 @@ def replan_push(run: PlanRunner, i: int) -> bool:
     run.from_here(TT[0])
     run.solve_from(i)
     return True
-
-
-def _yaw_offset(A: FloatArray, B: FloatArray) -> float:
-    """The turn [rad] about z between two upright marker poses, modulo the cube's quarter
-    turns (a cube turned 90 degrees is the same cube)."""
-    yaw = np.arctan2(A[1, 0], A[0, 0]) - np.arctan2(B[1, 0], B[0, 0])
-    return float((yaw + np.pi / 4) % (np.pi / 2) - np.pi / 4)
 
 
 def correct_push(run: PlanRunner, ph: Phase) -> bool:

@@ -32,6 +32,7 @@ from handlfd.geometry import (
     rot_z,
     rotation_from_zy,
     transform_from_Rp,
+    wrap_quarter_turn,
     yaw_from_matrix,
 )
 from handlfd.recording.labels import Segment
@@ -55,11 +56,6 @@ _DOWN = np.diag([1.0, -1.0, -1.0])  # TCP z pointing down, fingers opening along
 
 def _wrap(angle: float) -> float:
     return float((angle + np.pi) % (2 * np.pi) - np.pi)
-
-
-def _wrap_quarter(angle: float) -> float:
-    """Wrap to (-45, 45] degrees: a cube looks the same every 90 degrees."""
-    return float((angle + np.pi / 4) % (np.pi / 2) - np.pi / 4)
 
 
 def _small_tilt(rng: np.random.Generator, sigma_deg: float) -> FloatArray:
@@ -233,7 +229,7 @@ class Demonstrator:
         yaw_o = float(yaw_from_matrix(T_o[:3, :3]))
         # The grasp heading: the face-aligned heading nearest to the comfortable one.
         pref = self.style.comfort_yaw + self.rng.normal(0, np.deg2rad(15))
-        yaw = yaw_o + _wrap_quarter(pref - yaw_o) + self.rng.normal(0, np.deg2rad(4))
+        yaw = yaw_o + wrap_quarter_turn(pref - yaw_o) + self.rng.normal(0, np.deg2rad(4))
         R_g = rot_z(yaw) @ _DOWN @ _small_tilt(self.rng, 3.0)
         depth = self.rng.uniform(0.018, 0.03)
         p_g = T_o[:3, 3] + np.array([*self.rng.normal(0, 0.003, 2), -depth])
@@ -357,7 +353,7 @@ class Demonstrator:
         T_o = self.objects[obj]
         yaw_u = float(yaw_from_matrix(T_u[:3, :3]))
         yaw_o = float(yaw_from_matrix(T_o[:3, :3]))
-        yaw = yaw_o + _wrap_quarter(yaw_u - yaw_o) + self.rng.normal(0, np.deg2rad(5))
+        yaw = yaw_o + wrap_quarter_turn(yaw_u - yaw_o) + self.rng.normal(0, np.deg2rad(5))
         xy = T_u[:2, 3] + self.rng.normal(0, 0.004, 2)
         return self._release("stack", flat_pose(xy, T_u[2, 3] + CUBE_SIZE_M, yaw), onto)
 
