@@ -160,14 +160,14 @@ def _push_contact_m(T: FloatArray, d: FloatArray) -> float:
 PUSH_HOLD_S = 0.3
 
 
-def _push_aim_m(T: FloatArray, d: FloatArray) -> float:
-    """How far behind the goal the TCP ends a push along ``d`` of the cube at marker pose
-    ``T``: halfway between where it met the cube (:func:`_push_contact_m`) and where a face
-    square to the push is met. Met at its corner, a turned cube turns towards the fingers as
+def _push_aim_m(contact_m: float) -> float:
+    """How far behind the goal the TCP ends a push that met its cube ``contact_m`` behind
+    its centre (:func:`_push_contact_m`): halfway between that and where a face square to
+    the push is met. Met at its corner, a turned cube turns towards the fingers as
     it goes, so its footprint along the push shrinks: ended at the contact distance, cubes
     turned 10-40 degrees fell 4-9 mm short; at the face one, a cube that does not turn (45
     degrees, balanced on its corner) would go on up to 12 mm past."""
-    return 0.5 * (_push_contact_m(T, d) + PUSH_CONTACT_M)
+    return 0.5 * (contact_m + PUSH_CONTACT_M)
 
 
 def push_path(
@@ -197,10 +197,11 @@ def push_path(
         return None
     d = np.append((p1[:2] - p0[:2]) / np.linalg.norm(p1[:2] - p0[:2]), 0.0)
     contact_m = _push_contact_m(T0, d)
+    aim_m = _push_aim_m(contact_m)
     R = rotation_from_zy(np.array([0.0, 0.0, -1.0]), np.cross([0.0, 0.0, 1.0], d))
     # The closed fingers are square; the palm is long. Turn the palm along the push
     # when across it would clip a tall neighbour (a stack beside the path).
-    track = [p0[:2] - d[:2] * (contact_m + run_up_m), p1[:2] - d[:2] * _push_aim_m(T0, d)]
+    track = [p0[:2] - d[:2] * (contact_m + run_up_m), p1[:2] - d[:2] * aim_m]
     tall = [T[:2, 3] for k, T in poses.items() if k != obj and T[2, 3] > PALM_LOW_M]
     R90 = R @ rot_z(np.pi / 2)
     if _palm_clearance(R90, track, tall) > _palm_clearance(R, track, tall) and (
@@ -213,7 +214,6 @@ def push_path(
 
     start = pose_at(p0[:2] - d[:2] * (contact_m + run_up_m))
     contact = pose_at(p0[:2] - d[:2] * contact_m)
-    aim_m = _push_aim_m(T0, d)
     finish = pose_at(p1[:2] - d[:2] * aim_m)
     leave = pose_at(p1[:2] - d[:2] * (aim_m + 0.75 * run_up_m))
     above = _lifted(start, 0.05)
