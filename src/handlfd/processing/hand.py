@@ -293,8 +293,7 @@ def smooth_hand(
     )
     valid = np.all(np.isfinite(out[:, [INDEX_MCP, INDEX_TIP, THUMB_TIP]]), axis=(1, 2))
     dt = (grid[-1] - grid[0]) / max(grid.size - 1, 1)
-    with np.errstate(all="ignore"):
-        fast = fast_motion(t, kp_ref, out, grid)
+    fast = fast_motion(t, kp_ref, out, grid)
     return HandTrack(
         keypoints=out,
         valid=valid,
