@@ -95,7 +95,7 @@ def _engine(engine: Engine, workers: int | None, address: str | None, say: Say) 
         return "inline"
     # On one machine local processes, not a local Ray: starting and stopping one costs
     # 4-5 s of every batch and its daemons a share of the CPUs (benchmarks/bench_batch.py:
-    # 16 recordings, 2 workers, 1.68x with processes, 1.12x on a fresh local Ray).
+    # 16 recordings, 2 workers, medians of 3: 1.81x with processes, 1.24x on a fresh Ray).
     absent = missing("ray", "cluster", RAY_WHAT)
     if absent is not None:
         say(f"running on {n} local processes; {absent} (to join a cluster with --address).")
