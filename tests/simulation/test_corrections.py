@@ -14,6 +14,7 @@ pytest.importorskip("mujoco", reason="simulation tests need the sim extra (MuJoC
 from handlfd.simulation import corrections
 from handlfd.simulation.events import (
     CorrectionBlocked,
+    CorrectivePlace,
     CorrectivePush,
     GraspRetry,
     PushReplanned,
@@ -137,10 +138,11 @@ def test_a_cube_turned_to_its_push_is_met_where_its_footprint_reaches(turn_deg: 
     assert final.error_m <= PUSH_TOL_M and final.corrections <= 1, result.events
 
 
-def test_a_push_again_that_would_knock_a_stack_is_not_made() -> None:
+def test_a_push_again_that_would_knock_a_stack_is_not_made_the_cube_is_set_down() -> None:
     """Flickering markers, seed 297200: the push of cube 6 ends 12.8 mm off, towards the
     stack of cube 5 on cube 1; pushed again from that side, the fingers knocked cube 5 off
-    the stack (16 cm off). The correction is left out and said why."""
+    the stack (16 cm off). The push is left out and said why; the cube is picked up and set
+    down on its target instead (it was left 14 mm off), the stack untouched."""
     from dataclasses import replace
 
     from handlfd.segmentation.api import segment_demonstration
@@ -159,4 +161,32 @@ def test_a_push_again_that_would_knock_a_stack_is_not_made() -> None:
     result = simulate(demo, labels)
     blocked = [e for e in result.events if isinstance(e, CorrectionBlocked)]
     assert blocked and blocked[0].object == 6 and "cube 5" in blocked[0].reason
+    placed = [e for e in result.events if isinstance(e, CorrectivePlace)]
+    assert [e.object for e in placed] == [6] and placed[0].t >= blocked[0].t
+    final = [e for e in result.events if isinstance(e, PushResult) and e.object == 6][-1]
+    assert final.error_m <= PUSH_TOL_M
     assert result.objects["5"]["error_m"] < 0.01 and result.success
+
+
+def test_a_push_again_out_of_reach_is_made_a_pick_and_place() -> None:
+    """Unseen-recordings bench, clean noise at 4 Hz, seed 780101: the push of cube 1 goes
+    12 mm past its target, away from the robot; pushing it back needs the fingers beyond
+    it, 59 mm out of the arm's reach. The cube is picked up and set down on its target
+    (said after why the push is not made), and the console says so."""
+    from handlfd.cli.common import _event_line
+    from handlfd.segmentation.api import segment_demonstration
+    from handlfd.simulation.events import CorrectionOutOfReach
+    from handlfd.workflow import simulate
+
+    syn = synthesize("scenario2", seed=780101, noise="clean", hand_rate_hz=4)
+    demo = process(syn.recording).demonstration
+    result = simulate(demo, segment_demonstration(demo))
+    kinds = [type(e) for e in result.events if getattr(e, "object", None) == 1]
+    far = kinds.index(CorrectionOutOfReach)
+    assert kinds[far + 1] is CorrectivePlace, kinds
+    (placed,) = [e for e in result.events if isinstance(e, CorrectivePlace)]
+    assert placed.error_m > 0.01
+    final = [e for e in result.events if isinstance(e, PushResult)][-1]
+    assert final.object == 1 and final.error_m <= PUSH_TOL_M and final.corrections == 1
+    assert result.objects["1"]["error_m"] < 0.01 and result.success, result.objects
+    assert "picked up and set down" in str(_event_line(placed))

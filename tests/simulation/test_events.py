@@ -88,6 +88,10 @@ CASES = [
         {"t": 5.0, "event": "corrective push", "object": 2, "attempt": 1, "error_m": 0.02},
     ),
     (
+        ev.CorrectivePlace(t=5.2, object=2, error_m=0.0119),
+        {"t": 5.2, "event": "corrective place", "object": 2, "error_m": 0.0119},
+    ),
+    (
         ev.PushReplanned(t=5.5, object=2, moved_m=0.0123),
         {"t": 5.5, "event": "push replanned", "object": 2, "moved_m": 0.0123},
     ),

@@ -491,6 +491,11 @@ def _event_line(e: Any) -> str | None:
                 f"  {e.t:.2f} s: cube {e.object} pushed {1000 * e.error_m:.1f} mm off "
                 f"its target: pushed again (attempt {e.attempt})"
             )
+        case ev.CorrectivePlace():
+            return (
+                f"  {e.t:.2f} s: cube {e.object} pushed {1000 * e.error_m:.1f} mm off "
+                "its target, where no push can correct it: picked up and set down on it"
+            )
         case ev.PushReplanned():
             return (
                 f"  {e.t:.2f} s: cube {e.object} is {1000 * e.moved_m:.1f} mm from where the "

@@ -1,5 +1,6 @@
 """Corrections of what the simulated cubes show went wrong: a push that left its cube off
-its target is pushed again, a grasp that does not hold is made again."""
+its target is pushed again (or, where no push can be made, the cube is picked up and set
+down on its target), a grasp that does not hold is made again."""
 
 from __future__ import annotations
 
@@ -7,11 +8,19 @@ from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import NDArray
 
-from handlfd.geometry import invert_transform, wrap_quarter_turn, yaw_from_matrix
+from handlfd.geometry import (
+    invert_transform,
+    rot_z,
+    transform_from_Rp,
+    wrap_quarter_turn,
+    yaw_from_matrix,
+)
 from handlfd.simulation.events import (
     CorrectionBlocked,
     CorrectionOutOfReach,
+    CorrectivePlace,
     CorrectivePush,
     GraspRetry,
     PushReplanned,
@@ -21,7 +30,9 @@ from handlfd.simulation.paths import (
     CLOSED_M,
     OPEN_M,
     PRE_GRASP_M,
+    PRE_PLACE_M,
     PUSH_SHORT_RUN_UP_M,
+    RELEASE_ABOVE_M,
     _chain,
     _lifted,
     _p2p,
@@ -31,9 +42,12 @@ from handlfd.simulation.paths import (
     push_path,
 )
 from handlfd.simulation.plan import Phase
+from handlfd.simulation.scene import CUBE_HALF_M
 
 if TYPE_CHECKING:
     from handlfd.simulation.runner import PlanRunner
+
+FloatArray = NDArray[np.float64]
 
 
 #: A push that leaves its cube farther than this [m] from where the task wants it is pushed
@@ -129,12 +143,16 @@ def correct_push(run: PlanRunner, ph: Phase) -> bool:
                     error_m=round(error, 5),
                 )
             )
-            break
-        if why is not None:
+        elif why is not None:
             run.events.append(
                 CorrectionOutOfReach(t=run.time, object=ph.object, correction=name, reason=why)
             )
-            break
+        if blocked is not None or why is not None:
+            if not place_pushed(run, ph, error):
+                break
+            run.settle(0.3, OPEN_M)
+            corrections += 1
+            continue
         run.events.append(
             CorrectivePush(t=run.time, object=ph.object, attempt=attempt, error_m=round(error, 5))
         )
@@ -146,6 +164,114 @@ def correct_push(run: PlanRunner, ph: Phase) -> bool:
         PushResult(t=run.time, object=ph.object, error_m=round(error, 5), corrections=corrections)
     )
     return corrections > 0
+
+
+#: A corrective place grasps its cube this far [m] below its top face (mid-way in the
+#: depths :func:`~handlfd.simulation.paths.gripper_grasp` allows).
+PLACE_GRASP_DEPTH_M = 0.025
+
+
+#: The open fingers (half an opening OPEN_M off the TCP, their 2.4 x 1.2 cm section) keep
+#: at least this much room [m] from every other cube's footprint where they come down.
+FINGER_ROOM_M = 0.005
+
+
+def _finger_room(T: FloatArray, others: dict[int, FloatArray]) -> float:
+    """The least room [m] between the open fingers at TCP pose ``T`` and the footprints of
+    ``others`` (marker poses): the fingers as discs of their section's half diagonal."""
+    room = np.inf
+    for side in (1.0, -1.0):
+        xy = T[:2, 3] + side * (OPEN_M + 0.006) * T[:2, 1]
+        for Tc in others.values():
+            local = Tc[:2, :2].T @ (xy - Tc[:2, 3])
+            out = np.maximum(np.abs(local) - CUBE_HALF_M, 0.0)
+            room = min(room, float(np.hypot(*out)) - float(np.hypot(0.012, 0.006)))
+    return room
+
+
+def _pick_and_place(
+    run: PlanRunner, ph: Phase, heading: float
+) -> list[tuple[str, tuple[FloatArray, FloatArray], float, str]] | None:
+    """The moves (name, path, gripper, wait) that take pushed cube ``ph.object`` from where
+    it is onto ``ph.goal`` with the fingers closing across the cube at ``heading`` [rad, in
+    the cube's frame], or None when the fingers have no room there or at the goal."""
+    assert ph.goal is not None and ph.object is not None
+    obj, others = ph.object, run.others(ph.object)
+    in_cube = transform_from_Rp(
+        rot_z(heading) @ np.diag([1.0, -1.0, -1.0]), np.array([0.0, 0.0, -PLACE_GRASP_DEPTH_M])
+    )
+    grasp = run.marker_pose(obj) @ in_cube
+    set_down = _lifted(ph.goal @ in_cube, RELEASE_ABOVE_M)
+    if min(_finger_room(grasp, others), _finger_room(set_down, others)) < FINGER_ROOM_M:
+        return None
+    here = run.tcp_now()
+    up, above = _lifted(here, PRE_GRASP_M), _lifted(grasp, PRE_GRASP_M)
+    lifted, above_goal = _lifted(grasp, PRE_GRASP_M), _lifted(set_down, PRE_PLACE_M)
+    left = _lifted(set_down, 2 * CUBE_HALF_M + 0.02)
+    cubes = {**others, obj: run.marker_pose(obj)}
+    return [
+        (
+            "corrective place approach",
+            _chain(
+                _p2p(here, up, _p2p_speed(here, up)),
+                _transit(up, above, cubes, {obj}, holding=False),
+            ),
+            ph.gripper,
+            "none",
+        ),
+        ("corrective place open", (np.zeros(1), above[None]), OPEN_M, "release"),
+        (
+            "corrective place descent",
+            _p2p(above, grasp, _p2p_speed(above, grasp, speed=0.08)),
+            OPEN_M,
+            "none",
+        ),
+        ("corrective place grasp", (np.zeros(1), grasp[None]), CLOSED_M, "grasp"),
+        (
+            "corrective place carry",
+            _chain(
+                _p2p(grasp, lifted, _p2p_speed(grasp, lifted)),
+                _transit(lifted, above_goal, cubes, {obj}, holding=True),
+                _p2p(above_goal, set_down, _p2p_speed(above_goal, set_down, speed=0.08)),
+            ),
+            CLOSED_M,
+            "none",
+        ),
+        ("corrective place release", (np.zeros(1), set_down[None]), OPEN_M, "release"),
+        (
+            "corrective place leave",
+            _p2p(set_down, left, _p2p_speed(set_down, left)),
+            OPEN_M,
+            "none",
+        ),
+    ]
+
+
+def place_pushed(run: PlanRunner, ph: Phase, error: float) -> bool:
+    """A pushed cube ``error`` [m] off its target that no push can correct (out of reach,
+    or blocked by another cube) picked up and set down on it, the fingers across the cube's
+    faces nearest the gripper's heading now, or across the others where those have no room
+    or are out of reach; True when it was."""
+    assert ph.object is not None
+    yaw_tcp = float(yaw_from_matrix(run.tcp_now()))
+    yaw_cube = float(yaw_from_matrix(run.marker_pose(ph.object)))
+    first = float(np.round((yaw_tcp - yaw_cube) / (np.pi / 2)) * (np.pi / 2))  # a face
+    for heading in (first, first + np.pi / 2):
+        moves = _pick_and_place(run, ph, heading)
+        if moves is None:
+            continue
+        whole = _chain(*(path for _, path, _, _ in moves))
+        if run.reach_problem("corrective place", whole, replace(ph, name="grasp")) is not None:
+            continue
+        run.events.append(CorrectivePlace(t=run.time, object=ph.object, error_m=round(error, 5)))
+        for name, path, gripper, wait in moves:
+            run.run_path(name, path, gripper, ph.object, wait)  # type: ignore[arg-type]
+            if wait == "grasp" and grasp_missed(run, ph) is not None:  # let go, measure again
+                here = (np.zeros(1), run.tcp_now()[None])
+                run.run_path("corrective place release", here, OPEN_M, ph.object, "release")
+                break
+        return True
+    return False
 
 
 def grasp_missed(run: PlanRunner, ph: Phase) -> str | None:

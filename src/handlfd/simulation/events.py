@@ -213,6 +213,15 @@ class CorrectivePush(Event):
 
 
 @dataclass(frozen=True, kw_only=True)
+class CorrectivePlace(Event):
+    """A pushed cube ``error_m`` (rounded to 0.01 mm) off its target that no push could
+    correct (out of reach or blocked) is picked up and set down on its target."""
+
+    error_m: float
+    EVENT: ClassVar[str] = "corrective place"
+
+
+@dataclass(frozen=True, kw_only=True)
 class PushReplanned(Event):
     """A push planned again on the cubes as they are seen before it starts: its cube was
     ``moved_m`` (rounded to 0.01 mm) from where the plan expected it (a push before it left
@@ -287,6 +296,7 @@ _BY_NAME: dict[str, type[Event]] = {
         CorrectionOutOfReach,
         CorrectionBlocked,
         CorrectivePush,
+        CorrectivePlace,
         PushReplanned,
         PushResult,
         GraspRetry,

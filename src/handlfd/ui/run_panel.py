@@ -14,6 +14,7 @@ from handlfd.simulation.events import (
     ClampedToReach,
     CorrectionBlocked,
     CorrectionOutOfReach,
+    CorrectivePlace,
     CorrectivePush,
     Event,
     GraspRetry,
@@ -118,6 +119,11 @@ def _run_notes(events: list[Event], steps: list[StepRecord]) -> list[str]:
             notes.append(f"step {e.step} ({e.phase}) out of the arm's reach: {how}")
         elif isinstance(e, CorrectivePush):
             notes.append(f"cube {e.object} pushed again ({1000 * e.error_m:.0f} mm off)")
+        elif isinstance(e, CorrectivePlace):
+            notes.append(
+                f"cube {e.object} picked up and set down on its target "
+                f"({1000 * e.error_m:.0f} mm off, no push could correct it)"
+            )
         elif isinstance(e, PushReplanned):
             notes.append(
                 f"cube {e.object} pushed from where it was seen "
