@@ -351,3 +351,13 @@ def test_a_cube_lost_after_a_carry_filled_from_the_hand_is_carried_to_the_stack(
     syn = synthesize("scenario1", seed=388001, noise="harsh", hand_rate_hz=4)
     assert np.nanmax(syn.recording.frame_t[:, 5]) < 12.3  # not seen after 12.3 s (of 14.5)
     assert _final_error(syn, 5) < 0.015
+
+
+def test_a_cube_let_go_before_its_marker_is_lost_stays_where_it_was_set_down() -> None:
+    """A hand 1.3x the usual size, seed 793000 of the unseen-recordings bench: cube 6 is set
+    onto cube 2, the fingers open and the hand rises 1.5 cm while the cube is still seen;
+    then the marker is lost to the end. The cube was carried up with the hand (its last
+    second showed it carried down onto the stack) and ended 7 cm above the stack."""
+    syn = synthesize("scenario1", seed=793000, noise="realistic", hand_rate_hz=15, hand_scale=1.3)
+    assert np.nanmax(syn.recording.frame_t[:, 6]) < 10.6  # not seen after 10.6 s (of 11.1)
+    assert _final_error(syn, 6) < 0.015

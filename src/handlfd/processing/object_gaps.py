@@ -161,13 +161,16 @@ def _carried_to_edge(
     # Held over the last second if not the last half (a hand slowing down as it lowers a
     # cube onto another moves it less than 1.5 cm in 0.5 s).
     # Or its track so far (a gap filled from the hand just before) moving with the hand.
+    # Not where the last half second shows the hand leaving it (a cube let go on a stack,
+    # the hand rising before the marker is lost: large hand, seed 793000 of
+    # benchmarks/bench_unseen.py; carried, it ended 7 cm above its stack).
     second = int(round(1.0 / float(grid[1] - grid[0]))) if grid.size > 1 else 1
-    held_before = (
+    held_before = not _left(t_in, p_in, grid, T_tcp, t0 - 0.5, t0, g0) and (
         held_before
         or _carried(t_in, p_in, grid, T_tcp, t0 - 1.0, t0)
         or _carried_track(p_cur, T_tcp, max(0, g0 - second), g0)
     )
-    held_after = (
+    held_after = not _left(t_in, p_in, grid, T_tcp, t1, t1 + 0.5, g1 - 1) and (
         held_after
         or _carried(t_in, p_in, grid, T_tcp, t1, t1 + 1.0)
         or _carried_track(p_cur, T_tcp, g1, min(grid.size, g1 + second))
@@ -216,6 +219,39 @@ def _carried(
     idx = np.clip(np.searchsorted(grid, t_in[m]), 0, grid.size - 1)
     travel, spread = _travel_in_hand(p_in[m], T_tcp[idx, :3, 3])
     return travel >= 0.015 and spread < 0.01
+
+
+#: The hand leaves an object that stays within this [m] while the TCP rises this much
+#: farther above it [m] (:func:`_left`).
+LEFT_STILL_M = 0.01
+LEFT_MOVED_M = 0.02
+
+
+def _left(
+    t_in: FloatArray,
+    p_in: FloatArray,
+    grid: FloatArray,
+    T_tcp: FloatArray,
+    lo: float,
+    hi: float,
+    edge: int,
+) -> bool:
+    """Whether the observations in [lo, hi] beside a gap show the hand leaving the object
+    (or coming to it) by the gap's edge (grid sample ``edge``): the object stays within
+    LEFT_STILL_M while the TCP rises LEFT_MOVED_M or more above where it was from the object
+    at the observation farthest from the edge. (A hand that lowers a cube it carries, seen
+    still as it slows, does not rise from it.)"""
+    m = (t_in >= lo) & (t_in <= hi)
+    if m.sum() < 2:
+        return False
+    p = p_in[m]
+    centre = np.median(p, axis=0)
+    if float(np.max(np.linalg.norm(p - centre, axis=1))) >= LEFT_STILL_M:
+        return False
+    far = 0 if t_in[m][0] < grid[edge] else -1  # the observation farthest from the edge
+    i = int(np.clip(np.searchsorted(grid, t_in[m][far]), 0, grid.size - 1))
+    offset = T_tcp[i, :3, 3] - p[far]
+    return float((T_tcp[edge, :3, 3] - centre - offset)[2]) >= LEFT_MOVED_M
 
 
 def _travel_in_hand(p: FloatArray, p_tcp: FloatArray) -> tuple[float, float]:
