@@ -149,3 +149,26 @@ def test_a_push_goes_to_where_the_cube_comes_to_rest() -> None:
     final = program_from_demonstration(demo, labels).final_poses()[5]
     truth = syn.truth.p_ref_obj[-1, list(syn.truth.object_ids).index(5)]
     assert np.linalg.norm(final[:2, 3] - truth[:2]) < 0.01
+
+
+def test_a_set_down_goes_to_where_the_cube_is_seen_resting() -> None:
+    """Harsh noise at 4 Hz, seed 688101 of the unseen-recordings bench: cube 5's marker is
+    lost as the hand sets it onto cube 3 and seen again 3 s later. The rest filled over the
+    gap copies the smoother's overshoot at its edge, 3.9 cm off its base: stacked there
+    the robot's cube fell off. The stack's target is where the cube is seen resting."""
+    from handlfd.segmentation.api import segment_demonstration
+    from handlfd.synth import synthesize
+
+    syn = synthesize("scenario2", seed=688101, noise="harsh", hand_rate_hz=4)
+    demo = process(syn.recording).demonstration
+    k = demo.object_index(5)
+    lost = (demo.t > 9.3) & (demo.t < 11.8)
+    assert not demo.obj_observed[lost, k].any()  # the marker is not seen after the set-down
+    labels = segment_demonstration(demo)
+    program = program_from_demonstration(demo, labels)
+    (stack,) = [s for s in program.steps if s.skill == "stack"]
+    assert (stack.object, stack.params.onto) == (5, 3)
+    ids = list(syn.truth.object_ids)
+    truth = syn.truth.p_ref_obj[-1, ids.index(5)]
+    final = program.final_poses()[5]
+    assert np.linalg.norm(final[:2, 3] - truth[:2]) < 0.01

@@ -477,12 +477,20 @@ class _Demonstrated:
                 return self.index(segs[j].start if not before else segs[j].end)
         return None
 
-    def set_down(self, obj: int, k: int, b: int) -> tuple[str, Params]:
+    def set_down(self, obj: int, k: int, n_seg: int, b: int) -> tuple[str, Params]:
         """A place or a stack, whatever the segment was called: where the object comes to
         rest, not where the segment happens to end (a boundary put early by the segmenter
-        must not turn into a set-down in mid-air), on whatever is right under it."""
-        r = self.rest_index(k, b)
-        end = self.demo.p_ref_obj[r]
+        must not turn into a set-down in mid-air), on whatever is right under it; where it
+        is seen there (its first second seen before it is handled again: a rest filled over
+        a lost marker copies the smoother's overshoot at its edge; harsh noise, 4 Hz, seed
+        688101: a stacked cube put 3.9 cm off its base)."""
+        r, p = self.rest_index(k, b), self.demo.p_ref_obj
+        seen = r + np.flatnonzero(self.demo.obj_observed[r : self.handled(obj, n_seg, False), k])
+        at = seen[: int(round(self.demo.rate_hz))] if seen.size else np.array([r])
+        end = p[r].copy()
+        end[k] = np.median(p[at, k], axis=0)
+        T_k = self.obj_pose(k, int(at[np.argmin(np.linalg.norm(p[at, k] - end[k], axis=1))]))
+        T_k[:3, 3] = end[k]
         below = [
             m
             for kk, m in enumerate(self.ids)
@@ -491,10 +499,9 @@ class _Demonstrated:
             and end[k, 2] > end[kk, 2] + 0.03
         ]
         if not below:  # nothing under it: it rests on the table
-            return "place", Place(self.obj_pose(k, r))
+            return "place", Place(T_k)
         top = max(below, key=lambda m: float(end[self.ids.index(m), 2]))  # right under it
-        u = self.ids.index(top)
-        return "stack", Stack(top, invert_transform(self.obj_pose(u, r)) @ self.obj_pose(k, r))
+        return "stack", Stack(top, invert_transform(self.obj_pose(self.ids.index(top), r)) @ T_k)
 
     def push(self, obj: int, k: int, n_seg: int, a: int, b: int) -> Push:
         """From where the object rested before to where it comes to rest after, not where
@@ -548,7 +555,7 @@ class _Demonstrated:
         elif skill in ("move_with", "move_to"):
             params = Rise(round(float(self.demo.p_ref_tcp[b, 2]), 4))
         elif skill in ("place", "stack"):
-            skill, params = self.set_down(obj, k, b)
+            skill, params = self.set_down(obj, k, n_seg, b)
         elif skill == "push":
             params = self.push(obj, k, n_seg, a, b)
         elif skill == "locate":
