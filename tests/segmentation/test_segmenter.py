@@ -216,3 +216,22 @@ def test_the_dynamic_programme_weighs_segments_together_as_one_at_a_time(unseen)
         want = _optimal_one_segment_at_a_time(s, n, allowed, start)
         assert want is not None
         assert optimal(s, n, allowed, start) == want
+
+
+@pytest.mark.parametrize(
+    ("seed", "read_as"),
+    [
+        (64105, "locate(4), hop, locate(2)"),
+        (46105, "push(6), hop, locate(6)"),
+        (9105, "locate(7), hop, push(7)"),
+    ],
+)
+def test_a_locate_that_hops_over_its_cube_is_one_locate(seed: int, read_as: str) -> None:
+    """Harsh noise at 4 Hz, scenario 2: the locate's glide rises 6 cm over its cube and
+    comes down behind it. The halves were read as two approaches around a move_to
+    (``read_as``): the second one given another cube, or one of them a push whose cube
+    never slides. One locate, as demonstrated."""
+    syn = synth_cached("scenario2", seed, "harsh", 4.0)
+    labels = segment_demonstration(process(syn.recording).demonstration)
+    assert [s.skill for s in labels.segments] == [s.skill for s in syn.labels.segments]
+    assert labels.segments[0].object == syn.labels.segments[0].object

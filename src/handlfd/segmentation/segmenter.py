@@ -345,14 +345,15 @@ FOOTPRINT_RADIUS_M = 0.035
 
 
 def _merge_split_locates(demo: Demonstration, segs: list[Segment]) -> list[Segment]:
-    """locate, a hop over X, locate(X) -> one locate(X).
+    """locate, a hop over X, locate -> one locate(X).
 
     A glide near the table rises over its object and comes down behind it: the
     cut-up glide reads locate, move_to, locate. It is one locate when the short
     move_to starts on one side of the object and the second locate ends on the
-    other (the hand passed over it), and a glide passes over its object once. (The
-    part before the hop may have been given another object: the glide only reaches
-    its object at the hop.)
+    other (the hand passed over it), and a glide passes over its object once. (Either
+    part may have been given another object: the glide only reaches its object at the
+    hop; harsh 4 Hz seed 64105.) A part read as a push whose object never slides is a
+    glide too (harsh 4 Hz seeds 46105, 9105: push, hop, locate and locate, hop, push).
     A hand that rises from the object and reaches for it again (repeated
     touches) is two locates and a move_to: every such rise stays its own segment.
     """
@@ -361,19 +362,35 @@ def _merge_split_locates(demo: Demonstration, segs: list[Segment]) -> list[Segme
     for seg in segs:
         if (
             len(out) >= 2
-            and seg.skill == "locate"
+            and _glides(demo, seg)
             and out[-1].skill == "move_to"
             and out[-1].end - out[-1].start < LOCATE_HOP_S
-            and out[-2].skill == "locate"
+            and _glides(demo, out[-2])
             and len(out) - 2 not in merged
-            and _passes_over(demo, seg.object, out[-1].start, seg.end)
         ):
             first = out[-2]
-            out[-2:] = [Segment("locate", seg.object, first.start, seg.end, dict(first.extra))]
-            merged.add(len(out) - 1)
-            continue
+            over = [
+                m
+                for m in (seg.object, first.object)
+                if _passes_over(demo, m, out[-1].start, seg.end)
+            ]
+            if over:
+                out[-2:] = [Segment("locate", over[0], first.start, seg.end, dict(first.extra))]
+                merged.add(len(out) - 1)
+                continue
         out.append(seg)
     return out
+
+
+def _glides(demo: Demonstration, seg: Segment) -> bool:
+    """A locate, or a push whose object never slides (no faster than 2 cm/s): a glide."""
+    if seg.skill == "locate":
+        return True
+    if seg.skill != "push" or seg.object is None or seg.object not in demo.object_ids:
+        return False
+    i0, i1 = np.searchsorted(demo.t, [seg.start, seg.end])
+    speed = demo.obj_speed[i0 : i1 + 1, demo.object_index(seg.object)]
+    return bool(np.nan_to_num(speed).max(initial=0.0) <= 0.02)
 
 
 def _passes_over(demo: Demonstration, marker: int | None, t0: float, t1: float) -> bool:
