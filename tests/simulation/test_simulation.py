@@ -221,3 +221,28 @@ def test_success_reads_a_demonstrated_stack_at_the_height_a_cube_rests_at() -> N
     result = simulate(demo, labels)
     assert result.objects["7"]["expected_position"][2] == pytest.approx(0.12)
     assert result.success, result.objects
+
+
+def test_success_reads_a_demonstrated_stack_on_the_cubes_under_it() -> None:
+    """Harsh noise at 15 Hz, seed 590000 of the unseen-recordings bench: cube 5's marker
+    is lost while the hand lowers it onto cube 4, and it ends the demonstration 4.3 cm
+    above its place, nearer two cubes up than one. With one cube under it, it rests one up:
+    the robot stacked it right and the run failed on that height."""
+    from handlfd.segmentation.api import segment_demonstration
+    from handlfd.simulation.result import _at_rest
+    from handlfd.synth import synthesize
+
+    # Each height the nearest a cube can rest at on what is under it.
+    p = np.array([[0.3, 0.1, 0.05], [0.31, 0.1, 0.17], [0.3, 0.3, 0.17], [0.0, 0.0, np.nan]])
+    np.testing.assert_allclose(_at_rest(p)[:, 2], [0.06, 0.12, 0.06, np.nan])
+    p[2] = [0.3, 0.11, 0.25]  # on the other two
+    np.testing.assert_allclose(_at_rest(p)[:, 2], [0.06, 0.12, 0.18, np.nan])
+
+    syn = synthesize("scenario1", seed=590000, noise="harsh", hand_rate_hz=15)
+    demo = process(syn.recording).demonstration
+    assert demo.p_ref_obj[-1, demo.object_index(5), 2] > 0.155  # nearer 0.18 than 0.12
+    result = simulate(demo, segment_demonstration(demo))
+    truth = syn.truth.p_ref_obj[-1, list(syn.truth.object_ids).index(5)]
+    assert truth[2] == pytest.approx(0.12, abs=0.002)
+    assert result.objects["5"]["expected_position"][2] == pytest.approx(0.12)
+    assert result.success, result.objects

@@ -197,7 +197,8 @@ def simulate_demonstration(
     Success means every object ends within 2 cm of where the demonstration left it (at the
     nearest height a cube rests at: :func:`_at_rest`).
     """
-    expected = {int(m): _at_rest(demo.p_ref_obj[-1, k]) for k, m in enumerate(demo.object_ids)}
+    at_rest = _at_rest(demo.p_ref_obj[-1])
+    expected = {int(m): at_rest[k] for k, m in enumerate(demo.object_ids)}
     if program is None:
         return execute(
             _initial_from_demonstration(demo),

@@ -161,13 +161,32 @@ class ExecutionResult:
         }
 
 
+#: A cube this near [m, horizontally] another, lower one rests on it.
+ON_TOP_M = 0.045
+
+
 def _at_rest(p: FloatArray) -> FloatArray:
-    """A cube's marker position at the end of a demonstration, its height the nearest a cube
-    can rest at (on the table, or on one, two ... cubes): the camera's height of a cube
-    stacked and hidden under the hand was 2 cm off (harsh noise at 4 Hz, seed 488001)."""
+    """The cubes' marker positions (K, 3) at the end of a demonstration, each height the
+    nearest a cube can rest at there: on the table, or on the cubes under it (one level
+    above the highest of them). The camera's height of a cube stacked and hidden under the
+    hand was 2 cm off (harsh noise at 4 Hz, seed 488001); of one lost while the hand
+    lowered it onto another, 4.3 cm above its place, nearer two cubes up than one, with
+    one cube under it (harsh noise at 15 Hz, seed 590000 of benchmarks/bench_unseen.py)."""
     top = 2 * CUBE_HALF_M
-    level = max(0.0, float(np.round((p[2] - top) / top))) if np.isfinite(p[2]) else 0.0
-    return np.array([p[0], p[1], top * (1.0 + level)]) if np.isfinite(p[2]) else p
+    out = np.array(p, dtype=float)
+    levels: dict[int, int] = {}
+    for k in np.argsort(np.nan_to_num(out[:, 2], nan=np.inf)):
+        if not np.isfinite(out[k, 2]):
+            continue
+        under = [
+            level
+            for j, level in levels.items()
+            if np.linalg.norm(out[j, :2] - out[k, :2]) < ON_TOP_M and out[j, 2] < out[k, 2]
+        ]
+        nearest = max(0, round((float(out[k, 2]) - top) / top))
+        levels[int(k)] = min(nearest, max(under, default=-1) + 1)
+        out[k, 2] = top * (1 + levels[int(k)])
+    return out
 
 
 def execution_schema() -> dict[str, Any]:
