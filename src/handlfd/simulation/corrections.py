@@ -206,7 +206,7 @@ def _pick_and_place(
         return None
     here = run.tcp_now()
     up, above = _lifted(here, PRE_GRASP_M), _lifted(grasp, PRE_GRASP_M)
-    lifted, above_goal = _lifted(grasp, PRE_GRASP_M), _lifted(set_down, PRE_PLACE_M)
+    above_goal = _lifted(set_down, PRE_PLACE_M)
     left = _lifted(set_down, 2 * CUBE_HALF_M + 0.02)
     cubes = {**others, obj: run.marker_pose(obj)}
     return [
@@ -230,8 +230,8 @@ def _pick_and_place(
         (
             "corrective place carry",
             _chain(
-                _p2p(grasp, lifted, _p2p_speed(grasp, lifted)),
-                _transit(lifted, above_goal, cubes, {obj}, holding=True),
+                _p2p(grasp, above, _p2p_speed(grasp, above)),
+                _transit(above, above_goal, cubes, {obj}, holding=True),
                 _p2p(above_goal, set_down, _p2p_speed(above_goal, set_down, speed=0.08)),
             ),
             CLOSED_M,
