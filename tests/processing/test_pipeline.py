@@ -361,3 +361,23 @@ def test_a_cube_let_go_before_its_marker_is_lost_stays_where_it_was_set_down() -
     syn = synthesize("scenario1", seed=793000, noise="realistic", hand_rate_hz=15, hand_scale=1.3)
     assert np.nanmax(syn.recording.frame_t[:, 6]) < 10.6  # not seen after 10.6 s (of 11.1)
     assert _final_error(syn, 6) < 0.015
+
+
+def test_a_cube_lost_under_the_pushing_hand_stays_on_the_table() -> None:
+    """Harsh noise at 8 Hz, seed 689301 of the unseen-recordings bench: cube 4's marker is
+    lost as the hand comes down to push it and seen again once, at the last frame, where
+    the push left it. Following the hand with
+    the hand-to-object offset measured as it came down took the cube 6 cm low, into the
+    table, and up again with the rising hand: the push read as a pick up. It slides along
+    the table, and the push is a push."""
+    from handlfd.segmentation.api import segment_demonstration
+
+    syn = synthesize("scenario4", seed=689301, noise="harsh", hand_rate_hz=8)
+    stamps = syn.recording.frame_t[:, 4]
+    assert not np.any((stamps > 11.3) & (stamps < 14.9))  # lost for the push (of 15 s)
+    demo = process(syn.recording).demonstration
+    k = demo.object_index(4)
+    lost = (demo.t > 11.4) & (demo.t < 14.8)
+    assert demo.p_ref_obj[lost, k, 2].min() > 0.04  # on the table (its marker 6 cm up), not in it
+    labels = segment_demonstration(demo)
+    assert [s.skill for s in labels.segments] == [s.skill for s in syn.labels.segments]

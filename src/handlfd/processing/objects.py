@@ -311,6 +311,7 @@ def _fill_moving_span(
             fill = fill_gap(t_in, obs.p, obs.q, grid, T_tcp, g0, g1, p_out, q_out)
         if fill is not None:
             poses, carried = fill
+            _not_below(poses, obs.p)
             p_out[g0:g1] = poses[:, :3, 3]
             q_out[g0:g1] = quat_from_matrix(poses[:, :3, :3])
             source[g0:g1] = np.where(carried, SOURCE_HAND, SOURCE_RESTING)
@@ -323,6 +324,26 @@ def _fill_moving_span(
             p_out[g0:g1] = np.nan
             q_out[g0:g1] = np.nan
             source[g0:g1] = SOURCE_MISSING
+
+
+#: The lowest an object is seen [m, the quantile FLOOR_QUANTILE of its observed heights]
+#: is its level on the table; a fill more than FLOOR_TOL_M below it is on it.
+FLOOR_QUANTILE = 0.05
+FLOOR_TOL_M = 0.01
+
+
+def _not_below(poses: FloatArray, p_seen: FloatArray) -> None:
+    """Gap-filled ``poses`` (in place) no lower than the object is ever seen: a fill that
+    follows the hand would take it into the table where the hand-to-object transform was
+    measured as the hand came down (harsh noise, 8 Hz, seed 689301 of
+    benchmarks/bench_unseen.py: a pushed cube filled 6 cm low, then up with the rising
+    hand, read as a pick up); there it slid along the table under the hand."""
+    z = p_seen[np.isfinite(p_seen[:, 2]), 2]
+    if z.size == 0:
+        return
+    level = float(np.quantile(z, FLOOR_QUANTILE))
+    low = poses[:, 2, 3] < level - FLOOR_TOL_M
+    poses[low, 2, 3] = level
 
 
 def _motion_interval(
