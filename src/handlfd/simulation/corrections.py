@@ -10,13 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from handlfd.geometry import (
-    invert_transform,
-    rot_z,
-    transform_from_Rp,
-    wrap_quarter_turn,
-    yaw_from_matrix,
-)
+from handlfd.geometry import invert_transform, wrap_quarter_turn, yaw_from_matrix
 from handlfd.simulation.events import (
     CorrectionBlocked,
     CorrectionOutOfReach,
@@ -38,6 +32,9 @@ from handlfd.simulation.paths import (
     _p2p,
     _p2p_speed,
     _transit,
+    face_heading,
+    footprint_gap,
+    grasp_in_cube,
     push_blocked,
     push_path,
 )
@@ -179,14 +176,9 @@ FINGER_ROOM_M = 0.005
 def _finger_room(T: FloatArray, others: dict[int, FloatArray]) -> float:
     """The least room [m] between the open fingers at TCP pose ``T`` and the footprints of
     ``others`` (marker poses): the fingers as discs of their section's half diagonal."""
-    room = np.inf
-    for side in (1.0, -1.0):
-        xy = T[:2, 3] + side * (OPEN_M + 0.006) * T[:2, 1]
-        for Tc in others.values():
-            local = Tc[:2, :2].T @ (xy - Tc[:2, 3])
-            out = np.maximum(np.abs(local) - CUBE_HALF_M, 0.0)
-            room = min(room, float(np.hypot(*out)) - float(np.hypot(0.012, 0.006)))
-    return room
+    fingers = [T[:2, 3] + side * (OPEN_M + 0.006) * T[:2, 1] for side in (1.0, -1.0)]
+    gaps = [footprint_gap(xy, Tc) for xy in fingers for Tc in others.values()]
+    return min(gaps, default=np.inf) - float(np.hypot(0.012, 0.006))
 
 
 def _pick_and_place(
@@ -196,11 +188,9 @@ def _pick_and_place(
     it is onto ``ph.goal`` with the fingers closing across the cube at ``heading`` [rad, in
     the cube's frame], or None when the fingers have no room there or at the goal."""
     assert ph.goal is not None and ph.object is not None
-    obj, others = ph.object, run.others(ph.object)
-    in_cube = transform_from_Rp(
-        rot_z(heading) @ np.diag([1.0, -1.0, -1.0]), np.array([0.0, 0.0, -PLACE_GRASP_DEPTH_M])
-    )
-    grasp = run.marker_pose(obj) @ in_cube
+    obj, others, now = ph.object, run.others(ph.object), run.marker_pose(ph.object)
+    in_cube = grasp_in_cube(heading, -PLACE_GRASP_DEPTH_M)
+    grasp = now @ in_cube
     set_down = _lifted(ph.goal @ in_cube, RELEASE_ABOVE_M)
     if min(_finger_room(grasp, others), _finger_room(set_down, others)) < FINGER_ROOM_M:
         return None
@@ -208,7 +198,7 @@ def _pick_and_place(
     up, above = _lifted(here, PRE_GRASP_M), _lifted(grasp, PRE_GRASP_M)
     above_goal = _lifted(set_down, PRE_PLACE_M)
     left = _lifted(set_down, 2 * CUBE_HALF_M + 0.02)
-    cubes = {**others, obj: run.marker_pose(obj)}
+    cubes = {**others, obj: now}
     return [
         (
             "corrective place approach",
@@ -255,7 +245,7 @@ def place_pushed(run: PlanRunner, ph: Phase, error: float) -> bool:
     assert ph.object is not None
     yaw_tcp = float(yaw_from_matrix(run.tcp_now()))
     yaw_cube = float(yaw_from_matrix(run.marker_pose(ph.object)))
-    first = float(np.round((yaw_tcp - yaw_cube) / (np.pi / 2)) * (np.pi / 2))  # a face
+    first = face_heading(yaw_tcp - yaw_cube)
     for heading in (first, first + np.pi / 2):
         moves = _pick_and_place(run, ph, heading)
         if moves is None:

@@ -101,9 +101,19 @@ def gripper_grasp(T_obj_tcp: FloatArray) -> FloatArray:
     demonstrated depth below the marker (clipped to 1.5-3.5 cm).
     """
     x = T_obj_tcp[:3, 0]
-    yaw = float(np.arctan2(x[1], x[0]))
-    yaw = float(np.round(yaw / (np.pi / 2)) * (np.pi / 2))
-    depth = float(np.clip(T_obj_tcp[2, 3], -0.035, -0.015))
+    yaw = face_heading(float(np.arctan2(x[1], x[0])))
+    return grasp_in_cube(yaw, float(np.clip(T_obj_tcp[2, 3], -0.035, -0.015)))
+
+
+def face_heading(yaw: float) -> float:
+    """The heading [rad, in a cube's frame] of the faces nearest ``yaw``: a quarter turn."""
+    return float(np.round(yaw / (np.pi / 2)) * (np.pi / 2))
+
+
+def grasp_in_cube(yaw: float, depth: float) -> FloatArray:
+    """The TCP pose (4, 4) in a cube's marker frame that grasps it from above: the TCP on
+    the cube's vertical axis ``depth`` [m, negative] below the marker, its approach axis
+    straight down, its x axis at ``yaw`` [rad] in the cube's frame."""
     return transform_from_Rp(rot_z(yaw) @ np.diag([1.0, -1.0, -1.0]), np.array([0.0, 0.0, depth]))
 
 
@@ -317,6 +327,15 @@ PUSH_SHORT_RUN_UP_M = 0.004
 PUSH_AGAIN_CLEAR_M = 0.004
 
 
+def footprint_gap(xy: FloatArray, T_cube: FloatArray) -> float:
+    """How far [m] the point ``xy`` is from the 6 cm footprint of the cube at marker pose
+    ``T_cube`` (0 inside it)."""
+    yaw = np.arctan2(T_cube[1, 0], T_cube[0, 0])
+    c, s = np.cos(yaw), np.sin(yaw)
+    local = np.array([[c, s], [-s, c]]) @ (xy - T_cube[:2, 3])
+    return float(np.hypot(*np.maximum(np.abs(local) - CUBE_HALF_M, 0.0)))
+
+
 def push_blocked(T: FloatArray, others: dict[int, FloatArray]) -> tuple[int, float] | None:
     """The first cube (marker id, gap [m]) that the closed fingers or the palm along the TCP
     path ``T`` (n, 4, 4) would come within PUSH_AGAIN_CLEAR_M of, or None. Cubes are their
@@ -328,12 +347,8 @@ def push_blocked(T: FloatArray, others: dict[int, FloatArray]) -> tuple[int, flo
         xy, z = Tk[:2, 3], Tk[2, 3]
         for k, Tc in others.items():
             top = Tc[2, 3]
-            yaw = np.arctan2(Tc[1, 0], Tc[0, 0])
-            c, s = np.cos(yaw), np.sin(yaw)
-            local = np.array([[c, s], [-s, c]]) @ (xy - Tc[:2, 3])
-            out = np.maximum(np.abs(local) - CUBE_HALF_M, 0.0)
             if z - FINGERTIPS_BELOW_TCP_M < top:
-                gap = float(np.hypot(*out)) - FINGERS_REACH_M
+                gap = footprint_gap(xy, Tc) - FINGERS_REACH_M
                 if gap < PUSH_AGAIN_CLEAR_M:
                     return k, gap
             if z + PALM_ABOVE_TCP_M < top:
