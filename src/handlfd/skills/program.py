@@ -449,15 +449,15 @@ class _Demonstrated:
         starts = np.flatnonzero(run[since : max(since, i - n + 2)] >= n)
         return i if starts.size == 0 else int(since + starts[-1] + n - 1)
 
-    def settled_pose(self, k: int, lo: int, hi: int) -> FloatArray:
-        """Object ``k``'s pose over samples ``lo..hi``: the median position, the turn of the
-        sample nearest to it."""
-        p = self.demo.p_ref_obj[lo : hi + 1, k]
+    def settled_pose(self, k: int, samples: NDArray[np.int_]) -> FloatArray:
+        """Object ``k``'s pose over ``samples`` (ascending): the median position, the turn
+        of the sample nearest to it (the last sample's pose where none is known)."""
+        p = self.demo.p_ref_obj[samples, k]
         ok = np.flatnonzero(np.all(np.isfinite(p), axis=1))
         if ok.size == 0:
-            return self.obj_pose(k, hi)
+            return self.obj_pose(k, int(samples[-1]))
         median = np.median(p[ok], axis=0)
-        i = lo + int(ok[np.argmin(np.linalg.norm(p[ok] - median, axis=1))])
+        i = int(samples[ok[np.argmin(np.linalg.norm(p[ok] - median, axis=1))]])
         T = self.obj_pose(k, i)
         T[:3, 3] = median
         return T
@@ -484,13 +484,12 @@ class _Demonstrated:
         is seen there (its first second seen before it is handled again: a rest filled over
         a lost marker copies the smoother's overshoot at its edge; harsh noise, 4 Hz, seed
         688101: a stacked cube put 3.9 cm off its base)."""
-        r, p = self.rest_index(k, b), self.demo.p_ref_obj
+        r = self.rest_index(k, b)
         seen = r + np.flatnonzero(self.demo.obj_observed[r : self.handled(obj, n_seg, False), k])
         at = seen[: int(round(self.demo.rate_hz))] if seen.size else np.array([r])
-        end = p[r].copy()
-        end[k] = np.median(p[at, k], axis=0)
-        T_k = self.obj_pose(k, int(at[np.argmin(np.linalg.norm(p[at, k] - end[k], axis=1))]))
-        T_k[:3, 3] = end[k]
+        T_k = self.settled_pose(k, at)
+        end = self.demo.p_ref_obj[r].copy()
+        end[k] = T_k[:3, 3]
         below = [
             m
             for kk, m in enumerate(self.ids)
@@ -511,8 +510,9 @@ class _Demonstrated:
         prev, nxt = self.handled(obj, n_seg, before=True), self.handled(obj, n_seg, before=False)
         a0, b0 = self.rest_before(k, a, since=prev or 0), self.rest_index(k, b, until=nxt)
         window = int(round(self.demo.rate_hz))
-        T0 = self.settled_pose(k, max(a0 - window, prev or 0), a0)
-        T1 = self.settled_pose(k, b0, min(b0 + window, self.t.size - 1 if nxt is None else nxt))
+        last = min(b0 + window, self.t.size - 1 if nxt is None else nxt)
+        T0 = self.settled_pose(k, np.arange(max(a0 - window, prev or 0), a0 + 1))
+        T1 = self.settled_pose(k, np.arange(b0, last + 1))
         turn = (yaw_from_matrix(T1[:3, :3]) - yaw_from_matrix(T0[:3, :3]) + np.pi) % (
             2 * np.pi
         ) - np.pi
