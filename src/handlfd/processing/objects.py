@@ -302,6 +302,7 @@ def _fill_moving_span(
         far = np.abs(near_obs_t[jj] - span_t) > config.hand_fill_gap_s
     else:
         far = np.ones(span_t.size, dtype=bool)
+    level = _seen_level(obs.p)
     for ga, gb in true_runs(far):
         g0, g1 = a + ga, a + gb  # grid indices of the gap
         fill = None
@@ -311,7 +312,9 @@ def _fill_moving_span(
             fill = fill_gap(t_in, obs.p, obs.q, grid, T_tcp, g0, g1, p_out, q_out)
         if fill is not None:
             poses, carried = fill
-            _not_below(poses, obs.p)
+            if level is not None:  # never below the lowest it is seen (on the table)
+                low = poses[:, 2, 3] < level - FLOOR_TOL_M
+                poses[low, 2, 3] = level
             p_out[g0:g1] = poses[:, :3, 3]
             q_out[g0:g1] = quat_from_matrix(poses[:, :3, :3])
             source[g0:g1] = np.where(carried, SOURCE_HAND, SOURCE_RESTING)
@@ -332,18 +335,15 @@ FLOOR_QUANTILE = 0.05
 FLOOR_TOL_M = 0.01
 
 
-def _not_below(poses: FloatArray, p_seen: FloatArray) -> None:
-    """Gap-filled ``poses`` (in place) no lower than the object is ever seen: a fill that
-    follows the hand would take it into the table where the hand-to-object transform was
-    measured as the hand came down (harsh noise, 8 Hz, seed 689301 of
-    benchmarks/bench_unseen.py: a pushed cube filled 6 cm low, then up with the rising
-    hand, read as a pick up); there it slid along the table under the hand."""
+def _seen_level(p_seen: FloatArray) -> float | None:
+    """The object's level on the table [m]: the lowest it is seen (the FLOOR_QUANTILE
+    quantile of its observed heights); None when it is never seen. A gap filled from the
+    hand goes no lower: following the hand, a fill took a cube into the table where the
+    hand-to-object transform was measured as the hand came down (harsh noise, 8 Hz, seed
+    689301 of benchmarks/bench_unseen.py: a pushed cube filled 6 cm low, then up with the
+    rising hand, read as a pick up); there it slid along the table under the hand."""
     z = p_seen[np.isfinite(p_seen[:, 2]), 2]
-    if z.size == 0:
-        return
-    level = float(np.quantile(z, FLOOR_QUANTILE))
-    low = poses[:, 2, 3] < level - FLOOR_TOL_M
-    poses[low, 2, 3] = level
+    return float(np.quantile(z, FLOOR_QUANTILE)) if z.size else None
 
 
 def _motion_interval(
