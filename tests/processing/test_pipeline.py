@@ -381,3 +381,50 @@ def test_a_cube_lost_under_the_pushing_hand_stays_on_the_table() -> None:
     assert demo.p_ref_obj[lost, k, 2].min() > 0.04  # on the table (its marker 6 cm up), not in it
     labels = segment_demonstration(demo)
     assert [s.skill for s in labels.segments] == [s.skill for s in syn.labels.segments]
+
+
+def test_a_cube_lost_before_the_hand_reaches_it_is_carried_not_moved_ahead() -> None:
+    """Harsh noise at 15 Hz, seed 990200 of the unseen-recordings bench: cube 4's marker is
+    lost 0.5 s after the hand sets off for it, 20 cm away, and seen again 4 s later on the
+    stack. Two flipped orientations among its last observations took four good positions with
+    them, the rest-to-moved test then put the cube on the stack at 1.2 s, before the hand
+    was anywhere near, and its pick up and stack were not in its track (read as locates)."""
+    from handlfd.segmentation.api import segment_demonstration
+
+    syn = synthesize("scenario3", seed=990200, noise="harsh", hand_rate_hz=15)
+    stamps = syn.recording.frame_t[:, 4]
+    assert not np.any((stamps > 1.2) & (stamps < 5.1))  # lost from 1.2 s to 5.1 s
+    demo = process(syn.recording).demonstration
+    k, kt = demo.object_index(4), list(syn.truth.object_ids).index(4)
+    truth = _interp(demo.t, syn.truth.t, syn.truth.p_ref_obj[:, kt])
+    error = np.linalg.norm(demo.p_ref_obj[:, k] - truth, axis=1)
+    assert np.nanmax(error[demo.t < 2.0]) < 0.015  # where it rests until the hand is there
+    carry = (demo.t > 3.5) & (demo.t < 4.5)
+    assert np.all(demo.obj_source[carry, k] == SOURCE_HAND)
+    assert np.nanmax(error[demo.t < 5.5]) < 0.03
+    labels = segment_demonstration(demo)
+    assert [(s.skill, s.object) for s in labels.segments][:3] == [
+        ("pick_up", 4),
+        ("move_with", 4),
+        ("stack", 4),
+    ]
+
+
+def test_a_cube_pushed_while_its_marker_is_lost_slides_on_the_table() -> None:
+    """Harsh noise at 8 Hz, seed 789201 of the unseen-recordings bench: cube 7's marker is
+    lost for 1.5 s of its push while the hand's estimated height strays 2.6 cm up. Followed
+    with the hand (the hand-to-object offset kept, as for a held cube), the cube rose 3 cm
+    off the table and the push read as two locates. The hand is beside the cube, not round
+    it: it slides on the table."""
+    from handlfd.segmentation.api import segment_demonstration
+
+    syn = synthesize("scenario3", seed=789201, noise="harsh", hand_rate_hz=8)
+    stamps = syn.recording.frame_t[:, 7]
+    assert not np.any((stamps > 14.2) & (stamps < 15.5))  # lost mid-push
+    demo = process(syn.recording).demonstration
+    k = demo.object_index(7)
+    lost = (demo.t > 14.2) & (demo.t < 15.5)
+    assert np.all(demo.obj_source[(demo.t > 14.4) & (demo.t < 15.3), k] == SOURCE_HAND)
+    assert np.all(np.abs(demo.p_ref_obj[lost, k, 2] - 0.06) < 0.012)  # marker 6 cm up
+    labels = segment_demonstration(demo)
+    assert ("push", 7) in [(s.skill, s.object) for s in labels.segments]

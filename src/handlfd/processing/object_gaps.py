@@ -28,6 +28,9 @@ Poses = tuple[FloatArray, NDArray[np.bool_]]
 
 #: The TCP this near an object [m] may be holding or pushing it.
 HAND_BESIDE_M = 0.12
+#: The TCP farther than this [m] horizontally from an object's centre is beside it (pushing),
+#: not round it (half the 6 cm cube).
+HELD_WITHIN_M = 0.03
 #: Seen this far apart [m] before and after a gap, an object was moved while unseen.
 MOVED_UNSEEN_M = 0.03
 #: Observations within this [s] and this far [m] from the last (first) one before (after) an
@@ -68,6 +71,8 @@ def fill_gap(
     before = _side_transforms(t_in, p_in, q_in, grid, T_tcp, t0 - 0.5, t0)
     after = _side_transforms(t_in, p_in, q_in, grid, T_tcp, t1, t1 + 0.5)
     T_gap = T_tcp[g0:g1]
+    seen = seen_ends(t_in, p_in, q_in, grid, g0, g1)
+    levels = _levels(seen, p_cur, g0, g1)
     if _grasp_like(before) and _grasp_like(after):
         assert before is not None and after is not None
         shift = np.linalg.norm(before[:3, 3] - after[:3, 3])
@@ -75,16 +80,18 @@ def fill_gap(
             quat_angle(quat_from_matrix(before[:3, :3]), quat_from_matrix(after[:3, :3]))
         )
         if shift < 0.03 and turn < 20.0:
-            return _hand_fill(T_gap, before, after), np.ones(g1 - g0, dtype=bool)
+            poses = _hand_fill(T_gap, before, after)
+            _slide_if_beside(poses, T_gap[0], before, levels)
+            return poses, np.ones(g1 - g0, dtype=bool)
     held_before = _carried(t_in, p_in, grid, T_tcp, t0 - 0.5, t0)
     held_after = _carried(t_in, p_in, grid, T_tcp, t1, t1 + 0.5)
     if not (held_before or held_after) and 0 < g0 and g1 < grid.size:
         # Still before the gap and after it: picked up and set down unseen (if the hand lifted
         # it in between; a push is :func:`_pushed_in_gap`'s).
-        moved = moved_unseen(T_tcp, g0, g1, p_cur, q_cur, lifted=True)
+        moved = moved_unseen(T_tcp, g0, g1, p_cur, q_cur, lifted=True, seen=seen)
         if moved is not None:
             return moved
-    to_rest = _carried_to_rest(T_gap, before, after, g0, g1, grid.size, p_cur, q_cur)
+    to_rest = _carried_to_rest(T_gap, before, after, g0, g1, p_cur, q_cur, levels)
     if to_rest is not None:
         return to_rest
     pushed = _pushed_in_gap(
@@ -111,13 +118,14 @@ def _carried_to_rest(
     after: FloatArray | None,
     g0: int,
     g1: int,
-    n_grid: int,
     p_cur: FloatArray,
     q_cur: FloatArray,
+    levels: tuple[float, float],
 ) -> Poses | None:
     """Carried, then set down where it is seen next (a grasp before the gap), or the mirror:
     picked up inside the gap from where it was seen last. None when the hand does not bring
-    it within 3 cm of that rest."""
+    it within 3 cm of that rest. A hand beside it slid it (:func:`_slide_if_beside`)."""
+    n_grid = p_cur.shape[0]
     for T_rel, rest_index, forward in ((before, g1, True), (after, g0 - 1, False)):
         if not _grasp_like(T_rel) or not 0 <= rest_index < n_grid:
             continue
@@ -132,9 +140,40 @@ def _carried_to_rest(
             continue
         rest_T = transform_from_pq(rest_p, q_cur[rest_index])
         carried = np.arange(g1 - g0) <= k if forward else np.arange(g1 - g0) >= k
+        _slide_if_beside(carried_poses, T_gap[0 if forward else -1], T_rel, levels)
         poses = np.where(carried[:, None, None], carried_poses, rest_T[None])
         return poses, carried
     return None
+
+
+def _levels(
+    seen: tuple[FloatArray | None, FloatArray | None], p_cur: FloatArray, g0: int, g1: int
+) -> tuple[float, float]:
+    """The object's heights [m] beside the gap ``[g0, g1)``: as seen (:func:`seen_ends`), else
+    the track's beside it, else the other side's; NaN where none is known."""
+    z = [np.nan, np.nan]
+    for side, (T, i) in enumerate(zip(seen, (g0 - 1, g1), strict=True)):
+        if T is not None:
+            z[side] = float(T[2, 3])
+        elif 0 <= i < p_cur.shape[0]:
+            z[side] = float(p_cur[i, 2])
+    return (z[0] if np.isfinite(z[0]) else z[1]), (z[1] if np.isfinite(z[1]) else z[0])
+
+
+def _slide_if_beside(
+    poses: FloatArray, T_tcp: FloatArray, T_rel: FloatArray, levels: tuple[float, float]
+) -> None:
+    """Poses (n, 4, 4) moved with the hand over the gap ``[g0, g1)`` kept on the object's level
+    (in place) where the hand is beside it, not round it: farther than
+    :data:`HELD_WITHIN_M` horizontally from its centre (hand-to-object ``T_rel`` at the TCP
+    pose ``T_tcp``). Such a hand pushes it, and it slides on the level it has beside the gap
+    (blended from one edge's to the other's); only the hand's horizontal motion moves it
+    (harsh noise, 8 Hz: a hand's estimate 2.6 cm too high for 0.4 s lifted a pushed cube
+    with it, and the push read as two locates)."""
+    if float(np.linalg.norm((T_tcp[:3, :3] @ T_rel[:3, 3])[:2])) <= HELD_WITHIN_M:
+        return
+    if np.all(np.isfinite(levels)):
+        poses[:, 2, 3] = np.linspace(levels[0], levels[1], poses.shape[0])
 
 
 def _carried_to_edge(
@@ -212,12 +251,17 @@ def _carried(
     t_in: FloatArray, p_in: FloatArray, grid: FloatArray, T_tcp: FloatArray, lo: float, hi: float
 ) -> bool:
     """Whether the observations in [lo, hi] show the object moving with the hand: it
-    travelled 1.5 cm or more and kept its place in the hand within 1 cm."""
+    travelled 1.5 cm or more and kept its place in the hand within 1 cm, the hand beside it
+    (within :data:`HAND_BESIDE_M`: a resting cube's noise, harsh, "travels" 2 cm while a
+    hand 20 cm away keeps its offset)."""
     m = (t_in >= lo) & (t_in <= hi)
     if m.sum() < 2:
         return False
     idx = np.clip(np.searchsorted(grid, t_in[m]), 0, grid.size - 1)
-    travel, spread = _travel_in_hand(p_in[m], T_tcp[idx, :3, 3])
+    p_tcp = T_tcp[idx, :3, 3]
+    if float(np.median(np.linalg.norm(p_in[m] - p_tcp, axis=1))) >= HAND_BESIDE_M:
+        return False
+    travel, spread = _travel_in_hand(p_in[m], p_tcp)
     return travel >= 0.015 and spread < 0.01
 
 
@@ -350,6 +394,22 @@ def _edge_gap(
     return None
 
 
+def seen_ends(
+    t_in: FloatArray, p_in: FloatArray, q_in: FloatArray, grid: FloatArray, g0: int, g1: int
+) -> tuple[FloatArray | None, FloatArray | None]:
+    """The object's poses (4, 4) as seen in the half second before the gap ``[g0, g1)`` and
+    in the one after it (median position, average orientation); None where it is not seen."""
+    out: list[FloatArray | None] = []
+    for lo, hi in ((grid[g0] - 0.5, grid[g0]), (grid[g1 - 1], grid[g1 - 1] + 0.5)):
+        m = (t_in >= lo) & (t_in <= hi)
+        out.append(
+            transform_from_pq(np.median(p_in[m], axis=0), average_quat(q_in[m]))
+            if m.any()
+            else None
+        )
+    return out[0], out[1]
+
+
 def moved_unseen(
     T_tcp: FloatArray,
     g0: int,
@@ -358,14 +418,19 @@ def moved_unseen(
     q_cur: FloatArray,
     *,
     lifted: bool = False,
+    seen: tuple[FloatArray | None, FloatArray | None] = (None, None),
 ) -> Poses | None:
     """Poses (n, 4, 4) over a gap after which an object is seen elsewhere: rests where it
     was until the TCP is nearest to it (the grasp), follows the hand, and rests where it is
     seen again from where the TCP is nearest to that (the set-down). The hand-to-object
     transform blends from the grasp's to the set-down's. None when the hand never reaches it
-    (or, with ``lifted``, never lifts it above where it rested between the two)."""
-    T_a = transform_from_pq(p_cur[g0 - 1], q_cur[g0 - 1])
-    T_b = transform_from_pq(p_cur[g1], q_cur[g1])
+    (or, with ``lifted``, never lifts it above where it rested between the two).
+
+    Where it rested is ``seen`` (:func:`seen_ends`), else the track beside the gap (which,
+    a smoothed fit next to a long gap, already bends towards where the object is seen next:
+    harsh noise, 2.4 cm low 0.17 s after the last observation, below the grasping hand)."""
+    T_a = seen[0] if seen[0] is not None else transform_from_pq(p_cur[g0 - 1], q_cur[g0 - 1])
+    T_b = seen[1] if seen[1] is not None else transform_from_pq(p_cur[g1], q_cur[g1])
     if not (np.all(np.isfinite(T_a)) and np.all(np.isfinite(T_b))):
         return None
     p = T_tcp[g0:g1, :3, 3]

@@ -30,7 +30,7 @@ from handlfd.geometry import (
 )
 from handlfd.processing.align import nearest_observation, true_runs
 from handlfd.processing.config import ProcessingConfig
-from handlfd.processing.object_gaps import MOVED_UNSEEN_M, fill_gap, moved_unseen
+from handlfd.processing.object_gaps import MOVED_UNSEEN_M, fill_gap, moved_unseen, seen_ends
 from handlfd.processing.rotations import average_quat, quat_continuity
 from handlfd.processing.smoothing import whittaker
 from handlfd.recording import Recording
@@ -106,9 +106,17 @@ def process_object(
     rot_fit = whittaker(t_o, q_o, grid, config.object_cutoff_hz, robust_scale_floor=0.015)
     pos_in = pos_fit.weights > 0
     rot_in = rot_fit.weights > 0
-    inlier = pos_in & rot_in
+    # A flipped orientation does not make its marker's position wrong (a pose ambiguity moves
+    # no centre): the position stays an observation, its orientation the fit's there. Dropped
+    # too, an orientation outlier took with it its neighbours that the bisquare's run growth
+    # rejects (harsh noise, two flips by a gap's edge: four good positions lost, and the
+    # object read as moved before the hand reached it).
+    inlier = pos_in
     p_s = pos_fit.z
     q_s = rot_fit.z / np.linalg.norm(rot_fit.z, axis=1, keepdims=True)
+    if not rot_in.all():
+        q_o = q_o.copy()
+        q_o[~rot_in] = q_s[nearest_observation(t_o[~rot_in], grid, np.inf)[0]]
 
     p_tcp_filled = _filled_over_gaps(grid, p_tcp)
     near = _near_hand(grid, t_o, p_o, inlier, p_tcp_filled, config)
@@ -307,7 +315,8 @@ def _fill_moving_span(
         g0, g1 = a + ga, a + gb  # grid indices of the gap
         fill = None
         if jumps[g0:g1].all() and 0 < g0 and g1 < n_grid:
-            fill = moved_unseen(T_tcp, g0, g1, p_out, q_out)
+            seen = seen_ends(t_in, obs.p, obs.q, grid, g0, g1)
+            fill = moved_unseen(T_tcp, g0, g1, p_out, q_out, seen=seen)
         if fill is None:
             fill = fill_gap(t_in, obs.p, obs.q, grid, T_tcp, g0, g1, p_out, q_out)
         if fill is not None:
@@ -315,6 +324,7 @@ def _fill_moving_span(
             if level is not None:  # never below the lowest it is seen (on the table)
                 low = poses[:, 2, 3] < level - FLOOR_TOL_M
                 poses[low, 2, 3] = level
+            g0, g1, poses, carried = _rest_to_the_observations(t_in, grid, g0, g1, poses, carried)
             p_out[g0:g1] = poses[:, :3, 3]
             q_out[g0:g1] = quat_from_matrix(poses[:, :3, :3])
             source[g0:g1] = np.where(carried, SOURCE_HAND, SOURCE_RESTING)
@@ -327,6 +337,30 @@ def _fill_moving_span(
             p_out[g0:g1] = np.nan
             q_out[g0:g1] = np.nan
             source[g0:g1] = SOURCE_MISSING
+
+
+def _rest_to_the_observations(
+    t_in: FloatArray,
+    grid: FloatArray,
+    g0: int,
+    g1: int,
+    poses: FloatArray,
+    carried: NDArray[np.bool_],
+) -> tuple[int, int, FloatArray, NDArray[np.bool_]]:
+    """A gap's fill ``poses`` (n, 4, 4) over ``[g0, g1)`` that starts (ends) with the object
+    resting, held from just after the last observation before the gap (up to the first
+    after it): next to a long gap the smoothed fit already bends towards where the object
+    is seen next (harsh noise: 3.7 cm off 0.23 s after the last observation). Returns the
+    widened range, its poses and where they are hand-carried."""
+    before, after = t_in[t_in < grid[g0]], t_in[t_in > grid[g1 - 1]]
+    lo = int(np.searchsorted(grid, before.max(), "right")) if before.size and not carried[0] else g0
+    hi = int(np.searchsorted(grid, after.min())) if after.size and not carried[-1] else g1
+    lo, hi = min(lo, g0), max(hi, g1)
+    poses = np.concatenate(
+        [np.repeat(poses[:1], g0 - lo, axis=0), poses, np.repeat(poses[-1:], hi - g1, axis=0)]
+    )
+    carried = np.concatenate([np.zeros(g0 - lo, bool), carried, np.zeros(hi - g1, bool)])
+    return lo, hi, poses, carried
 
 
 #: The lowest an object is seen [m, the quantile FLOOR_QUANTILE of its observed heights]
