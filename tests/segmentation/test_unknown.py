@@ -118,6 +118,22 @@ def test_a_rest_away_is_measured_whole_and_not_on_the_table() -> None:
     assert still_away(replace(demo, p_ref_tcp=low), truth.start, truth.end) == 0.0
 
 
+def test_a_slow_demonstrator_waiting_at_glide_height_is_no_pause_away() -> None:
+    """Seed 885100 of the unseen-recordings bench (realistic, 8 Hz, a demonstrator at half
+    the usual speed): before its locate the hand waits 1.9 s 8.7 cm over the table, 13 cm
+    from the cube it will glide over. That rest was read as a pause away (over 1.5 s, more
+    than 10 cm from every object, above 5 cm) and the program refused; it is the glide's
+    start. The pauses away the synthesizer inserts are still marked (the test above)."""
+    syn = synthesize("scenario2", seed=885100, noise="realistic", hand_rate_hz=8)
+    assert syn.recording.meta["speed"] < 0.55
+    demo = process(syn.recording).demonstration
+    assert syn.labels.segments[0].skill == "locate"
+    assert still_away(demo, 4.8, 6.4) == 0.0  # the wait
+    labels = segment_demonstration(demo)
+    assert not [s for s in labels if s.unknown]
+    assert [s.skill for s in labels] == [s.skill for s in syn.labels]
+
+
 def test_a_rule_written_before_shakes_and_circles_reads() -> None:
     rule = load_templates(None).unknown
     assert 0.005 <= rule.shaking_above < 0.03 and np.pi <= rule.winding_above < 2 * np.pi

@@ -19,10 +19,10 @@ segmentation". Here every segment the segmenter cuts keeps its best skill, and i
   faster than the smoothing keeps, :func:`shaking`; the processed TCP is smoothed at
   under 2 Hz and shows almost nothing of a hand shaken 3 times a second), or
 - its hand rests away from every object longer than a skill's does (``still_away``: the
-  longest rest of the TCP farther than :data:`AWAY_M` from every object and above the
-  table, :func:`still_away`): a skill rests only at an object (a grasp, a release), on
-  the table (a locate) or briefly at the end of a rise, while a demonstrator who takes
-  the hand away waits there.
+  longest rest of the TCP farther than :data:`AWAY_M` from every object and higher than
+  a glide, :func:`still_away`): a skill rests only at an object (a grasp, a release), low
+  over the table (a locate or a push about to glide) or briefly at the end of a rise,
+  while a demonstrator who takes the hand away waits there.
 
 The thresholds are calibrated on the training recordings (:func:`calibrate`: the segments
 the segmenter cuts in them, a high quantile of their turning per skill, of their winding,
@@ -68,12 +68,14 @@ TURN_FLOOR = 4.0
 #: The hand rests where it moves slower than :data:`STILL_SPEED` [m/s] (through moments
 #: faster than that shorter than :data:`STILL_BRIDGE_S` [s]: the estimated speed of a held
 #: hand in harsh noise reaches 4 cm/s), away from the objects beyond :data:`AWAY_M` [m]
-#: and above the table by more than :data:`AWAY_HEIGHT_M` [m] (a hand resting on the
-#: table locates or touches something).
+#: and above the table by more than :data:`AWAY_HEIGHT_M` [m]: lower, the hand is about to
+#: glide (a locate, a push: over a 6 cm cube, up to 4.5 cm above it; a slow demonstrator
+#: waited 1.9 s there, 13 cm from the cube, before a locate). The pauses away that
+#: benchmarks/bench_unknown.py inserts rest 14 cm up or higher (seeds 200-207).
 STILL_SPEED = 0.03
 STILL_BRIDGE_S = 0.3
 AWAY_M = 0.10
-AWAY_HEIGHT_M = 0.05
+AWAY_HEIGHT_M = 0.12
 #: The threshold of ``still_away``: this factor times the training segments' quantile
 #: :data:`TURN_QUANTILE`, at least :data:`STILL_FLOOR_S` (on seeds 200-215 the training
 #: segments' rests reach 1.4 s, the pauses' (held 2-3.5 s) start at 1.7 s).
@@ -255,7 +257,7 @@ def _resting(v: FloatArray, dt: float) -> NDArray[np.bool_]:
 
 def _rests_away(demo: Demonstration) -> list[tuple[int, int]]:
     """The TCP's rests (:func:`_resting`) farther than :data:`AWAY_M` from every object and
-    above the table, as half-open ranges of samples; none without objects."""
+    higher than :data:`AWAY_HEIGHT_M`, as half-open ranges of samples; none without objects."""
     if demo.object_ids.size == 0 or demo.t.size < 2:
         return []
     near = np.nan_to_num(demo.proximity, nan=np.inf).min(axis=1)
