@@ -428,3 +428,21 @@ def test_a_cube_pushed_while_its_marker_is_lost_slides_on_the_table() -> None:
     assert np.all(np.abs(demo.p_ref_obj[lost, k, 2] - 0.06) < 0.012)  # marker 6 cm up
     labels = segment_demonstration(demo)
     assert ("push", 7) in [(s.skill, s.object) for s in labels.segments]
+
+
+def test_a_cube_seen_once_before_a_long_gap_is_still_moved_by_the_hand() -> None:
+    """Harsh noise at 15 Hz, seed 490200 of the unseen-recordings bench: cube 5's marker is
+    lost at 0.73 s, while the hand is 25 cm away, and seen again 4 s later on the stack.
+    The span the hand is near it holds one observation before the gap: too few to be
+    "away" from where the cube is seen next (three in a row), so the cube had never left
+    its rest there, was not filled from the hand, and read as already on the stack."""
+    syn = synthesize("scenario3", seed=490200, noise="harsh", hand_rate_hz=15)
+    stamps = syn.recording.frame_t[:, 5]
+    assert not np.any((stamps > 0.75) & (stamps < 4.75))
+    demo = process(syn.recording).demonstration
+    k, kt = demo.object_index(5), list(syn.truth.object_ids).index(5)
+    truth = _interp(demo.t, syn.truth.t, syn.truth.p_ref_obj[:, kt])
+    error = np.linalg.norm(demo.p_ref_obj[:, k] - truth, axis=1)
+    assert np.nanmax(error[demo.t < 2.0]) < 0.015  # at rest where it was
+    assert np.all(demo.obj_source[(demo.t > 3.5) & (demo.t < 4.3), k] == SOURCE_HAND)
+    assert np.nanmax(error[demo.t < 5.5]) < 0.04

@@ -405,13 +405,21 @@ def _motion_interval(
         if shift < thr and np.percentile(dev, 90) < 2 * thr:
             return None, None
     onset, offset = t_a, t_b
+    # Away from one rest: for three observations in a row (noise strays for fewer), or once
+    # where it is at the other rest (a single observation before a long gap says as much).
+    at_before = np.zeros(ts.size, dtype=bool)
+    at_after = np.zeros(ts.size, dtype=bool)
     if before is not None:
-        away = _sustained(np.linalg.norm(ps - before[0], axis=1) > _threshold(before, thr))
+        at_before = np.linalg.norm(ps - before[0], axis=1) <= _threshold(before, thr)
+    if after is not None:
+        at_after = np.linalg.norm(ps - after[0], axis=1) <= _threshold(after, thr)
+    if before is not None:
+        away = _sustained(~at_before) | (~at_before & at_after)
         first = int(np.argmax(away)) if away.any() else ts.size
         # The last observation still at rest, or the span start.
         onset = float(ts[first - 1]) if first > 0 else t_a
     if after is not None:
-        away = _sustained(np.linalg.norm(ps - after[0], axis=1) > _threshold(after, thr))
+        away = _sustained(~at_after) | (~at_after & at_before)
         last = int(np.flatnonzero(away)[-1]) if away.any() else -1
         offset = float(ts[last + 1]) if last + 1 < ts.size else t_b
         if not away.any() and ts.size:
