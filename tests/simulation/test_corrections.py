@@ -168,6 +168,33 @@ def test_a_push_again_that_would_knock_a_stack_is_not_made_the_cube_is_set_down(
     assert result.objects["5"]["error_m"] < 0.01 and result.success
 
 
+def test_a_set_down_just_out_of_reach_is_made_where_it_is_in_reach() -> None:
+    """Unseen-recordings bench, the camera high and far (1.4 m, 80 deg), seed 494300: the
+    push of cube 3 leaves it 10.8 mm off sideways; pushing it again would touch cube 6 beside
+    it, and setting it down on its target needs the fingers 0.1 mm beyond the arm's reach.
+    It is set down where the reach ends, under a millimetre from the target, not left 1 cm
+    off."""
+    from handlfd.segmentation.api import segment_demonstration
+    from handlfd.simulation.events import CorrectionBlocked
+    from handlfd.workflow import simulate
+
+    syn = synthesize(
+        "scenario4",
+        seed=494300,
+        noise="realistic",
+        hand_rate_hz=15,
+        camera_distance_m=1.4,
+        camera_elevation_deg=80.0,
+    )
+    demo = process(syn.recording).demonstration
+    result = simulate(demo, segment_demonstration(demo))
+    kinds = [type(e) for e in result.events if getattr(e, "object", None) == 3]
+    assert kinds[kinds.index(CorrectionBlocked) + 1] is CorrectivePlace, kinds
+    final = [e for e in result.events if isinstance(e, PushResult) and e.object == 3][-1]
+    assert final.error_m <= corrections.PLACE_PULL_MAX_M, final
+    assert result.objects["3"]["error_m"] < 0.005 and result.success, result.objects
+
+
 def test_a_push_again_out_of_reach_is_made_a_pick_and_place() -> None:
     """Unseen-recordings bench, clean noise at 4 Hz, seed 780101: the push of cube 1 goes
     12 mm past its target, away from the robot; pushing it back needs the fingers beyond

@@ -39,7 +39,7 @@ from handlfd.simulation.paths import (
     push_path,
 )
 from handlfd.simulation.plan import Phase
-from handlfd.simulation.scene import CUBE_HALF_M
+from handlfd.simulation.scene import CUBE_HALF_M, pulled_into_reach, reach_margin
 
 if TYPE_CHECKING:
     from handlfd.simulation.runner import PlanRunner
@@ -252,7 +252,13 @@ def place_pushed(run: PlanRunner, ph: Phase, error: float) -> bool:
             continue
         whole = _chain(*(path for _, path, _, _ in moves))
         if run.reach_problem("corrective place", whole, replace(ph, name="grasp")) is not None:
-            continue
+            near = _goal_in_reach(run, ph, heading)
+            moves = None if near is None else _pick_and_place(run, replace(ph, goal=near), heading)
+            if moves is None:
+                continue
+            whole = _chain(*(path for _, path, _, _ in moves))
+            if run.reach_problem("corrective place", whole, replace(ph, name="grasp")) is not None:
+                continue
         run.events.append(CorrectivePlace(t=run.time, object=ph.object, error_m=round(error, 5)))
         for name, path, gripper, wait in moves:
             run.run_path(name, path, gripper, ph.object, wait)  # type: ignore[arg-type]
@@ -262,6 +268,36 @@ def place_pushed(run: PlanRunner, ph: Phase, error: float) -> bool:
                 break
         return True
     return False
+
+
+#: A corrective place whose set-down on the goal is just out of the arm's reach sets the cube
+#: down where it is in reach, if that is this near [m] (half the push tolerance: the cube
+#: then ends well inside it, not 1 cm off).
+PLACE_PULL_MAX_M = PUSH_TOL_M / 2
+
+
+def _goal_in_reach(run: PlanRunner, ph: Phase, heading: float) -> FloatArray | None:
+    """The pushed cube's goal moved horizontally to where the corrective place's set-down
+    (fingers at ``heading``) is in reach, when that is within PLACE_PULL_MAX_M; None when
+    the set-down is in reach already, or farther out. (Bench seed 494300: a push 10.8 mm
+    off, its corrective push blocked by a cube beside it, its goal 0.1 mm out of reach.)"""
+    assert ph.goal is not None
+    base = run.scene.base_xyz[:2]  # type: ignore[index]
+    set_down = _lifted(ph.goal @ grasp_in_cube(heading, -PLACE_GRASP_DEPTH_M), RELEASE_ABOVE_M)
+    if reach_margin(set_down[None, :3, 3], set_down[None, :3, :3], base) >= 0:
+        return None
+    pull = pulled_into_reach(set_down[None], base)[0, :3, 3] - set_down[:3, 3]
+    size = float(np.linalg.norm(pull))
+    if size < 1e-9:
+        return None
+    # The least shift along the pull that brings it 0.5 mm inside.
+    for step in np.arange(0.0005, min(size, PLACE_PULL_MAX_M) + 1e-9, 0.0005):
+        moved = set_down[:3, 3] + pull * (step / size)
+        if reach_margin(moved[None], set_down[None, :3, :3], base) >= 0.0005:
+            near = ph.goal.copy()
+            near[:3, 3] += moved - set_down[:3, 3]
+            return near
+    return None
 
 
 def grasp_missed(run: PlanRunner, ph: Phase) -> str | None:
