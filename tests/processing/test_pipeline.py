@@ -446,3 +446,47 @@ def test_a_cube_seen_once_before_a_long_gap_is_still_moved_by_the_hand() -> None
     assert np.nanmax(error[demo.t < 2.0]) < 0.015  # at rest where it was
     assert np.all(demo.obj_source[(demo.t > 3.5) & (demo.t < 4.3), k] == SOURCE_HAND)
     assert np.nanmax(error[demo.t < 5.5]) < 0.04
+
+
+@pytest.mark.parametrize("seed", [5, 6, 9])
+def test_flipped_orientations_by_a_gap_keep_their_positions(seed: int) -> None:
+    """Marker orientation noise as harsh (2.5 deg), a resting cube's marker lost for 2 s, and
+    two of its last six poses before the gap flipped by 70 deg (a pose ambiguity: the centre
+    is right). The positions stay observations up to the gap's edge; dropped with their
+    orientations, the bisquare's run growth took their neighbours too (the last 0.1 s
+    unobserved, and the fit there bent into the gap)."""
+    from handlfd.geometry import matrix_from_quat, quat_from_matrix
+    from handlfd.synth.noise import NoiseModel
+
+    noise = NoiseModel(
+        marker_sigma_m=0.002, marker_depth_sigma_m=0.006, marker_rot_sigma_deg=2.5
+    ).without(
+        "keypoint_noise",
+        "deformation",
+        "keypoint_nans",
+        "marker_oscillation",
+        "orientation_outliers",
+        "marker_dropouts",
+        "reference_dropouts",
+        "timing_jitter",
+    )
+    syn = synthesize("scenario1", seed=seed, noise=noise, hand_rate_hz=30)
+    rec = syn.recording
+    marker = int(syn.labels.segments[4].object)  # the second cube picked: at rest until 10 s
+    rec.frame_t[(rec.frame_t[:, marker] > 2.0) & (rec.frame_t[:, marker] < 4.0), marker] = np.nan
+    last = np.flatnonzero(rec.frame_t[:, marker] <= 2.0)[-6:]
+    c, s = np.cos(np.radians(70.0)), np.sin(np.radians(70.0))
+    flip = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    for i in last[[1, 4]]:
+        rec.frame_q[i, marker] = quat_from_matrix(matrix_from_quat(rec.frame_q[i, marker]) @ flip)
+    demo = process(rec).demonstration
+    k = demo.object_index(marker)
+    t_last = rec.frame_t[last[-1], marker]
+    assert demo.obj_observed[(demo.t > t_last - 0.1) & (demo.t <= t_last), k].all()
+    rest = _interp(
+        demo.t, syn.truth.t, syn.truth.p_ref_obj[:, list(syn.truth.object_ids).index(marker)]
+    )
+    assert (
+        np.nanmax(np.linalg.norm(demo.p_ref_obj[demo.t < 9.0, k] - rest[demo.t < 9.0], axis=1))
+        < 0.01
+    )

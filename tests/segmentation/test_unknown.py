@@ -103,7 +103,8 @@ def test_a_hand_stream_too_sparse_to_show_a_shake_shows_none() -> None:
 
 def test_a_rest_away_is_measured_whole_and_not_on_the_table() -> None:
     """A pause cut in two by the segmenter is one rest for both halves; the same rest with
-    the hand on the table (where a locate or a touch rests) is no rest away."""
+    the hand on the table (where a locate or a touch rests) or at a glide's height over a
+    cube is no rest away; 14 cm up it is."""
     from dataclasses import replace
 
     syn = synthesize("scenario1", seed=SEED, noise="realistic", foreign=("pause",))
@@ -113,9 +114,10 @@ def test_a_rest_away_is_measured_whole_and_not_on_the_table() -> None:
     assert whole > load_templates(None).unknown.still_away_above
     mid = 0.5 * (truth.start + truth.end)
     assert still_away(demo, truth.start, mid) == still_away(demo, mid, truth.end) == whole
-    low = demo.p_ref_tcp.copy()
-    low[:, 2] = 0.03
-    assert still_away(replace(demo, p_ref_tcp=low), truth.start, truth.end) == 0.0
+    for height, rest in ((0.03, 0.0), (0.10, 0.0), (0.14, whole)):  # the table, a glide, away
+        held = demo.p_ref_tcp.copy()
+        held[:, 2] = height
+        assert still_away(replace(demo, p_ref_tcp=held), truth.start, truth.end) == rest
 
 
 def test_a_slow_demonstrator_waiting_at_glide_height_is_no_pause_away() -> None:

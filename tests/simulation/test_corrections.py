@@ -168,7 +168,7 @@ def test_a_push_again_that_would_knock_a_stack_is_not_made_the_cube_is_set_down(
     assert result.objects["5"]["error_m"] < 0.01 and result.success
 
 
-def test_a_set_down_just_out_of_reach_is_made_where_it_is_in_reach() -> None:
+def test_a_set_down_just_out_of_reach_is_made_where_it_is_in_reach(monkeypatch) -> None:  # type: ignore[no-untyped-def]
     """Unseen-recordings bench, the camera high and far (1.4 m, 80 deg), seed 494300: the
     push of cube 3 leaves it 10.8 mm off sideways; pushing it again would touch cube 6 beside
     it, and setting it down on its target needs the fingers 0.1 mm beyond the arm's reach.
@@ -187,9 +187,21 @@ def test_a_set_down_just_out_of_reach_is_made_where_it_is_in_reach() -> None:
         camera_elevation_deg=80.0,
     )
     demo = process(syn.recording).demonstration
+    moved = []
+    goal_in_reach = corrections._goal_in_reach
+
+    def spy(run, ph, heading):  # type: ignore[no-untyped-def]
+        near = goal_in_reach(run, ph, heading)
+        if near is not None:
+            moved.append(float(np.linalg.norm(near[:3, 3] - ph.goal[:3, 3])))
+        return near
+
+    monkeypatch.setattr(corrections, "_goal_in_reach", spy)
     result = simulate(demo, segment_demonstration(demo))
     kinds = [type(e) for e in result.events if getattr(e, "object", None) == 3]
+    assert CorrectionBlocked in kinds, kinds
     assert kinds[kinds.index(CorrectionBlocked) + 1] is CorrectivePlace, kinds
+    assert moved and 0.0 < moved[0] <= corrections.PLACE_PULL_MAX_M, moved
     final = [e for e in result.events if isinstance(e, PushResult) and e.object == 3][-1]
     assert final.error_m <= corrections.PLACE_PULL_MAX_M, final
     assert result.objects["3"]["error_m"] < 0.005 and result.success, result.objects

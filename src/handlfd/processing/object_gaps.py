@@ -136,7 +136,7 @@ def _carried_to_rest(
         carried_poses = T_gap @ T_rel
         d = np.linalg.norm(carried_poses[:, :3, 3] - rest_p, axis=1)
         k = int(np.argmin(d))
-        if d[k] > 0.03:
+        if d[k] > 0.03:  # (tested before the slide: pushes it misses go to _pushed_in_gap)
             continue
         rest_T = transform_from_pq(rest_p, q_cur[rest_index])
         carried = np.arange(g1 - g0) <= k if forward else np.arange(g1 - g0) >= k
@@ -163,13 +163,13 @@ def _levels(
 def _slide_if_beside(
     poses: FloatArray, T_tcp: FloatArray, T_rel: FloatArray, levels: tuple[float, float]
 ) -> None:
-    """Poses (n, 4, 4) moved with the hand over the gap ``[g0, g1)`` kept on the object's level
-    (in place) where the hand is beside it, not round it: farther than
-    :data:`HELD_WITHIN_M` horizontally from its centre (hand-to-object ``T_rel`` at the TCP
-    pose ``T_tcp``). Such a hand pushes it, and it slides on the level it has beside the gap
-    (blended from one edge's to the other's); only the hand's horizontal motion moves it
-    (harsh noise, 8 Hz: a hand's estimate 2.6 cm too high for 0.4 s lifted a pushed cube
-    with it, and the push read as two locates)."""
+    """Poses (n, 4, 4) moved with the hand over a gap kept on the object's level (in place)
+    where the hand is beside it, not round it: farther than :data:`HELD_WITHIN_M`
+    horizontally from its centre (hand-to-object ``T_rel`` at the TCP pose ``T_tcp``). Such
+    a hand pushes it, and it slides on the levels it has beside the gap (``levels``, blended
+    from one to the other); the hand's height does not move it (harsh noise, 8 Hz: a hand's
+    estimate 2.6 cm too high for 0.4 s lifted a pushed cube with it, and the push read as
+    two locates)."""
     if float(np.linalg.norm((T_tcp[:3, :3] @ T_rel[:3, 3])[:2])) <= HELD_WITHIN_M:
         return
     if np.all(np.isfinite(levels)):

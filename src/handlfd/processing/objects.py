@@ -114,16 +114,15 @@ def process_object(
     inlier = pos_in
     p_s = pos_fit.z
     q_s = rot_fit.z / np.linalg.norm(rot_fit.z, axis=1, keepdims=True)
-    if not rot_in.all():
-        q_o = q_o.copy()
-        q_o[~rot_in] = q_s[nearest_observation(t_o[~rot_in], grid, np.inf)[0]]
+    q_kept = q_o.copy()
+    q_kept[~rot_in] = q_s[nearest_observation(t_o[~rot_in], grid, np.inf)[0]]
 
     p_tcp_filled = _filled_over_gaps(grid, p_tcp)
     near = _near_hand(grid, t_o, p_o, inlier, p_tcp_filled, config)
     p_out = p_s.copy()
     q_out = q_s.copy()
     source = np.full(n_grid, SOURCE_SMOOTHED, dtype=np.int8)
-    obs = _Inliers(t_o[inlier], p_o[inlier], q_o[inlier])
+    obs = _Inliers(t_o[inlier], p_o[inlier], q_kept[inlier])
     moving = _moved_near_hand(obs, grid, near, config.static_motion_m)
     jumps = _moved_while_unseen(obs, grid, moving, config.hand_fill_gap_s)
     moving |= jumps

@@ -69,9 +69,10 @@ TURN_FLOOR = 4.0
 #: faster than that shorter than :data:`STILL_BRIDGE_S` [s]: the estimated speed of a held
 #: hand in harsh noise reaches 4 cm/s), away from the objects beyond :data:`AWAY_M` [m]
 #: and above the table by more than :data:`AWAY_HEIGHT_M` [m]: lower, the hand is about to
-#: glide (a locate, a push: over a 6 cm cube, up to 4.5 cm above it; a slow demonstrator
-#: waited 1.9 s there, 13 cm from the cube, before a locate). The pauses away that
-#: benchmarks/bench_unknown.py inserts rest 14 cm up or higher (seeds 200-207).
+#: glide (a locate, a push: over a single 6 cm cube, up to 4.5 cm above it; a slow
+#: demonstrator waited 1.9 s there, 13 cm from the cube, before a locate). The pauses away
+#: that benchmarks/bench_unknown.py inserts rest 14 cm up or higher (seeds 200-207). (Over
+#: a stack a glide runs higher: a wait before it there is still read as a pause away.)
 STILL_SPEED = 0.03
 STILL_BRIDGE_S = 0.3
 AWAY_M = 0.10
@@ -275,9 +276,10 @@ def _longest_rest(demo: Demonstration, rests: list[tuple[int, int]], t0: float, 
 
 def still_away(demo: Demonstration, t0: float, t1: float) -> float:
     """The longest time [s] the TCP rests (:func:`_resting`) farther than :data:`AWAY_M`
-    from every object and above the table, in a rest that reaches into ``[t0, t1]``: a rest is
-    measured whole, also where a cut falls inside it (the hand waits away, then the next
-    skill starts: the segmenter may cut anywhere in the wait); 0 without objects."""
+    from every object and higher than :data:`AWAY_HEIGHT_M`, in a rest that reaches into
+    ``[t0, t1]``: a rest is measured whole, also where a cut falls inside it (the hand waits
+    away, then the next skill starts: the segmenter may cut anywhere in the wait); 0
+    without objects."""
     return _longest_rest(demo, _rests_away(demo), t0, t1)
 
 

@@ -39,7 +39,7 @@ from handlfd.simulation.paths import (
     push_path,
 )
 from handlfd.simulation.plan import Phase
-from handlfd.simulation.scene import CUBE_HALF_M, pulled_into_reach, reach_margin
+from handlfd.simulation.scene import CUBE_HALF_M, pulled_into_reach, reach_margins
 
 if TYPE_CHECKING:
     from handlfd.simulation.runner import PlanRunner
@@ -168,6 +168,10 @@ def correct_push(run: PlanRunner, ph: Phase) -> bool:
 PLACE_GRASP_DEPTH_M = 0.025
 
 
+#: A corrective place leaves its cube up to this far [m] above the set-down.
+LEAVE_ABOVE_M = 2 * CUBE_HALF_M + 0.02
+
+
 #: The open fingers (half an opening OPEN_M off the TCP, their 2.4 x 1.2 cm section) keep
 #: at least this much room [m] from every other cube's footprint where they come down.
 FINGER_ROOM_M = 0.005
@@ -197,7 +201,7 @@ def _pick_and_place(
     here = run.tcp_now()
     up, above = _lifted(here, PRE_GRASP_M), _lifted(grasp, PRE_GRASP_M)
     above_goal = _lifted(set_down, PRE_PLACE_M)
-    left = _lifted(set_down, 2 * CUBE_HALF_M + 0.02)
+    left = _lifted(set_down, LEAVE_ABOVE_M)
     cubes = {**others, obj: now}
     return [
         (
@@ -278,26 +282,24 @@ PLACE_PULL_MAX_M = PUSH_TOL_M / 2
 
 def _goal_in_reach(run: PlanRunner, ph: Phase, heading: float) -> FloatArray | None:
     """The pushed cube's goal moved horizontally to where the corrective place's set-down
-    (fingers at ``heading``) is in reach, when that is within PLACE_PULL_MAX_M; None when
-    the set-down is in reach already, or farther out. (Bench seed 494300: a push 10.8 mm
-    off, its corrective push blocked by a cube beside it, its goal 0.1 mm out of reach.)"""
+    (fingers at ``heading``), the pose above it and the one it leaves to are in reach, when
+    that is within PLACE_PULL_MAX_M; None when they are in reach already, or farther out.
+    (Bench seed 494300: a push 10.8 mm off, its corrective push blocked by a cube beside it,
+    its goal 0.1 mm out of reach.)"""
     assert ph.goal is not None
     base = run.scene.base_xyz[:2]  # type: ignore[index]
     set_down = _lifted(ph.goal @ grasp_in_cube(heading, -PLACE_GRASP_DEPTH_M), RELEASE_ABOVE_M)
-    if reach_margin(set_down[None, :3, 3], set_down[None, :3, :3], base) >= 0:
+    poses = np.stack([set_down, _lifted(set_down, PRE_PLACE_M), _lifted(set_down, LEAVE_ABOVE_M)])
+    margins = reach_margins(poses[:, :3, 3], poses[:, :3, :3], base)
+    if margins.min() >= 0:
         return None
-    pull = pulled_into_reach(set_down[None], base)[0, :3, 3] - set_down[:3, 3]
-    size = float(np.linalg.norm(pull))
-    if size < 1e-9:
-        return None
-    # The least shift along the pull that brings it 0.5 mm inside.
-    for step in np.arange(0.0005, min(size, PLACE_PULL_MAX_M) + 1e-9, 0.0005):
-        moved = set_down[:3, 3] + pull * (step / size)
-        if reach_margin(moved[None], set_down[None, :3, :3], base) >= 0.0005:
-            near = ph.goal.copy()
-            near[:3, 3] += moved - set_down[:3, 3]
-            return near
-    return None
+    worst = poses[int(np.argmin(margins))][None]
+    shift = pulled_into_reach(worst, base, margin=0.0005)[0, :3, 3] - worst[0, :3, 3]
+    if abs(shift[2]) > 1e-9 or float(np.linalg.norm(shift)) > PLACE_PULL_MAX_M:
+        return None  # not a horizontal shift, or too far
+    near = ph.goal.copy()
+    near[:3, 3] += shift
+    return near
 
 
 def grasp_missed(run: PlanRunner, ph: Phase) -> str | None:

@@ -143,11 +143,13 @@ def reach_margin(p_tcp: FloatArray, R_tcp: FloatArray, base_xy: tuple[float, flo
     return float(reach_margins(p_tcp, R_tcp, base_xy).min())
 
 
-def pulled_into_reach(T: FloatArray, base_xy: tuple[float, float]) -> FloatArray:
+def pulled_into_reach(
+    T: FloatArray, base_xy: tuple[float, float], margin: float = REACH_PULL_MARGIN_M
+) -> FloatArray:
     """TCP poses (n, 4, 4) moved into the arm's reach: each pose out of it (and only those)
     is shifted horizontally, its height and orientation kept, towards (or away from) the
-    base until its wrist is :data:`REACH_PULL_MARGIN_M` inside; where no height-keeping
-    shift reaches (the wrist too far above or below joint 2), straight at joint 2."""
+    base until its wrist is ``margin`` [m] inside; where no height-keeping shift reaches
+    (the wrist too far above or below joint 2), straight at joint 2."""
     out = np.array(T, dtype=np.float64, copy=True)
     b = np.asarray(base_xy, dtype=np.float64)
     m = reach_margins(out[:, :3, 3], out[:, :3, :3], base_xy)
@@ -157,7 +159,7 @@ def pulled_into_reach(T: FloatArray, base_xy: tuple[float, float]) -> FloatArray
         h = wrist[:2] - b
         rh = float(np.linalg.norm(h))
         too_far = np.hypot(rh, dz) > 0.5 * (REACH_MIN_M + REACH_MAX_M)
-        target = REACH_MAX_M - REACH_PULL_MARGIN_M if too_far else REACH_MIN_M + REACH_PULL_MARGIN_M
+        target = REACH_MAX_M - margin if too_far else REACH_MIN_M + margin
         if abs(dz) < target and rh > 1e-9:
             new_h = h * np.sqrt(target**2 - dz**2) / rh
             shift = np.append(new_h - h, 0.0)
