@@ -54,6 +54,7 @@ def fill_gap(
     g1: int,
     p_cur: FloatArray,
     q_cur: FloatArray,
+    seen: tuple[FloatArray | None, FloatArray | None] = (None, None),
 ) -> Poses | None:
     """Poses (n, 4, 4) for a gap in a moving object's track, and where they are hand-carried.
 
@@ -65,13 +66,13 @@ def fill_gap(
     rests; picked up inside the gap -> the mirror case; never seen again after it was
     seen moving with the hand -> carried until the hand took it lowest, resting there
     (the mirror at the recording's start); never seen again otherwise ->
-    :func:`_edge_gap`. None when no case explains the gap.
+    :func:`_edge_gap`. None when no case explains the gap. ``seen``: the object's poses as
+    seen in the half second before the gap and the one after it (None where not seen).
     """
     t0, t1 = grid[g0], grid[g1 - 1]
     before = _side_transforms(t_in, p_in, q_in, grid, T_tcp, t0 - 0.5, t0)
     after = _side_transforms(t_in, p_in, q_in, grid, T_tcp, t1, t1 + 0.5)
     T_gap = T_tcp[g0:g1]
-    seen = seen_ends(t_in, p_in, q_in, grid, g0, g1)
     levels = _levels(seen, p_cur, g0, g1)
     if _grasp_like(before) and _grasp_like(after):
         assert before is not None and after is not None
@@ -149,7 +150,7 @@ def _carried_to_rest(
 def _levels(
     seen: tuple[FloatArray | None, FloatArray | None], p_cur: FloatArray, g0: int, g1: int
 ) -> tuple[float, float]:
-    """The object's heights [m] beside the gap ``[g0, g1)``: as seen (:func:`seen_ends`), else
+    """The object's heights [m] beside the gap ``[g0, g1)``: as ``seen``, else
     the track's beside it, else the other side's; NaN where none is known."""
     z = [np.nan, np.nan]
     for side, (T, i) in enumerate(zip(seen, (g0 - 1, g1), strict=True)):
@@ -394,22 +395,6 @@ def _edge_gap(
     return None
 
 
-def seen_ends(
-    t_in: FloatArray, p_in: FloatArray, q_in: FloatArray, grid: FloatArray, g0: int, g1: int
-) -> tuple[FloatArray | None, FloatArray | None]:
-    """The object's poses (4, 4) as seen in the half second before the gap ``[g0, g1)`` and
-    in the one after it (median position, average orientation); None where it is not seen."""
-    out: list[FloatArray | None] = []
-    for lo, hi in ((grid[g0] - 0.5, grid[g0]), (grid[g1 - 1], grid[g1 - 1] + 0.5)):
-        m = (t_in >= lo) & (t_in <= hi)
-        out.append(
-            transform_from_pq(np.median(p_in[m], axis=0), average_quat(q_in[m]))
-            if m.any()
-            else None
-        )
-    return out[0], out[1]
-
-
 def moved_unseen(
     T_tcp: FloatArray,
     g0: int,
@@ -426,7 +411,8 @@ def moved_unseen(
     transform blends from the grasp's to the set-down's. None when the hand never reaches it
     (or, with ``lifted``, never lifts it above where it rested between the two).
 
-    Where it rested is ``seen`` (:func:`seen_ends`), else the track beside the gap (which,
+    Where it rested is ``seen`` (as seen in the half second beside the gap), else the track
+    beside the gap (which,
     a smoothed fit next to a long gap, already bends towards where the object is seen next:
     harsh noise, 2.4 cm low 0.17 s after the last observation, below the grasping hand)."""
     T_a = seen[0] if seen[0] is not None else transform_from_pq(p_cur[g0 - 1], q_cur[g0 - 1])

@@ -30,7 +30,7 @@ from handlfd.geometry import (
 )
 from handlfd.processing.align import nearest_observation, true_runs
 from handlfd.processing.config import ProcessingConfig
-from handlfd.processing.object_gaps import MOVED_UNSEEN_M, fill_gap, moved_unseen, seen_ends
+from handlfd.processing.object_gaps import MOVED_UNSEEN_M, fill_gap, moved_unseen
 from handlfd.processing.rotations import average_quat, quat_continuity
 from handlfd.processing.smoothing import whittaker
 from handlfd.recording import Recording
@@ -179,6 +179,13 @@ class _Inliers:
         )
         return p, average_quat(self.q[m]), spread
 
+    def seen_beside(self, t0: float, t1: float) -> tuple[FloatArray | None, FloatArray | None]:
+        """The poses (4, 4) :meth:`rest_pose` gives over the half second before ``t0`` and
+        the one after ``t1`` (a gap's first and last samples); None where it is not seen."""
+        ends = (self.rest_pose(t0 - 0.5, t0), self.rest_pose(t1, t1 + 0.5))
+        before, after = (None if e is None else transform_from_pq(e[0], e[1]) for e in ends)
+        return before, after
+
 
 def _filled_over_gaps(grid: FloatArray, p_tcp: FloatArray) -> FloatArray:
     """The TCP positions (T, 3), linearly interpolated over the hand's unfilled gaps."""
@@ -313,11 +320,11 @@ def _fill_moving_span(
     for ga, gb in true_runs(far):
         g0, g1 = a + ga, a + gb  # grid indices of the gap
         fill = None
+        seen = obs.seen_beside(grid[g0], grid[g1 - 1])
         if jumps[g0:g1].all() and 0 < g0 and g1 < n_grid:
-            seen = seen_ends(t_in, obs.p, obs.q, grid, g0, g1)
             fill = moved_unseen(T_tcp, g0, g1, p_out, q_out, seen=seen)
         if fill is None:
-            fill = fill_gap(t_in, obs.p, obs.q, grid, T_tcp, g0, g1, p_out, q_out)
+            fill = fill_gap(t_in, obs.p, obs.q, grid, T_tcp, g0, g1, p_out, q_out, seen)
         if fill is not None:
             poses, carried = fill
             if level is not None:  # never below the lowest it is seen (on the table)
