@@ -185,6 +185,14 @@ def _finger_room(T: FloatArray, others: dict[int, FloatArray]) -> float:
     return min(gaps, default=np.inf) - float(np.hypot(0.012, 0.006))
 
 
+def _set_down_poses(goal: FloatArray, heading: float) -> FloatArray:
+    """The TCP poses (3, 4, 4) of a corrective place's set-down of its cube on ``goal`` (a
+    marker pose), the fingers at ``heading``: at the set-down, above it where the descent
+    starts, and where the hand leaves to."""
+    set_down = _lifted(goal @ grasp_in_cube(heading, -PLACE_GRASP_DEPTH_M), RELEASE_ABOVE_M)
+    return np.stack([set_down, _lifted(set_down, PRE_PLACE_M), _lifted(set_down, LEAVE_ABOVE_M)])
+
+
 def _pick_and_place(
     run: PlanRunner, ph: Phase, heading: float
 ) -> list[tuple[str, tuple[FloatArray, FloatArray], float, str]] | None:
@@ -193,15 +201,12 @@ def _pick_and_place(
     the cube's frame], or None when the fingers have no room there or at the goal."""
     assert ph.goal is not None and ph.object is not None
     obj, others, now = ph.object, run.others(ph.object), run.marker_pose(ph.object)
-    in_cube = grasp_in_cube(heading, -PLACE_GRASP_DEPTH_M)
-    grasp = now @ in_cube
-    set_down = _lifted(ph.goal @ in_cube, RELEASE_ABOVE_M)
+    grasp = now @ grasp_in_cube(heading, -PLACE_GRASP_DEPTH_M)
+    set_down, above_goal, left = _set_down_poses(ph.goal, heading)
     if min(_finger_room(grasp, others), _finger_room(set_down, others)) < FINGER_ROOM_M:
         return None
     here = run.tcp_now()
     up, above = _lifted(here, PRE_GRASP_M), _lifted(grasp, PRE_GRASP_M)
-    above_goal = _lifted(set_down, PRE_PLACE_M)
-    left = _lifted(set_down, LEAVE_ABOVE_M)
     cubes = {**others, obj: now}
     return [
         (
@@ -252,17 +257,13 @@ def place_pushed(run: PlanRunner, ph: Phase, error: float) -> bool:
     first = face_heading(yaw_tcp - yaw_cube)
     for heading in (first, first + np.pi / 2):
         moves = _pick_and_place(run, ph, heading)
-        if moves is None:
-            continue
-        whole = _chain(*(path for _, path, _, _ in moves))
-        if run.reach_problem("corrective place", whole, replace(ph, name="grasp")) is not None:
+        if moves is not None and not _in_reach(run, ph, moves):
             near = _goal_in_reach(run, ph, heading)
             moves = None if near is None else _pick_and_place(run, replace(ph, goal=near), heading)
-            if moves is None:
-                continue
-            whole = _chain(*(path for _, path, _, _ in moves))
-            if run.reach_problem("corrective place", whole, replace(ph, name="grasp")) is not None:
-                continue
+            if moves is not None and not _in_reach(run, ph, moves):
+                moves = None
+        if moves is None:
+            continue
         run.events.append(CorrectivePlace(t=run.time, object=ph.object, error_m=round(error, 5)))
         for name, path, gripper, wait in moves:
             run.run_path(name, path, gripper, ph.object, wait)  # type: ignore[arg-type]
@@ -272,6 +273,14 @@ def place_pushed(run: PlanRunner, ph: Phase, error: float) -> bool:
                 break
         return True
     return False
+
+
+def _in_reach(
+    run: PlanRunner, ph: Phase, moves: list[tuple[str, tuple[FloatArray, FloatArray], float, str]]
+) -> bool:
+    """Whether the whole corrective place ``moves`` is in reach, every pose as a grasp's."""
+    whole = _chain(*(path for _, path, _, _ in moves))
+    return run.reach_problem("corrective place", whole, replace(ph, name="grasp")) is None
 
 
 #: A corrective place whose set-down on the goal is just out of the arm's reach sets the cube
@@ -288,8 +297,7 @@ def _goal_in_reach(run: PlanRunner, ph: Phase, heading: float) -> FloatArray | N
     its goal 0.1 mm out of reach.)"""
     assert ph.goal is not None
     base = run.scene.base_xyz[:2]  # type: ignore[index]
-    set_down = _lifted(ph.goal @ grasp_in_cube(heading, -PLACE_GRASP_DEPTH_M), RELEASE_ABOVE_M)
-    poses = np.stack([set_down, _lifted(set_down, PRE_PLACE_M), _lifted(set_down, LEAVE_ABOVE_M)])
+    poses = _set_down_poses(ph.goal, heading)
     margins = reach_margins(poses[:, :3, 3], poses[:, :3, :3], base)
     if margins.min() >= 0:
         return None
