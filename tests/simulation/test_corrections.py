@@ -229,3 +229,47 @@ def test_a_push_again_out_of_reach_is_made_a_pick_and_place() -> None:
     assert final.object == 1 and final.error_m <= PUSH_TOL_M and final.corrections == 1
     assert result.objects["1"]["error_m"] < 0.01 and result.success, result.objects
     assert "picked up and set down" in str(_event_line(placed))
+
+
+def test_the_palm_keeps_clear_of_a_stacked_cube_turned_against_it() -> None:
+    """A cube's footprint is turned as its marker is: turned against the palm, its corner
+    reaches up to half its diagonal towards it. Square to the palm the gap is the same
+    either way; turned 45 degrees the corner comes 12 mm nearer."""
+    from handlfd.geometry import rot_z, rotation_from_zy, transform_from_Rp
+    from handlfd.simulation.paths import PALM_HALF_M, push_blocked
+    from handlfd.simulation.scene import CUBE_HALF_M
+
+    R = rotation_from_zy(np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0]))
+    beside = PALM_HALF_M[0] + CUBE_HALF_M + 0.006  # 6 mm clear across the palm
+    for yaw, gap in (
+        (0.0, 0.006),
+        (np.pi / 2, 0.006),
+        (np.pi / 4, 0.006 - 0.03 * (np.sqrt(2) - 1)),
+    ):
+        cube = transform_from_Rp(rot_z(yaw), np.array([0.3 + beside, 0.0, 0.12]))
+        palm = R[:2, :2].T @ np.array([1.0, 0.0])
+        assert abs(palm[0]) == pytest.approx(1.0)  # the palm's narrow side faces the cube
+        pose = transform_from_Rp(R, np.array([0.3, 0.0, 0.035]))
+        path = np.stack([transform_from_Rp(R, np.array([0.3, -0.05, 0.035])), pose])
+        found = push_blocked(path, {2: cube})
+        if gap >= 0.004:
+            assert found is None, (yaw, found)
+        else:
+            assert found is not None and found[0] == 2 and found[1] == pytest.approx(gap, abs=1e-9)
+
+
+def test_a_corrective_push_beside_a_turned_stacked_cube_leaves_the_stack_standing() -> None:
+    """Unseen-recordings bench, harsh noise at 4 Hz, seed 1388101: the push of cube 1 ends
+    7.7 mm off, the stack of cube 2 (turned 112 degrees) on cube 4 beside it. The corrective
+    push, planned with the stacked cube's footprint square to the palm (7 mm clear), went
+    down 0.2 mm from it and the palm knocked it off the stack (76 mm off)."""
+    from handlfd.segmentation.api import segment_demonstration
+    from handlfd.workflow import simulate
+
+    syn = synthesize("scenario2", seed=1388101, noise="harsh", hand_rate_hz=4)
+    demo = process(syn.recording).demonstration
+    result = simulate(demo, segment_demonstration(demo))
+    final = [e for e in result.events if isinstance(e, PushResult) and e.object == 1][-1]
+    assert final.error_m <= PUSH_TOL_M and final.corrections >= 1, result.events
+    assert result.objects["2"]["error_m"] < 0.01 and result.objects["4"]["error_m"] < 0.01
+    assert result.success, result.objects

@@ -212,7 +212,7 @@ def push_path(
     # The closed fingers are square; the palm is long. Turn the palm along the push
     # when across it would clip a tall neighbour (a stack beside the path).
     track = [p0[:2] - d[:2] * (contact_m + run_up_m), p1[:2] - d[:2] * aim_m]
-    tall = [T[:2, 3] for k, T in poses.items() if k != obj and T[2, 3] > PALM_LOW_M]
+    tall = [T for k, T in poses.items() if k != obj and T[2, 3] > PALM_LOW_M]
     R90 = R @ rot_z(np.pi / 2)
     if _palm_clearance(R90, track, tall) > _palm_clearance(R, track, tall) and (
         _palm_clearance(R, track, tall) < PALM_CLEARANCE_M
@@ -293,18 +293,30 @@ PALM_LOW_M = PUSH_HEIGHT_M + 0.04 - 0.005
 PALM_CLEARANCE_M = 0.015
 
 
-def _palm_clearance(R: FloatArray, track: list[FloatArray], centres: list[FloatArray]) -> float:
-    """Smallest gap [m] between the palm swept along ``track`` and cubes at ``centres``."""
-    if not centres:
+def _palm_clearance(R: FloatArray, track: list[FloatArray], cubes: list[FloatArray]) -> float:
+    """Smallest gap [m] between the palm swept along ``track`` and cubes at marker poses
+    ``cubes``."""
+    if not cubes:
         return np.inf
     a, b = track
-    return min(_palm_gap(R, a + s * (b - a), c) for s in np.linspace(0.0, 1.0, 11) for c in centres)
+    return min(_palm_gap(R, a + s * (b - a), T) for s in np.linspace(0.0, 1.0, 11) for T in cubes)
 
 
-def _palm_gap(R: FloatArray, xy: FloatArray, centre: FloatArray) -> float:
-    """The gap [m] between the palm, turned ``R``, over ``xy`` and a cube at ``centre``."""
-    local = R[:2, :2].T @ (centre - xy)
-    return float(max(abs(local[0]) - PALM_HALF_M[0], abs(local[1]) - PALM_HALF_M[1]) - CUBE_HALF_M)
+def _palm_gap(R: FloatArray, xy: FloatArray, T_cube: FloatArray) -> float:
+    """The gap [m] between the palm, turned ``R``, over ``xy`` and the footprint of the cube
+    at marker pose ``T_cube``, turned as the cube is: the largest separation along the four
+    sides' normals (the gap itself where a side faces the other rectangle, less where two
+    corners are nearest; negative where they overlap). A cube turned against the palm
+    reaches up to its half diagonal towards it (bench seed 1388101: the palm, 7 mm clear of
+    a stacked cube as if the cube were square to it, knocked it off its stack)."""
+    yaw = np.arctan2(T_cube[1, 0], T_cube[0, 0])
+    cube_axes = np.array([[np.cos(yaw), np.sin(yaw)], [-np.sin(yaw), np.cos(yaw)]])
+    palm_axes = R[:2, :2].T  # rows: the palm's across and along directions
+    d = T_cube[:2, 3] - xy
+    normals = np.concatenate([palm_axes, cube_axes])
+    reach_palm = np.abs(normals @ palm_axes.T) @ np.asarray(PALM_HALF_M)
+    reach_cube = np.abs(normals @ cube_axes.T).sum(axis=1) * CUBE_HALF_M
+    return float(np.max(np.abs(normals @ d) - reach_palm - reach_cube))
 
 
 #: The closed fingers reach this far [m] from the TCP axis (half their 2.4 cm square's
@@ -352,7 +364,7 @@ def push_blocked(T: FloatArray, others: dict[int, FloatArray]) -> tuple[int, flo
                 if gap < PUSH_AGAIN_CLEAR_M:
                     return k, gap
             if z + PALM_ABOVE_TCP_M < top:
-                gap = _palm_gap(Tk[:3, :3], xy, Tc[:2, 3])
+                gap = _palm_gap(Tk[:3, :3], xy, Tc)
                 if gap < PUSH_AGAIN_CLEAR_M:
                     return k, gap
     return None
