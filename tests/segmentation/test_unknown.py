@@ -241,3 +241,18 @@ def test_labels_with_unknown_segments_read(tmp_path: Path) -> None:
         )
     )
     assert read_labels(path).skills == ("move_to", "unknown")
+
+
+def test_a_locate_that_hops_over_its_cube_is_no_circle_in_the_air() -> None:
+    """Unseen-recordings bench, harsh noise at 4 Hz, seed 1088100: the locate glides along
+    the table, hops over its cube (down, up over, down) and drifts sideways both ways. Seen
+    in the xz plane, nearly square to the glide, its direction turned one way through 4.7
+    rad, more than a circle in the air is marked at; in the plane the path spans it turns
+    about 2 rad, and the program is made."""
+    syn = synthesize("scenario2", seed=1088100, noise="harsh", hand_rate_hz=4)
+    demo = process(syn.recording).demonstration
+    labels = segment_demonstration(demo)
+    assert [s.skill for s in labels] == [s.skill for s in syn.labels]
+    assert not unknown_spans(labels), [s.extra.get("unknown_why") for s in unknown_spans(labels)]
+    (locate,) = [s for s in labels if s.skill == "locate"]
+    assert winding(demo, locate.start, locate.end) < np.pi

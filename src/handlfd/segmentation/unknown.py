@@ -11,10 +11,10 @@ segmentation". Here every segment the segmenter cuts keeps its best skill, and i
   a shake or a circle in the air turns again and again. (The templates see a segment
   time-normalised to a few samples per feature: an oscillation falls between them.), or
 - its path circles more than a skill's does (``winding``: within any
-  :data:`WIND_WINDOW_S`, how far the TCP's direction keeps turning the same way in one of
-  the reference frame's three planes, :func:`winding`; a circle in the air winds a whole
-  turn, while a skill's turns go back and forth, and a small circle drawn slowly turns
-  too little in total for ``turning``), or
+  :data:`WIND_WINDOW_S`, how far the TCP's direction keeps turning the same way in the
+  plane the path spans there, :func:`winding`; a circle in the air winds a whole turn,
+  while a skill's turns go back and forth, and a small circle drawn slowly turns too
+  little in total for ``turning``), or
 - its hand shakes more than a skill's does (``shaking``: back and forth again and again
   faster than the smoothing keeps, :func:`shaking`; the processed TCP is smoothed at
   under 2 Hz and shows almost nothing of a hand shaken 3 times a second), or
@@ -185,10 +185,16 @@ def turning(demo: Demonstration, t0: float, t1: float) -> float:
 
 def winding(demo: Demonstration, t0: float, t1: float) -> float:
     """How far [rad] the TCP's path circles one way in ``[t0, t1]`` s: in the window of
-    :data:`WIND_WINDOW_S` and the plane of the reference frame (xy, xz, yz) where it is
-    largest, the range of the summed signed turns of the TCP's direction (its displacement
-    per :data:`TURN_STEP_S`, where faster than :data:`TURN_SPEED`), each step's turn
-    counted up to :data:`WIND_STEP_RAD`."""
+    :data:`WIND_WINDOW_S` where it is largest, the range of the summed signed turns of the
+    TCP's direction (its displacement per :data:`TURN_STEP_S`, where faster than
+    :data:`TURN_SPEED`) in the plane the window's path spans (its two principal axes),
+    each step's turn counted up to :data:`WIND_STEP_RAD`.
+
+    The plane is the path's own: seen in a fixed plane nearly square to it, a glide that
+    hops over its cube (down, up over, down) turns one way through a whole turn where its
+    small sideways drift changes sign (bench seed 1088100: 4.7 rad in the xz plane of a
+    glide along y; 2.1 rad in its own plane), while a circle winds as much in its plane
+    as in the frame's nearest one."""
     i0, i1 = (int(i) for i in np.searchsorted(demo.t, [t0, t1]))
     if demo.t.size < 2 or i1 - i0 < 2:
         return 0.0
@@ -199,19 +205,20 @@ def winding(demo: Demonstration, t0: float, t1: float) -> float:
     n = max(2, int(round(WIND_WINDOW_S / (step * dt))))
     hop = max(1, int(round(WIND_STEP_S / (step * dt))))
     best = 0.0
-    for a, b in ((0, 1), (0, 2), (1, 2)):
-        plane = v[:, [a, b]]
-        moving = np.isfinite(plane).all(axis=1) & (np.linalg.norm(plane, axis=1) > TURN_SPEED)
-        angle = np.arctan2(plane[:, 1], plane[:, 0])
-        for w in range(0, max(1, v.shape[0] - n + 1), hop):
-            keep = moving[w : w + n]
-            if keep.sum() < 3:
-                continue
-            turns = np.angle(np.exp(1j * np.diff(angle[w : w + n][keep])))
-            wound = np.concatenate(
-                [[0.0], np.cumsum(np.clip(turns, -WIND_STEP_RAD, WIND_STEP_RAD))]
-            )
-            best = max(best, float(wound.max() - wound.min()))
+    for w in range(0, max(1, v.shape[0] - n + 1), hop):
+        path = p[w : w + n + 1]
+        path = path[np.isfinite(path).all(axis=1)]
+        if path.shape[0] < 4:
+            continue
+        axes = np.linalg.svd(path - path.mean(axis=0), full_matrices=False)[2][:2]
+        plane = v[w : w + n] @ axes.T
+        keep = np.isfinite(plane).all(axis=1) & (np.linalg.norm(plane, axis=1) > TURN_SPEED)
+        if keep.sum() < 3:
+            continue
+        angle = np.arctan2(plane[keep, 1], plane[keep, 0])
+        turns = np.angle(np.exp(1j * np.diff(angle)))
+        wound = np.concatenate([[0.0], np.cumsum(np.clip(turns, -WIND_STEP_RAD, WIND_STEP_RAD))])
+        best = max(best, float(wound.max() - wound.min()))
     return best
 
 
