@@ -235,3 +235,18 @@ def test_a_locate_that_hops_over_its_cube_is_one_locate(seed: int, read_as: str)
     labels = segment_demonstration(process(syn.recording).demonstration)
     assert [s.skill for s in labels.segments] == [s.skill for s in syn.labels.segments]
     assert labels.segments[0].object == syn.labels.segments[0].object
+
+
+def test_a_hop_and_the_rise_after_the_glide_behind_it_are_not_one_rise() -> None:
+    """Unseen-recordings bench, harsh noise at 8 Hz, seed 1089101: the locate's glide hops
+    6.7 cm over its cube, comes down behind it and glides on; then the hand rises. The hop
+    and that rise were read as one move_to (climbing for 74 % of it, the 6.7 cm descent
+    between them included) whose path turns 8 rad, marked a motion no skill explains. A
+    rise never comes down by more than 3 cm: the hop stays in the locate."""
+    syn = synth_cached("scenario2", 1089101, "harsh", 8.0)
+    labels = segment_demonstration(process(syn.recording).demonstration)
+    assert [s.skill for s in labels.segments] == [s.skill for s in syn.labels.segments]
+    locate, rise = labels.segments[0], labels.segments[1]
+    truth = syn.labels.segments[0]
+    assert locate.skill == "locate" and abs(locate.end - truth.end) < 0.3
+    assert rise.skill == "move_to" and not rise.unknown

@@ -69,6 +69,8 @@ class SegmenterConfig:
     """A rise skill's TCP rises (faster than 1 cm/s) during at least this share of it."""
     approach_max_rise_m: float = 0.03
     """An approach skill never lifts the TCP by more than this."""
+    rise_max_fall_m: float = 0.03
+    """A rise skill never lets the TCP come down by more than this from its highest so far."""
     duration_weight: float = 3.0
     """Weight of the log duration prior (per segment) against the per-sample likelihoods."""
     segment_penalty: float = 0.0
@@ -133,9 +135,11 @@ def _gates(
 ) -> _Gates:
     """Whether each candidate segment is a rise, or could be an approach, by the TCP height.
 
-    A rise lifts the TCP by ``rise_min_m`` and climbs for ``rise_share`` of its samples; an
-    approach never lifts it by ``approach_max_rise_m`` (from its lowest so far) and neither
-    starts nor ends in the middle of a rise.
+    A rise lifts the TCP by ``rise_min_m``, climbs for ``rise_share`` of its samples and
+    never comes down by ``rise_max_fall_m`` (from its highest so far: a hop over a cube,
+    then the rise after the glide behind it, are two rises, not one; bench seed 1089101);
+    an approach never lifts it by ``approach_max_rise_m`` (from its lowest so far) and
+    neither starts nor ends in the middle of a rise.
     """
     t = demo.t
     z = np.nan_to_num(demo.p_ref_tcp[:, 2])
@@ -155,10 +159,13 @@ def _gates(
             z[first[p] : last[p] + 1], rising[first[p] : last[p] + 1], config
         )
     up = np.zeros(len(pairs_arr))  # the most the TCP rises above its lowest so far
+    down = np.zeros(len(pairs_arr))  # the most it comes down below its highest so far
     for i in np.unique(first).tolist():
         rows = np.flatnonzero(first == i)
         zs = z[i : int(last[rows].max()) + 1]
         up[rows] = np.maximum.accumulate(zs - np.minimum.accumulate(zs))[last[rows] - i]
+        down[rows] = np.maximum.accumulate(np.maximum.accumulate(zs) - zs)[last[rows] - i]
+    rise_ok &= down <= config.rise_max_fall_m
     # An approach neither starts nor ends in the middle of a rise (half a rise on either
     # side of a cut would hide the rise in two approaches).
     approach_ok = (up < config.approach_max_rise_m) & ~(mid_rise[first] | mid_rise[last])
