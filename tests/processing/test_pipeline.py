@@ -490,3 +490,25 @@ def test_flipped_orientations_by_a_gap_keep_their_positions(seed: int) -> None:
         np.nanmax(np.linalg.norm(demo.p_ref_obj[demo.t < 9.0, k] - rest[demo.t < 9.0], axis=1))
         < 0.01
     )
+
+
+def test_a_cube_picked_and_stacked_unseen_is_carried_where_the_fingers_hold_it() -> None:
+    """Harsh noise at 4 Hz, seed 288201 of the unseen-recordings bench: cube 3's marker is
+    lost from before the grasp until after the stack. The hand-to-cube offsets of the fill
+    were read where the TCP passed nearest the marker (the top face), as it came down
+    through it and rose through it again: about nothing, so the cube was carried 2-3 cm low,
+    set down below the top of the cube it was stacked on, and the stack read as a place.
+    Where the TCP is lowest at the cube, the fingers hold it."""
+    from handlfd.segmentation.api import segment_demonstration
+
+    syn = synthesize("scenario3", seed=288201, noise="harsh", hand_rate_hz=4)
+    stamps = syn.recording.frame_t[:, 3]
+    assert not np.any((stamps > 1.7) & (stamps < 5.2))  # lost from 1.7 s to 5.2 s
+    demo = process(syn.recording).demonstration
+    k, kt = demo.object_index(3), list(syn.truth.object_ids).index(3)
+    truth = _interp(demo.t, syn.truth.t, syn.truth.p_ref_obj[:, kt])
+    carry = (demo.t > 2.8) & (demo.t < 3.8)  # carried at 13 cm, then set down
+    assert np.all(demo.obj_source[carry, k] == SOURCE_HAND)
+    assert np.max(np.abs(demo.p_ref_obj[carry, k, 2] - truth[carry, 2])) < 0.015
+    labels = segment_demonstration(demo)
+    assert [s.skill for s in labels.segments] == [s.skill for s in syn.labels.segments]

@@ -42,6 +42,8 @@ PICKED_LIFT_M = 0.02
 #: The hand takes (sets down) an unseen object when the TCP comes this close [m] to where it
 #: rested (comes to rest), below the top face it was (will be) seen on.
 GRASP_NEAR_M = 0.06
+#: There the TCP holds it within this much [m] of the lowest it comes (the grasp's depth).
+HELD_LOW_M = 0.005
 
 
 def fill_gap(
@@ -406,9 +408,10 @@ def moved_unseen(
     seen: tuple[FloatArray | None, FloatArray | None] = (None, None),
 ) -> Poses | None:
     """Poses (n, 4, 4) over a gap after which an object is seen elsewhere: rests where it
-    was until the TCP is nearest to it (the grasp), follows the hand, and rests where it is
-    seen again from where the TCP is nearest to that (the set-down). The hand-to-object
-    transform blends from the grasp's to the set-down's. None when the hand never reaches it
+    was until the TCP, come down to it, lifts from the lowest it comes (the grasp), follows
+    the hand, and rests where it is seen again from where the TCP, come down to that, is
+    lowest (the set-down). The hand-to-object transform blends from the grasp's to the
+    set-down's. None when the hand never reaches it
     (or, with ``lifted``, never lifts it above where it rested between the two).
 
     Where it rested is ``seen`` (as seen in the half second beside the gap), else the track
@@ -422,15 +425,24 @@ def moved_unseen(
     p = T_tcp[g0:g1, :3, 3]
     n = g1 - g0
 
-    def nearest(T: FloatArray, lo: int, hi: int) -> int | None:
+    def held_at(T: FloatArray, lo: int, hi: int, last: bool) -> int | None:
+        # The TCP passes closest to the marker (the top face) as it comes down through it;
+        # it holds the object lowest, where its fingers close round it (or open): the last
+        # (the first) sample there before it lifts it (after it set it down).
         d = np.linalg.norm(p[lo:hi] - T[:3, 3], axis=1)
         ok = (d < GRASP_NEAR_M) & (p[lo:hi, 2] < T[2, 3])
-        return None if not ok.any() else lo + int(np.argmin(np.where(ok, d, np.inf)))
+        if not ok.any():
+            return None
+        first = int(np.argmax(ok))
+        run = first + (int(np.argmin(ok[first:])) if not ok[first:].all() else ok.size - first)
+        z = p[lo + first : lo + run, 2]
+        low = np.flatnonzero(z <= z.min() + HELD_LOW_M)
+        return lo + first + int(low[-1] if last else low[0])
 
-    grasp = nearest(T_a, 0, n)
+    grasp = held_at(T_a, 0, n, last=True)
     if grasp is None:
         return None
-    release = nearest(T_b, grasp + 1, n)
+    release = held_at(T_b, grasp + 1, n, last=False)
     if release is None:
         return None
     if lifted and float(np.max(p[grasp : release + 1, 2])) < T_a[2, 3] + PICKED_LIFT_M:
