@@ -512,3 +512,23 @@ def test_a_cube_picked_and_stacked_unseen_is_carried_where_the_fingers_hold_it()
     assert np.max(np.abs(demo.p_ref_obj[carry, k, 2] - truth[carry, 2])) < 0.015
     labels = segment_demonstration(demo)
     assert [s.skill for s in labels.segments] == [s.skill for s in syn.labels.segments]
+
+
+def test_a_cube_pushed_unseen_does_not_follow_the_hand_back() -> None:
+    """The same recording: cube 6 is lost for the whole push (5.9 s to 9.6 s). Its fill
+    followed the hand back 4 cm as the hand let go and drew away, then rested where the
+    smoothed track bent into the gap, 2 cm short of where it is seen next: the push was
+    planned 2 cm short. It is pushed along the line to where it is seen resting, never
+    back, and rests there."""
+    syn = synthesize("scenario3", seed=288201, noise="harsh", hand_rate_hz=4)
+    stamps = syn.recording.frame_t[:, 6]
+    assert not np.any((stamps > 5.9) & (stamps < 9.6))
+    demo = process(syn.recording).demonstration
+    k, kt = demo.object_index(6), list(syn.truth.object_ids).index(6)
+    truth = _interp(demo.t, syn.truth.t, syn.truth.p_ref_obj[:, kt])
+    lost = (demo.t > 5.9) & (demo.t < 9.6)
+    xy = demo.p_ref_obj[lost, k, :2]
+    along = (truth[-1, :2] - truth[0, :2]) / np.linalg.norm(truth[-1, :2] - truth[0, :2])
+    assert np.all(np.diff(xy @ along) >= -1e-9)  # never back towards the hand
+    rest = (demo.t > 8.5) & (demo.t < 9.6)  # pushed, the hand gone
+    assert np.max(np.linalg.norm(demo.p_ref_obj[rest, k, :2] - truth[rest, :2], axis=1)) < 0.01

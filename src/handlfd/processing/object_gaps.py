@@ -98,7 +98,7 @@ def fill_gap(
     if to_rest is not None:
         return to_rest
     pushed = _pushed_in_gap(
-        T_gap, g0, g1, p_cur, q_cur, T_tcp, _grasp_like(before) and _grasp_like(after)
+        T_gap, g0, g1, p_cur, q_cur, T_tcp, _grasp_like(before) and _grasp_like(after), seen
     )
     if pushed is not None:
         return pushed
@@ -328,17 +328,24 @@ def _pushed_in_gap(
     q_cur: FloatArray,
     T_tcp: FloatArray,
     hand_beside: bool,
+    seen: tuple[FloatArray | None, FloatArray | None] = (None, None),
 ) -> Poses | None:
     """Pushed while unseen: the hand beside the object at both edges of the gap and below its
     top in one stretch (it may come down into the gap and go up out of it, not go over the
-    object in between), the object elsewhere after it. Over that stretch it moved with the
-    hand's horizontal motion, its offset from the hand blended from the one where the
-    stretch starts to the one where it ends; height and orientation blended; before it
-    (after it) the object rests where it was seen last (next). None when the gap does not
-    look so."""
+    object in between), the object elsewhere after it. Over that stretch it moved along the
+    line to where it is seen next as far as the hand, at its offset where the stretch
+    starts, has pushed it so far (never back with the hand as it lets go and draws back;
+    scaled to end where it is seen next); height and orientation blended; before it (after
+    it) the object rests where it was seen last (next): ``seen``, as in :func:`moved_unseen`.
+    None when the gap does not look so. (Bench seed 288201, harsh 4 Hz: a cube lost for the
+    whole push followed the hand back 4 cm as it drew away, rested where the smoothed track
+    bent into the gap, and its push was planned 2 cm short.)"""
     if g0 == 0 or g1 >= p_cur.shape[0]:
         return None
-    p0, p1 = p_cur[g0 - 1], p_cur[g1]
+    # Where it rested: as ``seen`` beside the gap, else the track there (a smoothed fit that
+    # bends into a long gap).
+    p0 = seen[0][:3, 3] if seen[0] is not None else p_cur[g0 - 1]
+    p1 = seen[1][:3, 3] if seen[1] is not None else p_cur[g1]
     if not (np.all(np.isfinite(p0)) and np.all(np.isfinite(p1))):
         return None
     if np.linalg.norm(p1[:2] - p0[:2]) <= MOVED_UNSEEN_M:
@@ -359,11 +366,12 @@ def _pushed_in_gap(
     w = np.ones(n)  # from the pose before the gap (0) to the one after it (1)
     w[:la] = 0.0
     w[la:lb] = np.linspace(0.0, 1.0, lb - la + 2)[1:-1]
+    along = (p1[:2] - p0[:2]) / np.linalg.norm(p1[:2] - p0[:2])
     off0 = p0[:2] - T_tcp[g0 + la - 1, :2, 3]
-    off1 = p1[:2] - T_tcp[g0 + lb, :2, 3]
+    pushed = np.maximum.accumulate(np.maximum((T_gap[la:lb, :2, 3] + off0 - p0[:2]) @ along, 0.0))
+    if pushed[-1] > 0:  # else the hand's estimate never pushes it: blended on the line
+        w[la:lb] = pushed / pushed[-1]
     p = (1 - w)[:, None] * p0 + w[:, None] * p1
-    wc = w[carried][:, None]
-    p[carried, :2] = T_gap[carried, :2, 3] + (1 - wc) * off0 + wc * off1
     return transform_from_Rp(slerp_quat_matrices(q_cur[g0 - 1], q_cur[g1], w), p), carried
 
 
