@@ -256,3 +256,20 @@ def test_a_locate_that_hops_over_its_cube_is_no_circle_in_the_air() -> None:
     assert not unknown_spans(labels), [s.extra.get("unknown_why") for s in unknown_spans(labels)]
     (locate,) = [s for s in labels if s.skill == "locate"]
     assert winding(demo, locate.start, locate.end) < np.pi
+
+
+def test_a_long_slow_push_is_no_wave() -> None:
+    """Unseen-recordings bench, harsh noise at 8 Hz, seed 1789300: the last push, right,
+    takes 7 s; the noise turns its slow path 12.7 rad in all, more than push's threshold,
+    and it was marked a motion no skill explains. A wave turns again and again within a
+    few seconds: within any 3 s the push turns 8.6 rad, and the program is made."""
+    from handlfd.segmentation.unknown import TURN_WINDOW_S, turning
+
+    syn = synthesize("scenario4", seed=1789300, noise="harsh", hand_rate_hz=8)
+    demo = process(syn.recording).demonstration
+    labels = segment_demonstration(demo)
+    assert [s.skill for s in labels] == [s.skill for s in syn.labels]
+    assert not unknown_spans(labels), [s.extra.get("unknown_why") for s in unknown_spans(labels)]
+    push = labels.segments[-2]
+    assert push.skill == "push" and push.end - push.start > 2 * TURN_WINDOW_S
+    assert turning(demo, push.start, push.end) < load_templates(None).unknown.turning_above["push"]

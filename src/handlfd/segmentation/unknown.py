@@ -6,7 +6,8 @@ segmentation". Here every segment the segmenter cuts keeps its best skill, and i
 ``"unknown": true`` when
 
 - its path turns more than its skill's does (``turning``: the total change of direction
-  [rad] of the TCP's velocity while it moves faster than :data:`TURN_SPEED`): a skill is
+  [rad] of the TCP's velocity while it moves faster than :data:`TURN_SPEED`, the most
+  within any :data:`TURN_WINDOW_S`): a skill is
   a reach, a descent, a rise or a push, made of a few straight strokes, while a wave,
   a shake or a circle in the air turns again and again. (The templates see a segment
   time-normalised to a few samples per feature: an oscillation falls between them.), or
@@ -59,6 +60,10 @@ FloatArray = NDArray[np.float64]
 TURN_SPEED = 0.1
 #: The TCP's velocity is taken over this time [s] (a wave or a circle turns within it).
 TURN_STEP_S = 0.1
+#: The turning is the most within any stretch this long [s] (a wave, a shake or a circle turns
+#: again and again within it; a long slow push only sums its noise over a longer time:
+#: bench seed 1789300, harsh 8 Hz, a 7 s push turned 12.7 rad in all, 8.6 within 3 s).
+TURN_WINDOW_S = 3.0
 #: The quantile of the training segments' turning the thresholds start from, and the margin.
 TURN_QUANTILE = 0.99
 TURN_MARGIN = 1.5
@@ -165,7 +170,8 @@ class UnknownRule:
 
 
 def turning(demo: Demonstration, t0: float, t1: float) -> float:
-    """The total change of direction [rad] of the TCP's velocity over ``[t0, t1]`` s.
+    """The total change of direction [rad] of the TCP's velocity over ``[t0, t1]`` s, the
+    most within any :data:`TURN_WINDOW_S`.
 
     The velocity is the TCP's displacement per :data:`TURN_STEP_S` (the noise of the
     position estimate moves it less than a hand's motion in that time), counted where it
@@ -180,7 +186,13 @@ def turning(demo: Demonstration, t0: float, t1: float) -> float:
     if moving.sum() < 2:
         return 0.0
     u = v[moving] / speed[moving, None]
-    return float(np.arccos(np.clip((u[1:] * u[:-1]).sum(axis=1), -1.0, 1.0)).sum())
+    turns = np.arccos(np.clip((u[1:] * u[:-1]).sum(axis=1), -1.0, 1.0))
+    at = np.flatnonzero(moving)[1:] * step * dt  # each turn's time from t0
+    if at[-1] <= TURN_WINDOW_S:
+        return float(turns.sum())
+    summed = np.concatenate([[0.0], np.cumsum(turns)])
+    ends = np.searchsorted(at, at + TURN_WINDOW_S, side="right")
+    return float(np.max(summed[ends] - summed[: at.size]))
 
 
 def winding(demo: Demonstration, t0: float, t1: float) -> float:
