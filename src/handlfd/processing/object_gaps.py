@@ -149,6 +149,21 @@ def _carried_to_rest(
     return None
 
 
+def _rests_beside(
+    seen: tuple[FloatArray | None, FloatArray | None],
+    p_cur: FloatArray,
+    q_cur: FloatArray,
+    g0: int,
+    g1: int,
+) -> tuple[FloatArray, FloatArray]:
+    """Where an object rested before the gap ``[g0, g1)`` and after it (4 x 4 poses): as
+    ``seen`` (the half second beside the gap), else the track beside the gap (a smoothed fit
+    that, next to a long gap, already bends towards where the object is seen next)."""
+    T_a = seen[0] if seen[0] is not None else transform_from_pq(p_cur[g0 - 1], q_cur[g0 - 1])
+    T_b = seen[1] if seen[1] is not None else transform_from_pq(p_cur[g1], q_cur[g1])
+    return T_a, T_b
+
+
 def _levels(
     seen: tuple[FloatArray | None, FloatArray | None], p_cur: FloatArray, g0: int, g1: int
 ) -> tuple[float, float]:
@@ -336,16 +351,13 @@ def _pushed_in_gap(
     line to where it is seen next as far as the hand, at its offset where the stretch
     starts, has pushed it so far (never back with the hand as it lets go and draws back;
     scaled to end where it is seen next); height and orientation blended; before it (after
-    it) the object rests where it was seen last (next): ``seen``, as in :func:`moved_unseen`.
+    it) the object rests where it was seen last (next): :func:`_rests_beside`.
     None when the gap does not look so. (Bench seed 288201, harsh 4 Hz: a cube lost for the
     whole push followed the hand back 4 cm as it drew away, rested where the smoothed track
     bent into the gap, and its push was planned 2 cm short.)"""
     if g0 == 0 or g1 >= p_cur.shape[0]:
         return None
-    # Where it rested: as ``seen`` beside the gap, else the track there (a smoothed fit that
-    # bends into a long gap).
-    p0 = seen[0][:3, 3] if seen[0] is not None else p_cur[g0 - 1]
-    p1 = seen[1][:3, 3] if seen[1] is not None else p_cur[g1]
+    p0, p1 = (T[:3, 3] for T in _rests_beside(seen, p_cur, q_cur, g0, g1))
     if not (np.all(np.isfinite(p0)) and np.all(np.isfinite(p1))):
         return None
     if np.linalg.norm(p1[:2] - p0[:2]) <= MOVED_UNSEEN_M:
@@ -422,12 +434,9 @@ def moved_unseen(
     set-down's. None when the hand never reaches it
     (or, with ``lifted``, never lifts it above where it rested between the two).
 
-    Where it rested is ``seen`` (as seen in the half second beside the gap), else the track
-    beside the gap (which,
-    a smoothed fit next to a long gap, already bends towards where the object is seen next:
-    harsh noise, 2.4 cm low 0.17 s after the last observation, below the grasping hand)."""
-    T_a = seen[0] if seen[0] is not None else transform_from_pq(p_cur[g0 - 1], q_cur[g0 - 1])
-    T_b = seen[1] if seen[1] is not None else transform_from_pq(p_cur[g1], q_cur[g1])
+    Where it rested: :func:`_rests_beside` (the track beside a long gap bends: harsh noise,
+    2.4 cm low 0.17 s after the last observation, below the grasping hand)."""
+    T_a, T_b = _rests_beside(seen, p_cur, q_cur, g0, g1)
     if not (np.all(np.isfinite(T_a)) and np.all(np.isfinite(T_b))):
         return None
     p = T_tcp[g0:g1, :3, 3]
@@ -441,8 +450,7 @@ def moved_unseen(
         ok = (d < GRASP_NEAR_M) & (p[lo:hi, 2] < T[2, 3])
         if not ok.any():
             return None
-        first = int(np.argmax(ok))
-        run = first + (int(np.argmin(ok[first:])) if not ok[first:].all() else ok.size - first)
+        first, run = true_runs(ok)[0]
         z = p[lo + first : lo + run, 2]
         low = np.flatnonzero(z <= z.min() + HELD_LOW_M)
         return lo + first + int(low[-1] if last else low[0])
