@@ -214,9 +214,8 @@ def push_path(
     track = [p0[:2] - d[:2] * (contact_m + run_up_m), p1[:2] - d[:2] * aim_m]
     tall = [T for k, T in poses.items() if k != obj and T[2, 3] > PALM_LOW_M]
     R90 = R @ rot_z(np.pi / 2)
-    if _palm_clearance(R90, track, tall) > _palm_clearance(R, track, tall) and (
-        _palm_clearance(R, track, tall) < PALM_CLEARANCE_M
-    ):
+    across = _palm_clearance(R, track, tall)
+    if across < PALM_CLEARANCE_M and _palm_clearance(R90, track, tall) > across:
         R = R90
 
     def pose_at(xy: FloatArray) -> FloatArray:
@@ -309,8 +308,7 @@ def _palm_gap(R: FloatArray, xy: FloatArray, T_cube: FloatArray) -> float:
     corners are nearest; negative where they overlap). A cube turned against the palm
     reaches up to its half diagonal towards it (bench seed 1388101: the palm, 7 mm clear of
     a stacked cube as if the cube were square to it, knocked it off its stack)."""
-    yaw = np.arctan2(T_cube[1, 0], T_cube[0, 0])
-    cube_axes = np.array([[np.cos(yaw), np.sin(yaw)], [-np.sin(yaw), np.cos(yaw)]])
+    cube_axes = _footprint_axes(T_cube)
     palm_axes = R[:2, :2].T  # rows: the palm's across and along directions
     d = T_cube[:2, 3] - xy
     normals = np.concatenate([palm_axes, cube_axes])
@@ -342,10 +340,16 @@ PUSH_AGAIN_CLEAR_M = 0.004
 def footprint_gap(xy: FloatArray, T_cube: FloatArray) -> float:
     """How far [m] the point ``xy`` is from the 6 cm footprint of the cube at marker pose
     ``T_cube`` (0 inside it)."""
+    local = _footprint_axes(T_cube) @ (xy - T_cube[:2, 3])
+    return float(np.hypot(*np.maximum(np.abs(local) - CUBE_HALF_M, 0.0)))
+
+
+def _footprint_axes(T_cube: FloatArray) -> FloatArray:
+    """The directions (rows, 2 x 2) of the sides of the footprint of a cube at marker pose
+    ``T_cube`` (its yaw)."""
     yaw = np.arctan2(T_cube[1, 0], T_cube[0, 0])
     c, s = np.cos(yaw), np.sin(yaw)
-    local = np.array([[c, s], [-s, c]]) @ (xy - T_cube[:2, 3])
-    return float(np.hypot(*np.maximum(np.abs(local) - CUBE_HALF_M, 0.0)))
+    return np.array([[c, s], [-s, c]])
 
 
 def push_blocked(T: FloatArray, others: dict[int, FloatArray]) -> tuple[int, float] | None:
