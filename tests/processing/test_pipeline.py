@@ -27,6 +27,12 @@ def _interp(t_new, t, x):
     return np.stack([np.interp(t_new, t, x[:, c]) for c in range(x.shape[1])], axis=1)
 
 
+def _object_and_truth(demo, syn, marker: int):  # type: ignore[no-untyped-def]
+    """The index of ``marker`` in ``demo``, and its true positions at ``demo``'s times."""
+    kt = list(syn.truth.object_ids).index(marker)
+    return demo.object_index(marker), _interp(demo.t, syn.truth.t, syn.truth.p_ref_obj[:, kt])
+
+
 @pytest.mark.parametrize("noise", ["realistic", "harsh"])
 def test_no_orientation_jumps(noise) -> None:
     for scenario, seed, rate in (("scenario2", 31, 10.0), ("scenario4", 32, 30.0)):
@@ -259,8 +265,7 @@ def test_a_cube_moved_while_its_marker_was_lost_follows_the_hand(
     both places and its median put the cube at one of them all along (37 cm off here)."""
     syn = synthesize(scenario, seed=seed, noise="harsh", hand_rate_hz=rate)
     demo = process(syn.recording).demonstration
-    k, kt = demo.object_index(marker), list(syn.truth.object_ids).index(marker)
-    truth = _interp(demo.t, syn.truth.t, syn.truth.p_ref_obj[:, kt])
+    k, truth = _object_and_truth(demo, syn, marker)
     err = np.linalg.norm(demo.p_ref_obj[:, k] - truth, axis=1)
     assert np.percentile(err, 95) < 0.03 and err.max() < 0.04
     assert (demo.obj_source[:, k] == SOURCE_HAND).any()
@@ -395,8 +400,7 @@ def test_a_cube_lost_before_the_hand_reaches_it_is_carried_not_moved_ahead() -> 
     stamps = syn.recording.frame_t[:, 4]
     assert not np.any((stamps > 1.2) & (stamps < 5.1))  # lost from 1.2 s to 5.1 s
     demo = process(syn.recording).demonstration
-    k, kt = demo.object_index(4), list(syn.truth.object_ids).index(4)
-    truth = _interp(demo.t, syn.truth.t, syn.truth.p_ref_obj[:, kt])
+    k, truth = _object_and_truth(demo, syn, 4)
     error = np.linalg.norm(demo.p_ref_obj[:, k] - truth, axis=1)
     assert np.nanmax(error[demo.t < 2.0]) < 0.015  # where it rests until the hand is there
     carry = (demo.t > 3.5) & (demo.t < 4.5)
@@ -440,8 +444,7 @@ def test_a_cube_seen_once_before_a_long_gap_is_still_moved_by_the_hand() -> None
     stamps = syn.recording.frame_t[:, 5]
     assert not np.any((stamps > 0.75) & (stamps < 4.75))
     demo = process(syn.recording).demonstration
-    k, kt = demo.object_index(5), list(syn.truth.object_ids).index(5)
-    truth = _interp(demo.t, syn.truth.t, syn.truth.p_ref_obj[:, kt])
+    k, truth = _object_and_truth(demo, syn, 5)
     error = np.linalg.norm(demo.p_ref_obj[:, k] - truth, axis=1)
     assert np.nanmax(error[demo.t < 2.0]) < 0.015  # at rest where it was
     assert np.all(demo.obj_source[(demo.t > 3.5) & (demo.t < 4.3), k] == SOURCE_HAND)
@@ -492,7 +495,16 @@ def test_flipped_orientations_by_a_gap_keep_their_positions(seed: int) -> None:
     )
 
 
-def test_a_cube_picked_and_stacked_unseen_is_carried_where_the_fingers_hold_it() -> None:
+@pytest.fixture(scope="module")
+def harsh_288201():  # type: ignore[no-untyped-def]
+    """Unseen-recordings bench seed 288201 (harsh noise at 4 Hz, scenario 3), processed."""
+    syn = synth_cached("scenario3", 288201, "harsh", 4.0)
+    return syn, process(syn.recording).demonstration
+
+
+def test_a_cube_picked_and_stacked_unseen_is_carried_where_the_fingers_hold_it(
+    harsh_288201,
+) -> None:
     """Harsh noise at 4 Hz, seed 288201 of the unseen-recordings bench: cube 3's marker is
     lost from before the grasp until after the stack. The hand-to-cube offsets of the fill
     were read where the TCP passed nearest the marker (the top face), as it came down
@@ -501,12 +513,10 @@ def test_a_cube_picked_and_stacked_unseen_is_carried_where_the_fingers_hold_it()
     Where the TCP is lowest at the cube, the fingers hold it."""
     from handlfd.segmentation.api import segment_demonstration
 
-    syn = synthesize("scenario3", seed=288201, noise="harsh", hand_rate_hz=4)
+    syn, demo = harsh_288201
     stamps = syn.recording.frame_t[:, 3]
     assert not np.any((stamps > 1.7) & (stamps < 5.2))  # lost from 1.7 s to 5.2 s
-    demo = process(syn.recording).demonstration
-    k, kt = demo.object_index(3), list(syn.truth.object_ids).index(3)
-    truth = _interp(demo.t, syn.truth.t, syn.truth.p_ref_obj[:, kt])
+    k, truth = _object_and_truth(demo, syn, 3)
     carry = (demo.t > 2.8) & (demo.t < 3.8)  # carried at 13 cm, then set down
     assert np.all(demo.obj_source[carry, k] == SOURCE_HAND)
     assert np.max(np.abs(demo.p_ref_obj[carry, k, 2] - truth[carry, 2])) < 0.015
@@ -514,18 +524,16 @@ def test_a_cube_picked_and_stacked_unseen_is_carried_where_the_fingers_hold_it()
     assert [s.skill for s in labels.segments] == [s.skill for s in syn.labels.segments]
 
 
-def test_a_cube_pushed_unseen_does_not_follow_the_hand_back() -> None:
+def test_a_cube_pushed_unseen_does_not_follow_the_hand_back(harsh_288201) -> None:
     """The same recording: cube 6 is lost for the whole push (5.9 s to 9.6 s). Its fill
     followed the hand back 4 cm as the hand let go and drew away, then rested where the
     smoothed track bent into the gap, 2 cm short of where it is seen next: the push was
     planned 2 cm short. It is pushed along the line to where it is seen resting, never
     back, and rests there."""
-    syn = synthesize("scenario3", seed=288201, noise="harsh", hand_rate_hz=4)
+    syn, demo = harsh_288201
     stamps = syn.recording.frame_t[:, 6]
     assert not np.any((stamps > 5.9) & (stamps < 9.6))
-    demo = process(syn.recording).demonstration
-    k, kt = demo.object_index(6), list(syn.truth.object_ids).index(6)
-    truth = _interp(demo.t, syn.truth.t, syn.truth.p_ref_obj[:, kt])
+    k, truth = _object_and_truth(demo, syn, 6)
     lost = (demo.t > 5.9) & (demo.t < 9.6)
     xy = demo.p_ref_obj[lost, k, :2]
     along = (truth[-1, :2] - truth[0, :2]) / np.linalg.norm(truth[-1, :2] - truth[0, :2])
