@@ -164,3 +164,40 @@ def test_a_grasp_out_of_reach_stops_the_task_with_a_sentence_naming_the_step() -
         rf"step {second + 1} \(pick up cube {cube}\): the .* is out of the arm's reach", message
     ), message
     assert "\n" not in message and "--base" in message
+
+
+def test_a_push_whose_run_up_is_out_of_reach_comes_down_nearer_the_cube() -> None:
+    from handlfd.simulation.paths import PUSH_SHORT_RUN_UP_M, behind_contact_m
+
+    program = _program("push@A", seed=44)
+    (full,) = [ph for ph in plan_program(program) if ph.name == "push"]
+    assert full.goal is not None and full.found is not None and full.object is not None
+    low = full.T[:, 2, 3] <= full.T[:, 2, 3].min() + 1e-6
+    behind = behind_contact_m(full.T, full.found[full.object], full.goal)
+    start = int(np.flatnonzero(low)[0])  # where the 4 cm run-up comes down
+    assert behind[start] > 0.03
+    # A base ahead of the push, as far as leaves the run-up's start 15 mm out of reach.
+    d = full.goal[:2, 3] - full.found[full.object][:2, 3]
+    d /= np.linalg.norm(d)
+    for s in np.arange(0.3, 1.2, 0.001):
+        base = tuple(full.goal[:2, 3] + s * d)
+        if (
+            reach_margins(
+                full.T[start : start + 1, :3, 3], full.T[start : start + 1, :3, :3], base
+            )[0]
+            < -0.015
+        ):
+            break
+    margins = reach_margins(full.T[:, :3, 3], full.T[:, :3, :3], base)
+    assert margins[low & (behind <= PUSH_SHORT_RUN_UP_M)].min() > 0.005  # the cube in reach
+
+    phases = plan_program(program, base_xy=base)  # before: "the push is out of the arm's reach"
+    (push,) = [ph for ph in phases if ph.name == "push"]
+    low = push.T[:, 2, 3] <= push.T[:, 2, 3].min() + 1e-6
+    assert behind_contact_m(push.T, full.found[full.object], full.goal)[low].max() < 0.01
+    assert reach_margins(push.T[low, :3, 3], push.T[low, :3, :3], base).min() >= 0
+    yaw = float(np.arctan2(-d[1], -d[0]))
+    result = simulate_program(program, scene=SceneConfig(base_xyz=(*base, 0.0), base_yaw=yaw))
+    assert result.success, result.objects
+    error = result.objects[str(full.object)]["error_m"]
+    assert error < 0.01, result.objects

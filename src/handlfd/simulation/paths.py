@@ -165,6 +165,15 @@ def _push_contact_m(T: FloatArray, d: FloatArray) -> float:
     )
 
 
+def behind_contact_m(T: FloatArray, T0: FloatArray, T1: FloatArray) -> FloatArray:
+    """How far [m] behind where the fingers meet the cube (along the push from marker pose
+    ``T0`` to ``T1``) each TCP pose (n, 4, 4) is; negative: past it."""
+    d = np.append(T1[:2, 3] - T0[:2, 3], 0.0)
+    d /= max(float(np.linalg.norm(d)), 1e-9)
+    contact = T0[:3, 3] - d * _push_contact_m(T0, d)
+    return np.asarray((contact - T[:, :3, 3]) @ d, dtype=np.float64)
+
+
 #: How long [s] a push holds its end before backing off: against the cube the arm lagged
 #: its commands by 2 mm at the end (and the cube was as much short); held, by 1 mm.
 PUSH_HOLD_S = 0.3

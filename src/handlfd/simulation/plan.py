@@ -34,6 +34,7 @@ from handlfd.simulation.paths import (
     _p2p,
     _p2p_speed,
     _transit,
+    behind_contact_m,
     gripper_grasp,
     onto_goal,
     push_blocked,
@@ -120,12 +121,17 @@ class Phase:
 
     def required(self) -> NDArray[np.bool_]:
         """The poses (n,) that must be reached where planned, or the skill is not done: a
-        descent, grasp, release, and a push at pushing height (its way there may move)."""
+        descent, grasp, release, and a push at pushing height (its way there may move) but
+        for a run-up longer than the short one (the plan may come down nearer the cube)."""
         n = self.T.shape[0]
         if self.name in ("grasp", "release") or self.name.endswith(" descent"):
             return np.ones(n, bool)
         if self.name == "push":
-            return self.T[:, 2, 3] <= PUSH_HEIGHT_M + 1e-6
+            low = self.T[:, 2, 3] <= PUSH_HEIGHT_M + 1e-6
+            if self.goal is None or self.found is None or self.object not in self.found:
+                return low
+            behind = behind_contact_m(self.T, self.found[self.object], self.goal)
+            return low & (behind <= PUSH_SHORT_RUN_UP_M + 1e-3)
         return np.zeros(n, bool)
 
 
@@ -478,8 +484,11 @@ class _ProgramPlanner:
         T0, T1 = poses[obj], self.states[i + 1].poses[obj]
         others = {k: T for k, T in poses.items() if k != obj}
         pushed = push_path(self.current, T0, T1, poses, obj)
-        if pushed is not None and push_blocked(pushed[1], others) is not None:
-            # Another cube where the fingers come down behind this one: a short run-up.
+        if pushed is not None and (
+            push_blocked(pushed[1], others) is not None or not self._low_in_reach(pushed[1])
+        ):
+            # Another cube, or the arm's reach, where the fingers come down behind this
+            # one: a short run-up.
             short = push_path(self.current, T0, T1, poses, obj, PUSH_SHORT_RUN_UP_M)
             if short is not None and push_blocked(short[1], others) is None:
                 pushed = short
@@ -489,6 +498,16 @@ class _ProgramPlanner:
                 Phase("push", tt, TT, self.gripper, object=obj, goal=T1, found=dict(poses))
             )
             self.current = TT[-1]
+
+    def _low_in_reach(self, T: FloatArray) -> bool:
+        """Whether the poses (n, 4, 4) at pushing height are in the arm's reach (True
+        without a base)."""
+        low = T[:, 2, 3] <= PUSH_HEIGHT_M + 1e-6
+        return (
+            self.base_xy is None
+            or not low.any()
+            or (reach_margin(T[low, :3, 3], T[low, :3, :3], self.base_xy) >= 0)
+        )
 
     def _locate(self, i: int, step: Any) -> None:
         """``locate``: the demonstrated glide in the object's frame, clear of the cubes."""
