@@ -138,11 +138,12 @@ def test_a_cube_turned_to_its_push_is_met_where_its_footprint_reaches(turn_deg: 
     assert final.error_m <= PUSH_TOL_M and final.corrections <= 1, result.events
 
 
-def test_a_push_again_that_would_knock_a_stack_is_not_made_the_cube_is_set_down() -> None:
+def test_a_push_again_beside_a_stack_turns_the_palm_clear_of_it() -> None:
     """Flickering markers, seed 297200: the push of cube 6 ends 12.8 mm off, towards the
-    stack of cube 5 on cube 1; pushed again from that side, the fingers knocked cube 5 off
-    the stack (16 cm off). The push is left out and said why; the cube is picked up and set
-    down on its target instead (it was left 14 mm off), the stack untouched."""
+    stack of cube 5 on cube 1; pushed again from that side with the palm across the push,
+    the palm knocked cube 5 off the stack (16 cm off); then the push again was left out and
+    the cube set down on its target instead. With the palm turned where it clears the stack
+    (PALM_TURNS), the push again is made, and the stack stays."""
     from dataclasses import replace
 
     from handlfd.segmentation.api import segment_demonstration
@@ -159,12 +160,11 @@ def test_a_push_again_that_would_knock_a_stack_is_not_made_the_cube_is_set_down(
     demo = process(syn.recording).demonstration
     labels = segment_demonstration(demo)
     result = simulate(demo, labels)
-    blocked = [e for e in result.events if isinstance(e, CorrectionBlocked)]
-    assert blocked and blocked[0].object == 6 and "cube 5" in blocked[0].reason
-    placed = [e for e in result.events if isinstance(e, CorrectivePlace)]
-    assert [e.object for e in placed] == [6] and placed[0].t >= blocked[0].t
+    assert not [e for e in result.events if isinstance(e, CorrectionBlocked)], result.events
+    pushed = [e for e in result.events if isinstance(e, CorrectivePush)]
+    assert [e.object for e in pushed] == [6], result.events
     final = [e for e in result.events if isinstance(e, PushResult) and e.object == 6][-1]
-    assert final.error_m <= PUSH_TOL_M
+    assert final.error_m <= PUSH_TOL_M and final.corrections == 1
     assert result.objects["5"]["error_m"] < 0.01 and result.success
 
 
@@ -258,6 +258,48 @@ def test_the_palm_keeps_clear_of_a_stacked_cube_turned_against_it() -> None:
             assert found is not None and found[0] == 2 and found[1] == pytest.approx(gap, abs=1e-9)
 
 
+def test_a_push_beside_a_stack_turns_the_palm_to_where_it_clears_it() -> None:
+    """Unseen-recordings bench, realistic noise at 15 Hz, seed 2086101: cube 6 is pushed
+    5.5 cm past the stack of cube 2 on cube 5. Across the push the palm clips the stack
+    (30 mm into it), along it too (8 mm): turned along, the palm knocked cube 2 off. Turned
+    45 degrees (the fingers' edge on the push's line) it is 5 mm clear; with the short
+    run-up too, the palm comes down farther from the stack and clears it by 15 mm or more."""
+    from handlfd.geometry import rot_z, transform_from_Rp
+    from handlfd.simulation.paths import (
+        PALM_CLEARANCE_M,
+        PALM_TURNS,
+        _fingers_ahead_m,
+        _palm_gap,
+        push_blocked,
+        push_path,
+    )
+
+    def cube(x: float, y: float, z: float, yaw_deg: float) -> np.ndarray:
+        return transform_from_Rp(rot_z(np.radians(yaw_deg)), np.array([x, y, z]))
+
+    poses = {
+        2: cube(0.212, -0.1307, 0.1195, 51.2),
+        5: cube(0.2121, -0.1289, 0.0595, -24.5),
+        6: cube(0.3411, -0.1996, 0.0594, 24.2),
+    }
+    goal = cube(0.3957, -0.2017, 0.0594, 35.0)
+    above = transform_from_Rp(np.diag([1.0, -1.0, -1.0]), np.array([0.212, -0.131, 0.19]))
+    tt, T = push_path(above, poses[6], goal, poses, 6)  # type: ignore[misc]
+    others = {k: v for k, v in poses.items() if k != 6}
+    assert push_blocked(T, others) is None
+    low = T[:, 2, 3] <= T[:, 2, 3].min() + 1e-6
+    gaps = [_palm_gap(Tk[:3, :3], Tk[:2, 3], poses[2]) for Tk in T[low]]
+    assert min(gaps) >= PALM_CLEARANCE_M, min(gaps)
+    assert np.linalg.norm(T[low][0, :2, 3] - poses[6][:2, 3]) < 0.08  # the short run-up
+    # Turned 45 degrees: the fingers reach 5 mm farther ahead, and the push ends as far
+    # behind the goal as much sooner.
+    turn = PALM_TURNS[2]
+    assert _fingers_ahead_m(turn) == pytest.approx(0.012 * (np.sqrt(2) - 1))
+    d = (goal[:2, 3] - poses[6][:2, 3]) / np.linalg.norm(goal[:2, 3] - poses[6][:2, 3])
+    across = np.cross([0.0, 0.0, 1.0], np.append(d, 0.0))[:2]
+    assert abs(T[low][0, :2, 1] @ across) == pytest.approx(np.cos(turn), abs=1e-9)
+
+
 def test_a_corrective_push_beside_a_turned_stacked_cube_leaves_the_stack_standing() -> None:
     """Unseen-recordings bench, harsh noise at 4 Hz, seed 1388101: the push of cube 1 ends
     7.7 mm off, the stack of cube 2 (turned 112 degrees) on cube 4 beside it. The corrective
@@ -272,4 +314,17 @@ def test_a_corrective_push_beside_a_turned_stacked_cube_leaves_the_stack_standin
     final = [e for e in result.events if isinstance(e, PushResult) and e.object == 1][-1]
     assert final.error_m <= PUSH_TOL_M and final.corrections >= 1, result.events
     assert result.objects["2"]["error_m"] < 0.01 and result.objects["4"]["error_m"] < 0.01
+    assert result.success, result.objects
+
+
+def test_a_push_past_a_stack_leaves_it_standing() -> None:
+    """The recording of seed 2086101 (realistic noise at 15 Hz), segmented and reproduced:
+    the palm pushing cube 6 past the stack knocked cube 2 off it (95 mm off)."""
+    from handlfd.segmentation.api import segment_demonstration
+    from handlfd.workflow import simulate
+
+    syn = synthesize("scenario2", seed=2086101, noise="realistic", hand_rate_hz=15)
+    demo = process(syn.recording).demonstration
+    result = simulate(demo, segment_demonstration(demo))
+    assert result.objects["2"]["error_m"] < 0.01, result.objects
     assert result.success, result.objects

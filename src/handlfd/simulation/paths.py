@@ -3,6 +3,8 @@ the gripper's geometry against the cubes, generated rises made safe."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -174,6 +176,20 @@ def behind_contact_m(T: FloatArray, T0: FloatArray, T1: FloatArray) -> FloatArra
     return np.asarray((contact - T[:, :3, 3]) @ d, dtype=np.float64)
 
 
+#: The palm's turns [rad] from across the push, in the order tried: with a face of the
+#: closed fingers square to the push, then with their edge on its line (the fingers reach
+#: :func:`_fingers_ahead_m` farther ahead; meeting the cube off its line, they would turn it).
+PALM_TURNS = (0.0, np.pi / 2, np.pi / 4, 3 * np.pi / 4)
+#: Half the width [m] of the closed fingers' square.
+FINGERS_HALF_M = 0.012
+
+
+def _fingers_ahead_m(turn: float) -> float:
+    """How much farther ahead [m] the closed fingers reach, turned ``turn`` from square to
+    the push (up to their half diagonal, 5 mm more, turned 45 degrees)."""
+    return FINGERS_HALF_M * (abs(np.cos(turn)) + abs(np.sin(turn)) - 1.0)
+
+
 #: How long [s] a push holds its end before backing off: against the cube the arm lagged
 #: its commands by 2 mm at the end (and the cube was as much short); held, by 1 mm.
 PUSH_HOLD_S = 0.3
@@ -198,7 +214,8 @@ def push_path(
     run_up_m: float = 0.04,
 ) -> tuple[FloatArray, FloatArray] | None:
     """The TCP path (t, T) that pushes cube ``obj`` from its marker pose ``T0`` to ``T1``:
-    over to ``run_up_m`` behind it, down, onto its face, along the displacement, held there
+    over to ``run_up_m`` behind it (:data:`PUSH_SHORT_RUN_UP_M` where the palm would clip a
+    tall neighbour at every turn otherwise), down, onto its face, along the displacement, held there
     (:data:`PUSH_HOLD_S`), and back off it (three quarters of the run-up).
 
     Closed vertical fingers with their flat side facing the push, in contact with the cube
@@ -208,8 +225,8 @@ def push_path(
     correction; met at its corner, a turned cube turns towards the fingers and fell short
     by up to 1 cm: the push ends halfway between the corner's and a face's contact distance
     (:func:`_push_aim_m`), and a correction (:data:`PUSH_TOL_M`) makes up the rest. The
-    palm turned along the push when across it would clip a tall neighbour. None when there
-    is nothing to push (under 5 mm).
+    palm turned (:data:`PALM_TURNS`) where across the push it would clip a tall neighbour.
+    None when there is nothing to push (under 5 mm).
     """
     p0, p1 = T0[:3, 3], T1[:3, 3]
     if np.linalg.norm(p1[:2] - p0[:2]) <= 0.005:
@@ -217,15 +234,24 @@ def push_path(
     d = np.append((p1[:2] - p0[:2]) / np.linalg.norm(p1[:2] - p0[:2]), 0.0)
     contact_m = _push_contact_m(T0, d)
     aim_m = _push_aim_m(contact_m)
-    R = rotation_from_zy(np.array([0.0, 0.0, -1.0]), np.cross([0.0, 0.0, 1.0], d))
-    # The closed fingers are square; the palm is long. Turn the palm along the push
-    # when across it would clip a tall neighbour (a stack beside the path).
-    track = [p0[:2] - d[:2] * (contact_m + run_up_m), p1[:2] - d[:2] * aim_m]
+    R_across = rotation_from_zy(np.array([0.0, 0.0, -1.0]), np.cross([0.0, 0.0, 1.0], d))
+    # The closed fingers are square; the palm is long. The palm across the push unless it
+    # would clip a tall neighbour (a stack beside the path): then the first turn of
+    # PALM_TURNS that clears it, with this run-up, else with the short one; or the one
+    # that keeps the farthest from it.
     tall = [T for k, T in poses.items() if k != obj and T[2, 3] > PALM_LOW_M]
-    R90 = R @ rot_z(np.pi / 2)
-    across = _palm_clearance(R, track, tall)
-    if across < PALM_CLEARANCE_M and _palm_clearance(R90, track, tall) > across:
-        R = R90
+    best = None
+    for run_up, turn in itertools.product((run_up_m, PUSH_SHORT_RUN_UP_M), PALM_TURNS):
+        R, extra = R_across @ rot_z(turn), _fingers_ahead_m(turn)
+        track = [p0[:2] - d[:2] * (contact_m + extra + run_up), p1[:2] - d[:2] * (aim_m + extra)]
+        gap = _palm_clearance(R, track, tall)
+        if best is None or gap > best[0]:
+            best = (gap, R, extra, run_up)
+        if gap >= PALM_CLEARANCE_M:
+            break
+    assert best is not None
+    _, R, extra, run_up_m = best
+    contact_m, aim_m = contact_m + extra, aim_m + extra
 
     def pose_at(xy: FloatArray) -> FloatArray:
         return transform_from_Rp(R, np.array([xy[0], xy[1], PUSH_HEIGHT_M]))
@@ -328,7 +354,7 @@ def _palm_gap(R: FloatArray, xy: FloatArray, T_cube: FloatArray) -> float:
 
 #: The closed fingers reach this far [m] from the TCP axis (half their 2.4 cm square's
 #: diagonal) and 1.5 cm below the TCP; the palm's underside is 6.5 cm above it.
-FINGERS_REACH_M = 0.012 * np.sqrt(2)
+FINGERS_REACH_M = FINGERS_HALF_M * np.sqrt(2)
 
 
 FINGERTIPS_BELOW_TCP_M = 0.015
