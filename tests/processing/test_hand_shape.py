@@ -46,6 +46,27 @@ def test_palm_frames_follow_the_palm_and_drop_a_displaced_point() -> None:
     np.testing.assert_allclose(rel, np.broadcast_to(rel[0], rel.shape), atol=1e-9)
 
 
+def test_a_palm_half_displaced_takes_the_half_its_neighbours_agree_with() -> None:
+    t, kp, R, _ = _hand()
+    clean = kp.copy()
+    # Index, ring and little MCP displaced 5-8 cm in one sample (a deformed estimate):
+    # three of the six palm points fit many wrong poses within 2 cm; the samples beside
+    # it say which three are the palm.
+    kp[40, [5, 13, 17]] += np.array([[0.07, -0.03, 0.0], [0.0, 0.05, 0.03], [-0.04, 0.0, 0.06]])
+    # Four of six off: no pose rather than a guess.
+    kp[60, [1, 5, 9, 13]] += np.array(
+        [[0.0, 0.06, 0.03], [0.05, 0.0, -0.04], [-0.06, 0.03, 0.0], [0.0, -0.05, 0.05]]
+    )
+    frames = palm_frames(kp)
+    assert frames is not None
+    assert np.isnan(frames.o[60]).all() and np.isnan(frames.R[60]).all()
+    keep = np.arange(90) != 60
+    rel = np.einsum("nji,njk->nik", R, frames.R)
+    np.testing.assert_allclose(rel[keep], np.broadcast_to(rel[0], rel[keep].shape), atol=1e-9)
+    placed = np.einsum("nij,mj->nmi", frames.R, frames.template) + frames.o[:, None]
+    np.testing.assert_allclose(placed[keep], clean[keep][:, list(frames.palm)], atol=1e-9)
+
+
 def test_the_temporal_test_finds_a_burst_but_not_fingers_closing() -> None:
     grip = np.concatenate([np.zeros(30), np.linspace(0, 1, 15), np.ones(45)])  # 0.5 s closing
     t, kp, _, _ = _hand(grip=grip)

@@ -296,7 +296,8 @@ def test_a_cube_carried_out_of_sight_to_the_end_is_set_down_where_the_hand_took_
 def test_a_cube_lost_while_being_pushed_follows_the_hand_until_seen_again() -> None:
     """Harsh noise at 4 Hz, seed 88101: cube 5's marker is lost 0.4 s into the push and seen
     again 2.6 s later 11 cm on, at rest. The hand stays beside it and below its top: it was
-    pushed (the gap was left missing and the push read as a locate of another cube)."""
+    pushed (the gap was left missing and the push read as a locate of another cube). Where
+    the hand has pushed it to where it is seen at rest, it rests there."""
     syn = synthesize("scenario2", seed=88101, noise="harsh", hand_rate_hz=4)
     demo = process(syn.recording).demonstration
     k, kt = demo.object_index(5), list(syn.truth.object_ids).index(5)
@@ -310,7 +311,11 @@ def test_a_cube_lost_while_being_pushed_follows_the_hand_until_seen_again() -> N
     )
     err = np.linalg.norm(demo.p_ref_obj[gap, k, :2] - truth[:, :2], axis=1)
     assert np.median(err) < 0.02 and err.max() < 0.04, err
-    assert (demo.obj_source[gap, k] == SOURCE_HAND).all()
+    moving = np.linalg.norm(np.gradient(truth[:, :2], demo.t[gap], axis=0), axis=1) > 0.01
+    assert moving.sum() > 0.5 * moving.size
+    source = demo.obj_source[gap, k]
+    assert (source[moving] == SOURCE_HAND).all()
+    assert np.isin(source, [SOURCE_HAND, SOURCE_RESTING]).all()
 
 
 def test_a_cube_lost_as_the_hand_slows_to_stack_it_is_carried_to_the_stack() -> None:
@@ -540,3 +545,24 @@ def test_a_cube_pushed_unseen_does_not_follow_the_hand_back(harsh_288201) -> Non
     assert np.all(np.diff(xy @ along) >= -1e-9)  # never back towards the hand
     rest = (demo.t > 8.5) & (demo.t < 9.6)  # pushed, the hand gone
     assert np.max(np.linalg.norm(demo.p_ref_obj[rest, k, :2] - truth[rest, :2], axis=1)) < 0.01
+
+
+def test_a_hand_estimate_with_half_its_palm_deformed_is_bridged_not_fitted() -> None:
+    """Harsh noise at 4 Hz, seed 1688300 of the unseen-recordings bench: at 8.78 s, as the
+    hand holds cube 3, the index, ring and little MCP are estimated 6-8 cm off (the middle
+    MCP 2 cm). Three of the six palm points fit a wrong pose within 2 cm: the smoothed
+    hand rose 8 cm above the truth and moved 6 cm aside, the carry turned like a wave and
+    was marked unknown. With no majority of its palm agreeing, the sample has no palm pose:
+    the hand is bridged from the samples beside it."""
+    from handlfd.segmentation.api import segment_demonstration
+
+    syn = synth_cached("scenario4", 1688300, "harsh", 4.0)
+    demo = process(syn.recording).demonstration
+    grasp = (demo.t > 7.9) & (demo.t < 9.2)
+    truth = np.stack(
+        [np.interp(demo.t, syn.truth.t, syn.truth.p_ref_tcp[:, c]) for c in range(3)], axis=1
+    )
+    assert np.max(np.linalg.norm(demo.p_ref_tcp[grasp] - truth[grasp], axis=1)) < 0.03
+    labels = segment_demonstration(demo)
+    assert [s.skill for s in labels.segments] == [s.skill for s in syn.labels.segments]
+    assert not any(s.unknown for s in labels.segments)

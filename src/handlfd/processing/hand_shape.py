@@ -6,7 +6,10 @@ in the fingertips (the TCP is two of them). A hand is not 21 free points:
 1. **Palm pose.** The wrist and the MCPs (and the thumb's CMC) hardly move
    against each other. A template of them (their Procrustes mean) is fitted to
    every sample (weighted Kabsch), a point more than :data:`PALM_OUTLIER_M` off
-   the fit dropped: the palm pose ``(R, o)``.
+   the fit dropped: the palm pose ``(R, o)``. Where half or more of a sample's
+   points are off, or all but three, its own points cannot tell which are the
+   palm (three fit many wrong poses): the pose interpolated between the samples
+   beside it picks them, or the sample has no pose (bridged by the smoothing).
 2. **Temporal test in the palm frame.** In the palm frame a keypoint moves only
    as its finger bends: slowly against the estimator's faults. A keypoint more
    than ``max(hand_outlier_m, 4 robust std)`` away from its running median over
@@ -45,7 +48,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from handlfd.geometry import matrix_from_quat, quat_from_matrix
+from handlfd.geometry import matrix_from_quat, quat_from_matrix, slerp_matrices
 from handlfd.processing.rotations import quat_continuity
 from handlfd.processing.running import running_median
 from handlfd.processing.smoothing import whittaker
@@ -58,6 +61,9 @@ BoolArray = NDArray[np.bool_]
 PALM = (WRIST, 1, 5, MIDDLE_MCP, RING_MCP, PINKY_MCP)
 #: A palm keypoint this far [m] off the fitted palm is not used for its pose.
 PALM_OUTLIER_M = 0.02
+#: A palm point this near [m] the pose the samples beside predict is the palm's, where the
+#: sample's own points split (:func:`palm_frames`).
+PALM_PRIOR_M = 0.03
 #: The palm points a pose is fitted to span at least this much [m] across their widest line.
 PALM_MIN_SPREAD_M = 0.01
 #: Weight of the palm points borrowed from the nearest full pose (a seen one weighs 1).
@@ -163,6 +169,12 @@ def palm_frames(kp: FloatArray) -> PalmFrames | None:
         rows = np.flatnonzero(fit)[off]
         w[rows, worst[off]] = 0.0
         rejected += int(off.sum())
+    # Half or more of a sample's palm points off its fit, or all but three: which points
+    # are the palm, its own cannot tell (three fit many wrong poses within 2 cm); the poses
+    # beside it can (below).
+    kept, seen_n = w.sum(axis=1), ok.sum(axis=1)
+    split = (2 * kept <= seen_n) | ((kept == 3) & (seen_n > 3))
+    w[split] = 0.0
     # Three or more points, and not in a row (the MCPs alone are: the turn about their line
     # would be anyone's guess).
     fit = (w.sum(axis=1) >= 3) & (_spread(template, w) > PALM_MIN_SPREAD_M)
@@ -173,6 +185,7 @@ def palm_frames(kp: FloatArray) -> PalmFrames | None:
         R_all[fit], o_all[fit] = last[1][keep], last[2][keep]
     else:
         R_all[fit], o_all[fit] = kabsch(template, pts[fit], w[fit])
+    _split_by_neighbours(template, pts, ok, np.flatnonzero(split), R_all, o_all, fit)
     # Two points, or points in a row: the turn the seen points leave open is borrowed from
     # the nearest sample with a full pose (its missing points, placed on the seen ones'
     # centroid, join the fit with a small weight).
@@ -191,6 +204,41 @@ def palm_frames(kp: FloatArray) -> PalmFrames | None:
         aug = np.where(ww[..., None] > 0, pts[rows], borrowed)
         R_all[rows], o_all[rows] = kabsch(template, aug, np.where(ww > 0, 1.0, BORROWED_WEIGHT))
     return PalmFrames(R_all, o_all, template, palm, rejected)
+
+
+def _split_by_neighbours(
+    template: FloatArray,
+    pts: FloatArray,
+    seen: BoolArray,
+    rows: NDArray[np.int64],
+    R_all: FloatArray,
+    o_all: FloatArray,
+    good: BoolArray,
+) -> None:
+    """Poses, in place, for the samples ``rows`` whose palm points split (half or more off
+    their own fit): the pose interpolated between the good samples beside each predicts
+    where the palm is; the points within :data:`PALM_PRIOR_M` of it, three or more and not
+    in a row, are fitted, kept when none is :data:`PALM_OUTLIER_M` off. Else no pose."""
+    at = np.flatnonzero(good)
+    if rows.size == 0 or at.size == 0:
+        return
+    k = np.searchsorted(at, rows)
+    before, after = at[np.clip(k - 1, 0, at.size - 1)], at[np.clip(k, 0, at.size - 1)]
+    s = np.clip((rows - before) / np.maximum(after - before, 1), 0.0, 1.0)
+    R_pred = slerp_matrices(R_all[before], R_all[after], s)
+    o_pred = o_all[before] + s[:, None] * (o_all[after] - o_all[before])
+    pred = np.einsum("nij,mj->nmi", R_pred, template) + o_pred[:, None]
+    obs = np.nan_to_num(pts[rows])
+    near = seen[rows] & (np.linalg.norm(obs - pred, axis=2) <= PALM_PRIOR_M)
+    w = near.astype(np.float64)
+    use = (w.sum(axis=1) >= 3) & (_spread(template, w) > PALM_MIN_SPREAD_M)
+    if not use.any():
+        return
+    R, o = kabsch(template, pts[rows[use]], w[use])
+    fitted = np.einsum("nij,mj->nmi", R, template) + o[:, None]
+    res = np.linalg.norm(obs[use] - fitted, axis=2) * w[use]
+    agree = res.max(axis=1) <= PALM_OUTLIER_M
+    R_all[rows[use][agree]], o_all[rows[use][agree]] = R[agree], o[agree]
 
 
 def to_palm(frames: PalmFrames, kp: FloatArray) -> FloatArray:
