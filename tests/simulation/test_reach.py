@@ -166,17 +166,16 @@ def test_a_grasp_out_of_reach_stops_the_task_with_a_sentence_naming_the_step() -
     assert "\n" not in message and "--base" in message
 
 
-def test_a_push_whose_run_up_is_out_of_reach_comes_down_nearer_the_cube() -> None:
+def _base_short_of_the_run_up(full):  # type: ignore[no-untyped-def]
+    """A base ahead of push phase ``full``, as far as leaves its 4 cm run-up's start 15 mm
+    out of the arm's reach (the cube itself in reach); with the push's direction."""
     from handlfd.simulation.paths import PUSH_SHORT_RUN_UP_M, behind_contact_m
 
-    program = _program("push@A", seed=44)
-    (full,) = [ph for ph in plan_program(program) if ph.name == "push"]
     assert full.goal is not None and full.found is not None and full.object is not None
     low = full.T[:, 2, 3] <= full.T[:, 2, 3].min() + 1e-6
     behind = behind_contact_m(full.T, full.found[full.object], full.goal)
     start = int(np.flatnonzero(low)[0])  # where the 4 cm run-up comes down
     assert behind[start] > 0.03
-    # A base ahead of the push, as far as leaves the run-up's start 15 mm out of reach.
     d = full.goal[:2, 3] - full.found[full.object][:2, 3]
     d /= np.linalg.norm(d)
     for s in np.arange(0.3, 1.2, 0.001):
@@ -190,6 +189,15 @@ def test_a_push_whose_run_up_is_out_of_reach_comes_down_nearer_the_cube() -> Non
             break
     margins = reach_margins(full.T[:, :3, 3], full.T[:, :3, :3], base)
     assert margins[low & (behind <= PUSH_SHORT_RUN_UP_M)].min() > 0.005  # the cube in reach
+    return base, d
+
+
+def test_a_push_whose_run_up_is_out_of_reach_comes_down_nearer_the_cube() -> None:
+    from handlfd.simulation.paths import PUSH_SHORT_RUN_UP_M, behind_contact_m
+
+    program = _program("push@A", seed=44)
+    (full,) = [ph for ph in plan_program(program) if ph.name == "push"]
+    base, d = _base_short_of_the_run_up(full)
 
     phases = plan_program(program, base_xy=base)  # before: "the push is out of the arm's reach"
     (push,) = [ph for ph in phases if ph.name == "push"]
@@ -201,3 +209,31 @@ def test_a_push_whose_run_up_is_out_of_reach_comes_down_nearer_the_cube() -> Non
     assert result.success, result.objects
     error = result.objects[str(full.object)]["error_m"]
     assert error < 0.01, result.objects
+    # Said as the step fitted to the reach: how much of the run-up went.
+    (said,) = [e for e in result.events if isinstance(e, ClampedToReach)]
+    assert said.phase == "push" and said.shortened == "run-up"
+    assert said.shortened_m == pytest.approx(0.04 - PUSH_SHORT_RUN_UP_M, abs=2e-3)
+
+
+def test_a_push_planned_again_whose_run_up_is_out_of_reach_comes_down_nearer_the_cube() -> None:
+    """The cube stands 2 cm beside where the plan thinks (as a push before it may leave
+    it): the push planned again from where it is seen comes down 4 mm behind it, where its
+    4 cm run-up is out of reach (before: not planned again; the fingers came down 2 cm
+    beside the cube's middle and the cube was pushed on its edge)."""
+    from handlfd.simulation.events import PushReplanned, PushResult
+    from handlfd.simulation.executor import PUSH_TOL_M, execute
+
+    program = _program("push@A", seed=44)
+    (full,) = [ph for ph in plan_program(program) if ph.name == "push"]
+    base, d = _base_short_of_the_run_up(full)
+    cube = int(full.object)
+    aside = 0.02 * np.array([-d[1], d[0]])
+    believed = program.relocated({cube: (float(aside[0]), float(aside[1]), 0.0)})
+    phases = plan_program(believed, base_xy=base)
+    scene = SceneConfig(base_xyz=(*base, 0.0), base_yaw=float(np.arctan2(-d[1], -d[0])))
+    expected = {k: T[:3, 3] for k, T in believed.final_poses().items()}
+    result = execute(program.objects, phases, mode="test", expected=expected, scene=scene)
+    (replanned,) = [e for e in result.events if isinstance(e, PushReplanned)]
+    assert replanned.object == cube and abs(replanned.moved_m - 0.02) < 0.002
+    (first, *_) = [e for e in result.events if isinstance(e, PushResult)]
+    assert first.corrections == 0 and first.error_m <= PUSH_TOL_M, result.events

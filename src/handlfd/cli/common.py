@@ -531,7 +531,7 @@ def _clamped_line(e: Any) -> str:
     """The line of a ClampedToReach event: how the step was fitted to the arm's reach."""
     what = []
     if e.shortened_m:
-        what.append(f"glide shortened by {1000 * e.shortened_m:.0f} mm")
+        what.append(f"{e.shortened} shortened by {1000 * e.shortened_m:.0f} mm")
     if e.poses:
         what.append(f"{e.poses} poses pulled into reach by up to {1000 * e.moved_m:.0f} mm")
     return f"  {e.t:.2f} s: step {e.step} ({e.phase}) out of the arm's reach: " + ", ".join(what)

@@ -78,6 +78,37 @@ def _blocked_reason(blocked: tuple[int, float]) -> str:
     return f"it would pass {1000 * blocked[1]:.0f} mm from cube {blocked[0]}"
 
 
+def _push_to_make(
+    run: PlanRunner,
+    name: str,
+    ph: Phase,
+    start: FloatArray,
+    now: FloatArray,
+    cubes: dict[int, FloatArray],
+) -> tuple[tuple[FloatArray, FloatArray] | None, tuple[int, float] | None, str | None]:
+    """The push of ``ph.object`` from its marker pose ``now`` onto ``ph.goal``, from TCP
+    pose ``start``, among ``cubes`` (marker poses): with its 4 cm run-up, or a short one
+    where another cube, or the arm's reach, is behind the cube. The path (None: nothing to
+    push), and why it cannot be made (the cube it would pass, the arm's reach), both None
+    when it can; where neither run-up can be made, the 4 cm one's reasons."""
+    assert ph.goal is not None and ph.object is not None
+    others = {m: T for m, T in cubes.items() if m != ph.object}
+    path = push_path(start, now, ph.goal, cubes, ph.object)
+    if path is None:
+        return None, None, None
+    blocked = push_blocked(path[1], others)
+    why = None if blocked is not None else run.reach_problem(name, path, ph)
+    if blocked is not None or why is not None:
+        short = push_path(start, now, ph.goal, cubes, ph.object, PUSH_SHORT_RUN_UP_M)
+        if (
+            short is not None
+            and push_blocked(short[1], others) is None
+            and run.reach_problem(name, short, ph) is None
+        ):
+            return short, None, None
+    return path, blocked, why
+
+
 def replan_push(run: PlanRunner, i: int) -> bool:
     """Push phase ``i`` planned again on the cubes as they are seen now, when its cube is
     not where the plan left it (the rest of the plan solved again from it); True when it was.
@@ -90,12 +121,8 @@ def replan_push(run: PlanRunner, i: int) -> bool:
     turned = wrap_quarter_turn(float(yaw_from_matrix(now) - yaw_from_matrix(planned)))
     if moved <= REPLAN_PUSH_M and np.degrees(abs(turned)) <= REPLAN_PUSH_DEG:
         return False
-    others = {m: T for m, T in cubes.items() if m != ph.object}
-    path = push_path(ph.T[0], now, ph.goal, cubes, ph.object)
-    if path is not None and push_blocked(path[1], others) is not None:
-        short = push_path(ph.T[0], now, ph.goal, cubes, ph.object, PUSH_SHORT_RUN_UP_M)
-        path = short if short is not None and push_blocked(short[1], others) is None else None
-    if path is None or run.reach_problem("push", path, ph) is not None:
+    path, blocked, why = _push_to_make(run, "push", ph, ph.T[0], now, cubes)
+    if path is None or blocked is not None or why is not None:
         return False
     run.events.append(PushReplanned(t=run.time, object=ph.object, moved_m=round(moved, 5)))
     tt, TT = path
@@ -113,23 +140,12 @@ def correct_push(run: PlanRunner, ph: Phase) -> bool:
     for attempt in range(1, MAX_CORRECTIONS + 1):
         now = run.marker_pose(ph.object)
         error = float(np.linalg.norm(now[:2, 3] - ph.goal[:2, 3]))
-        path = push_path(run.tcp_now(), now, ph.goal, run.others(ph.object), ph.object)
-        if error <= PUSH_TOL_M or path is None:
+        if error <= PUSH_TOL_M:
             break
         name = f"corrective push {attempt}"
-        blocked = push_blocked(path[1], run.others(ph.object))
-        why = None if blocked is not None else run.reach_problem(name, path, ph)
-        if blocked is not None or why is not None:
-            # A short run-up instead of 4 cm (a cube, or the arm's reach, behind it).
-            short = push_path(
-                run.tcp_now(), now, ph.goal, run.others(ph.object), ph.object, PUSH_SHORT_RUN_UP_M
-            )
-            if (
-                short is not None
-                and push_blocked(short[1], run.others(ph.object)) is None
-                and run.reach_problem(name, short, ph) is None
-            ):
-                path, blocked, why = short, None, None
+        path, blocked, why = _push_to_make(run, name, ph, run.tcp_now(), now, run.others(ph.object))
+        if path is None:
+            break
         if blocked is not None:
             run.events.append(
                 CorrectionBlocked(

@@ -112,7 +112,8 @@ class PhaseStart(Event):
 @dataclass(frozen=True, kw_only=True)
 class ClampedToReach(Event):
     """Poses of a phase out of the arm's reach were pulled into it (``poses`` of them, by up
-    to ``moved_m``), or a locate glide was shortened by ``shortened_m``."""
+    to ``moved_m``), or a locate glide, or a push's run-up behind its cube, was shortened
+    by ``shortened_m``."""
 
     step: int | None
     phase: str
@@ -120,6 +121,11 @@ class ClampedToReach(Event):
     moved_m: float
     shortened_m: float
     EVENT: ClassVar[str] = "clamped to reach"
+
+    @property
+    def shortened(self) -> str:
+        """What was shortened, as a user reads it: "run-up" or "glide"."""
+        return "run-up" if self.phase == "push" else "glide"
 
     def to_json(self) -> dict[str, Any]:
         return {

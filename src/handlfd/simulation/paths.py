@@ -176,6 +176,12 @@ def behind_contact_m(T: FloatArray, T0: FloatArray, T1: FloatArray) -> FloatArra
     return np.asarray((contact - T[:, :3, 3]) @ d, dtype=np.float64)
 
 
+def push_run_up_m(T: FloatArray, T0: FloatArray, T1: FloatArray) -> float:
+    """How far behind where the fingers meet the cube a push path (n, 4, 4) comes down."""
+    low = T[:, 2, 3] <= PUSH_HEIGHT_M + 1e-6
+    return float(behind_contact_m(T[low], T0, T1).max()) if low.any() else 0.0
+
+
 #: The palm's turns [rad] from across the push, in the order tried: with a face of the
 #: closed fingers square to the push, then with their edge on its line (the fingers reach
 #: :func:`_fingers_ahead_m` farther ahead; meeting the cube off its line, they would turn it).

@@ -39,9 +39,10 @@ from handlfd.simulation.paths import (
     onto_goal,
     push_blocked,
     push_path,
+    push_run_up_m,
     up_first,
 )
-from handlfd.simulation.reach import _glide_in_reach, _near, _placed, fit_to_reach
+from handlfd.simulation.reach import _glide_in_reach, _near, _placed, fit_to_reach, push_in_reach
 from handlfd.simulation.scene import CUBE_HALF_M, SceneConfig, reach_margin
 from handlfd.skills.params import Locate, PickUp, Rise, Stack
 from handlfd.skills.program import Program, ProgramError
@@ -484,30 +485,36 @@ class _ProgramPlanner:
         T0, T1 = poses[obj], self.states[i + 1].poses[obj]
         others = {k: T for k, T in poses.items() if k != obj}
         pushed = push_path(self.current, T0, T1, poses, obj)
-        if pushed is not None and (
-            push_blocked(pushed[1], others) is not None or not self._low_in_reach(pushed[1])
-        ):
+        cut = 0.0
+        if pushed is not None:
+            blocked = push_blocked(pushed[1], others) is not None
+            out = self.base_xy is not None and not push_in_reach(pushed[1], self.base_xy)
             # Another cube, or the arm's reach, where the fingers come down behind this
-            # one: a short run-up.
-            short = push_path(self.current, T0, T1, poses, obj, PUSH_SHORT_RUN_UP_M)
+            # one: a short run-up (for the reach: said as the step fitted to it).
+            short = (
+                push_path(self.current, T0, T1, poses, obj, PUSH_SHORT_RUN_UP_M)
+                if blocked or out
+                else None
+            )
             if short is not None and push_blocked(short[1], others) is None:
+                if not blocked:
+                    cut = push_run_up_m(pushed[1], T0, T1) - push_run_up_m(short[1], T0, T1)
                 pushed = short
         if pushed is not None:
             tt, TT = pushed
             self.phases.append(
-                Phase("push", tt, TT, self.gripper, object=obj, goal=T1, found=dict(poses))
+                Phase(
+                    "push",
+                    tt,
+                    TT,
+                    self.gripper,
+                    object=obj,
+                    goal=T1,
+                    found=dict(poses),
+                    shortened_m=cut,
+                )
             )
             self.current = TT[-1]
-
-    def _low_in_reach(self, T: FloatArray) -> bool:
-        """Whether the poses (n, 4, 4) at pushing height are in the arm's reach (True
-        without a base)."""
-        low = T[:, 2, 3] <= PUSH_HEIGHT_M + 1e-6
-        return (
-            self.base_xy is None
-            or not low.any()
-            or (reach_margin(T[low, :3, 3], T[low, :3, :3], self.base_xy) >= 0)
-        )
 
     def _locate(self, i: int, step: Any) -> None:
         """``locate``: the demonstrated glide in the object's frame, clear of the cubes."""

@@ -9,7 +9,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.simulation.ik import UnreachableError
-from handlfd.simulation.scene import SceneConfig, auto_base, pulled_into_reach, reach_margins
+from handlfd.simulation.paths import PUSH_HEIGHT_M
+from handlfd.simulation.scene import (
+    SceneConfig,
+    auto_base,
+    pulled_into_reach,
+    reach_margin,
+    reach_margins,
+)
 
 if TYPE_CHECKING:
     from handlfd.simulation.plan import Phase
@@ -45,6 +52,12 @@ def _glide_in_reach(
     steps = np.linalg.norm(np.diff(path[:, :3, 3], axis=0), axis=1)
     removed = float(steps[:a].sum() + steps[b - 1 :].sum())
     return path[a:b], t[a:b] - t[a], removed
+
+
+def push_in_reach(T: FloatArray, base_xy: tuple[float, float]) -> bool:
+    """Whether a push path's poses (n, 4, 4) at pushing height are in the arm's reach."""
+    low = T[:, 2, 3] <= PUSH_HEIGHT_M + 1e-6
+    return not low.any() or reach_margin(T[low, :3, 3], T[low, :3, :3], base_xy) >= 0
 
 
 def fit_to_reach(

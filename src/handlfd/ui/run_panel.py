@@ -113,7 +113,7 @@ def _run_notes(events: list[Event], steps: list[StepRecord]) -> list[str]:
         if isinstance(e, ClampedToReach):
             how = f"pulled into reach by up to {1000 * e.moved_m:.0f} mm" if e.poses else ""
             if e.shortened_m:
-                how = f"glide shortened by {1000 * e.shortened_m:.0f} mm" + (
+                how = f"{e.shortened} shortened by {1000 * e.shortened_m:.0f} mm" + (
                     f", {how}" if how else ""
                 )
             notes.append(f"step {e.step} ({e.phase}) out of the arm's reach: {how}")
