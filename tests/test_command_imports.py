@@ -25,9 +25,9 @@ HEAVY = (
 )
 
 
-def _loaded(code: str) -> list[str]:
-    """The HEAVY modules in sys.modules after running ``code`` in a fresh interpreter."""
-    probe = f"{code}\nimport sys\nprint(' '.join(m for m in {HEAVY!r} if m in sys.modules))"
+def _loaded(code: str, modules: tuple[str, ...] = HEAVY) -> list[str]:
+    """The ``modules`` in sys.modules after running ``code`` in a fresh interpreter."""
+    probe = f"{code}\nimport sys\nprint(' '.join(m for m in {modules!r} if m in sys.modules))"
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     lines = done.stdout.splitlines()  # the probe's line comes last, after what ``code`` says
     return lines[-1].split() if lines else []
@@ -35,6 +35,11 @@ def _loaded(code: str) -> list[str]:
 
 def test_help_and_reading_a_recording_load_no_heavy_module(tmp_path: Path) -> None:
     assert _loaded("import handlfd.cli") == []
+    # The help of the command and of a verb: no numerical module at all (numpy alone took
+    # a third of `handlfd --help`).
+    for argv in (["--help"], ["process", "--help"]):
+        code = f"from handlfd.cli import main\nmain({argv!r})"
+        assert _loaded(code, ("numpy", "handlfd.workflow")) == [], argv
     code = (
         "from handlfd.cli import main\nfrom handlfd.recording import read_recording, summarize\n"
         "from handlfd.workflow import bundled_demo_path\n"

@@ -15,7 +15,14 @@ from rich.table import Table
 from rich.text import Text
 
 from handlfd.errors import HandlfdError
-from handlfd.workflow import bundled_demo_path  # noqa: F401  (handlfd.cli.bundled_demo_path)
+
+
+def bundled_demo_path() -> Path:
+    """The bundled demonstration recording (:func:`handlfd.workflow.bundled_demo_path`),
+    its stage loaded when asked for: ``handlfd --help`` loads no numerical module."""
+    from handlfd.workflow import bundled_demo_path as path
+
+    return path()
 
 
 class LiteralGroup(typer.core.TyperGroup):
