@@ -187,6 +187,8 @@ def _base_short_of_the_run_up(full):  # type: ignore[no-untyped-def]
             < -0.015
         ):
             break
+    else:
+        pytest.fail("no base ahead of the push leaves its run-up's start out of reach")
     margins = reach_margins(full.T[:, :3, 3], full.T[:, :3, :3], base)
     assert margins[low & (behind <= PUSH_SHORT_RUN_UP_M)].min() > 0.005  # the cube in reach
     return base, d
@@ -222,6 +224,7 @@ def test_a_push_planned_again_whose_run_up_is_out_of_reach_comes_down_nearer_the
     beside the cube's middle and the cube was pushed on its edge)."""
     from handlfd.simulation.events import PushReplanned, PushResult
     from handlfd.simulation.executor import PUSH_TOL_M, execute
+    from handlfd.simulation.paths import PUSH_SHORT_RUN_UP_M
 
     program = _program("push@A", seed=44)
     (full,) = [ph for ph in plan_program(program) if ph.name == "push"]
@@ -237,3 +240,7 @@ def test_a_push_planned_again_whose_run_up_is_out_of_reach_comes_down_nearer_the
     assert replanned.object == cube and abs(replanned.moved_m - 0.02) < 0.002
     (first, *_) = [e for e in result.events if isinstance(e, PushResult)]
     assert first.corrections == 0 and first.error_m <= PUSH_TOL_M, result.events
+    # The push that ran is said as fitted to the reach: its run-up cut.
+    (said,) = [e for e in result.events if isinstance(e, ClampedToReach)]
+    assert said.phase == "push" and said.shortened == "run-up"
+    assert said.shortened_m == pytest.approx(0.04 - PUSH_SHORT_RUN_UP_M, abs=2e-3)

@@ -5,7 +5,7 @@ down on its target), a grasp that does not hold is made again."""
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,6 +37,7 @@ from handlfd.simulation.paths import (
     grasp_in_cube,
     push_blocked,
     push_path,
+    push_run_up_m,
 )
 from handlfd.simulation.plan import Phase
 from handlfd.simulation.scene import CUBE_HALF_M, pulled_into_reach, reach_margins
@@ -78,6 +79,20 @@ def _blocked_reason(blocked: tuple[int, float]) -> str:
     return f"it would pass {1000 * blocked[1]:.0f} mm from cube {blocked[0]}"
 
 
+class _Push(NamedTuple):
+    """A push chosen by :func:`_push_to_make`: its path (None: nothing to push), why it
+    cannot be made (the cube it would pass, the arm's reach; both None when it can), how
+    much of its run-up was cut for the reach [m], and its poses pulled into reach (how
+    many, by up to [m])."""
+
+    path: tuple[FloatArray, FloatArray] | None
+    blocked: tuple[int, float] | None = None
+    why: str | None = None
+    shortened_m: float = 0.0
+    clamped: int = 0
+    clamped_m: float = 0.0
+
+
 def _push_to_make(
     run: PlanRunner,
     name: str,
@@ -85,28 +100,35 @@ def _push_to_make(
     start: FloatArray,
     now: FloatArray,
     cubes: dict[int, FloatArray],
-) -> tuple[tuple[FloatArray, FloatArray] | None, tuple[int, float] | None, str | None]:
+) -> _Push:
     """The push of ``ph.object`` from its marker pose ``now`` onto ``ph.goal``, from TCP
     pose ``start``, among ``cubes`` (marker poses): with its 4 cm run-up, or a short one
-    where another cube, or the arm's reach, is behind the cube. The path (None: nothing to
-    push), and why it cannot be made (the cube it would pass, the arm's reach), both None
-    when it can; where neither run-up can be made, the 4 cm one's reasons."""
+    where another cube, or the arm's reach, is behind the cube; where neither can be made,
+    the 4 cm one with its reasons."""
     assert ph.goal is not None and ph.object is not None
     others = {m: T for m, T in cubes.items() if m != ph.object}
+
+    def reached(path: tuple[FloatArray, FloatArray]) -> tuple[str | None, int, float]:
+        planned = path[1][:, :3, 3].copy()
+        why = run.reach_problem(name, path, ph)  # pulls the way there into reach, in place
+        moved = np.linalg.norm(path[1][:, :3, 3] - planned, axis=1)
+        return why, int(np.sum(moved > 1e-9)), float(moved.max(initial=0.0))
+
     path = push_path(start, now, ph.goal, cubes, ph.object)
     if path is None:
-        return None, None, None
+        return _Push(None)
+    run_up_m = push_run_up_m(path[1], now, ph.goal)
     blocked = push_blocked(path[1], others)
-    why = None if blocked is not None else run.reach_problem(name, path, ph)
-    if blocked is not None or why is not None:
-        short = push_path(start, now, ph.goal, cubes, ph.object, PUSH_SHORT_RUN_UP_M)
-        if (
-            short is not None
-            and push_blocked(short[1], others) is None
-            and run.reach_problem(name, short, ph) is None
-        ):
-            return short, None, None
-    return path, blocked, why
+    why, n, moved_m = (None, 0, 0.0) if blocked is not None else reached(path)
+    if blocked is None and why is None:
+        return _Push(path, clamped=n, clamped_m=moved_m)
+    short = push_path(start, now, ph.goal, cubes, ph.object, PUSH_SHORT_RUN_UP_M)
+    if short is not None and push_blocked(short[1], others) is None:
+        cut = 0.0 if blocked is not None else run_up_m - push_run_up_m(short[1], now, ph.goal)
+        short_why, n, moved_m = reached(short)
+        if short_why is None:
+            return _Push(short, shortened_m=max(cut, 0.0), clamped=n, clamped_m=moved_m)
+    return _Push(path, blocked, why)
 
 
 def replan_push(run: PlanRunner, i: int) -> bool:
@@ -121,12 +143,21 @@ def replan_push(run: PlanRunner, i: int) -> bool:
     turned = wrap_quarter_turn(float(yaw_from_matrix(now) - yaw_from_matrix(planned)))
     if moved <= REPLAN_PUSH_M and np.degrees(abs(turned)) <= REPLAN_PUSH_DEG:
         return False
-    path, blocked, why = _push_to_make(run, "push", ph, ph.T[0], now, cubes)
-    if path is None or blocked is not None or why is not None:
+    push = _push_to_make(run, "push", ph, ph.T[0], now, cubes)
+    if push.path is None or push.blocked is not None or push.why is not None:
         return False
     run.events.append(PushReplanned(t=run.time, object=ph.object, moved_m=round(moved, 5)))
-    tt, TT = path
-    run.phases[i] = replace(ph, t=tt, T=TT, found=cubes)
+    tt, TT = push.path
+    # What was fitted to the reach is this path's (said as the phase starts).
+    run.phases[i] = replace(
+        ph,
+        t=tt,
+        T=TT,
+        found=cubes,
+        shortened_m=push.shortened_m,
+        clamped=push.clamped,
+        clamped_m=push.clamped_m,
+    )
     run.from_here(TT[0])
     run.solve_from(i)
     return True
@@ -143,7 +174,9 @@ def correct_push(run: PlanRunner, ph: Phase) -> bool:
         if error <= PUSH_TOL_M:
             break
         name = f"corrective push {attempt}"
-        path, blocked, why = _push_to_make(run, name, ph, run.tcp_now(), now, run.others(ph.object))
+        path, blocked, why, *_ = _push_to_make(
+            run, name, ph, run.tcp_now(), now, run.others(ph.object)
+        )
         if path is None:
             break
         if blocked is not None:

@@ -496,7 +496,12 @@ class _ProgramPlanner:
                 if blocked or out
                 else None
             )
-            if short is not None and push_blocked(short[1], others) is None:
+            # (For the reach only where that brings it into reach: else the step is named.)
+            if (
+                short is not None
+                and push_blocked(short[1], others) is None
+                and (blocked or push_in_reach(short[1], self.base_xy))  # type: ignore[arg-type]
+            ):
                 if not blocked:
                     cut = push_run_up_m(pushed[1], T0, T1) - push_run_up_m(short[1], T0, T1)
                 pushed = short
