@@ -268,11 +268,14 @@ def test_a_push_beside_a_stack_turns_the_palm_to_where_it_clears_it() -> None:
     from handlfd.simulation.paths import (
         PALM_CLEARANCE_M,
         PALM_TURNS,
+        PUSH_SHORT_RUN_UP_M,
         _fingers_ahead_m,
         _palm_gap,
+        behind_contact_m,
         push_blocked,
         push_path,
     )
+    from handlfd.simulation.plan import Phase
 
     def cube(x: float, y: float, z: float, yaw_deg: float) -> np.ndarray:
         return transform_from_Rp(rot_z(np.radians(yaw_deg)), np.array([x, y, z]))
@@ -298,6 +301,12 @@ def test_a_push_beside_a_stack_turns_the_palm_to_where_it_clears_it() -> None:
     d = (goal[:2, 3] - poses[6][:2, 3]) / np.linalg.norm(goal[:2, 3] - poses[6][:2, 3])
     across = np.cross([0.0, 0.0, 1.0], np.append(d, 0.0))[:2]
     assert abs(T[low][0, :2, 1] @ across) == pytest.approx(np.cos(turn), abs=1e-9)
+    # Where the turned fingers come down is measured from where they meet the cube: 4 mm
+    # behind it (9 mm, with the turn left out), so the base must reach it as planned.
+    behind = behind_contact_m(T, poses[6], goal)
+    assert behind[low][0] == pytest.approx(PUSH_SHORT_RUN_UP_M, abs=1e-6)
+    push = Phase("push", tt, T, 0.0, object=6, goal=goal, found=poses)
+    assert push.required()[np.flatnonzero(low)[0]]
 
 
 def test_a_corrective_push_beside_a_turned_stacked_cube_leaves_the_stack_standing() -> None:

@@ -169,16 +169,27 @@ def _push_contact_m(T: FloatArray, d: FloatArray) -> float:
 
 def behind_contact_m(T: FloatArray, T0: FloatArray, T1: FloatArray) -> FloatArray:
     """How far [m] behind where the fingers meet the cube (along the push from marker pose
-    ``T0`` to ``T1``) each TCP pose (n, 4, 4) is; negative: past it."""
+    ``T0`` to ``T1``) each TCP pose (n, 4, 4) is, its palm's turn from across the push
+    taken in (:func:`_fingers_ahead_m`); negative: past it."""
     d = np.append(T1[:2, 3] - T0[:2, 3], 0.0)
     d /= max(float(np.linalg.norm(d)), 1e-9)
+    # The fingers' square turned against the push: |cos| and |sin| of the turn from the
+    # TCP's y axis (across the palm) against the push's across and along directions.
+    y = T[:, :3, 1]
+    turned = np.abs(y @ np.cross([0.0, 0.0, 1.0], d)) + np.abs(y @ d)
+    ahead = FINGERS_HALF_M * (turned - 1.0)
     contact = T0[:3, 3] - d * _push_contact_m(T0, d)
-    return np.asarray((contact - T[:, :3, 3]) @ d, dtype=np.float64)
+    return np.asarray((contact - T[:, :3, 3]) @ d - ahead, dtype=np.float64)
+
+
+def at_push_height(T: FloatArray) -> NDArray[np.bool_]:
+    """Which TCP poses (n, 4, 4) of a push path are at pushing height (down at the cube)."""
+    return np.asarray(T[:, 2, 3] <= PUSH_HEIGHT_M + 1e-6)
 
 
 def push_run_up_m(T: FloatArray, T0: FloatArray, T1: FloatArray) -> float:
     """How far behind where the fingers meet the cube a push path (n, 4, 4) comes down."""
-    low = T[:, 2, 3] <= PUSH_HEIGHT_M + 1e-6
+    low = at_push_height(T)
     return float(behind_contact_m(T[low], T0, T1).max()) if low.any() else 0.0
 
 

@@ -22,7 +22,6 @@ from handlfd.simulation.paths import (
     OPEN_M,
     PRE_GRASP_M,
     PRE_PLACE_M,
-    PUSH_HEIGHT_M,
     PUSH_SHORT_RUN_UP_M,
     RELEASE_ABOVE_M,
     RISE_CLEAR_HELD_M,
@@ -34,6 +33,7 @@ from handlfd.simulation.paths import (
     _p2p,
     _p2p_speed,
     _transit,
+    at_push_height,
     behind_contact_m,
     gripper_grasp,
     onto_goal,
@@ -128,7 +128,7 @@ class Phase:
         if self.name in ("grasp", "release") or self.name.endswith(" descent"):
             return np.ones(n, bool)
         if self.name == "push":
-            low = self.T[:, 2, 3] <= PUSH_HEIGHT_M + 1e-6
+            low = at_push_height(self.T)
             if self.goal is None or self.found is None or self.object not in self.found:
                 return low
             behind = behind_contact_m(self.T, self.found[self.object], self.goal)

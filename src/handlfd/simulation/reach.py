@@ -9,7 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.simulation.ik import UnreachableError
-from handlfd.simulation.paths import PUSH_HEIGHT_M
+from handlfd.simulation.paths import at_push_height
 from handlfd.simulation.scene import (
     SceneConfig,
     auto_base,
@@ -56,7 +56,7 @@ def _glide_in_reach(
 
 def push_in_reach(T: FloatArray, base_xy: tuple[float, float]) -> bool:
     """Whether a push path's poses (n, 4, 4) at pushing height are in the arm's reach."""
-    low = T[:, 2, 3] <= PUSH_HEIGHT_M + 1e-6
+    low = at_push_height(T)
     return not low.any() or reach_margin(T[low, :3, 3], T[low, :3, :3], base_xy) >= 0
 
 
