@@ -65,6 +65,7 @@ def test_a_palm_half_displaced_takes_the_half_its_neighbours_agree_with() -> Non
     np.testing.assert_allclose(rel[keep], np.broadcast_to(rel[0], rel[keep].shape), atol=1e-9)
     placed = np.einsum("nij,mj->nmi", frames.R, frames.template) + frames.o[:, None]
     np.testing.assert_allclose(placed[keep], clean[keep][:, list(frames.palm)], atol=1e-9)
+    assert frames.rejected == 3 + 6  # the displaced three of sample 40, all six of 60
 
 
 def test_the_temporal_test_finds_a_burst_but_not_fingers_closing() -> None:

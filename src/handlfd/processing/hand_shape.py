@@ -173,8 +173,9 @@ def palm_frames(kp: FloatArray) -> PalmFrames | None:
     # are the palm, its own cannot tell (three fit many wrong poses within 2 cm); the poses
     # beside it can (below).
     kept, seen_n = w.sum(axis=1), ok.sum(axis=1)
-    split = (2 * kept <= seen_n) | ((kept == 3) & (seen_n > 3))
+    split = (seen_n > 0) & ((2 * kept <= seen_n) | ((kept == 3) & (seen_n > 3)))
     w[split] = 0.0
+    rejected += int(kept[split].sum())  # less those the poses beside take back (below)
     # Three or more points, and not in a row (the MCPs alone are: the turn about their line
     # would be anyone's guess).
     fit = (w.sum(axis=1) >= 3) & (_spread(template, w) > PALM_MIN_SPREAD_M)
@@ -185,7 +186,7 @@ def palm_frames(kp: FloatArray) -> PalmFrames | None:
         R_all[fit], o_all[fit] = last[1][keep], last[2][keep]
     else:
         R_all[fit], o_all[fit] = kabsch(template, pts[fit], w[fit])
-    _split_by_neighbours(template, pts, ok, np.flatnonzero(split), R_all, o_all, fit)
+    rejected -= _split_by_neighbours(template, pts, ok, np.flatnonzero(split), R_all, o_all, fit)
     # Two points, or points in a row: the turn the seen points leave open is borrowed from
     # the nearest sample with a full pose (its missing points, placed on the seen ones'
     # centroid, join the fit with a small weight).
@@ -214,14 +215,15 @@ def _split_by_neighbours(
     R_all: FloatArray,
     o_all: FloatArray,
     good: BoolArray,
-) -> None:
+) -> int:
     """Poses, in place, for the samples ``rows`` whose palm points split (half or more off
     their own fit): the pose interpolated between the good samples beside each predicts
     where the palm is; the points within :data:`PALM_PRIOR_M` of it, three or more and not
-    in a row, are fitted, kept when none is :data:`PALM_OUTLIER_M` off. Else no pose."""
+    in a row, are fitted, kept when none is :data:`PALM_OUTLIER_M` off. Else no pose.
+    Returns how many points the kept poses were fitted to."""
     at = np.flatnonzero(good)
     if rows.size == 0 or at.size == 0:
-        return
+        return 0
     k = np.searchsorted(at, rows)
     before, after = at[np.clip(k - 1, 0, at.size - 1)], at[np.clip(k, 0, at.size - 1)]
     s = np.clip((rows - before) / np.maximum(after - before, 1), 0.0, 1.0)
@@ -233,12 +235,13 @@ def _split_by_neighbours(
     w = near.astype(np.float64)
     use = (w.sum(axis=1) >= 3) & (_spread(template, w) > PALM_MIN_SPREAD_M)
     if not use.any():
-        return
+        return 0
     R, o = kabsch(template, pts[rows[use]], w[use])
     fitted = np.einsum("nij,mj->nmi", R, template) + o[:, None]
     res = np.linalg.norm(obs[use] - fitted, axis=2) * w[use]
     agree = res.max(axis=1) <= PALM_OUTLIER_M
     R_all[rows[use][agree]], o_all[rows[use][agree]] = R[agree], o[agree]
+    return int(w[use][agree].sum())
 
 
 def to_palm(frames: PalmFrames, kp: FloatArray) -> FloatArray:
