@@ -144,6 +144,20 @@ def test_an_event_of_no_known_kind_is_refused() -> None:
         ev.event_from_json({"t": 0.0})
 
 
+def test_a_step_fitted_to_the_reach_says_what_was_cut_and_pulled() -> None:
+    def said(**kw: object) -> str:
+        base = dict(t=2.0, step=4, object=7, poses=0, moved_m=0.0, shortened_m=0.0)
+        return ev.ClampedToReach(**{**base, **kw}).sentence()  # type: ignore[arg-type]
+
+    assert said(phase="push", shortened_m=0.036, poses=3, moved_m=0.0123) == (
+        "step 4 (push) out of the arm's reach: run-up shortened by 36 mm, "
+        "3 poses pulled into reach by up to 12 mm"
+    )
+    assert said(phase="locate", shortened_m=0.08) == (
+        "step 4 (locate) out of the arm's reach: glide shortened by 80 mm"
+    )
+
+
 def test_events_are_frozen() -> None:
     event = ev.PushResult(t=6.0, object=2, error_m=0.004, corrections=1)
     with pytest.raises(AttributeError):

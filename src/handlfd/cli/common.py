@@ -515,7 +515,7 @@ def _event_line(e: Any) -> str | None:
                 + (f" after {e.corrections} correction(s)" if e.corrections else "")
             )
         case ev.ClampedToReach():
-            return _clamped_line(e)
+            return f"  {e.t:.2f} s: {e.sentence()}"
         case ev.CorrectionOutOfReach():
             return (
                 f"  {e.t:.2f} s: cube {e.object}: no {e.correction} (out of the arm's "
@@ -532,13 +532,3 @@ def _event_line(e: Any) -> str | None:
                 f"grasping again (attempt {e.attempt})"
             )
     return f"  {e.t:.2f} s: {e.name}"
-
-
-def _clamped_line(e: Any) -> str:
-    """The line of a ClampedToReach event: how the step was fitted to the arm's reach."""
-    what = []
-    if e.shortened_m:
-        what.append(f"{e.shortened} shortened by {1000 * e.shortened_m:.0f} mm")
-    if e.poses:
-        what.append(f"{e.poses} poses pulled into reach by up to {1000 * e.moved_m:.0f} mm")
-    return f"  {e.t:.2f} s: step {e.step} ({e.phase}) out of the arm's reach: " + ", ".join(what)

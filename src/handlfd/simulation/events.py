@@ -127,6 +127,17 @@ class ClampedToReach(Event):
         """What was shortened, as a user reads it: "run-up" or "glide"."""
         return "run-up" if self.phase == "push" else "glide"
 
+    def sentence(self) -> str:
+        """The step and how it was fitted to the reach, as the console and the Robot panel
+        say it: "step 4 (push) out of the arm's reach: run-up shortened by 36 mm"."""
+        what = []
+        if self.shortened_m:
+            what.append(f"{self.shortened} shortened by {1000 * self.shortened_m:.0f} mm")
+        if self.poses:
+            moved = f"{1000 * self.moved_m:.0f} mm"
+            what.append(f"{self.poses} poses pulled into reach by up to {moved}")
+        return f"step {self.step} ({self.phase}) out of the arm's reach: " + ", ".join(what)
+
     def to_json(self) -> dict[str, Any]:
         return {
             "t": self.t,

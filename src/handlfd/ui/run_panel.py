@@ -111,12 +111,7 @@ def _run_notes(events: list[Event], steps: list[StepRecord]) -> list[str]:
             )
     for e in events:
         if isinstance(e, ClampedToReach):
-            how = f"pulled into reach by up to {1000 * e.moved_m:.0f} mm" if e.poses else ""
-            if e.shortened_m:
-                how = f"{e.shortened} shortened by {1000 * e.shortened_m:.0f} mm" + (
-                    f", {how}" if how else ""
-                )
-            notes.append(f"step {e.step} ({e.phase}) out of the arm's reach: {how}")
+            notes.append(e.sentence())
         elif isinstance(e, CorrectivePush):
             notes.append(f"cube {e.object} pushed again ({1000 * e.error_m:.0f} mm off)")
         elif isinstance(e, CorrectivePlace):
