@@ -11,8 +11,6 @@ import json
 import math
 import re
 import shutil
-import types
-import typing
 import warnings
 from pathlib import Path
 
@@ -251,9 +249,9 @@ def _numeric_options() -> list[tuple[str, str, type]]:
 
     for verb, cmd in walk(typer.main.get_command(app), []):
         for p in cmd.params:
-            ann = p.type_descriptor.annotation
-            kinds = typing.get_args(ann) if isinstance(ann, types.UnionType) else (ann,)
-            kind = next((k for k in kinds if k in (int, float)), None)
+            # Click's type of the value: "int", "float" (ranges too: "int range").
+            name = str(getattr(p.type, "name", ""))
+            kind = int if name.startswith("int") else float if name.startswith("float") else None
             if kind is not None and getattr(p, "opts", None):
                 out.append((verb, p.opts[0], kind))
     return out

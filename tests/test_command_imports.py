@@ -22,6 +22,7 @@ HEAVY = (
     "hmmlearn",
     "pandas",
     "numpy.ma",  # np.median and np.nanmedian import it; reading and inspect do without
+    "pydantic",  # typer 0.29 checks every option with it: 0.1 s of every command
 )
 
 

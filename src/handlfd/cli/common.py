@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import copy
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any, get_args
+from typing import Annotated, Any
 
 import typer
 import typer.core
@@ -70,16 +71,22 @@ def _literal_param(param: Any) -> None:
         param.help = escape(param.help)
     if getattr(param, "is_flag", False) and not getattr(param, "count", False):
         param.metavar = ""
-    desc = getattr(param, "type_descriptor", None)
-    if getattr(desc, "is_list", False) and not getattr(desc, "is_choice", False):
-        # A repeatable value reads as its element's type and "...", not as list[Path].
-        shown = param.metavar if param.param_type_name == "option" and param.metavar else None
-        if shown is None:
-            args = get_args(desc.annotation)
-            element = args[0] if args else str
-            name = "path" if element is Path else getattr(element, "__name__", "str")
-            shown = f"<{name}>..."
-        param.display_type_rich = lambda ctx, shown=shown: shown
+    kind = getattr(param, "type", None)  # click's type (typer < 0.29, as pinned)
+    repeated = getattr(param, "multiple", False) or getattr(param, "nargs", 1) == -1
+    if kind is not None and repeated and not hasattr(kind, "choices"):
+        # A repeatable value reads as its element's type and "...", not as the bare type.
+        if param.param_type_name == "option":
+            param.metavar = param.metavar or f"<{_type_word(kind)}>..."
+        else:  # an argument's type column is its type's metavar (a copy: types are shared)
+            shown = f"<{_type_word(kind)}>..."
+            param.type = copy.copy(kind)
+            param.type.get_metavar = lambda *args, shown=shown, **kwargs: shown
+
+
+def _type_word(kind: Any) -> str:
+    """The word a value's (click) type reads as: path, str, int, float."""
+    name = str(getattr(kind, "name", "str"))
+    return {"text": "str", "integer": "int", "float": "float"}.get(name, name)
 
 
 app = typer.Typer(
