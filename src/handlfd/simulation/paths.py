@@ -258,7 +258,8 @@ def push_path(
     # that keeps the farthest from it.
     tall = [T for k, T in poses.items() if k != obj and T[2, 3] > PALM_LOW_M]
     best = None
-    for run_up, turn in itertools.product((run_up_m, PUSH_SHORT_RUN_UP_M), PALM_TURNS):
+    run_ups = dict.fromkeys((run_up_m, PUSH_SHORT_RUN_UP_M))  # each once, in order
+    for run_up, turn in itertools.product(run_ups, PALM_TURNS):
         R, extra = R_across @ rot_z(turn), _fingers_ahead_m(turn)
         track = [p0[:2] - d[:2] * (contact_m + extra + run_up), p1[:2] - d[:2] * (aim_m + extra)]
         gap = _palm_clearance(R, track, tall)
