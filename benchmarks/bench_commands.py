@@ -8,6 +8,8 @@ baselines timed in the same run: the import-only floor (``python -c "import
 handlfd.cli"``) and the rule-based segmenter as a whole command (``segment
 --method rules --no-chart``), the competitor of the issue. Beside the wall time,
 the CPU time (user + system) of the command: on a busy machine it moves less.
+Each command runs once untimed first, so that it runs from cached bytecode as an
+installed package does.
 
     python benchmarks/bench_commands.py [--repeats 5] [--keep DIR] [--only WORD]
                                         [--against CHECKOUT]
@@ -110,6 +112,11 @@ def main() -> None:
     ]
     env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
     env.setdefault("MUJOCO_GL", "egl")
+    # An installed package runs from its cached bytecode (pip compiles it; an editable
+    # install caches it on the first import). With PYTHONDONTWRITEBYTECODE set and none
+    # cached yet, as on the machine these figures were first taken on, every command
+    # compiled ~50 modules anew: 50-100 ms of each run.
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     other = None
     if args.against is not None:
         src = args.against / "src"
@@ -132,6 +139,9 @@ def main() -> None:
             cmd = [paths.get(a, a) for a in argv]
             ours: list[tuple[float, float] | None] = []
             old: list[tuple[float, float] | None] = []
+            run_once(cmd, env)  # once untimed: its bytecode cached, as after an install
+            if other is not None:
+                run_once(cmd, other)
             for _ in range(max(1, args.repeats)):
                 ours.append(run_once(cmd, env))
                 if other is not None:
@@ -140,7 +150,10 @@ def main() -> None:
             theirs[name] = _medians(old)[0] if other is not None else None
     floor, rival = medians[FLOOR], medians[COMPETITOR]
     print("## Whole-command speed (subprocesses, one thread each)\n")
-    print(f"recording: ~60 s, 30 Hz hand and markers ({SEQUENCE}); medians of {args.repeats}\n")
+    print(
+        f"recording: ~60 s, 30 Hz hand and markers ({SEQUENCE}); medians of {args.repeats}, "
+        "after one untimed run each\n"
+    )
     against = f" {args.against} [s] | / it |" if other is not None else ""
     print(
         "| command | median [s] | goal [s] | met | / import floor | / rules segmenter | CPU [s] |"
