@@ -4,6 +4,7 @@ the gripper's geometry against the cubes, generated rises made safe."""
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -167,19 +168,32 @@ def _push_contact_m(T: FloatArray, d: FloatArray) -> float:
     )
 
 
+#: The palm's turns [rad] from across the push, in the order tried: with a face of the
+#: closed fingers square to the push, then with their edge on its line (the fingers reach
+#: :func:`_fingers_ahead_m` farther ahead; meeting the cube off its line, they would turn it).
+PALM_TURNS = (0.0, np.pi / 2, np.pi / 4, 3 * np.pi / 4)
+#: Half the width [m] of the closed fingers' square.
+FINGERS_HALF_M = 0.012
+
+
+def _fingers_ahead_m(turn: Any) -> Any:
+    """How much farther ahead [m] the closed fingers reach, turned ``turn`` [rad, or an
+    array of them] from square to the push (up to their half diagonal, 5 mm more, turned
+    45 degrees)."""
+    return FINGERS_HALF_M * (np.abs(np.cos(turn)) + np.abs(np.sin(turn)) - 1.0)
+
+
 def behind_contact_m(T: FloatArray, T0: FloatArray, T1: FloatArray) -> FloatArray:
     """How far [m] behind where the fingers meet the cube (along the push from marker pose
     ``T0`` to ``T1``) each TCP pose (n, 4, 4) is, its palm's turn from across the push
     taken in (:func:`_fingers_ahead_m`); negative: past it."""
     d = np.append(T1[:2, 3] - T0[:2, 3], 0.0)
     d /= max(float(np.linalg.norm(d)), 1e-9)
-    # The fingers' square turned against the push: |cos| and |sin| of the turn from the
-    # TCP's y axis (across the palm) against the push's across and along directions.
+    # The palm's turn: its y axis (across the palm) against the push's across direction.
     y = T[:, :3, 1]
-    turned = np.abs(y @ np.cross([0.0, 0.0, 1.0], d)) + np.abs(y @ d)
-    ahead = FINGERS_HALF_M * (turned - 1.0)
+    turn = np.arctan2(y @ d, y @ np.cross([0.0, 0.0, 1.0], d))
     contact = T0[:3, 3] - d * _push_contact_m(T0, d)
-    return np.asarray((contact - T[:, :3, 3]) @ d - ahead, dtype=np.float64)
+    return np.asarray((contact - T[:, :3, 3]) @ d - _fingers_ahead_m(turn), dtype=np.float64)
 
 
 def at_push_height(T: FloatArray) -> NDArray[np.bool_]:
@@ -191,20 +205,6 @@ def push_run_up_m(T: FloatArray, T0: FloatArray, T1: FloatArray) -> float:
     """How far behind where the fingers meet the cube a push path (n, 4, 4) comes down."""
     low = at_push_height(T)
     return float(behind_contact_m(T[low], T0, T1).max()) if low.any() else 0.0
-
-
-#: The palm's turns [rad] from across the push, in the order tried: with a face of the
-#: closed fingers square to the push, then with their edge on its line (the fingers reach
-#: :func:`_fingers_ahead_m` farther ahead; meeting the cube off its line, they would turn it).
-PALM_TURNS = (0.0, np.pi / 2, np.pi / 4, 3 * np.pi / 4)
-#: Half the width [m] of the closed fingers' square.
-FINGERS_HALF_M = 0.012
-
-
-def _fingers_ahead_m(turn: float) -> float:
-    """How much farther ahead [m] the closed fingers reach, turned ``turn`` from square to
-    the push (up to their half diagonal, 5 mm more, turned 45 degrees)."""
-    return FINGERS_HALF_M * (abs(np.cos(turn)) + abs(np.sin(turn)) - 1.0)
 
 
 #: How long [s] a push holds its end before backing off: against the cube the arm lagged
