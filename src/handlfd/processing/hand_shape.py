@@ -93,6 +93,11 @@ class PalmFrames:
     rejected: int  # palm observations left out of their pose fit
 
 
+def placed(template: FloatArray, R: FloatArray, o: FloatArray) -> FloatArray:
+    """The template's points (m, 3) where each pose (N, 3, 3), (N, 3) puts them: (N, m, 3)."""
+    return np.einsum("nij,mj->nmi", R, template) + o[:, None]
+
+
 def kabsch(
     template: FloatArray, points: FloatArray, w: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
@@ -159,7 +164,7 @@ def palm_frames(kp: FloatArray) -> PalmFrames | None:
     for _ in range(len(palm) - 3):  # drop the worst point of a sample while it is off
         fit = w.sum(axis=1) >= 3
         R, o = kabsch(template, pts[fit], w[fit])
-        pred = np.einsum("nij,mj->nmi", R, template) + o[:, None]
+        pred = placed(template, R, o)
         res = np.linalg.norm(np.nan_to_num(pts[fit]) - pred, axis=2) * w[fit]
         worst = np.argmax(res, axis=1)
         off = res[np.arange(worst.size), worst] > PALM_OUTLIER_M
@@ -229,7 +234,7 @@ def _split_by_neighbours(
     s = np.clip((rows - before) / np.maximum(after - before, 1), 0.0, 1.0)
     R_pred = slerp_matrices(R_all[before], R_all[after], s)
     o_pred = o_all[before] + s[:, None] * (o_all[after] - o_all[before])
-    pred = np.einsum("nij,mj->nmi", R_pred, template) + o_pred[:, None]
+    pred = placed(template, R_pred, o_pred)
     obs = np.nan_to_num(pts[rows])
     near = seen[rows] & (np.linalg.norm(obs - pred, axis=2) <= PALM_PRIOR_M)
     w = near.astype(np.float64)
@@ -237,7 +242,7 @@ def _split_by_neighbours(
     if not use.any():
         return 0
     R, o = kabsch(template, pts[rows[use]], w[use])
-    fitted = np.einsum("nij,mj->nmi", R, template) + o[:, None]
+    fitted = placed(template, R, o)
     res = np.linalg.norm(obs[use] - fitted, axis=2) * w[use]
     agree = res.max(axis=1) <= PALM_OUTLIER_M
     R_all[rows[use][agree]], o_all[rows[use][agree]] = R[agree], o[agree]
@@ -470,7 +475,7 @@ def _smooth_palm_origin(
     # estimator's noise along that axis, read off the palm points' residuals to their
     # rigid fit (pure noise, whatever the hand does).
     o_cam = frames.o[ok] @ R_ref_cam
-    fitted = np.einsum("nij,mj->nmi", frames.R[ok], frames.template) + frames.o[ok, None]
+    fitted = placed(frames.template, frames.R[ok], frames.o[ok])
     residual = (kp[ok][:, list(frames.palm)] - fitted).reshape(-1, 3) @ R_ref_cam
     residual = residual[np.all(np.isfinite(residual), axis=1)]
     sigma = (
