@@ -286,6 +286,31 @@ def test_a_cube_pushed_while_unseen_is_moved_by_the_hand() -> None:
     assert _final_error(syn, 3) < 0.02
 
 
+def test_a_cube_lost_as_the_hand_lifts_it_is_carried_until_the_fingers_open() -> None:
+    """Harsh noise at 24 Hz, seed 82004: cube 5's marker is lost as the hand lifts it off the
+    table (seen 1 cm up) and never seen again; the hand stacks it on cube 1. It stayed on the
+    table, 10 cm from the stack, and the pick up, carry and stack read locate, move_to, push.
+    The fingers had closed on it: it is carried until they open on the stack."""
+    syn = synthesize("scenario1", seed=82004, noise="harsh", hand_rate_hz=24)
+    stamps = syn.recording.frame_t[:, 5]
+    assert np.nanmax(stamps) < 17.2 < syn.truth.t[-1] - 5  # lost 5 s before the end
+    demo = process(syn.recording).demonstration
+    k, kt = demo.object_index(5), list(syn.truth.object_ids).index(5)
+    assert np.linalg.norm(demo.p_ref_obj[-1, k] - syn.truth.p_ref_obj[-1, kt]) < 0.015
+    carry = (demo.t > 17.5) & (demo.t < 19.5)  # lifted and carried over to cube 1
+    assert (demo.obj_source[carry, k] == SOURCE_HAND).all()
+
+
+def test_a_cube_lost_as_the_hand_rises_from_it_stays_where_it_was_let_go() -> None:
+    """Harsh noise at 18 Hz, seed 52003: cube 6's marker is lost for the last half second,
+    as the hand that stacked it and opened its fingers rises. It stays on the stack (the
+    fingers had closed on it 2 s before: read as a pick as it was lost, it rose with the
+    hand and a pick up and carry were read after the stack)."""
+    syn = synthesize("scenario1", seed=52003, noise="harsh", hand_rate_hz=18)
+    assert np.nanmax(syn.recording.frame_t[:, 6]) < syn.truth.t[-1] - 0.4
+    assert _final_error(syn, 6) < 0.015
+
+
 def test_a_cube_carried_out_of_sight_to_the_end_is_set_down_where_the_hand_took_it() -> None:
     """Harsh bench seed 46005 (30 Hz): cube 7's marker is lost while the hand carries it to
     the stack and never seen again: it rested 3 cm in the air where last seen."""

@@ -57,6 +57,7 @@ def fill_gap(
     p_cur: FloatArray,
     q_cur: FloatArray,
     seen: tuple[FloatArray | None, FloatArray | None] = (None, None),
+    aperture: FloatArray | None = None,
 ) -> Poses | None:
     """Poses (n, 4, 4) for a gap in a moving object's track, and where they are hand-carried.
 
@@ -67,9 +68,11 @@ def fill_gap(
     -> it follows the hand until the hand brings it to where it is seen next, then
     rests; picked up inside the gap -> the mirror case; never seen again after it was
     seen moving with the hand -> carried until the hand took it lowest, resting there
-    (the mirror at the recording's start); never seen again otherwise ->
-    :func:`_edge_gap`. None when no case explains the gap. ``seen``: the object's poses as
-    seen in the half second before the gap and the one after it (None where not seen).
+    (the mirror at the recording's start); never seen again after the fingers closed on it
+    and the hand lifted it -> carried until they open (:func:`_picked_as_lost`, needs the
+    ``aperture`` (T,) on the grid); never seen again otherwise -> :func:`_edge_gap`. None
+    when no case explains the gap. ``seen``: the object's poses as seen in the half second
+    before the gap and the one after it (None where not seen).
     """
     t0, t1 = grid[g0], grid[g1 - 1]
     before = _side_transforms(t_in, p_in, q_in, grid, T_tcp, t0 - 0.5, t0)
@@ -107,6 +110,9 @@ def fill_gap(
     )
     if to_edge is not None:
         return to_edge
+    picked = _picked_as_lost(t_in, grid, T_tcp, g0, g1, before, aperture)
+    if picked is not None:
+        return picked
     return _edge_gap(t_in, p_in, q_in, grid, g0, g1)
 
 
@@ -242,6 +248,73 @@ def _carried_to_edge(
             poses = np.where(carried[:, None, None], carried_poses, carried_poses[k][None])
             return poses, carried
     return None
+
+
+#: Fingers that close on an object narrow by at least this much [m] (a 6 cm cube: 2-3 cm
+#: from the open pinch), and open again by as much.
+GRIP_CHANGE_M = 0.01
+#: The aperture's noise (harsh: some 4 mm) [m].
+GRIP_NOISE_M = 0.005
+#: ... within this long [s] before the hand lifts it.
+GRIP_CLOSED_S = 2.0
+#: Closed on nothing (a push, a locate) the fingertips are 1-3 cm apart; closed on a cube,
+#: farther than this [m].
+EMPTY_GRIP_M = 0.045
+
+
+def _picked_as_lost(
+    t_in: FloatArray,
+    grid: FloatArray,
+    T_tcp: FloatArray,
+    g0: int,
+    g1: int,
+    before: FloatArray | None,
+    aperture: FloatArray | None,
+) -> Poses | None:
+    """A gap to the recording's end that starts as the hand picks the object up: the TCP
+    round it (within :data:`HELD_WITHIN_M`), the fingers closed on it (narrowed by
+    :data:`GRIP_CHANGE_M` in the :data:`GRIP_CLOSED_S` before, as narrow as they have been
+    there since its last sight, wider than :data:`EMPTY_GRIP_M`: on it, not on nothing),
+    the hand lifting it :data:`PICKED_LIFT_M` above where it was last seen. Carried until
+    the fingers open again (by :data:`GRIP_CHANGE_M`), resting there; to the end if they
+    never do.
+
+    A marker lost as its cube leaves the table (harsh noise, scenario 1 at 24 Hz, seed 82004:
+    seen rising 1 cm, never again; it stayed on the table while the hand stacked it). A hand
+    that lets a cube go and rises from it opened the fingers first; one that pushes it is
+    beside it, not round it."""
+    if g1 != grid.size or g0 == 0 or aperture is None or before is None:
+        return None
+    if float(np.linalg.norm(before[:2, 3])) >= HELD_WITHIN_M or abs(before[2, 3]) >= HELD_WITHIN_M:
+        return None
+    dt = float(grid[1] - grid[0])
+    seen_before = t_in[t_in <= grid[g0]]
+    if not seen_before.size:
+        return None
+    last = int(np.clip(np.searchsorted(grid, seen_before.max()), 0, g0 - 1))
+    grip = aperture[max(0, last - int(round(GRIP_CLOSED_S / dt))) : g0]
+    since = aperture[last:g0]  # from its last sight to the gap
+    if not (np.isfinite(grip).any() and np.isfinite(since).any()):
+        return None
+    # Closed now: as narrow as they have been in the window (a hand that let the cube go
+    # has opened them wider than it held it), and wider before.
+    closed = float(np.nanmin(since))
+    narrowest = int(np.nanargmin(grip))
+    if closed <= EMPTY_GRIP_M or closed > float(grip[narrowest]) + GRIP_NOISE_M:
+        return None
+    if not np.isfinite(grip[: narrowest + 1]).any() or (
+        float(np.nanmax(grip[: narrowest + 1])) - closed < GRIP_CHANGE_M
+    ):
+        return None
+    if float(T_tcp[g0:g1, 2, 3].max()) - float(T_tcp[last, 2, 3]) < PICKED_LIFT_M:
+        return None
+    gap = np.nan_to_num(aperture[g0:g1], nan=np.inf)
+    held = np.minimum(np.minimum.accumulate(gap), closed)  # the narrowest so far
+    opened = np.flatnonzero(np.isfinite(gap) & (gap > held + GRIP_CHANGE_M))
+    k = int(opened[0]) if opened.size else g1 - g0 - 1
+    carried_poses = T_tcp[g0:g1] @ before
+    carried = np.arange(g1 - g0) <= k
+    return np.where(carried[:, None, None], carried_poses, carried_poses[k][None]), carried
 
 
 def _side_transforms(

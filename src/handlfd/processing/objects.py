@@ -97,8 +97,11 @@ def process_object(
     p_tcp: FloatArray,
     R_tcp: FloatArray,
     config: ProcessingConfig,
+    *,
+    aperture: FloatArray | None = None,
 ) -> ObjectTrack:
-    """Track one object on ``grid`` given the smoothed TCP poses there."""
+    """Track one object on ``grid`` given the smoothed TCP poses there (and the fingers'
+    aperture, when known: whether they closed on an object the hand lifts unseen)."""
     t_o, p_o, q_o = object_observations(rec, marker, T_ref_cam)
     n_grid = grid.size
     dt = float(grid[1] - grid[0])
@@ -131,7 +134,7 @@ def process_object(
     # -- moving spans: smoothed fit, lost markers filled from the hand ---------
     T_tcp = transform_from_Rp(_nearest_known_rotations(grid, R_tcp), p_tcp_filled)
     for a, b in true_runs(moving):
-        _fill_moving_span(obs, grid, T_tcp, jumps, a, b, p_out, q_out, source, config)
+        _fill_moving_span(obs, grid, T_tcp, jumps, a, b, p_out, q_out, source, config, aperture)
         _blend_edges(p_out, q_out, source, a, b, int(round(0.2 / dt)))
 
     _, obs_ok = nearest_observation(grid, obs.t, config.align_gap_s)
@@ -303,6 +306,7 @@ def _fill_moving_span(
     q_out: FloatArray,
     source: NDArray[np.int8],
     config: ProcessingConfig,
+    aperture: FloatArray | None = None,
 ) -> None:
     """The gaps of the moving span ``[a, b)`` filled from the hand (in place); one no fact
     explains keeps the smoothed fit, or goes missing when longer than ``max_gap_s``."""
@@ -324,7 +328,9 @@ def _fill_moving_span(
         if jumps[g0:g1].all() and 0 < g0 and g1 < n_grid:
             fill = moved_unseen(T_tcp, g0, g1, p_out, q_out, seen=seen)
         if fill is None:
-            fill = fill_gap(t_in, obs.p, obs.q, grid, T_tcp, g0, g1, p_out, q_out, seen)
+            fill = fill_gap(
+                t_in, obs.p, obs.q, grid, T_tcp, g0, g1, p_out, q_out, seen, aperture
+            )
         if fill is not None:
             poses, carried = fill
             if level is not None:  # never below the lowest it is seen (on the table)

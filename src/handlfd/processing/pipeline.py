@@ -249,11 +249,15 @@ def track_objects(
     p_tcp: FloatArray,
     R_tcp: FloatArray,
     config: ProcessingConfig,
+    *,
+    aperture: FloatArray | None = None,
 ) -> ObjectTracks:
     """Every object of ``rec`` tracked on ``grid`` (:func:`process_object`), given the TCP
-    positions (T, 3) [m] and rotations (T, 3, 3) there in the reference frame."""
+    positions (T, 3) [m] and rotations (T, 3, 3) there in the reference frame, and the
+    fingers' aperture (T,) [m] when known."""
     tracks = tuple(
-        process_object(rec, m, T_ref_cam, grid, p_tcp, R_tcp, config) for m in rec.object_ids
+        process_object(rec, m, T_ref_cam, grid, p_tcp, R_tcp, config, aperture=aperture)
+        for m in rec.object_ids
     )
     object_ids = np.array([tr.marker for tr in tracks], dtype=np.int64)
     K = len(tracks)

@@ -48,7 +48,9 @@ def process(
     t_hand, T_ref_cam = recording.hand_t, ref.T_ref_cam
     grid = steps.uniform_time_base(float(t_hand[0]), float(t_hand[-1]), config.rate_hz)
     tcp = tcp_track(t_hand, recording.keypoints, grid, config, T_ref_cam)
-    obj = steps.track_objects(recording, T_ref_cam, grid, tcp.p, tcp.R, config)
+    obj = steps.track_objects(
+        recording, T_ref_cam, grid, tcp.p, tcp.R, config, aperture=tcp.aperture
+    )
     p_obj_tcp, q_obj_tcp = hand_in_object_frames(tcp.p, tcp.q, obj.p, obj.q)
     feats = compute_features(
         grid, tcp.p, tcp.v, tcp.aperture, obj.object_ids, obj.p, obj.q,
