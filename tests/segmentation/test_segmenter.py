@@ -250,3 +250,27 @@ def test_a_hop_and_the_rise_after_the_glide_behind_it_are_not_one_rise() -> None
     truth = syn.labels.segments[0]
     assert locate.skill == "locate" and abs(locate.end - truth.end) < 0.3
     assert rise.skill == "move_to" and not rise.unknown
+
+
+def test_a_pick_up_that_pauses_on_its_cube_is_no_touch() -> None:
+    """Harsh noise at 12 Hz, seed 52002: the hand comes down on cube 6 and rests on it for
+    2.5 s before it closes the fingers; the aperture's noise read the pause as the fingers
+    closing, a touch: locate(6) for the approach, pick_up(6) its last second. A touch ends
+    with a rise; a hand that stays on the cube and grasps it picks it up."""
+    syn = synth_cached("scenario1", 52002, "harsh", 12.0)
+    labels = segment_demonstration(process(syn.recording).demonstration)
+    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
+    second = labels.segments[4]  # the second pick up starts where the rise before it ends
+    assert abs(second.start - syn.labels.segments[4].start) < 0.3
+
+
+@pytest.mark.parametrize(
+    ("scenario", "seed", "rate"), [("scenario2", 84105, 4.0), ("scenario4", 84304, 8.0)]
+)
+def test_a_push_whose_approach_passes_over_its_cube_is_one_push(scenario, seed, rate) -> None:
+    """Harsh noise: the hand passes 3 cm over the cube it will push, comes down behind it
+    and pushes it without rising in between. The approach read as a locate of the cube,
+    the push only what followed: one push, as demonstrated."""
+    syn = synth_cached(scenario, seed, "harsh", rate)
+    labels = segment_demonstration(process(syn.recording).demonstration)
+    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]

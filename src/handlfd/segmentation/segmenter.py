@@ -337,7 +337,7 @@ def segment(
             )
         )
     labels = finish_labels(
-        _merge_split_locates(demo, segs),
+        _approaches_merged(demo, _merge_split_locates(demo, segs)),
         demo.end if t_end is None else t_end,
         {"method": "hmm", "search": config.search},
     )
@@ -387,6 +387,46 @@ def _merge_split_locates(demo: Demonstration, segs: list[Segment]) -> list[Segme
                 continue
         out.append(seg)
     return out
+
+
+def _approaches_merged(demo: Demonstration, segs: list[Segment]) -> list[Segment]:
+    """locate(X) ending on X, then pick_up(X) -> one pick_up(X); locate(X), then push(X)
+    -> one push(X).
+
+    A locate ends when the hand rises or stops (skills.md); the rise after a touch (a
+    locate ending on its object, the fingers closing) is a move_to. A hand that comes down
+    on the object, stays on it and closes its fingers there is one pick up that paused:
+    noise on the aperture can read its pause as a touch (harsh 12 Hz seed 52002: the
+    approach read as a locate, the pick up only its last second). A glide that passes over
+    the object ends beside it, not on it, and stays a locate. A hand that passes over a
+    cube, comes down behind it and pushes it without rising in between approached it to
+    push it (harsh 4-8 Hz seeds 84105, 84304: a push's approach over its cube read as a
+    locate of it).
+    """
+    out: list[Segment] = []
+    for seg in segs:
+        prev = out[-1] if out else None
+        if (
+            prev is not None
+            and prev.skill == "locate"
+            and seg.skill in ("pick_up", "push")
+            and seg.object is not None
+            and prev.object == seg.object
+            and (seg.skill == "push" or _ends_on(demo, prev))
+        ):
+            out[-1] = Segment(seg.skill, seg.object, prev.start, seg.end, dict(seg.extra))
+            continue
+        out.append(seg)
+    return out
+
+
+def _ends_on(demo: Demonstration, seg: Segment) -> bool:
+    """Whether the TCP is within the footprint of the segment's object as it ends."""
+    if seg.object is None or seg.object not in demo.object_ids:
+        return False
+    i = int(np.clip(np.searchsorted(demo.t, seg.end), 0, demo.t.size - 1))
+    rel = demo.tcp_in_obj[i, demo.object_index(seg.object), :2]
+    return bool(np.all(np.isfinite(rel)) and np.linalg.norm(rel) < FOOTPRINT_RADIUS_M)
 
 
 def _glides(demo: Demonstration, seg: Segment) -> bool:
