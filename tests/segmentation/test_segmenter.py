@@ -274,3 +274,19 @@ def test_a_push_whose_approach_passes_over_its_cube_is_one_push(scenario, seed, 
     syn = synth_cached(scenario, seed, "harsh", rate)
     labels = segment_demonstration(process(syn.recording).demonstration)
     assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
+
+
+@pytest.mark.parametrize(
+    ("noise", "seed", "rate"),
+    [("harsh", 52101, 12.0), ("harsh", 46101, 12.0), ("realistic", 58102, 18.0)],
+)
+def test_a_locate_that_comes_down_behind_its_cube_ends_once_down(noise, seed, rate) -> None:
+    """Scenario 2: the locate's glide hops over its cube and comes down behind it, then the
+    hand rises. The glide ends when the hand rises or stops (skills.md), not when it stops
+    travelling across the table: its cut was 0.3-0.45 s off (early, before the hand was
+    down; or, where it came down without travelling and paused there, late: at the rise)."""
+    syn = synth_cached("scenario2", seed, noise, rate)
+    labels = segment_demonstration(process(syn.recording).demonstration)
+    locate, truth = labels.segments[0], syn.labels.segments[0]
+    assert (locate.skill, truth.skill) == ("locate", "locate")
+    assert abs(locate.end - truth.end) < 0.15, (locate.end, truth.end)

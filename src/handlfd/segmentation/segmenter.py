@@ -523,15 +523,18 @@ def _end_approaches(demo: Demonstration, bounds: list[int], skills: list[Skill])
     when the TCP starts to climb: a pick up ends when the fingers have closed, a place
     or stack when they have opened, a push when the hand has left the object, a locate
     when its glide ends. Demonstrators often pause before climbing; the cut goes to the
-    end of the fingers' motion (grasp, release) or of the hand's motion across the
-    table (others) within :data:`APPROACH_END_S` before the climb: where it last ran
+    end of the fingers' motion (grasp, release), of the hand's motion across the table
+    (a push), or of the hand's motion (a locate's glide ends when the hand rises or stops:
+    one that comes down behind its cube after the hop ends once it is down, not when it
+    stops travelling) within :data:`APPROACH_END_S` before the climb: where it last ran
     faster than a tenth of its peak there. (The hand's slowest moment instead put a
     push's cut 0.5 s early at 4 Hz, before the hand had left the cube.)
     """
     dt = float(demo.t[1] - demo.t[0])
     window = max(1, int(round(APPROACH_END_S / dt)))
     da = np.abs(np.gradient(np.nan_to_num(demo.aperture), dt))
-    speed_xy = np.linalg.norm(np.nan_to_num(demo.v_ref_tcp[:, :2]), axis=1)
+    v = np.nan_to_num(demo.v_ref_tcp)
+    speed_xy, speed = np.linalg.norm(v[:, :2], axis=1), np.linalg.norm(v, axis=1)
     out = list(bounds)
     for n in range(1, len(bounds) - 1):
         approach, rise = skills[n - 1], skills[n]
@@ -540,10 +543,11 @@ def _end_approaches(demo: Demonstration, bounds: list[int], skills: list[Skill])
         lo = max(out[n - 1] + 1, bounds[n] - window)
         if lo >= bounds[n]:
             continue
-        # The fingers' motion (grasp, release) or the hand's across the table (others):
-        # faster than a tenth of its peak in the window.
+        # The fingers' motion (grasp, release), the hand's (a locate) or the hand's across
+        # the table (a push): faster than a tenth of its peak in the window.
         fingers = approach.grasps or approach.releases
-        part = (da if fingers else speed_xy)[lo : bounds[n] + 1]
+        glide = approach.name == "locate"
+        part = (da if fingers else speed if glide else speed_xy)[lo : bounds[n] + 1]
         moving = np.flatnonzero(part > max(0.1 * float(part.max()), 0.01 if fingers else 0.02))
         if moving.size and lo + int(moving[-1]) + 1 < bounds[n]:
             out[n] = lo + int(moving[-1]) + 1
