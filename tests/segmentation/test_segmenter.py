@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import logging
 
 import numpy as np
@@ -89,6 +90,30 @@ def test_scoring_every_skill_in_one_pass_changes_no_score(unseen) -> None:
             want = forward_loglik_reference(tpl.skills_[skill].hmms, seg) / tpl.length
             want -= tpl.skills_[skill].typical_loglik
             np.testing.assert_allclose(got[s, g], want, rtol=1e-12, atol=0)
+
+
+def test_a_cut_between_an_approach_and_a_rise_lies_between_two_samples(unseen) -> None:
+    """Such a cut is the first sample of the new state (the first that climbs, or no longer
+    climbs or moves): the change came after the sample before it, half a sample earlier on
+    average (such cuts were a sample late against the truth: median offset 34 ms at 30 Hz
+    on the benchmark's realistic recordings). Every sample keeps its segment: the one that
+    starts at or before it."""
+    config = default_skill_config()
+    for _syn, demo in unseen:
+        labels = segment_demonstration(demo)
+        dt = float(demo.t[1] - demo.t[0])
+        segs = labels.segments
+        cuts = [
+            b.start
+            for a, b in itertools.pairwise(segs)
+            if config.skills[str(a.skill)].rises != config.skills[str(b.skill)].rises
+        ]
+        assert cuts
+        phase = (np.array(cuts) - demo.t[0]) / dt % 1.0
+        np.testing.assert_allclose(phase, 0.5, atol=1e-6)
+        first = np.searchsorted(demo.t, cuts)  # the first sample of each segment after a cut
+        idx = labels.index_at(demo.t)
+        assert (idx[first] == idx[first - 1] + 1).all()
 
 
 def test_thesis_baselines_give_states(unseen) -> None:

@@ -324,6 +324,7 @@ def segment(
     rises = [skill_config.skills[states[s][0]].rises for _, _, s, _ in path]
     bounds = _snap_to_rises(demo, bounds, rises, config)
     bounds = _end_approaches(demo, bounds, [skill_config.skills[states[s][0]] for *_, s, _ in path])
+    times = _cut_times(t, bounds, rises)
     segs = []
     for n, (_a, _b, s, p) in enumerate(path):
         skill, k = states[s]
@@ -331,8 +332,8 @@ def segment(
             Segment(
                 skill,
                 int(demo.object_ids[k]) if demo.object_ids.size else None,
-                float(t[bounds[n]]),
-                float(t[bounds[n + 1]]),
+                times[n],
+                times[n + 1],
                 {"score": round(float(scored.per_sample[p, s]), 4)},
             )
         )
@@ -342,6 +343,22 @@ def segment(
         {"method": "hmm", "search": config.search},
     )
     return mark_unknown(demo, labels, templates.unknown)  # segments no skill explains
+
+
+def _cut_times(t: FloatArray, bounds: list[int], rises: list[bool]) -> list[float]:
+    """The time [s] of each cut at sample ``bounds[n]``. A cut between an approach and a
+    rise is the first sample of the new state (:func:`_snap_to_rises`,
+    :func:`_end_approaches`: the first that climbs, no longer climbs, no longer moves): the
+    change came between it and the sample before, half a sample earlier on average. The
+    first and the last cut are the demonstration's ends. (Every segment keeps its samples:
+    a sample is in the segment whose span holds its time.)"""
+    times = [float(t[b]) for b in bounds]
+    if t.size > 1:
+        half = 0.5 * float(t[1] - t[0])
+        for n in range(1, len(bounds) - 1):
+            if rises[n - 1] != rises[n]:
+                times[n] -= half
+    return times
 
 
 #: A move_to between two locates of one object shorter than this [s] may be the hand rising
