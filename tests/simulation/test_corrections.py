@@ -207,16 +207,18 @@ def test_a_set_down_just_out_of_reach_is_made_where_it_is_in_reach(monkeypatch) 
     assert result.objects["3"]["error_m"] < 0.005 and result.success, result.objects
 
 
-def test_a_push_again_out_of_reach_is_made_a_pick_and_place() -> None:
+def test_a_push_again_out_of_reach_is_made_a_pick_and_place(monkeypatch) -> None:  # type: ignore[no-untyped-def]
     """Unseen-recordings bench, clean noise at 4 Hz, seed 780101: the push of cube 1 goes
-    12 mm past its target, away from the robot; pushing it back needs the fingers beyond
-    it, 59 mm out of the arm's reach. The cube is picked up and set down on its target
-    (said after why the push is not made), and the console says so."""
+    12 mm past its target; pushing it back upright is out of the arm's reach. Where no
+    leaned push reaches either (here: none tried; leaned 10 degrees it does, next test),
+    the cube is picked up and set down on its target (said after why the push is not
+    made), and the console says so."""
     from handlfd.cli.common import _event_line
     from handlfd.segmentation.api import segment_demonstration
     from handlfd.simulation.events import CorrectionOutOfReach
     from handlfd.workflow import simulate
 
+    monkeypatch.setattr(corrections, "PUSH_LEANS_DEG", ())
     syn = synthesize("scenario2", seed=780101, noise="clean", hand_rate_hz=4)
     demo = process(syn.recording).demonstration
     result = simulate(demo, segment_demonstration(demo))
@@ -229,6 +231,33 @@ def test_a_push_again_out_of_reach_is_made_a_pick_and_place() -> None:
     assert final.object == 1 and final.error_m <= PUSH_TOL_M and final.corrections == 1
     assert result.objects["1"]["error_m"] < 0.01 and result.success, result.objects
     assert "picked up and set down" in str(_event_line(placed))
+
+
+@pytest.mark.parametrize(("seed", "noise"), [(2384100, "realistic"), (780101, "clean")])
+def test_a_push_again_inside_the_arms_inner_reach_leans_the_fingers_towards_the_base(
+    seed: int, noise: str
+) -> None:
+    """Unseen-recordings bench at 4 Hz, scenario 2, seed 2384100 (realistic noise): the
+    push leaves cube 4 12 mm aside from a target 29 mm inside the arm's inner reach (the
+    wrist above the TCP 0.41 m from joint 2, nearer than 0.44 m); pushing it again upright,
+    and picking and placing it, were out of reach, and it stayed 11.6 mm off. Leaned 10
+    degrees towards the base, the wrist 48 mm farther out, the fingers push it onto its
+    target, and the console says how. (Seed 780101, clean: the push back of cube 1, which
+    was made a pick and place.)"""
+    from handlfd.cli.common import _event_line
+    from handlfd.simulation.events import CorrectionOutOfReach
+    from handlfd.simulation.paths import PUSH_LEANS_DEG
+    from handlfd.workflow import simulate, teach
+
+    syn = synthesize("scenario2", seed=seed, noise=noise, hand_rate_hz=4)  # type: ignore[arg-type]
+    result = simulate(teach(syn.recording, with_program=False))
+    assert not [e for e in result.events if isinstance(e, CorrectionOutOfReach)]
+    again = next(e for e in result.events if isinstance(e, CorrectivePush))
+    assert again.error_m > 0.01 and again.leaned_deg in PUSH_LEANS_DEG, again
+    final = [e for e in result.events if isinstance(e, PushResult)][-1]
+    assert final.object == again.object and final.error_m <= PUSH_TOL_M, final
+    assert result.objects[str(again.object)]["error_m"] < 0.005 and result.success
+    assert f"leaned {again.leaned_deg:.0f} deg towards the robot base" in str(_event_line(again))
 
 
 def test_the_palm_keeps_clear_of_a_stacked_cube_turned_against_it() -> None:

@@ -39,6 +39,7 @@ CASES = [
             "poses": 4,
             "moved_m": 0.01,
             "shortened_m": 0.0,
+            "leaned_deg": 0.0,
         },
     ),
     (
@@ -84,8 +85,15 @@ CASES = [
         },
     ),
     (
-        ev.CorrectivePush(t=5.0, object=2, attempt=1, error_m=0.02),
-        {"t": 5.0, "event": "corrective push", "object": 2, "attempt": 1, "error_m": 0.02},
+        ev.CorrectivePush(t=5.0, object=2, attempt=1, error_m=0.02, leaned_deg=10.0),
+        {
+            "t": 5.0,
+            "event": "corrective push",
+            "object": 2,
+            "attempt": 1,
+            "error_m": 0.02,
+            "leaned_deg": 10.0,
+        },
     ),
     (
         ev.CorrectivePlace(t=5.2, object=2, error_m=0.0119),
@@ -155,6 +163,9 @@ def test_a_step_fitted_to_the_reach_says_what_was_cut_and_pulled() -> None:
     )
     assert said(phase="locate", shortened_m=0.08) == (
         "step 4 (locate) out of the arm's reach: glide shortened by 80 mm"
+    )
+    assert said(phase="push", leaned_deg=10.0) == (
+        "step 4 (push) out of the arm's reach: fingers leaned 10 deg towards the robot base"
     )
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from handlfd.errors import HandlfdError
-from handlfd.geometry import transform_from_Rp
+from handlfd.geometry import rotation_from_zy, transform_from_Rp
 from handlfd.simulation.events import ClampedToReach
 from handlfd.simulation.scene import (
     REACH_PULL_MARGIN_M,
@@ -244,3 +244,26 @@ def test_a_push_planned_again_whose_run_up_is_out_of_reach_comes_down_nearer_the
     (said,) = [e for e in result.events if isinstance(e, ClampedToReach)]
     assert said.phase == "push" and said.shortened == "run-up"
     assert said.shortened_m == pytest.approx(0.04 - PUSH_SHORT_RUN_UP_M, abs=2e-3)
+
+
+@pytest.mark.parametrize("deg", [5.0, 10.0, 15.0])
+def test_fingers_leaned_towards_the_base_move_the_wrist_out_by_the_lean(deg: float) -> None:
+    """Leaned ``deg`` towards the base, a downward approach axis tilts by ``deg`` in the
+    vertical plane through the base: the wrist 0.276 m behind the TCP moves straight away
+    from the base by 0.276 sin(deg), the TCP stays, the reach margin grows by about as much
+    where the wrist is too near joint 2."""
+    from handlfd.simulation.paths import leaned_towards
+    from handlfd.simulation.scene import J6_TO_TCP_M, reach_margins
+
+    base, tcp = np.array([-0.25, -0.06]), np.array([0.09, 0.15, 0.03])
+    R_up = rotation_from_zy(np.array([0.0, 0.0, -1.0]), np.array([0.0, 1.0, 0.0]))
+    R = leaned_towards(base, tcp[:2], deg) @ R_up
+    np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-12)
+    away = (tcp[:2] - base) / np.linalg.norm(tcp[:2] - base)
+    wrist_up, wrist = tcp - J6_TO_TCP_M * R_up[:, 2], tcp - J6_TO_TCP_M * R[:, 2]
+    shift = wrist - wrist_up
+    assert shift[:2] @ away == pytest.approx(J6_TO_TCP_M * np.sin(np.radians(deg)), rel=1e-9)
+    assert abs(shift[:2] @ np.array([-away[1], away[0]])) < 1e-12  # not sideways
+    assert np.degrees(np.arccos(-R[2, 2])) == pytest.approx(deg)
+    m_up, m = reach_margins(np.stack([tcp, tcp]), np.stack([R_up, R]), tuple(base))
+    assert m_up < 0 and m - m_up == pytest.approx(J6_TO_TCP_M * np.sin(np.radians(deg)), abs=0.004)

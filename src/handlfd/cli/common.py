@@ -501,9 +501,14 @@ def _event_line(e: Any) -> str | None:
                 f"{s.skill} {1000 * s.goal_error_m:.1f} mm" for s in e.segments
             )
         case ev.CorrectivePush():
+            leaned = (
+                f", the fingers leaned {e.leaned_deg:.0f} deg towards the robot base to reach it"
+                if e.leaned_deg
+                else ""
+            )
             return (
                 f"  {e.t:.2f} s: cube {e.object} pushed {1000 * e.error_m:.1f} mm off "
-                f"its target: pushed again (attempt {e.attempt})"
+                f"its target: pushed again (attempt {e.attempt}{leaned})"
             )
         case ev.CorrectivePlace():
             return (

@@ -328,9 +328,7 @@ def _fill_moving_span(
         if jumps[g0:g1].all() and 0 < g0 and g1 < n_grid:
             fill = moved_unseen(T_tcp, g0, g1, p_out, q_out, seen=seen)
         if fill is None:
-            fill = fill_gap(
-                t_in, obs.p, obs.q, grid, T_tcp, g0, g1, p_out, q_out, seen, aperture
-            )
+            fill = fill_gap(t_in, obs.p, obs.q, grid, T_tcp, g0, g1, p_out, q_out, seen, aperture)
         if fill is not None:
             poses, carried = fill
             if level is not None:  # never below the lowest it is seen (on the table)

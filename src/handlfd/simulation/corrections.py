@@ -4,6 +4,7 @@ down on its target), a grasp that does not hold is made again."""
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import replace
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -25,6 +26,7 @@ from handlfd.simulation.paths import (
     OPEN_M,
     PRE_GRASP_M,
     PRE_PLACE_M,
+    PUSH_LEANS_DEG,
     PUSH_SHORT_RUN_UP_M,
     RELEASE_ABOVE_M,
     _chain,
@@ -35,6 +37,7 @@ from handlfd.simulation.paths import (
     face_heading,
     footprint_gap,
     grasp_in_cube,
+    leaned_towards,
     push_blocked,
     push_path,
     push_run_up_m,
@@ -82,8 +85,9 @@ def _blocked_reason(blocked: tuple[int, float]) -> str:
 class _Push(NamedTuple):
     """A push chosen by :func:`_push_to_make`: its path (None: nothing to push), why it
     cannot be made (the cube it would pass, the arm's reach; both None when it can), how
-    much of its run-up was cut for the reach [m], and its poses pulled into reach (how
-    many, by up to [m])."""
+    much of its run-up was cut for the reach [m], its poses pulled into reach (how
+    many, by up to [m]), and how far its fingers lean towards the robot base for the reach
+    [deg]."""
 
     path: tuple[FloatArray, FloatArray] | None
     blocked: tuple[int, float] | None = None
@@ -91,6 +95,7 @@ class _Push(NamedTuple):
     shortened_m: float = 0.0
     clamped: int = 0
     clamped_m: float = 0.0
+    leaned_deg: float = 0.0
 
 
 def _push_to_make(
@@ -128,6 +133,21 @@ def _push_to_make(
         short_why, n, moved_m = reached(short)
         if short_why is None:
             return _Push(short, shortened_m=max(cut, 0.0), clamped=n, clamped_m=moved_m)
+    if blocked is None:
+        # Out of reach upright (the arm's inner reach, near its base): the fingers leaned
+        # towards the base, the least that reaches (its 4 cm run-up first).
+        base_xy = np.asarray(run.scene.base_xyz[:2])  # type: ignore[index]
+        for deg, run_up in itertools.product(PUSH_LEANS_DEG, (run_up_m, PUSH_SHORT_RUN_UP_M)):
+            lean = leaned_towards(base_xy, now[:2, 3], deg)
+            leaned = push_path(start, now, ph.goal, cubes, ph.object, run_up, lean=lean)
+            if leaned is None or push_blocked(leaned[1], others) is not None:
+                continue
+            leaned_why, n, moved_m = reached(leaned)
+            if leaned_why is None:
+                cut = run_up_m - push_run_up_m(leaned[1], now, ph.goal)
+                return _Push(
+                    leaned, shortened_m=max(cut, 0.0), clamped=n, clamped_m=moved_m, leaned_deg=deg
+                )
     return _Push(path, blocked, why)
 
 
@@ -157,6 +177,7 @@ def replan_push(run: PlanRunner, i: int) -> bool:
         shortened_m=push.shortened_m,
         clamped=push.clamped,
         clamped_m=push.clamped_m,
+        leaned_deg=push.leaned_deg,
     )
     run.from_here(TT[0])
     run.solve_from(i)
@@ -174,9 +195,8 @@ def correct_push(run: PlanRunner, ph: Phase) -> bool:
         if error <= PUSH_TOL_M:
             break
         name = f"corrective push {attempt}"
-        path, blocked, why, *_ = _push_to_make(
-            run, name, ph, run.tcp_now(), now, run.others(ph.object)
-        )
+        push = _push_to_make(run, name, ph, run.tcp_now(), now, run.others(ph.object))
+        path, blocked, why = push.path, push.blocked, push.why
         if path is None:
             break
         if blocked is not None:
@@ -200,7 +220,13 @@ def correct_push(run: PlanRunner, ph: Phase) -> bool:
             corrections += 1
             continue
         run.events.append(
-            CorrectivePush(t=run.time, object=ph.object, attempt=attempt, error_m=round(error, 5))
+            CorrectivePush(
+                t=run.time,
+                object=ph.object,
+                attempt=attempt,
+                error_m=round(error, 5),
+                leaned_deg=push.leaned_deg,
+            )
         )
         run.run_path(name, path, ph.gripper, ph.object)
         run.settle(0.3, ph.gripper)

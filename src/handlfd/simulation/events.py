@@ -113,13 +113,14 @@ class PhaseStart(Event):
 class ClampedToReach(Event):
     """Poses of a phase out of the arm's reach were pulled into it (``poses`` of them, by up
     to ``moved_m``), or a locate glide, or a push's run-up behind its cube, was shortened
-    by ``shortened_m``."""
+    by ``shortened_m``, or a push's fingers lean ``leaned_deg`` towards the robot base."""
 
     step: int | None
     phase: str
     poses: int
     moved_m: float
     shortened_m: float
+    leaned_deg: float = 0.0
     EVENT: ClassVar[str] = "clamped to reach"
 
     @property
@@ -133,6 +134,8 @@ class ClampedToReach(Event):
         what = []
         if self.shortened_m:
             what.append(f"{self.shortened} shortened by {1000 * self.shortened_m:.0f} mm")
+        if self.leaned_deg:
+            what.append(f"fingers leaned {self.leaned_deg:.0f} deg towards the robot base")
         if self.poses:
             moved = f"{1000 * self.moved_m:.0f} mm"
             what.append(f"{self.poses} poses pulled into reach by up to {moved}")
@@ -148,6 +151,7 @@ class ClampedToReach(Event):
             "poses": self.poses,
             "moved_m": self.moved_m,
             "shortened_m": self.shortened_m,
+            "leaned_deg": self.leaned_deg,
         }
 
 
@@ -222,10 +226,12 @@ class CorrectionBlocked(Event):
 
 @dataclass(frozen=True, kw_only=True)
 class CorrectivePush(Event):
-    """A cube ``error_m`` (rounded to 0.01 mm) off its target is pushed again."""
+    """A cube ``error_m`` (rounded to 0.01 mm) off its target is pushed again; out of the
+    arm's reach upright, with its fingers leaned ``leaned_deg`` towards the robot base."""
 
     attempt: int
     error_m: float
+    leaned_deg: float = 0.0
     EVENT: ClassVar[str] = "corrective push"
 
 

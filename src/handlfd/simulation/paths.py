@@ -222,6 +222,24 @@ def _push_aim_m(contact_m: float) -> float:
     return 0.5 * (contact_m + PUSH_CONTACT_M)
 
 
+#: How far [deg] a push may lean the fingers towards the robot base, in turn, where it is
+#: out of the arm's inner reach upright: the wrist 0.276 m behind the TCP moves out by
+#: 24-71 mm (the arm reaches no nearer its base than 0.44 m from joint 2).
+PUSH_LEANS_DEG = (5.0, 10.0, 15.0)
+
+
+def leaned_towards(base_xy: FloatArray, at_xy: FloatArray, deg: float) -> FloatArray:
+    """The rotation (3, 3) that leans a downward approach axis ``deg`` towards the robot
+    base at ``base_xy`` from a TCP at ``at_xy``: the wrist behind the TCP on that axis
+    moves away from the base, the TCP stays."""
+    u = np.append(np.asarray(base_xy, dtype=np.float64) - np.asarray(at_xy)[:2], 0.0)
+    u /= max(float(np.linalg.norm(u)), 1e-9)
+    k = np.cross(u, [0.0, 0.0, 1.0])  # the axis: the approach axis (-z) turns towards u
+    a = np.radians(deg)
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
+
+
 def push_path(
     current: FloatArray,
     T0: FloatArray,
@@ -229,6 +247,7 @@ def push_path(
     poses: dict[int, FloatArray],
     obj: int,
     run_up_m: float = 0.04,
+    lean: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray] | None:
     """The TCP path (t, T) that pushes cube ``obj`` from its marker pose ``T0`` to ``T1``:
     over to ``run_up_m`` behind it (:data:`PUSH_SHORT_RUN_UP_M` where the palm would clip a
@@ -243,7 +262,8 @@ def push_path(
     by up to 1 cm: the push ends halfway between the corner's and a face's contact distance
     (:func:`_push_aim_m`), and a correction (:data:`PUSH_TOL_M`) makes up the rest. The
     palm turned (:data:`PALM_TURNS`) where across the push it would clip a tall neighbour.
-    None when there is nothing to push (under 5 mm).
+    ``lean``: a rotation (3, 3) applied to the fingers' orientation at the cube
+    (:func:`leaned_towards`), None: upright. None when there is nothing to push (under 5 mm).
     """
     p0, p1 = T0[:3, 3], T1[:3, 3]
     if np.linalg.norm(p1[:2] - p0[:2]) <= 0.005:
@@ -270,6 +290,8 @@ def push_path(
     assert best is not None
     _, R, extra, run_up_m = best
     contact_m, aim_m = contact_m + extra, aim_m + extra
+    if lean is not None:
+        R = lean @ R
 
     def pose_at(xy: FloatArray) -> FloatArray:
         return transform_from_Rp(R, np.array([xy[0], xy[1], PUSH_HEIGHT_M]))

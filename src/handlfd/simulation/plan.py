@@ -111,10 +111,12 @@ class Phase:
     step: int | None = None
     #: Poses of this phase that were out of the arm's reach and were pulled into it
     #: (:func:`fit_to_reach`): how many and the farthest [m]; how much of a locate glide
-    #: beyond the object was cut off to stay in reach [m].
+    #: beyond the object was cut off to stay in reach [m]; how far a push's fingers lean
+    #: towards the robot base to reach it [deg].
     clamped: int = 0
     clamped_m: float = 0.0
     shortened_m: float = 0.0
+    leaned_deg: float = 0.0
     #: The poses (n,) of a glide that pass over its object (the ones that locate it).
     at_object: NDArray[np.bool_] | None = None
     #: The step as a user reads it ("stack cube 3 onto cube 1").

@@ -243,7 +243,7 @@ class PlanRunner:
         self.events.append(
             PhaseStart(t=self.time, object=ph.object, phase=ph.name, generated=ph.generated)
         )
-        if ph.clamped or ph.shortened_m:
+        if ph.clamped or ph.shortened_m or ph.leaned_deg:
             self.events.append(
                 ClampedToReach(
                     t=self.time,
@@ -253,6 +253,7 @@ class PlanRunner:
                     poses=ph.clamped,
                     moved_m=ph.clamped_m,
                     shortened_m=ph.shortened_m,
+                    leaned_deg=ph.leaned_deg,
                 )
             )
         if tt[-1] > 0:

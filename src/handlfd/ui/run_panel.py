@@ -113,7 +113,8 @@ def _run_notes(events: list[Event], steps: list[StepRecord]) -> list[str]:
         if isinstance(e, ClampedToReach):
             notes.append(e.sentence())
         elif isinstance(e, CorrectivePush):
-            notes.append(f"cube {e.object} pushed again ({1000 * e.error_m:.0f} mm off)")
+            leaned = f", fingers leaned {e.leaned_deg:.0f} deg to reach it" if e.leaned_deg else ""
+            notes.append(f"cube {e.object} pushed again ({1000 * e.error_m:.0f} mm off{leaned})")
         elif isinstance(e, CorrectivePlace):
             notes.append(
                 f"cube {e.object} picked up and set down on its target "
