@@ -267,3 +267,37 @@ def test_fingers_leaned_towards_the_base_move_the_wrist_out_by_the_lean(deg: flo
     assert np.degrees(np.arccos(-R[2, 2])) == pytest.approx(deg)
     m_up, m = reach_margins(np.stack([tcp, tcp]), np.stack([R_up, R]), tuple(base))
     assert m_up < 0 and m - m_up == pytest.approx(J6_TO_TCP_M * np.sin(np.radians(deg)), abs=0.004)
+
+
+def test_a_push_inside_the_arms_inner_reach_leans_its_fingers_towards_the_base() -> None:
+    """A base beside the push, so near that every pose of the push at the cube has its
+    wrist 2-3 cm inside the arm's inner reach upright (before: "the push is out of the
+    arm's reach"): the fingers lean towards the base, the least of PUSH_LEANS_DEG that
+    reaches, the cube ends on its target, and the step is said fitted to the reach."""
+    from handlfd.simulation.paths import PUSH_LEANS_DEG
+
+    program = _program("push@A", seed=44)
+    (full,) = [ph for ph in plan_program(program) if ph.name == "push"]
+    assert full.goal is not None and full.found is not None and full.object is not None
+    low = full.T[:, 2, 3] <= full.T[:, 2, 3].min() + 1e-6
+    mid = 0.5 * (full.goal[:2, 3] + full.found[full.object][:2, 3])
+    d = full.goal[:2, 3] - full.found[full.object][:2, 3]
+    side = np.array([-d[1], d[0]]) / np.linalg.norm(d)
+    for s in np.arange(0.6, 0.2, -0.001):
+        base = tuple(mid + s * side)
+        if reach_margins(full.T[low, :3, 3], full.T[low, :3, :3], base).min() < -0.02:
+            break
+    else:
+        pytest.fail("no base beside the push puts it inside the arm's inner reach")
+
+    phases = plan_program(program, base_xy=base)
+    (push,) = [ph for ph in phases if ph.name == "push"]
+    assert push.leaned_deg in PUSH_LEANS_DEG
+    at = push.T[:, 2, 3] <= push.T[:, 2, 3].min() + 1e-6
+    assert reach_margins(push.T[at, :3, 3], push.T[at, :3, :3], base).min() >= 0
+    yaw = float(np.arctan2(*(mid - np.array(base))[::-1]))
+    result = simulate_program(program, scene=SceneConfig(base_xyz=(*base, 0.0), base_yaw=yaw))
+    assert result.success and result.objects[str(full.object)]["error_m"] < 0.01, result.objects
+    (said,) = [e for e in result.events if isinstance(e, ClampedToReach)]
+    assert said.phase == "push" and said.leaned_deg == push.leaned_deg
+    assert "fingers leaned" in said.sentence()

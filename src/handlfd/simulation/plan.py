@@ -22,6 +22,7 @@ from handlfd.simulation.paths import (
     OPEN_M,
     PRE_GRASP_M,
     PRE_PLACE_M,
+    PUSH_LEANS_DEG,
     PUSH_SHORT_RUN_UP_M,
     RELEASE_ABOVE_M,
     RISE_CLEAR_HELD_M,
@@ -36,6 +37,7 @@ from handlfd.simulation.paths import (
     at_push_height,
     behind_contact_m,
     gripper_grasp,
+    leaned_towards,
     onto_goal,
     push_blocked,
     push_path,
@@ -487,7 +489,7 @@ class _ProgramPlanner:
         T0, T1 = poses[obj], self.states[i + 1].poses[obj]
         others = {k: T for k, T in poses.items() if k != obj}
         pushed = push_path(self.current, T0, T1, poses, obj)
-        cut = 0.0
+        cut, leaned_deg = 0.0, 0.0
         if pushed is not None:
             blocked = push_blocked(pushed[1], others) is not None
             out = self.base_xy is not None and not push_in_reach(pushed[1], self.base_xy)
@@ -507,6 +509,14 @@ class _ProgramPlanner:
                 if not blocked:
                     cut = push_run_up_m(pushed[1], T0, T1) - push_run_up_m(short[1], T0, T1)
                 pushed = short
+            elif out and not blocked:
+                leaned = self._leaned_push(T0, T1, poses, obj)
+                if leaned is not None:
+                    lean_path, leaned_deg = leaned
+                    cut = max(
+                        push_run_up_m(pushed[1], T0, T1) - push_run_up_m(lean_path[1], T0, T1), 0.0
+                    )
+                    pushed = lean_path
         if pushed is not None:
             tt, TT = pushed
             self.phases.append(
@@ -519,9 +529,29 @@ class _ProgramPlanner:
                     goal=T1,
                     found=dict(poses),
                     shortened_m=cut,
+                    leaned_deg=leaned_deg,
                 )
             )
             self.current = TT[-1]
+
+    def _leaned_push(
+        self, T0: FloatArray, T1: FloatArray, poses: dict[int, FloatArray], obj: int
+    ) -> tuple[tuple[FloatArray, FloatArray], float] | None:
+        """A push out of the arm's inner reach upright, with either run-up: its fingers
+        leaned towards the robot base (:data:`PUSH_LEANS_DEG`, the least that reaches, its
+        4 cm run-up first), and the lean [deg]; None when none reaches or is clear."""
+        assert self.base_xy is not None
+        others = {k: T for k, T in poses.items() if k != obj}
+        for deg, run_up in itertools.product(PUSH_LEANS_DEG, (0.04, PUSH_SHORT_RUN_UP_M)):
+            lean = leaned_towards(np.asarray(self.base_xy), T0[:2, 3], deg)
+            path = push_path(self.current, T0, T1, poses, obj, run_up, lean=lean)
+            if (
+                path is not None
+                and push_blocked(path[1], others) is None
+                and push_in_reach(path[1], self.base_xy)
+            ):
+                return path, deg
+        return None
 
     def _locate(self, i: int, step: Any) -> None:
         """``locate``: the demonstrated glide in the object's frame, clear of the cubes."""
