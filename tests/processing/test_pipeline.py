@@ -301,6 +301,17 @@ def test_a_cube_lost_as_the_hand_lifts_it_is_carried_until_the_fingers_open() ->
     assert (demo.obj_source[carry, k] == SOURCE_HAND).all()
 
 
+def test_a_cube_lost_while_carried_is_carried_on_through_a_wobble_of_the_fingers() -> None:
+    """Harsh noise at 4 Hz, seed 2688000 of the unseen-recordings bench: cube 4's marker is
+    lost as the hand lifts it and never seen again; the hand stacks it on cube 6. While
+    it is carried the noisy aperture widens 1.1 cm and narrows again: read as the fingers
+    opening, the cube was left 13 cm up in mid-air where it was lifted. It is let go where
+    the fingers open half way back to how wide they were before they closed on it."""
+    syn = synthesize("scenario1", seed=2688000, noise="harsh", hand_rate_hz=4)
+    assert np.nanmax(syn.recording.frame_t[:, 4]) < 12.0 < syn.truth.t[-1] - 3.5
+    assert _final_error(syn, 4) < 0.02
+
+
 def test_a_cube_lost_as_the_hand_rises_from_it_stays_where_it_was_let_go() -> None:
     """Harsh noise at 18 Hz, seed 52003: cube 6's marker is lost for the last half second,
     as the hand that stacked it and opened its fingers rises. It stays on the stack (the

@@ -276,8 +276,8 @@ def _picked_as_lost(
     :data:`GRIP_CHANGE_M` in the :data:`GRIP_CLOSED_S` before, as narrow as they have been
     there since its last sight, wider than :data:`EMPTY_GRIP_M`: on it, not on nothing),
     the hand lifting it :data:`PICKED_LIFT_M` above where it was last seen. Carried until
-    the fingers open again (by :data:`GRIP_CHANGE_M`), resting there; to the end if they
-    never do.
+    the fingers open again (by :data:`GRIP_CHANGE_M`, and half way back to how wide they
+    were before they closed on it), resting there; to the end if they never do.
 
     A marker lost as its cube leaves the table (harsh noise, scenario 1 at 24 Hz, seed 82004:
     seen rising 1 cm, never again; it stayed on the table while the hand stacked it). A hand
@@ -302,15 +302,18 @@ def _picked_as_lost(
     narrowest = int(np.nanargmin(grip))
     if closed <= EMPTY_GRIP_M or closed > float(grip[narrowest]) + GRIP_NOISE_M:
         return None
-    if not np.isfinite(grip[: narrowest + 1]).any() or (
-        float(np.nanmax(grip[: narrowest + 1])) - closed < GRIP_CHANGE_M
-    ):
+    if not np.isfinite(grip[: narrowest + 1]).any():
+        return None
+    wide = float(np.nanmax(grip[: narrowest + 1]))  # open, before they closed on it
+    if wide - closed < GRIP_CHANGE_M:
         return None
     if float(T_tcp[g0:g1, 2, 3].max()) - float(T_tcp[last, 2, 3]) < PICKED_LIFT_M:
         return None
-    gap = np.nan_to_num(aperture[g0:g1], nan=np.inf)
-    held = np.minimum(np.minimum.accumulate(gap), closed)  # the narrowest so far
-    opened = np.flatnonzero(np.isfinite(gap) & (gap > held + GRIP_CHANGE_M))
+    # Open again: half way back to how wide they were before (a 1 cm wobble of a noisy
+    # aperture while the hand carries it is no release: harsh 4 Hz seed 2688000).
+    gap = np.nan_to_num(aperture[g0:g1], nan=-np.inf)
+    held = np.minimum(np.minimum.accumulate(np.where(np.isfinite(gap), gap, np.inf)), closed)
+    opened = np.flatnonzero(gap > np.maximum(held + GRIP_CHANGE_M, 0.5 * (held + wide)))
     k = int(opened[0]) if opened.size else g1 - g0 - 1
     carried_poses = T_tcp[g0:g1] @ before
     carried = np.arange(g1 - g0) <= k
