@@ -22,7 +22,6 @@ from handlfd.simulation.paths import (
     OPEN_M,
     PRE_GRASP_M,
     PRE_PLACE_M,
-    PUSH_LEANS_DEG,
     PUSH_SHORT_RUN_UP_M,
     RELEASE_ABOVE_M,
     RISE_CLEAR_HELD_M,
@@ -37,14 +36,10 @@ from handlfd.simulation.paths import (
     at_push_height,
     behind_contact_m,
     gripper_grasp,
-    leaned_towards,
     onto_goal,
-    push_blocked,
-    push_path,
-    push_run_up_m,
     up_first,
 )
-from handlfd.simulation.reach import _glide_in_reach, _near, _placed, fit_to_reach, push_in_reach
+from handlfd.simulation.reach import _glide_in_reach, _near, _placed, fit_to_reach, push_fitted
 from handlfd.simulation.scene import CUBE_HALF_M, SceneConfig, reach_margin
 from handlfd.skills.params import Locate, PickUp, Rise, Stack
 from handlfd.skills.program import Program, ProgramError
@@ -484,41 +479,13 @@ class _ProgramPlanner:
         self.current = up
 
     def _push(self, i: int, obj: int) -> None:
-        """``push``: the cube pushed along its displacement from behind it."""
+        """``push``: the cube pushed along its displacement from behind it (its run-up
+        and lean fitted to the arm's reach, :func:`push_fitted`)."""
         poses = self.states[i].poses
-        T0, T1 = poses[obj], self.states[i + 1].poses[obj]
-        others = {k: T for k, T in poses.items() if k != obj}
-        pushed = push_path(self.current, T0, T1, poses, obj)
-        cut, leaned_deg = 0.0, 0.0
-        if pushed is not None:
-            blocked = push_blocked(pushed[1], others) is not None
-            out = self.base_xy is not None and not push_in_reach(pushed[1], self.base_xy)
-            # Another cube, or the arm's reach, where the fingers come down behind this
-            # one: a short run-up (for the reach: said as the step fitted to it).
-            short = (
-                push_path(self.current, T0, T1, poses, obj, PUSH_SHORT_RUN_UP_M)
-                if blocked or out
-                else None
-            )
-            # (For the reach only where that brings it into reach: else the step is named.)
-            if (
-                short is not None
-                and push_blocked(short[1], others) is None
-                and (blocked or push_in_reach(short[1], self.base_xy))  # type: ignore[arg-type]
-            ):
-                if not blocked:
-                    cut = push_run_up_m(pushed[1], T0, T1) - push_run_up_m(short[1], T0, T1)
-                pushed = short
-            elif out and not blocked:
-                leaned = self._leaned_push(T0, T1, poses, obj)
-                if leaned is not None:
-                    lean_path, leaned_deg = leaned
-                    cut = max(
-                        push_run_up_m(pushed[1], T0, T1) - push_run_up_m(lean_path[1], T0, T1), 0.0
-                    )
-                    pushed = lean_path
-        if pushed is not None:
-            tt, TT = pushed
+        T1 = self.states[i + 1].poses[obj]
+        pushed = push_fitted(self.current, poses, obj, T1, self.base_xy)
+        if pushed.path is not None:
+            tt, TT = pushed.path
             self.phases.append(
                 Phase(
                     "push",
@@ -528,30 +495,11 @@ class _ProgramPlanner:
                     object=obj,
                     goal=T1,
                     found=dict(poses),
-                    shortened_m=cut,
-                    leaned_deg=leaned_deg,
+                    shortened_m=pushed.shortened_m,
+                    leaned_deg=pushed.leaned_deg,
                 )
             )
             self.current = TT[-1]
-
-    def _leaned_push(
-        self, T0: FloatArray, T1: FloatArray, poses: dict[int, FloatArray], obj: int
-    ) -> tuple[tuple[FloatArray, FloatArray], float] | None:
-        """A push out of the arm's inner reach upright, with either run-up: its fingers
-        leaned towards the robot base (:data:`PUSH_LEANS_DEG`, the least that reaches, its
-        4 cm run-up first), and the lean [deg]; None when none reaches or is clear."""
-        assert self.base_xy is not None
-        others = {k: T for k, T in poses.items() if k != obj}
-        for deg, run_up in itertools.product(PUSH_LEANS_DEG, (0.04, PUSH_SHORT_RUN_UP_M)):
-            lean = leaned_towards(np.asarray(self.base_xy), T0[:2, 3], deg)
-            path = push_path(self.current, T0, T1, poses, obj, run_up, lean=lean)
-            if (
-                path is not None
-                and push_blocked(path[1], others) is None
-                and push_in_reach(path[1], self.base_xy)
-            ):
-                return path, deg
-        return None
 
     def _locate(self, i: int, step: Any) -> None:
         """``locate``: the demonstrated glide in the object's frame, clear of the cubes."""

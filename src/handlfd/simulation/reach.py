@@ -3,13 +3,22 @@ poses out of reach pulled into it, a locate glide cut to its stretch in reach.""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import itertools
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.simulation.ik import UnreachableError
-from handlfd.simulation.paths import at_push_height
+from handlfd.simulation.paths import (
+    PUSH_LEANS_DEG,
+    PUSH_SHORT_RUN_UP_M,
+    at_push_height,
+    leaned_towards,
+    push_blocked,
+    push_path,
+    push_run_up_m,
+)
 from handlfd.simulation.scene import (
     SceneConfig,
     auto_base,
@@ -58,6 +67,66 @@ def push_in_reach(T: FloatArray, base_xy: tuple[float, float]) -> bool:
     """Whether a push path's poses (n, 4, 4) at pushing height are in the arm's reach."""
     low = at_push_height(T)
     return not low.any() or reach_margin(T[low, :3, 3], T[low, :3, :3], base_xy) >= 0
+
+
+class FittedPush(NamedTuple):
+    """A push fitted to the arm's reach (:func:`push_fitted`): its path (t, T) (None:
+    nothing to push), how much of its run-up was cut for the reach [m], how far its fingers
+    lean towards the robot base [deg]."""
+
+    path: tuple[FloatArray, FloatArray] | None
+    shortened_m: float = 0.0
+    leaned_deg: float = 0.0
+
+
+def push_fitted(
+    current: FloatArray,
+    poses: dict[int, FloatArray],
+    obj: int,
+    goal: FloatArray,
+    base_xy: tuple[float, float] | None,
+) -> FittedPush:
+    """The push of cube ``obj`` from its pose in ``poses`` to ``goal`` from TCP pose
+    ``current`` (:func:`~handlfd.simulation.paths.push_path`) with the arm based at
+    ``base_xy`` (None: not placed yet): with its 4 cm run-up; with a short one where
+    another cube is behind the cube, or where that brings it into the arm's reach; else,
+    out of the arm's inner reach upright, with its fingers leaned towards the base (the
+    least of :data:`~handlfd.simulation.paths.PUSH_LEANS_DEG` that reaches, its 4 cm
+    run-up first). Out of reach every way: the 4 cm run-up (:func:`fit_to_reach` names the
+    step)."""
+    T0 = poses[obj]
+    others = {k: T for k, T in poses.items() if k != obj}
+    pushed = push_path(current, T0, goal, poses, obj)
+    if pushed is None:
+        return FittedPush(None)
+
+    def cut(path: tuple[FloatArray, FloatArray]) -> float:  # of the 4 cm run-up [m]
+        return max(push_run_up_m(pushed[1], T0, goal) - push_run_up_m(path[1], T0, goal), 0.0)
+
+    blocked = push_blocked(pushed[1], others) is not None
+    out = base_xy is not None and not push_in_reach(pushed[1], base_xy)
+    if not (blocked or out):
+        return FittedPush(pushed)
+    short = push_path(current, T0, goal, poses, obj, PUSH_SHORT_RUN_UP_M)
+    if (
+        short is not None
+        and push_blocked(short[1], others) is None
+        and (blocked or push_in_reach(short[1], base_xy))  # type: ignore[arg-type]
+    ):
+        return FittedPush(short, shortened_m=0.0 if blocked else cut(short))
+    if blocked:
+        return FittedPush(pushed)
+    assert base_xy is not None
+    for deg, run_up in itertools.product(PUSH_LEANS_DEG, (0.04, PUSH_SHORT_RUN_UP_M)):
+        lean = leaned_towards(np.asarray(base_xy), T0[:2, 3], deg)
+        leaned = push_path(current, T0, goal, poses, obj, run_up, lean=lean)
+        if (
+            leaned is not None
+            and push_blocked(leaned[1], others) is None
+            and push_in_reach(leaned[1], base_xy)
+        ):
+            return FittedPush(leaned, shortened_m=cut(leaned), leaned_deg=deg)
+    return FittedPush(pushed)
 
 
 def fit_to_reach(
