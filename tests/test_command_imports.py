@@ -21,7 +21,7 @@ HEAVY = (
     "mujoco",
     "hmmlearn",
     "pandas",
-    "numpy.ma",  # np.median and np.nanmedian import it; reading and inspect do without
+    "numpy.ma",  # np.median, np.quantile import it (17 ms): processing.running's do without
     "pydantic",  # typer 0.29 checks every option with it: 0.1 s of every command
 )
 
@@ -59,7 +59,7 @@ def test_processing_without_plots_loads_no_scipy_package_filter_or_plotting_modu
     )
     loaded = _loaded(code)
     assert (tmp_path / "run" / "demonstration.npz").is_file()
-    assert loaded in ([], ["numpy.ma"])  # numpy.ma: np.median
+    assert loaded == []
 
 
 def test_segmenting_loads_no_signal_toolbox_or_plotting() -> None:

@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.geometry import matrix_from_quat
+from handlfd.processing.running import percentile
 
 FloatArray = NDArray[np.float64]
 
@@ -150,7 +151,7 @@ def compute_features(
     obj_height = p_obj[..., 2]
 
     a_ok = np.isfinite(aperture)
-    lo, hi = np.percentile(aperture[a_ok], [1, 99]) if a_ok.any() else (0.0, 1.0)
+    lo, hi = percentile(aperture[a_ok], [1, 99]) if a_ok.any() else (0.0, 1.0)
     finger = np.clip((aperture - lo) / max(hi - lo, 1e-9), 0.0, 1.0)
     vz = v_tcp[:, 2]
     rise = np.where(vz > RISE_DEADBAND, 1.0, np.where(vz < -RISE_DEADBAND, -1.0, 0.0))

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from handlfd.processing.running import median
 from handlfd.recording.format import (
     INDEX_MCP,
     INDEX_TIP,
@@ -185,7 +186,7 @@ def tcp_frame_from_hand(keypoints: FloatArray) -> tuple[FloatArray, FloatArray, 
     offset = 0.0
     if sure.sum() >= 5:
         mean = np.arctan2(np.mean(np.sin(angle[sure])), np.mean(np.cos(angle[sure])))
-        offset = float(mean + np.median(np.angle(np.exp(1j * (angle[sure] - mean)))))
+        offset = float(mean + median(np.angle(np.exp(1j * (angle[sure] - mean)))))
     y_palm = np.cos(offset) * lateral + np.sin(offset) * side
     palm_ok = np.all(np.isfinite(y_palm), axis=1)
     agree = np.clip(np.sum(y_open * y_palm, axis=1) / 0.5, 0.0, 1.0)

@@ -18,9 +18,10 @@ from handlfd.geometry import apply_transform
 from handlfd.processing.align import gap_lengths
 from handlfd.processing.config import ProcessingConfig
 from handlfd.processing.hand_shape import smooth_palm_and_shape
-from handlfd.processing.running import running_max, running_mean
+from handlfd.processing.running import median, running_max, running_mean
 from handlfd.processing.smoothing import butter_lowpass, whittaker
 from handlfd.recording.format import HAND_BONES, INDEX_MCP, INDEX_TIP, N_KEYPOINTS, THUMB_TIP
+from handlfd.recording.recording import nanmedian_rows
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -70,9 +71,9 @@ def reject_deformations(
         known[:, b] = ok
         if ok.sum() < 5:
             continue
-        med = np.median(length[ok])
+        med = median(length[ok])
         dev = np.abs(length - med)
-        sigma = 1.4826 * np.median(dev[ok])
+        sigma = 1.4826 * median(dev[ok])
         bad_bone[:, b] = ok & (dev > max(tolerance_m, 4.0 * sigma))
     incident: list[list[int]] = [[] for _ in range(N_KEYPOINTS)]
     for b, (i, j) in enumerate(HAND_BONES):
@@ -169,7 +170,7 @@ def fast_motion(
     out = np.full((grid.size, 3), np.nan)
     if t.size < 8 or grid.size < 16:
         return out
-    rate = 1.0 / float(np.median(np.diff(t)))
+    rate = 1.0 / float(median(np.diff(t)))
     grid_rate = (grid.size - 1) / float(grid[-1] - grid[0])
     cutoff = min(FAST_CUTOFF_HZ, FAST_FRACTION_OF_RATE * rate, FAST_FRACTION_OF_RATE * grid_rate)
     if cutoff < FAST_MIN_CUTOFF_HZ:
@@ -182,8 +183,8 @@ def fast_motion(
     enough = np.isfinite(residual[..., 0]).sum(axis=1) >= FAST_MIN_KEYPOINTS
     if enough.sum() < 8:
         return out
-    with np.errstate(all="ignore"):
-        common = np.nanmedian(residual[enough], axis=1)
+    r = residual[enough]  # (m, 21, 3): the median over the keypoints of each coordinate
+    common = nanmedian_rows(r.transpose(0, 2, 1).reshape(-1, r.shape[1])).reshape(-1, 3)
     ts = t[enough]
     ok = np.all(np.isfinite(common), axis=1)
     ts, common = ts[ok], common[ok]
@@ -251,7 +252,7 @@ def smooth_hand(
     outliers = 0
     # A stream sampled at r Hz resolves nothing above r/2: keep the cut-off well
     # below that (a sparse stream smoothed at a high cut-off rings between samples).
-    rate = 1.0 / float(np.median(np.diff(t))) if t.size > 1 else config.rate_hz
+    rate = 1.0 / float(median(np.diff(t))) if t.size > 1 else config.rate_hz
     limit = MAX_CUTOFF_FRACTION_OF_RATE * rate
     weights = _adaptive_weights(t, kp_ref, grid, min(config.tcp_cutoff_hz, limit), config)
     modelled = None

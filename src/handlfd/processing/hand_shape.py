@@ -50,7 +50,7 @@ from numpy.typing import NDArray
 
 from handlfd.geometry import matrix_from_quat, quat_from_matrix, slerp_matrices
 from handlfd.processing.rotations import quat_continuity
-from handlfd.processing.running import running_median
+from handlfd.processing.running import median, running_median
 from handlfd.processing.smoothing import whittaker
 from handlfd.recording.format import MIDDLE_MCP, N_KEYPOINTS, PINKY_MCP, RING_MCP, WRIST
 
@@ -156,7 +156,7 @@ def palm_frames(kp: FloatArray) -> PalmFrames | None:
     for _ in range(3):  # the Procrustes mean
         R, o = kabsch(template, pts[full], np.ones((full.size, len(palm))))
         aligned = np.einsum("nji,nmj->nmi", R, pts[full] - o[:, None])
-        template = np.median(aligned, axis=0)
+        template = median(aligned, axis=0)
         template -= template.mean(axis=0)
     w = ok.astype(np.float64)
     rejected = 0
@@ -257,7 +257,7 @@ def to_palm(frames: PalmFrames, kp: FloatArray) -> FloatArray:
 def temporal_outliers(t: FloatArray, local: FloatArray, floor_m: float) -> BoolArray:
     """Keypoints far from their running median in the palm frame: (N, 21) bool."""
     n = local.shape[0]
-    dt = float(np.median(np.diff(t))) if n > 1 else 1.0
+    dt = float(median(np.diff(t))) if n > 1 else 1.0
     half = max(2, int(round(TEMPORAL_WINDOW_S / dt)))
     flat = local.reshape(n, -1).copy()
     rows = np.arange(n)
@@ -265,15 +265,15 @@ def temporal_outliers(t: FloatArray, local: FloatArray, floor_m: float) -> BoolA
         ok = np.isfinite(flat[:, c])
         if ok.any() and not ok.all():
             flat[~ok, c] = np.interp(rows[~ok], rows[ok], flat[ok, c])
-    median = running_median(flat, half).reshape(local.shape)
-    dev = np.linalg.norm(local - median, axis=2)
+    around = running_median(flat, half).reshape(local.shape)
+    dev = np.linalg.norm(local - around, axis=2)
     out = np.zeros(dev.shape, dtype=bool)
     for k in range(N_KEYPOINTS):
         d = dev[:, k]
         ok = np.isfinite(d)
         if ok.sum() < 5:
             continue
-        sigma = 1.4826 * float(np.median(d[ok]))
+        sigma = 1.4826 * float(median(d[ok]))
         out[:, k] = ok & (d > max(floor_m, TEMPORAL_SIGMAS * sigma))
     return out
 
@@ -281,7 +281,7 @@ def temporal_outliers(t: FloatArray, local: FloatArray, floor_m: float) -> BoolA
 def noise_std(x: FloatArray) -> FloatArray:
     """Per-column white-noise std of rows of samples (N, d), from second differences (MAD)."""
     d2 = np.diff(x, n=2, axis=0)
-    mad = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
+    mad = median(np.abs(d2 - median(d2, axis=0)), axis=0)
     return np.maximum(1.4826 * mad / np.sqrt(6.0), 1e-6)
 
 
@@ -423,7 +423,7 @@ def _shape_cutoff(noise: FloatArray | None, shape_cutoff_hz: float, max_cutoff_h
     # The shape's cut-off is the one for SHAPE_NOISE_REF_M noise, scaled as the order-3
     # penalty's optimum with the recording's own noise: a clean tracker keeps fast fingers.
     if noise is not None:
-        shape_cutoff_hz *= (SHAPE_NOISE_REF_M / float(np.median(noise))) ** (1.0 / 3.0)
+        shape_cutoff_hz *= (SHAPE_NOISE_REF_M / float(median(noise))) ** (1.0 / 3.0)
     return float(np.clip(shape_cutoff_hz, 0.5, max_cutoff_hz))
 
 
@@ -479,9 +479,7 @@ def _smooth_palm_origin(
     residual = (kp[ok][:, list(frames.palm)] - fitted).reshape(-1, 3) @ R_ref_cam
     residual = residual[np.all(np.isfinite(residual), axis=1)]
     sigma = (
-        np.maximum(1.4826 * np.median(np.abs(residual), axis=0), 1e-4)
-        if residual.size
-        else np.ones(3)
+        np.maximum(1.4826 * median(np.abs(residual), axis=0), 1e-4) if residual.size else np.ones(3)
     )
     cutoffs = cutoff_hz * (sigma / np.exp(np.mean(np.log(sigma)))) ** (-1.0 / 3.0)
     return whittaker(t[ok], o_cam, grid, cutoffs, **smoothing).z @ R_ref_cam.T
@@ -500,7 +498,7 @@ def _smooth_palm_rotation(
     q = quat_continuity(quat_from_matrix(frames.R[ok]))
     # The palm's rotation at the cut-off its noise calls for, judged by the noise it puts
     # on a fingertip (a quaternion component's noise is half the angle's, in radians).
-    tip_noise = 2.0 * float(np.median(noise_std(q))) * FINGERTIP_LEVER_M
+    tip_noise = 2.0 * float(median(noise_std(q))) * FINGERTIP_LEVER_M
     rotation_cutoff_hz *= (SHAPE_NOISE_REF_M / max(tip_noise, 1e-6)) ** (1.0 / 3.0)
     rotation_cutoff_hz = float(np.clip(rotation_cutoff_hz, 0.5, max_cutoff_hz))
     q_s = whittaker(t[ok], q, grid, rotation_cutoff_hz, **smoothing).z

@@ -22,6 +22,7 @@ from handlfd.geometry import (
 )
 from handlfd.processing.align import true_runs
 from handlfd.processing.rotations import average_quat, quat_angle
+from handlfd.processing.running import median
 
 FloatArray = NDArray[np.float64]
 Poses = tuple[FloatArray, NDArray[np.bool_]]
@@ -337,7 +338,7 @@ def _side_transforms(
     idx = np.clip(np.searchsorted(grid, t_in[m]), 0, grid.size - 1)
     T_rel = invert_transform(T_tcp[idx]) @ T_obj
     return transform_from_pq(
-        np.median(T_rel[:, :3, 3], axis=0), average_quat(quat_from_matrix(T_rel[:, :3, :3]))
+        median(T_rel[:, :3, 3], axis=0), average_quat(quat_from_matrix(T_rel[:, :3, :3]))
     )
 
 
@@ -353,7 +354,7 @@ def _carried(
         return False
     idx = np.clip(np.searchsorted(grid, t_in[m]), 0, grid.size - 1)
     p_tcp = T_tcp[idx, :3, 3]
-    if float(np.median(np.linalg.norm(p_in[m] - p_tcp, axis=1))) >= HAND_BESIDE_M:
+    if float(median(np.linalg.norm(p_in[m] - p_tcp, axis=1))) >= HAND_BESIDE_M:
         return False
     travel, spread = _travel_in_hand(p_in[m], p_tcp)
     return travel >= 0.015 and spread < 0.01
@@ -383,7 +384,7 @@ def _left(
     if m.sum() < 2:
         return False
     p = p_in[m]
-    centre = np.median(p, axis=0)
+    centre = median(p, axis=0)
     if float(np.max(np.linalg.norm(p - centre, axis=1))) >= LEFT_STILL_M:
         return False
     far = 0 if t_in[m][0] < grid[edge] else -1  # the observation farthest from the edge
@@ -396,7 +397,7 @@ def _travel_in_hand(p: FloatArray, p_tcp: FloatArray) -> tuple[float, float]:
     """The travel of positions ``p`` (n, 3), and how far their offset from the TCP at
     ``p_tcp`` strays from its median [m]."""
     rel = p - p_tcp
-    stray = np.linalg.norm(rel - np.median(rel, axis=0), axis=1)
+    stray = np.linalg.norm(rel - median(rel, axis=0), axis=1)
     return float(np.linalg.norm(p[-1] - p[0])), float(np.max(stray))
 
 
@@ -488,7 +489,7 @@ def _edge_gap(
             continue
         last = np.flatnonzero(m)[-1 if forward else 0]
         near = m & (np.linalg.norm(p_in - p_in[last], axis=1) < EDGE_STILL_M)
-        rest = transform_from_pq(np.median(p_in[near], axis=0), average_quat(q_in[near]))
+        rest = transform_from_pq(median(p_in[near], axis=0), average_quat(q_in[near]))
         return np.repeat(rest[None], n, axis=0), np.zeros(n, dtype=bool)
     return None
 

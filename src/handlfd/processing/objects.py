@@ -32,6 +32,7 @@ from handlfd.processing.align import nearest_observation, true_runs
 from handlfd.processing.config import ProcessingConfig
 from handlfd.processing.object_gaps import MOVED_UNSEEN_M, fill_gap, moved_unseen
 from handlfd.processing.rotations import average_quat, quat_continuity
+from handlfd.processing.running import median, percentile, quantile
 from handlfd.processing.smoothing import whittaker
 from handlfd.recording import Recording
 
@@ -176,9 +177,9 @@ class _Inliers:
         m = (self.t >= a) & (self.t <= b)
         if not m.any():
             return None
-        p = np.median(self.p[m], axis=0)
+        p = median(self.p[m], axis=0)
         spread = (
-            1.4826 * float(np.median(np.linalg.norm(self.p[m] - p, axis=1))) if m.sum() > 3 else 0.0
+            1.4826 * float(median(np.linalg.norm(self.p[m] - p, axis=1))) if m.sum() > 3 else 0.0
         )
         return p, average_quat(self.q[m]), spread
 
@@ -248,8 +249,8 @@ def _moved_while_unseen(
     jumps = np.zeros(grid.size, dtype=bool)
     for j in np.flatnonzero(np.diff(t_in) > hand_fill_gap_s):
         t_a, t_b = t_in[j], t_in[j + 1]
-        pa = np.median(p_in[(t_in >= t_a - 0.5) & (t_in <= t_a)], axis=0)
-        pb = np.median(p_in[(t_in >= t_b) & (t_in <= t_b + 0.5)], axis=0)
+        pa = median(p_in[(t_in >= t_a - 0.5) & (t_in <= t_a)], axis=0)
+        pb = median(p_in[(t_in >= t_b) & (t_in <= t_b + 0.5)], axis=0)
         span = (grid > t_a) & (grid < t_b)
         # Only where nothing else says it moved (a motion near the hand is filled below).
         if np.linalg.norm(pa - pb) > MOVED_UNSEEN_M and not moving[span].any():
@@ -387,7 +388,7 @@ def _seen_level(p_seen: FloatArray) -> float | None:
     689301 of benchmarks/bench_unseen.py: a pushed cube filled 6 cm low, then up with the
     rising hand, read as a pick up); there it slid along the table under the hand."""
     z = p_seen[np.isfinite(p_seen[:, 2]), 2]
-    return float(np.quantile(z, FLOOR_QUANTILE)) if z.size else None
+    return float(quantile(z, FLOOR_QUANTILE)) if z.size else None
 
 
 def _motion_interval(
@@ -412,7 +413,7 @@ def _motion_interval(
     if before is not None and after is not None:
         shift = float(np.linalg.norm(after[0] - before[0]))
         dev = np.linalg.norm(ps - before[0], axis=1) if ts.size else np.zeros(1)
-        if shift < thr and np.percentile(dev, 90) < 2 * thr:
+        if shift < thr and percentile(dev, 90) < 2 * thr:
             return None, None
     onset, offset = t_a, t_b
     # Away from one rest: for three observations in a row (noise strays for fewer), or once
@@ -493,7 +494,7 @@ def _pushed_unseen(
     if inside.size * dt < 0.1:
         return
     vel = np.gradient(tcp[:, :2], dt, axis=0)
-    if np.median(np.linalg.norm(vel[inside], axis=1)) < PUSHING_SPEED_M_S:
+    if median(np.linalg.norm(vel[inside], axis=1)) < PUSHING_SPEED_M_S:
         return
     beside = np.flatnonzero((d[: inside[0]] >= BESIDE_M) & low[: inside[0]])
     if beside.size == 0:

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.geometry import matrix_from_quat
+from handlfd.processing.running import percentile
 
 FloatArray = NDArray[np.float64]
 
@@ -81,7 +82,7 @@ def errors_against_truth(est: Estimate, truth: Any) -> dict[str, float]:
 
     def stat(x: FloatArray, q: float) -> float:
         x = x[np.isfinite(x)]
-        return float(np.percentile(x, q)) if x.size else float("nan")
+        return float(percentile(x, q)) if x.size else float("nan")
 
     return {
         "tcp_median_mm": stat(e_p, 50),

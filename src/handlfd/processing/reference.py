@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from handlfd.errors import RecordingError
 from handlfd.geometry import invert_transform, matrix_from_quat, transform_from_pq
 from handlfd.processing.rotations import quat_angle, robust_average_quat
+from handlfd.processing.running import median, percentile
 from handlfd.recording import Recording
 from handlfd.recording.format import OBJECT_MARKERS, REFERENCE_MARKER
 
@@ -105,16 +106,16 @@ def _from_marker0(
     p = rec.frame_p[seen, REFERENCE_MARKER]
     q = rec.frame_q[seen, REFERENCE_MARKER]
     q_mean, rot_ok = robust_average_quat(q)
-    med = np.median(p[rot_ok], axis=0)
+    med = median(p[rot_ok], axis=0)
     d = np.linalg.norm(p - med, axis=1)
-    mad = float(np.median(d[rot_ok]))
+    mad = float(median(d[rot_ok]))
     pos_ok = d <= max(position_threshold_m, 3.0 * mad / 0.6745)
     inlier = rot_ok & pos_ok
     if not inlier.any():
         inlier = rot_ok
     p_mean = p[inlier].mean(axis=0)
-    spread = float(1.4826 * np.median(np.linalg.norm(p[inlier] - p_mean, axis=1)))
-    rot_spread = float(np.degrees(np.median(quat_angle(q[inlier], q_mean[None]))))
+    spread = float(1.4826 * median(np.linalg.norm(p[inlier] - p_mean, axis=1)))
+    rot_spread = float(np.degrees(median(quat_angle(q[inlier], q_mean[None]))))
     T_cam_ref = transform_from_pq(p_mean, q_mean)
     return ReferenceEstimate(
         T_ref_cam=invert_transform(T_cam_ref),
@@ -146,9 +147,9 @@ def _from_table_plane(rec: Recording) -> ReferenceEstimate:
             continue
         q_mean, ok = robust_average_quat(rec.frame_q[seen, m])
         normals.append(matrix_from_quat(q_mean)[:, 2])
-        centres.append(np.median(rec.frame_p[seen, m][ok], axis=0))
+        centres.append(median(rec.frame_p[seen, m][ok], axis=0))
         weights.append(float(ok.sum()))
-        spreads.append(np.degrees(np.median(quat_angle(rec.frame_q[seen, m], q_mean[None]))))
+        spreads.append(np.degrees(median(quat_angle(rec.frame_q[seen, m], q_mean[None]))))
     n = np.average(np.array(normals), axis=0, weights=np.array(weights))
     n /= np.linalg.norm(n)
     c = np.array(centres)
@@ -162,7 +163,7 @@ def _from_table_plane(rec: Recording) -> ReferenceEstimate:
         n_observations=int(sum(weights)),
         n_outliers=0,
         position_spread_m=0.0,
-        rotation_spread_deg=float(np.median(spreads)),
+        rotation_spread_deg=float(median(spreads)),
         kind="table_plane",
         note=(
             "reference marker 0 is never seen: the reference frame is the table plane of the "
@@ -192,7 +193,7 @@ def _from_camera(rec: Recording, camera_up: FloatArray | None) -> ReferenceEstim
     up = up / np.linalg.norm(up)
     heights = rec.keypoints.reshape(-1, 3) @ up
     heights = heights[np.isfinite(heights)]
-    floor = float(np.percentile(heights, 1)) if heights.size else 0.0
+    floor = float(percentile(heights, 1)) if heights.size else 0.0
     return ReferenceEstimate(
         T_ref_cam=invert_transform(_level_frame(up, floor * up)),
         n_observations=0,

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.geometry import euler_xyz_from_matrix
+from handlfd.processing.running import median
 
 FloatArray = NDArray[np.float64]
 
@@ -62,8 +63,8 @@ def robust_average_quat(
     mean = average_quat(q)
     for _ in range(iterations):
         ang = np.degrees(quat_angle(q, mean[None]))
-        mad = float(np.median(np.abs(ang[inlier] - np.median(ang[inlier]))))
-        thr = max(min_threshold_deg, float(np.median(ang[inlier])) + 3 * 1.4826 * mad)
+        mad = float(median(np.abs(ang[inlier] - median(ang[inlier]))))
+        thr = max(min_threshold_deg, float(median(ang[inlier])) + 3 * 1.4826 * mad)
         new = ang <= thr
         if new.sum() == 0:
             break

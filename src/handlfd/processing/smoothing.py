@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from handlfd.errors import HandlfdError
 from handlfd.processing.lapack import banded_cholesky_solver
+from handlfd.processing.running import median
 
 FloatArray = NDArray[np.float64]
 
@@ -233,7 +234,7 @@ def whittaker(
         rc = _robust_cutoff(robust_cutoff_hz, cutoffs, dt)
         w = _robust_weights(system, w0, rc, robust_scale_floor, iterations)
     z = np.zeros((n, d))
-    for cutoff in np.unique(cutoffs):
+    for cutoff in sorted(set(cutoffs.tolist())):  # np.unique's order (it imports numpy.ma)
         cols = [c for c in range(d) if cutoffs[c] == cutoff]
         z[:, cols] = system.solve(w, float(cutoff), cols)
     return SmoothResult(z[:, 0] if one_d else z, w, system, z)
@@ -326,7 +327,7 @@ def _robust_weights(
         r = residual[w0 > 0]
         if r.size == 0:
             break
-        scale = max(float(np.median(r)) / _chi_median(d), robust_scale_floor, 1e-12)
+        scale = max(float(median(r)) / _chi_median(d), robust_scale_floor, 1e-12)
         u = residual / (BISQUARE_C * scale)
         w_new = w0 * np.where(u < 1.0, (1.0 - u**2) ** 2, 0.0)
         # Outliers come in bursts: grow each rejected run into neighbours that
@@ -386,7 +387,7 @@ def smoothn(
             z = z_new
         if robust:
             r = np.abs(y0 - z)[w0 > 0]
-            scale = max(float(np.median(r)) * 1.4826, 1e-12)
+            scale = max(float(median(r)) * 1.4826, 1e-12)
             u = np.abs(y0 - z) / (BISQUARE_C * scale)
             w = w0 * np.where(u < 1.0, (1.0 - u**2) ** 2, 0.0)
     return z
