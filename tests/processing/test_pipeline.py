@@ -312,6 +312,26 @@ def test_a_cube_lost_while_carried_is_carried_on_through_a_wobble_of_the_fingers
     assert _final_error(syn, 4) < 0.02
 
 
+def test_a_cube_picked_up_unseen_is_taken_from_where_it_was_seen_resting() -> None:
+    """Harsh noise at 30 Hz, seed 2991001 of the unseen-recordings bench: cube 2's marker is
+    lost for 2.3 s while the hand comes down, grasps and lifts it. The smoothed track beside
+    the gap bent 2.4 cm towards where it is seen next, carried; measured from there the
+    hand never came within 3 cm of the rest, the gap was left missing and the pick up
+    refused ("the hand or its object is not tracked where the segment ends")."""
+    syn = synthesize("scenario1", seed=2991001, noise="harsh", hand_rate_hz=30)
+    stamps = syn.recording.frame_t[:, 2]
+    assert not np.any((stamps > 1.0) & (stamps < 3.7))  # lost from before the grasp
+    demo = process(syn.recording).demonstration
+    k, kt = demo.object_index(2), list(syn.truth.object_ids).index(2)
+    assert np.all(np.isfinite(demo.p_ref_obj[:, k]))
+    gap = (demo.t > 1.3) & (demo.t < 3.4)
+    truth = np.stack(
+        [np.interp(demo.t[gap], syn.truth.t, syn.truth.p_ref_obj[:, kt, c]) for c in range(3)],
+        axis=1,
+    )
+    assert np.linalg.norm(demo.p_ref_obj[gap, k] - truth, axis=1).max() < 0.03
+
+
 def test_a_cube_lost_as_the_hand_rises_from_it_stays_where_it_was_let_go() -> None:
     """Harsh noise at 18 Hz, seed 52003: cube 6's marker is lost for the last half second,
     as the hand that stacked it and opened its fingers rises. It stays on the stack (the

@@ -98,7 +98,7 @@ def fill_gap(
         moved = moved_unseen(T_tcp, g0, g1, p_cur, q_cur, lifted=True, seen=seen)
         if moved is not None:
             return moved
-    to_rest = _carried_to_rest(T_gap, before, after, g0, g1, p_cur, q_cur, levels)
+    to_rest = _carried_to_rest(T_gap, before, after, g0, g1, p_cur, q_cur, levels, seen)
     if to_rest is not None:
         return to_rest
     pushed = _pushed_in_gap(
@@ -131,24 +131,34 @@ def _carried_to_rest(
     p_cur: FloatArray,
     q_cur: FloatArray,
     levels: tuple[float, float],
+    seen: tuple[FloatArray | None, FloatArray | None] = (None, None),
 ) -> Poses | None:
     """Carried, then set down where it is seen next (a grasp before the gap), or the mirror:
     picked up inside the gap from where it was seen last. None when the hand does not bring
-    it within 3 cm of that rest. A hand beside it slid it (:func:`_slide_if_beside`)."""
+    it within 3 cm of that rest. A hand beside it slid it (:func:`_slide_if_beside`). The
+    rest as ``seen`` there (the half second beside the gap), else the track beside the gap:
+    next to a long gap the smoothed fit bends towards where the object is seen next (harsh
+    30 Hz seed 2991001: 2.4 cm off the cube seen resting before the hand picked it up, the
+    pick out of reach of the 3 cm, the gap left missing and the pick up refused)."""
     n_grid = p_cur.shape[0]
     for T_rel, rest_index, forward in ((before, g1, True), (after, g0 - 1, False)):
         if not _grasp_like(T_rel) or not 0 <= rest_index < n_grid:
             continue
         assert T_rel is not None
-        rest_p = p_cur[rest_index]
-        if not np.all(np.isfinite(rest_p)):
+        rest_seen = seen[1] if forward else seen[0]
+        rest_T = (
+            rest_seen
+            if rest_seen is not None
+            else transform_from_pq(p_cur[rest_index], q_cur[rest_index])
+        )
+        rest_p = rest_T[:3, 3]
+        if not np.all(np.isfinite(rest_T)):
             continue
         carried_poses = T_gap @ T_rel
         d = np.linalg.norm(carried_poses[:, :3, 3] - rest_p, axis=1)
         k = int(np.argmin(d))
         if d[k] > 0.03:  # (tested before the slide: pushes it misses go to _pushed_in_gap)
             continue
-        rest_T = transform_from_pq(rest_p, q_cur[rest_index])
         carried = np.arange(g1 - g0) <= k if forward else np.arange(g1 - g0) >= k
         _slide_if_beside(carried_poses, T_gap[0 if forward else -1], T_rel, levels)
         poses = np.where(carried[:, None, None], carried_poses, rest_T[None])
