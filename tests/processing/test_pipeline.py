@@ -332,6 +332,26 @@ def test_a_cube_picked_up_unseen_is_taken_from_where_it_was_seen_resting() -> No
     assert np.linalg.norm(demo.p_ref_obj[gap, k] - truth, axis=1).max() < 0.03
 
 
+def test_a_cube_lost_in_the_air_and_seen_again_in_the_air_was_carried_across() -> None:
+    """Harsh noise at 4 Hz, seed 3088000 of the unseen-recordings bench: cube 6's marker is
+    lost 1.7 s while the hand carries it 25 cm, seen rising with the hand before and
+    coming down with it after; the noisy hand's estimate puts the hand-to-cube transforms
+    either side 4.3 cm apart. Read as pushed (the cube jumped to where it was seen next
+    while the hand was still at the pick), the pick up, carry and place read one locate."""
+    syn = synthesize("scenario1", seed=3088000, noise="harsh", hand_rate_hz=4)
+    stamps = syn.recording.frame_t[:, 6]
+    assert not np.any((stamps > 3.65) & (stamps < 5.25))
+    demo = process(syn.recording).demonstration
+    k, kt = demo.object_index(6), list(syn.truth.object_ids).index(6)
+    gap = (demo.t > 3.9) & (demo.t < 5.0)  # inside the gap in the grid
+    truth = np.stack(
+        [np.interp(demo.t[gap], syn.truth.t, syn.truth.p_ref_obj[:, kt, c]) for c in range(3)],
+        axis=1,
+    )
+    assert np.linalg.norm(demo.p_ref_obj[gap, k] - truth, axis=1).max() < 0.04
+    assert (demo.obj_source[gap, k] == SOURCE_HAND).all()
+
+
 def test_a_cube_lost_as_the_hand_rises_from_it_stays_where_it_was_let_go() -> None:
     """Harsh noise at 18 Hz, seed 52003: cube 6's marker is lost for the last half second,
     as the hand that stacked it and opened its fingers rises. It stays on the stack (the

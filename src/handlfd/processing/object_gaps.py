@@ -22,7 +22,7 @@ from handlfd.geometry import (
 )
 from handlfd.processing.align import true_runs
 from handlfd.processing.rotations import average_quat, quat_angle
-from handlfd.processing.running import median
+from handlfd.processing.running import median, quantile
 
 FloatArray = NDArray[np.float64]
 Poses = tuple[FloatArray, NDArray[np.bool_]]
@@ -63,7 +63,8 @@ def fill_gap(
     """Poses (n, 4, 4) for a gap in a moving object's track, and where they are hand-carried.
 
     Cases, from the hand-to-object transforms just before and just after the gap:
-    held throughout (they agree) -> the object follows the hand; still before and
+    held throughout (they agree, or it is seen off the table on both sides, far apart:
+    :func:`_carried_across`) -> the object follows the hand; still before and
     after, the hand lifting it in between -> picked and set down unseen
     (:func:`moved_unseen`); carried, then set down (only the one before is a grasp)
     -> it follows the hand until the hand brings it to where it is seen next, then
@@ -86,7 +87,7 @@ def fill_gap(
         turn = np.degrees(
             quat_angle(quat_from_matrix(before[:3, :3]), quat_from_matrix(after[:3, :3]))
         )
-        if shift < 0.03 and turn < 20.0:
+        if (shift < 0.03 and turn < 20.0) or _carried_across(t_in, p_in, t0, t1):
             poses = _hand_fill(T_gap, before, after)
             _slide_if_beside(poses, T_gap[0], before, levels)
             return poses, np.ones(g1 - g0, dtype=bool)
@@ -115,6 +116,41 @@ def fill_gap(
     if picked is not None:
         return picked
     return _edge_gap(t_in, p_in, q_in, grid, g0, g1)
+
+
+#: Seen this many observations on each side of a gap, an object off the table is lifted.
+SIDE_OBSERVATIONS = 3
+
+
+def _carried_across(t_in: FloatArray, p_in: FloatArray, t0: float, t1: float) -> bool:
+    """Whether the object is seen off the table (:data:`PICKED_LIFT_M` above the lowest it
+    is seen) and moving (:func:`_moving`) just before the gap ``[t0, t1]`` and just after it
+    (the median height of the :data:`SIDE_OBSERVATIONS` nearest each side),
+    :data:`MOVED_UNSEEN_M` or more apart: no
+    cube travels through the air but in the hand, even where the hand's estimate makes the
+    hand-to-object transforms either side disagree (harsh 4 Hz seed 3088000: 4.3 cm
+    apart, the cube carried 25 cm read as pushed, the pick up, carry and place as a locate).
+    A cube resting on a stack is off the table too, but it stays where it is."""
+    before, after = p_in[t_in <= t0][-SIDE_OBSERVATIONS:], p_in[t_in >= t1][:SIDE_OBSERVATIONS]
+    if before.shape[0] < SIDE_OBSERVATIONS or after.shape[0] < SIDE_OBSERVATIONS:
+        return False
+    floor = float(quantile(p_in[:, 2], 0.05))
+    lifted = min(float(median(before[:, 2])), float(median(after[:, 2]))) - floor
+    apart = float(np.linalg.norm(median(before, axis=0) - median(after, axis=0)))
+    moving = _moving(t_in, p_in, t0 - 1.0, t0) and _moving(t_in, p_in, t1, t1 + 1.0)
+    return lifted >= PICKED_LIFT_M and apart >= MOVED_UNSEEN_M and moving
+
+
+def _moving(t_in: FloatArray, p_in: FloatArray, lo: float, hi: float) -> bool:
+    """Whether the observations in [lo, hi] move: the median of their first
+    :data:`SIDE_OBSERVATIONS` and of their last lie 2 cm or more apart (a cube set down
+    on a stack inside a gap rests after it; harsh noise moves a resting one's median of
+    three by some 6 mm)."""
+    p = p_in[(t_in >= lo) & (t_in <= hi)]
+    if p.shape[0] < 2 * SIDE_OBSERVATIONS:
+        return False
+    first, last = median(p[:SIDE_OBSERVATIONS], axis=0), median(p[-SIDE_OBSERVATIONS:], axis=0)
+    return float(np.linalg.norm(last - first)) >= 0.02
 
 
 def _grasp_like(T_rel: FloatArray | None) -> bool:
