@@ -21,25 +21,25 @@ from handlfd.geometry import (
     transform_from_Rp,
 )
 from handlfd.processing.align import true_runs
+from handlfd.processing.object_lifts import (
+    HELD_WITHIN_M,
+    MOVED_UNSEEN_M,
+    PICKED_LIFT_M,
+    carried_across,
+    picked_as_lost,
+)
 from handlfd.processing.rotations import average_quat, quat_angle
-from handlfd.processing.running import median, quantile
+from handlfd.processing.running import median
 
 FloatArray = NDArray[np.float64]
 Poses = tuple[FloatArray, NDArray[np.bool_]]
 
 #: The TCP this near an object [m] may be holding or pushing it.
 HAND_BESIDE_M = 0.12
-#: The TCP farther than this [m] horizontally from an object's centre is beside it (pushing),
-#: not round it (half the 6 cm cube).
-HELD_WITHIN_M = 0.03
-#: Seen this far apart [m] before and after a gap, an object was moved while unseen.
-MOVED_UNSEEN_M = 0.03
 #: Observations within this [s] and this far [m] from the last (first) one before (after) an
 #: edge gap give the pose the object keeps.
 EDGE_WINDOW_S = 0.6
 EDGE_STILL_M = 0.015
-#: A hand that carries an object lifts the TCP at least this much [m] above its top.
-PICKED_LIFT_M = 0.02
 #: The hand takes (sets down) an unseen object when the TCP comes this close [m] to where it
 #: rested (comes to rest), below the top face it was (will be) seen on.
 GRASP_NEAR_M = 0.06
@@ -64,17 +64,18 @@ def fill_gap(
 
     Cases, from the hand-to-object transforms just before and just after the gap:
     held throughout (they agree, or it is seen off the table on both sides, far apart:
-    :func:`_carried_across`) -> the object follows the hand; still before and
-    after, the hand lifting it in between -> picked and set down unseen
+    :func:`.object_lifts.carried_across`) -> the object follows the hand; still before
+    and after, the hand lifting it in between -> picked and set down unseen
     (:func:`moved_unseen`); carried, then set down (only the one before is a grasp)
     -> it follows the hand until the hand brings it to where it is seen next, then
     rests; picked up inside the gap -> the mirror case; never seen again after it was
     seen moving with the hand -> carried until the hand took it lowest, resting there
     (the mirror at the recording's start); never seen again after the fingers closed on it
-    and the hand lifted it -> carried until they open (:func:`_picked_as_lost`, needs the
-    ``aperture`` (T,) on the grid); never seen again otherwise -> :func:`_edge_gap`. None
-    when no case explains the gap. ``seen``: the object's poses as seen in the half second
-    before the gap and the one after it (None where not seen).
+    and the hand lifted it -> carried until they open
+    (:func:`.object_lifts.picked_as_lost`, needs the ``aperture`` (T,) on the grid); never
+    seen again otherwise -> :func:`_edge_gap`. None when no case explains the gap.
+    ``seen``: the object's poses as seen in the half second before the gap and the one
+    after it (None where not seen).
     """
     t0, t1 = grid[g0], grid[g1 - 1]
     before = _side_transforms(t_in, p_in, q_in, grid, T_tcp, t0 - 0.5, t0)
@@ -87,7 +88,7 @@ def fill_gap(
         turn = np.degrees(
             quat_angle(quat_from_matrix(before[:3, :3]), quat_from_matrix(after[:3, :3]))
         )
-        if (shift < 0.03 and turn < 20.0) or _carried_across(t_in, p_in, t0, t1):
+        if (shift < 0.03 and turn < 20.0) or carried_across(t_in, p_in, t0, t1):
             poses = _hand_fill(T_gap, before, after)
             _slide_if_beside(poses, T_gap[0], before, levels)
             return poses, np.ones(g1 - g0, dtype=bool)
@@ -112,45 +113,10 @@ def fill_gap(
     )
     if to_edge is not None:
         return to_edge
-    picked = _picked_as_lost(t_in, grid, T_tcp, g0, g1, before, aperture)
+    picked = picked_as_lost(t_in, grid, T_tcp, g0, g1, before, aperture)
     if picked is not None:
         return picked
     return _edge_gap(t_in, p_in, q_in, grid, g0, g1)
-
-
-#: Seen this many observations on each side of a gap, an object off the table is lifted.
-SIDE_OBSERVATIONS = 3
-
-
-def _carried_across(t_in: FloatArray, p_in: FloatArray, t0: float, t1: float) -> bool:
-    """Whether the object is seen off the table (:data:`PICKED_LIFT_M` above the lowest it
-    is seen) and moving (:func:`_moving`) just before the gap ``[t0, t1]`` and just after it
-    (the median height of the :data:`SIDE_OBSERVATIONS` nearest each side),
-    :data:`MOVED_UNSEEN_M` or more apart: no
-    cube travels through the air but in the hand, even where the hand's estimate makes the
-    hand-to-object transforms either side disagree (harsh 4 Hz seed 3088000: 4.3 cm
-    apart, the cube carried 25 cm read as pushed, the pick up, carry and place as a locate).
-    A cube resting on a stack is off the table too, but it stays where it is."""
-    before, after = p_in[t_in <= t0][-SIDE_OBSERVATIONS:], p_in[t_in >= t1][:SIDE_OBSERVATIONS]
-    if before.shape[0] < SIDE_OBSERVATIONS or after.shape[0] < SIDE_OBSERVATIONS:
-        return False
-    floor = float(quantile(p_in[:, 2], 0.05))
-    lifted = min(float(median(before[:, 2])), float(median(after[:, 2]))) - floor
-    apart = float(np.linalg.norm(median(before, axis=0) - median(after, axis=0)))
-    moving = _moving(t_in, p_in, t0 - 1.0, t0) and _moving(t_in, p_in, t1, t1 + 1.0)
-    return lifted >= PICKED_LIFT_M and apart >= MOVED_UNSEEN_M and moving
-
-
-def _moving(t_in: FloatArray, p_in: FloatArray, lo: float, hi: float) -> bool:
-    """Whether the observations in [lo, hi] move: the median of their first
-    :data:`SIDE_OBSERVATIONS` and of their last lie 2 cm or more apart (a cube set down
-    on a stack inside a gap rests after it; harsh noise moves a resting one's median of
-    three by some 6 mm)."""
-    p = p_in[(t_in >= lo) & (t_in <= hi)]
-    if p.shape[0] < 2 * SIDE_OBSERVATIONS:
-        return False
-    first, last = median(p[:SIDE_OBSERVATIONS], axis=0), median(p[-SIDE_OBSERVATIONS:], axis=0)
-    return float(np.linalg.norm(last - first)) >= 0.02
 
 
 def _grasp_like(T_rel: FloatArray | None) -> bool:
@@ -295,76 +261,6 @@ def _carried_to_edge(
             poses = np.where(carried[:, None, None], carried_poses, carried_poses[k][None])
             return poses, carried
     return None
-
-
-#: Fingers that close on an object narrow by at least this much [m] (a 6 cm cube: 2-3 cm
-#: from the open pinch), and open again by as much.
-GRIP_CHANGE_M = 0.01
-#: The aperture's noise (harsh: some 4 mm) [m].
-GRIP_NOISE_M = 0.005
-#: ... within this long [s] before the hand lifts it.
-GRIP_CLOSED_S = 2.0
-#: Closed on nothing (a push, a locate) the fingertips are 1-3 cm apart; closed on a cube,
-#: farther than this [m].
-EMPTY_GRIP_M = 0.045
-
-
-def _picked_as_lost(
-    t_in: FloatArray,
-    grid: FloatArray,
-    T_tcp: FloatArray,
-    g0: int,
-    g1: int,
-    before: FloatArray | None,
-    aperture: FloatArray | None,
-) -> Poses | None:
-    """A gap to the recording's end that starts as the hand picks the object up: the TCP
-    round it (within :data:`HELD_WITHIN_M`), the fingers closed on it (narrowed by
-    :data:`GRIP_CHANGE_M` in the :data:`GRIP_CLOSED_S` before, as narrow as they have been
-    there since its last sight, wider than :data:`EMPTY_GRIP_M`: on it, not on nothing),
-    the hand lifting it :data:`PICKED_LIFT_M` above where it was last seen. Carried until
-    the fingers open again (by :data:`GRIP_CHANGE_M`, and half way back to how wide they
-    were before they closed on it), resting there; to the end if they never do.
-
-    A marker lost as its cube leaves the table (harsh noise, scenario 1 at 24 Hz, seed 82004:
-    seen rising 1 cm, never again; it stayed on the table while the hand stacked it). A hand
-    that lets a cube go and rises from it opened the fingers first; one that pushes it is
-    beside it, not round it."""
-    if g1 != grid.size or g0 == 0 or aperture is None or before is None:
-        return None
-    if float(np.linalg.norm(before[:2, 3])) >= HELD_WITHIN_M or abs(before[2, 3]) >= HELD_WITHIN_M:
-        return None
-    dt = float(grid[1] - grid[0])
-    seen_before = t_in[t_in <= grid[g0]]
-    if not seen_before.size:
-        return None
-    last = int(np.clip(np.searchsorted(grid, seen_before.max()), 0, g0 - 1))
-    grip = aperture[max(0, last - int(round(GRIP_CLOSED_S / dt))) : g0]
-    since = aperture[last:g0]  # from its last sight to the gap
-    if not (np.isfinite(grip).any() and np.isfinite(since).any()):
-        return None
-    # Closed now: as narrow as they have been in the window (a hand that let the cube go
-    # has opened them wider than it held it), and wider before.
-    closed = float(np.nanmin(since))
-    narrowest = int(np.nanargmin(grip))
-    if closed <= EMPTY_GRIP_M or closed > float(grip[narrowest]) + GRIP_NOISE_M:
-        return None
-    if not np.isfinite(grip[: narrowest + 1]).any():
-        return None
-    wide = float(np.nanmax(grip[: narrowest + 1]))  # open, before they closed on it
-    if wide - closed < GRIP_CHANGE_M:
-        return None
-    if float(T_tcp[g0:g1, 2, 3].max()) - float(T_tcp[last, 2, 3]) < PICKED_LIFT_M:
-        return None
-    # Open again: half way back to how wide they were before (a 1 cm wobble of a noisy
-    # aperture while the hand carries it is no release: harsh 4 Hz seed 2688000).
-    gap = np.nan_to_num(aperture[g0:g1], nan=-np.inf)
-    held = np.minimum(np.minimum.accumulate(np.where(np.isfinite(gap), gap, np.inf)), closed)
-    opened = np.flatnonzero(gap > np.maximum(held + GRIP_CHANGE_M, 0.5 * (held + wide)))
-    k = int(opened[0]) if opened.size else g1 - g0 - 1
-    carried_poses = T_tcp[g0:g1] @ before
-    carried = np.arange(g1 - g0) <= k
-    return np.where(carried[:, None, None], carried_poses, carried_poses[k][None]), carried
 
 
 def _side_transforms(
