@@ -215,10 +215,11 @@ def test_a_push_again_out_of_reach_is_made_a_pick_and_place(monkeypatch) -> None
     made), and the console says so."""
     from handlfd.cli.common import _event_line
     from handlfd.segmentation.api import segment_demonstration
+    from handlfd.simulation import reach
     from handlfd.simulation.events import CorrectionOutOfReach
     from handlfd.workflow import simulate
 
-    monkeypatch.setattr(corrections, "PUSH_LEANS_DEG", ())
+    monkeypatch.setattr(reach, "PUSH_LEANS_DEG", ())
     syn = synthesize("scenario2", seed=780101, noise="clean", hand_rate_hz=4)
     demo = process(syn.recording).demonstration
     result = simulate(demo, segment_demonstration(demo))

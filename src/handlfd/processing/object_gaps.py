@@ -25,6 +25,7 @@ from handlfd.processing.object_lifts import (
     HELD_WITHIN_M,
     MOVED_UNSEEN_M,
     PICKED_LIFT_M,
+    Poses,
     carried_across,
     picked_as_lost,
 )
@@ -32,7 +33,6 @@ from handlfd.processing.rotations import average_quat, quat_angle
 from handlfd.processing.running import median
 
 FloatArray = NDArray[np.float64]
-Poses = tuple[FloatArray, NDArray[np.bool_]]
 
 #: The TCP this near an object [m] may be holding or pushing it.
 HAND_BESIDE_M = 0.12

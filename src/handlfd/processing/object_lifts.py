@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 from handlfd.processing.running import median, quantile
 
 FloatArray = NDArray[np.float64]
+#: Poses (n, 4, 4) filling a gap, and where the hand carries the object (n,).
 Poses = tuple[FloatArray, NDArray[np.bool_]]
 
 #: The TCP farther than this [m] horizontally from an object's centre is beside it (pushing),

@@ -30,7 +30,8 @@ from handlfd.geometry import (
 )
 from handlfd.processing.align import nearest_observation, true_runs
 from handlfd.processing.config import ProcessingConfig
-from handlfd.processing.object_gaps import MOVED_UNSEEN_M, fill_gap, moved_unseen
+from handlfd.processing.object_gaps import fill_gap, moved_unseen
+from handlfd.processing.object_lifts import MOVED_UNSEEN_M
 from handlfd.processing.rotations import average_quat, quat_continuity
 from handlfd.processing.running import median, percentile, quantile
 from handlfd.processing.smoothing import whittaker

@@ -4,7 +4,6 @@ down on its target), a grasp that does not hold is made again."""
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import replace
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -26,7 +25,6 @@ from handlfd.simulation.paths import (
     OPEN_M,
     PRE_GRASP_M,
     PRE_PLACE_M,
-    PUSH_LEANS_DEG,
     PUSH_SHORT_RUN_UP_M,
     RELEASE_ABOVE_M,
     _chain,
@@ -37,12 +35,12 @@ from handlfd.simulation.paths import (
     face_heading,
     footprint_gap,
     grasp_in_cube,
-    leaned_towards,
     push_blocked,
     push_path,
     push_run_up_m,
 )
 from handlfd.simulation.plan import Phase
+from handlfd.simulation.reach import leaned_push
 from handlfd.simulation.scene import CUBE_HALF_M, pulled_into_reach, reach_margins
 
 if TYPE_CHECKING:
@@ -136,18 +134,21 @@ def _push_to_make(
     if blocked is None:
         # Out of reach upright (the arm's inner reach, near its base): the fingers leaned
         # towards the base, the least that reaches (its 4 cm run-up first).
-        base_xy = np.asarray(run.scene.base_xyz[:2])  # type: ignore[index]
-        for deg, run_up in itertools.product(PUSH_LEANS_DEG, (run_up_m, PUSH_SHORT_RUN_UP_M)):
-            lean = leaned_towards(base_xy, now[:2, 3], deg)
-            leaned = push_path(start, now, ph.goal, cubes, ph.object, run_up, lean=lean)
-            if leaned is None or push_blocked(leaned[1], others) is not None:
-                continue
+        fitted: list[tuple[int, float]] = []  # the poses pulled into reach of the last tried
+
+        def reaches(leaned: tuple[FloatArray, FloatArray]) -> bool:
             leaned_why, n, moved_m = reached(leaned)
-            if leaned_why is None:
-                cut = run_up_m - push_run_up_m(leaned[1], now, ph.goal)
-                return _Push(
-                    leaned, shortened_m=max(cut, 0.0), clamped=n, clamped_m=moved_m, leaned_deg=deg
-                )
+            fitted.append((n, moved_m))
+            return leaned_why is None
+
+        base_xy = run.scene.base_xyz[:2]  # type: ignore[index]
+        found = leaned_push(start, now, ph.goal, cubes, ph.object, base_xy, run_up_m, reaches)
+        if found is not None:
+            (leaned, deg), (n, moved_m) = found, fitted[-1]
+            cut = run_up_m - push_run_up_m(leaned[1], now, ph.goal)
+            return _Push(
+                leaned, shortened_m=max(cut, 0.0), clamped=n, clamped_m=moved_m, leaned_deg=deg
+            )
     return _Push(path, blocked, why)
 
 

@@ -4,6 +4,7 @@ poses out of reach pulled into it, a locate glide cut to its stretch in reach.""
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
@@ -117,16 +118,38 @@ def push_fitted(
     if blocked:
         return FittedPush(pushed)
     assert base_xy is not None
-    for deg, run_up in itertools.product(PUSH_LEANS_DEG, (0.04, PUSH_SHORT_RUN_UP_M)):
-        lean = leaned_towards(np.asarray(base_xy), T0[:2, 3], deg)
-        leaned = push_path(current, T0, goal, poses, obj, run_up, lean=lean)
-        if (
-            leaned is not None
-            and push_blocked(leaned[1], others) is None
-            and push_in_reach(leaned[1], base_xy)
-        ):
-            return FittedPush(leaned, shortened_m=cut(leaned), leaned_deg=deg)
+    found = leaned_push(
+        current, T0, goal, poses, obj, base_xy, 0.04, lambda p: push_in_reach(p[1], base_xy)
+    )
+    if found is not None:
+        return FittedPush(found[0], shortened_m=cut(found[0]), leaned_deg=found[1])
     return FittedPush(pushed)
+
+
+def leaned_push(
+    current: FloatArray,
+    T0: FloatArray,
+    goal: FloatArray,
+    poses: dict[int, FloatArray],
+    obj: int,
+    base_xy: tuple[float, float] | FloatArray,
+    run_up_m: float,
+    reaches: Callable[[tuple[FloatArray, FloatArray]], bool],
+) -> tuple[tuple[FloatArray, FloatArray], float] | None:
+    """The push of cube ``obj`` from its marker pose ``T0`` to ``goal`` from TCP pose
+    ``current`` among ``poses`` (:func:`~handlfd.simulation.paths.push_path`'s arguments)
+    with its fingers leaned towards the robot base at ``base_xy``: the least lean of
+    :data:`~handlfd.simulation.paths.PUSH_LEANS_DEG`, with a ``run_up_m`` run-up first,
+    then the short one, whose path is clear of the other cubes and ``reaches`` (the
+    caller's reach check: the planner's :func:`push_in_reach`, the runner's, which pulls
+    the way there into reach); the path and its lean [deg], None when none is."""
+    others = {k: T for k, T in poses.items() if k != obj}
+    for deg, run_up in itertools.product(PUSH_LEANS_DEG, (run_up_m, PUSH_SHORT_RUN_UP_M)):
+        lean = leaned_towards(np.asarray(base_xy), T0[:2, 3], deg)
+        path = push_path(current, T0, goal, poses, obj, run_up, lean=lean)
+        if path is not None and push_blocked(path[1], others) is None and reaches(path):
+            return path, deg
+    return None
 
 
 def fit_to_reach(
