@@ -241,10 +241,10 @@ def test_a_push_again_inside_the_arms_inner_reach_leans_the_fingers_towards_the_
     """Unseen-recordings bench at 4 Hz, scenario 2, seed 2384100 (realistic noise): the
     push leaves cube 4 12 mm aside from a target 29 mm inside the arm's inner reach (the
     wrist above the TCP 0.41 m from joint 2, nearer than 0.44 m); pushing it again upright,
-    and picking and placing it, were out of reach, and it stayed 11.6 mm off. Leaned 10
-    degrees towards the base, the wrist 48 mm farther out, the fingers push it onto its
+    and picking and placing it, were out of reach, and it stayed 11.6 mm off. Leaned 5
+    degrees towards the base, the wrist 24 mm farther out, the fingers push it onto its
     target, and the console says how. (Seed 780101, clean: the push back of cube 1, which
-    was made a pick and place.)"""
+    was made a pick and place; leaned 10 degrees.)"""
     from handlfd.cli.common import _event_line
     from handlfd.simulation.events import CorrectionOutOfReach
     from handlfd.simulation.paths import PUSH_LEANS_DEG
