@@ -244,19 +244,21 @@ def test_the_dynamic_programme_weighs_segments_together_as_one_at_a_time(unseen)
 
 
 @pytest.mark.parametrize(
-    ("seed", "read_as"),
+    ("noise", "seed", "read_as"),
     [
-        (64105, "locate(4), hop, locate(2)"),
-        (46105, "push(6), hop, locate(6)"),
-        (9105, "locate(7), hop, push(7)"),
+        ("harsh", 64105, "locate(4), hop, locate(2)"),
+        ("harsh", 46105, "push(6), hop, locate(6)"),
+        ("harsh", 9105, "locate(7), hop, push(7)"),
+        ("realistic", 56105, "locate(7), a hop of 1.6 s, locate(7)"),
     ],
 )
-def test_a_locate_that_hops_over_its_cube_is_one_locate(seed: int, read_as: str) -> None:
-    """Harsh noise at 4 Hz, scenario 2: the locate's glide rises 6 cm over its cube and
+def test_a_locate_that_hops_over_its_cube_is_one_locate(noise, seed: int, read_as: str) -> None:
+    """Noise at 4 Hz, scenario 2: the locate's glide rises 6 cm over its cube and
     comes down behind it. The halves were read as two approaches around a move_to
     (``read_as``): the second one given another cube, or one of them a push whose cube
-    never slides. One locate, as demonstrated."""
-    syn = synth_cached("scenario2", seed, "harsh", 4.0)
+    never slides; or the hop's rise walked on while the TCP crept up as the hand glided
+    on, too long for a hop. One locate, as demonstrated."""
+    syn = synth_cached("scenario2", seed, noise, 4.0)
     labels = segment_demonstration(process(syn.recording).demonstration)
     assert [s.skill for s in labels.segments] == [s.skill for s in syn.labels.segments]
     assert labels.segments[0].object == syn.labels.segments[0].object
@@ -315,3 +317,16 @@ def test_a_locate_that_comes_down_behind_its_cube_ends_once_down(noise, seed, ra
     locate, truth = labels.segments[0], syn.labels.segments[0]
     assert (locate.skill, truth.skill) == ("locate", "locate")
     assert abs(locate.end - truth.end) < 0.15, (locate.end, truth.end)
+
+
+def test_a_tcp_that_creeps_up_as_the_fingers_close_is_still_picking_up() -> None:
+    """Harsh noise at 24 Hz, seed 86004: after the hand has come down on cube 3 the TCP
+    creeps up a centimetre (1.5 cm/s for 0.6 s) while the fingers close, then the hand
+    rises. The rise starts where the climb starts, not at the creep: the pick up was cut
+    1 s early, and its rise read from the creep on."""
+    syn = synth_cached("scenario1", 86004, "harsh", 24.0)
+    labels = segment_demonstration(process(syn.recording).demonstration)
+    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
+    pick, truth = labels.segments[4], syn.labels.segments[4]
+    assert (pick.skill, truth.skill) == ("pick_up", "pick_up")
+    assert abs(pick.end - truth.end) < 0.25, (pick.end, truth.end)  # 0.18 s early

@@ -474,7 +474,15 @@ def _passes_over(demo: Demonstration, marker: int | None, t0: float, t1: float) 
 def rise_runs(demo: Demonstration, config: SegmenterConfig) -> list[list[int]]:
     """The rises of the TCP as ``[start, end]`` sample indices: climbs faster than
     ``snap_rise_speed`` (hesitations under 0.25 s joined) by more than ``rise_min_m``,
-    walked out to where the climb starts and to where it slows under ``rise_end_speed``."""
+    walked out to where the climb starts and to where it slows under ``rise_end_speed``.
+
+    The climb starts where the vertical speed, walked back, stops falling, and ends where,
+    walked on, it stops falling: a TCP that creeps up a centimetre while the fingers close
+    (the closing fingers lift it) before the hand rises is still picking up (harsh 24 Hz
+    seed 86004: the walk back went through 0.6 s of a creep at 1.5 cm/s and cut the pick
+    up 1 s early), and one that creeps on as the hand glides on is no longer rising
+    (realistic 4 Hz seed 56105: a locate's hop over its cube, walked on through the creep,
+    lasted 1.6 s, longer than :data:`LOCATE_HOP_S`, and the glide read two locates)."""
     vz = np.nan_to_num(demo.v_ref_tcp[:, 2])
     z = np.nan_to_num(demo.p_ref_tcp[:, 2])
     dt = float(demo.t[1] - demo.t[0])
@@ -491,9 +499,9 @@ def rise_runs(demo: Demonstration, config: SegmenterConfig) -> list[list[int]]:
     # to where the TCP stops climbing (the rise/fall feature's dead band).
     creep = 0.25 * config.snap_rise_speed
     for r in runs:
-        while r[0] > 0 and vz[r[0] - 1] > creep:
+        while r[0] > 0 and creep < vz[r[0] - 1] < vz[r[0]]:
             r[0] -= 1
-        while r[1] < z.size - 1 and vz[r[1]] > config.rise_end_speed:
+        while r[1] < z.size - 1 and config.rise_end_speed < vz[r[1]] < vz[r[1] - 1]:
             r[1] += 1
     return runs
 
