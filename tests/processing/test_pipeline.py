@@ -352,6 +352,27 @@ def test_a_cube_lost_in_the_air_and_seen_again_in_the_air_was_carried_across() -
     assert (demo.obj_source[gap, k] == SOURCE_HAND).all()
 
 
+def test_a_cube_carried_out_of_sight_rests_where_the_fingers_opened() -> None:
+    """Realistic noise at 15 Hz with long dropouts (1.5 s mean), seed 3296301 of the
+    unseen-recordings bench, scenario 4: cube 5's marker is lost as the hand carries it
+    and never seen again; the hand puts it down, opens the fingers and goes on to push
+    cube 7, lower than it put cube 5 down. Carried to where the hand went lowest, cube 5
+    ended at the push, 14 cm from where it was put down (the robot put it onto cube 7)."""
+    from dataclasses import replace
+
+    from handlfd.synth import noise_preset
+
+    noise = replace(
+        noise_preset("realistic"),
+        dropout_rate_near_hand_hz=0.6,
+        dropout_mean_s=1.5,
+        dropout_max_s=5.0,
+    )
+    syn = synthesize("scenario4", seed=3296301, noise=noise, hand_rate_hz=15)
+    assert np.nanmax(syn.recording.frame_t[:, 5]) < 9.5  # the place ends at 10.5 s
+    assert _final_error(syn, 5) < 0.02
+
+
 def test_a_cube_lost_as_the_hand_rises_from_it_stays_where_it_was_let_go() -> None:
     """Harsh noise at 18 Hz, seed 52003: cube 6's marker is lost for the last half second,
     as the hand that stacked it and opened its fingers rises. It stays on the stack (the

@@ -22,12 +22,14 @@ from handlfd.geometry import (
 )
 from handlfd.processing.align import true_runs
 from handlfd.processing.object_lifts import (
+    GRIP_CLOSED_S,
     HELD_WITHIN_M,
     MOVED_UNSEEN_M,
     PICKED_LIFT_M,
     Poses,
     carried_across,
     picked_as_lost,
+    released,
 )
 from handlfd.processing.rotations import average_quat, quat_angle
 from handlfd.processing.running import median
@@ -109,7 +111,16 @@ def fill_gap(
     if pushed is not None:
         return pushed
     to_edge = _carried_to_edge(
-        t_in, p_in, grid, T_tcp, g0, g1, p_cur, (before, held_before), (after, held_after)
+        t_in,
+        p_in,
+        grid,
+        T_tcp,
+        g0,
+        g1,
+        p_cur,
+        (before, held_before),
+        (after, held_after),
+        aperture,
     )
     if to_edge is not None:
         return to_edge
@@ -223,9 +234,15 @@ def _carried_to_edge(
     p_cur: FloatArray,
     side_before: tuple[FloatArray | None, bool],
     side_after: tuple[FloatArray | None, bool],
+    aperture: FloatArray | None = None,
 ) -> Poses | None:
     """A gap to the recording's end after the object was seen held (or from its start, seen
     held first): carried to where the hand took it lowest, resting there (or from there).
+    Lowest before the hand rises from where it opened the fingers (:func:`_let_go_in`, when
+    the ``aperture`` is known): a hand that set a cube down and went on to push another
+    went lower with the fingers closed on nothing (realistic 15 Hz, long dropouts, seed 3296301 of
+    benchmarks/bench_unseen.py: the cube was carried on to the push, 14 cm from where it
+    was put down, and the robot put it down onto another cube).
 
     ``side_before`` / ``side_after``: the hand-to-object transform on that side of the gap,
     and whether the half second there shows it carried."""
@@ -256,11 +273,37 @@ def _carried_to_edge(
         if at_edge and held and _grasp_like(T_rel):
             assert T_rel is not None
             carried_poses = T_gap @ T_rel
-            k = int(np.argmin(carried_poses[:, 2, 3]))
+            end = _let_go_in(T_gap, aperture, grid, g0, g1) if forward else None
+            k = int(np.argmin(carried_poses[:end, 2, 3]))
             carried = np.arange(g1 - g0) <= k if forward else np.arange(g1 - g0) >= k
             poses = np.where(carried[:, None, None], carried_poses, carried_poses[k][None])
             return poses, carried
     return None
+
+
+def _let_go_in(
+    T_gap: FloatArray, aperture: FloatArray | None, grid: FloatArray, g0: int, g1: int
+) -> int | None:
+    """How many samples of the gap [g0, g1) pass before the hand, having opened the fingers
+    that held the object (:func:`.object_lifts.released`: held as narrow as at the
+    narrowest of the :data:`GRIP_CLOSED_S` before the gap, open as wide as before that),
+    rises :data:`PICKED_LIFT_M` from where it opened them (the fingers of a smoothed
+    aperture open while the hand still lowers the cube: harsh 4 Hz seed 388001). None:
+    not known, or they never open."""
+    if aperture is None or g0 == 0:
+        return None
+    dt = float(grid[1] - grid[0])
+    before = aperture[max(0, g0 - int(round(GRIP_CLOSED_S / dt))) : g0]
+    if not np.isfinite(before).any():
+        return None
+    narrowest = int(np.nanargmin(before))
+    closed, wide = float(before[narrowest]), float(np.nanmax(before[: narrowest + 1]))
+    opened = released(aperture[g0:g1], closed, wide)
+    if opened is None:
+        return None
+    z = T_gap[:, 2, 3]
+    rises = np.flatnonzero(z[opened:] > z[opened] + PICKED_LIFT_M)
+    return opened + int(rises[0]) if rises.size else None
 
 
 def _side_transforms(

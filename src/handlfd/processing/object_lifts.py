@@ -116,12 +116,20 @@ def picked_as_lost(
         return None
     if float(T_tcp[g0:g1, 2, 3].max()) - float(T_tcp[last, 2, 3]) < PICKED_LIFT_M:
         return None
-    # Open again: half way back to how wide they were before (a 1 cm wobble of a noisy
-    # aperture while the hand carries it is no release: harsh 4 Hz seed 2688000).
-    gap = np.nan_to_num(aperture[g0:g1], nan=-np.inf)
-    held = np.minimum(np.minimum.accumulate(np.where(np.isfinite(gap), gap, np.inf)), closed)
-    opened = np.flatnonzero(gap > np.maximum(held + GRIP_CHANGE_M, 0.5 * (held + wide)))
-    k = int(opened[0]) if opened.size else g1 - g0 - 1
+    opened = released(aperture[g0:g1], closed, wide)
+    k = opened if opened is not None else g1 - g0 - 1
     carried_poses = T_tcp[g0:g1] @ before
     carried = np.arange(g1 - g0) <= k
     return np.where(carried[:, None, None], carried_poses, carried_poses[k][None]), carried
+
+
+def released(aperture: FloatArray, closed: float, wide: float) -> int | None:
+    """The first sample of ``aperture`` (a stretch of the grid) where fingers that held an
+    object ``closed`` [m] apart have opened again: by :data:`GRIP_CHANGE_M` and half way
+    back to how ``wide`` they were before they closed on it (a 1 cm wobble of a noisy
+    aperture while the hand carries it is no release: harsh 4 Hz seed 2688000). The
+    narrowest since counts as held. None: they never do."""
+    gap = np.nan_to_num(aperture, nan=-np.inf)
+    held = np.minimum(np.minimum.accumulate(np.where(np.isfinite(gap), gap, np.inf)), closed)
+    opened = np.flatnonzero(gap > np.maximum(held + GRIP_CHANGE_M, 0.5 * (held + wide)))
+    return int(opened[0]) if opened.size else None
