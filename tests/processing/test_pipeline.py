@@ -644,6 +644,26 @@ def test_a_cube_pushed_unseen_does_not_follow_the_hand_back(harsh_288201) -> Non
     assert np.max(np.linalg.norm(demo.p_ref_obj[rest, k, :2] - truth[rest, :2], axis=1)) < 0.01
 
 
+def test_a_cube_pushed_unseen_by_a_hand_that_came_down_away_from_it_is_pushed() -> None:
+    """Harsh noise at 4 Hz, seed 3488301 of the unseen-recordings bench, scenario 4: cube 5
+    is lost for its whole push (1.2 s to 4.2 s); the hand comes down 12 cm from it, glides to
+    it and pushes it 5 cm. The gap was left missing (the hand was not beside the cube where
+    it came down), the push read locate and the robot never pushed it (51 mm off). The cube
+    is pushed from where the hand reaches it, at the hand's offset where it pushed it
+    farthest."""
+    from handlfd.segmentation.api import segment_demonstration
+
+    syn = synth_cached("scenario4", 3488301, "harsh", 4.0)
+    stamps = syn.recording.frame_t[:, 5]
+    assert not np.any((stamps > 1.2) & (stamps < 4.2))
+    demo = process(syn.recording).demonstration
+    k, truth = _object_and_truth(demo, syn, 5)
+    lost = (demo.t > 1.3) & (demo.t < 4.0)
+    assert np.max(np.linalg.norm(demo.p_ref_obj[lost, k] - truth[lost], axis=1)) < 0.025
+    labels = segment_demonstration(demo)
+    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
+
+
 def test_a_hand_estimate_with_half_its_palm_deformed_is_bridged_not_fitted() -> None:
     """Harsh noise at 4 Hz, seed 1688300 of the unseen-recordings bench: at 8.78 s, as the
     hand holds cube 3, the index, ring and little MCP are estimated 6-8 cm off (the middle

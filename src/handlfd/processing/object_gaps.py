@@ -407,16 +407,19 @@ def _pushed_in_gap(
     hand_beside: bool,
     seen: tuple[FloatArray | None, FloatArray | None] = (None, None),
 ) -> Poses | None:
-    """Pushed while unseen: the hand beside the object at both edges of the gap and below its
-    top in one stretch (it may come down into the gap and go up out of it, not go over the
-    object in between), the object elsewhere after it. Over that stretch it moved along the
-    line to where it is seen next as far as the hand, at its offset where the stretch
-    starts, has pushed it so far (never back with the hand as it lets go and draws back;
-    scaled to end where it is seen next); height and orientation blended; before it (after
-    it) the object rests where it was seen last (next): :func:`_rests_beside`.
-    None when the gap does not look so. (Bench seed 288201, harsh 4 Hz: a cube lost for the
-    whole push followed the hand back 4 cm as it drew away, rested where the smoothed track
-    bent into the gap, and its push was planned 2 cm short.)"""
+    """Pushed while unseen: the hand below the object's top in one stretch of the gap (it
+    may come down into the gap and go up out of it, not go over the object in between),
+    beside the object somewhere in it before it pushed it farthest and beside it where the
+    stretch ends, the object elsewhere after it. Over that stretch it moved along the line
+    to where it is seen next as far as the hand, at its offset where it pushed it
+    farthest, has pushed it so far (not before the hand reaches it; never back with the
+    hand as it lets go and draws back; scaled to end where it is seen next); height and
+    orientation blended; before it (after it) the object rests where it was seen last
+    (next): :func:`_rests_beside`. None when the gap does not look so. (Bench seed 288201,
+    harsh 4 Hz: a cube lost for the whole push followed the hand back 4 cm as it drew
+    away, rested where the smoothed track bent into the gap, and its push was planned 2 cm
+    short. Bench seed 3488301, harsh 4 Hz: the hand came down 12 cm from the cube and
+    glided to it; the gap was left missing and the push read locate.)"""
     if g0 == 0 or g1 >= p_cur.shape[0]:
         return None
     p0, p1 = (T[:3, 3] for T in _rests_beside(seen, p_cur, q_cur, g0, g1))
@@ -428,11 +431,13 @@ def _pushed_in_gap(
     if len(low) != 1:  # the hand went over it: not a push
         return None
     la, lb = low[0]
+    along = (p1[:2] - p0[:2]) / np.linalg.norm(p1[:2] - p0[:2])
+    reach = la + int(np.argmax(T_gap[la:lb, :2, 3] @ along))  # where it pushed farthest
     near = (
-        np.linalg.norm(T_gap[la, :3, 3] - p0) < HAND_BESIDE_M
+        float(np.linalg.norm(T_gap[la : reach + 1, :3, 3] - p0, axis=1).min()) < HAND_BESIDE_M
         and np.linalg.norm(T_gap[lb - 1, :3, 3] - p1) < HAND_BESIDE_M
     )
-    if not (hand_beside or near):  # the hand beside it where the low stretch starts and ends
+    if not (hand_beside or near):  # the hand came to it low and left it low
         return None
     n = g1 - g0
     carried = np.zeros(n, dtype=bool)
@@ -440,9 +445,8 @@ def _pushed_in_gap(
     w = np.ones(n)  # from the pose before the gap (0) to the one after it (1)
     w[:la] = 0.0
     w[la:lb] = np.linspace(0.0, 1.0, lb - la + 2)[1:-1]
-    along = (p1[:2] - p0[:2]) / np.linalg.norm(p1[:2] - p0[:2])
-    off0 = p0[:2] - T_tcp[g0 + la - 1, :2, 3]
-    pushed = np.maximum.accumulate(np.maximum((T_gap[la:lb, :2, 3] + off0 - p0[:2]) @ along, 0.0))
+    off = p1[:2] - T_gap[reach, :2, 3]  # the hand's offset from the cube as it pushes it
+    pushed = np.maximum.accumulate(np.maximum((T_gap[la:lb, :2, 3] + off - p0[:2]) @ along, 0.0))
     if pushed[-1] > 0:  # else the hand's estimate never pushes it: blended on the line
         w[la:lb] = pushed / pushed[-1]
     p = (1 - w)[:, None] * p0 + w[:, None] * p1
