@@ -54,6 +54,23 @@ def test_a_cube_not_where_the_plan_left_it_is_pushed_from_where_it_is() -> None:
     assert np.linalg.norm(got[:2] - believed_final[:2, 3]) <= PUSH_TOL_M + 0.002
 
 
+@pytest.mark.parametrize("offset", [(0.0, 0.035), (0.03, 0.0)])
+def test_a_push_planned_again_ends_its_step_where_the_plan_goes_on(offset) -> None:
+    """The cube found 3-3.5 cm from where the plan has it (a grasp beside it knocked it:
+    bench_relocation --seed 40000, scenario 4): the push planned again from where it is
+    takes it to its goal from another side and ends 2-3 cm from where the planned push
+    ends; back on the plan, the step is done. It read "not reached" and the run failed
+    with every cube within 4 mm."""
+    program = _program("push@A", seed=41)
+    cube = int(program.steps[0].object)  # type: ignore[arg-type]
+    believed = program.relocated({cube: (*offset, 0.0)})
+    expected = {k: T[:3, 3] for k, T in believed.final_poses().items()}
+    result = execute(program.objects, plan_program(believed), mode="test", expected=expected)
+    assert [e for e in result.events if isinstance(e, PushReplanned)]
+    assert all(st.reached for st in result.steps), result.steps
+    assert result.success
+
+
 def test_a_push_that_misses_its_target_is_pushed_again(monkeypatch) -> None:
     program = _program("push@A", seed=41)
     cube = int(program.steps[0].object)  # type: ignore[arg-type]

@@ -95,9 +95,11 @@ def _run_phases(run: PlanRunner) -> None:
     """Every phase of the plan in turn, corrected where the cubes show it went wrong, then
     everything at rest and each program step recorded."""
     phases = run.phases
-    step_ends: list[tuple[int, int]] = []  # (last phase of a step, tcp_path index at its end)
+    # (last phase of a step, tcp_path index at its end, where the plan goes on from it)
+    step_ends: list[tuple[int, int, FloatArray | None]] = []
     i = 0
     while i < len(phases):
+        there = None
         replanned = phases[i].found is not None and replan_push(run, i)
         ph, (tt, q) = phases[i], run.joint_paths[i]
         run.run_phase(ph, tt, q)
@@ -118,11 +120,13 @@ def _run_phases(run: PlanRunner) -> None:
             run.from_here(phases[i + 1].T[0])
             run.solve_from(i + 1)
         if ph.step is not None and (i + 1 == len(phases) or phases[i + 1].step != ph.step):
-            step_ends.append((i, len(run.tcp_path) - 1))
+            # A corrected step ends back on the plan: where the next phase starts (a push
+            # planned again on a cube found elsewhere ends elsewhere than the plan's).
+            step_ends.append((i, len(run.tcp_path) - 1, there))
         i += 1
     run.come_to_rest()
-    for k, at in step_ends:
-        run.record_step(k, at)
+    for k, at, end in step_ends:
+        run.record_step(k, at, end)
 
 
 def _checked(run: PlanRunner, expected: dict[int, FloatArray], wall0: float) -> ExecutionResult:

@@ -386,10 +386,11 @@ class PlanRunner:
         for _ in range(int(seconds / CONTROL_DT)):
             self.step_once(hold, gripper)
 
-    def record_step(self, k: int, at: int) -> None:
+    def record_step(self, k: int, at: int, end_pose: FloatArray | None = None) -> None:
         """What step ``phases[k].step`` (its last phase ``k``) ran and how near the TCP came
-        to where the plan ends it: the closest in the 0.5 s after its commands end (the arm's
-        servos lag a moving command by millimetres)."""
+        to where the plan ends it (``end_pose``, default the end of phase ``k``): the
+        closest in the 0.5 s after its commands end (the arm's servos lag a moving command
+        by millimetres)."""
         phases = self.phases
         ph = phases[k]
         assert ph.step is not None
@@ -397,7 +398,8 @@ class PlanRunner:
         runs = [p for p in own if p.motion is not None]
         errors = [p.generated_end_error_m for p in runs if p.generated_end_error_m is not None]
         window = np.array(self.tcp_path[at : at + int(0.5 / CONTROL_DT) + 1])
-        end = float(np.min(np.linalg.norm(window - ph.T[-1, :3, 3], axis=1)))
+        target = (ph.T[-1] if end_pose is None else end_pose)[:3, 3]
+        end = float(np.min(np.linalg.norm(window - target, axis=1)))
         self.steps.append(
             StepRecord(
                 step=ph.step,
