@@ -100,6 +100,10 @@ CASES = [
         {"t": 5.2, "event": "corrective place", "object": 2, "error_m": 0.0119},
     ),
     (
+        ev.PushLeaned(t=5.4, object=3, step=7, clears=2, leaned_deg=20.0),
+        {"t": 5.4, "event": "push leaned", "object": 3, "step": 7, "clears": 2, "leaned_deg": 20.0},
+    ),
+    (
         ev.PushReplanned(t=5.5, object=2, moved_m=0.0123),
         {"t": 5.5, "event": "push replanned", "object": 2, "moved_m": 0.0123},
     ),

@@ -119,6 +119,27 @@ def _push_approach_before_moves(program: Program) -> list[str]:
     return relocation_problems(program, {})
 
 
+def test_a_push_beside_a_moved_stack_leans_its_palm_clear_of_the_stack() -> None:
+    """bench_relocation --seed 40000, scenario 2 (seed 40102, 30 Hz): cube 4 moved 4.6 cm,
+    cube 2 stacked onto it, then cube 3 pushed from 5.7 cm beside the stack. Upright, the
+    palm (6.5 cm above the TCP) came down 1.1 cm into the top cube at every turn and
+    run-up and knocked it 14 cm off. The fingers lean towards the stack (20 degrees), the
+    palm and the wrist away: every cube ends where the task puts it, and the run says so."""
+    from handlfd import workflow
+    from handlfd.simulation.events import PushLeaned
+
+    syn = synthesize("scenario2", seed=40102, hand_rate_hz=30.0)
+    taught = workflow.teach(syn.recording)
+    assert [(s.skill, s.object) for s in taught.labels.segments][4:7] == [
+        ("stack", 2), ("move_to", 2), ("push", 3),
+    ]  # fmt: skip
+    result = workflow.run(workflow.adapt(taught, {4: (-0.0456, -0.0010, 11.7)}, motion="planner"))
+    (leaned,) = [e for e in result.events if isinstance(e, PushLeaned)]
+    assert (leaned.object, leaned.clears) == (3, 2) and leaned.leaned_deg <= 25.0
+    assert "towards cube 2" in leaned.sentence()
+    assert result.success and max(v["error_m"] for v in result.objects.values()) < 0.01
+
+
 def test_a_push_with_a_cube_close_behind_it_runs_up_short() -> None:
     """The same task with cube 6 moved 11.8 cm to 8.2 cm behind cube 4 (the planner asked
     directly, without the relocation check): the fingers come down 4 mm behind cube 4

@@ -526,7 +526,7 @@ def _event_line(e: Any) -> str | None:
                 f"{1000 * e.error_m:.1f} mm of its target"
                 + (f" after {e.corrections} correction(s)" if e.corrections else "")
             )
-        case ev.ClampedToReach():
+        case ev.ClampedToReach() | ev.PushLeaned():
             return f"  {e.t:.2f} s: {e.sentence()}"
         case ev.CorrectionOutOfReach():
             return (

@@ -245,6 +245,25 @@ class CorrectivePlace(Event):
 
 
 @dataclass(frozen=True, kw_only=True)
+class PushLeaned(Event):
+    """A push whose palm would clip the top of cube ``clears`` (a stack beside it) with
+    its fingers upright leans them ``leaned_deg`` towards that cube: the palm and the
+    wrist move away from it."""
+
+    step: int | None
+    clears: int
+    leaned_deg: float
+    EVENT: ClassVar[str] = "push leaned"
+
+    def sentence(self) -> str:
+        """As the console and the Robot panel say it."""
+        return (
+            f"step {self.step} (push cube {self.object}): the fingers leaned "
+            f"{self.leaned_deg:.0f} deg towards cube {self.clears}, the palm clear of its top"
+        )
+
+
+@dataclass(frozen=True, kw_only=True)
 class PushReplanned(Event):
     """A push planned again on the cubes as they are seen before it starts: its cube was
     ``moved_m`` (rounded to 0.01 mm) from where the plan expected it (a push before it left
@@ -320,6 +339,7 @@ _BY_NAME: dict[str, type[Event]] = {
         CorrectionBlocked,
         CorrectivePush,
         CorrectivePlace,
+        PushLeaned,
         PushReplanned,
         PushResult,
         GraspRetry,

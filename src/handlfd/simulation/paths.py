@@ -431,19 +431,21 @@ def push_blocked(T: FloatArray, others: dict[int, FloatArray]) -> tuple[int, flo
     """The first cube (marker id, gap [m]) that the closed fingers or the palm along the TCP
     path ``T`` (n, 4, 4) would come within PUSH_AGAIN_CLEAR_M of, or None. Cubes are their
     6 cm footprints at their marker poses (top faces); the fingers a 2.4 cm square, the
-    palm its 6 x 15 cm footprint above them. The path's first poses straight above its
-    start (where the robot is) are not checked."""
+    palm its 6 x 15 cm footprint above them on the approach axis (a leaned push moves it
+    aside). The path's first poses straight above its start (where the robot is) are not
+    checked."""
     moved = np.linalg.norm(T[:, :2, 3] - T[0, :2, 3], axis=1) > 0.01
     for Tk in T[int(np.argmax(moved)) :] if moved.any() else T[:0]:
         xy, z = Tk[:2, 3], Tk[2, 3]
+        palm = Tk[:3, 3] - PALM_ABOVE_TCP_M * Tk[:3, 2]  # the approach axis points down
         for k, Tc in others.items():
             top = Tc[2, 3]
             if z - FINGERTIPS_BELOW_TCP_M < top:
                 gap = footprint_gap(xy, Tc) - FINGERS_REACH_M
                 if gap < PUSH_AGAIN_CLEAR_M:
                     return k, gap
-            if z + PALM_ABOVE_TCP_M < top:
-                gap = _palm_gap(Tk[:3, :3], xy, Tc)
+            if palm[2] < top:
+                gap = _palm_gap(Tk[:3, :3], palm[:2], Tc)
                 if gap < PUSH_AGAIN_CLEAR_M:
                     return k, gap
     return None

@@ -114,6 +114,9 @@ class Phase:
     clamped_m: float = 0.0
     shortened_m: float = 0.0
     leaned_deg: float = 0.0
+    #: The cube a push's fingers lean ``leaned_deg`` towards instead, so that the palm
+    #: clears its top (a stack beside the push).
+    lean_clears: int | None = None
     #: The poses (n,) of a glide that pass over its object (the ones that locate it).
     at_object: NDArray[np.bool_] | None = None
     #: The step as a user reads it ("stack cube 3 onto cube 1").
@@ -497,6 +500,7 @@ class _ProgramPlanner:
                     found=dict(poses),
                     shortened_m=pushed.shortened_m,
                     leaned_deg=pushed.leaned_deg,
+                    lean_clears=pushed.clears,
                 )
             )
             self.current = TT[-1]

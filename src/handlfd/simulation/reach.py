@@ -73,11 +73,18 @@ def push_in_reach(T: FloatArray, base_xy: tuple[float, float]) -> bool:
 class FittedPush(NamedTuple):
     """A push fitted to the arm's reach (:func:`push_fitted`): its path (t, T) (None:
     nothing to push), how much of its run-up was cut for the reach [m], how far its fingers
-    lean towards the robot base [deg]."""
+    lean towards the robot base [deg], or towards the cube ``clears`` whose top the palm
+    would clip upright (a stack beside it)."""
 
     path: tuple[FloatArray, FloatArray] | None
     shortened_m: float = 0.0
     leaned_deg: float = 0.0
+    clears: int | None = None
+
+
+#: The leans [deg] tried, least first, for a push whose palm would clip a tall neighbour
+#: upright: the palm 6.5 cm above the TCP moves 0.6-2.7 cm away from it.
+CLEAR_LEANS_DEG = (5.0, 10.0, 15.0, 20.0, 25.0)
 
 
 def push_fitted(
@@ -116,6 +123,17 @@ def push_fitted(
     ):
         return FittedPush(short, shortened_m=0.0 if blocked else cut(short))
     if blocked:
+        # The palm clips a tall neighbour at every turn and run-up: the fingers leaned
+        # towards it, the palm and the wrist away from it (bench_relocation --seed 40000,
+        # scenario 2: a push beside a moved stack knocked its top cube off).
+        hit = push_blocked((short or pushed)[1], others)
+        assert hit is not None
+        found = leaned_push(
+            current, T0, goal, poses, obj, others[hit[0]][:2, 3], 0.04,
+            lambda p: base_xy is None or push_in_reach(p[1], base_xy), CLEAR_LEANS_DEG,
+        )  # fmt: skip
+        if found is not None:
+            return FittedPush(found[0], leaned_deg=found[1], clears=hit[0])
         return FittedPush(pushed)
     assert base_xy is not None
     found = leaned_push(
@@ -135,16 +153,19 @@ def leaned_push(
     base_xy: tuple[float, float] | FloatArray,
     run_up_m: float,
     reaches: Callable[[tuple[FloatArray, FloatArray]], bool],
+    leans: tuple[float, ...] | None = None,
 ) -> tuple[tuple[FloatArray, FloatArray], float] | None:
     """The push of cube ``obj`` from its marker pose ``T0`` to ``goal`` from TCP pose
     ``current`` among ``poses`` (:func:`~handlfd.simulation.paths.push_path`'s arguments)
-    with its fingers leaned towards the robot base at ``base_xy``: the least lean of
-    :data:`~handlfd.simulation.paths.PUSH_LEANS_DEG`, with a ``run_up_m`` run-up first,
+    with its fingers leaned towards the robot base at ``base_xy`` (or any point: the wrist
+    moves away from it): the least of ``leans`` (default
+    :data:`~handlfd.simulation.paths.PUSH_LEANS_DEG`), with a ``run_up_m`` run-up first,
     then the short one, whose path is clear of the other cubes and ``reaches`` (the
     caller's reach check: the planner's :func:`push_in_reach`, the runner's, which pulls
     the way there into reach); the path and its lean [deg], None when none is."""
     others = {k: T for k, T in poses.items() if k != obj}
-    for deg, run_up in itertools.product(PUSH_LEANS_DEG, (run_up_m, PUSH_SHORT_RUN_UP_M)):
+    leans = PUSH_LEANS_DEG if leans is None else leans
+    for deg, run_up in itertools.product(leans, (run_up_m, PUSH_SHORT_RUN_UP_M)):
         lean = leaned_towards(np.asarray(base_xy), T0[:2, 3], deg)
         path = push_path(current, T0, goal, poses, obj, run_up, lean=lean)
         if path is not None and push_blocked(path[1], others) is None and reaches(path):

@@ -20,6 +20,7 @@ from handlfd.simulation.events import (
     CorrectionOutOfReach,
     Event,
     PhaseStart,
+    PushLeaned,
     Waited,
 )
 from handlfd.simulation.ik import IKSolver, UnreachableError
@@ -243,7 +244,8 @@ class PlanRunner:
         self.events.append(
             PhaseStart(t=self.time, object=ph.object, phase=ph.name, generated=ph.generated)
         )
-        if ph.clamped or ph.shortened_m or ph.leaned_deg:
+        for_reach = 0.0 if ph.lean_clears is not None else ph.leaned_deg
+        if ph.clamped or ph.shortened_m or for_reach:
             self.events.append(
                 ClampedToReach(
                     t=self.time,
@@ -253,6 +255,16 @@ class PlanRunner:
                     poses=ph.clamped,
                     moved_m=ph.clamped_m,
                     shortened_m=ph.shortened_m,
+                    leaned_deg=for_reach,
+                )
+            )
+        if ph.lean_clears is not None:
+            self.events.append(
+                PushLeaned(
+                    t=self.time,
+                    step=ph.step,
+                    object=ph.object,
+                    clears=ph.lean_clears,
                     leaned_deg=ph.leaned_deg,
                 )
             )

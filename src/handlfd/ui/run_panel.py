@@ -18,6 +18,7 @@ from handlfd.simulation.events import (
     CorrectivePush,
     Event,
     GraspRetry,
+    PushLeaned,
     PushReplanned,
 )
 
@@ -110,7 +111,7 @@ def _run_notes(events: list[Event], steps: list[StepRecord]) -> list[str]:
                 f"({1000 * st.end_error_m:.0f} mm off)"
             )
     for e in events:
-        if isinstance(e, ClampedToReach):
+        if isinstance(e, ClampedToReach | PushLeaned):
             notes.append(e.sentence())
         elif isinstance(e, CorrectivePush):
             leaned = f", fingers leaned {e.leaned_deg:.0f} deg to reach it" if e.leaned_deg else ""
