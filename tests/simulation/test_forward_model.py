@@ -140,6 +140,25 @@ def test_a_push_beside_a_moved_stack_leans_its_palm_clear_of_the_stack() -> None
     assert result.success and max(v["error_m"] for v in result.objects.values()) < 0.01
 
 
+def test_a_push_planned_again_beside_a_stack_leans_its_palm_clear_of_it() -> None:
+    """The same relocation, planned as if cube 3 stood 2 cm off: the push planned again on
+    where it is seen passes the stack as closely as the one above, and was not made (its
+    palm blocked at every turn and run-up); the plan's push knocked the top cube 8.8 cm
+    off. Planned again leaned towards the stack, it is made, and the stack stays."""
+    from handlfd import workflow
+    from handlfd.simulation.events import PushLeaned, PushReplanned
+    from handlfd.simulation.executor import execute, plan_program
+
+    syn = synthesize("scenario2", seed=40102, hand_rate_hz=30.0)
+    moved = workflow.teach(syn.recording).program.relocated({4: (-0.0456, -0.0010, 11.7)})
+    believed = moved.relocated({3: (0.02, 0.0, 0.0)})
+    expected = {k: T[:3, 3] for k, T in believed.final_poses().items()}
+    result = execute(moved.objects, plan_program(believed), mode="test", expected=expected)
+    kinds = [type(e) for e in result.events if getattr(e, "object", None) == 3]
+    assert PushReplanned in kinds and PushLeaned in kinds, kinds
+    assert result.success and result.objects["2"]["error_m"] < 0.01, result.objects
+
+
 def test_a_push_with_a_cube_close_behind_it_runs_up_short() -> None:
     """The same task with cube 6 moved 11.8 cm to 8.2 cm behind cube 4 (the planner asked
     directly, without the relocation check): the fingers come down 4 mm behind cube 4

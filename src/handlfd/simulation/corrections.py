@@ -40,7 +40,7 @@ from handlfd.simulation.paths import (
     push_run_up_m,
 )
 from handlfd.simulation.plan import Phase
-from handlfd.simulation.reach import leaned_push
+from handlfd.simulation.reach import CLEAR_LEANS_DEG, leaned_push
 from handlfd.simulation.scene import CUBE_HALF_M, pulled_into_reach, reach_margins
 
 if TYPE_CHECKING:
@@ -85,7 +85,7 @@ class _Push(NamedTuple):
     cannot be made (the cube it would pass, the arm's reach; both None when it can), how
     much of its run-up was cut for the reach [m], its poses pulled into reach (how
     many, by up to [m]), and how far its fingers lean towards the robot base for the reach
-    [deg]."""
+    [deg], or towards the cube ``clears`` whose top the palm would clip upright."""
 
     path: tuple[FloatArray, FloatArray] | None
     blocked: tuple[int, float] | None = None
@@ -94,6 +94,7 @@ class _Push(NamedTuple):
     clamped: int = 0
     clamped_m: float = 0.0
     leaned_deg: float = 0.0
+    clears: int | None = None
 
 
 def _push_to_make(
@@ -103,11 +104,14 @@ def _push_to_make(
     start: FloatArray,
     now: FloatArray,
     cubes: dict[int, FloatArray],
+    clear_lean: bool = False,
 ) -> _Push:
     """The push of ``ph.object`` from its marker pose ``now`` onto ``ph.goal``, from TCP
     pose ``start``, among ``cubes`` (marker poses): with its 4 cm run-up, or a short one
-    where another cube, or the arm's reach, is behind the cube; where neither can be made,
-    the 4 cm one with its reasons."""
+    where another cube, or the arm's reach, is behind the cube; with ``clear_lean``, where
+    the palm would clip a stack beside it either way, the fingers leaned towards the stack
+    (as a planned push: :func:`~handlfd.simulation.reach.push_fitted`); where none can be
+    made, the 4 cm one with its reasons."""
     assert ph.goal is not None and ph.object is not None
     others = {m: T for m, T in cubes.items() if m != ph.object}
 
@@ -131,6 +135,23 @@ def _push_to_make(
         short_why, n, moved_m = reached(short)
         if short_why is None:
             return _Push(short, shortened_m=max(cut, 0.0), clamped=n, clamped_m=moved_m)
+    if blocked is not None and clear_lean:
+        hit = push_blocked((short or path)[1], others)
+        assert hit is not None
+        pulled: list[tuple[int, float]] = []  # the poses pulled into reach of the last tried
+
+        def clears(leaned: tuple[FloatArray, FloatArray]) -> bool:
+            leaned_why, n, moved_m = reached(leaned)
+            pulled.append((n, moved_m))
+            return leaned_why is None
+
+        near = others[hit[0]][:2, 3]
+        found = leaned_push(
+            start, now, ph.goal, cubes, ph.object, near, run_up_m, clears, CLEAR_LEANS_DEG
+        )
+        if found is not None:
+            (leaned, deg), (n, moved_m) = found, pulled[-1]
+            return _Push(leaned, clamped=n, clamped_m=moved_m, leaned_deg=deg, clears=hit[0])
     if blocked is None:
         # Out of reach upright (the arm's inner reach, near its base): the fingers leaned
         # towards the base, the least that reaches (its 4 cm run-up first).
@@ -164,7 +185,7 @@ def replan_push(run: PlanRunner, i: int) -> bool:
     turned = wrap_quarter_turn(float(yaw_from_matrix(now) - yaw_from_matrix(planned)))
     if moved <= REPLAN_PUSH_M and np.degrees(abs(turned)) <= REPLAN_PUSH_DEG:
         return False
-    push = _push_to_make(run, "push", ph, ph.T[0], now, cubes)
+    push = _push_to_make(run, "push", ph, ph.T[0], now, cubes, clear_lean=True)
     if push.path is None or push.blocked is not None or push.why is not None:
         return False
     run.events.append(PushReplanned(t=run.time, object=ph.object, moved_m=round(moved, 5)))
@@ -179,6 +200,7 @@ def replan_push(run: PlanRunner, i: int) -> bool:
         clamped=push.clamped,
         clamped_m=push.clamped_m,
         leaned_deg=push.leaned_deg,
+        lean_clears=push.clears,
     )
     run.from_here(TT[0])
     run.solve_from(i)
