@@ -271,6 +271,22 @@ def test_a_cube_moved_while_its_marker_was_lost_follows_the_hand(
     assert (demo.obj_source[:, k] == SOURCE_HAND).any()
 
 
+def _with_long_dropouts(scenario: str, seed: int):  # type: ignore[no-untyped-def]
+    """A recording of the unseen-recordings bench's "long dropouts" condition: realistic
+    noise at 15 Hz, markers near the hand lost 0.6 times a second for 1.5 s (at most 5 s)."""
+    from dataclasses import replace
+
+    from handlfd.synth import noise_preset
+
+    noise = replace(
+        noise_preset("realistic"),
+        dropout_rate_near_hand_hz=0.6,
+        dropout_mean_s=1.5,
+        dropout_max_s=5.0,
+    )
+    return synthesize(scenario, seed=seed, noise=noise, hand_rate_hz=15)
+
+
 def _final_error(syn, marker: int) -> float:  # type: ignore[no-untyped-def]
     demo = process(syn.recording).demonstration
     k, kt = demo.object_index(marker), list(syn.truth.object_ids).index(marker)
@@ -358,17 +374,7 @@ def test_a_cube_carried_out_of_sight_rests_where_the_fingers_opened() -> None:
     and never seen again; the hand puts it down, opens the fingers and goes on to push
     cube 7, lower than it put cube 5 down. Carried to where the hand went lowest, cube 5
     ended at the push, 14 cm from where it was put down (the robot put it onto cube 7)."""
-    from dataclasses import replace
-
-    from handlfd.synth import noise_preset
-
-    noise = replace(
-        noise_preset("realistic"),
-        dropout_rate_near_hand_hz=0.6,
-        dropout_mean_s=1.5,
-        dropout_max_s=5.0,
-    )
-    syn = synthesize("scenario4", seed=3296301, noise=noise, hand_rate_hz=15)
+    syn = _with_long_dropouts("scenario4", 3296301)
     assert np.nanmax(syn.recording.frame_t[:, 5]) < 9.5  # the place ends at 10.5 s
     assert _final_error(syn, 5) < 0.02
 
@@ -419,17 +425,7 @@ def test_a_cube_lost_as_the_hand_slows_to_stack_it_is_carried_to_the_stack() -> 
     """Long dropouts (1.5 s mean, 5 s max), seed 196000: cube 2 is lost 4 s before the end
     as the hand, slowing down, lowers it onto cube 4 (1.2 cm in the last 0.5 s seen). It was
     left in mid-air, 5 cm above the stack."""
-    from dataclasses import replace
-
-    from handlfd.synth import noise_preset
-
-    noise = replace(
-        noise_preset("realistic"),
-        dropout_rate_near_hand_hz=0.6,
-        dropout_mean_s=1.5,
-        dropout_max_s=5.0,
-    )
-    syn = synthesize("scenario1", seed=196000, noise=noise, hand_rate_hz=15)
+    syn = _with_long_dropouts("scenario1", 196000)
     assert np.nanmax(syn.recording.frame_t[:, 2]) < 22.5  # not seen after 22.5 s (of 26.6)
     assert _final_error(syn, 2) < 0.015
 
