@@ -135,41 +135,36 @@ def _push_to_make(
         short_why, n, moved_m = reached(short)
         if short_why is None:
             return _Push(short, shortened_m=max(cut, 0.0), clamped=n, clamped_m=moved_m)
-    if blocked is not None and clear_lean:
-        hit = push_blocked((short or path)[1], others)
-        assert hit is not None
-        pulled: list[tuple[int, float]] = []  # the poses pulled into reach of the last tried
 
-        def clears(leaned: tuple[FloatArray, FloatArray]) -> bool:
-            leaned_why, n, moved_m = reached(leaned)
+    def leaned(towards: FloatArray, leans: tuple[float, ...] | None = None) -> _Push | None:
+        """The least lean of ``leans`` towards the point ``towards`` that is clear and
+        reached (:func:`leaned_push`), with the poses the reach pulled in; None: none is."""
+        pulled: list[tuple[int, float]] = []  # of the last one tried
+
+        def fits(p: tuple[FloatArray, FloatArray]) -> bool:
+            leaned_why, n, moved_m = reached(p)
             pulled.append((n, moved_m))
             return leaned_why is None
 
-        near = others[hit[0]][:2, 3]
-        found = leaned_push(
-            start, now, ph.goal, cubes, ph.object, near, run_up_m, clears, CLEAR_LEANS_DEG
-        )
-        if found is not None:
-            (leaned, deg), (n, moved_m) = found, pulled[-1]
-            return _Push(leaned, clamped=n, clamped_m=moved_m, leaned_deg=deg, clears=hit[0])
+        found = leaned_push(start, now, ph.goal, cubes, ph.object, towards, run_up_m, fits, leans)
+        if found is None:
+            return None
+        (lean_path, deg), (n, moved_m) = found, pulled[-1]
+        return _Push(lean_path, clamped=n, clamped_m=moved_m, leaned_deg=deg)
+
+    if blocked is not None and clear_lean:
+        hit = push_blocked((short or path)[1], others)
+        assert hit is not None
+        clear = leaned(others[hit[0]][:2, 3], CLEAR_LEANS_DEG)
+        if clear is not None:
+            return clear._replace(clears=hit[0])
     if blocked is None:
         # Out of reach upright (the arm's inner reach, near its base): the fingers leaned
         # towards the base, the least that reaches (its 4 cm run-up first).
-        fitted: list[tuple[int, float]] = []  # the poses pulled into reach of the last tried
-
-        def reaches(leaned: tuple[FloatArray, FloatArray]) -> bool:
-            leaned_why, n, moved_m = reached(leaned)
-            fitted.append((n, moved_m))
-            return leaned_why is None
-
-        base_xy = run.scene.base_xyz[:2]  # type: ignore[index]
-        found = leaned_push(start, now, ph.goal, cubes, ph.object, base_xy, run_up_m, reaches)
-        if found is not None:
-            (leaned, deg), (n, moved_m) = found, fitted[-1]
-            cut = run_up_m - push_run_up_m(leaned[1], now, ph.goal)
-            return _Push(
-                leaned, shortened_m=max(cut, 0.0), clamped=n, clamped_m=moved_m, leaned_deg=deg
-            )
+        inner = leaned(run.scene.base_xyz[:2])  # type: ignore[index]
+        if inner is not None:
+            cut = run_up_m - push_run_up_m(inner.path[1], now, ph.goal)  # type: ignore[index]
+            return inner._replace(shortened_m=max(cut, 0.0))
     return _Push(path, blocked, why)
 
 
