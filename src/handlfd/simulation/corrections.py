@@ -130,7 +130,8 @@ def _push_to_make(
     if blocked is None and why is None:
         return _Push(path, clamped=n, clamped_m=moved_m)
     short = push_path(start, now, ph.goal, cubes, ph.object, PUSH_SHORT_RUN_UP_M)
-    if short is not None and push_blocked(short[1], others) is None:
+    short_blocked = push_blocked(short[1], others) if short is not None else None
+    if short is not None and short_blocked is None:
         cut = 0.0 if blocked is not None else run_up_m - push_run_up_m(short[1], now, ph.goal)
         short_why, n, moved_m = reached(short)
         if short_why is None:
@@ -153,8 +154,7 @@ def _push_to_make(
         return _Push(lean_path, clamped=n, clamped_m=moved_m, leaned_deg=deg)
 
     if blocked is not None and clear_lean:
-        hit = push_blocked((short or path)[1], others)
-        assert hit is not None
+        hit = short_blocked or blocked  # the short run-up's blocker, else the 4 cm one's
         clear = leaned(others[hit[0]][:2, 3], CLEAR_LEANS_DEG)
         if clear is not None:
             return clear._replace(clears=hit[0])

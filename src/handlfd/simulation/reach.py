@@ -111,22 +111,22 @@ def push_fitted(
     def cut(path: tuple[FloatArray, FloatArray]) -> float:  # of the 4 cm run-up [m]
         return max(push_run_up_m(pushed[1], T0, goal) - push_run_up_m(path[1], T0, goal), 0.0)
 
-    blocked = push_blocked(pushed[1], others) is not None
+    hit = push_blocked(pushed[1], others)
+    blocked = hit is not None
     out = base_xy is not None and not push_in_reach(pushed[1], base_xy)
     if not (blocked or out):
         return FittedPush(pushed)
     short = push_path(current, T0, goal, poses, obj, PUSH_SHORT_RUN_UP_M)
+    short_hit = push_blocked(short[1], others) if short is not None else None
     if (
-        short is not None
-        and push_blocked(short[1], others) is None
-        and (blocked or push_in_reach(short[1], base_xy))  # type: ignore[arg-type]
+        short is not None and short_hit is None and (blocked or push_in_reach(short[1], base_xy))  # type: ignore[arg-type]
     ):
         return FittedPush(short, shortened_m=0.0 if blocked else cut(short))
     if blocked:
         # The palm clips a tall neighbour at every turn and run-up: the fingers leaned
         # towards it, the palm and the wrist away from it (bench_relocation --seed 40000,
         # scenario 2: a push beside a moved stack knocked its top cube off).
-        hit = push_blocked((short or pushed)[1], others)
+        hit = short_hit or hit  # the short run-up's blocker, else the 4 cm one's
         assert hit is not None
         found = leaned_push(
             current, T0, goal, poses, obj, others[hit[0]][:2, 3], 0.04,
