@@ -330,3 +330,21 @@ def test_a_tcp_that_creeps_up_as_the_fingers_close_is_still_picking_up() -> None
     pick, truth = labels.segments[4], syn.labels.segments[4]
     assert (pick.skill, truth.skill) == ("pick_up", "pick_up")
     assert abs(pick.end - truth.end) < 0.25, (pick.end, truth.end)  # 0.18 s early
+
+
+@pytest.mark.parametrize(
+    ("noise", "seed", "rate", "cut"), [("realistic", 50304, 8.0, 4), ("harsh", 86303, 4.0, 5)]
+)
+def test_a_rise_ends_and_starts_where_the_tcp_stops_and_starts_climbing(
+    noise, seed, rate, cut
+) -> None:
+    """Scenario 4. Realistic 8 Hz seed 50304: the TCP stops climbing at the top of the
+    carry, then bobs up a few millimetres under noise; the move_with was read on through
+    the bob, 0.55 s late. Harsh 4 Hz seed 86303: the place was cut 1 s before the climb of
+    the move_to after it started. The cut goes to the rise's end or start, inside the
+    segment read as the rise, however far it is from where the templates put it."""
+    syn = synth_cached("scenario4", seed, noise, rate)
+    labels = segment_demonstration(process(syn.recording).demonstration)
+    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
+    got, truth = labels.segments[cut].start, syn.labels.segments[cut].start
+    assert abs(got - truth) < 0.25, (got, truth)

@@ -513,7 +513,12 @@ def _snap_to_rises(
 
     The rise is the most distinctive event (thesis 3.6.3): its start and end are
     where the TCP starts and stops climbing, sharper than any template's sense
-    of where a skill ends. Cuts move at most ``snap_s``.
+    of where a skill ends. Cuts move at most ``snap_s``, or to the rise's start or end
+    however far when it lies inside the segment read as the rise: a TCP that rose, then
+    bobbed up a few millimetres under noise, had its rise read on through the bob
+    (realistic 8 Hz seed 50304: a move_with ended 0.55 s late), and one whose place ended
+    1 s before the climb started read the last second of the place as the rise's (harsh
+    4 Hz seed 86303).
     """
     dt = float(demo.t[1] - demo.t[0])
     runs = rise_runs(demo, config)
@@ -532,7 +537,10 @@ def _snap_to_rises(
         if targets.size == 0:
             continue
         best = int(targets[np.argmin(np.abs(targets - bounds[n]))])
-        if abs(best - bounds[n]) <= limit and out[n - 1] < best < bounds[n + 1]:
+        # The rise's own start or end, inside the segment read as the rise, is where it
+        # starts or ends however far the cut is from it.
+        inside = bounds[n] < best < bounds[n + 1] if after else out[n - 1] < best < bounds[n]
+        if (inside or abs(best - bounds[n]) <= limit) and out[n - 1] < best < bounds[n + 1]:
             out[n] = best
     return out
 
