@@ -348,3 +348,22 @@ def test_a_rise_ends_and_starts_where_the_tcp_stops_and_starts_climbing(
     assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
     got, truth = labels.segments[cut].start, syn.labels.segments[cut].start
     assert abs(got - truth) < 0.25, (got, truth)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "seed", "rate", "cut"),
+    [("scenario3", 90205, 8.0, 5), ("scenario4", 90301, 24.0, 2)],
+)
+def test_a_bob_beside_a_rise_that_stops_between_is_not_part_of_it(
+    scenario, seed, rate, cut
+) -> None:
+    """Harsh noise. 8 Hz seed 90205: as the push ends the TCP bobs up 1.2 cm, stops, and
+    0.15 s later the move_to's climb starts; the bob and the climb were one rise and the
+    push was cut 0.59 s early. 24 Hz seed 90301: the TCP stops at the top of the move_to,
+    then bobs up; the move_to was read on through the bob, 0.23 s late. What climbs less
+    than a rise on the far side of a stop is not part of the rise."""
+    syn = synth_cached(scenario, seed, "harsh", rate)
+    labels = segment_demonstration(process(syn.recording).demonstration)
+    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
+    got, truth = labels.segments[cut].start, syn.labels.segments[cut].start
+    assert abs(got - truth) < 0.15, (got, truth)

@@ -476,6 +476,11 @@ def rise_runs(demo: Demonstration, config: SegmenterConfig) -> list[list[int]]:
     ``snap_rise_speed`` (hesitations under 0.25 s joined) by more than ``rise_min_m``,
     walked out to where the climb starts and to where it slows under ``rise_end_speed``.
 
+    A hesitation in which the TCP stops (slower than ``rise_end_speed``) joins only climbs
+    that are each a rise: a bob of a centimetre beside a rise, the stop between, is not part
+    of it (harsh 8 Hz seed 90205: a bob as the push ended, joined to the move_to's climb,
+    cut the push 0.6 s early; 24 Hz seed 90301: one at the top read the move_to 0.23 s on).
+
     The climb starts where the vertical speed, walked back, stops falling, and ends where,
     walked on, it stops falling: a TCP that creeps up a centimetre while the fingers close
     (the closing fingers lift it) before the hand rises is still picking up (harsh 24 Hz
@@ -490,10 +495,17 @@ def rise_runs(demo: Demonstration, config: SegmenterConfig) -> list[list[int]]:
     d = np.diff(np.concatenate([[0], up.astype(np.int8), [0]]))
     runs: list[list[int]] = []
     for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True):
-        if runs and (a - runs[-1][1]) * dt < 0.25:  # a rise with a hesitation is one rise
-            runs[-1][1] = int(b)
-        else:
-            runs.append([int(a), int(b)])
+        # A rise with a hesitation is one rise, unless the TCP stopped climbing in it and
+        # what climbed before or after the stop is too little to be a rise: a bob of the
+        # hand (or of its noise) beside a rise is not part of it.
+        if runs and (a - runs[-1][1]) * dt < 0.25:
+            a0 = runs[-1][0]
+            stopped = vz[runs[-1][1] : a].min() < config.rise_end_speed
+            small = min(z[runs[-1][1]] - z[a0], z[min(b, z.size - 1)] - z[a]) < config.rise_min_m
+            if not (stopped and small):
+                runs[-1][1] = int(b)
+                continue
+        runs.append([int(a), int(b)])
     runs = [r for r in runs if z[min(r[1], z.size - 1)] - z[r[0]] > config.rise_min_m]
     # The threshold crossing lags the onset: walk out to where the climb really starts, and
     # to where the TCP stops climbing (the rise/fall feature's dead band).
