@@ -367,3 +367,17 @@ def test_a_bob_beside_a_rise_that_stops_between_is_not_part_of_it(
     assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
     got, truth = labels.segments[cut].start, syn.labels.segments[cut].start
     assert abs(got - truth) < 0.15, (got, truth)
+
+
+@pytest.mark.parametrize(("seed", "rate", "cut"), [(52001, 8.0, 5), (90002, 12.0, 6)])
+def test_a_creep_faster_than_the_snap_speed_is_not_the_rise(seed, rate, cut) -> None:
+    """Harsh noise, scenario 1. 8 Hz seed 52001: down on cube 6, the TCP creeps up 1.5 cm
+    at 3 cm/s (faster than the 2 cm/s that counts as climbing) while the fingers close,
+    then rises; the pick up was cut 0.79 s early, at the creep. 12 Hz seed 90002: after the
+    carry the TCP creeps on as the hand travels; the move_with was read on through it, 0.37
+    s late. The rise is walked out from its fast climb to the dip beside the creep."""
+    syn = synth_cached("scenario1", seed, "harsh", rate)
+    labels = segment_demonstration(process(syn.recording).demonstration)
+    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
+    got, truth = labels.segments[cut].start, syn.labels.segments[cut].start
+    assert abs(got - truth) < 0.15, (got, truth)

@@ -471,10 +471,16 @@ def _passes_over(demo: Demonstration, marker: int | None, t0: float, t1: float) 
     return bool(outside and float(a @ b) < 0.0)
 
 
+#: A rise is walked out to its start and end from where it climbs faster than this share of
+#: its peak vertical speed.
+RISE_FLANK_SHARE = 0.25
+
+
 def rise_runs(demo: Demonstration, config: SegmenterConfig) -> list[list[int]]:
     """The rises of the TCP as ``[start, end]`` sample indices: climbs faster than
     ``snap_rise_speed`` (hesitations under 0.25 s joined) by more than ``rise_min_m``,
-    walked out to where the climb starts and to where it slows under ``rise_end_speed``.
+    walked out, from where they climb faster than :data:`RISE_FLANK_SHARE` of their peak
+    speed, to where the climb starts and to where it slows under ``rise_end_speed``.
 
     A hesitation in which the TCP stops (slower than ``rise_end_speed``) joins only climbs
     that are each a rise: a bob of a centimetre beside a rise, the stop between, is not part
@@ -487,7 +493,10 @@ def rise_runs(demo: Demonstration, config: SegmenterConfig) -> list[list[int]]:
     seed 86004: the walk back went through 0.6 s of a creep at 1.5 cm/s and cut the pick
     up 1 s early), and one that creeps on as the hand glides on is no longer rising
     (realistic 4 Hz seed 56105: a locate's hop over its cube, walked on through the creep,
-    lasted 1.6 s, longer than :data:`LOCATE_HOP_S`, and the glide read two locates)."""
+    lasted 1.6 s, longer than :data:`LOCATE_HOP_S`, and the glide read two locates). A
+    creep faster than the snap speed is walked through from the fast climb to where the
+    speed stops falling: to the dip between the creep and the climb (harsh 8 Hz seed 52001:
+    the TCP crept up 1.5 cm at 3 cm/s, then rose; the pick up was cut 0.8 s early)."""
     vz = np.nan_to_num(demo.v_ref_tcp[:, 2])
     z = np.nan_to_num(demo.p_ref_tcp[:, 2])
     dt = float(demo.t[1] - demo.t[0])
@@ -511,6 +520,11 @@ def rise_runs(demo: Demonstration, config: SegmenterConfig) -> list[list[int]]:
     # to where the TCP stops climbing (the rise/fall feature's dead band).
     creep = 0.25 * config.snap_rise_speed
     for r in runs:
+        # From where the climb is fast (not a creep before or after it, faster than the
+        # snap speed but slower than a rise's flank).
+        climb = vz[r[0] : r[1]]
+        fast = np.flatnonzero(climb > RISE_FLANK_SHARE * climb.max())
+        r[0], r[1] = r[0] + int(fast[0]), r[0] + int(fast[-1]) + 1
         while r[0] > 0 and creep < vz[r[0] - 1] < vz[r[0]]:
             r[0] -= 1
         while r[1] < z.size - 1 and config.rise_end_speed < vz[r[1]] < vz[r[1] - 1]:
