@@ -381,3 +381,19 @@ def test_a_creep_faster_than_the_snap_speed_is_not_the_rise(seed, rate, cut) -> 
     assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
     got, truth = labels.segments[cut].start, syn.labels.segments[cut].start
     assert abs(got - truth) < 0.15, (got, truth)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "seed", "noise", "rate", "cut"),
+    [("scenario4", 56301, "realistic", 24.0, 5), ("scenario2", 84100, "harsh", 8.0, 5)],
+)
+def test_a_release_ends_where_the_climb_gathers_speed(scenario, seed, noise, rate, cut) -> None:
+    """The fingers open over the set-down cube while the TCP creeps up under a centimetre a
+    second, then the hand rises. The rise starts where its speed starts to grow fast, not
+    at the creep: realistic 24 Hz seed 56301's place was cut 0.28 s early, harsh 8 Hz seed
+    84100's stack 0.45 s early."""
+    syn = synth_cached(scenario, seed, noise, rate)
+    labels = segment_demonstration(process(syn.recording).demonstration)
+    assert [s.skill for s in labels] == [s.skill for s in syn.labels]
+    got, truth = labels.segments[cut].start, syn.labels.segments[cut].start
+    assert abs(got - truth) < 0.15, (got, truth)

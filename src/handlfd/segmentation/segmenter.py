@@ -474,13 +474,18 @@ def _passes_over(demo: Demonstration, marker: int | None, t0: float, t1: float) 
 #: A rise is walked out to its start and end from where it climbs faster than this share of
 #: its peak vertical speed.
 RISE_FLANK_SHARE = 0.25
+#: ... to where its vertical speed changes slower than this share of its steepest change.
+RISE_ONSET_SHARE = 0.1
 
 
 def rise_runs(demo: Demonstration, config: SegmenterConfig) -> list[list[int]]:
     """The rises of the TCP as ``[start, end]`` sample indices: climbs faster than
     ``snap_rise_speed`` (hesitations under 0.25 s joined) by more than ``rise_min_m``,
     walked out, from where they climb faster than :data:`RISE_FLANK_SHARE` of their peak
-    speed, to where the climb starts and to where it slows under ``rise_end_speed``.
+    speed, to where the climb starts and to where it slows under ``rise_end_speed``: as far
+    as the speed keeps changing faster than :data:`RISE_ONSET_SHARE` of the flank's steepest
+    change (harsh 4 Hz seed 46204: the TCP crept up at 0.6-0.9 cm/s for 0.6 s as the fingers
+    closed; walked through, the pick up was cut 0.72 s early).
 
     A hesitation in which the TCP stops (slower than ``rise_end_speed``) joins only climbs
     that are each a rise: a bob of a centimetre beside a rise, the stop between, is not part
@@ -525,9 +530,18 @@ def rise_runs(demo: Demonstration, config: SegmenterConfig) -> list[list[int]]:
         climb = vz[r[0] : r[1]]
         fast = np.flatnonzero(climb > RISE_FLANK_SHARE * climb.max())
         r[0], r[1] = r[0] + int(fast[0]), r[0] + int(fast[-1]) + 1
-        while r[0] > 0 and creep < vz[r[0] - 1] < vz[r[0]]:
+        # ... while it gathers (sheds) speed: slower than a tenth of the flank's steepest
+        # change, the TCP creeps (the fingers closing, the hand settling), it does not rise.
+        dv = np.diff(vz[max(r[0] - 1, 0) : r[1] + 1])
+        gain = RISE_ONSET_SHARE * max(float(dv.max(initial=0.0)), 0.0)
+        loss = RISE_ONSET_SHARE * min(float(dv.min(initial=0.0)), 0.0)
+        while r[0] > 0 and creep < vz[r[0] - 1] < vz[r[0]] and vz[r[0]] - vz[r[0] - 1] >= gain:
             r[0] -= 1
-        while r[1] < z.size - 1 and config.rise_end_speed < vz[r[1]] < vz[r[1] - 1]:
+        while (
+            r[1] < z.size - 1
+            and config.rise_end_speed < vz[r[1]] < vz[r[1] - 1]
+            and vz[r[1]] - vz[r[1] - 1] <= loss
+        ):
             r[1] += 1
     return runs
 
