@@ -484,8 +484,9 @@ def rise_runs(demo: Demonstration, config: SegmenterConfig) -> list[list[int]]:
     walked out, from where they climb faster than :data:`RISE_FLANK_SHARE` of their peak
     speed, to where the climb starts and to where it slows under ``rise_end_speed``: as far
     as the speed keeps changing faster than :data:`RISE_ONSET_SHARE` of the flank's steepest
-    change (harsh 4 Hz seed 46204: the TCP crept up at 0.6-0.9 cm/s for 0.6 s as the fingers
-    closed; walked through, the pick up was cut 0.72 s early).
+    change: the TCP creeping up under a centimetre a second as the fingers open does not
+    rise yet (realistic 24 Hz seed 56301: walked through the creep, the place was cut 0.28
+    s early; harsh 8 Hz seed 84100: the stack 0.45 s early).
 
     A hesitation in which the TCP stops (slower than ``rise_end_speed``) joins only climbs
     that are each a rise: a bob of a centimetre beside a rise, the stop between, is not part
