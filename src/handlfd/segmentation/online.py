@@ -414,7 +414,8 @@ class OnlineSegmenter:
         climbs faster than ``snap_rise_speed``: the segmenter cut there, then moved the cut
         to where the climb starts (``snap_s``) and back to where the approach's work ended
         (``APPROACH_END_S``); the rise's tests (it climbs most of the time) start there."""
-        from handlfd.segmentation.segmenter import APPROACH_END_S, SegmenterConfig
+        from handlfd.segmentation.boundaries import APPROACH_END_S
+        from handlfd.segmentation.segmenter import SegmenterConfig
 
         if not self._rise_next:
             return at_cut
