@@ -154,6 +154,19 @@ def test_a_marker_lost_near_the_hand_holds_the_cuts_back() -> None:
     assert [s.skill for s in labels] == [s.skill for s in syn.labels]
 
 
+def test_a_glide_read_as_a_push_before_its_hop_is_held_for_the_rest_of_the_glide() -> None:
+    """Harsh noise at 12 Hz, scenario 2 seed 407: the locate's glide hops over cube 5; its
+    first half reads as a push of a cube that never slides, which the offline segmenter
+    merges with the hop and the glide after it into one locate. Online, the push and the
+    hop were emitted before the glide after them was seen: push, move_to, locate where the
+    offline segmentation has one locate (edit 0.8 against it)."""
+    syn = synth_cached("scenario2", 407, "harsh", 12.0)
+    labels = replay(syn.recording, OnlineSegmenter(_demo))
+    offline = workflow.segment(_demo(syn.recording))
+    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in offline]
+    assert frame_accuracy(offline, labels) >= MIN_AGREEMENT
+
+
 def test_late_markers_land_where_they_belong() -> None:
     rec = synth_cached("pick_up@A,place", 21, "realistic", 8.0).recording
     online = OnlineSegmenter(_demo, update_s=1e9)  # no updates: only the rows are compared

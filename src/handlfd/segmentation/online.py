@@ -188,6 +188,7 @@ class OnlineSegmenter:
         self._due = -np.inf  # the recording time of the next update
         self._hand_rows_then = 0  # hand rows at the last update
         self._horizon = -np.inf  # the processing may still rewrite the window from here [s]
+        self._glides: tuple[bool, ...] = ()  # which of the update's segments glide
         self._blocked_by: int | None = None  # because of this marker (-1: the hand)
         self._holdup: _Holdup | None = None  # what the cuts wait for
         self._rise_next = False  # the last emitted segment is an approach cut from a rise
@@ -371,6 +372,9 @@ class OnlineSegmenter:
                 raise
             return None
         self.updates += 1
+        from handlfd.segmentation.segmenter import glides
+
+        self._glides = tuple(glides(demo, seg) for seg in labels.segments)
         self._horizon, self._blocked_by = _unsettled_from(demo, window)
         self._holdup = None
         return labels.segments
@@ -445,7 +449,7 @@ class OnlineSegmenter:
             # must lie before what the processing may still rewrite.
             if nxt.end > self._horizon:
                 return out, "processing"
-            if _may_be_a_hop(found, n):
+            if _may_be_a_hop(found, self._glides, n):
                 return out, None
             rises = self._rises(nxt)
             stayed = any(
@@ -484,16 +488,18 @@ class OnlineSegmenter:
         return new
 
 
-def _may_be_a_hop(found: tuple[Segment, ...], n: int) -> bool:
-    """Whether ``found[n]``, a locate, and the short move_to after it may still become one
-    locate with the locate after that: the segmenter's hop over the object in the middle
-    of one glide (``LOCATE_HOP_S``), which it merges once the second locate ends."""
+def _may_be_a_hop(found: tuple[Segment, ...], glide: tuple[bool, ...], n: int) -> bool:
+    """Whether ``found[n]``, a glide (``glide[n]``: a locate, or a push whose cube never
+    slides), and the short move_to after it may still become one locate with the glide
+    after that: the segmenter's hop over the object in the middle of one glide
+    (``LOCATE_HOP_S``), which it merges once the second glide ends (harsh 12 Hz seed 407:
+    the first half of a locate read as a push was emitted, then the rest as a locate)."""
     from handlfd.segmentation.segmenter import LOCATE_HOP_S
 
     hop = found[n + 1]
-    if found[n].skill != "locate" or hop.skill != "move_to" or hop.duration >= LOCATE_HOP_S:
+    if not glide[n] or hop.skill != "move_to" or hop.duration >= LOCATE_HOP_S:
         return False
-    return n + 2 >= len(found) - 1 and (n + 2 == len(found) or found[n + 2].skill == "locate")
+    return n + 2 >= len(found) - 1 and (n + 2 == len(found) or glide[n + 2])
 
 
 @dataclass

@@ -371,10 +371,10 @@ def _merge_split_locates(demo: Demonstration, segs: list[Segment]) -> list[Segme
     for seg in segs:
         if (
             len(out) >= 2
-            and _glides(demo, seg)
+            and glides(demo, seg)
             and out[-1].skill == "move_to"
             and out[-1].end - out[-1].start < LOCATE_HOP_S
-            and _glides(demo, out[-2])
+            and glides(demo, out[-2])
             and len(out) - 2 not in merged
         ):
             first = out[-2]
@@ -431,7 +431,7 @@ def _ends_on(demo: Demonstration, seg: Segment) -> bool:
     return bool(np.all(np.isfinite(rel)) and np.linalg.norm(rel) < FOOTPRINT_RADIUS_M)
 
 
-def _glides(demo: Demonstration, seg: Segment) -> bool:
+def glides(demo: Demonstration, seg: Segment) -> bool:
     """A locate, or a push whose object never slides (no faster than 2 cm/s): a glide."""
     if seg.skill == "locate":
         return True
