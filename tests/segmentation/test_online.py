@@ -167,6 +167,18 @@ def test_a_glide_read_as_a_push_before_its_hop_is_held_for_the_rest_of_the_glide
     assert frame_accuracy(offline, labels) >= MIN_AGREEMENT
 
 
+def test_an_approach_is_not_cut_from_the_approach_still_under_way_after_it() -> None:
+    """Harsh noise at 12 Hz, seed 610 (push A, pick up B, stack B on A): while the hand
+    came down to set cube 3 on cube 5, the window's last second read as a pick up of cube
+    5; two updates agreed, and the stack was emitted ending 2.7 s early, the rest of it
+    read as a push. An approach followed by an approach still under way waits for it."""
+    syn = synth_cached("push@A,pick_up@B,stack@B:A", 610, "harsh", 12.0)
+    labels = replay(syn.recording, OnlineSegmenter(_demo))
+    offline = workflow.segment(_demo(syn.recording))
+    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in offline]
+    assert frame_accuracy(offline, labels) >= MIN_AGREEMENT
+
+
 def test_late_markers_land_where_they_belong() -> None:
     rec = synth_cached("pick_up@A,place", 21, "realistic", 8.0).recording
     online = OnlineSegmenter(_demo, update_s=1e9)  # no updates: only the rows are compared

@@ -16,8 +16,11 @@ A segment of an update is final, and emitted, when the cut that ends it
 - lies, with the segment after it (whose skill the grammar ties to its own), before every
   stretch the processing may still rewrite: an object's marker lost near the hand (the
   gap is filled from what follows it: carried, pushed or left there), or the hand lost,
-- does not end a locate followed by a short move_to that the segmenter may still merge
-  with a locate after it (a hop over the object in the middle of one glide), and
+- does not end a glide (a locate, or a push whose cube never slides) followed by a short
+  move_to that the segmenter may still merge with a glide after it (a hop over the object
+  in the middle of one glide), nor an approach followed by the window's last segment,
+  another approach still under way (the rest of the same approach may read as another
+  until it is done), and
 - was put there by the update before (``tolerance_s``), after the same skill and object
   and before a rise again (or an approach again: which approach follows a carry, or
   which object the hand reaches for next, may still change; the skills the grammar ties
@@ -452,6 +455,11 @@ class OnlineSegmenter:
             if _may_be_a_hop(found, self._glides, n):
                 return out, None
             rises = self._rises(nxt)
+            if not rises and not self._rises(seg) and n + 2 == len(found):
+                # An approach, then the window's last segment, an approach still under way:
+                # the rest of the same approach may read as another until it is done (harsh
+                # 12 Hz seed 610: a stack's descent onto cube 5 read as a pick up of it).
+                return out, None
             stayed = any(
                 abs(b.end - seg.end) <= self.tolerance_s
                 and (b.skill, b.object) == (seg.skill, seg.object)
