@@ -154,17 +154,22 @@ def test_a_marker_lost_near_the_hand_holds_the_cuts_back() -> None:
     assert [s.skill for s in labels] == [s.skill for s in syn.labels]
 
 
+def _assert_online_is_offline(rec) -> None:  # type: ignore[no-untyped-def]
+    """The recording replayed online gives the offline segmentation's skills and objects,
+    and its frames agree with it."""
+    labels = replay(rec, OnlineSegmenter(_demo))
+    offline = workflow.segment(_demo(rec))
+    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in offline]
+    assert frame_accuracy(offline, labels) >= MIN_AGREEMENT
+
+
 def test_a_glide_read_as_a_push_before_its_hop_is_held_for_the_rest_of_the_glide() -> None:
     """Harsh noise at 12 Hz, scenario 2 seed 407: the locate's glide hops over cube 5; its
     first half reads as a push of a cube that never slides, which the offline segmenter
     merges with the hop and the glide after it into one locate. Online, the push and the
     hop were emitted before the glide after them was seen: push, move_to, locate where the
     offline segmentation has one locate (edit 0.8 against it)."""
-    syn = synth_cached("scenario2", 407, "harsh", 12.0)
-    labels = replay(syn.recording, OnlineSegmenter(_demo))
-    offline = workflow.segment(_demo(syn.recording))
-    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in offline]
-    assert frame_accuracy(offline, labels) >= MIN_AGREEMENT
+    _assert_online_is_offline(synth_cached("scenario2", 407, "harsh", 12.0).recording)
 
 
 def test_an_approach_is_not_cut_from_the_approach_still_under_way_after_it() -> None:
@@ -172,11 +177,9 @@ def test_an_approach_is_not_cut_from_the_approach_still_under_way_after_it() -> 
     came down to set cube 3 on cube 5, the window's last second read as a pick up of cube
     5; two updates agreed, and the stack was emitted ending 2.7 s early, the rest of it
     read as a push. An approach followed by an approach still under way waits for it."""
-    syn = synth_cached("push@A,pick_up@B,stack@B:A", 610, "harsh", 12.0)
-    labels = replay(syn.recording, OnlineSegmenter(_demo))
-    offline = workflow.segment(_demo(syn.recording))
-    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in offline]
-    assert frame_accuracy(offline, labels) >= MIN_AGREEMENT
+    _assert_online_is_offline(
+        synth_cached("push@A,pick_up@B,stack@B:A", 610, "harsh", 12.0).recording
+    )
 
 
 def test_late_markers_land_where_they_belong() -> None:

@@ -15,7 +15,7 @@ from handlfd.segmentation.candidates import candidate_cuts, candidate_recall
 from handlfd.segmentation.metrics import evaluate
 from handlfd.segmentation.segmenter import SegmenterConfig
 from handlfd.skills import default_skill_config
-from handlfd.synth import SCENARIOS
+from handlfd.synth import SCENARIOS, Synthesized
 from handlfd.workflow import process
 from tests.conftest import synth_cached
 
@@ -224,6 +224,7 @@ def _optimal_one_segment_at_a_time(scored, n_cands: int, allowed, start):  # typ
 
 def test_the_dynamic_programme_weighs_segments_together_as_one_at_a_time(unseen) -> None:
     """Also on ties (scores of a few values only) and on segments no skill may be."""
+    from handlfd.segmentation.boundaries import rise_runs
     from handlfd.segmentation.search import Scored, optimal, transitions
     from handlfd.segmentation.segmenter import _score_segments, _states
 
@@ -231,7 +232,8 @@ def test_the_dynamic_programme_weighs_segments_together_as_one_at_a_time(unseen)
     _, demo = unseen[2]
     cands = candidate_cuts(demo)
     states = _states(config, tpl, demo.object_ids.size)
-    scored = _score_segments(demo, cands, tpl, config, states, SegmenterConfig())
+    runs = rise_runs(demo, SegmenterConfig())
+    scored = _score_segments(demo, cands, tpl, config, states, SegmenterConfig(), runs)
     allowed, start = transitions(states, config, -30.0)
     rng = np.random.default_rng(6)
     tied = rng.integers(-2, 1, scored.score.shape).astype(np.float64)
@@ -332,6 +334,16 @@ def test_a_tcp_that_creeps_up_as_the_fingers_close_is_still_picking_up() -> None
     assert abs(pick.end - truth.end) < 0.25, (pick.end, truth.end)  # 0.18 s early
 
 
+def _cut_and_truth(syn: Synthesized, cut: int, *, objects: bool = True) -> tuple[float, float]:
+    """The synthesized recording processed and segmented: its skills (and their objects,
+    unless ``objects`` is False) as demonstrated, then the start [s] of segment ``cut``
+    and of the truth's."""
+    labels = segment_demonstration(process(syn.recording).demonstration)
+    key = (lambda s: (s.skill, s.object)) if objects else (lambda s: s.skill)
+    assert [key(s) for s in labels] == [key(s) for s in syn.labels]
+    return labels.segments[cut].start, syn.labels.segments[cut].start
+
+
 @pytest.mark.parametrize(
     ("noise", "seed", "rate", "cut"), [("realistic", 50304, 8.0, 4), ("harsh", 86303, 4.0, 5)]
 )
@@ -343,10 +355,7 @@ def test_a_rise_ends_and_starts_where_the_tcp_stops_and_starts_climbing(
     the bob, 0.55 s late. Harsh 4 Hz seed 86303: the place was cut 1 s before the climb of
     the move_to after it started. The cut goes to the rise's end or start, inside the
     segment read as the rise, however far it is from where the templates put it."""
-    syn = synth_cached("scenario4", seed, noise, rate)
-    labels = segment_demonstration(process(syn.recording).demonstration)
-    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
-    got, truth = labels.segments[cut].start, syn.labels.segments[cut].start
+    got, truth = _cut_and_truth(synth_cached("scenario4", seed, noise, rate), cut)
     assert abs(got - truth) < 0.25, (got, truth)
 
 
@@ -362,10 +371,7 @@ def test_a_bob_beside_a_rise_that_stops_between_is_not_part_of_it(
     push was cut 0.59 s early. 24 Hz seed 90301: the TCP stops at the top of the move_to,
     then bobs up; the move_to was read on through the bob, 0.23 s late. What climbs less
     than a rise on the far side of a stop is not part of the rise."""
-    syn = synth_cached(scenario, seed, "harsh", rate)
-    labels = segment_demonstration(process(syn.recording).demonstration)
-    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
-    got, truth = labels.segments[cut].start, syn.labels.segments[cut].start
+    got, truth = _cut_and_truth(synth_cached(scenario, seed, "harsh", rate), cut)
     assert abs(got - truth) < 0.15, (got, truth)
 
 
@@ -376,10 +382,7 @@ def test_a_creep_faster_than_the_snap_speed_is_not_the_rise(seed, rate, cut) -> 
     then rises; the pick up was cut 0.79 s early, at the creep. 12 Hz seed 90002: after the
     carry the TCP creeps on as the hand travels; the move_with was read on through it, 0.37
     s late. The rise is walked out from its fast climb to the dip beside the creep."""
-    syn = synth_cached("scenario1", seed, "harsh", rate)
-    labels = segment_demonstration(process(syn.recording).demonstration)
-    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in syn.labels]
-    got, truth = labels.segments[cut].start, syn.labels.segments[cut].start
+    got, truth = _cut_and_truth(synth_cached("scenario1", seed, "harsh", rate), cut)
     assert abs(got - truth) < 0.15, (got, truth)
 
 
@@ -393,7 +396,5 @@ def test_a_release_ends_where_the_climb_gathers_speed(scenario, seed, noise, rat
     at the creep: realistic 24 Hz seed 56301's place was cut 0.28 s early, harsh 8 Hz seed
     84100's stack 0.45 s early."""
     syn = synth_cached(scenario, seed, noise, rate)
-    labels = segment_demonstration(process(syn.recording).demonstration)
-    assert [s.skill for s in labels] == [s.skill for s in syn.labels]
-    got, truth = labels.segments[cut].start, syn.labels.segments[cut].start
+    got, truth = _cut_and_truth(syn, cut, objects=False)
     assert abs(got - truth) < 0.15, (got, truth)

@@ -116,13 +116,18 @@ def rise_runs(demo: Demonstration, config: SegmenterConfig) -> list[list[int]]:
 
 
 def snap_to_rises(
-    demo: Demonstration, bounds: list[int], rises: list[bool], config: SegmenterConfig
+    demo: Demonstration,
+    bounds: list[int],
+    rises: list[bool],
+    runs: list[list[int]],
+    snap_s: float,
 ) -> list[int]:
-    """Put each cut between an approach and a rise where the rise starts or ends.
+    """Put each cut between an approach and a rise where the rise (of ``runs``, from
+    :func:`rise_runs`) starts or ends.
 
     The rise is the most distinctive event (thesis 3.6.3): its start and end are
     where the TCP starts and stops climbing, sharper than any template's sense
-    of where a skill ends. Cuts move at most ``snap_s``, or to the rise's start or end
+    of where a skill ends. Cuts move at most ``snap_s`` [s], or to the rise's start or end
     however far when it lies inside the segment read as the rise: a TCP that rose, then
     bobbed up a few millimetres under noise, had its rise read on through the bob
     (realistic 8 Hz seed 50304: a move_with ended 0.55 s late), and one whose place ended
@@ -130,11 +135,10 @@ def snap_to_rises(
     4 Hz seed 86303).
     """
     dt = float(demo.t[1] - demo.t[0])
-    runs = rise_runs(demo, config)
     last = demo.t.size - 1
     starts = np.array([r[0] for r in runs], dtype=np.int64)
     ends = np.array([min(r[1], last) for r in runs], dtype=np.int64)
-    limit = int(round(config.snap_s / dt))
+    limit = int(round(snap_s / dt))
     out = list(bounds)
     for n in range(1, len(bounds) - 1):
         before, after = rises[n - 1], rises[n]

@@ -362,6 +362,8 @@ class OnlineSegmenter:
     def _update(self, *, strict: bool) -> tuple[Segment, ...] | None:
         """The window processed and segmented from the cut on (None while it cannot be,
         unless ``strict``: then the sentence why)."""
+        from handlfd.segmentation.segmenter import glides
+
         window = self.recording(self._window_start())
         self.window_rows.append(
             window.n_hand_samples + window.marker_t.shape[0] + window.frame_t.shape[0]
@@ -375,8 +377,6 @@ class OnlineSegmenter:
                 raise
             return None
         self.updates += 1
-        from handlfd.segmentation.segmenter import glides
-
         self._glides = tuple(glides(demo, seg) for seg in labels.segments)
         self._horizon, self._blocked_by = _unsettled_from(demo, window)
         self._holdup = None

@@ -133,8 +133,10 @@ def _gates(
     idx: NDArray[np.int64],
     pairs_arr: NDArray[np.int64],
     config: SegmenterConfig,
+    runs: list[list[int]],
 ) -> _Gates:
-    """Whether each candidate segment is a rise, or could be an approach, by the TCP height.
+    """Whether each candidate segment is a rise, or could be an approach, by the TCP height
+    (``runs``: the TCP's rises, :func:`~handlfd.segmentation.boundaries.rise_runs`).
 
     A rise lifts the TCP by ``rise_min_m``, climbs for ``rise_share`` of its samples and
     never comes down by ``rise_max_fall_m`` (from its highest so far: a hop over a cube,
@@ -146,7 +148,7 @@ def _gates(
     z = np.nan_to_num(demo.p_ref_tcp[:, 2])
     rising = np.nan_to_num(demo.v_ref_tcp[:, 2]) > 0.01
     mid_rise = np.zeros(t.size, dtype=bool)  # inside the middle half of a rise's climb
-    for r0, r1 in rise_runs(demo, config):
+    for r0, r1 in runs:
         z0, z1 = z[r0], z[min(r1, z.size - 1)]
         part = z[r0 : r1 + 1]
         mid_rise[r0 : r1 + 1] = (part > z0 + 0.25 * (z1 - z0)) & (part < z0 + 0.75 * (z1 - z0))
@@ -189,8 +191,10 @@ def _score_segments(
     skill_config: SkillConfig,
     states: list[tuple[str, int]],
     config: SegmenterConfig,
+    runs: list[list[int]],
 ) -> Scored:
-    """Score every candidate segment as every (skill, object) state the gates let it be."""
+    """Score every candidate segment as every (skill, object) state the gates let it be
+    (``runs``: the TCP's rises, :func:`~handlfd.segmentation.boundaries.rise_runs`)."""
     idx = cands.index
     hand_only = demo.object_ids.size == 0
     # Without objects one "object slot" carries the hand features; the object features
@@ -202,7 +206,7 @@ def _score_segments(
     pairs_arr = _candidate_pairs(demo.t, idx, config)
     P = len(pairs_arr)
     S = len(states)
-    gates = _gates(demo, idx, pairs_arr, config)
+    gates = _gates(demo, idx, pairs_arr, config, runs)
     rise_ok, approach_ok = gates.rise_ok, gates.approach_ok
     evidence = (hand_evidence if hand_only else physical_evidence)(
         demo, idx, pairs_arr, rise_ok | approach_ok
@@ -307,7 +311,8 @@ def segment(
     skill_config = skill_config or default_skill_config()
     cands = candidates or candidate_cuts(demo)
     states = _states(skill_config, templates, demo.object_ids.size)
-    scored = _score_segments(demo, cands, templates, skill_config, states, config)
+    runs = rise_runs(demo, config)
+    scored = _score_segments(demo, cands, templates, skill_config, states, config, runs)
     allowed, start = transitions(states, skill_config, config.repeat_penalty)
     if before is not None:
         start = enter_after(before, states, demo.object_ids, allowed, scored)
@@ -323,7 +328,7 @@ def segment(
     t = demo.t
     bounds = [int(cands.index[a]) for a, _, _, _ in path] + [int(cands.index[path[-1][1]])]
     rises = [skill_config.skills[states[s][0]].rises for _, _, s, _ in path]
-    bounds = snap_to_rises(demo, bounds, rises, config)
+    bounds = snap_to_rises(demo, bounds, rises, runs, config.snap_s)
     bounds = end_approaches(demo, bounds, [skill_config.skills[states[s][0]] for *_, s, _ in path])
     times = cut_times(t, bounds, rises)
     segs = []
