@@ -1,5 +1,7 @@
 """The physical evidence per candidate segment, judged for all segments of one start at
-once, equals its definition applied to each segment on its own (written out here)."""
+once, equals its definition applied to each segment on its own (written out here), also
+for a demonstration that goes on after its last sample (online: a segment that ends
+there may be a skill that has only begun)."""
 
 from __future__ import annotations
 
@@ -35,8 +37,9 @@ def _closes_while(aperture: np.ndarray, at: np.ndarray) -> np.ndarray:
     return out
 
 
-def _one_segment(demo: Demonstration, i: int, j: int) -> dict[str, np.ndarray]:
-    """The evidence of the segment from sample i to j (inclusive), per object."""
+def _one_segment(demo: Demonstration, i: int, j: int, begun: bool = False) -> dict[str, np.ndarray]:
+    """The evidence of the segment from sample i to j (inclusive), per object; ``begun``:
+    the skill may have only begun (nothing so far rules it out)."""
     dt = float(demo.t[1] - demo.t[0])
     obj = np.nan_to_num(demo.p_ref_obj)
     rel = np.nan_to_num(demo.tcp_in_obj, nan=np.inf)
@@ -74,14 +77,16 @@ def _one_segment(demo: Demonstration, i: int, j: int) -> dict[str, np.ndarray]:
     touches = _closes_while(aperture, at)
     prox = np.nan_to_num(demo.proximity, nan=np.inf)
     return {
-        "pick_up": rests & (prox[j] < 0.08) & closes,
+        "pick_up": rests & (((prox[j] < 0.08) & closes) | begun),
         "move_with": gain > 0.02,
-        "place": (descent > 0.015) & ~on_other,
-        "stack": (descent > 0.005) & on_other,
+        "place": ((descent > 0.015) & ~on_other) | begun,
+        "stack": ((descent > 0.005) & on_other) | begun,
         "move_to": np.full(K, np.all(lift < 0.02)),
-        "push": (path_xy > 0.025) & (lift < PUSH_MAX_LIFT_M) & (descent < PUSH_MAX_LIFT_M),
+        "push": ((path_xy > 0.025) | begun)
+        & (lift < PUSH_MAX_LIFT_M)
+        & (descent < PUSH_MAX_LIFT_M),
         "locate": rests
-        & ((passes & (travel >= LOCATE_TRAVEL_M) & closed) | touches)
+        & ((passes & (travel >= LOCATE_TRAVEL_M) & closed) | touches | begun)
         & bool(np.all(rests)),
     }
 
@@ -99,8 +104,13 @@ def _often_touching(demo: Demonstration) -> Demonstration:
     return replace(demo, aperture=aperture, tcp_in_obj=demo.tcp_in_obj / 3)
 
 
-@pytest.mark.parametrize(("seed", "rate", "touching"), [(8, 30.0, False), (9, 8.0, True)])
-def test_evidence_of_all_segments_at_once_equals_each_on_its_own(seed, rate, touching) -> None:
+@pytest.mark.parametrize(
+    ("seed", "rate", "touching", "open_end"),
+    [(8, 30.0, False, False), (9, 8.0, True, False), (9, 8.0, True, True)],
+)
+def test_evidence_of_all_segments_at_once_equals_each_on_its_own(
+    seed, rate, touching, open_end
+) -> None:
     demo = process(synth_cached(EVERY_SKILL, seed, "realistic", rate).recording).demonstration
     demo = _often_touching(demo) if touching else demo
     idx = candidate_cuts(demo).index
@@ -108,9 +118,11 @@ def test_evidence_of_all_segments_at_once_equals_each_on_its_own(seed, rate, tou
     active = np.arange(len(pairs)) % 5 != 0  # some segments left out, as the gates do
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # the plain nanmax of a gap
-        got = physical_evidence(demo, idx, pairs, active)
+        got = physical_evidence(demo, idx, pairs, active, open_end=open_end)
         wants = [
-            _one_segment(demo, int(idx[a]), int(idx[b])) if on else None
+            _one_segment(demo, int(idx[a]), int(idx[b]), open_end and b == idx.size - 1)
+            if on
+            else None
             for (a, b), on in zip(pairs, active, strict=True)
         ]
     found = dict.fromkeys(got, 0)
@@ -137,3 +149,24 @@ def test_a_glide_with_open_fingers_is_no_locate(seed) -> None:
         open_fingers = replace(demo, aperture=np.full(demo.t.size, 0.08))
         assert shown, f"the demonstrated locate at {seg.start:.1f} s lacks its evidence"
         assert not physical_evidence(open_fingers, idx, pairs, active)["locate"][0, k]
+
+
+def test_an_approach_under_way_is_judged_by_what_rules_it_out_so_far() -> None:
+    """Half of a pick up, the fingers still open: not a pick up once the demonstration has
+    ended there, a pick up under way while it goes on (online); never one of a cube that
+    was carried off meanwhile, nor a push of a cube lifted meanwhile."""
+    syn = synth_cached("pick_up@A,place", 5, "realistic", 15.0)
+    demo = process(syn.recording).demonstration
+    pick = syn.labels.segments[0]
+    k = demo.object_index(int(pick.object))
+    i = int(np.searchsorted(demo.t, pick.start))
+    j = int(np.searchsorted(demo.t, 0.5 * (pick.start + pick.end)))
+    idx, pairs, active = np.array([i, j]), np.array([[0, 1]]), np.array([True])
+    ended = physical_evidence(demo, idx, pairs, active)
+    going_on = physical_evidence(demo, idx, pairs, active, open_end=True)
+    assert not ended["pick_up"][0, k] and going_on["pick_up"][0, k]
+    lifted = demo.p_ref_obj.copy()
+    lifted[i + (j - i) // 2 :, k, 2] += 0.05  # the cube went up halfway through
+    carried = replace(demo, p_ref_obj=lifted)
+    off = physical_evidence(carried, idx, pairs, active, open_end=True)
+    assert not off["pick_up"][0, k] and not off["push"][0, k] and not off["locate"][0, k]

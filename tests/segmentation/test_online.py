@@ -182,6 +182,23 @@ def test_an_approach_is_not_cut_from_the_approach_still_under_way_after_it() -> 
     )
 
 
+def test_a_rise_is_emitted_once_the_approach_after_it_shows() -> None:
+    """Realistic noise at 10 Hz, scenario 4 seed 23: a rise ends where the approach after
+    it starts, but a window that ends 0.5-1 s into that approach showed no pick up, push or
+    locate yet (the fingers had not closed, the cube had not slid), and the rise was read
+    on to the window's end: each rise was emitted 1.3-1.9 s after it ended. The window's
+    last segment is a skill that may have only begun, judged by what rules it out so far."""
+    syn = synth_cached("scenario4", 23, "realistic", 10.0)
+    labels = replay(syn.recording, OnlineSegmenter(_demo))
+    offline = workflow.segment(_demo(syn.recording))
+    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in offline]
+    config = default_skill_config()
+    rises = [s for s in labels.segments[:-1] if config.skills[str(s.skill)].rises]
+    assert len(rises) == 3
+    for seg in rises:  # 0.89, 0.83 and 0.76 s
+        assert seg.extra["final_at"] - seg.end < 1.0, seg
+
+
 def test_late_markers_land_where_they_belong() -> None:
     rec = synth_cached("pick_up@A,place", 21, "realistic", 8.0).recording
     online = OnlineSegmenter(_demo, update_s=1e9)  # no updates: only the rows are compared

@@ -36,7 +36,11 @@ CLOSED_END_S = 0.3
 
 
 def physical_evidence(
-    demo: Demonstration, idx: NDArray[np.int64], pairs: NDArray[np.int64], active: NDArray[np.bool_]
+    demo: Demonstration,
+    idx: NDArray[np.int64],
+    pairs: NDArray[np.int64],
+    active: NDArray[np.bool_],
+    open_end: bool = False,
 ) -> dict[str, NDArray[np.bool_]]:
     """Per segment and object: is the skill physically possible? ``{skill: (P, K) bool}``.
 
@@ -52,6 +56,11 @@ def physical_evidence(
     The segments that start at one candidate cut are judged together: what depends on the
     start (how far an object went from where it was) is accumulated once from there, what
     does not (how long the TCP glided over an object) is counted once for the recording.
+
+    ``open_end``: the demonstration goes on (online), so a segment that ends with it may
+    be a skill that has only begun, judged by what rules it out so far (an object moved
+    before a pick up, lifted by a push), not by what ends it (the fingers closing, the
+    object sliding or coming down, the glide over it).
     """
     P, K = len(pairs), demo.object_ids.size
     dt = float(demo.t[1] - demo.t[0])
@@ -80,26 +89,20 @@ def physical_evidence(
     for i in np.unique(first[active]).tolist():
         rows = np.flatnonzero(active & (first == i))
         j = last[rows]  # (m,) the segments' last samples
-        seg = obj[i : int(j.max()) + 1]  # (n, K, 3)
-        path_xy = np.maximum.accumulate(
-            np.linalg.norm(seg[:, :, :2] - seg[0, :, :2], axis=-1), axis=0
-        )[j - i]  # (m, K)
-        highest = np.maximum.accumulate(seg[:, :, 2], axis=0)[j - i]
-        lift = highest - seg[0, :, 2]
-        gain = obj[j, :, 2] - seg[0, :, 2]
-        descent = highest - obj[j, :, 2]  # from its highest to its end
+        path_xy, lift, gain, descent = _object_motion(obj, i, j)  # (m, K) each
         rests = (path_xy < 0.03) & (lift < 0.02)
         passes = ((over[j + 1] - over[i]) * dt >= 0.2) & (centred[j + 1] - centred[i] > 0)
         # ... and the fingers close on it (a hand that only hovers there grasps nothing).
         widest = np.fmax.accumulate(aperture[i : int(j.max()) + 1])[j - i]  # (m,)
         closes = (j > i) & (widest - aperture[j] > TOUCH_CLOSING_M)
-        ev["pick_up"][rows] = rests & (prox[j] < 0.08) & closes[:, None]
+        begun = (open_end & (pairs[rows, 1] == idx.size - 1))[:, None]  # (m, 1) under way
+        ev["pick_up"][rows] = rests & (((prox[j] < 0.08) & closes[:, None]) | begun)
         ev["move_with"][rows] = gain > 0.02
-        ev["place"][rows] = (descent > 0.015) & ~on_other[j]
-        ev["stack"][rows] = (descent > 0.005) & on_other[j]
+        ev["place"][rows] = ((descent > 0.015) & ~on_other[j]) | begun
+        ev["stack"][rows] = ((descent > 0.005) & on_other[j]) | begun
         ev["move_to"][rows] = np.all(lift < 0.02, axis=1, keepdims=True)
         ev["push"][rows] = (
-            (path_xy > 0.025) & (lift < PUSH_MAX_LIFT_M) & (descent < PUSH_MAX_LIFT_M)
+            ((path_xy > 0.025) | begun) & (lift < PUSH_MAX_LIFT_M) & (descent < PUSH_MAX_LIFT_M)
         )
         # ... and a glide travels: it passes over the object from one side to the other.
         travel = np.where(j > i, np.linalg.norm(tcp_xy[j] - tcp_xy[i], axis=-1), 0.0)
@@ -108,12 +111,27 @@ def physical_evidence(
         run_widest = np.where(at_since[j] >= i, widest_since[j], widest[:, None])
         touches = at[j] & (since < j[:, None]) & (run_widest - aperture[j, None] > TOUCH_CLOSING_M)
         # Nothing moves while the hand glides (a cube still carried onto a stack is no locate).
-        ev["locate"][rows] = (
-            rests
-            & ((passes & (travel[:, None] >= LOCATE_TRAVEL_M) & closed_end[j, None]) | touches)
-            & np.all(rests, axis=1, keepdims=True)
-        )
+        glides = passes & (travel[:, None] >= LOCATE_TRAVEL_M) & closed_end[j, None]
+        still = np.all(rests, axis=1, keepdims=True)
+        ev["locate"][rows] = rests & still & (glides | touches | begun)
     return ev
+
+
+def _object_motion(
+    obj: FloatArray, i: int, j: NDArray[np.int64]
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """How each object moved from sample ``i`` to each of ``j`` (m,): the farthest it went
+    horizontally, how far it rose, how much higher it ends and how far it came down from
+    its highest to its end [m], each (m, K)."""
+    seg = obj[i : int(j.max()) + 1]  # (n, K, 3)
+    path_xy = np.maximum.accumulate(np.linalg.norm(seg[:, :, :2] - seg[0, :, :2], axis=-1), 0)
+    highest = np.maximum.accumulate(seg[:, :, 2], axis=0)[j - i]
+    return (
+        path_xy[j - i],
+        highest - seg[0, :, 2],
+        obj[j, :, 2] - seg[0, :, 2],
+        highest - obj[j, :, 2],
+    )
 
 
 def _counts_before(mask: NDArray[np.bool_]) -> NDArray[np.int64]:

@@ -4,7 +4,10 @@
 gaps, markers that arrive late). An update processes a window of the samples: the last
 ``window_s`` seconds, or from ``margin_s`` before the end of the last emitted segment (the
 cut) if that is earlier. It segments the window from the cut on with the offline
-segmenter (the same templates and grammar), told which skill and object end at the cut.
+segmenter (the same templates and grammar), told which skill and object end at the cut
+and that the demonstration goes on (``SegmenterConfig.open_end``: the window's last
+segment may be a skill that has only begun, judged by what rules it out so far, so a
+segment is cut off as soon as the next one shows, not once the next one has ended).
 The work of an update so depends on how long ago the last cut was (at most
 ``max_pending_s``), not on how long the recording is.
 
@@ -371,7 +374,9 @@ class OnlineSegmenter:
         self._hand_rows_then = len(self._hand.key)
         try:
             demo = self._process(window)
-            labels, demo = self._segment_from_cut(demo, float(window.hand_t[-1]))
+            labels, demo = self._segment_from_cut(
+                demo, float(window.hand_t[-1]), open_end=not strict
+            )
         except HandlfdError:
             if strict:
                 raise
@@ -382,7 +387,9 @@ class OnlineSegmenter:
         self._holdup = None
         return labels.segments
 
-    def _segment_from_cut(self, demo: Demonstration, t_end: float) -> tuple[Labels, Demonstration]:
+    def _segment_from_cut(
+        self, demo: Demonstration, t_end: float, *, open_end: bool
+    ) -> tuple[Labels, Demonstration]:
         """The window's segments from the cut on, the first one following the last emitted
         one by the grammar, and the demonstration from there. It starts where the rise
         after the cut climbs (:meth:`_first_sample`), else at the cut itself."""
@@ -395,7 +402,7 @@ class OnlineSegmenter:
             labels = segment(
                 part,
                 self.templates,
-                config=SegmenterConfig(search=self.search),
+                config=SegmenterConfig(search=self.search, open_end=open_end),
                 skill_config=self.skill_config,
                 t_end=t_end,
                 before=before,

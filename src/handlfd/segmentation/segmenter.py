@@ -87,6 +87,15 @@ class SegmenterConfig:
     evidence_penalty: float = -500.0
     """Added when a segment lacks what its skill physically requires (an object that
     rises for move_with, slides for push, ...): a strong prior, not a veto."""
+    open_end: bool = False
+    """The demonstration goes on after its last sample (online): its last segment may be
+    a skill that has only begun. It is scored against the first part of the skill's
+    template (as much of it as the segment lasts of the skill's mean duration), its
+    duration prior counts only a segment longer than the mean, the evidence asks only that
+    nothing so far rules the skill out (:func:`physical_evidence`), and a rise needs to
+    have lifted the TCP ``open_rise_min_m`` so far."""
+    open_rise_min_m: float = 0.015
+    """A last segment under way (``open_end``) is a rise once it lifted the TCP this much."""
 
 
 def _states(config: SkillConfig, templates: Templates, n_objects: int) -> list[tuple[str, int]]:
@@ -181,7 +190,8 @@ def _rise_to_the_end(zs: FloatArray, climb: NDArray[np.bool_], config: Segmenter
     top = int(np.argmax(zs >= zs.max() - 0.005))
     if zs[top:].min() > zs.max() - 0.01:
         climb, zs = climb[: top + 1], zs[: top + 1]
-    return bool((zs[-1] - zs[0] > config.rise_min_m) and np.mean(climb) > config.rise_share)
+    lift = config.open_rise_min_m if config.open_end else config.rise_min_m
+    return bool((zs[-1] - zs[0] > lift) and np.mean(climb) > config.rise_share)
 
 
 def _score_segments(
@@ -208,9 +218,12 @@ def _score_segments(
     S = len(states)
     gates = _gates(demo, idx, pairs_arr, config, runs)
     rise_ok, approach_ok = gates.rise_ok, gates.approach_ok
-    evidence = (hand_evidence if hand_only else physical_evidence)(
-        demo, idx, pairs_arr, rise_ok | approach_ok
-    )
+    if hand_only:
+        evidence = hand_evidence(demo, idx, pairs_arr, rise_ok | approach_ok)
+    else:
+        evidence = physical_evidence(
+            demo, idx, pairs_arr, rise_ok | approach_ok, open_end=config.open_end
+        )
     per_sample = np.full((P, S), np.nan)
     score = np.full((P, S), np.nan)
     for rises, gate in ((True, rise_ok), (False, approach_ok)):
@@ -225,9 +238,16 @@ def _score_segments(
         lls = _template_loglik(X, bounds, templates, skills, config)  # (S', G, K, F)
         for skill, ll in zip(skills, lls, strict=True):
             w = np.asarray(skill_config.feature_weights(skill)) * present
-            mean_ll = (ll * w).sum(axis=-1) / w.sum()  # (G, K)
             tpl = templates.skills_[skill]
+            # With an open end, a last segment may be the skill's first part only.
+            under_way = config.open_end & (pairs_arr[gate, 1] == idx.size - 1)
+            share = gates.durations[gate] / tpl.duration_mean_s
+            begun = under_way & (share < 1.0) & (not config.dtw)
+            if begun.any():
+                ll[begun] = _prefix_loglik(X, bounds[begun], templates, skill, share[begun], config)
+            mean_ll = (ll * w).sum(axis=-1) / w.sum()  # (G, K)
             z_d = (gates.durations[gate] - tpl.duration_mean_s) / tpl.duration_std_s
+            z_d = np.where(under_way, np.maximum(z_d, 0.0), z_d)  # it lasts this long at least
             seg_score = (
                 gates.n_samples[gate, None] * mean_ll
                 + (config.duration_weight * -0.5 * z_d**2 + config.segment_penalty)[:, None]
@@ -241,6 +261,33 @@ def _score_segments(
                     per_sample[gate, si] = mean_ll[:, k]
                     score[gate, si] = seg_score[:, k]
     return Scored(pairs_arr, score, per_sample)
+
+
+def _prefix_loglik(
+    X: FloatArray,
+    bounds: NDArray[np.int64],
+    templates: Templates,
+    skill: str,
+    share: FloatArray,
+    config: SegmenterConfig,
+) -> FloatArray:
+    """Per-sample log-likelihood (G, K, F) of segments ``bounds`` (G, 2) that are the first
+    ``share`` (G,) of a ``skill`` still under way: each resampled to that share of the
+    template's length and scored by the template's forward pass (which has no end state:
+    the segment may stop in any of the skill's phases)."""
+    (K, F), L = X.shape[1:], templates.length
+    tpl = templates.skills_[skill]
+    lengths = np.clip(np.round(share * L).astype(np.int64), 2, L)
+    out = np.empty((len(bounds), K, F))
+    for n in np.unique(lengths).tolist():
+        rows = np.flatnonzero(lengths == n)
+        seg = resample_segments(X, bounds[rows, 0], bounds[rows, 1], n)  # (g, n, K, F)
+        seg = np.swapaxes(seg, 1, 2).reshape(rows.size * K, n, F)
+        ll = templates.score_skills([skill], seg)[0] * (L / n)  # per sample of n
+        if config.relative and tpl.typical_loglik is not None:
+            ll = ll - tpl.typical_loglik
+        out[rows] = ll.reshape(rows.size, K, F)
+    return out
 
 
 def _template_loglik(
