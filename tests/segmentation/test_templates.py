@@ -98,6 +98,21 @@ def test_scoring_all_skills_at_once_equals_scoring_each() -> None:
             np.testing.assert_allclose(got[s], want, rtol=1e-13, atol=0)
 
 
+def test_scoring_the_first_steps_of_padded_segments_equals_scoring_them_cut_short() -> None:
+    """``steps``: segment b is its first steps[b] rows (the rest padding), scored per row of
+    those: as the segment cut there, on its own (the forward pass has no end state)."""
+    tpl = load_templates(None)
+    rng = np.random.default_rng(7)
+    X = _segments_like_the_segmenters(rng, 30, tpl.length)
+    steps = rng.integers(1, tpl.length + 1, 30)
+    skills = ["pick_up", "move_to"]
+    got = tpl.score_skills(skills, X, steps=steps)
+    for b, n in enumerate(steps.tolist()):
+        for s, skill in enumerate(skills):
+            alone = forward_loglik(tpl.skills_[skill].hmms, X[b : b + 1, :n])[0] / n
+            np.testing.assert_allclose(got[s, b], alone, rtol=1e-12, atol=0)
+
+
 def test_resampling_many_segments_at_once_equals_one_by_one() -> None:
     rng = np.random.default_rng(5)
     X = rng.normal(0, 1, (400, 3, 2))

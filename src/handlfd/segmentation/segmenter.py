@@ -277,17 +277,18 @@ def _prefix_loglik(
     the segment may stop in any of the skill's phases)."""
     (K, F), L = X.shape[1:], templates.length
     tpl = templates.skills_[skill]
+    G = len(bounds)
     lengths = np.clip(np.round(share * L).astype(np.int64), 2, L)
-    out = np.empty((len(bounds), K, F))
+    seg = np.empty((G, L, K, F))  # each resampled to its length, padded with its last row
     for n in np.unique(lengths).tolist():
         rows = np.flatnonzero(lengths == n)
-        seg = resample_segments(X, bounds[rows, 0], bounds[rows, 1], n)  # (g, n, K, F)
-        seg = np.swapaxes(seg, 1, 2).reshape(rows.size * K, n, F)
-        ll = templates.score_skills([skill], seg)[0] * (L / n)  # per sample of n
-        if config.relative and tpl.typical_loglik is not None:
-            ll = ll - tpl.typical_loglik
-        out[rows] = ll.reshape(rows.size, K, F)
-    return out
+        seg[rows, :n] = resample_segments(X, bounds[rows, 0], bounds[rows, 1], n)
+        seg[rows, n:] = seg[rows, n - 1 : n]
+    seg = np.swapaxes(seg, 1, 2).reshape(G * K, L, F)
+    ll = templates.score_skills([skill], seg, steps=np.repeat(lengths, K))[0]
+    if config.relative and tpl.typical_loglik is not None:
+        ll = ll - tpl.typical_loglik
+    return ll.reshape(G, K, F)
 
 
 def _template_loglik(

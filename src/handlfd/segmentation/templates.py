@@ -204,7 +204,10 @@ def forward_loglik(hmms: Sequence[GaussianHMM1D], X: FloatArray) -> FloatArray:
 
 
 def forward_loglik_many(
-    hmm_sets: Sequence[Sequence[GaussianHMM1D]], x: FloatArray, chunk: int = 1 << 17
+    hmm_sets: Sequence[Sequence[GaussianHMM1D]],
+    x: FloatArray,
+    chunk: int = 1 << 17,
+    steps: NDArray[np.int64] | None = None,
 ) -> FloatArray:
     """Log-likelihoods of sequences under the HMMs of several templates at once.
 
@@ -217,6 +220,9 @@ def forward_loglik_many(
     chunk : int
         Work on about this many (template, feature, state, sequence) values at once (the
         arrays of one step stay in the cache).
+    steps : ndarray of int, shape (B,), optional
+        Sequence b is its first ``steps[b]`` rows only (1 to L; default all L): the rest
+        is padding, and its log-likelihood is that after ``steps[b]`` steps.
 
     Returns
     -------
@@ -247,15 +253,17 @@ def forward_loglik_many(
     out = np.empty((*means.shape[:-1], B))
     step = max(1, chunk // means.size)
     for b0 in range(0, B, step):
-        out[..., b0 : b0 + step] = _forward_block(x[..., b0 : b0 + step], *params)
+        block = None if steps is None else steps[b0 : b0 + step]
+        out[..., b0 : b0 + step] = _forward_block(x[..., b0 : b0 + step], *params, block)
     return out
 
 
-def _forward_block(x, m, v, p0, T, sources):  # type: ignore[no-untyped-def]
+def _forward_block(x, m, v, p0, T, sources, steps=None):  # type: ignore[no-untyped-def]
     """:func:`forward_loglik_many` on one block of sequences: x (L, F, b) -> (S, F, b).
 
     ``m``, ``v``, ``p0``: (N, S, F, 1); ``T``: (N, N, S, F, 1); ``sources[j]``: the states
-    that may lead to state j."""
+    that may lead to state j; ``steps`` (b,): how many steps of each sequence count
+    (None: all)."""
     lc = np.log(2 * np.pi * v)
     b = np.empty(np.broadcast_shapes(m.shape, x.shape[1:]))  # (N, S, F, b)
     alpha, new, term = np.empty_like(b), np.empty_like(b), np.empty_like(b[0])
@@ -277,7 +285,13 @@ def _forward_block(x, m, v, p0, T, sources):  # type: ignore[no-untyped-def]
     norm = alpha.sum(axis=0)
     loglik = shift + np.log(norm)
     alpha /= norm
-    for t in range(1, x.shape[0]):
+    L = x.shape[0]
+    if steps is not None:  # the log-likelihood of each sequence when its last step is done
+        done = np.empty_like(loglik)
+        ending = [np.flatnonzero(steps == n) for n in range(L + 1)]
+        done[..., ending[1]] = loglik[..., ending[1]]
+        L = int(steps.max())
+    for t in range(1, L):
         shift = emission(t)
         for j, src in enumerate(sources):
             if not src:
@@ -290,7 +304,9 @@ def _forward_block(x, m, v, p0, T, sources):  # type: ignore[no-untyped-def]
         norm = np.maximum(alpha.sum(axis=0), 1e-300)
         loglik += shift + np.log(norm)
         alpha /= norm
-    return loglik
+        if steps is not None and ending[t + 1].size:
+            done[..., ending[t + 1]] = loglik[..., ending[t + 1]]
+    return loglik if steps is None else done
 
 
 def forward_loglik_reference(hmms: Sequence[GaussianHMM1D], X: FloatArray) -> FloatArray:
@@ -454,6 +470,7 @@ class Templates:
         *,
         columns: Sequence[int] | None = None,
         relative: bool = False,
+        steps: NDArray[np.int64] | None = None,
     ) -> FloatArray:
         """:meth:`score` of segments under several skills' templates in one pass.
 
@@ -463,6 +480,9 @@ class Templates:
         X : ndarray, shape (B, L, C)
             Segments; their C columns are the template features ``columns`` (default
             all, in order).
+        steps : ndarray of int, shape (B,), optional
+            Segment b is its first ``steps[b]`` rows (the rest padding), scored per row
+            of those.
 
         Returns
         -------
@@ -472,7 +492,9 @@ class Templates:
         columns = list(range(len(self.features))) if columns is None else list(columns)
         tpls = [self.skills_[s] for s in skills]
         x = np.ascontiguousarray(np.transpose(X, (1, 2, 0)), dtype=np.float64)  # (L, C, B)
-        ll = forward_loglik_many([[t.hmms[c] for c in columns] for t in tpls], x) / self.length
+        hmms = [[t.hmms[c] for c in columns] for t in tpls]
+        ll = forward_loglik_many(hmms, x, steps=steps)
+        ll = ll / (self.length if steps is None else steps)
         ll = ll.transpose(0, 2, 1)
         if relative:
             for s, t in enumerate(tpls):
