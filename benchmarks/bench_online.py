@@ -19,7 +19,7 @@ Lags are those of every segment but the last (emitted when the recording ends). 
 the 30 usable samples processing needs (7.5 s at 4 Hz): nothing can be emitted before.
 
     python benchmarks/bench_online.py [--tune] [--update-s 0.5] [--settle-s 0.5]
-                                      [--confirm-s 0.15]
+                                      [--confirm-s 0.15] [--window-s 16]
     python benchmarks/bench_online.py --window-cost   # processing a window vs the whole
 """
 
@@ -101,6 +101,7 @@ def _replay(args: argparse.Namespace, sequence: str, seed: int, rate: float, noi
         update_s=args.update_s,
         settle_s=args.settle_s,
         confirm_s=args.confirm_s,
+        window_s=args.window_s,
     )
     wall0, cpu0 = time.perf_counter(), time.process_time()
     labels = replay(rec, online)
@@ -130,7 +131,8 @@ def _replay(args: argparse.Namespace, sequence: str, seed: int, rate: float, noi
 def quality(args: argparse.Namespace) -> None:
     cases = TUNING if args.tune else HELD_OUT
     print(f"{'tuning' if args.tune else 'held-out'} recordings, update every <= "
-          f"{args.update_s} s, settle {args.settle_s} s, confirm {args.confirm_s} s\n")  # fmt: skip
+          f"{args.update_s} s, settle {args.settle_s} s, confirm {args.confirm_s} s, "
+          f"window >= {args.window_s} s\n")  # fmt: skip
     print(
         "| recording | segments | frame agr. | edit | acc. online | acc. offline | lag median "
         "| updates | rows per update (max) / all | ms/row | core |"
@@ -214,6 +216,7 @@ def main() -> None:
     parser.add_argument("--update-s", type=float, default=0.5)
     parser.add_argument("--settle-s", type=float, default=0.5)
     parser.add_argument("--confirm-s", type=float, default=0.15)
+    parser.add_argument("--window-s", type=float, default=16.0)
     args = parser.parse_args()
     if args.window_cost:
         window_cost()
