@@ -20,6 +20,7 @@ from handlfd.segmentation.evidence import (
     PUSH_MAX_LIFT_M,
     TOUCH_CLOSING_M,
     TOUCH_RADIUS_M,
+    hand_evidence,
     physical_evidence,
 )
 from handlfd.segmentation.segmenter import SegmenterConfig, _candidate_pairs
@@ -165,6 +166,9 @@ def test_an_approach_under_way_is_judged_by_what_rules_it_out_so_far() -> None:
     ended = physical_evidence(demo, idx, pairs, active)
     going_on = physical_evidence(demo, idx, pairs, active, open_end=True)
     assert not ended["pick_up"][0, k] and going_on["pick_up"][0, k]
+    # The fingers alone (a hand-only recording) say the same.
+    assert not hand_evidence(demo, idx, pairs, active)["pick_up"][0, 0]
+    assert hand_evidence(demo, idx, pairs, active, open_end=True)["pick_up"][0, 0]
     lifted = demo.p_ref_obj.copy()
     lifted[i + (j - i) // 2 :, k, 2] += 0.05  # the cube went up halfway through
     carried = replace(demo, p_ref_obj=lifted)

@@ -184,14 +184,20 @@ NEEDS_OBJECTS = frozenset({"stack", "push"})
 
 
 def hand_evidence(
-    demo: Demonstration, idx: NDArray[np.int64], pairs: NDArray[np.int64], active: NDArray[np.bool_]
+    demo: Demonstration,
+    idx: NDArray[np.int64],
+    pairs: NDArray[np.int64],
+    active: NDArray[np.bool_],
+    open_end: bool = False,
 ) -> dict[str, NDArray[np.bool_]]:
     """What a hand alone says about each segment: ``{skill: (P, 1) bool}``.
 
     Without objects, holding can only be read from the fingers: pick_up ends with
     fingers that closed in its second half; move_with keeps them closed; place opens
     them and ends open; locate keeps them closed through its second half.
-    (:data:`NEEDS_OBJECTS` are not segments of a hand alone.)
+    (:data:`NEEDS_OBJECTS` are not segments of a hand alone.) ``open_end``: as in
+    :func:`physical_evidence`; an approach that ends with the demonstration may have only
+    begun, and nothing the fingers did so far rules it out.
     """
     P = len(pairs)
     closed = demo.grip_closed
@@ -201,8 +207,9 @@ def hand_evidence(
         c = closed[i : j + 1]
         half = c[c.size // 2 :]
         closes_late = bool(c[-1]) and not bool(half.all())
-        ev["pick_up"][p] = closes_late
+        begun = open_end and pairs[p, 1] == idx.size - 1
+        ev["pick_up"][p] = closes_late or begun
         ev["move_with"][p] = float(np.mean(c)) >= 0.8
-        ev["place"][p] = (not bool(c[-1])) and bool(c.any())
-        ev["locate"][p] = bool(half.all())
+        ev["place"][p] = ((not bool(c[-1])) and bool(c.any())) or begun
+        ev["locate"][p] = bool(half.all()) or begun
     return ev

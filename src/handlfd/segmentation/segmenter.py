@@ -218,12 +218,8 @@ def _score_segments(
     S = len(states)
     gates = _gates(demo, idx, pairs_arr, config, runs)
     rise_ok, approach_ok = gates.rise_ok, gates.approach_ok
-    if hand_only:
-        evidence = hand_evidence(demo, idx, pairs_arr, rise_ok | approach_ok)
-    else:
-        evidence = physical_evidence(
-            demo, idx, pairs_arr, rise_ok | approach_ok, open_end=config.open_end
-        )
+    judge = hand_evidence if hand_only else physical_evidence
+    evidence = judge(demo, idx, pairs_arr, rise_ok | approach_ok, open_end=config.open_end)
     per_sample = np.full((P, S), np.nan)
     score = np.full((P, S), np.nan)
     for rises, gate in ((True, rise_ok), (False, approach_ok)):
