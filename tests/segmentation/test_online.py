@@ -199,6 +199,35 @@ def test_a_rise_is_emitted_once_the_approach_after_it_shows() -> None:
         assert seg.extra["final_at"] - seg.end < 1.0, seg
 
 
+def test_a_hand_only_recording_is_processed_in_its_own_up_direction() -> None:
+    """Scenario 1 seed 23, realistic 15 Hz, every marker removed and meta.json's camera_up
+    set (as the mocap importer writes it): the windows were processed without the meta,
+    in a level camera's frame, where the place's descent read as a rise (frame agreement
+    0.857 with the offline segmentation). Without markers, nothing the fingers did so far
+    rules out an approach under way either: the rises were emitted 1.0-1.4 s after they
+    ended, now 0.5-0.6 s."""
+    from dataclasses import replace
+
+    from tests.processing.test_reference import _without_markers
+
+    syn = synth_cached("scenario1", 23, "realistic", 15.0)
+    R_cam_ref = np.linalg.inv(syn.truth.T_ref_cam)[:3, :3]
+    rec = replace(
+        _without_markers(syn.recording, list(range(8))),
+        meta={"camera_up": (R_cam_ref @ [0, 0, 1.0]).tolist()},
+    )
+    labels = replay(rec, OnlineSegmenter(_demo))
+    offline = workflow.segment(_demo(rec))
+    assert [s.skill for s in labels] == [s.skill for s in offline]
+    assert all(s.object is None for s in labels)
+    assert frame_accuracy(offline, labels) >= MIN_AGREEMENT  # 0.995
+    config = default_skill_config()
+    rises = [s for s in labels.segments[:-1] if config.skills[str(s.skill)].rises]
+    assert len(rises) == 3
+    for seg in rises:
+        assert seg.extra["final_at"] - seg.end < 0.8, seg
+
+
 def test_late_markers_land_where_they_belong() -> None:
     rec = synth_cached("pick_up@A,place", 21, "realistic", 8.0).recording
     online = OnlineSegmenter(_demo, update_s=1e9)  # no updates: only the rows are compared

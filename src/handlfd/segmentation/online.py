@@ -47,9 +47,9 @@ workflow's): it takes that chain as a callable, ``process(recording) -> Demonstr
 from __future__ import annotations
 
 import bisect
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, fields, replace
-from typing import Literal
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields, replace
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -58,6 +58,7 @@ from handlfd.errors import HandlfdError
 from handlfd.processing.pipeline import Demonstration
 from handlfd.recording import Labels, Recording, Segment
 from handlfd.recording import format as fmt
+from handlfd.segmentation.rows import Rows, row_key
 from handlfd.segmentation.templates import Templates
 from handlfd.vocabulary import SkillConfig, default_skill_config
 
@@ -81,36 +82,6 @@ LOOKAHEAD_SAMPLES = 3
 #: The keypoints the TCP is made of (a hand sample without them is no hand).
 _TCP_KEYPOINTS = [fmt.INDEX_MCP, fmt.INDEX_TIP, fmt.THUMB_TIP]
 _DEMO_FIXED = {"object_ids", "feature_names", "T_ref_cam", "t_end"}
-
-
-@dataclass
-class _Rows:
-    """The rows of one stream in time order (a late row where it belongs), by a key each."""
-
-    key: list[float] = field(default_factory=list)
-    cols: list[list[FloatArray]] = field(default_factory=list)
-
-    def add(self, key: float, *arrays: FloatArray) -> None:
-        i = bisect.bisect_right(self.key, key)  # after the rows of the same key
-        self.key.insert(i, key)
-        self.cols.insert(i, list(arrays))
-
-    def first_at(self, t: float) -> int:
-        """The first row whose key is ``t`` or later."""
-        return bisect.bisect_left(self.key, t)
-
-    def stacked(self, shapes: Sequence[tuple[int, ...]], start: int = 0) -> list[FloatArray]:
-        """Each column of the rows from ``start`` on, stacked."""
-        rows = self.cols[start:]
-        if not rows:
-            return [np.zeros((0, *s)) for s in shapes]
-        return [np.stack([r[c] for r in rows]) for c in range(len(shapes))]
-
-
-def _row_key(t: FloatArray, default: float) -> float:
-    """Where a marker row belongs in time: its earliest observed block."""
-    seen = t[np.isfinite(t)]
-    return float(seen.min()) if seen.size else default
 
 
 def _crop(demo: Demonstration, start: int) -> Demonstration:
@@ -148,6 +119,10 @@ class OnlineSegmenter:
     max_pending_s : float
         A cut this long [s] after the last emitted one is emitted once it is old enough,
         whatever else holds it back.
+    meta : mapping, optional
+        The recording's ``meta.json``, which the processing reads (its ``camera_up``: the
+        up direction of a recording without marker 0); :func:`replay` fills it from the
+        recording it replays.
 
     Attributes
     ----------
@@ -169,6 +144,7 @@ class OnlineSegmenter:
         max_pending_s: float = 12.0,
         search: Literal["greedy", "optimal"] = "optimal",
         skill_config: SkillConfig | None = None,
+        meta: Mapping[str, Any] | None = None,
     ) -> None:
         positive = {"update_s": update_s, "settle_s": settle_s, "confirm_s": confirm_s}
         positive["max_pending_s"] = max_pending_s
@@ -188,7 +164,8 @@ class OnlineSegmenter:
         self.max_pending_s = max_pending_s
         self.search = search
         self.skill_config = skill_config or default_skill_config()
-        self._hand, self._markers, self._frames = _Rows(), _Rows(), _Rows()
+        self.meta: dict[str, Any] = dict(meta or {})
+        self._hand, self._markers, self._frames = Rows(), Rows(), Rows()
         self._emitted: list[Segment] = []
         self._previous: tuple[Segment, ...] = ()  # the last update's segments after the cut
         self._due = -np.inf  # the recording time of the next update
@@ -243,7 +220,7 @@ class OnlineSegmenter:
         """One row of the marker centres (object_trajectory.csv): (8,) times, (8, 3)
         centres, NaN where a marker was not seen."""
         mt = np.asarray(marker_t, dtype=np.float64)
-        self._markers.add(_row_key(mt, self.now), mt, np.asarray(marker_p, dtype=np.float64))
+        self._markers.add(row_key(mt, self.now), mt, np.asarray(marker_p, dtype=np.float64))
         return self._marker_row(mt)
 
     def add_frame_row(
@@ -253,7 +230,7 @@ class OnlineSegmenter:
         translations [m], (8, 4) quaternions, NaN where a marker was not seen."""
         ft = np.asarray(frame_t, dtype=np.float64)
         arrays = (np.asarray(frame_p, dtype=np.float64), np.asarray(frame_q, dtype=np.float64))
-        self._frames.add(_row_key(ft, self.now), ft, *arrays)
+        self._frames.add(row_key(ft, self.now), ft, *arrays)
         return self._marker_row(ft)
 
     def _marker_row(self, t: FloatArray) -> list[Segment]:
@@ -305,7 +282,7 @@ class OnlineSegmenter:
             [(fmt.N_MARKERS,), (fmt.N_MARKERS, 3), (fmt.N_MARKERS, 4)],
             self._frames.first_at(start),
         )
-        return Recording(hand_t[:, 0], kt, kp, mt, mp, ft, fp, fq)
+        return Recording(hand_t[:, 0], kt, kp, mt, mp, ft, fp, fq, meta=self.meta)
 
     # -- the updates -------------------------------------------------------------------------
 
@@ -572,7 +549,9 @@ def replay(
 ) -> Labels:
     """A recording fed to ``segmenter`` row by row at its own time stamps (a marker row
     when its last block was seen), then finished; its final segments. ``on_emit`` gets
-    every batch of segments as it is emitted."""
+    every batch of segments as it is emitted. The recording's ``meta.json`` joins the
+    segmenter's :attr:`~OnlineSegmenter.meta` (whose own entries stand)."""
+    segmenter.meta = {**recording.meta, **segmenter.meta}
     events: list[tuple[float, int, int]] = []  # (arrival, stream, row)
     events += [(float(t), 0, i) for i, t in enumerate(recording.hand_t)]
     for stream, times in ((1, recording.marker_t), (2, recording.frame_t)):
