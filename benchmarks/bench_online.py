@@ -12,14 +12,16 @@ scenario 2 seed 101 at 8 Hz, scenario 3 seed 102 at 30 Hz, scenario 1 seed 103 a
 scenario 4 seed 104 at 20 Hz; then seeds 401-410 (every scenario, 4 to 30 Hz), whose
 figures set the window's length and the rule for a locate's hop. The default run replays
 ``HELD_OUT`` (seeds 601-610, never looked at while tuning): every scenario, hand rates
-from 4 to 30 Hz.
+from 4 to 30 Hz. ``--hand-only`` replays them without any marker, meta.json giving the
+camera's up direction (a hand-only recording; accuracy against the truth is then of a
+sequence with no push or stack in it, but the offline and online figures are comparable).
 
 Lags are those of every segment but the last (emitted when the recording ends). The lag
 "after the first window" leaves out the segments that end before the hand stream holds
 the 30 usable samples processing needs (7.5 s at 4 Hz): nothing can be emitted before.
 
     python benchmarks/bench_online.py [--tune] [--update-s 0.5] [--settle-s 0.5]
-                                      [--confirm-s 0.15] [--window-s 16]
+                                      [--confirm-s 0.15] [--window-s 16] [--hand-only]
     python benchmarks/bench_online.py --window-cost   # processing a window vs the whole
 """
 
@@ -33,6 +35,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse
 import logging
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -41,11 +44,12 @@ from handlfd.recording import Recording
 from handlfd.recording import format as fmt
 from handlfd.segmentation.metrics import edit_score, evaluate, frame_accuracy
 from handlfd.segmentation.online import OnlineSegmenter, replay
-from handlfd.synth import synthesize
+from handlfd.synth import Synthesized, synthesize
 
 logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 
 NOISE = ("clean", "realistic", "harsh")
+_MARKER_ARRAYS = ("marker_t", "marker_p", "frame_t", "frame_p", "frame_q")
 #: (sequence, seed, hand rate [Hz]): the settings were chosen on these.
 TUNING = [
     ("scenario1", 301, 10.0),
@@ -92,9 +96,17 @@ def _first_window_end(rec: Recording) -> float:
     return float(rec.hand_t[usable[min(fmt.MIN_HAND_SAMPLES, usable.size) - 1]])
 
 
+def _hand_only(syn: Synthesized) -> Recording:
+    """The recording without any marker, its meta.json giving the camera's up direction (as
+    the mocap importer writes it for a hand alone)."""
+    gone = {k: np.full_like(getattr(syn.recording, k), np.nan) for k in _MARKER_ARRAYS}
+    up = np.linalg.inv(syn.truth.T_ref_cam)[:3, :3] @ [0.0, 0.0, 1.0]
+    return replace(syn.recording, **gone, labels=None, meta={"camera_up": up.tolist()})
+
+
 def _replay(args: argparse.Namespace, sequence: str, seed: int, rate: float, noise: str):  # type: ignore[no-untyped-def]
     syn = synthesize(sequence, seed=seed, noise=noise, hand_rate_hz=rate)  # type: ignore[arg-type]
-    rec = syn.recording
+    rec = _hand_only(syn) if args.hand_only else syn.recording
     offline = workflow.segment(workflow.process(rec).demonstration)
     online = OnlineSegmenter(
         lambda r: workflow.process(r).demonstration,
@@ -130,7 +142,8 @@ def _replay(args: argparse.Namespace, sequence: str, seed: int, rate: float, noi
 
 def quality(args: argparse.Namespace) -> None:
     cases = TUNING if args.tune else HELD_OUT
-    print(f"{'tuning' if args.tune else 'held-out'} recordings, update every <= "
+    kind = ("tuning" if args.tune else "held-out") + (" hand-only" if args.hand_only else "")
+    print(f"{kind} recordings, update every <= "
           f"{args.update_s} s, settle {args.settle_s} s, confirm {args.confirm_s} s, "
           f"window >= {args.window_s} s\n")  # fmt: skip
     print(
@@ -217,6 +230,7 @@ def main() -> None:
     parser.add_argument("--settle-s", type=float, default=0.5)
     parser.add_argument("--confirm-s", type=float, default=0.15)
     parser.add_argument("--window-s", type=float, default=16.0)
+    parser.add_argument("--hand-only", action="store_true", help="every marker removed")
     args = parser.parse_args()
     if args.window_cost:
         window_cost()
