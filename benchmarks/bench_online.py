@@ -13,8 +13,9 @@ scenario 4 seed 104 at 20 Hz; then seeds 401-410 (every scenario, 4 to 30 Hz), w
 figures set the window's length and the rule for a locate's hop. The default run replays
 ``HELD_OUT`` (seeds 601-610, never looked at while tuning): every scenario, hand rates
 from 4 to 30 Hz. ``--hand-only`` replays them without any marker, meta.json giving the
-camera's up direction (a hand-only recording; accuracy against the truth is then of a
-sequence with no push or stack in it, but the offline and online figures are comparable).
+camera's up direction (a hand-only recording: its segmentations cannot name a push or a
+stack, which the truth has, so accuracy against the truth is low; the offline and online
+figures are comparable; the rows fed include the marker rows, all unseen).
 
 Lags are those of every segment but the last (emitted when the recording ends). The lag
 "after the first window" leaves out the segments that end before the hand stream holds

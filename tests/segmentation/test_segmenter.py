@@ -222,6 +222,27 @@ def _optimal_one_segment_at_a_time(scored, n_cands: int, allowed, start):  # typ
     return path[::-1]
 
 
+def test_a_skill_under_way_for_its_whole_mean_duration_scores_as_a_whole_one(unseen) -> None:
+    """The prefix scoring of an open end (the first ``share`` of the template) at share 1
+    is the whole template's; shorter shares score shorter resamplings, no longer equal."""
+    from handlfd.segmentation.segmenter import _prefix_loglik, _template_loglik
+    from handlfd.segmentation.templates import object_features
+
+    tpl = load_templates(None)
+    _, demo = unseen[0]
+    X = object_features(demo)
+    bounds = np.array([[0, 40], [10, 90], [50, 51], [100, 130]])
+    config = SegmenterConfig()
+    for skill in ("pick_up", "move_with", "locate"):
+        whole = _template_loglik(X, bounds, tpl, [skill], config)[0]
+        np.testing.assert_allclose(
+            _prefix_loglik(X, bounds, tpl, skill, np.ones(4), config), whole, rtol=1e-12
+        )
+        assert not np.allclose(
+            _prefix_loglik(X, bounds, tpl, skill, np.full(4, 0.3), config), whole
+        )
+
+
 def test_the_dynamic_programme_weighs_segments_together_as_one_at_a_time(unseen) -> None:
     """Also on ties (scores of a few values only) and on segments no skill may be."""
     from handlfd.segmentation.boundaries import rise_runs

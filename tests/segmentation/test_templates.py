@@ -101,16 +101,26 @@ def test_scoring_all_skills_at_once_equals_scoring_each() -> None:
 def test_scoring_the_first_steps_of_padded_segments_equals_scoring_them_cut_short() -> None:
     """``steps``: segment b is its first steps[b] rows (the rest padding), scored per row of
     those: as the segment cut there, on its own (the forward pass has no end state)."""
+    from handlfd.segmentation.templates import forward_loglik_many
+
     tpl = load_templates(None)
     rng = np.random.default_rng(7)
     X = _segments_like_the_segmenters(rng, 30, tpl.length)
-    steps = rng.integers(1, tpl.length + 1, 30)
+    steps = np.concatenate([[1, tpl.length, 2], rng.integers(1, tpl.length + 1, 27)])
     skills = ["pick_up", "move_to"]
-    got = tpl.score_skills(skills, X, steps=steps)
+    got = tpl.score_skills(skills, X, steps=steps, relative=True)
+    hmm_sets = [tpl.skills_[s].hmms for s in skills]
+    x = np.ascontiguousarray(X.transpose(1, 2, 0))
+    chunked = forward_loglik_many(hmm_sets, x, chunk=2 * 8 * 5 * 4, steps=steps)  # blocks of 4
     for b, n in enumerate(steps.tolist()):
         for s, skill in enumerate(skills):
-            alone = forward_loglik(tpl.skills_[skill].hmms, X[b : b + 1, :n])[0] / n
-            np.testing.assert_allclose(got[s, b], alone, rtol=1e-12, atol=0)
+            alone = forward_loglik(hmm_sets[s], X[b : b + 1, :n])[0]
+            np.testing.assert_allclose(chunked[s, :, b], alone, rtol=1e-12, atol=0)
+            relative = alone / n - tpl.skills_[skill].typical_loglik
+            np.testing.assert_allclose(got[s, b], relative, rtol=1e-12, atol=1e-12)
+    for bad in (np.zeros(30, dtype=np.int64), np.full(30, tpl.length + 1), steps[:5], steps / 1):
+        with pytest.raises(ValueError, match="steps must be"):
+            tpl.score_skills(skills, X, steps=bad)
 
 
 def test_resampling_many_segments_at_once_equals_one_by_one() -> None:

@@ -197,7 +197,7 @@ def hand_evidence(
     them and ends open; locate keeps them closed through its second half.
     (:data:`NEEDS_OBJECTS` are not segments of a hand alone.) ``open_end``: as in
     :func:`physical_evidence`; an approach that ends with the demonstration may have only
-    begun, and nothing the fingers did so far rules it out.
+    begun, and the fingers, which may still close or open, rule none out.
     """
     P = len(pairs)
     closed = demo.grip_closed

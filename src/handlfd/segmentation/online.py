@@ -121,8 +121,8 @@ class OnlineSegmenter:
         whatever else holds it back.
     meta : mapping, optional
         The recording's ``meta.json``, which the processing reads (its ``camera_up``: the
-        up direction of a recording without marker 0); :func:`replay` fills it from the
-        recording it replays.
+        up direction of a recording without marker 0); :func:`replay` adds the entries of
+        the recording it replays that this does not set.
 
     Attributes
     ----------
@@ -282,7 +282,7 @@ class OnlineSegmenter:
             [(fmt.N_MARKERS,), (fmt.N_MARKERS, 3), (fmt.N_MARKERS, 4)],
             self._frames.first_at(start),
         )
-        return Recording(hand_t[:, 0], kt, kp, mt, mp, ft, fp, fq, meta=self.meta)
+        return Recording(hand_t[:, 0], kt, kp, mt, mp, ft, fp, fq, meta=dict(self.meta))
 
     # -- the updates -------------------------------------------------------------------------
 

@@ -90,10 +90,11 @@ class SegmenterConfig:
     open_end: bool = False
     """The demonstration goes on after its last sample (online): its last segment may be
     a skill that has only begun. It is scored against the first part of the skill's
-    template (as much of it as the segment lasts of the skill's mean duration), its
-    duration prior counts only a segment longer than the mean, the evidence asks only that
-    nothing so far rules the skill out (:func:`physical_evidence`), and a rise needs to
-    have lifted the TCP ``open_rise_min_m`` so far."""
+    template (as much of it as the segment lasts of the skill's mean duration; not with
+    ``dtw``), its duration prior counts only a segment longer than the mean, an approach's
+    evidence asks only that nothing so far rules it out (:func:`physical_evidence`,
+    :func:`hand_evidence`; a rise's is unchanged: an object rising with the hand is a
+    move_with), and a rise needs to have lifted the TCP ``open_rise_min_m`` so far."""
     open_rise_min_m: float = 0.015
     """A last segment under way (``open_end``) is a rise once it lifted the TCP this much."""
 
@@ -147,7 +148,8 @@ def _gates(
     """Whether each candidate segment is a rise, or could be an approach, by the TCP height
     (``runs``: the TCP's rises, :func:`~handlfd.segmentation.boundaries.rise_runs`).
 
-    A rise lifts the TCP by ``rise_min_m``, climbs for ``rise_share`` of its samples and
+    A rise lifts the TCP by ``rise_min_m`` (a last one under way, ``open_end``: by
+    ``open_rise_min_m`` so far), climbs for ``rise_share`` of its samples and
     never comes down by ``rise_max_fall_m`` (from its highest so far: a hop over a cube,
     then the rise after the glide behind it, are two rises, not one; bench seed 1089101);
     an approach never lifts it by ``approach_max_rise_m`` (from its lowest so far) and

@@ -237,6 +237,12 @@ def forward_loglik_many(
     transitions that are zero in every HMM (a left-to-right chain has two per state).
     The values are those of the reference, operation for operation.
     """
+    if steps is not None:
+        steps = np.asarray(steps)
+        L, B = x.shape[0], x.shape[-1]
+        ok = steps.shape == (B,) and np.issubdtype(steps.dtype, np.integer)
+        if not ok or (B and (steps.min() < 1 or steps.max() > L)):
+            raise ValueError(f"steps must be {B} integers from 1 to {L}, got {steps!r}")
     means, var, start, trans = (
         np.stack([np.stack([getattr(h, k) for h in hmms]) for hmms in hmm_sets])
         for k in ("means", "vars", "startprob", "transmat")
@@ -287,7 +293,7 @@ def _forward_block(x, m, v, p0, T, sources, steps=None):  # type: ignore[no-unty
     alpha /= norm
     L = x.shape[0]
     if steps is not None:  # the log-likelihood of each sequence when its last step is done
-        done = np.empty_like(loglik)
+        done = np.full_like(loglik, np.nan)
         ending = [np.flatnonzero(steps == n) for n in range(L + 1)]
         done[..., ending[1]] = loglik[..., ending[1]]
         L = int(steps.max())
