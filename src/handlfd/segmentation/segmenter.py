@@ -234,11 +234,11 @@ def _score_segments(
             continue
         bounds = idx[pairs_arr[gate]]  # (G, 2) first and last sample of each segment
         lls = _template_loglik(X, bounds, templates, skills, config)  # (S', G, K, F)
+        # With an open end, a last segment may be the skill's first part only.
+        under_way = config.open_end & (pairs_arr[gate, 1] == idx.size - 1)
         for skill, ll in zip(skills, lls, strict=True):
             w = np.asarray(skill_config.feature_weights(skill)) * present
             tpl = templates.skills_[skill]
-            # With an open end, a last segment may be the skill's first part only.
-            under_way = config.open_end & (pairs_arr[gate, 1] == idx.size - 1)
             share = gates.durations[gate] / tpl.duration_mean_s
             begun = under_way & (share < 1.0) & (not config.dtw)
             if begun.any():
@@ -274,7 +274,6 @@ def _prefix_loglik(
     template's length and scored by the template's forward pass (which has no end state:
     the segment may stop in any of the skill's phases)."""
     (K, F), L = X.shape[1:], templates.length
-    tpl = templates.skills_[skill]
     G = len(bounds)
     lengths = np.clip(np.round(share * L).astype(np.int64), 2, L)
     seg = np.empty((G, L, K, F))  # each resampled to its length, padded with its last row
@@ -283,9 +282,8 @@ def _prefix_loglik(
         seg[rows, :n] = resample_segments(X, bounds[rows, 0], bounds[rows, 1], n)
         seg[rows, n:] = seg[rows, n - 1 : n]
     seg = np.swapaxes(seg, 1, 2).reshape(G * K, L, F)
-    ll = templates.score_skills([skill], seg, steps=np.repeat(lengths, K))[0]
-    if config.relative and tpl.typical_loglik is not None:
-        ll = ll - tpl.typical_loglik
+    steps = np.repeat(lengths, K)
+    ll = templates.score_skills([skill], seg, relative=config.relative, steps=steps)[0]
     return ll.reshape(G, K, F)
 
 
