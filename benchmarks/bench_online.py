@@ -36,7 +36,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse
 import logging
 import time
-from dataclasses import replace
 
 import numpy as np
 
@@ -45,12 +44,11 @@ from handlfd.recording import Recording
 from handlfd.recording import format as fmt
 from handlfd.segmentation.metrics import edit_score, evaluate, frame_accuracy
 from handlfd.segmentation.online import OnlineSegmenter, replay
-from handlfd.synth import Synthesized, synthesize
+from handlfd.synth import synthesize
 
 logging.getLogger("hmmlearn").setLevel(logging.ERROR)
 
 NOISE = ("clean", "realistic", "harsh")
-_MARKER_ARRAYS = ("marker_t", "marker_p", "frame_t", "frame_p", "frame_q")
 #: (sequence, seed, hand rate [Hz]): the settings were chosen on these.
 TUNING = [
     ("scenario1", 301, 10.0),
@@ -97,17 +95,9 @@ def _first_window_end(rec: Recording) -> float:
     return float(rec.hand_t[usable[min(fmt.MIN_HAND_SAMPLES, usable.size) - 1]])
 
 
-def _hand_only(syn: Synthesized) -> Recording:
-    """The recording without any marker, its meta.json giving the camera's up direction (as
-    the mocap importer writes it for a hand alone)."""
-    gone = {k: np.full_like(getattr(syn.recording, k), np.nan) for k in _MARKER_ARRAYS}
-    up = np.linalg.inv(syn.truth.T_ref_cam)[:3, :3] @ [0.0, 0.0, 1.0]
-    return replace(syn.recording, **gone, labels=None, meta={"camera_up": up.tolist()})
-
-
 def _replay(args: argparse.Namespace, sequence: str, seed: int, rate: float, noise: str):  # type: ignore[no-untyped-def]
     syn = synthesize(sequence, seed=seed, noise=noise, hand_rate_hz=rate)  # type: ignore[arg-type]
-    rec = _hand_only(syn) if args.hand_only else syn.recording
+    rec = syn.hand_only() if args.hand_only else syn.recording
     offline = workflow.segment(workflow.process(rec).demonstration)
     online = OnlineSegmenter(
         lambda r: workflow.process(r).demonstration,

@@ -60,10 +60,7 @@ def test_without_marker_0_heights_come_from_the_table_plane(scenario: Synthesize
 def test_without_any_marker_the_camera_frame_is_levelled_by_camera_up(
     scenario: Synthesized,
 ) -> None:
-    rec = _without_markers(scenario.recording, list(range(8)))
-    R_cam_ref = np.linalg.inv(scenario.truth.T_ref_cam)[:3, :3]
-    up = (R_cam_ref @ [0.0, 0.0, 1.0]).tolist()
-    processed = process(replace(rec, meta={"camera_up": up}))
+    processed = process(scenario.hand_only())
     assert processed.reference.kind == "camera"
     assert "from meta.json" in (processed.reference.note or "")
     demo = processed.demonstration
@@ -85,11 +82,8 @@ def test_a_bad_camera_up_is_one_sentence(scenario: Synthesized) -> None:
 
 
 def test_a_hand_only_recording_is_cut_into_rises_and_approaches(scenario: Synthesized) -> None:
-    rec = _without_markers(scenario.recording, list(range(8)))
-    R_cam_ref = np.linalg.inv(scenario.truth.T_ref_cam)[:3, :3]
-    demo = process(
-        replace(rec, meta={"camera_up": (R_cam_ref @ [0, 0, 1.0]).tolist()})
-    ).demonstration
+    rec = scenario.hand_only()
+    demo = process(rec).demonstration
     labels = segment_demonstration(demo)
     labels.check_covers(float(rec.hand_t[0]), float(rec.hand_t[-1]))
     assert all(s.object is None for s in labels)

@@ -182,6 +182,16 @@ def test_an_approach_is_not_cut_from_the_approach_still_under_way_after_it() -> 
     )
 
 
+def _rise_lags(labels) -> list[float]:  # type: ignore[no-untyped-def]
+    """How long [s] after it ended each rise but the last segment was emitted."""
+    config = default_skill_config()
+    return [
+        s.extra["final_at"] - s.end
+        for s in labels.segments[:-1]
+        if config.skills[str(s.skill)].rises
+    ]
+
+
 def test_a_rise_is_emitted_once_the_approach_after_it_shows() -> None:
     """Realistic noise at 10 Hz, scenario 4 seed 23: a rise ends where the approach after
     it starts, but a window that ends 0.5-1 s into that approach showed no pick up, push or
@@ -192,11 +202,8 @@ def test_a_rise_is_emitted_once_the_approach_after_it_shows() -> None:
     labels = replay(syn.recording, OnlineSegmenter(_demo))
     offline = workflow.segment(_demo(syn.recording))
     assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in offline]
-    config = default_skill_config()
-    rises = [s for s in labels.segments[:-1] if config.skills[str(s.skill)].rises]
-    assert len(rises) == 3
-    for seg in rises:  # 0.89, 0.83 and 0.76 s
-        assert seg.extra["final_at"] - seg.end < 1.0, seg
+    lags = _rise_lags(labels)
+    assert len(lags) == 3 and max(lags) < 1.0, lags  # 0.89, 0.83 and 0.76 s
 
 
 def test_a_hand_only_recording_is_processed_in_its_own_up_direction() -> None:
@@ -206,26 +213,14 @@ def test_a_hand_only_recording_is_processed_in_its_own_up_direction() -> None:
     0.857 with the offline segmentation). Without markers, nothing the fingers did so far
     rules out an approach under way either: the rises were emitted 1.0-1.4 s after they
     ended, now 0.5-0.6 s."""
-    from dataclasses import replace
-
-    from tests.processing.test_reference import _without_markers
-
-    syn = synth_cached("scenario1", 23, "realistic", 15.0)
-    R_cam_ref = np.linalg.inv(syn.truth.T_ref_cam)[:3, :3]
-    rec = replace(
-        _without_markers(syn.recording, list(range(8))),
-        meta={"camera_up": (R_cam_ref @ [0, 0, 1.0]).tolist()},
-    )
+    rec = synth_cached("scenario1", 23, "realistic", 15.0).hand_only()
     labels = replay(rec, OnlineSegmenter(_demo))
     offline = workflow.segment(_demo(rec))
     assert [s.skill for s in labels] == [s.skill for s in offline]
     assert all(s.object is None for s in labels)
     assert frame_accuracy(offline, labels) >= MIN_AGREEMENT  # 0.995
-    config = default_skill_config()
-    rises = [s for s in labels.segments[:-1] if config.skills[str(s.skill)].rises]
-    assert len(rises) == 3
-    for seg in rises:
-        assert seg.extra["final_at"] - seg.end < 0.8, seg
+    lags = _rise_lags(labels)
+    assert len(lags) == 3 and max(lags) < 0.8, lags
 
 
 def test_late_markers_land_where_they_belong() -> None:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import zlib
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -117,6 +117,15 @@ class Synthesized:
     meta: dict[str, Any] = field(default_factory=dict)
     demonstrator: Demonstrator | None = field(default=None, repr=False, compare=False)
     """The continuous-time motion (true poses at any time); not written to disk."""
+
+    def hand_only(self) -> Recording:
+        """The recording with no marker seen (a hand alone), its meta.json giving the
+        camera's up direction, as the mocap importer writes it for a hand alone."""
+        rec = self.recording
+        streams = ("marker_t", "marker_p", "frame_t", "frame_p", "frame_q")  # none seen
+        unseen = {k: np.full_like(getattr(rec, k), np.nan) for k in streams}
+        up = invert_transform(self.truth.T_ref_cam)[:3, :3] @ [0.0, 0.0, 1.0]
+        return replace(rec, **unseen, labels=None, meta={**rec.meta, "camera_up": up.tolist()})
 
     def write(self, folder: str | Path) -> Path:
         """Write the recording folder with ``labels.json``, ``meta.json`` and ``truth.npz``."""
