@@ -223,6 +223,19 @@ def test_a_hand_only_recording_is_processed_in_its_own_up_direction() -> None:
     assert len(lags) == 3 and max(lags) < 0.8, lags
 
 
+def test_a_hand_alone_is_not_held_for_a_hop_over_an_object() -> None:
+    """Scenario 2 seed 23, realistic 12 Hz, every marker removed: a hand alone's
+    approaches are locates, and each locate, short move_to and locate was held back as a
+    glide that may hop over its object, which the segmenter merges only with an object
+    to pass over: the locates were emitted 1.5-6.9 s after they ended."""
+    rec = synth_cached("scenario2", 23, "realistic", 12.0).hand_only()
+    labels = replay(rec, OnlineSegmenter(_demo))
+    offline = workflow.segment(_demo(rec))
+    assert [s.skill for s in labels] == [s.skill for s in offline]
+    lags = [s.extra["final_at"] - s.end for s in labels.segments[:-1] if s.skill == "locate"]
+    assert len(lags) == 5 and max(lags) < 1.0, lags  # 0.56-0.90 s
+
+
 def test_late_markers_land_where_they_belong() -> None:
     rec = synth_cached("pick_up@A,place", 21, "realistic", 8.0).recording
     online = OnlineSegmenter(_demo, update_s=1e9)  # no updates: only the rows are compared

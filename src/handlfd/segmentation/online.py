@@ -79,6 +79,10 @@ RESEEN_S = 0.5
 #: A cut is final only once this many hand samples came after it (the smoother's look-ahead
 #: at a low rate).
 LOOKAHEAD_SAMPLES = 3
+#: A push whose cube is no faster than this [m/s] in the window may be a glide (2 cm/s
+#: offline): a resting cube's speed near the window's end is noisier (harsh 12 Hz seed
+#: 407: 3.5 cm/s where a pushed cube's is 11 cm/s or more).
+MAY_GLIDE_M_S = 0.05
 #: The keypoints the TCP is made of (a hand sample without them is no hand).
 _TCP_KEYPOINTS = [fmt.INDEX_MCP, fmt.INDEX_TIP, fmt.THUMB_TIP]
 _DEMO_FIXED = {"object_ids", "feature_names", "T_ref_cam", "t_end"}
@@ -359,7 +363,7 @@ class OnlineSegmenter:
                 raise
             return None
         self.updates += 1
-        self._glides = tuple(glides(demo, seg) for seg in labels.segments)
+        self._glides = tuple(glides(demo, seg, MAY_GLIDE_M_S) for seg in labels.segments)
         self._horizon, self._blocked_by = _unsettled_from(demo, window)
         self._holdup = None
         return labels.segments
@@ -481,17 +485,26 @@ class OnlineSegmenter:
 
 
 def _may_be_a_hop(found: tuple[Segment, ...], glide: tuple[bool, ...], n: int) -> bool:
-    """Whether ``found[n]``, a glide (``glide[n]``: a locate, or a push whose cube never
-    slides), and the short move_to after it may still become one locate with the glide
-    after that: the segmenter's hop over the object in the middle of one glide
-    (``LOCATE_HOP_S``), which it merges once the second glide ends (harsh 12 Hz seed 407:
-    the first half of a locate read as a push was emitted, then the rest as a locate)."""
+    """Whether ``found[n]``, a glide (``glide[n]``: a locate, or a push whose cube may
+    not slide, :data:`MAY_GLIDE_M_S`), and the short move_to after it may still become
+    one locate with the glide after that: the segmenter's hop over the object in the
+    middle of one glide (``LOCATE_HOP_S``), which it merges once the second glide ends
+    (harsh 12 Hz seed 407: the first half of a locate read as a push was emitted, then the
+    rest as a locate). The segment after the hop may be a glide, or a push whose cube
+    seems to slide (its speed near the window's end is not final), ended or not, the
+    window's last segment after it a rise under way: the segmenter merged them once the
+    rise had gone on (the same seed, with updates at other times). A hand alone has no
+    object to pass over: the segmenter merges none of its locates."""
     from handlfd.segmentation.segmenter import LOCATE_HOP_S
 
     hop = found[n + 1]
     if not glide[n] or hop.skill != "move_to" or hop.duration >= LOCATE_HOP_S:
         return False
-    return n + 2 >= len(found) - 1 and (n + 2 == len(found) or glide[n + 2])
+    if n + 2 < len(found) - 2:
+        return False
+    if found[n].object is None and (n + 2 == len(found) or found[n + 2].object is None):
+        return False
+    return n + 2 == len(found) or glide[n + 2] or found[n + 2].skill == "push"
 
 
 @dataclass

@@ -480,15 +480,16 @@ def _ends_on(demo: Demonstration, seg: Segment) -> bool:
     return bool(np.all(np.isfinite(rel)) and np.linalg.norm(rel) < FOOTPRINT_RADIUS_M)
 
 
-def glides(demo: Demonstration, seg: Segment) -> bool:
-    """A locate, or a push whose object never slides (no faster than 2 cm/s): a glide."""
+def glides(demo: Demonstration, seg: Segment, slide_m_s: float = 0.02) -> bool:
+    """A locate, or a push whose object never slides (no faster than ``slide_m_s``): a
+    glide."""
     if seg.skill == "locate":
         return True
     if seg.skill != "push" or seg.object is None or seg.object not in demo.object_ids:
         return False
     i0, i1 = np.searchsorted(demo.t, [seg.start, seg.end])
     speed = demo.obj_speed[i0 : i1 + 1, demo.object_index(seg.object)]
-    return bool(np.nan_to_num(speed).max(initial=0.0) <= 0.02)
+    return bool(np.nan_to_num(speed).max(initial=0.0) <= slide_m_s)
 
 
 def _passes_over(demo: Demonstration, marker: int | None, t0: float, t1: float) -> bool:
