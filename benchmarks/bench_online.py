@@ -17,12 +17,18 @@ camera's up direction (a hand-only recording: its segmentations cannot name a pu
 stack, which the truth has, so accuracy against the truth is low; the offline and online
 figures are comparable; the rows fed include the marker rows, all unseen).
 
+Updates come at the latest every ``--update-s`` and at once when the hand's raw TCP turns
+(its climb starts or stops, where every cut lies); ``--no-turns`` leaves only the clock
+(the segmenter before turns, at ``--update-s 0.5``). The CPU figures move by 20 % between
+runs of the same code on this shared machine; the updates per second do not.
+
 Lags are those of every segment but the last (emitted when the recording ends). The lag
 "after the first window" leaves out the segments that end before the hand stream holds
 the 30 usable samples processing needs (7.5 s at 4 Hz): nothing can be emitted before.
 
-    python benchmarks/bench_online.py [--tune] [--update-s 0.5] [--settle-s 0.5]
+    python benchmarks/bench_online.py [--tune] [--update-s 1.0] [--settle-s 0.5]
                                       [--confirm-s 0.15] [--window-s 16] [--hand-only]
+                                      [--no-turns]
     python benchmarks/bench_online.py --window-cost   # processing a window vs the whole
 """
 
@@ -105,6 +111,7 @@ def _replay(args: argparse.Namespace, sequence: str, seed: int, rate: float, noi
         settle_s=args.settle_s,
         confirm_s=args.confirm_s,
         window_s=args.window_s,
+        turns=not args.no_turns,
     )
     wall0, cpu0 = time.perf_counter(), time.process_time()
     labels = replay(rec, online)
@@ -125,6 +132,7 @@ def _replay(args: argparse.Namespace, sequence: str, seed: int, rate: float, noi
         "ms_row": 1000 * cpu / rows,
         "ms_row_wall": 1000 * wall / rows,
         "core": cpu / float(rec.hand_t[-1] - rec.hand_t[0]),
+        "updates_s": online.updates / float(rec.hand_t[-1] - rec.hand_t[0]),
         "updates": online.updates,
         "window": max(online.window_rows, default=0),
         "rows": rows,
@@ -174,6 +182,8 @@ def quality(args: argparse.Namespace) -> None:
     wall = float(np.median([r["ms_row_wall"] for r in results]))
     print(_row("wall time per row [ms] (median)", wall, "", None))
     print(_row("share of one core (median)", core, "<= 0.06", core <= 0.06))
+    per_s = float(np.median([r["updates_s"] for r in results]))
+    print(_row("updates per second recorded (median; the same on any machine)", per_s, "", None))
 
 
 def _window(rec: Recording, t0: float, t1: float) -> Recording:
@@ -217,11 +227,12 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--tune", action="store_true", help="replay the tuning recordings")
     parser.add_argument("--window-cost", action="store_true")
-    parser.add_argument("--update-s", type=float, default=0.5)
+    parser.add_argument("--update-s", type=float, default=1.0)
     parser.add_argument("--settle-s", type=float, default=0.5)
     parser.add_argument("--confirm-s", type=float, default=0.15)
     parser.add_argument("--window-s", type=float, default=16.0)
     parser.add_argument("--hand-only", action="store_true", help="every marker removed")
+    parser.add_argument("--no-turns", action="store_true", help="updates every --update-s only")
     args = parser.parse_args()
     if args.window_cost:
         window_cost()

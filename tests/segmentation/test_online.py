@@ -206,6 +206,18 @@ def test_a_rise_is_emitted_once_the_approach_after_it_shows() -> None:
     assert len(lags) == 3 and max(lags) < 1.0, lags  # 0.89, 0.83 and 0.76 s
 
 
+def test_an_update_comes_when_the_hand_turns() -> None:
+    """Realistic noise at 10 Hz, scenario 4 seed 23, an update every second at most: every
+    cut lies where the hand's climb starts or stops, and an update at once when the raw
+    TCP turns (and every confirm_s for a moment after) emits each segment sooner than
+    the clock alone, with the same segments."""
+    rec = synth_cached("scenario4", 23, "realistic", 10.0).recording
+    clock, turns = (replay(rec, OnlineSegmenter(_demo, turns=t)) for t in (False, True))
+    assert [(s.skill, s.object) for s in turns] == [(s.skill, s.object) for s in clock]
+    lags = [[s.extra["final_at"] - s.end for s in x.segments[:-1]] for x in (clock, turns)]
+    assert np.median(lags[1]) < np.median(lags[0]) - 0.15, lags
+
+
 def test_a_hand_only_recording_is_processed_in_its_own_up_direction() -> None:
     """Scenario 1 seed 23, realistic 15 Hz, every marker removed and meta.json's camera_up
     set (as the mocap importer writes it): the windows were processed without the meta,
@@ -233,7 +245,7 @@ def test_a_hand_alone_is_not_held_for_a_hop_over_an_object() -> None:
     offline = workflow.segment(_demo(rec))
     assert [s.skill for s in labels] == [s.skill for s in offline]
     lags = [s.extra["final_at"] - s.end for s in labels.segments[:-1] if s.skill == "locate"]
-    assert len(lags) == 5 and max(lags) < 1.0, lags  # 0.56-0.90 s
+    assert len(lags) == 5 and max(lags) < 0.8, lags  # 0.56-0.68 s (0.90 without the turns)
 
 
 def test_late_markers_land_where_they_belong() -> None:

@@ -33,8 +33,11 @@ A cut pending longer than ``max_pending_s`` is emitted once it is old enough, wh
 else holds it back (the window stays bounded).
 
 Updates come ``update_s`` apart, sooner (``confirm_s`` after) when a cut was found and
-needs its second look, and never while nothing can change: no new hand sample, or the
-marker or the hand that holds the cuts back not seen again yet. An emitted segment never
+needs its second look, at once when the hand's raw TCP turns (its climb starts or stops:
+where every cut lies, :class:`~handlfd.segmentation.turns.TurnWatch`) and every
+``confirm_s`` after that for :data:`TURN_LOOK_S` until one finds the cut, and never while
+nothing can change: no new hand sample, or the marker or the hand that holds the cuts
+back not seen again yet. An emitted segment never
 changes: the next one starts where it ends. ``finish()`` emits the rest, the last segment
 ending with the recording, the first one following the emitted ones by the grammar.
 Each emitted segment carries ``final_at``: the recording time [s] of the newest sample when
@@ -48,7 +51,7 @@ from __future__ import annotations
 
 import bisect
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields, replace
+from dataclasses import fields, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -60,6 +63,8 @@ from handlfd.recording import Labels, Recording, Segment
 from handlfd.recording import format as fmt
 from handlfd.segmentation.rows import Rows, row_key
 from handlfd.segmentation.templates import Templates
+from handlfd.segmentation.turns import TCP_KEYPOINTS, TurnWatch
+from handlfd.segmentation.unsettled import Holdup, unsettled_from
 from handlfd.vocabulary import SkillConfig, default_skill_config
 
 FloatArray = NDArray[np.float64]
@@ -67,24 +72,17 @@ Process = Callable[[Recording], Demonstration]
 
 #: Hand samples a window holds at least (processing needs fmt.MIN_HAND_SAMPLES usable ones).
 MIN_WINDOW_SAMPLES = fmt.MIN_HAND_SAMPLES + 2
-#: The TCP this close [m] to where an unseen object was last seen, and lower than
-#: BELOW_TOP_M above its marker (the top face), may move it (grasp or push it: the hand
-#: holding a cube on top of it may not).
-NEAR_UNSEEN_M = 0.12
-BELOW_TOP_M = 0.01
-#: An object's marker unseen this long [s] is a gap the processing fills from what follows.
-GAP_S = 0.2
-#: After a gap the processing reads this long [s] of the object seen again to fill it.
-RESEEN_S = 0.5
 #: A cut is final only once this many hand samples came after it (the smoother's look-ahead
 #: at a low rate).
 LOOKAHEAD_SAMPLES = 3
+#: After the hand turned (its climb started or stopped), updates come every ``confirm_s``
+#: for this long [s] until one finds a new cut: the processed TCP (smoothed, at the
+#: window's end) shows the turn a little after the raw one.
+TURN_LOOK_S = 0.3
 #: A push whose cube is no faster than this [m/s] in the window may be a glide (2 cm/s
 #: offline): a resting cube's speed near the window's end is noisier (harsh 12 Hz seed
 #: 407: 3.5 cm/s where a pushed cube's is 11 cm/s or more).
 MAY_GLIDE_M_S = 0.05
-#: The keypoints the TCP is made of (a hand sample without them is no hand).
-_TCP_KEYPOINTS = [fmt.INDEX_MCP, fmt.INDEX_TIP, fmt.THUMB_TIP]
 _DEMO_FIXED = {"object_ids", "feature_names", "T_ref_cam", "t_end"}
 
 
@@ -127,6 +125,9 @@ class OnlineSegmenter:
         The recording's ``meta.json``, which the processing reads (its ``camera_up``: the
         up direction of a recording without marker 0); :func:`replay` adds the entries of
         the recording it replays that this does not set.
+    turns : bool
+        Update, besides every ``update_s``, as soon as the hand's climb starts or stops
+        (:class:`~handlfd.segmentation.turns.TurnWatch`): where every cut lies.
 
     Attributes
     ----------
@@ -139,7 +140,7 @@ class OnlineSegmenter:
         process: Process,
         templates: Templates | None = None,
         *,
-        update_s: float = 0.5,
+        update_s: float = 1.0,
         settle_s: float = 0.5,
         confirm_s: float = 0.15,
         tolerance_s: float = 0.15,
@@ -149,6 +150,7 @@ class OnlineSegmenter:
         search: Literal["greedy", "optimal"] = "optimal",
         skill_config: SkillConfig | None = None,
         meta: Mapping[str, Any] | None = None,
+        turns: bool = True,
     ) -> None:
         positive = {"update_s": update_s, "settle_s": settle_s, "confirm_s": confirm_s}
         positive["max_pending_s"] = max_pending_s
@@ -177,12 +179,14 @@ class OnlineSegmenter:
         self._horizon = -np.inf  # the processing may still rewrite the window from here [s]
         self._glides: tuple[bool, ...] = ()  # which of the update's segments glide
         self._blocked_by: int | None = None  # because of this marker (-1: the hand)
-        self._holdup: _Holdup | None = None  # what the cuts wait for
+        self._holdup: Holdup | None = None  # what the cuts wait for
         self._rise_next = False  # the last emitted segment is an approach cut from a rise
         self.now = -np.inf  # the newest sample's time [s]
         self.updates = 0
         self.window_rows: list[int] = []
         self._finished = False
+        self._watch = TurnWatch() if turns else None  # the climb starting or stopping
+        self._looking_until = -np.inf  # look every confirm_s until then [s] (a turn)
 
     # -- feeding -------------------------------------------------------------------------
 
@@ -196,7 +200,10 @@ class OnlineSegmenter:
         kt = np.full(fmt.N_KEYPOINTS, float(t)) if keypoint_t is None else keypoint_t
         kt = np.where(np.all(np.isfinite(kp), axis=-1), np.asarray(kt, dtype=np.float64), np.nan)
         self._hand.add(float(t), np.array([float(t)]), kt, kp)
-        if self._holdup is not None and np.isfinite(kp[_TCP_KEYPOINTS]).all():
+        if self._watch is not None and self._watch.add(float(t), kp):
+            self._due = min(self._due, float(t))
+            self._looking_until = float(t) + TURN_LOOK_S
+        if self._holdup is not None and np.isfinite(kp[TCP_KEYPOINTS]).all():
             self._holdup.seen(-1, float(t))
         return self._advance(float(t))
 
@@ -316,9 +323,11 @@ class OnlineSegmenter:
         new = self._emit(settled, found[len(settled)] if settled else None)
         if waits_for == "processing":  # no update before the marker or the hand is back
             blocked_by = self._blocked_by
-            self._holdup = _Holdup(blocked_by, self.now) if blocked_by is not None else None
+            self._holdup = Holdup(blocked_by, self.now) if blocked_by is not None else None
         elif waits_for is not None:  # look again when the next cut may be final
             self._due = min(self._due, max(waits_for, self.now + 1e-6))
+        elif self.now < self._looking_until:  # the hand turned: the cut shows soon
+            self._due = min(self._due, self.now + self.confirm_s)
         return new
 
     def _update_due(self) -> bool:
@@ -364,7 +373,9 @@ class OnlineSegmenter:
             return None
         self.updates += 1
         self._glides = tuple(glides(demo, seg, MAY_GLIDE_M_S) for seg in labels.segments)
-        self._horizon, self._blocked_by = _unsettled_from(demo, window)
+        self._horizon, self._blocked_by = unsettled_from(demo, window)
+        if self._watch is not None:
+            self._watch.frame(demo.T_ref_cam)
         self._holdup = None
         return labels.segments
 
@@ -493,7 +504,7 @@ def _may_be_a_hop(found: tuple[Segment, ...], glide: tuple[bool, ...], n: int) -
     rest as a locate). The segment after the hop may be a glide, or a push whose cube
     seems to slide (its speed near the window's end is not final), ended or not, the
     window's last segment after it a rise under way: the segmenter merged them once the
-    rise had gone on (the same seed, with updates at other times). A hand alone has no
+    rise had gone on (the same seed, updated when the hand turned). A hand alone has no
     object to pass over: the segmenter merges none of its locates."""
     from handlfd.segmentation.segmenter import LOCATE_HOP_S
 
@@ -505,54 +516,6 @@ def _may_be_a_hop(found: tuple[Segment, ...], glide: tuple[bool, ...], n: int) -
     if found[n].object is None and (n + 2 == len(found) or found[n + 2].object is None):
         return False
     return n + 2 == len(found) or glide[n + 2] or found[n + 2].skill == "push"
-
-
-@dataclass
-class _Holdup:
-    """What the cuts wait for: marker ``marker`` (-1: the hand) seen again, and for a
-    marker :data:`RESEEN_S` of it (what the processing fills a gap from)."""
-
-    marker: int
-    since: float
-    again: float | None = None  # when it was seen again [s]
-
-    def seen(self, marker: int, t: float) -> None:
-        if marker == self.marker and t > self.since and self.again is None:
-            self.again = t
-
-    def over(self, now: float) -> bool:
-        wait = 0.0 if self.marker < 0 else RESEEN_S
-        return self.again is not None and now >= self.again + wait
-
-
-def _unsettled_from(demo: Demonstration, window: Recording) -> tuple[float, int | None]:
-    """The earliest time [s] from which the processing may still rewrite the window (inf:
-    none), and what it waits for (a marker, -1: the hand; None: nothing): the start of an object's
-    last marker gap, still open or closed less than :data:`RESEEN_S` ago, if the hand came
-    near it, below its top (a gap is filled from what follows it: carried, pushed or left),
-    or the last sample of a hand lost since."""
-    from handlfd.processing.align import true_runs
-
-    t = demo.t
-    horizon, cause = np.inf, None
-    usable = np.all(window.keypoint_observed[:, _TCP_KEYPOINTS], axis=1)
-    if usable.any():
-        last_hand = float(window.hand_t[np.flatnonzero(usable)[-1]])
-        if window.hand_t[-1] - last_hand > GAP_S:
-            horizon, cause = last_hand, -1
-    for k in range(demo.object_ids.size):
-        gaps = true_runs(~demo.obj_observed[:, k])
-        if not gaps:
-            continue
-        g0, g1 = (int(g) for g in gaps[-1])
-        closed = g1 < t.size
-        if closed and (t[g1] < t[-1] - RESEEN_S or t[g1] - t[g0] < GAP_S):
-            continue
-        near = np.nan_to_num(demo.proximity[g0:g1, k], nan=np.inf) < NEAR_UNSEEN_M
-        low = np.nan_to_num(demo.tcp_in_obj[g0:g1, k, 2], nan=np.inf) < BELOW_TOP_M
-        if np.any(near & low) and t[g0] < horizon:
-            horizon, cause = float(t[g0]), int(demo.object_ids[k]) if not closed else None
-    return horizon, cause
 
 
 def replay(

@@ -1,0 +1,94 @@
+"""Where the hand's climb starts or stops, seen sample by sample: when an update may cut.
+
+Every cut between skills lies at a rise's start or end (the grammar alternates approaches
+and rises), and the online segmenter sees a cut once the TCP has climbed so far after it
+(a rise under way) or has stopped climbing (the approach after a rise). :class:`TurnWatch`
+follows the raw TCP height (the mean of the TCP's keypoints, along the table's up
+direction) causally, at no cost worth counting, and says when it turned: it climbed
+``lift_m`` above its lowest point since the last turn, or, while climbing, fell ``drop_m``
+below its highest or made no new height for ``still_s``. Its height is the median of the
+last :data:`MEDIAN_OF` samples, so that one wild keypoint is no turn.
+
+It only says when to look: the segmenter's cuts are the segmenter's, from the processed
+window; a turn that is noise costs one update that finds nothing.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+from numpy.typing import NDArray
+
+from handlfd.recording import format as fmt
+
+FloatArray = NDArray[np.float64]
+
+#: The keypoints the TCP is made of.
+TCP_KEYPOINTS = [fmt.INDEX_MCP, fmt.INDEX_TIP, fmt.THUMB_TIP]
+#: The watched height is the median of this many samples' heights.
+MEDIAN_OF = 3
+
+
+class TurnWatch:
+    """The raw TCP height's turns (a climb starting or stopping), fed each hand sample.
+
+    Parameters
+    ----------
+    lift_m : float
+        A climb has started once the height is this much [m] above its lowest since the
+        last turn.
+    drop_m : float
+        A climb has stopped once the height is this much [m] below its highest since the
+        last turn,
+    still_s : float
+        or once it made no new height for this long [s].
+    """
+
+    def __init__(self, lift_m: float = 0.015, drop_m: float = 0.01, still_s: float = 0.2) -> None:
+        self.lift_m, self.drop_m, self.still_s = lift_m, drop_m, still_s
+        self._up: FloatArray | None = None  # the reference frame's z axis in the camera frame
+        self._recent: deque[float] = deque(maxlen=MEDIAN_OF)
+        self._climbing = False
+        self._extreme = np.nan  # the lowest (highest while climbing) height since the turn
+        self._extreme_t = np.nan
+        self.turns: list[float] = []  # the times [s] of the turns so far
+
+    def frame(self, T_ref_cam: FloatArray) -> None:
+        """The reference frame (the camera's pose in it): heights are along its z axis.
+        A new frame starts the watch afresh (heights in the old one do not compare)."""
+        up = np.asarray(T_ref_cam, dtype=np.float64)[2, :3]
+        if self._up is not None and np.allclose(up, self._up, atol=1e-3):
+            return
+        self._up = up
+        self._recent.clear()
+        self._extreme = np.nan
+
+    def add(self, t: float, keypoints: FloatArray) -> bool:
+        """One hand sample ((21, 3) keypoints in the camera frame, NaN where not
+        estimated); whether the height turned with it."""
+        if self._up is None:
+            return False
+        tcp = keypoints[TCP_KEYPOINTS]
+        if not np.isfinite(tcp).all():
+            return False
+        self._recent.append(float(self._up @ tcp.mean(axis=0)))
+        h = float(np.median(self._recent))
+        if not np.isfinite(self._extreme):
+            self._extreme, self._extreme_t = h, t
+            return False
+        if self._climbing:
+            if h > self._extreme:
+                self._extreme, self._extreme_t = h, t
+                return False
+            turned = h <= self._extreme - self.drop_m or t - self._extreme_t >= self.still_s
+        else:
+            if h < self._extreme:
+                self._extreme, self._extreme_t = h, t
+                return False
+            turned = h >= self._extreme + self.lift_m
+        if turned:
+            self._climbing = not self._climbing
+            self._extreme, self._extreme_t = h, t
+            self.turns.append(t)
+        return turned
