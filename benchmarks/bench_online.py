@@ -26,7 +26,7 @@ Lags are those of every segment but the last (emitted when the recording ends). 
 "after the first window" leaves out the segments that end before the hand stream holds
 the 30 usable samples processing needs (7.5 s at 4 Hz): nothing can be emitted before.
 
-    python benchmarks/bench_online.py [--tune] [--update-s 1.0] [--settle-s 0.5]
+    python benchmarks/bench_online.py [--tune] [--update-s 2.0] [--settle-s 0.5]
                                       [--confirm-s 0.15] [--window-s 16] [--hand-only]
                                       [--no-turns]
     python benchmarks/bench_online.py --window-cost   # processing a window vs the whole
@@ -227,7 +227,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--tune", action="store_true", help="replay the tuning recordings")
     parser.add_argument("--window-cost", action="store_true")
-    parser.add_argument("--update-s", type=float, default=1.0)
+    parser.add_argument("--update-s", type=float, default=2.0)
     parser.add_argument("--settle-s", type=float, default=0.5)
     parser.add_argument("--confirm-s", type=float, default=0.15)
     parser.add_argument("--window-s", type=float, default=16.0)

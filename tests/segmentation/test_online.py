@@ -154,6 +154,26 @@ def test_a_marker_lost_near_the_hand_holds_the_cuts_back() -> None:
     assert [s.skill for s in labels] == [s.skill for s in syn.labels]
 
 
+@pytest.mark.parametrize(
+    ("sequence", "seed", "noise", "rate"),
+    [("scenario1", 410, "harsh", 15.0), ("scenario2", 407, "realistic", 12.0)],
+)
+def test_cuts_held_by_the_processing_are_looked_at_once_it_is_done(
+    sequence: str, seed: int, noise: str, rate: float
+) -> None:
+    """Cuts held back by a marker lost near the hand wait for it to be seen again (and
+    for RESEEN_S of it), then for the next update: at the next tick of the clock, up to
+    update_s later (harsh 15 Hz seed 410, every 2 s: a move_with emitted 3.9 s after it
+    ended, 1.3 s with an update a second; realistic 12 Hz seed 407: a pick up 3.35 s
+    against 2.35 s). The update comes once what they wait for has come, whatever the
+    clock."""
+    rec = synth_cached(sequence, seed, noise, rate).recording
+    second, two = (replay(rec, OnlineSegmenter(_demo, update_s=u)) for u in (1.0, 2.0))
+    assert [(s.skill, s.object) for s in two] == [(s.skill, s.object) for s in second]
+    for a, b in zip(second.segments[:-1], two.segments[:-1], strict=True):
+        assert b.extra["final_at"] <= a.extra["final_at"] + 0.3, (a, b)
+
+
 def _assert_online_is_offline(rec) -> None:  # type: ignore[no-untyped-def]
     """The recording replayed online gives the offline segmentation's skills and objects,
     and its frames agree with it."""
@@ -207,7 +227,7 @@ def test_a_rise_is_emitted_once_the_approach_after_it_shows() -> None:
 
 
 def test_an_update_comes_when_the_hand_turns() -> None:
-    """Realistic noise at 10 Hz, scenario 4 seed 23, an update every second at most: every
+    """Realistic noise at 10 Hz, scenario 4 seed 23, an update every 2 s at most: every
     cut lies where the hand's climb starts or stops, and an update at once when the raw
     TCP turns (and every confirm_s for a moment after) emits each segment sooner than
     the clock alone, with the same segments."""
@@ -216,6 +236,20 @@ def test_an_update_comes_when_the_hand_turns() -> None:
     assert [(s.skill, s.object) for s in turns] == [(s.skill, s.object) for s in clock]
     lags = [[s.extra["final_at"] - s.end for s in x.segments[:-1]] for x in (clock, turns)]
     assert np.median(lags[1]) < np.median(lags[0]) - 0.15, lags
+
+
+def test_a_cut_is_looked_at_again_when_its_look_ahead_has_come() -> None:
+    """Realistic noise at 4 Hz, scenario 2 seed 25: a cut is final once three hand samples
+    came after it (0.75 s at 4 Hz); an update that found the cut before they had come
+    waited for the clock's next tick, and the move_to after the stack was emitted 2.4 s
+    after it ended. The next look comes when the samples should have."""
+    rec = synth_cached("scenario2", 25, "realistic", 4.0).recording
+    labels = replay(rec, OnlineSegmenter(_demo))
+    offline = workflow.segment(_demo(rec))
+    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in offline]
+    stack = [s.skill for s in labels].index("stack")
+    after = labels.segments[stack + 1]
+    assert after.skill == "move_to" and after.extra["final_at"] - after.end < 1.0  # 0.69 s
 
 
 def test_a_hand_only_recording_is_processed_in_its_own_up_direction() -> None:

@@ -35,10 +35,11 @@ else holds it back (the window stays bounded).
 Updates come ``update_s`` apart, sooner (``confirm_s`` after) when a cut was found and
 needs its second look, at once when the hand's raw TCP turns (its climb starts or stops:
 where every cut lies, :class:`~handlfd.segmentation.turns.TurnWatch`) and every
-``confirm_s`` after that for :data:`TURN_LOOK_S` until one finds the cut, and never while
-nothing can change: no new hand sample, or the marker or the hand that holds the cuts
-back not seen again yet. An emitted segment never
-changes: the next one starts where it ends. ``finish()`` emits the rest, the last segment
+``confirm_s`` after that for :data:`TURN_LOOK_S` until one finds the cut, at once when
+what held the cuts back has come (the marker or the hand seen again, the gap's filling
+done), and never while nothing can change: no new hand sample, or the marker or the
+hand that holds the cuts back not seen again yet. An emitted segment never changes: the
+next one starts where it ends. ``finish()`` emits the rest, the last segment
 ending with the recording, the first one following the emitted ones by the grammar.
 Each emitted segment carries ``final_at``: the recording time [s] of the newest sample when
 it was emitted.
@@ -140,7 +141,7 @@ class OnlineSegmenter:
         process: Process,
         templates: Templates | None = None,
         *,
-        update_s: float = 1.0,
+        update_s: float = 2.0,
         settle_s: float = 0.5,
         confirm_s: float = 0.15,
         tolerance_s: float = 0.15,
@@ -179,6 +180,7 @@ class OnlineSegmenter:
         self._horizon = -np.inf  # the processing may still rewrite the window from here [s]
         self._glides: tuple[bool, ...] = ()  # which of the update's segments glide
         self._blocked_by: int | None = None  # because of this marker (-1: the hand)
+        self._settles_at = np.inf  # ... or until then [s] (a marker seen again lately)
         self._holdup: Holdup | None = None  # what the cuts wait for
         self._rise_next = False  # the last emitted segment is an approach cut from a rise
         self.now = -np.inf  # the newest sample's time [s]
@@ -324,6 +326,8 @@ class OnlineSegmenter:
         if waits_for == "processing":  # no update before the marker or the hand is back
             blocked_by = self._blocked_by
             self._holdup = Holdup(blocked_by, self.now) if blocked_by is not None else None
+            if blocked_by is None:  # a marker seen again lately: when the processing is done
+                self._due = min(self._due, max(self._settles_at, self.now + 1e-6))
         elif waits_for is not None:  # look again when the next cut may be final
             self._due = min(self._due, max(waits_for, self.now + 1e-6))
         elif self.now < self._looking_until:  # the hand turned: the cut shows soon
@@ -334,11 +338,13 @@ class OnlineSegmenter:
         """Whether an update may find something new: it is time, there is a new hand sample
         (and enough of them), and what the cuts wait for has come (or they waited long)."""
         n = len(self._hand.key)
-        if self.now < self._due or n < MIN_WINDOW_SAMPLES or n == self._hand_rows_then:
+        if n < MIN_WINDOW_SAMPLES or n == self._hand_rows_then:
             return False
-        if self._holdup is None or self._holdup.over(self.now):
+        if self._holdup is None:
+            return self.now >= self._due
+        if self._holdup.over(self.now):  # at once: the cuts waited for this
             return True
-        return self.now - self._pending_since() > self.max_pending_s
+        return self.now >= self._due and self.now - self._pending_since() > self.max_pending_s
 
     def _window_start(self) -> float:
         """Where the next update's window starts [s]: ``window_s`` before the newest
@@ -370,10 +376,11 @@ class OnlineSegmenter:
         except HandlfdError:
             if strict:
                 raise
+            self._holdup = None  # what the cuts waited for came: the clock again
             return None
         self.updates += 1
         self._glides = tuple(glides(demo, seg, MAY_GLIDE_M_S) for seg in labels.segments)
-        self._horizon, self._blocked_by = unsettled_from(demo, window)
+        self._horizon, self._blocked_by, self._settles_at = unsettled_from(demo, window)
         if self._watch is not None:
             self._watch.frame(demo.T_ref_cam)
         self._holdup = None
@@ -474,11 +481,16 @@ class OnlineSegmenter:
         return self.skill_config.skills[str(seg.skill)].rises
 
     def _hand_time_after(self, t: float) -> float:
-        """When the :data:`LOOKAHEAD_SAMPLES`-th hand sample after ``t`` came (inf: not
-        yet)."""
+        """When the :data:`LOOKAHEAD_SAMPLES`-th hand sample after ``t`` came, or, not yet,
+        when it will at the recent hand rate (the next update's time: at 4 Hz, waiting
+        for the next tick of the clock instead held a cut 2 s longer)."""
         keys = self._hand.key
         i = bisect.bisect_right(keys, t) + LOOKAHEAD_SAMPLES - 1
-        return keys[i] if i < len(keys) else np.inf
+        if i < len(keys):
+            return keys[i]
+        recent = keys[-min(len(keys), 8) :]
+        dt = (recent[-1] - recent[0]) / (len(recent) - 1) if len(recent) > 1 else 0.0
+        return keys[-1] + (i - len(keys) + 1) * dt
 
     def _emit(self, found: list[Segment], following: Segment | None) -> list[Segment]:
         """Emit ``found`` (segments of one update, after the cut), the first starting at

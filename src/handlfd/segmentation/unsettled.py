@@ -44,16 +44,17 @@ class Holdup:
         return self.again is not None and now >= self.again + wait
 
 
-def unsettled_from(demo: Demonstration, window: Recording) -> tuple[float, int | None]:
+def unsettled_from(demo: Demonstration, window: Recording) -> tuple[float, int | None, float]:
     """The earliest time [s] from which the processing may still rewrite the window (inf:
-    none), and what it waits for (a marker, -1: the hand; None: nothing): the start of an object's
-    last marker gap, still open or closed less than :data:`RESEEN_S` ago, if the hand came
-    near it, below its top (a gap is filled from what follows it: carried, pushed or left),
-    or the last sample of a hand lost since."""
+    none), what it waits for (a marker, -1: the hand; None: nothing but time) and when it
+    is done, if it is only time ([s], inf: not known): the start of an object's last marker
+    gap, still open or closed less than :data:`RESEEN_S` ago (done :data:`RESEEN_S` after
+    it closed), if the hand came near it, below its top (a gap is filled from what follows
+    it: carried, pushed or left), or the last sample of a hand lost since."""
     from handlfd.processing.align import true_runs
 
     t = demo.t
-    horizon, cause = np.inf, None
+    horizon, cause, done = np.inf, None, np.inf
     usable = np.all(window.keypoint_observed[:, TCP_KEYPOINTS], axis=1)
     if usable.any():
         last_hand = float(window.hand_t[np.flatnonzero(usable)[-1]])
@@ -71,4 +72,5 @@ def unsettled_from(demo: Demonstration, window: Recording) -> tuple[float, int |
         low = np.nan_to_num(demo.tcp_in_obj[g0:g1, k, 2], nan=np.inf) < BELOW_TOP_M
         if np.any(near & low) and t[g0] < horizon:
             horizon, cause = float(t[g0]), int(demo.object_ids[k]) if not closed else None
-    return horizon, cause
+            done = float(t[g1]) + RESEEN_S if closed else np.inf
+    return horizon, cause, done
