@@ -317,6 +317,17 @@ def test_a_cube_lost_as_the_hand_lifts_it_is_carried_until_the_fingers_open() ->
     assert (demo.obj_source[carry, k] == SOURCE_HAND).all()
 
 
+def test_the_cube_under_a_stack_is_not_carried_by_the_hand_rising_from_it() -> None:
+    """Harsh noise at 4 Hz, scenario 1 seed 108000: cube 3 is stacked on cube 7, and cube
+    7's marker is lost as the hand rises from the stack, to the recording's end. The TCP was
+    2.4 cm above cube 7's top face, round cube 3: the gap was filled as cube 7 picked up
+    and carried 8 cm up, and the rise read a pick up of it and a move_with."""
+    syn = synthesize("scenario1", seed=108000, noise="harsh", hand_rate_hz=4)
+    stamps = syn.recording.frame_t[:, 7]
+    assert np.nanmax(stamps) < 17.5 < syn.truth.t[-1] - 0.7  # lost to the end
+    assert _final_error(syn, 7) < 0.02
+
+
 def test_a_cube_lost_while_carried_is_carried_on_through_a_wobble_of_the_fingers() -> None:
     """Harsh noise at 4 Hz, seed 2688000 of the unseen-recordings bench: cube 4's marker is
     lost as the hand lifts it and never seen again; the hand stacks it on cube 6. While

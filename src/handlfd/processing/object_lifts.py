@@ -16,6 +16,11 @@ Poses = tuple[FloatArray, NDArray[np.bool_]]
 #: The TCP farther than this [m] horizontally from an object's centre is beside it (pushing),
 #: not round it (half the 6 cm cube).
 HELD_WITHIN_M = 0.03
+#: The TCP this far [m] above an object's top face (its marker) holds nothing of it: it is
+#: round a cube stacked on it (harsh 4 Hz, scenario 1 seed 108000: 2.4 cm above the cube
+#: under a stack as the hand rose from the stack, and that cube's gap to the recording's
+#: end was filled as carried up 8 cm).
+ABOVE_TOP_M = 0.015
 #: Seen this far apart [m] before and after a gap, an object was moved while unseen.
 MOVED_UNSEEN_M = 0.03
 #: A hand that carries an object lifts the TCP at least this much [m] above its top.
@@ -93,6 +98,8 @@ def picked_as_lost(
     if g1 != grid.size or g0 == 0 or aperture is None or before is None:
         return None
     if float(np.linalg.norm(before[:2, 3])) >= HELD_WITHIN_M or abs(before[2, 3]) >= HELD_WITHIN_M:
+        return None
+    if before[2, 3] >= ABOVE_TOP_M:  # round the cube stacked on it, not this one
         return None
     dt = float(grid[1] - grid[0])
     seen_before = t_in[t_in <= grid[g0]]
