@@ -96,8 +96,7 @@ def _row(name: str, value: float, goal: str, ok: bool | None) -> str:
 
 def _first_window_end(rec: Recording) -> float:
     """When the hand stream first holds the usable samples processing needs [s]."""
-    keys = [fmt.INDEX_MCP, fmt.INDEX_TIP, fmt.THUMB_TIP]
-    usable = np.flatnonzero(np.all(rec.keypoint_observed[:, keys], axis=1))
+    usable = np.flatnonzero(np.all(rec.keypoint_observed[:, fmt.TCP_KEYPOINTS], axis=1))
     return float(rec.hand_t[usable[min(fmt.MIN_HAND_SAMPLES, usable.size) - 1]])
 
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from handlfd.segmentation.turns import TCP_KEYPOINTS, TurnWatch
+from handlfd.recording.format import TCP_KEYPOINTS
+from handlfd.segmentation.turns import TurnWatch
 
 RATE_HZ = 30.0
 

@@ -20,7 +20,13 @@ from handlfd.processing.config import ProcessingConfig
 from handlfd.processing.hand_shape import smooth_palm_and_shape
 from handlfd.processing.running import median, running_max, running_mean
 from handlfd.processing.smoothing import butter_lowpass, whittaker
-from handlfd.recording.format import HAND_BONES, INDEX_MCP, INDEX_TIP, N_KEYPOINTS, THUMB_TIP
+from handlfd.recording.format import (
+    HAND_BONES,
+    INDEX_TIP,
+    N_KEYPOINTS,
+    TCP_KEYPOINTS,
+    THUMB_TIP,
+)
 from handlfd.recording.recording import nanmedian_rows
 
 FloatArray = NDArray[np.float64]
@@ -285,14 +291,14 @@ def smooth_hand(
             )
             outliers += rejected
         out[gap_lengths(grid, t[obs]) > config.max_gap_s, k] = np.nan
-    bit = np.all(np.isfinite(keypoints_cam[:, [INDEX_MCP, INDEX_TIP, THUMB_TIP]]), axis=(1, 2))
+    bit = np.all(np.isfinite(keypoints_cam[:, TCP_KEYPOINTS]), axis=(1, 2))
     bit_t = t[bit]
     gaps = (
         np.diff(np.concatenate([[t[0]], bit_t, [t[-1]]]))
         if bit_t.size
         else np.array([t[-1] - t[0]])
     )
-    valid = np.all(np.isfinite(out[:, [INDEX_MCP, INDEX_TIP, THUMB_TIP]]), axis=(1, 2))
+    valid = np.all(np.isfinite(out[:, TCP_KEYPOINTS]), axis=(1, 2))
     dt = (grid[-1] - grid[0]) / max(grid.size - 1, 1)
     fast = fast_motion(t, kp_ref, out, grid)
     return HandTrack(

@@ -57,6 +57,8 @@ WRIST = 0
 THUMB_TIP = 4  # T
 INDEX_MCP = 5  # B, the "index finger ankle"
 INDEX_TIP = 8  # I
+#: The keypoints the TCP is made of (B, I, T): a hand sample without them is no hand.
+TCP_KEYPOINTS = [INDEX_MCP, INDEX_TIP, THUMB_TIP]
 MIDDLE_MCP = 9
 RING_MCP = 13
 PINKY_MCP = 17

@@ -460,7 +460,7 @@ def recording_problems(
     Each reason is one sentence with the fix.
     """
     problems: list[str] = []
-    usable = np.all(rec.keypoint_observed[:, [fmt.INDEX_MCP, fmt.INDEX_TIP, fmt.THUMB_TIP]], axis=1)
+    usable = np.all(rec.keypoint_observed[:, fmt.TCP_KEYPOINTS], axis=1)
     n_usable = int(usable.sum())
     if n_usable < min_hand_samples:
         problems.append(

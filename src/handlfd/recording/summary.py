@@ -71,7 +71,7 @@ def summarize(rec: Recording) -> dict[str, Any]:
             "longest_gap_s": _longest_gap(rec.frame_t[seen, m], t0, t1),
         }
     observed = rec.keypoint_observed
-    btI = observed[:, [fmt.INDEX_MCP, fmt.INDEX_TIP, fmt.THUMB_TIP]].all(axis=1)
+    btI = observed[:, fmt.TCP_KEYPOINTS].all(axis=1)
     hand = {
         "samples": rec.n_hand_samples,
         "rate_hz": hand_rate,

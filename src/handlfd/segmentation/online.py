@@ -64,7 +64,7 @@ from handlfd.recording import Labels, Recording, Segment
 from handlfd.recording import format as fmt
 from handlfd.segmentation.rows import Rows, row_key
 from handlfd.segmentation.templates import Templates
-from handlfd.segmentation.turns import TCP_KEYPOINTS, TurnWatch
+from handlfd.segmentation.turns import TurnWatch
 from handlfd.segmentation.unsettled import Holdup, unsettled_from
 from handlfd.vocabulary import SkillConfig, default_skill_config
 
@@ -205,7 +205,7 @@ class OnlineSegmenter:
         if self._watch is not None and self._watch.add(float(t), kp):
             self._due = min(self._due, float(t))
             self._looking_until = float(t) + TURN_LOOK_S
-        if self._holdup is not None and np.isfinite(kp[TCP_KEYPOINTS]).all():
+        if self._holdup is not None and np.isfinite(kp[fmt.TCP_KEYPOINTS]).all():
             self._holdup.seen(-1, float(t))
         return self._advance(float(t))
 

@@ -24,8 +24,6 @@ from handlfd.recording import format as fmt
 
 FloatArray = NDArray[np.float64]
 
-#: The keypoints the TCP is made of.
-TCP_KEYPOINTS = [fmt.INDEX_MCP, fmt.INDEX_TIP, fmt.THUMB_TIP]
 #: The watched height is the median of this many samples' heights.
 MEDIAN_OF = 3
 
@@ -69,7 +67,7 @@ class TurnWatch:
         estimated); whether the height turned with it."""
         if self._up is None:
             return False
-        tcp = keypoints[TCP_KEYPOINTS]
+        tcp = keypoints[fmt.TCP_KEYPOINTS]
         if not np.isfinite(tcp).all():
             return False
         self._recent.append(float(self._up @ tcp.mean(axis=0)))

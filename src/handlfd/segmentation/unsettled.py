@@ -13,7 +13,7 @@ import numpy as np
 
 from handlfd.processing.pipeline import Demonstration
 from handlfd.recording import Recording
-from handlfd.segmentation.turns import TCP_KEYPOINTS
+from handlfd.recording import format as fmt
 
 #: The TCP this close [m] to where an unseen object was last seen, and lower than
 #: BELOW_TOP_M above its marker (the top face), may move it (grasp or push it: the hand
@@ -55,7 +55,7 @@ def unsettled_from(demo: Demonstration, window: Recording) -> tuple[float, int |
 
     t = demo.t
     horizon, cause, done = np.inf, None, np.inf
-    usable = np.all(window.keypoint_observed[:, TCP_KEYPOINTS], axis=1)
+    usable = np.all(window.keypoint_observed[:, fmt.TCP_KEYPOINTS], axis=1)
     if usable.any():
         last_hand = float(window.hand_t[np.flatnonzero(usable)[-1]])
         if window.hand_t[-1] - last_hand > GAP_S:
