@@ -174,12 +174,19 @@ def test_cuts_held_by_the_processing_are_looked_at_once_it_is_done(
         assert b.extra["final_at"] <= a.extra["final_at"] + 0.3, (a, b)
 
 
-def _assert_online_is_offline(rec) -> None:  # type: ignore[no-untyped-def]
-    """The recording replayed online gives the offline segmentation's skills and objects,
-    and its frames agree with it."""
+def _replayed(rec):  # type: ignore[no-untyped-def]
+    """The recording replayed online (default settings) and segmented offline, after
+    checking that both give the same skills and objects."""
     labels = replay(rec, OnlineSegmenter(_demo))
     offline = workflow.segment(_demo(rec))
     assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in offline]
+    return labels, offline
+
+
+def _assert_online_is_offline(rec) -> None:  # type: ignore[no-untyped-def]
+    """The recording replayed online gives the offline segmentation's skills and objects,
+    and its frames agree with it."""
+    labels, offline = _replayed(rec)
     assert frame_accuracy(offline, labels) >= MIN_AGREEMENT
 
 
@@ -219,9 +226,7 @@ def test_a_rise_is_emitted_once_the_approach_after_it_shows() -> None:
     on to the window's end: each rise was emitted 1.3-1.9 s after it ended. The window's
     last segment is a skill that may have only begun, judged by what rules it out so far."""
     syn = synth_cached("scenario4", 23, "realistic", 10.0)
-    labels = replay(syn.recording, OnlineSegmenter(_demo))
-    offline = workflow.segment(_demo(syn.recording))
-    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in offline]
+    labels, _ = _replayed(syn.recording)
     lags = _rise_lags(labels)
     assert len(lags) == 3 and max(lags) < 1.0, lags  # 0.89, 0.83 and 0.76 s
 
@@ -244,9 +249,7 @@ def test_a_cut_is_looked_at_again_when_its_look_ahead_has_come() -> None:
     waited for the clock's next tick, and the move_to after the stack was emitted 2.4 s
     after it ended. The next look comes when the samples should have."""
     rec = synth_cached("scenario2", 25, "realistic", 4.0).recording
-    labels = replay(rec, OnlineSegmenter(_demo))
-    offline = workflow.segment(_demo(rec))
-    assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in offline]
+    labels, _ = _replayed(rec)
     stack = [s.skill for s in labels].index("stack")
     after = labels.segments[stack + 1]
     assert after.skill == "move_to" and after.extra["final_at"] - after.end < 1.0  # 0.69 s
@@ -260,9 +263,7 @@ def test_a_hand_only_recording_is_processed_in_its_own_up_direction() -> None:
     rules out an approach under way either: the rises were emitted 1.0-1.4 s after they
     ended, now 0.5-0.6 s."""
     rec = synth_cached("scenario1", 23, "realistic", 15.0).hand_only()
-    labels = replay(rec, OnlineSegmenter(_demo))
-    offline = workflow.segment(_demo(rec))
-    assert [s.skill for s in labels] == [s.skill for s in offline]
+    labels, offline = _replayed(rec)
     assert all(s.object is None for s in labels)
     assert frame_accuracy(offline, labels) >= MIN_AGREEMENT  # 0.995
     lags = _rise_lags(labels)
@@ -275,9 +276,7 @@ def test_a_hand_alone_is_not_held_for_a_hop_over_an_object() -> None:
     glide that may hop over its object, which the segmenter merges only with an object
     to pass over: the locates were emitted 1.5-6.9 s after they ended."""
     rec = synth_cached("scenario2", 23, "realistic", 12.0).hand_only()
-    labels = replay(rec, OnlineSegmenter(_demo))
-    offline = workflow.segment(_demo(rec))
-    assert [s.skill for s in labels] == [s.skill for s in offline]
+    labels, _ = _replayed(rec)
     lags = [s.extra["final_at"] - s.end for s in labels.segments[:-1] if s.skill == "locate"]
     assert len(lags) == 5 and max(lags) < 0.8, lags  # 0.56-0.68 s (0.90 without the turns)
 
