@@ -359,6 +359,25 @@ def test_a_cube_picked_up_unseen_is_taken_from_where_it_was_seen_resting() -> No
     assert np.linalg.norm(demo.p_ref_obj[gap, k] - truth, axis=1).max() < 0.03
 
 
+def test_a_cube_held_into_a_gap_keeps_its_place_in_the_hand_from_its_last_sighting() -> None:
+    """Harsh noise at 12 Hz, scenario 1 seed 108002: the fingers close on cube 1 and its
+    marker is lost from 12.14 s to 14.61 s, while the hand lifts it. Its two last sightings
+    are 1.9 cm off its rest (noise). The fill from the hand began 0.25 s after them, and the
+    smoothed track between bent towards where the cube is seen next, 16 cm up: the resting
+    cube went 2 cm up and back before the hand moved, read as a push of it."""
+    syn = synthesize("scenario1", seed=108002, noise="harsh", hand_rate_hz=12)
+    stamps = syn.recording.frame_t[:, 1]
+    assert not np.any((stamps > 12.2) & (stamps < 14.6))  # lost from before the lift
+    demo = process(syn.recording).demonstration
+    k, kt = demo.object_index(1), list(syn.truth.object_ids).index(1)
+    grasp = (demo.t > 11.5) & (demo.t < 13.2)  # at rest in the closing fingers
+    truth = np.stack(
+        [np.interp(demo.t[grasp], syn.truth.t, syn.truth.p_ref_obj[:, kt, c]) for c in range(3)],
+        axis=1,
+    )
+    assert np.linalg.norm(demo.p_ref_obj[grasp, k] - truth, axis=1).max() < GAP_FILL_M
+
+
 def test_a_cube_lost_in_the_air_and_seen_again_in_the_air_was_carried_across() -> None:
     """Harsh noise at 4 Hz, seed 3088000 of the unseen-recordings bench: cube 6's marker is
     lost 1.7 s while the hand carries it 25 cm, seen rising with the hand before and

@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.geometry import (
+    invert_transform,
     pq_from_transform,
     quat_from_matrix,
     transform_from_pq,
@@ -336,7 +337,9 @@ def _fill_moving_span(
             if level is not None:  # never below the lowest it is seen (on the table)
                 low = poses[:, 2, 3] < level - FLOOR_TOL_M
                 poses[low, 2, 3] = level
-            g0, g1, poses, carried = _rest_to_the_observations(t_in, grid, g0, g1, poses, carried)
+            g0, g1, poses, carried = _to_the_observations(
+                t_in, grid, T_tcp, (a, b), (g0, g1), poses, carried
+            )
             p_out[g0:g1] = poses[:, :3, 3]
             q_out[g0:g1] = quat_from_matrix(poses[:, :3, :3])
             source[g0:g1] = np.where(carried, SOURCE_HAND, SOURCE_RESTING)
@@ -351,28 +354,45 @@ def _fill_moving_span(
             source[g0:g1] = SOURCE_MISSING
 
 
-def _rest_to_the_observations(
+def _to_the_observations(
     t_in: FloatArray,
     grid: FloatArray,
-    g0: int,
-    g1: int,
+    T_tcp: FloatArray,
+    span: tuple[int, int],
+    gap: tuple[int, int],
     poses: FloatArray,
     carried: NDArray[np.bool_],
 ) -> tuple[int, int, FloatArray, NDArray[np.bool_]]:
-    """A gap's fill ``poses`` (n, 4, 4) over ``[g0, g1)`` that starts (ends) with the object
-    resting, held from just after the last observation before the gap (up to the first
-    after it): next to a long gap the smoothed fit already bends towards where the object
-    is seen next (harsh noise: 3.7 cm off 0.23 s after the last observation). Returns the
-    widened range, its poses and where they are hand-carried."""
+    """A gap's fill ``poses`` (n, 4, 4) over ``gap`` (grid indices ``[g0, g1)``) widened to
+    just after the last observation before the gap (up to the first after it): next to a
+    long gap the smoothed fit already bends towards where the object is seen next (harsh
+    noise: 3.7 cm off 0.23 s after the last observation; a held cube lifted 1.5 cm and back
+    while the fingers closed on it, read as a push). An end where the object rests keeps its
+    pose there; one where the hand carries it keeps its pose in the hand (``T_tcp``
+    (T, 4, 4)), within the moving ``span`` (``[a, b)``: before it, the hand may be far from
+    the object). Returns the widened range, its poses and where they are hand-carried."""
+    (a, b), (g0, g1) = span, gap
     before, after = t_in[t_in < grid[g0]], t_in[t_in > grid[g1 - 1]]
-    lo = int(np.searchsorted(grid, before.max(), "right")) if before.size and not carried[0] else g0
-    hi = int(np.searchsorted(grid, after.min())) if after.size and not carried[-1] else g1
+    lo = int(np.searchsorted(grid, before.max(), "right")) if before.size else g0
+    hi = int(np.searchsorted(grid, after.min())) if after.size else g1
     lo, hi = min(lo, g0), max(hi, g1)
-    poses = np.concatenate(
-        [np.repeat(poses[:1], g0 - lo, axis=0), poses, np.repeat(poses[-1:], hi - g1, axis=0)]
-    )
-    carried = np.concatenate([np.zeros(g0 - lo, bool), carried, np.zeros(hi - g1, bool)])
+    if carried[0]:
+        lo = max(lo, min(a, g0))
+    if carried[-1]:
+        hi = min(hi, max(b, g1))
+    head = _kept(poses[0], T_tcp[g0], T_tcp[lo:g0], bool(carried[0]))
+    tail = _kept(poses[-1], T_tcp[g1 - 1], T_tcp[g1:hi], bool(carried[-1]))
+    poses = np.concatenate([head, poses, tail])
+    carried = np.concatenate([np.full(g0 - lo, carried[0]), carried, np.full(hi - g1, carried[-1])])
     return lo, hi, poses, carried
+
+
+def _kept(pose: FloatArray, T_at: FloatArray, T_tcp: FloatArray, in_hand: bool) -> FloatArray:
+    """``pose`` (4, 4) kept over the TCP poses ``T_tcp`` (n, 4, 4): where it is, or, held,
+    where the hand takes it (its pose relative to the TCP pose ``T_at`` kept)."""
+    if not in_hand:
+        return np.repeat(pose[None], len(T_tcp), axis=0)
+    return T_tcp @ (invert_transform(T_at) @ pose)
 
 
 #: The lowest an object is seen [m, the quantile FLOOR_QUANTILE of its observed heights]
