@@ -339,6 +339,17 @@ def test_a_cube_lost_while_carried_is_carried_on_through_a_wobble_of_the_fingers
     assert _final_error(syn, 4) < 0.02
 
 
+def test_a_cube_lost_as_the_hand_comes_down_on_it_is_carried_once_the_fingers_close() -> None:
+    """Harsh noise at 8 Hz, scenario 1 seed 110001: cube 1's marker is lost at 6.03 s as the
+    hand comes down on it, before the fingers close, and never seen again; the hand picks
+    it up and stacks it. The fingers were open where the gap began, so nothing said it was
+    lifted: it stayed on the table, the pick up read as a locate and the stack as a push of
+    the cube beneath."""
+    syn = synthesize("scenario1", seed=110001, noise="harsh", hand_rate_hz=8)
+    assert np.nanmax(syn.recording.frame_t[:, 1]) < 6.1 < syn.truth.t[-1] - 3.5
+    assert _final_error(syn, 1) < 0.02
+
+
 def test_a_cube_picked_up_unseen_is_taken_from_where_it_was_seen_resting() -> None:
     """Harsh noise at 30 Hz, seed 2991001 of the unseen-recordings bench: cube 2's marker is
     lost for 2.3 s while the hand comes down, grasps and lifts it. The smoothed track beside

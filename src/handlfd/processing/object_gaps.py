@@ -124,10 +124,19 @@ def fill_gap(
     )
     if to_edge is not None:
         return to_edge
-    picked = picked_as_lost(t_in, grid, T_tcp, g0, g1, before, aperture)
+    resting = _pose_before(p_cur, q_cur, g0)
+    picked = picked_as_lost(t_in, grid, T_tcp, g0, g1, before, aperture, resting)
     if picked is not None:
         return picked
     return _edge_gap(t_in, p_in, q_in, grid, g0, g1)
+
+
+def _pose_before(p_cur: FloatArray, q_cur: FloatArray, g0: int) -> FloatArray | None:
+    """The object's pose (4, 4) in the track so far just before grid index ``g0``; None
+    where that is not known."""
+    if g0 == 0 or not (np.isfinite(p_cur[g0 - 1]).all() and np.isfinite(q_cur[g0 - 1]).all()):
+        return None
+    return transform_from_pq(p_cur[g0 - 1], q_cur[g0 - 1])
 
 
 def _grasp_like(T_rel: FloatArray | None) -> bool:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from handlfd.geometry import invert_transform
 from handlfd.processing.running import median, quantile
 
 FloatArray = NDArray[np.float64]
@@ -82,6 +83,7 @@ def picked_as_lost(
     g1: int,
     before: FloatArray | None,
     aperture: FloatArray | None,
+    resting: FloatArray | None = None,
 ) -> Poses | None:
     """A gap to the recording's end that starts as the hand picks the object up: the TCP
     round it (within :data:`HELD_WITHIN_M`), the fingers closed on it (narrowed by
@@ -94,7 +96,11 @@ def picked_as_lost(
     A marker lost as its cube leaves the table (harsh noise, scenario 1 at 24 Hz, seed 82004:
     seen rising 1 cm, never again; it stayed on the table while the hand stacked it). A hand
     that lets a cube go and rises from it opened the fingers first; one that pushes it is
-    beside it, not round it."""
+    beside it, not round it.
+
+    When the fingers close only inside the gap (the marker lost as the hand came down on
+    it), :func:`_closed_in_gap` reads the grasp there, given the object's pose ``resting``
+    (4, 4) just before the gap."""
     if g1 != grid.size or g0 == 0 or aperture is None or before is None:
         return None
     if float(np.linalg.norm(before[:2, 3])) >= HELD_WITHIN_M or abs(before[2, 3]) >= HELD_WITHIN_M:
@@ -114,8 +120,10 @@ def picked_as_lost(
     # has opened them wider than it held it), and wider before.
     closed = float(np.nanmin(since))
     narrowest = int(np.nanargmin(grip))
-    if closed <= EMPTY_GRIP_M or closed > float(grip[narrowest]) + GRIP_NOISE_M:
+    if closed > float(grip[narrowest]) + GRIP_NOISE_M:
         return None
+    if closed <= EMPTY_GRIP_M or closed >= float(np.nanmax(grip)) - GRIP_CHANGE_M:
+        return _closed_in_gap(grid, T_tcp, g0, last, resting, aperture)
     if not np.isfinite(grip[: narrowest + 1]).any():
         return None
     wide = float(np.nanmax(grip[: narrowest + 1]))  # open, before they closed on it
@@ -140,3 +148,56 @@ def released(aperture: FloatArray, closed: float, wide: float) -> int | None:
     held = np.minimum(np.minimum.accumulate(np.where(np.isfinite(gap), gap, np.inf)), closed)
     opened = np.flatnonzero(gap > np.maximum(held + GRIP_CHANGE_M, 0.5 * (held + wide)))
     return int(opened[0]) if opened.size else None
+
+
+def _closed_in_gap(
+    grid: FloatArray,
+    T_tcp: FloatArray,
+    g0: int,
+    last: int,
+    resting: FloatArray | None,
+    aperture: FloatArray,
+) -> Poses | None:
+    """:func:`picked_as_lost` where the fingers were still open as the gap began (grid
+    index ``g0``; ``last``: the object's last sight): they close on the object inside the
+    gap, the TCP round it there (as :func:`picked_as_lost` checks it at the gap's start),
+    before the hand lifts :data:`PICKED_LIFT_M`. It rests at ``resting`` until they are
+    closed, then keeps its pose in the hand until they open. Harsh 8 Hz, scenario 1 seed
+    110001: cube 1's marker lost as the hand came down on it, to the end; it stayed on the
+    table while the hand stacked it, and the pick up read as a locate."""
+    if resting is None:
+        return None
+    z = T_tcp[g0:, 2, 3] - T_tcp[last, 2, 3]
+    up = np.flatnonzero(z >= PICKED_LIFT_M)
+    if not up.size or up[0] == 0:
+        return None
+    lift = g0 + int(up[0])
+    shut = aperture[g0:lift]
+    if not np.isfinite(shut).any():
+        return None
+    grasp = g0 + int(np.nanargmin(shut))
+    closed = float(aperture[grasp])
+    dt = float(grid[1] - grid[0])
+    wide = float(np.nanmax(aperture[max(0, last - int(round(GRIP_CLOSED_S / dt))) : grasp + 1]))
+    if closed <= EMPTY_GRIP_M or wide - closed < GRIP_CHANGE_M:
+        return None
+    in_hand = invert_transform(T_tcp[grasp]) @ resting
+    if not _round_it(in_hand):
+        return None
+    opened = released(aperture[grasp:], closed, wide)
+    n = grid.size - g0
+    k = grasp - g0 + (opened if opened is not None else grid.size - grasp - 1)
+    poses = T_tcp[g0:] @ in_hand
+    carried = (np.arange(n) >= grasp - g0) & (np.arange(n) <= k)
+    poses[: grasp - g0] = resting
+    poses[k + 1 :] = poses[k]
+    return poses, carried
+
+
+def _round_it(in_hand: FloatArray) -> bool:
+    """Whether an object's pose in the TCP frame (4, 4) is one of a hand round it: within
+    :data:`HELD_WITHIN_M` of the TCP, and not :data:`ABOVE_TOP_M` above its top face."""
+    p = in_hand[:3, 3]
+    return bool(
+        np.linalg.norm(p[:2]) < HELD_WITHIN_M and abs(p[2]) < HELD_WITHIN_M and p[2] < ABOVE_TOP_M
+    )
