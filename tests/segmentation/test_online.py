@@ -174,6 +174,22 @@ def test_cuts_held_by_the_processing_are_looked_at_once_it_is_done(
         assert b.extra["final_at"] <= a.extra["final_at"] + 0.3, (a, b)
 
 
+def test_a_rise_before_a_lost_marker_is_not_held_for_the_approach_after_it() -> None:
+    """Harsh noise at 15 Hz, scenario 4 seed 302: the hand rises from the first push (a
+    move_to ending at 6.5 s), then comes down to pick cube 6 up, whose marker is lost from
+    8.0 s to 11.5 s. The move_to waited for the pick up after it to lie before the gap, so
+    for cube 6 to be seen again: emitted 5.5 s after it ended. A rise's skill follows from
+    the segment before it and its end from the TCP's climb; no filling of the gap moves
+    them."""
+    rec = synth_cached("scenario4", 302, "harsh", 15.0).recording
+    stamps = rec.frame_t[:, 6]
+    assert not np.any((stamps > 8.1) & (stamps < 11.4))  # lost while the hand takes it
+    labels, offline = _replayed(rec)
+    assert frame_accuracy(offline, labels) >= MIN_AGREEMENT
+    rise = next(s for s in labels if s.skill == "move_to" and 6.0 < s.end < 7.0)
+    assert rise.extra["final_at"] < 11.4
+
+
 def _replayed(rec):  # type: ignore[no-untyped-def]
     """The recording replayed online (default settings) and segmented offline, after
     checking that both give the same skills and objects."""

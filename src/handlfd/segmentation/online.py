@@ -18,7 +18,9 @@ A segment of an update is final, and emitted, when the cut that ends it
   what follows it),
 - lies, with the segment after it (whose skill the grammar ties to its own), before every
   stretch the processing may still rewrite: an object's marker lost near the hand (the
-  gap is filled from what follows it: carried, pushed or left there), or the hand lost,
+  gap is filled from what follows it: carried, pushed or left there), or the hand lost
+  (a rise followed by an approach need not wait for the approach: its skill follows from
+  the emitted segment before it, its end from the TCP's climb; for a marker's gap only),
 - does not end a glide (a locate, or a push whose cube never slides) followed by a short
   move_to that the segmenter may still merge with a glide after it (a hop over the object
   in the middle of one glide), nor an approach followed by the window's last segment,
@@ -456,7 +458,7 @@ class OnlineSegmenter:
             nxt = found[n + 1]
             # The segment's skill depends on the next one's (the grammar): that one, too,
             # must lie before what the processing may still rewrite.
-            if nxt.end > self._horizon:
+            if nxt.end > self._horizon and not self._rise_clear(seg, nxt):
                 return out, "processing"
             if _may_be_a_hop(found, self._glides, n):
                 return out, None
@@ -476,6 +478,18 @@ class OnlineSegmenter:
                 return out, self.now + self.confirm_s
             out.append(seg)
         return out, None
+
+    def _rise_clear(self, seg: Segment, nxt: Segment) -> bool:
+        """Whether ``seg``, a rise followed by an approach ``nxt``, ends before what the
+        processing may still rewrite, a marker's gap (not the hand's): the rise's skill and
+        object follow from the emitted segment before it and its end from the TCP's climb,
+        which no filling of the gap moves."""
+        return (
+            self._blocked_by != -1
+            and seg.end <= self._horizon
+            and self._rises(seg)
+            and not self._rises(nxt)
+        )
 
     def _rises(self, seg: Segment) -> bool:
         return self.skill_config.skills[str(seg.skill)].rises
