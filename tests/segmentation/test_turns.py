@@ -86,3 +86,26 @@ def test_a_new_frame_starts_afresh() -> None:
     for ti in t + 1.0:
         watch.add(float(ti), _keypoints(0.0, np.array([0.0, 0.0, 1.0])))
     assert watch.turns == []
+
+
+def test_a_frame_estimated_anew_at_every_update_keeps_the_climb() -> None:
+    """Each update estimates the reference frame anew, its up direction a few tenths of a
+    degree off the last (harsh noise). Started afresh at each, the watch lost every climb
+    under way; it still sees the climb start and stop with a new frame every 0.3 s."""
+    t = np.arange(0.0, 4.5, 1.0 / RATE_HZ)
+    rng = np.random.default_rng(5)
+    watch = TurnWatch()
+    for i, (ti, h) in enumerate(zip(t, _heights(t), strict=True)):
+        if i % 9 == 0:  # an update: the frame tilted 0.3 degrees about a random axis
+            axis = rng.normal(size=3)
+            axis /= np.linalg.norm(axis)
+            a = np.radians(0.3)
+            K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+            T = np.eye(4)
+            T[:3, :3] = np.eye(3) + np.sin(a) * K + (1 - np.cos(a)) * K @ K
+            watch.frame(T)
+        watch.add(float(ti), _keypoints(float(h), np.array([0.0, 0.0, 1.0])))
+    assert len(watch.turns) == 2, watch.turns
+    start, stop = watch.turns
+    assert 1.2 < start < 1.4
+    assert 2.15 < stop < 2.3

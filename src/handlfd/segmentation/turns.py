@@ -11,6 +11,13 @@ last :data:`MEDIAN_OF` samples, so that one wild keypoint is no turn.
 
 It only says when to look: the segmenter's cuts are the segmenter's, from the processed
 window; a turn that is noise costs one update that finds nothing.
+
+The up direction is each update's estimate of the reference frame, a little different
+every time (harsh noise: by 0.1-0.3 degrees). The watch keeps the TCP's points, not their
+heights, and measures them along the newest up direction; only one more than
+:data:`NEW_FRAME_DEG` off starts it afresh. (Started afresh at every update, it lost each
+climb under way: harsh 10 Hz scenario 1 seed 301 saw no turn in its first 6 s, and a
+move_with was emitted 2.1 s after it ended, at the clock's next tick.)
 """
 
 from __future__ import annotations
@@ -26,6 +33,9 @@ FloatArray = NDArray[np.float64]
 
 #: The watched height is the median of this many samples' heights.
 MEDIAN_OF = 3
+#: An up direction this far [deg] from the last one is another frame: the watch starts
+#: afresh (heights along it do not compare with the old ones).
+NEW_FRAME_DEG = 5.0
 
 
 class TurnWatch:
@@ -46,21 +56,24 @@ class TurnWatch:
     def __init__(self, lift_m: float = 0.015, drop_m: float = 0.01, still_s: float = 0.2) -> None:
         self.lift_m, self.drop_m, self.still_s = lift_m, drop_m, still_s
         self._up: FloatArray | None = None  # the reference frame's z axis in the camera frame
-        self._recent: deque[float] = deque(maxlen=MEDIAN_OF)
+        self._recent: deque[FloatArray] = deque(maxlen=MEDIAN_OF)  # TCP points, camera frame
         self._climbing = False
-        self._extreme = np.nan  # the lowest (highest while climbing) height since the turn
+        # Where the height was lowest (highest while climbing) since the turn, and when.
+        self._extreme: FloatArray | None = None
         self._extreme_t = np.nan
         self.turns: list[float] = []  # the times [s] of the turns so far
 
     def frame(self, T_ref_cam: FloatArray) -> None:
         """The reference frame (the camera's pose in it): heights are along its z axis.
-        A new frame starts the watch afresh (heights in the old one do not compare)."""
+        One whose up direction is more than :data:`NEW_FRAME_DEG` off the last starts the
+        watch afresh (heights along it do not compare with the old ones)."""
         up = np.asarray(T_ref_cam, dtype=np.float64)[2, :3]
-        if self._up is not None and np.allclose(up, self._up, atol=1e-3):
-            return
+        up = up / np.linalg.norm(up)
+        turned = self._up is None or float(up @ self._up) < np.cos(np.radians(NEW_FRAME_DEG))
         self._up = up
-        self._recent.clear()
-        self._extreme = np.nan
+        if turned:
+            self._recent.clear()
+            self._extreme = None
 
     def add(self, t: float, keypoints: FloatArray) -> bool:
         """One hand sample ((21, 3) keypoints in the camera frame, NaN where not
@@ -70,23 +83,26 @@ class TurnWatch:
         tcp = keypoints[fmt.TCP_KEYPOINTS]
         if not np.isfinite(tcp).all():
             return False
-        self._recent.append(float(self._up @ tcp.mean(axis=0)))
-        h = float(np.median(self._recent))
-        if not np.isfinite(self._extreme):
-            self._extreme, self._extreme_t = h, t
+        self._recent.append(tcp.mean(axis=0))
+        heights = [float(self._up @ p) for p in self._recent]
+        i = int(np.argsort(heights)[(len(heights) - 1) // 2])  # the median's (lower) point
+        h, p = heights[i], self._recent[i]
+        if self._extreme is None:
+            self._extreme, self._extreme_t = p, t
             return False
+        extreme = float(self._up @ self._extreme)
         if self._climbing:
-            if h > self._extreme:
-                self._extreme, self._extreme_t = h, t
+            if h > extreme:
+                self._extreme, self._extreme_t = p, t
                 return False
-            turned = h <= self._extreme - self.drop_m or t - self._extreme_t >= self.still_s
+            turned = h <= extreme - self.drop_m or t - self._extreme_t >= self.still_s
         else:
-            if h < self._extreme:
-                self._extreme, self._extreme_t = h, t
+            if h < extreme:
+                self._extreme, self._extreme_t = p, t
                 return False
-            turned = h >= self._extreme + self.lift_m
+            turned = h >= extreme + self.lift_m
         if turned:
             self._climbing = not self._climbing
-            self._extreme, self._extreme_t = h, t
+            self._extreme, self._extreme_t = p, t
             self.turns.append(t)
         return turned
