@@ -233,9 +233,14 @@ def _score_segments(
         if not gate.any() or not skills:
             continue
         bounds = idx[pairs_arr[gate]]  # (G, 2) first and last sample of each segment
-        lls = _template_loglik(X, bounds, templates, skills, config)  # (S', G, K, F)
-        # With an open end, a last segment may be the skill's first part only.
+        # With an open end, a last segment may be the skill's first part only: one shorter
+        # than every skill's mean is scored against their first parts only (below).
         under_way = config.open_end & (pairs_arr[gate, 1] == idx.size - 1)
+        shortest = min(templates.skills_[s].duration_mean_s for s in skills)
+        whole = ~(under_way & (gates.durations[gate] < shortest)) | config.dtw
+        lls = np.full((len(skills), *bounds.shape[:1], *X.shape[1:]), np.nan)  # (S', G, K, F)
+        if whole.any():
+            lls[:, whole] = _template_loglik(X, bounds[whole], templates, skills, config)
         for skill, ll in zip(skills, lls, strict=True):
             w = np.asarray(skill_config.feature_weights(skill)) * present
             tpl = templates.skills_[skill]
