@@ -302,6 +302,18 @@ def test_a_hop_and_the_rise_after_the_glide_behind_it_are_not_one_rise() -> None
     assert rise.skill == "move_to" and not rise.unknown
 
 
+def test_a_hand_held_up_at_the_recording_s_end_ends_the_last_rise() -> None:
+    """Unseen-recordings bench, harsh noise at 15 Hz, seed 4200300: the recording ends 0.4 s
+    after the last move_to's climb, the hand 1.0 cm below its top, 20 cm from any cube.
+    Held "still up there" only within 1 cm, the move_to was cut at the climb's end and the
+    rest read as a 0.4 s push of a cube that never slid. Up to the end, a last rise may come
+    down as far as any rise may."""
+    syn = synth_cached("scenario4", 4200300, "harsh", 15.0)
+    labels = segment_demonstration(process(syn.recording).demonstration)
+    assert [s.skill for s in labels.segments] == [s.skill for s in syn.labels.segments]
+    assert labels.segments[-1].skill == "move_to"
+
+
 def test_a_pick_up_that_pauses_on_its_cube_is_no_touch() -> None:
     """Harsh noise at 12 Hz, seed 52002: the hand comes down on cube 6 and rests on it for
     2.5 s before it closes the fingers; the aperture's noise read the pause as the fingers
