@@ -103,9 +103,7 @@ def picked_as_lost(
     (4, 4) just before the gap."""
     if g1 != grid.size or g0 == 0 or aperture is None or before is None:
         return None
-    if float(np.linalg.norm(before[:2, 3])) >= HELD_WITHIN_M or abs(before[2, 3]) >= HELD_WITHIN_M:
-        return None
-    if before[2, 3] >= ABOVE_TOP_M:  # round the cube stacked on it, not this one
+    if not _round_it(before):  # beside it (a push), or round the cube stacked on it
         return None
     dt = float(grid[1] - grid[0])
     seen_before = t_in[t_in <= grid[g0]]
