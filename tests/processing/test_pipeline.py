@@ -287,6 +287,11 @@ def _with_long_dropouts(scenario: str, seed: int):  # type: ignore[no-untyped-de
     return synthesize(scenario, seed=seed, noise=noise, hand_rate_hz=15)
 
 
+def _truth_at(syn, kt: int, t: np.ndarray) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """The true positions (n, 3) of the truth's object ``kt`` (its index) at times ``t``."""
+    return np.stack([np.interp(t, syn.truth.t, syn.truth.p_ref_obj[:, kt, c]) for c in range(3)], 1)
+
+
 def _final_error(syn, marker: int) -> float:  # type: ignore[no-untyped-def]
     demo = process(syn.recording).demonstration
     k, kt = demo.object_index(marker), list(syn.truth.object_ids).index(marker)
@@ -363,10 +368,7 @@ def test_a_cube_picked_up_unseen_is_taken_from_where_it_was_seen_resting() -> No
     k, kt = demo.object_index(2), list(syn.truth.object_ids).index(2)
     assert np.all(np.isfinite(demo.p_ref_obj[:, k]))
     gap = (demo.t > 1.3) & (demo.t < 3.4)
-    truth = np.stack(
-        [np.interp(demo.t[gap], syn.truth.t, syn.truth.p_ref_obj[:, kt, c]) for c in range(3)],
-        axis=1,
-    )
+    truth = _truth_at(syn, kt, demo.t[gap])
     assert np.linalg.norm(demo.p_ref_obj[gap, k] - truth, axis=1).max() < 0.03
 
 
@@ -382,10 +384,7 @@ def test_a_cube_held_into_a_gap_keeps_its_place_in_the_hand_from_its_last_sighti
     demo = process(syn.recording).demonstration
     k, kt = demo.object_index(1), list(syn.truth.object_ids).index(1)
     grasp = (demo.t > 11.5) & (demo.t < 13.2)  # at rest in the closing fingers
-    truth = np.stack(
-        [np.interp(demo.t[grasp], syn.truth.t, syn.truth.p_ref_obj[:, kt, c]) for c in range(3)],
-        axis=1,
-    )
+    truth = _truth_at(syn, kt, demo.t[grasp])
     assert np.linalg.norm(demo.p_ref_obj[grasp, k] - truth, axis=1).max() < GAP_FILL_M
 
 
@@ -401,10 +400,7 @@ def test_a_cube_lost_in_the_air_and_seen_again_in_the_air_was_carried_across() -
     demo = process(syn.recording).demonstration
     k, kt = demo.object_index(6), list(syn.truth.object_ids).index(6)
     gap = (demo.t > 3.9) & (demo.t < 5.0)  # inside the gap in the grid
-    truth = np.stack(
-        [np.interp(demo.t[gap], syn.truth.t, syn.truth.p_ref_obj[:, kt, c]) for c in range(3)],
-        axis=1,
-    )
+    truth = _truth_at(syn, kt, demo.t[gap])
     assert np.linalg.norm(demo.p_ref_obj[gap, k] - truth, axis=1).max() < 0.04
     assert (demo.obj_source[gap, k] == SOURCE_HAND).all()
 
@@ -449,10 +445,7 @@ def test_a_cube_lost_while_being_pushed_follows_the_hand_until_seen_again() -> N
     assert not np.any((stamps > 25.75) & (stamps < 28.25))  # the marker is not seen
     gap = (demo.t > 25.8) & (demo.t < 28.2)
     assert np.all(np.isfinite(demo.p_ref_obj[gap, k]))
-    truth = np.stack(
-        [np.interp(demo.t[gap], syn.truth.t, syn.truth.p_ref_obj[:, kt, c]) for c in range(3)],
-        axis=1,
-    )
+    truth = _truth_at(syn, kt, demo.t[gap])
     err = np.linalg.norm(demo.p_ref_obj[gap, k, :2] - truth[:, :2], axis=1)
     assert np.median(err) < 0.02 and err.max() < 0.04, err
     moving = np.linalg.norm(np.gradient(truth[:, :2], demo.t[gap], axis=0), axis=1) > 0.01
