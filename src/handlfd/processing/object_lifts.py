@@ -110,7 +110,8 @@ def picked_as_lost(
     if not seen_before.size:
         return None
     last = int(np.clip(np.searchsorted(grid, seen_before.max()), 0, g0 - 1))
-    grip = aperture[max(0, last - int(round(GRIP_CLOSED_S / dt))) : g0]
+    grip_from = max(0, last - int(round(GRIP_CLOSED_S / dt)))  # GRIP_CLOSED_S before
+    grip = aperture[grip_from:g0]
     since = aperture[last:g0]  # from its last sight to the gap
     if not (np.isfinite(grip).any() and np.isfinite(since).any()):
         return None
@@ -121,7 +122,7 @@ def picked_as_lost(
     if closed > float(grip[narrowest]) + GRIP_NOISE_M:
         return None
     if closed <= EMPTY_GRIP_M or closed >= float(np.nanmax(grip)) - GRIP_CHANGE_M:
-        return _closed_in_gap(grid, T_tcp, g0, last, resting, aperture)
+        return _closed_in_gap(T_tcp, g0, (grip_from, last), resting, aperture)
     if not np.isfinite(grip[: narrowest + 1]).any():
         return None
     wide = float(np.nanmax(grip[: narrowest + 1]))  # open, before they closed on it
@@ -149,22 +150,23 @@ def released(aperture: FloatArray, closed: float, wide: float) -> int | None:
 
 
 def _closed_in_gap(
-    grid: FloatArray,
     T_tcp: FloatArray,
     g0: int,
-    last: int,
+    seen: tuple[int, int],
     resting: FloatArray | None,
     aperture: FloatArray,
 ) -> Poses | None:
     """:func:`picked_as_lost` where the fingers were still open as the gap began (grid
-    index ``g0``; ``last``: the object's last sight): they close on the object inside the
-    gap, the TCP round it there (as :func:`picked_as_lost` checks it at the gap's start),
-    before the hand lifts :data:`PICKED_LIFT_M`. It rests at ``resting`` until they are
+    index ``g0``; ``seen``: :data:`GRIP_CLOSED_S` before the object's last sight, and that
+    sight): they close on the object inside the gap, the TCP round it there (as
+    :func:`picked_as_lost` checks it at the gap's start), before the hand lifts
+    :data:`PICKED_LIFT_M`. It rests at ``resting`` until they are
     closed, then keeps its pose in the hand until they open. Harsh 8 Hz, scenario 1 seed
     110001: cube 1's marker lost as the hand came down on it, to the end; it stayed on the
     table while the hand stacked it, and the pick up read as a locate."""
     if resting is None:
         return None
+    grip_from, last = seen
     z = T_tcp[g0:, 2, 3] - T_tcp[last, 2, 3]
     up = np.flatnonzero(z >= PICKED_LIFT_M)
     if not up.size or up[0] == 0:
@@ -175,16 +177,15 @@ def _closed_in_gap(
         return None
     grasp = g0 + int(np.nanargmin(shut))
     closed = float(aperture[grasp])
-    dt = float(grid[1] - grid[0])
-    wide = float(np.nanmax(aperture[max(0, last - int(round(GRIP_CLOSED_S / dt))) : grasp + 1]))
+    wide = float(np.nanmax(aperture[grip_from : grasp + 1]))
     if closed <= EMPTY_GRIP_M or wide - closed < GRIP_CHANGE_M:
         return None
     in_hand = invert_transform(T_tcp[grasp]) @ resting
     if not _round_it(in_hand):
         return None
     opened = released(aperture[grasp:], closed, wide)
-    n = grid.size - g0
-    k = grasp - g0 + (opened if opened is not None else grid.size - grasp - 1)
+    n = T_tcp.shape[0] - g0
+    k = grasp - g0 + (opened if opened is not None else n - (grasp - g0) - 1)
     poses = T_tcp[g0:] @ in_hand
     carried = (np.arange(n) >= grasp - g0) & (np.arange(n) <= k)
     poses[: grasp - g0] = resting

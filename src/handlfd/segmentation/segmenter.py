@@ -247,7 +247,7 @@ def _score_segments(
         under_way = config.open_end & (pairs_arr[gate, 1] == idx.size - 1)
         shortest = min(templates.skills_[s].duration_mean_s for s in skills)
         whole = ~(under_way & (gates.durations[gate] < shortest)) | config.dtw
-        lls = np.full((len(skills), *bounds.shape[:1], *X.shape[1:]), np.nan)  # (S', G, K, F)
+        lls = np.full((len(skills), len(bounds), *X.shape[1:]), np.nan)  # (S', G, K, F)
         if whole.any():
             lls[:, whole] = _template_loglik(X, bounds[whole], templates, skills, config)
         for skill, ll in zip(skills, lls, strict=True):
