@@ -109,3 +109,24 @@ def test_a_frame_estimated_anew_at_every_update_keeps_the_climb() -> None:
     start, stop = watch.turns
     assert 1.2 < start < 1.4
     assert 2.15 < stop < 2.3
+
+
+def test_a_climb_under_harsh_noise_turns_as_often_as_a_clean_one() -> None:
+    """9 mm of noise on the raw TCP height (harsh noise): a fixed 1 cm drop ended climbs
+    that went on and a 1.5 cm lift started ones that never came, each turn an update or
+    three that found nothing. The distances grow with the noise the watch measures; the
+    climb still turns where it starts and stops, within a few samples."""
+    t = np.arange(0.0, 4.5, 1.0 / RATE_HZ)
+    up = np.array([0.0, 0.0, 1.0])
+    starts, stops, counts = [], [], []
+    for seed in range(10):
+        noise = 0.009 * np.random.default_rng(seed).standard_normal(t.size)
+        watch = _watch(_heights(t) + noise, t, up, np.eye(4))
+        counts.append(len(watch.turns))
+        if len(watch.turns) == 2:
+            starts.append(watch.turns[0])
+            stops.append(watch.turns[1])
+    assert sum(c == 2 for c in counts) >= 8, counts
+    assert max(counts) <= 4, counts
+    assert 1.2 < np.median(starts) < 1.5
+    assert 2.1 < np.median(stops) < 2.5

@@ -7,7 +7,12 @@ follows the raw TCP height (the mean of the TCP's keypoints, along the table's u
 direction) causally, at no cost worth counting, and says when it turned: it climbed
 ``lift_m`` above its lowest point since the last turn, or, while climbing, fell ``drop_m``
 below its highest or made no new height for ``still_s``. Its height is the median of the
-last :data:`MEDIAN_OF` samples, so that one wild keypoint is no turn.
+last :data:`MEDIAN_OF` samples, so that one wild keypoint is no turn. Under more noise
+than the default distances allow for, they grow with it: the height's noise is estimated
+from the last :data:`NOISE_OF` samples (their second differences), and a climb must
+start :data:`LIFT_SIGMAS` of it above the lowest, stop :data:`DROP_SIGMAS` below the
+highest (harsh noise, 9-11 mm on a raw TCP height: 2.5 times as many turns as cuts,
+each an update or three that found nothing; 1.3-1.5 times with the distances grown).
 
 It only says when to look: the segmenter's cuts are the segmenter's, from the processed
 window; a turn that is noise costs one update that finds nothing.
@@ -36,6 +41,15 @@ MEDIAN_OF = 3
 #: An up direction this far [deg] from the last one is another frame: the watch starts
 #: afresh (heights along it do not compare with the old ones).
 NEW_FRAME_DEG = 5.0
+#: The height's noise is estimated from the last NOISE_OF samples' raw heights, kept
+#: from the first sample on (before the frame is known: heights along the newest up
+#: direction); the watch sees no turn before it has NOISE_MIN of them.
+NOISE_OF, NOISE_MIN = 60, 9
+#: A climb starts this many times the watched height's noise above its lowest point, and
+#: stops this many below its highest, if that is more than ``lift_m`` and ``drop_m``.
+LIFT_SIGMAS, DROP_SIGMAS = 4.5, 3.0
+#: The noise of a median of three samples, as a share of one sample's (normal noise).
+_MEDIAN_OF_3 = 0.67
 
 
 class TurnWatch:
@@ -57,6 +71,7 @@ class TurnWatch:
         self.lift_m, self.drop_m, self.still_s = lift_m, drop_m, still_s
         self._up: FloatArray | None = None  # the reference frame's z axis in the camera frame
         self._recent: deque[FloatArray] = deque(maxlen=MEDIAN_OF)  # TCP points, camera frame
+        self._noisy: deque[FloatArray] = deque(maxlen=NOISE_OF)  # the same, for the noise
         self._climbing = False
         # Where the height was lowest (highest while climbing) since the turn, and when.
         self._extreme: FloatArray | None = None
@@ -78,12 +93,13 @@ class TurnWatch:
     def add(self, t: float, keypoints: FloatArray) -> bool:
         """One hand sample ((21, 3) keypoints in the camera frame, NaN where not
         estimated); whether the height turned with it."""
-        if self._up is None:
-            return False
         tcp = keypoints[fmt.TCP_KEYPOINTS]
         if not np.isfinite(tcp).all():
             return False
-        self._recent.append(tcp.mean(axis=0))
+        self._noisy.append(tcp.mean(axis=0))
+        if self._up is None or len(self._noisy) < NOISE_MIN:
+            return False
+        self._recent.append(self._noisy[-1])
         heights = [float(self._up @ p) for p in self._recent]
         i = int(np.argsort(heights)[(len(heights) - 1) // 2])  # the median's (lower) point
         h, p = heights[i], self._recent[i]
@@ -95,14 +111,24 @@ class TurnWatch:
             if h > extreme:
                 self._extreme, self._extreme_t = p, t
                 return False
-            turned = h <= extreme - self.drop_m or t - self._extreme_t >= self.still_s
+            drop = max(self.drop_m, DROP_SIGMAS * self._noise())
+            turned = h <= extreme - drop or t - self._extreme_t >= self.still_s
         else:
             if h < extreme:
                 self._extreme, self._extreme_t = p, t
                 return False
-            turned = h >= extreme + self.lift_m
+            turned = h >= extreme + max(self.lift_m, LIFT_SIGMAS * self._noise())
         if turned:
             self._climbing = not self._climbing
             self._extreme, self._extreme_t = p, t
             self.turns.append(t)
         return turned
+
+    def _noise(self) -> float:
+        """The watched height's noise [m]: from the median absolute second difference of
+        the last raw heights, which the hand's own motion barely moves from one sample to
+        the next."""
+        assert self._up is not None
+        h = np.asarray(self._noisy) @ self._up
+        second = h[1:-1] - 0.5 * (h[:-2] + h[2:])  # white noise: variance 1.5 sigma^2
+        return float(1.4826 * np.median(np.abs(second)) / np.sqrt(1.5) * _MEDIAN_OF_3)
