@@ -271,6 +271,31 @@ def test_a_cut_is_looked_at_again_when_its_look_ahead_has_come() -> None:
     assert after.skill == "move_to" and after.extra["final_at"] - after.end < 1.0  # 0.69 s
 
 
+def test_an_update_runs_with_one_blas_thread() -> None:
+    """Two BLAS threads doubled an update's CPU time for no gain in wall time (its matrices
+    are small): every update's processing and segmentation run with one, whatever the
+    process was given, which it has again afterwards."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def blas_threads() -> set[int]:
+        return {i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+
+    seen: list[set[int]] = []
+
+    def process(rec):  # type: ignore[no-untyped-def]
+        seen.append(blas_threads())
+        return _demo(rec)
+
+    rec = synth_cached("pick_up@A,place", 21, "realistic", 8.0).recording
+    with threadpool_limits(limits=2, user_api="blas"):
+        assert blas_threads() == {2}
+        online = OnlineSegmenter(process)
+        replay(rec, online)
+        assert blas_threads() == {2}
+    assert online.updates >= 3 and len(seen) >= online.updates
+    assert all(threads == {1} for threads in seen), seen
+
+
 def test_a_hand_only_recording_is_processed_in_its_own_up_direction() -> None:
     """Scenario 1 seed 23, realistic 15 Hz, every marker removed and meta.json's camera_up
     set (as the mocap importer writes it): the windows were processed without the meta,

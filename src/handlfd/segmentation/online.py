@@ -44,7 +44,8 @@ hand that holds the cuts back not seen again yet. An emitted segment never chang
 next one starts where it ends. ``finish()`` emits the rest, the last segment
 ending with the recording, the first one following the emitted ones by the grammar.
 Each emitted segment carries ``final_at``: the recording time [s] of the newest sample when
-it was emitted.
+it was emitted. An update runs with one BLAS thread: its matrices are small, and a second
+thread doubled its CPU time for no gain in wall time.
 
 The stage does not process a recording itself (processing -> mapping -> features is the
 workflow's): it takes that chain as a callable, ``process(recording) -> Demonstration``.
@@ -370,11 +371,14 @@ class OnlineSegmenter:
             window.n_hand_samples + window.marker_t.shape[0] + window.frame_t.shape[0]
         )
         self._hand_rows_then = len(self._hand.key)
+        from threadpoolctl import threadpool_limits
+
         try:
-            demo = self._process(window)
-            labels, demo = self._segment_from_cut(
-                demo, float(window.hand_t[-1]), open_end=not strict
-            )
+            with threadpool_limits(limits=1, user_api="blas"):
+                demo = self._process(window)
+                labels, demo = self._segment_from_cut(
+                    demo, float(window.hand_t[-1]), open_end=not strict
+                )
         except HandlfdError:
             if strict:
                 raise
