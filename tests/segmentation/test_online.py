@@ -259,6 +259,20 @@ def test_an_update_comes_when_the_hand_turns() -> None:
     assert np.median(lags[1]) < np.median(lags[0]) - 0.15, lags
 
 
+def test_no_look_for_a_turn_s_cut_once_every_cut_found_is_emitted() -> None:
+    """Realistic noise at 15 Hz, scenario 1 seed 23: after a turn, updates came every
+    confirm_s for TURN_LOOK_S even once the turn's cut had been found and emitted: 26
+    updates for 8 segments (3.25 a segment). Once every cut an update found is emitted, it
+    waits for the next turn (or the clock): 22, the same segments emitted as soon."""
+    rec = synth_cached("scenario1", 23, "realistic", 15.0).recording
+    online = OnlineSegmenter(_demo)
+    labels = replay(rec, online)
+    assert len(labels) == 8
+    assert online.updates <= 3 * len(labels), online.updates
+    lags = [s.extra["final_at"] - s.end for s in labels.segments[:-1]]
+    assert max(lags) < 0.9, lags  # 0.50-0.86 s
+
+
 def test_a_cut_is_looked_at_again_when_its_look_ahead_has_come() -> None:
     """Realistic noise at 4 Hz, scenario 2 seed 25: a cut is final once three hand samples
     came after it (0.75 s at 4 Hz); an update that found the cut before they had come

@@ -37,9 +37,9 @@ else holds it back (the window stays bounded).
 Updates come ``update_s`` apart, sooner (``confirm_s`` after) when a cut was found and
 needs its second look, at once when the hand's raw TCP turns (its climb starts or stops:
 where every cut lies, :class:`~handlfd.segmentation.turns.TurnWatch`) and every
-``confirm_s`` after that for :data:`TURN_LOOK_S` until one finds the cut, at once when
-what held the cuts back has come (the marker or the hand seen again, the gap's filling
-done), and never while nothing can change: no new hand sample, or the marker or the
+``confirm_s`` after that for :data:`TURN_LOOK_S` until one emits every cut it found, at
+once when what held the cuts back has come (the marker or the hand seen again, the gap's
+filling done), and never while nothing can change: no new hand sample, or the marker or the
 hand that holds the cuts back not seen again yet. An emitted segment never changes: the
 next one starts where it ends. ``finish()`` emits the rest, the last segment
 ending with the recording, the first one following the emitted ones by the grammar.
@@ -80,8 +80,8 @@ MIN_WINDOW_SAMPLES = fmt.MIN_HAND_SAMPLES + 2
 #: at a low rate).
 LOOKAHEAD_SAMPLES = 3
 #: After the hand turned (its climb started or stopped), updates come every ``confirm_s``
-#: for this long [s] until one finds a new cut: the processed TCP (smoothed, at the
-#: window's end) shows the turn a little after the raw one.
+#: for this long [s] until one emits every cut it found: the processed TCP (smoothed, at
+#: the window's end) shows the turn a little after the raw one.
 TURN_LOOK_S = 0.3
 #: A push whose cube is no faster than this [m/s] in the window may be a glide (2 cm/s
 #: offline): a resting cube's speed near the window's end is noisier (harsh 12 Hz seed
@@ -325,6 +325,8 @@ class OnlineSegmenter:
             return []
         previous, self._previous = self._previous, found
         settled, waits_for = self._settled(found, previous)
+        if settled and len(settled) == len(found) - 1:  # every cut found is emitted
+            self._looking_until = -np.inf
         new = self._emit(settled, found[len(settled)] if settled else None)
         if waits_for == "processing":  # no update before the marker or the hand is back
             blocked_by = self._blocked_by
