@@ -273,6 +273,32 @@ def test_no_look_for_a_turn_s_cut_once_every_cut_found_is_emitted() -> None:
     assert max(lags) < 0.9, lags  # 0.50-0.86 s
 
 
+def test_a_glide_held_for_a_hop_is_looked_at_once_the_hop_has_lasted_too_long() -> None:
+    """Realistic noise at 8 Hz, scenario 2 seed 26: a locate, then the move_to after it.
+    The locate is held while the move_to may still be a hop over its cube (shorter than
+    LOCATE_HOP_S, 1.5 s); the next look came at the clock's tick or the next turn, and it
+    was emitted 2.1 s after it ended. It is looked at again once the move_to has lasted
+    1.5 s."""
+    rec = synth_cached("scenario2", 26, "realistic", 8.0).recording
+    labels, _ = _replayed(rec)
+    first, after = labels.segments[:2]
+    assert (first.skill, after.skill) == ("locate", "move_to")
+    assert first.extra["final_at"] - first.end < 1.5 + 0.2  # 1.55 s
+
+
+def test_the_look_for_a_turn_s_cut_goes_on_past_an_older_cut_let_go() -> None:
+    """Clean, 12 Hz, scenario 2 seed 407: the hand stopped climbing after the move_to that
+    follows a locate, and the update at that turn emitted the locate, held until then for a
+    hop. Every cut that update found was emitted, but not the one the turn looks for: it
+    looks on, and the move_to is emitted 0.8 s after it ends (2.6 s, at the clock's next
+    tick, when the looks stopped there)."""
+    rec = synth_cached("scenario2", 407, "clean", 12.0).recording
+    labels, _ = _replayed(rec)
+    first, after = labels.segments[:2]
+    assert (first.skill, after.skill) == ("locate", "move_to")
+    assert after.extra["final_at"] - after.end < 1.0  # 0.77 s
+
+
 def test_a_cut_is_looked_at_again_when_its_look_ahead_has_come() -> None:
     """Realistic noise at 4 Hz, scenario 2 seed 25: a cut is final once three hand samples
     came after it (0.75 s at 4 Hz); an update that found the cut before they had come

@@ -65,6 +65,7 @@ from handlfd.errors import HandlfdError
 from handlfd.processing.pipeline import Demonstration
 from handlfd.recording import Labels, Recording, Segment
 from handlfd.recording import format as fmt
+from handlfd.segmentation.hops import hop_over_at, may_be_a_hop
 from handlfd.segmentation.rows import Rows, row_key
 from handlfd.segmentation.templates import Templates
 from handlfd.segmentation.turns import TurnWatch
@@ -192,6 +193,7 @@ class OnlineSegmenter:
         self._finished = False
         self._watch = TurnWatch() if turns else None  # the climb starting or stopping
         self._looking_until = -np.inf  # look every confirm_s until then [s] (a turn)
+        self._hop_over: float | None = None  # when a hop under way can be one no more [s]
 
     # -- feeding -------------------------------------------------------------------------
 
@@ -325,7 +327,7 @@ class OnlineSegmenter:
             return []
         previous, self._previous = self._previous, found
         settled, waits_for = self._settled(found, previous)
-        if settled and len(settled) == len(found) - 1:  # every cut found is emitted
+        if settled and len(settled) == len(found) - 1 and self._turn_cut_emitted(settled):
             self._looking_until = -np.inf
         new = self._emit(settled, found[len(settled)] if settled else None)
         if waits_for == "processing":  # no update before the marker or the hand is back
@@ -335,9 +337,18 @@ class OnlineSegmenter:
                 self._due = min(self._due, max(self._settles_at, self.now + 1e-6))
         elif waits_for is not None:  # look again when the next cut may be final
             self._due = min(self._due, max(waits_for, self.now + 1e-6))
-        elif self.now < self._looking_until:  # the hand turned: the cut shows soon
-            self._due = min(self._due, self.now + self.confirm_s)
+        else:
+            if self.now < self._looking_until:  # the hand turned: the cut shows soon
+                self._due = min(self._due, self.now + self.confirm_s)
+            if self._hop_over is not None:  # a hop under way is none after LOCATE_HOP_S
+                self._due = min(self._due, max(self._hop_over, self.now + 1e-6))
         return new
+
+    def _turn_cut_emitted(self, settled: list[Segment]) -> bool:
+        """Whether the last of the segments just emitted ends after the turn before the
+        hand's last one: at the cut that turn looks for, not at an older one let go now."""
+        turns = self._watch.turns if self._watch is not None else []
+        return len(turns) < 2 or settled[-1].end > turns[-2]
 
     def _update_due(self) -> bool:
         """Whether an update may find something new: it is time, there is a new hand sample
@@ -453,6 +464,7 @@ class OnlineSegmenter:
         docstring), and when the next cut may be: a time [s], "processing" once the
         processing has settled there, None when there is no cut yet."""
         out: list[Segment] = []
+        self._hop_over = None
         forced = self.now - self._pending_since() > self.max_pending_s
         for n, seg in enumerate(found[:-1]):  # the last segment's end is no cut
             old_at = max(seg.end + self.settle_s, self._hand_time_after(seg.end))
@@ -466,7 +478,9 @@ class OnlineSegmenter:
             # must lie before what the processing may still rewrite.
             if nxt.end > self._horizon and not self._rise_clear(seg, nxt):
                 return out, "processing"
-            if _may_be_a_hop(found, self._glides, n):
+            if may_be_a_hop(found, self._glides, n):
+                if n + 2 == len(found):  # the hop is under way
+                    self._hop_over = hop_over_at(nxt)
                 return out, None
             rises = self._rises(nxt)
             if not rises and not self._rises(seg) and n + 2 == len(found):
@@ -525,29 +539,6 @@ class OnlineSegmenter:
             self._emitted.append(emitted)
             new.append(emitted)
         return new
-
-
-def _may_be_a_hop(found: tuple[Segment, ...], glide: tuple[bool, ...], n: int) -> bool:
-    """Whether ``found[n]``, a glide (``glide[n]``: a locate, or a push whose cube may
-    not slide, :data:`MAY_GLIDE_M_S`), and the short move_to after it may still become
-    one locate with the glide after that: the segmenter's hop over the object in the
-    middle of one glide (``LOCATE_HOP_S``), which it merges once the second glide ends
-    (harsh 12 Hz seed 407: the first half of a locate read as a push was emitted, then the
-    rest as a locate). The segment after the hop may be a glide, or a push whose cube
-    seems to slide (its speed near the window's end is not final), ended or not, the
-    window's last segment after it a rise under way: the segmenter merged them once the
-    rise had gone on (the same seed, updated when the hand turned). A hand alone has no
-    object to pass over: the segmenter merges none of its locates."""
-    from handlfd.segmentation.segmenter import LOCATE_HOP_S
-
-    hop = found[n + 1]
-    if not glide[n] or hop.skill != "move_to" or hop.duration >= LOCATE_HOP_S:
-        return False
-    if n + 2 < len(found) - 2:
-        return False
-    if found[n].object is None and (n + 2 == len(found) or found[n + 2].object is None):
-        return False
-    return n + 2 == len(found) or glide[n + 2] or found[n + 2].skill == "push"
 
 
 def replay(
