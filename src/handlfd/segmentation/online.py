@@ -37,12 +37,14 @@ else holds it back (the window stays bounded).
 Updates come ``update_s`` apart, sooner (``confirm_s`` after) when a cut was found and
 needs its second look, at once when the hand's raw TCP turns (its climb starts or stops:
 where every cut lies, :class:`~handlfd.segmentation.turns.TurnWatch`) and every
-``confirm_s`` after that for :data:`TURN_LOOK_S` until one emits every cut it found, at
-once when what held the cuts back has come (the marker or the hand seen again, the gap's
-filling done), and never while nothing can change: no new hand sample, or the marker or the
-hand that holds the cuts back not seen again yet. An emitted segment never changes: the
-next one starts where it ends. ``finish()`` emits the rest, the last segment
-ending with the recording, the first one following the emitted ones by the grammar.
+``confirm_s`` after that for :data:`TURN_LOOK_S` until one has emitted every cut it found,
+the last after the turn before, at once when what held the cuts back has come (the marker
+or the hand seen again, the gap's filling done), once a glide held for a hop can be none
+(the move_to after it has lasted ``LOCATE_HOP_S``), and never while nothing can change: no
+new hand sample, or the marker or the hand that holds the cuts back not seen again yet.
+An emitted segment never changes: the next one starts where it ends. ``finish()`` emits
+the rest, the last segment ending with the recording, the first one following the
+emitted ones by the grammar.
 Each emitted segment carries ``final_at``: the recording time [s] of the newest sample when
 it was emitted. An update runs with one BLAS thread: its matrices are small, and a second
 thread doubled its CPU time for no gain in wall time.
@@ -81,8 +83,9 @@ MIN_WINDOW_SAMPLES = fmt.MIN_HAND_SAMPLES + 2
 #: at a low rate).
 LOOKAHEAD_SAMPLES = 3
 #: After the hand turned (its climb started or stopped), updates come every ``confirm_s``
-#: for this long [s] until one emits every cut it found: the processed TCP (smoothed, at
-#: the window's end) shows the turn a little after the raw one.
+#: for this long [s] until one has emitted every cut it found, the last after the turn
+#: before: the processed TCP (smoothed, at the window's end) shows the turn a little after
+#: the raw one.
 TURN_LOOK_S = 0.3
 #: A push whose cube is no faster than this [m/s] in the window may be a glide (2 cm/s
 #: offline): a resting cube's speed near the window's end is noisier (harsh 12 Hz seed
