@@ -15,7 +15,8 @@ figures set the window's length and the rule for a locate's hop. The default run
 from 4 to 30 Hz. ``--hand-only`` replays them without any marker, meta.json giving the
 camera's up direction (a hand-only recording: its segmentations cannot name a push or a
 stack, which the truth has, so accuracy against the truth is low; the offline and online
-figures are comparable; the rows fed include the marker rows, all unseen).
+figures are comparable; the rows fed include the marker rows, all unseen). ``--seed-base
+S`` replays the held-out sequences and hand rates with seeds S, S+1, ...: a set never run.
 
 Updates come at the latest every ``--update-s`` and at once when the hand's raw TCP turns
 (its climb starts or stops, where every cut lies); ``--no-turns`` leaves only the clock
@@ -28,7 +29,7 @@ the 30 usable samples processing needs (7.5 s at 4 Hz): nothing can be emitted b
 
     python benchmarks/bench_online.py [--tune] [--update-s 2.0] [--settle-s 0.5]
                                       [--confirm-s 0.15] [--window-s 16] [--hand-only]
-                                      [--no-turns]
+                                      [--no-turns] [--seed-base S]
     python benchmarks/bench_online.py --window-cost   # processing a window vs the whole
 """
 
@@ -140,7 +141,11 @@ def _replay(args: argparse.Namespace, sequence: str, seed: int, rate: float, noi
 
 def quality(args: argparse.Namespace) -> None:
     cases = TUNING if args.tune else HELD_OUT
-    kind = ("tuning" if args.tune else "held-out") + (" hand-only" if args.hand_only else "")
+    kind = "tuning" if args.tune else "held-out"
+    if args.seed_base is not None:  # the held-out sequences and rates, other seeds
+        cases = [(seq, args.seed_base + i, rate) for i, (seq, _, rate) in enumerate(HELD_OUT)]
+        kind = f"seeds {args.seed_base}-{args.seed_base + len(cases) - 1}"
+    kind += " hand-only" if args.hand_only else ""
     print(f"{kind} recordings, update every <= "
           f"{args.update_s} s, settle {args.settle_s} s, confirm {args.confirm_s} s, "
           f"window >= {args.window_s} s\n")  # fmt: skip
@@ -232,6 +237,11 @@ def main() -> None:
     parser.add_argument("--window-s", type=float, default=16.0)
     parser.add_argument("--hand-only", action="store_true", help="every marker removed")
     parser.add_argument("--no-turns", action="store_true", help="updates every --update-s only")
+    parser.add_argument(
+        "--seed-base",
+        type=int,
+        help="the held-out sequences and hand rates with seeds S, S+1, ... (a fresh set)",
+    )
     args = parser.parse_args()
     if args.window_cost:
         window_cost()
