@@ -326,6 +326,8 @@ def test_an_update_runs_with_one_blas_thread() -> None:
         seen.append(blas_threads())
         return _demo(rec)
 
+    if not blas_threads():
+        pytest.skip("numpy's BLAS is not one threadpoolctl can limit")
     rec = synth_cached("pick_up@A,place", 21, "realistic", 8.0).recording
     with threadpool_limits(limits=2, user_api="blas"):
         assert blas_threads() == {2}
