@@ -130,11 +130,20 @@ def picked_as_lost(
         return None
     if float(T_tcp[g0:g1, 2, 3].max()) - float(T_tcp[last, 2, 3]) < PICKED_LIFT_M:
         return None
-    opened = released(aperture[g0:g1], closed, wide)
-    k = opened if opened is not None else g1 - g0 - 1
-    carried_poses = T_tcp[g0:g1] @ before
-    carried = np.arange(g1 - g0) <= k
-    return np.where(carried[:, None, None], carried_poses, carried_poses[k][None]), carried
+    return _held_until_released(T_tcp[g0:g1], before, aperture[g0:g1], closed, wide)
+
+
+def _held_until_released(
+    T_tcp: FloatArray, in_hand: FloatArray, aperture: FloatArray, closed: float, wide: float
+) -> Poses:
+    """An object held from the first of the TCP poses ``T_tcp`` (n, 4, 4) on at its pose
+    ``in_hand`` (4, 4) in the TCP frame, until the fingers open (:func:`released`, from the
+    ``aperture`` there), then left where they let it go; and where it is carried."""
+    opened = released(aperture, closed, wide)
+    k = opened if opened is not None else len(T_tcp) - 1
+    poses = T_tcp @ in_hand
+    carried = np.arange(len(T_tcp)) <= k
+    return np.where(carried[:, None, None], poses, poses[k][None]), carried
 
 
 def released(aperture: FloatArray, closed: float, wide: float) -> int | None:
@@ -183,14 +192,9 @@ def _closed_in_gap(
     in_hand = invert_transform(T_tcp[grasp]) @ resting
     if not _round_it(in_hand):
         return None
-    opened = released(aperture[grasp:], closed, wide)
-    n = T_tcp.shape[0] - g0
-    k = grasp - g0 + (opened if opened is not None else n - (grasp - g0) - 1)
-    poses = T_tcp[g0:] @ in_hand
-    carried = (np.arange(n) >= grasp - g0) & (np.arange(n) <= k)
-    poses[: grasp - g0] = resting
-    poses[k + 1 :] = poses[k]
-    return poses, carried
+    held, carried = _held_until_released(T_tcp[grasp:], in_hand, aperture[grasp:], closed, wide)
+    poses = np.concatenate([np.repeat(resting[None], grasp - g0, axis=0), held])
+    return poses, np.concatenate([np.zeros(grasp - g0, dtype=bool), carried])
 
 
 def _round_it(in_hand: FloatArray) -> bool:
