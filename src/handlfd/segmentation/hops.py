@@ -11,12 +11,15 @@ from __future__ import annotations
 from handlfd.recording import Segment
 
 
-def hop_over_at(hop: Segment) -> float:
-    """When [s] a move_to under way (the window's last segment) has lasted too long to be
-    a hop over the object in the middle of one glide (``LOCATE_HOP_S``)."""
+def hop_over_at(found: tuple[Segment, ...], glide: tuple[bool, ...], n: int) -> float | None:
+    """When [s] the move_to after ``found[n]``, if it is the window's last segment (under
+    way) and may be a hop (:func:`may_be_a_hop`), will have lasted too long to be one
+    (``LOCATE_HOP_S``); None otherwise."""
     from handlfd.segmentation.segmenter import LOCATE_HOP_S
 
-    return hop.start + LOCATE_HOP_S + 1e-6
+    if n + 2 != len(found) or not may_be_a_hop(found, glide, n):
+        return None
+    return found[n + 1].start + LOCATE_HOP_S + 1e-6
 
 
 def may_be_a_hop(found: tuple[Segment, ...], glide: tuple[bool, ...], n: int) -> bool:

@@ -196,7 +196,6 @@ class OnlineSegmenter:
         self._finished = False
         self._watch = TurnWatch() if turns else None  # the climb starting or stopping
         self._looking_until = -np.inf  # look every confirm_s until then [s] (a turn)
-        self._hop_over: float | None = None  # when a hop under way can be one no more [s]
 
     # -- feeding -------------------------------------------------------------------------
 
@@ -343,8 +342,9 @@ class OnlineSegmenter:
         else:
             if self.now < self._looking_until:  # the hand turned: the cut shows soon
                 self._due = min(self._due, self.now + self.confirm_s)
-            if self._hop_over is not None:  # a hop under way is none after LOCATE_HOP_S
-                self._due = min(self._due, max(self._hop_over, self.now + 1e-6))
+            hop_over = hop_over_at(found, self._glides, len(settled))
+            if hop_over is not None:  # a hop under way is none after LOCATE_HOP_S
+                self._due = min(self._due, max(hop_over, self.now + 1e-6))
         return new
 
     def _turn_cut_emitted(self, settled: list[Segment]) -> bool:
@@ -467,7 +467,6 @@ class OnlineSegmenter:
         docstring), and when the next cut may be: a time [s], "processing" once the
         processing has settled there, None when there is no cut yet."""
         out: list[Segment] = []
-        self._hop_over = None
         forced = self.now - self._pending_since() > self.max_pending_s
         for n, seg in enumerate(found[:-1]):  # the last segment's end is no cut
             old_at = max(seg.end + self.settle_s, self._hand_time_after(seg.end))
@@ -482,8 +481,6 @@ class OnlineSegmenter:
             if nxt.end > self._horizon and not self._rise_clear(seg, nxt):
                 return out, "processing"
             if may_be_a_hop(found, self._glides, n):
-                if n + 2 == len(found):  # the hop is under way
-                    self._hop_over = hop_over_at(nxt)
                 return out, None
             rises = self._rises(nxt)
             if not rises and not self._rises(seg) and n + 2 == len(found):
