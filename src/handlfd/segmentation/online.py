@@ -196,6 +196,7 @@ class OnlineSegmenter:
         self._finished = False
         self._watch = TurnWatch() if turns else None  # the climb starting or stopping
         self._looking_until = -np.inf  # look every confirm_s until then [s] (a turn)
+        self._blas: Any = None  # threadpoolctl's controller of the BLAS libraries
 
     # -- feeding -------------------------------------------------------------------------
 
@@ -387,10 +388,17 @@ class OnlineSegmenter:
             window.n_hand_samples + window.marker_t.shape[0] + window.frame_t.shape[0]
         )
         self._hand_rows_then = len(self._hand.key)
-        from threadpoolctl import threadpool_limits
+        from threadpoolctl import ThreadpoolController, threadpool_limits
 
+        # threadpool_limits finds the BLAS libraries anew each time (1.4 ms); a controller
+        # keeps the ones it found, so it is made once an update has loaded them all.
+        one = (
+            threadpool_limits(limits=1, user_api="blas")
+            if self._blas is None
+            else self._blas.limit(limits=1, user_api="blas")
+        )
         try:
-            with threadpool_limits(limits=1, user_api="blas"):
+            with one:
                 demo = self._process(window)
                 labels, demo = self._segment_from_cut(
                     demo, float(window.hand_t[-1]), open_end=not strict
@@ -401,6 +409,8 @@ class OnlineSegmenter:
             self._holdup = None  # what the cuts waited for came: the clock again
             return None
         self.updates += 1
+        if self._blas is None:
+            self._blas = ThreadpoolController()
         self._glides = tuple(glides(demo, seg, MAY_GLIDE_M_S) for seg in labels.segments)
         self._horizon, self._blocked_by, self._settles_at = unsettled_from(demo, window)
         if self._watch is not None:
