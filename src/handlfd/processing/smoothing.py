@@ -98,6 +98,30 @@ def _laplacian_squared_bands(n: int) -> FloatArray:
     return bands
 
 
+#: The last penalty bands made, by (n, order, penalty weights' bytes): the hand's smoothing
+#: fits many keypoint groups on one grid with one penalty (read only).
+_BANDS: dict[tuple[int, int, bytes | None], FloatArray] = {}
+
+
+def _penalty_bands(n: int, order: int, row_weights: FloatArray | None) -> FloatArray:
+    """The upper bands of the penalty of that ``order`` on an ``n``-point grid (order 2:
+    :func:`_laplacian_squared_bands`, else :func:`_difference_penalty_bands`), kept for the
+    next fit on the same grid (a read-only array)."""
+    key = (n, order, None if row_weights is None else np.asarray(row_weights).tobytes())
+    bands = _BANDS.get(key)
+    if bands is None:
+        bands = (
+            _laplacian_squared_bands(n)
+            if order == 2
+            else _difference_penalty_bands(n, order, row_weights)
+        )
+        bands.flags.writeable = False
+        if len(_BANDS) >= 8:
+            _BANDS.pop(next(iter(_BANDS)), None)
+        _BANDS[key] = bands
+    return bands
+
+
 def _chi_median(d: int) -> float:
     """Median of the norm of a d-dimensional standard normal (Wilson-Hilferty)."""
     return float(np.sqrt(d * (1.0 - 2.0 / (9.0 * d)) ** 3))
@@ -262,28 +286,26 @@ class _PenalisedSystem:
         self.g = 1 - self.f  # the left grid point's weight
         self.g2, self.f2 = self.g**2, self.f**2
         self.density = max(float(np.count_nonzero(w0)), 1.0) / n
-        self.bands = (
-            _laplacian_squared_bands(n)
-            if order == 2
-            else _difference_penalty_bands(n, order, penalty_weights)
-        )
+        self.bands = _penalty_bands(n, order, penalty_weights)
         self.ub = max(order, 2)  # index of the diagonal in upper banded storage
 
     def solve(self, w: FloatArray, cutoff: float, cols: list[int]) -> FloatArray:
         """The grid values (n, len(cols)) of columns ``cols`` fitted with weights ``w``."""
         j, j1, f, g, n, ub, y = self.j, self.j1, self.f, self.g, self.n, self.ub, self.y
-        ab = np.zeros((ub + 1, n))
-        ab[-self.bands.shape[0] :] = self.bands * (
-            penalty_for_cutoff(cutoff, self.dt, self.order) * self.density
-        )
+        # The penalty's bands fill every row of the banded storage (ub + 1 of them).
+        ab = self.bands * (penalty_for_cutoff(cutoff, self.dt, self.order) * self.density)
         ab[ub] += np.bincount(j, w * self.g2, n) + np.bincount(j1, w * self.f2, n)
         wg, wf = w * g, w * f
         ab[ub - 1, 1:] += np.bincount(j, wg * f, n)[:-1]
         ab[ub] += 1e-12  # keeps the system definite where a long gap leaves only the penalty
-        rhs = np.stack(
-            [np.bincount(j, wg * y[:, c], n) + np.bincount(j1, wf * y[:, c], n) for c in cols],
-            axis=1,
-        )
+        # Every column's right-hand side in one bincount a side: bin (grid point, column)
+        # sums the observations in their order, as a bincount of each column would.
+        c = len(cols)
+        yc = y if c == y.shape[1] and cols == list(range(c)) else y[:, cols]
+        at = np.arange(c)
+        rhs = np.bincount((j[:, None] * c + at).ravel(), (wg[:, None] * yc).ravel(), n * c)
+        rhs += np.bincount((j1[:, None] * c + at).ravel(), (wf[:, None] * yc).ravel(), n * c)
+        rhs = rhs.reshape(n, c)
         # LAPACK's banded Cholesky solver, as scipy.linalg.solveh_banded calls it (without
         # its checks and copies: ab and rhs are this call's own).
         _, z, info = banded_cholesky_solver()(ab, rhs, lower=0, overwrite_ab=1, overwrite_b=1)
