@@ -268,12 +268,23 @@ def _matrix_of_unit_quat(q: FloatArray) -> FloatArray:
     return np.stack(rows, axis=-1).reshape(*q.shape[:-1], 3, 3)
 
 
+def _det3(R: FloatArray) -> FloatArray:
+    """Determinants of ``(..., 3, 3)`` matrices by cofactors (a sign test needs no LU)."""
+    return (
+        R[..., 0, 0] * (R[..., 1, 1] * R[..., 2, 2] - R[..., 1, 2] * R[..., 2, 1])
+        - R[..., 0, 1] * (R[..., 1, 0] * R[..., 2, 2] - R[..., 1, 2] * R[..., 2, 0])
+        + R[..., 0, 2] * (R[..., 1, 0] * R[..., 2, 1] - R[..., 1, 1] * R[..., 2, 0])
+    )
+
+
 def _quat_of_matrix(R: FloatArray) -> FloatArray:
     """Unit quaternions of rotations ``(..., 3, 3)``: Shepperd's largest-of-four candidates."""
-    if np.any(np.linalg.det(R) <= 0):
+    if np.any(_det3(R) <= 0):
         raise ValueError("Non-positive determinant (left-handed or null coordinate frame).")
     gram = R @ np.swapaxes(R, -1, -2)
-    orthogonal = np.all(np.isclose(gram, np.eye(3), atol=1e-12), axis=(-2, -1))
+    eye = np.eye(3)
+    # np.isclose(gram, eye, atol=1e-12) for finite values, without its overhead.
+    orthogonal = np.all(np.abs(gram - eye) <= 1e-12 + 1e-5 * eye, axis=(-2, -1))
     if not np.all(orthogonal):
         R = R.copy()
         U, _, Vt = np.linalg.svd(R[~orthogonal], full_matrices=False)
