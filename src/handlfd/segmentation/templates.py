@@ -243,9 +243,35 @@ def forward_loglik_many(
         ok = steps.shape == (B,) and np.issubdtype(steps.dtype, np.integer)
         if not ok or (B and (steps.min() < 1 or steps.max() > L)):
             raise ValueError(f"steps must be {B} integers from 1 to {L}, got {steps!r}")
+    params = _stacked(hmm_sets)
+    B = x.shape[-1]
+    S, F = params[0].shape[1:3]
+    out = np.empty((S, F, B))
+    step = max(1, chunk // (S * F * params[0].shape[0]))
+    for b0 in range(0, B, step):
+        block = None if steps is None else steps[b0 : b0 + step]
+        out[..., b0 : b0 + step] = _forward_block(x[..., b0 : b0 + step], *params, block)
+    return out
+
+
+#: The HMM parameters :func:`_stacked` made last, by the arrays they were made of.
+_STACKED: dict[tuple[int, ...], tuple[tuple[FloatArray, ...], tuple[Any, ...]]] = {}
+_HMM_ARRAYS = ("means", "vars", "startprob", "transmat")
+
+
+def _stacked(hmm_sets: Sequence[Sequence[GaussianHMM1D]]) -> tuple[Any, ...]:
+    """The parameters of :func:`_forward_block` for these HMMs: means, variances and start
+    probabilities (N, S, F, 1), transitions (N, N, S, F, 1), and for each state the states
+    that may lead to it. Kept for the next call with the same HMMs (a segmentation scores
+    with one set many times): an HMM's arrays are read, never written."""
+    arrays = tuple(getattr(h, k) for hmms in hmm_sets for h in hmms for k in _HMM_ARRAYS)
+    key = (len(hmm_sets), *map(id, arrays))
+    hit = _STACKED.get(key)
+    if hit is not None and all(a is b for a, b in zip(hit[0], arrays, strict=True)):
+        return hit[1]
     means, var, start, trans = (
         np.stack([np.stack([getattr(h, k) for h in hmms]) for hmms in hmm_sets])
-        for k in ("means", "vars", "startprob", "transmat")
+        for k in _HMM_ARRAYS
     )  # (S, F, N), (S, F, N, N)
     N = means.shape[-1]
     params = (
@@ -255,13 +281,10 @@ def forward_loglik_many(
         np.moveaxis(trans, (-2, -1), (0, 1))[..., None],  # (N, N, S, F, 1)
         [[i for i in range(N) if np.any(trans[..., i, j] != 0)] for j in range(N)],
     )
-    B = x.shape[-1]
-    out = np.empty((*means.shape[:-1], B))
-    step = max(1, chunk // means.size)
-    for b0 in range(0, B, step):
-        block = None if steps is None else steps[b0 : b0 + step]
-        out[..., b0 : b0 + step] = _forward_block(x[..., b0 : b0 + step], *params, block)
-    return out
+    if len(_STACKED) >= 16:
+        _STACKED.pop(next(iter(_STACKED)), None)
+    _STACKED[key] = (arrays, params)
+    return params
 
 
 def _forward_block(x, m, v, p0, T, sources, steps=None):  # type: ignore[no-untyped-def]
