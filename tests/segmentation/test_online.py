@@ -376,6 +376,24 @@ def test_late_markers_land_where_they_belong() -> None:
     assert np.array_equal(got.keypoints, rec.keypoints, equal_nan=True)
 
 
+def test_rows_from_a_start_are_the_rows_in_time_order_and_a_copy() -> None:
+    from handlfd.segmentation.rows import Rows
+
+    rng = np.random.default_rng(3)
+    keys = np.round(rng.uniform(0.0, 10.0, 100), 1)  # late rows and rows of one key
+    rows = Rows()
+    for i, k in enumerate(keys):
+        rows.add(float(k), np.array([float(i)]), np.full((2, 3), float(k)))
+    order = np.argsort(keys, kind="stable")  # a key's rows in the order they came
+    start = rows.first_at(4.0)
+    index, values = rows.stacked([(1,), (2, 3)], start)
+    assert np.array_equal(index[:, 0], order[start:])
+    assert np.array_equal(values[:, 0, 0], np.sort(keys)[start:])
+    values[:] = -1.0  # the caller's own copy
+    assert np.array_equal(rows.stacked([(1,), (2, 3)], start)[1][:, 1, 2], np.sort(keys)[start:])
+    assert [a.shape for a in rows.stacked([(1,), (2, 3)], 100)] == [(0, 1), (0, 2, 3)]
+
+
 def test_bad_settings_and_use_after_finish_are_refused() -> None:
     with pytest.raises(HandlfdError, match="update_s must be a positive"):
         OnlineSegmenter(_demo, update_s=0.0)
