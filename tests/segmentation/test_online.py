@@ -274,16 +274,63 @@ def test_no_look_for_a_turn_s_cut_once_every_cut_found_is_emitted() -> None:
 
 
 def test_a_glide_held_for_a_hop_is_looked_at_once_the_hop_has_lasted_too_long() -> None:
-    """Realistic noise at 8 Hz, scenario 2 seed 26: a locate, then the move_to after it.
-    The locate is held while the move_to may still be a hop over its cube (shorter than
-    LOCATE_HOP_S, 1.5 s); the next look came at the clock's tick or the next turn, and it
-    was emitted 2.1 s after it ended. It is looked at again once the move_to has lasted
-    1.5 s."""
+    """A locate, then a move_to under way (the window's last segment): the locate is held
+    while the move_to may still be a hop over its cube, shorter than LOCATE_HOP_S (1.5 s),
+    and looked at again when it will have lasted that long. Measured to the top of its
+    climb while the hand is over the cube, the move_to stays a possible hop past that time:
+    no look at once then."""
+    from handlfd.segmentation.hops import HopUnderWay, hop_over_at, may_be_a_hop
+
+    found = (Segment("locate", 2, 0.0, 4.0), Segment("move_to", 2, 4.0, 5.2))
+    assert hop_over_at(found, (True, False), 0) == pytest.approx(5.5)
+    late = (found[0], Segment("move_to", 2, 4.0, 5.6))  # 1.6 s to the window's end
+    assert not may_be_a_hop(late, (True, False), 0)
+    assert may_be_a_hop(late, (True, False), 0, HopUnderWay(1, end=4.8))  # 0.8 s to its top
+    assert not may_be_a_hop(late, (True, False), 0, HopUnderWay(0, end=4.8))  # another's
+    # The approach after the hop, under way: a hop's second glide once the hand has passed
+    # over the cube, whatever it reads as; none before.
+    after = (*found, Segment("pick_up", 5, 5.2, 6.5))
+    assert may_be_a_hop(after, (True, False, False), 0, HopUnderWay(1, crossed=True))
+    assert not may_be_a_hop(after, (True, False, True), 0, HopUnderWay(1))
+    assert may_be_a_hop(after, (True, False, True), 0)  # the window's end not known
+
+
+def test_a_glide_held_for_a_hop_is_let_go_before_the_clock_s_next_tick() -> None:
+    """Realistic noise at 8 Hz, scenario 2 seed 26: a locate, then a move_to of 1.44 s to
+    its climb's top (a possible hop), then the reach for another cube. The locate is held
+    until the reach shows, not the hand passing over the cube (1.9 s after it ended), not
+    until the clock's next tick (3.5 s)."""
     rec = synth_cached("scenario2", 26, "realistic", 8.0).recording
     labels, _ = _replayed(rec)
     first, after = labels.segments[:2]
     assert (first.skill, after.skill) == ("locate", "move_to")
-    assert first.extra["final_at"] - first.end < 1.5 + 0.2  # 1.55 s
+    assert first.extra["final_at"] - first.end < 2.5
+
+
+@pytest.mark.parametrize("noise", ["clean", "realistic"])
+def test_a_hop_that_stays_up_over_its_cube_is_one_locate(noise: str) -> None:
+    """30 Hz, scenario 2 seed 707: the hand rose 6.5 cm beside the located cube in 0.8 s,
+    stayed up for a second while it passed over it, then came down and glided on behind
+    it; offline this is one locate (a hop). Measured to the window's end, the move_to under
+    way lasted longer than a hop may (1.5 s), and the locate's first half was emitted;
+    then the glide after it read as a pick up of the cube beside until it ended. The
+    move_to lasts to its climb's top while the hand is over the cube, and the glide after
+    it may be the hop's while the hand, past the cube, is near it."""
+    rec = synth_cached("scenario2", 707, noise, 30.0).recording
+    labels, _ = _replayed(rec)  # the offline skills and objects
+    assert [s.skill for s in labels.segments[:2]] == ["locate", "move_to"]
+
+
+def test_a_glide_is_not_held_for_an_approach_that_has_not_passed_over_its_object() -> None:
+    """Realistic noise at 8 Hz, scenario 2 seed 101: a locate, a move_to of 1.46 s, then
+    the reach for another cube, which read as a push of a third while under way. Held for
+    a hop until the reach ended, the locate was emitted 4.2 s after it ended; the hand had
+    not passed over the located cube, so the reach is no hop's second glide."""
+    rec = synth_cached("scenario2", 101, "realistic", 8.0).recording
+    labels, _ = _replayed(rec)
+    first = labels.segments[0]
+    assert first.skill == "locate"
+    assert first.extra["final_at"] - first.end < 2.0  # 1.8 s
 
 
 def test_the_look_for_a_turn_s_cut_goes_on_past_an_older_cut_let_go() -> None:

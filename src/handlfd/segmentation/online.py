@@ -23,7 +23,9 @@ A segment of an update is final, and emitted, when the cut that ends it
   the emitted segment before it, its end from the TCP's climb; for a marker's gap only),
 - does not end a glide (a locate, or a push whose cube never slides) followed by a short
   move_to that the segmenter may still merge with a glide after it (a hop over the object
-  in the middle of one glide), nor an approach followed by the window's last segment,
+  in the middle of one glide; under way, the move_to lasts to its climb's top while the
+  hand is over the object, and the glide after it passes beside the object:
+  :mod:`~handlfd.segmentation.hops`), nor an approach followed by the window's last segment,
   another approach still under way (the rest of the same approach may read as another
   until it is done), and
 - was put there by the update before (``tolerance_s``), after the same skill and object
@@ -67,7 +69,7 @@ from handlfd.errors import HandlfdError
 from handlfd.processing.pipeline import Demonstration
 from handlfd.recording import Labels, Recording, Segment
 from handlfd.recording import format as fmt
-from handlfd.segmentation.hops import hop_over_at, may_be_a_hop
+from handlfd.segmentation.hops import HopUnderWay, hop_over_at, hop_under_way, may_be_a_hop
 from handlfd.segmentation.rows import Rows, row_key
 from handlfd.segmentation.templates import Templates
 from handlfd.segmentation.turns import TurnWatch
@@ -186,6 +188,7 @@ class OnlineSegmenter:
         self._hand_rows_then = 0  # hand rows at the last update
         self._horizon = -np.inf  # the processing may still rewrite the window from here [s]
         self._glides: tuple[bool, ...] = ()  # which of the update's segments glide
+        self._hop = HopUnderWay()  # what the window's end tells of a hop under way
         self._blocked_by: int | None = None  # because of this marker (-1: the hand)
         self._settles_at = np.inf  # ... or until then [s] (a marker seen again lately)
         self._holdup: Holdup | None = None  # what the cuts wait for
@@ -343,8 +346,10 @@ class OnlineSegmenter:
         else:
             if self.now < self._looking_until:  # the hand turned: the cut shows soon
                 self._due = min(self._due, self.now + self.confirm_s)
-            hop_over = hop_over_at(found, self._glides, len(settled))
-            if hop_over is not None:  # a hop under way is none after LOCATE_HOP_S
+            hop_over = hop_over_at(found, self._glides, len(settled), self._hop)
+            # A hop under way is none after LOCATE_HOP_S, but one measured to its climb's
+            # top stays one past that time: then no look at once.
+            if hop_over is not None and (hop_over > self.now or self._hop.end is None):
                 self._due = min(self._due, max(hop_over, self.now + 1e-6))
         return new
 
@@ -412,6 +417,7 @@ class OnlineSegmenter:
         if self._blas is None:
             self._blas = ThreadpoolController()
         self._glides = tuple(glides(demo, seg, MAY_GLIDE_M_S) for seg in labels.segments)
+        self._hop = hop_under_way(demo, labels.segments)
         self._horizon, self._blocked_by, self._settles_at = unsettled_from(demo, window)
         if self._watch is not None:
             self._watch.frame(demo.T_ref_cam)
@@ -490,7 +496,7 @@ class OnlineSegmenter:
             # must lie before what the processing may still rewrite.
             if nxt.end > self._horizon and not self._rise_clear(seg, nxt):
                 return out, "processing"
-            if may_be_a_hop(found, self._glides, n):
+            if may_be_a_hop(found, self._glides, n, self._hop):
                 return out, None
             rises = self._rises(nxt)
             if not rises and not self._rises(seg) and n + 2 == len(found):
