@@ -31,6 +31,7 @@ the 30 usable samples processing needs (7.5 s at 4 Hz): nothing can be emitted b
                                       [--confirm-s 0.15] [--window-s 16] [--hand-only]
                                       [--no-turns] [--seed-base S]
     python benchmarks/bench_online.py --window-cost   # processing a window vs the whole
+    python benchmarks/bench_online.py --cost 3        # 30 Hz CPU, least of 3 runs each
 """
 
 from __future__ import annotations
@@ -227,6 +228,60 @@ def window_cost() -> None:
         print("| | | | |")
 
 
+#: A longer demonstration (46 s, 24 segments) for the cost against the naive segmenter.
+LONG = (
+    "pick_up@A,place,pick_up@B,stack@B:A,pick_up@A,place,push@B,pick_up@C,stack@C:A,"
+    "pick_up@B,place,push@A",
+    611,
+    30.0,
+)
+
+
+def cost(repeats: int) -> None:
+    """CPU time of the held-out 30 Hz recordings' replays and of :data:`LONG`'s, the least
+    of ``repeats`` runs each (this machine's CPU figures move by 20 % between runs), against
+    the naive online segmenter whose every update processes the whole recording so far
+    (the held-out recordings last 9-34 s: there, most windows are the whole recording)."""
+    cases = [(seq, seed, rate) for seq, seed, rate in HELD_OUT if rate == 30.0]
+    print(f"least CPU time of {repeats} replays each\n")
+    print("| recording | updates | ms per update | core | naive: updates | ms per update | core |")
+    print("|---|---|---|---|---|---|---|")
+    cores, ratios = [], []
+    for noise in NOISE:
+        for sequence, seed, rate in [*cases, LONG]:
+            syn = synthesize(sequence, seed=seed, noise=noise, hand_rate_hz=rate)  # type: ignore[arg-type]
+            rec = syn.recording
+            span = float(rec.hand_t[-1] - rec.hand_t[0])
+            row = []
+            for window_s in (16.0, 1e9):  # the default window, and all of the recording
+                best, updates = np.inf, 0
+                for _ in range(repeats):
+                    online = OnlineSegmenter(
+                        lambda r: workflow.process(r).demonstration, window_s=window_s
+                    )
+                    cpu0 = time.process_time()
+                    replay(rec, online)
+                    best = min(best, time.process_time() - cpu0)
+                    updates = online.updates
+                row.append((updates, 1000 * best / updates, best / span))
+            (u, ms, core), (nu, nms, ncore) = row
+            if seed == LONG[1]:
+                ratios.append(ncore / core)
+                sequence = "long"
+            else:
+                cores.append(core)
+            print(
+                f"| {sequence} {noise} seed {seed} {rate:g} Hz | {u} | {ms:.0f} | "
+                f"{100 * core:.1f} % | {nu} | {nms:.0f} | {100 * ncore:.1f} % |",
+                flush=True,
+            )
+    print("\n| figure | value | goal | met |\n|---|---|---|---|")
+    core = float(np.median(cores))
+    print(_row("share of one core, held-out 30 Hz (median)", core, "<= 0.06", core <= 0.06))
+    ratio = float(np.median(ratios))
+    print(_row("long recording: naive segmenter's CPU / this one's (median)", ratio, "", None))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--tune", action="store_true", help="replay the tuning recordings")
@@ -242,9 +297,17 @@ def main() -> None:
         type=int,
         help="the held-out sequences and hand rates with seeds S, S+1, ... (a fresh set)",
     )
+    parser.add_argument(
+        "--cost",
+        type=int,
+        metavar="R",
+        help="CPU time of the 30 Hz held-out replays, the least of R runs each",
+    )
     args = parser.parse_args()
     if args.window_cost:
         window_cost()
+    elif args.cost:
+        cost(args.cost)
     else:
         quality(args)
 
