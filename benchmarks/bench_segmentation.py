@@ -26,7 +26,7 @@ from hmmlearn.hmm import GaussianHMM
 
 from _timing import median_time
 from handlfd.segmentation.api import load_templates, segment_demonstration
-from handlfd.segmentation.templates import forward_loglik
+from handlfd.segmentation.hmm import forward_loglik
 from handlfd.segmentation.training import segment_examples
 from handlfd.synth import synthesize, synthesize_templates
 from handlfd.workflow import process

@@ -74,8 +74,9 @@ def test_scoring_every_skill_in_one_pass_changes_no_score(unseen) -> None:
     """The segmenter scores all skills together and the hand's features once per segment
     (they are the same for every object); each value is that of the plain forward pass on
     the one segment, object and skill."""
+    from handlfd.segmentation.hmm import forward_loglik_reference
     from handlfd.segmentation.segmenter import _template_loglik
-    from handlfd.segmentation.templates import forward_loglik_reference, object_features, resample
+    from handlfd.segmentation.templates import object_features, resample
 
     tpl = load_templates(None)
     _, demo = unseen[1]

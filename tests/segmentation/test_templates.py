@@ -11,15 +11,13 @@ from hmmlearn.hmm import GaussianHMM
 
 from handlfd.errors import HandlfdError
 from handlfd.segmentation.api import load_templates
-from handlfd.segmentation.templates import (
+from handlfd.segmentation.hmm import (
     GaussianHMM1D,
-    Templates,
     fit_hmm,
     forward_loglik,
     forward_loglik_reference,
-    resample,
-    resample_segments,
 )
+from handlfd.segmentation.templates import Templates, resample, resample_segments
 
 SCORE_ATOL = 1e-8
 
@@ -78,7 +76,7 @@ def test_vectorised_forward_equals_the_reference_and_hmmlearn() -> None:
 
 def _all_skills_in_small_chunks(tpl: Templates, X: np.ndarray) -> np.ndarray:
     """All skills at once, in chunks of a few sequences: (S, B, F)."""
-    from handlfd.segmentation.templates import forward_loglik_many
+    from handlfd.segmentation.hmm import forward_loglik_many
 
     hmm_sets = [tpl.skills_[s].hmms for s in tpl.skill_names]
     x = np.ascontiguousarray(X.transpose(1, 2, 0))
@@ -101,7 +99,7 @@ def test_scoring_all_skills_at_once_equals_scoring_each() -> None:
 def test_scoring_the_first_steps_of_padded_segments_equals_scoring_them_cut_short() -> None:
     """``steps``: segment b is its first steps[b] rows (the rest padding), scored per row of
     those: as the segment cut there, on its own (the forward pass has no end state)."""
-    from handlfd.segmentation.templates import forward_loglik_many
+    from handlfd.segmentation.hmm import forward_loglik_many
 
     tpl = load_templates(None)
     rng = np.random.default_rng(7)
