@@ -58,7 +58,7 @@ class HopUnderWay:
 
 def hop_under_way(demo: Demonstration, found: tuple[Segment, ...]) -> HopUnderWay:
     """:class:`HopUnderWay` of the window ``demo`` and its segments ``found``."""
-    from handlfd.segmentation.segmenter import FOOTPRINT_RADIUS_M, STILL_AT_TOP_M
+    from handlfd.segmentation.segmenter import STILL_AT_TOP_M, _passes_over
 
     move = len(found) - 1 if found and found[-1].skill == "move_to" else len(found) - 2
     if move < 1 or found[move].skill != "move_to" or found[move - 1].object is None:
@@ -83,9 +83,7 @@ def hop_under_way(demo: Demonstration, found: tuple[Segment, ...]) -> HopUnderWa
         # way stays at its top (harsh noise moves a highest sample by 5 mm).
         top = i0 + int(np.argmax(z >= z.max() - STILL_AT_TOP_M))
         return HopUnderWay(move, end=float(demo.t[top]))
-    then = demo.tcp_in_obj[i0, k, :2]
-    beside = min(np.linalg.norm(then), np.linalg.norm(now)) > FOOTPRINT_RADIUS_M
-    crossed = bool(np.all(np.isfinite(then)) and beside and then @ now < 0)
+    crossed = _passes_over(demo, marker, found[move].start, float(demo.t[-1]))
     return HopUnderWay(move, crossed=crossed)
 
 
