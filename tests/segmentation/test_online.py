@@ -273,6 +273,56 @@ def test_no_look_for_a_turn_s_cut_once_every_cut_found_is_emitted() -> None:
     assert max(lags) < 0.9, lags  # 0.50-0.86 s
 
 
+def test_a_segment_read_under_way_by_the_update_before_needs_no_second_look() -> None:
+    """Clean 30 Hz, scenario 1 seed 23: a cut from an approach to a rise, first found by an
+    update, is emitted by it when the update before read the approach, under way, as the
+    same skill and object from the same start (the approach was seen twice, its end once),
+    and the approach's work went on to the cut. Before, every cut waited for a second look
+    (0.15 s later, or the next turn), and none was emitted by the update that found it."""
+    rec = synth_cached("scenario1", 23, "clean", 30.0).recording
+    updates: list[tuple[float, tuple[Segment, ...]]] = []
+
+    class Watched(OnlineSegmenter):
+        def _update(self, *, strict: bool):  # type: ignore[no-untyped-def]
+            found = super()._update(strict=strict)
+            if found is not None:
+                updates.append((self.now, found))
+            return found
+
+    labels = replay(rec, Watched(_demo))
+    offline = workflow.segment(_demo(rec))
+    assert edit_score(offline, labels) == 100
+    at_first_sight = 0
+    for seg in labels.segments[:-1]:
+        first = next(
+            n
+            for n, (_, found) in enumerate(updates)
+            if any(abs(f.end - seg.end) <= 0.15 and f.skill == seg.skill for f in found[:-1])
+        )
+        if updates[first][0] != seg.extra["final_at"]:
+            continue
+        at_first_sight += 1
+        last = updates[first - 1][1][-1]  # the update before's segment under way
+        assert (last.skill, last.object) == (seg.skill, seg.object), (seg, last)
+        assert not default_skill_config().skills[str(seg.skill)].rises, seg
+    assert at_first_sight >= 2, at_first_sight  # the two pick ups
+
+
+def test_an_approach_whose_work_ended_long_before_the_climb_waits_for_a_second_look() -> None:
+    """Realistic noise at 12 Hz, seed 610 (push A, pick up B, stack B on A): the fingers
+    closed on cube 3 at 13.85 s and the hand climbed 0.6 s later. Emitted by the update
+    that first found it, read under way by the one before, the pick up ended where the
+    climb started (14.48 s: the fingers' closing lay beyond APPROACH_END_S of it in that
+    window), and the accuracy against the truth fell by 0.03. A cut that is not where the
+    approach's work ended waits for the second look, which puts it at the closing."""
+    rec = synth_cached("push@A,pick_up@B,stack@B:A", 610, "realistic", 12.0).recording
+    labels, offline = _replayed(rec)
+    online_cut, offline_cut = (
+        next(s.end for s in x if s.skill == "pick_up") for x in (labels, offline)
+    )
+    assert abs(online_cut - offline_cut) < 0.1, (online_cut, offline_cut)  # 13.85 and 13.88
+
+
 def test_a_glide_held_for_a_hop_is_looked_at_once_the_hop_has_lasted_too_long() -> None:
     """A locate, then a move_to under way (the window's last segment): the locate is held
     while the move_to may still be a hop over its cube, shorter than LOCATE_HOP_S (1.5 s),

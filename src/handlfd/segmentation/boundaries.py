@@ -9,13 +9,15 @@ object, the glide over (:func:`end_approaches`).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from handlfd.processing.pipeline import Demonstration
-from handlfd.vocabulary import Skill
+from handlfd.recording import Segment
+from handlfd.vocabulary import Skill, SkillConfig
 
 if TYPE_CHECKING:
     from handlfd.segmentation.segmenter import SegmenterConfig
@@ -178,9 +180,7 @@ def end_approaches(demo: Demonstration, bounds: list[int], skills: list[Skill]) 
     """
     dt = float(demo.t[1] - demo.t[0])
     window = max(1, int(round(APPROACH_END_S / dt)))
-    da = np.abs(np.gradient(np.nan_to_num(demo.aperture), dt))
-    v = np.nan_to_num(demo.v_ref_tcp)
-    speed_xy, speed = np.linalg.norm(v[:, :2], axis=1), np.linalg.norm(v, axis=1)
+    signals = _work_signals(demo)
     out = list(bounds)
     for n in range(1, len(bounds) - 1):
         approach, rise = skills[n - 1], skills[n]
@@ -189,15 +189,59 @@ def end_approaches(demo: Demonstration, bounds: list[int], skills: list[Skill]) 
         lo = max(out[n - 1] + 1, bounds[n] - window)
         if lo >= bounds[n]:
             continue
-        # The fingers' motion (grasp, release), the hand's (a locate) or the hand's across
-        # the table (a push): faster than a tenth of its peak in the window.
-        fingers = approach.grasps or approach.releases
-        glide = approach.name == "locate"
-        part = (da if fingers else speed if glide else speed_xy)[lo : bounds[n] + 1]
-        moving = np.flatnonzero(part > max(0.1 * float(part.max()), 0.01 if fingers else 0.02))
-        if moving.size and lo + int(moving[-1]) + 1 < bounds[n]:
-            out[n] = lo + int(moving[-1]) + 1
+        last = _last_at_work(signals, approach, lo, bounds[n])
+        if last is not None and last + 1 < bounds[n]:
+            out[n] = last + 1
     return out
 
 
-__all__ = ["APPROACH_END_S", "cut_times", "end_approaches", "rise_runs", "snap_to_rises"]
+def _work_signals(demo: Demonstration) -> dict[str, FloatArray]:
+    """The signals an approach's work shows in: the fingers' speed (grasp, release), the
+    hand's (a locate) and the hand's across the table (a push)."""
+    dt = float(demo.t[1] - demo.t[0])
+    v = np.nan_to_num(demo.v_ref_tcp)
+    return {
+        "fingers": np.abs(np.gradient(np.nan_to_num(demo.aperture), dt)),
+        "glide": np.linalg.norm(v, axis=1),
+        "across": np.linalg.norm(v[:, :2], axis=1),
+    }
+
+
+def _last_at_work(signals: dict[str, FloatArray], approach: Skill, lo: int, hi: int) -> int | None:
+    """The last sample from ``lo`` to ``hi`` at which the approach's work goes on (its
+    signal faster than a tenth of its peak there), None if none."""
+    fingers = approach.grasps or approach.releases
+    name = "fingers" if fingers else "glide" if approach.name == "locate" else "across"
+    part = signals[name][lo : hi + 1]
+    moving = np.flatnonzero(part > max(0.1 * float(part.max()), 0.01 if fingers else 0.02))
+    return lo + int(moving[-1]) if moving.size else None
+
+
+def works_to_their_ends(
+    demo: Demonstration, segments: Sequence[Segment], skill_config: SkillConfig
+) -> tuple[bool, ...]:
+    """For each segment, whether it is an approach at its work (the fingers, the glide, the
+    push: :func:`end_approaches`) within a sample of its end: cut where the work ended, not
+    at the start of a climb that came later than :data:`APPROACH_END_S` after it (where
+    :func:`end_approaches` no longer looks)."""
+    t = demo.t
+    window = max(1, int(round(APPROACH_END_S / float(t[1] - t[0]))))
+    signals = _work_signals(demo)
+    out = []
+    for seg in segments:
+        skill = skill_config.skills[str(seg.skill)]
+        hi = int(np.clip(np.searchsorted(t, seg.end - 1e-9), 0, t.size - 1))
+        lo = max(int(np.searchsorted(t, seg.start)), hi - window)
+        last = None if skill.rises or lo >= hi else _last_at_work(signals, skill, lo, hi)
+        out.append(last is not None and last + 2 >= hi)
+    return tuple(out)
+
+
+__all__ = [
+    "APPROACH_END_S",
+    "cut_times",
+    "end_approaches",
+    "rise_runs",
+    "snap_to_rises",
+    "works_to_their_ends",
+]

@@ -31,7 +31,9 @@ A segment of an update is final, and emitted, when the cut that ends it
 - was put there by the update before (``tolerance_s``), after the same skill and object
   and before a rise again (or an approach again: which approach follows a carry, or
   which object the hand reaches for next, may still change; the skills the grammar ties
-  together, pick_up then move_with or locate then move_to, are both rises).
+  together, pick_up then move_with or locate then move_to, are both rises), or ends an
+  approach before a rise that the update before read under way (the same skill, object
+  and start) and whose work (the fingers, the glide, the push) went on to the cut.
 
 A cut pending longer than ``max_pending_s`` is emitted once it is old enough, whatever
 else holds it back (the window stays bounded).
@@ -45,8 +47,7 @@ or the hand seen again, the gap's filling done), once a glide held for a hop can
 (the move_to after it has lasted ``LOCATE_HOP_S``), and never while nothing can change: no
 new hand sample, or the marker or the hand that holds the cuts back not seen again yet.
 An emitted segment never changes: the next one starts where it ends. ``finish()`` emits
-the rest, the last segment ending with the recording, the first one following the
-emitted ones by the grammar.
+the rest, the last one ending with the recording, the first following the emitted ones.
 Each emitted segment carries ``final_at``: the recording time [s] of the newest sample when
 it was emitted. An update runs with one BLAS thread: its matrices are small, and a second
 thread doubled its CPU time for no gain in wall time.
@@ -69,6 +70,7 @@ from handlfd.errors import HandlfdError
 from handlfd.processing.pipeline import Demonstration
 from handlfd.recording import Labels, Recording, Segment
 from handlfd.recording import format as fmt
+from handlfd.segmentation.boundaries import works_to_their_ends
 from handlfd.segmentation.hops import HopUnderWay, hop_over_at, hop_under_way, may_be_a_hop
 from handlfd.segmentation.rows import Rows, row_key
 from handlfd.segmentation.templates import Templates
@@ -188,6 +190,7 @@ class OnlineSegmenter:
         self._hand_rows_then = 0  # hand rows at the last update
         self._horizon = -np.inf  # the processing may still rewrite the window from here [s]
         self._glides: tuple[bool, ...] = ()  # which of the update's segments glide
+        self._worked: tuple[bool, ...] = ()  # ... are approaches cut where their work ended
         self._hop = HopUnderWay()  # what the window's end tells of a hop under way
         self._blocked_by: int | None = None  # because of this marker (-1: the hand)
         self._settles_at = np.inf  # ... or until then [s] (a marker seen again lately)
@@ -417,6 +420,7 @@ class OnlineSegmenter:
         if self._blas is None:
             self._blas = ThreadpoolController()
         self._glides = tuple(glides(demo, seg, MAY_GLIDE_M_S) for seg in labels.segments)
+        self._worked = works_to_their_ends(demo, labels.segments, self.skill_config)
         self._hop = hop_under_way(demo, labels.segments)
         self._horizon, self._blocked_by, self._settles_at = unsettled_from(demo, window)
         if self._watch is not None:
@@ -510,6 +514,10 @@ class OnlineSegmenter:
                 and self._rises(previous[i + 1]) == rises
                 for i, b in enumerate(previous[:-1])
             )
+            if rises and previous and self._worked[n] and not stayed:  # ... or, under way,
+                b = previous[-1]  # in the update before
+                same = (b.skill, b.object) == (seg.skill, seg.object)
+                stayed = same and abs(b.start - seg.start) <= self.tolerance_s
             if not stayed:  # seen once: look again soon
                 return out, self.now + self.confirm_s
             out.append(seg)
