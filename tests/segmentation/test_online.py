@@ -128,10 +128,12 @@ def test_work_per_update_does_not_grow_with_the_recording() -> None:
     assert np.median(sizes[-third:]) <= 1.25 * np.median(sizes[third:-third])
 
 
-def test_a_marker_lost_near_the_hand_holds_the_cuts_back() -> None:
-    # The carried cube's marker is lost from just before the lift to the end of the place:
-    # how the processing fills the gap depends on where the cube is seen again, so no
-    # segment ending after the marker was lost is final before it is seen again.
+def test_a_marker_lost_near_the_hand_holds_the_cuts_back_from_where_its_cube_is_let_go() -> None:
+    """The carried cube's marker is lost from just before the lift to the end of the place.
+    The processing fills the gap from what follows it, but a cube the fingers closed round
+    and the hand lifted stays in the hand however it is seen again: the pick up and the
+    move_with are final before it is seen again (the same cuts as offline), and the place,
+    where the cube was set down unseen, waits for it (where it rests is read from there)."""
     from dataclasses import replace
 
     syn = synth_cached("pick_up@A,place", 24, "realistic", 15.0)
@@ -148,10 +150,42 @@ def test_a_marker_lost_near_the_hand_holds_the_cuts_back() -> None:
     rec = replace(
         rec, marker_t=marker_t, marker_p=marker_p, frame_t=frame_t, frame_p=frame_p, frame_q=frame_q
     )
-    labels = replay(rec, OnlineSegmenter(_demo))
-    early = [s for s in labels.segments if s.extra["final_at"] < back]
-    assert all(s.end <= lost + 0.15 for s in early)
+    labels, offline = _replayed(rec)
     assert [s.skill for s in labels] == [s.skill for s in syn.labels]
+    early = [s for s in labels.segments if s.extra["final_at"] < back]
+    assert [s.skill for s in early] == ["pick_up", "move_with"], labels.segments
+    for on, off in zip(early, offline.segments, strict=False):
+        assert abs(on.end - off.end) <= 0.15, (on, off)
+
+
+def test_a_pick_up_read_inside_a_lost_marker_s_gap_does_not_let_the_cuts_go() -> None:
+    """Harsh noise at 15 Hz, scenario 3 seed 1103: cube 3's marker is lost as the hand sets
+    it on cube 2, and the window read the hand rising from it as a pick up inside the gap
+    (the fingers alone); taken for a cube carried off, it let the cuts go, and the stack
+    was emitted ending at 4.13 s, then a locate. Only a cube carried where its gap starts
+    is carried off; the stack waits for the marker and ends where offline's does."""
+    rec = synth_cached("scenario3", 1103, "harsh", 15.0).recording
+    labels, offline = _replayed(rec)
+    online_cut, offline_cut = (
+        next(s.end for s in x if s.skill == "stack") for x in (labels, offline)
+    )
+    assert abs(online_cut - offline_cut) < 0.15, (online_cut, offline_cut)  # 5.38 and 5.38
+
+
+def test_an_approach_cut_at_the_climb_s_start_waits_for_its_lost_cube_seen_again() -> None:
+    """Harsh noise at 12 Hz, seed 610 (push A, pick up B, stack B on A): cube 3's marker is
+    lost as the hand takes it, and the processing reads it carried off. Two updates 0.15 s
+    apart put the pick up's end where the climb started (14.48 s), the fingers' closing
+    (13.9 s) beyond APPROACH_END_S of it in those windows; the window 0.25 s later put it
+    at the closing, as offline does. Emitted before the cube was seen again, it cost 0.03
+    of the accuracy against the truth. An approach's cut at the climb's start, its work
+    ended before, waits for the lost cube."""
+    rec = synth_cached("push@A,pick_up@B,stack@B:A", 610, "harsh", 12.0).recording
+    labels, offline = _replayed(rec)
+    online_cut, offline_cut = (
+        next(s.end for s in x if s.skill == "pick_up") for x in (labels, offline)
+    )
+    assert abs(online_cut - offline_cut) < 0.1, (online_cut, offline_cut)  # 13.92 and 13.98
 
 
 @pytest.mark.parametrize(

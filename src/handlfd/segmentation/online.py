@@ -18,9 +18,12 @@ A segment of an update is final, and emitted, when the cut that ends it
   what follows it),
 - lies, with the segment after it (whose skill the grammar ties to its own), before every
   stretch the processing may still rewrite: an object's marker lost near the hand (the
-  gap is filled from what follows it: carried, pushed or left there), or the hand lost
-  (a rise followed by an approach need not wait for the approach: its skill follows from
-  the emitted segment before it, its end from the TCP's climb; for a marker's gap only),
+  gap is filled from what follows it: carried, pushed or left there; an object carried
+  off, the fingers closed round it and lifted, from where it is let go, unless the cut is
+  an approach's at the start of the climb, its work ended before: that cut moved back to
+  the work as the window grew, harsh 12 Hz seed 610), or the hand lost (a rise followed
+  by an approach need not wait for the approach: its skill follows from the emitted
+  segment before it, its end from the TCP's climb; for a marker's gap only),
 - does not end a glide (a locate, or a push whose cube never slides) followed by a short
   move_to that the segmenter may still merge with a glide after it (a hop over the object
   in the middle of one glide; under way, the move_to lasts to its climb's top while the
@@ -75,7 +78,7 @@ from handlfd.segmentation.hops import HopUnderWay, hop_over_at, hop_under_way, m
 from handlfd.segmentation.rows import Rows, row_key
 from handlfd.segmentation.templates import Templates
 from handlfd.segmentation.turns import TurnWatch
-from handlfd.segmentation.unsettled import Holdup, unsettled_from
+from handlfd.segmentation.unsettled import Holdup, Unsettled, unsettled_from
 from handlfd.vocabulary import SkillConfig, default_skill_config
 
 FloatArray = NDArray[np.float64]
@@ -188,12 +191,10 @@ class OnlineSegmenter:
         self._previous: tuple[Segment, ...] = ()  # the last update's segments after the cut
         self._due = -np.inf  # the recording time of the next update
         self._hand_rows_then = 0  # hand rows at the last update
-        self._horizon = -np.inf  # the processing may still rewrite the window from here [s]
+        self._unsettled = Unsettled(-np.inf, None, np.inf, -np.inf)  # what may be rewritten
         self._glides: tuple[bool, ...] = ()  # which of the update's segments glide
         self._worked: tuple[bool, ...] = ()  # ... are approaches cut where their work ended
         self._hop = HopUnderWay()  # what the window's end tells of a hop under way
-        self._blocked_by: int | None = None  # because of this marker (-1: the hand)
-        self._settles_at = np.inf  # ... or until then [s] (a marker seen again lately)
         self._holdup: Holdup | None = None  # what the cuts wait for
         self._rise_next = False  # the last emitted segment is an approach cut from a rise
         self.now = -np.inf  # the newest sample's time [s]
@@ -340,10 +341,10 @@ class OnlineSegmenter:
             self._looking_until = -np.inf
         new = self._emit(settled, found[len(settled)] if settled else None)
         if waits_for == "processing":  # no update before the marker or the hand is back
-            blocked_by = self._blocked_by
+            blocked_by = self._unsettled.cause
             self._holdup = Holdup(blocked_by, self.now) if blocked_by is not None else None
             if blocked_by is None:  # a marker seen again lately: when the processing is done
-                self._due = min(self._due, max(self._settles_at, self.now + 1e-6))
+                self._due = min(self._due, max(self._unsettled.done, self.now + 1e-6))
         elif waits_for is not None:  # look again when the next cut may be final
             self._due = min(self._due, max(waits_for, self.now + 1e-6))
         else:
@@ -422,7 +423,7 @@ class OnlineSegmenter:
         self._glides = tuple(glides(demo, seg, MAY_GLIDE_M_S) for seg in labels.segments)
         self._worked = works_to_their_ends(demo, labels.segments, self.skill_config)
         self._hop = hop_under_way(demo, labels.segments)
-        self._horizon, self._blocked_by, self._settles_at = unsettled_from(demo, window)
+        self._unsettled = unsettled_from(demo, window)
         if self._watch is not None:
             self._watch.frame(demo.T_ref_cam)
         self._holdup = None
@@ -495,14 +496,15 @@ class OnlineSegmenter:
             if forced and not out:
                 out.append(seg)
                 continue
-            nxt = found[n + 1]
+            nxt, rises = found[n + 1], self._rises(found[n + 1])
             # The segment's skill depends on the next one's (the grammar): that one, too,
-            # must lie before what the processing may still rewrite.
-            if nxt.end > self._horizon and not self._rise_clear(seg, nxt):
+            # must lie before what the processing may still rewrite (from a lost marker's gap
+            # for an approach cut at the climb's start, its work ended before: module doc).
+            u, at_climb = self._unsettled, rises and not self._rises(seg) and not self._worked[n]
+            if nxt.end > (u.lost if at_climb else u.horizon) and not self._rise_clear(seg, nxt):
                 return out, "processing"
             if may_be_a_hop(found, self._glides, n, self._hop):
                 return out, None
-            rises = self._rises(nxt)
             if not rises and not self._rises(seg) and n + 2 == len(found):
                 # An approach, then the window's last segment, an approach still under way:
                 # the rest of the same approach may read as another until it is done (harsh
@@ -528,12 +530,8 @@ class OnlineSegmenter:
         processing may still rewrite, a marker's gap (not the hand's): the rise's skill and
         object follow from the emitted segment before it and its end from the TCP's climb,
         which no filling of the gap moves."""
-        return (
-            self._blocked_by != -1
-            and seg.end <= self._horizon
-            and self._rises(seg)
-            and not self._rises(nxt)
-        )
+        u = self._unsettled
+        return u.cause != -1 and seg.end <= u.horizon and self._rises(seg) and not self._rises(nxt)
 
     def _rises(self, seg: Segment) -> bool:
         return self.skill_config.skills[str(seg.skill)].rises
