@@ -405,6 +405,17 @@ def test_a_hop_that_stays_up_over_its_cube_is_one_locate(noise: str) -> None:
     assert [s.skill for s in labels.segments[:2]] == ["locate", "move_to"]
 
 
+def test_a_glide_is_held_while_the_hand_is_over_its_object() -> None:
+    """Harsh noise at 30 Hz, scenario 2 seed 1107: the locate of cube 5 hops over it. With
+    the hand 2 mm from the cube's axis after the hop's climb, not yet beside it on the
+    other side, the approach under way read as a push of cube 7; the hop was taken for
+    none, the locate's first half emitted (ending at 4.23 s) and the rest read as a second
+    locate. A hand inside the object's footprint is passing over it."""
+    rec = synth_cached("scenario2", 1107, "harsh", 30.0).recording
+    labels, offline = _replayed(rec)
+    assert abs(labels.segments[0].end - offline.segments[0].end) < 0.15  # 6.96 and 6.93
+
+
 def test_a_glide_is_not_held_for_an_approach_that_has_not_passed_over_its_object() -> None:
     """Realistic noise at 8 Hz, scenario 2 seed 101: a locate, a move_to of 1.46 s, then
     the reach for another cube, which read as a push of a third while under way. Held for

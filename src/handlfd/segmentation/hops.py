@@ -43,9 +43,10 @@ class HopUnderWay:
         The window's last segment is an approach after a move_to after the glide, and the
         TCP, beside the object when the move_to started, is now beside it on the other
         side (the segmenter's test, ``_passes_over``, at the window's end) and near it
-        (:data:`HOP_NEAR_M`): the hand passed over it, and the approach may still end as
-        the hop's second glide, whatever it reads as now (the same seed: the glide after
-        the hop read as a pick up of the cube beside until it ended). Not crossed, it is
+        (:data:`HOP_NEAR_M`), or over it (inside its footprint, passing over it): the hand
+        passed over it, and the approach may still end as the hop's second glide, whatever
+        it reads as now (the same seed: the glide after the hop read as a pick up of the
+        cube beside until it ended). Not crossed, it is
         no hop's (realistic 8 Hz seed 101: a reach for another cube read as a push while
         under way held the locate 2.6 s longer; clean 12 Hz seed 407: the hand passed over
         the cube to reach for another, 17 cm from it 0.3 s later).
@@ -58,7 +59,7 @@ class HopUnderWay:
 
 def hop_under_way(demo: Demonstration, found: tuple[Segment, ...]) -> HopUnderWay:
     """:class:`HopUnderWay` of the window ``demo`` and its segments ``found``."""
-    from handlfd.segmentation.segmenter import STILL_AT_TOP_M, _passes_over
+    from handlfd.segmentation.segmenter import FOOTPRINT_RADIUS_M, STILL_AT_TOP_M, _passes_over
 
     move = len(found) - 1 if found and found[-1].skill == "move_to" else len(found) - 2
     if move < 1 or found[move].skill != "move_to" or found[move - 1].object is None:
@@ -83,7 +84,11 @@ def hop_under_way(demo: Demonstration, found: tuple[Segment, ...]) -> HopUnderWa
         # way stays at its top (harsh noise moves a highest sample by 5 mm).
         top = i0 + int(np.argmax(z >= z.max() - STILL_AT_TOP_M))
         return HopUnderWay(move, end=float(demo.t[top]))
-    crossed = _passes_over(demo, marker, found[move].start, float(demo.t[-1]))
+    # Inside the object's footprint, the hand is passing over it (harsh 30 Hz scenario 2
+    # seed 1107: 2 mm from cube 5's axis, 3 cm above its top, not yet beside it on the
+    # other side; the locate's first half was emitted, the rest read as a second locate).
+    over = float(np.linalg.norm(now)) <= FOOTPRINT_RADIUS_M
+    crossed = over or _passes_over(demo, marker, found[move].start, float(demo.t[-1]))
     return HopUnderWay(move, crossed=crossed)
 
 
