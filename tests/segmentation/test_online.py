@@ -165,10 +165,7 @@ def test_a_pick_up_read_inside_a_lost_marker_s_gap_does_not_let_the_cuts_go() ->
     was emitted ending at 4.13 s, then a locate. Only a cube carried where its gap starts
     is carried off; the stack waits for the marker and ends where offline's does."""
     rec = synth_cached("scenario3", 1103, "harsh", 15.0).recording
-    labels, offline = _replayed(rec)
-    online_cut, offline_cut = (
-        next(s.end for s in x if s.skill == "stack") for x in (labels, offline)
-    )
+    online_cut, offline_cut = _first_ends(rec, "stack")
     assert abs(online_cut - offline_cut) < 0.15, (online_cut, offline_cut)  # 5.38 and 5.38
 
 
@@ -181,10 +178,7 @@ def test_an_approach_cut_at_the_climb_s_start_waits_for_its_lost_cube_seen_again
     of the accuracy against the truth. An approach's cut at the climb's start, its work
     ended before, waits for the lost cube."""
     rec = synth_cached("push@A,pick_up@B,stack@B:A", 610, "harsh", 12.0).recording
-    labels, offline = _replayed(rec)
-    online_cut, offline_cut = (
-        next(s.end for s in x if s.skill == "pick_up") for x in (labels, offline)
-    )
+    online_cut, offline_cut = _first_ends(rec, "pick_up")
     assert abs(online_cut - offline_cut) < 0.1, (online_cut, offline_cut)  # 13.92 and 13.98
 
 
@@ -231,6 +225,13 @@ def _replayed(rec):  # type: ignore[no-untyped-def]
     offline = workflow.segment(_demo(rec))
     assert [(s.skill, s.object) for s in labels] == [(s.skill, s.object) for s in offline]
     return labels, offline
+
+
+def _first_ends(rec, skill: str) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+    """Where the first ``skill`` segment ends online and offline (:func:`_replayed`)."""
+    labels, offline = _replayed(rec)
+    online, off = (next(s.end for s in x if s.skill == skill) for x in (labels, offline))
+    return online, off
 
 
 def _assert_online_is_offline(rec) -> None:  # type: ignore[no-untyped-def]
@@ -350,10 +351,7 @@ def test_an_approach_whose_work_ended_long_before_the_climb_waits_for_a_second_l
     window), and the accuracy against the truth fell by 0.03. A cut that is not where the
     approach's work ended waits for the second look, which puts it at the closing."""
     rec = synth_cached("push@A,pick_up@B,stack@B:A", 610, "realistic", 12.0).recording
-    labels, offline = _replayed(rec)
-    online_cut, offline_cut = (
-        next(s.end for s in x if s.skill == "pick_up") for x in (labels, offline)
-    )
+    online_cut, offline_cut = _first_ends(rec, "pick_up")
     assert abs(online_cut - offline_cut) < 0.1, (online_cut, offline_cut)  # 13.85 and 13.88
 
 

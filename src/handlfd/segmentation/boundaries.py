@@ -164,6 +164,11 @@ def snap_to_rises(
 APPROACH_END_S = 0.6
 
 
+def _approach_end_samples(t: FloatArray) -> int:
+    """:data:`APPROACH_END_S` in samples of the time base ``t`` (one at least)."""
+    return max(1, int(round(APPROACH_END_S / float(t[1] - t[0]))))
+
+
 def end_approaches(demo: Demonstration, bounds: list[int], skills: list[Skill]) -> list[int]:
     """Move each cut from an approach to a rise back to where the approach's work ended.
 
@@ -178,8 +183,7 @@ def end_approaches(demo: Demonstration, bounds: list[int], skills: list[Skill]) 
     faster than a tenth of its peak there. (The hand's slowest moment instead put a
     push's cut 0.5 s early at 4 Hz, before the hand had left the cube.)
     """
-    dt = float(demo.t[1] - demo.t[0])
-    window = max(1, int(round(APPROACH_END_S / dt)))
+    window = _approach_end_samples(demo.t)
     signals = _work_signals(demo)
     out = list(bounds)
     for n in range(1, len(bounds) - 1):
@@ -225,7 +229,7 @@ def works_to_their_ends(
     at the start of a climb that came later than :data:`APPROACH_END_S` after it (where
     :func:`end_approaches` no longer looks)."""
     t = demo.t
-    window = max(1, int(round(APPROACH_END_S / float(t[1] - t[0]))))
+    window = _approach_end_samples(t)
     signals = _work_signals(demo)
     out = []
     for seg in segments:
